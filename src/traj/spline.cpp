@@ -154,10 +154,10 @@ MinimumSnapSpline MinimumSnapSpline::FitWithBounds(const Eigen::Matrix3Xd& waypo
   EPC_CHECK(M >= 1, "MinimumSnapSpline::FitWithBounds: need at least 2 waypoints");
   const double v_max = bounds.margin * bounds.max_speed;
   const double a_max = bounds.margin * bounds.max_acceleration;
-  Eigen::VectorXd T(M);
+  Eigen::VectorXd T0(M);
   for (Eigen::Index i = 0; i < M; ++i) {
     const double d = std::max((waypoints.col(i + 1) - waypoints.col(i)).norm(), 1e-3);
-    T(i) = std::max({d / v_max, std::sqrt(d / a_max), 1e-2});
+    T0(i) = std::max({d / v_max, std::sqrt(d / a_max), 1e-2});
   }
   // Ratio > 1: the segment is too fast by that time factor (speed scales 1/T, acceleration 1/T^2).
   const auto ratios = [&](const MinimumSnapSpline& s) {
@@ -168,17 +168,47 @@ MinimumSnapSpline MinimumSnapSpline::FitWithBounds(const Eigen::Matrix3Xd& waypo
     }
     return r;
   };
-  MinimumSnapSpline spline(waypoints, yaws, T);
+  // Why the scale field is kept smooth: with C^6 continuity, a segment much longer than its
+  // neighbours is not slower; the spline spends the extra time overshooting its waypoints (at a
+  // reversal, doubling one segment's time raises its peak speed). Stretching each too-fast
+  // segment on its own therefore fed back on itself (the random trajectories, made mostly of
+  // reversals, ended with segments 100x too fast) and the final uniform scale then slowed the
+  // whole spline by that factor. Scaling a neighbourhood uniformly is exact inside it, so the
+  // scale factors change by at most kMaxStep between neighbours (raising, never
+  // lowering, to meet the cap), and neighbouring times themselves differ by at most
+  // kMaxTimeRatio; together they keep the per-segment update from feeding back on itself.
+  constexpr double kTarget = 0.95;         // aim inside the band [0.85, 1]
+  constexpr double kMaxTimeRatio = 1.5;    // T_i / T_{i+1} in [1/1.5, 1.5] once reallocated
+  const double kMaxStep = std::log(1.1);   // |log s_i - log s_{i+1}| <= kMaxStep
+  const double kMaxUpdate = std::log(2.0);  // per pass
+  Eigen::VectorXd log_s = Eigen::VectorXd::Zero(M);
+  Eigen::VectorXd T = T0;
+  Eigen::VectorXd r = ratios(MinimumSnapSpline(waypoints, yaws, T));
+  // The pass whose uniformly rescaled spline is shortest is kept, so the result is never slower
+  // than the nominal allocation scaled to the bounds.
+  Eigen::VectorXd best_T = T;
+  double best_alpha = r.maxCoeff();
   for (int it = 0; it < bounds.iterations; ++it) {
-    const Eigen::VectorXd r = ratios(spline);
     if ((r.array() <= 1.0).all() && (r.array() >= 0.85).all()) break;
-    // Damped per-segment update (segments interact through the continuity conditions).
-    T = T.cwiseProduct(r.array().max(0.5).min(2.0).sqrt().matrix());
-    spline = MinimumSnapSpline(waypoints, yaws, T);
+    Eigen::VectorXd next =
+        log_s + (r.array() / kTarget).log().max(-kMaxUpdate).min(kMaxUpdate).matrix();
+    for (Eigen::Index i = 1; i < M; ++i) next(i) = std::max(next(i), next(i - 1) - kMaxStep);
+    for (Eigen::Index i = M - 2; i >= 0; --i) next(i) = std::max(next(i), next(i + 1) - kMaxStep);
+    if ((next - log_s).cwiseAbs().maxCoeff() < 1e-3) break;  // converged
+    T = T0.cwiseProduct(next.array().exp().matrix());
+    for (Eigen::Index i = 1; i < M; ++i) T(i) = std::max(T(i), T(i - 1) / kMaxTimeRatio);
+    for (Eigen::Index i = M - 2; i >= 0; --i) T(i) = std::max(T(i), T(i + 1) / kMaxTimeRatio);
+    log_s = (T.array() / T0.array()).log().matrix();
+    r = ratios(MinimumSnapSpline(waypoints, yaws, T));
+    if (r.maxCoeff() * T.sum() < best_alpha * best_T.sum()) {
+      best_T = T;
+      best_alpha = r.maxCoeff();
+    }
   }
-  const double alpha = ratios(spline).maxCoeff();
-  if (alpha > 1.0 || alpha < 1.0) spline = MinimumSnapSpline(waypoints, yaws, T * alpha);
-  return spline;
+  // Uniform scaling by alpha scales every derivative of order k by alpha^-k exactly, so the
+  // sampled peaks of the worst segment land on the bound; after the loop alpha is within a few
+  // percent of 1 (kTarget) and no longer stretches the spline.
+  return MinimumSnapSpline(waypoints, yaws, best_T * best_alpha);
 }
 
 }  // namespace epc

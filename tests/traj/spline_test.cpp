@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdint>
+
 #include "epc/traj/shapes.hpp"
 #include "smoothness.hpp"
 #include "testing/matchers.hpp"
@@ -63,6 +65,27 @@ TEST(MinimumSnapSpline, TimeAllocationRespectsSpeedAndAccelerationBounds) {
   EXPECT_GE(std::max(v / bounds.max_speed, a / bounds.max_acceleration), 0.95);
 }
 
+// Segments of 0.8 to 2.5 m (3x apart) in a zigzag: every segment, not only the worst, is
+// reallocated close to its own bound instead of being stretched by the worst one's ratio (before
+// the fix: 0.00-0.12 of the bound except the worst). The 1.5x cap on neighbouring times keeps the
+// 1 m segment between the 2.5 m and 2.2 m ones at ~0.74; the others measure 0.82-0.99.
+TEST(MinimumSnapSpline, EachSegmentOfUnevenWaypointsIsNearItsBound) {
+  Eigen::Matrix3Xd W(3, 6);
+  W << 0.0, 0.8, 3.2, 3.9, 6.0, 6.5,  //
+      0.0, 0.2, 0.9, 0.2, 0.8, 0.1,   //
+      1.0, 1.0, 1.2, 1.0, 1.1, 1.0;
+  MinimumSnapSpline::BoundSettings bounds;
+  bounds.max_speed = 1.7;
+  bounds.max_acceleration = 5.1;
+  const MinimumSnapSpline s = MinimumSnapSpline::FitWithBounds(W, Eigen::VectorXd(), bounds);
+  for (int i = 0; i < s.segment_count(); ++i) {
+    const Eigen::Vector2d p = s.SegmentPeaks(i, 2000);
+    const double r = std::max(p(0) / bounds.max_speed, std::sqrt(p(1) / bounds.max_acceleration));
+    EXPECT_LE(r, 1.0) << "segment " << i;
+    EXPECT_GE(r, 0.7) << "segment " << i << " (T = " << s.segment_times()(i) << " s)";
+  }
+}
+
 TEST(MinimumSnapSpline, RejectsBadArguments) {
   const Eigen::Matrix3Xd one = Eigen::Matrix3Xd::Zero(3, 1);
   EXPECT_THROW(MinimumSnapSpline(one, Eigen::VectorXd(), Eigen::VectorXd()), std::invalid_argument);
@@ -99,6 +122,40 @@ TEST(RandomSmoothTrajectory, IsSeededBoundedAndLongEnough) {
   std::vector<double> knots;
   for (int i = 1; i < a.segment_count(); i += 7) knots.push_back(a.knot_time(i));
   testing::ExpectContinuousToSnap(a, knots, 1e-6);
+}
+
+// Regression: the per-segment reallocation used to diverge on these reversal-heavy waypoints and
+// the final uniform rescale slowed the whole spline ~200x (ch4_random_1000s: 0.008 m/s peak in
+// its first 1000 s, 4.7 m covered).
+TEST(RandomSmoothTrajectory, ReachesItsBoundsAndCoversTheDistanceTheyImply) {
+  for (std::uint64_t seed : {1, 2, 3, 4}) {
+    RandomTrajectorySettings settings;  // ch4_random_1000s: 1.7 m/s, 5.1 m/s^2, default box
+    settings.duration = 60.0;
+    settings.seed = seed;
+    const MinimumSnapSpline s = MakeRandomSmoothTrajectory(settings);
+    EXPECT_GE(s.duration(), settings.duration);
+    EXPECT_LE(s.duration(), 2.0 * settings.duration) << "seed " << seed;
+    double v = 0.0, acc = 0.0, length = 0.0;
+    Eigen::Vector3d previous = s.Evaluate(0.0).position;
+    constexpr int kSamples = 30000;
+    for (int k = 1; k <= kSamples; ++k) {
+      const FlatState f = s.Evaluate(s.duration() * k / kSamples);
+      v = std::max(v, f.velocity.norm());
+      acc = std::max(acc, f.acceleration.norm());
+      length += (f.position - previous).norm();
+      previous = f.position;
+    }
+    EXPECT_LE(v, settings.max_speed) << "seed " << seed;
+    EXPECT_GE(v, 0.85 * settings.max_speed) << "seed " << seed;
+    EXPECT_LE(acc, settings.max_acceleration) << "seed " << seed;
+    // Speed binds: waypoints 0.8-2.5 m apart need d/v_max > sqrt(d/a_max) for d > 0.57 m, and
+    // the accelerations come from the turns (measured 0.56-0.81 a_max at 60 s, ~0.86 at 1000 s).
+    EXPECT_GE(acc, 0.5 * settings.max_acceleration) << "seed " << seed;
+    // Waypoints 0.8-2.5 m apart in a 3 x 3 x 1.1 m box make most knots sharp turns or reversals,
+    // where the spline nearly stops: a rest-to-rest degree-7 segment peaking at v_max averages
+    // 16/35 = 0.46 v_max, and knots passed with speed only raise it (measured 0.60-0.65).
+    EXPECT_GE(length / s.duration(), 0.45 * settings.max_speed) << "seed " << seed;
+  }
 }
 
 }  // namespace

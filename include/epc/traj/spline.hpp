@@ -10,11 +10,21 @@
 /// linear system (shared by x, y, z and yaw):
 ///  - ends: @f$ \sigma = w_0, w_M @f$ and derivatives 1..3 as given;
 ///  - interior knot i: @f$ \sigma_{i-1}(1) = \sigma_i(0) = w_i @f$ and derivatives 1..6 continuous.
-/// Time allocation for bounds (`FitWithBounds`): segment times start from
-/// @f$ T_i = \max(d_i / v_{max}, \sqrt{d_i / a_{max}}) @f$, are rescaled per segment by their
-/// sampled peak speed and acceleration, and finally scaled uniformly (which scales every
-/// derivative of order r by @f$ \alpha^{-r} @f$ exactly) so that the sampled peaks respect
-/// @f$ \|v\| \le v_{max} @f$ and @f$ \|a\| \le a_{max} @f$.
+/// Time allocation for bounds (`FitWithBounds`): segment times are
+/// @f$ T_i = s_i T_i^0 @f$ with the nominal @f$ T_i^0 = \max(d_i / v_{max}, \sqrt{d_i / a_{max}}) @f$
+/// (@f$ d_i @f$ the waypoint distance). Each pass measures every segment's sampled peak ratio
+/// @f$ r_i = \max(\|v\|_{max,i} / v_{max}, \sqrt{\|a\|_{max,i} / a_{max}}) @f$ and updates
+/// @f$ \log s_i \mathrel{+}= \log(r_i / 0.95) @f$ (clamped to a factor 2), then raises the
+/// field so that neighbouring factors differ by at most 10 %
+/// (@f$ |\log s_i - \log s_{i+1}| \le \log 1.1 @f$) and neighbouring times by at most 1.5x
+/// (@f$ T_i / T_{i+1} \in [2/3, 3/2] @f$): a segment stretched alone between shorter
+/// neighbours overshoots its waypoints and gets faster, not slower. Passes stop when
+/// every @f$ r_i \in [0.85, 1] @f$ or the field stops changing. The pass with the shortest
+/// duration after the last step is kept: one uniform scale @f$ T \to \alpha T @f$,
+/// @f$ \alpha = \max_i r_i @f$ (exact: derivatives of order k scale by @f$ \alpha^{-k} @f$), so
+/// the sampled peaks respect @f$ \|v\| \le v_{max} @f$ and @f$ \|a\| \le a_{max} @f$ with the worst
+/// segment on its bound and @f$ \alpha @f$ near 1 (the other segments keep their own factors;
+/// a short segment next to a long one stays below its bound by the caps).
 
 #include <Eigen/Core>
 #include <limits>
@@ -31,7 +41,7 @@ class MinimumSnapSpline final : public Trajectory {
     double max_acceleration = std::numeric_limits<double>::infinity();  ///< m/s^2
     int samples_per_segment = 64;  ///< where the peaks are measured
     double margin = 0.995;         ///< peaks are scaled to margin * bound
-    int iterations = 12;           ///< per-segment reallocation passes
+    int iterations = 20;           ///< at most this many per-segment reallocation passes
     void Validate() const;
   };
 
