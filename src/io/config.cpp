@@ -1,7 +1,14 @@
 #include "epc/io/config.hpp"
 
 #include <cmath>
+#include <cstdint>
+#include <map>
 #include <sstream>
+#include <vector>
+
+#include <yaml-cpp/eventhandler.h>
+
+#include "epc/io/read_file.hpp"
 
 namespace epc {
 namespace {
@@ -18,6 +25,160 @@ const char* TypeName() {
   return "a string";
 }
 
+// What a node is, for "expected ..., got ..." messages.
+std::string Shape(const YAML::Node& node) {
+  if (node.IsMap()) return "a mapping";
+  if (node.IsSequence()) return "a list";
+  if (node.IsScalar()) {
+    std::string s = node.Scalar();
+    if (s.size() > 40) s = s.substr(0, 37) + "...";
+    return "'" + s + "'";
+  }
+  return "nothing";
+}
+
+bool IsUnset(const YAML::Node& node) { return !node.IsDefined() || node.IsNull(); }
+
+// A first pass over the event stream of a document, before yaml-cpp builds the tree: refuses
+// duplicate keys (yaml-cpp keeps both and lookups see the first) and documents that expand to more
+// than kMaxYamlNodes nodes. yaml-cpp shares an aliased node instead of copying it, so a
+// "billion laughs" document (each level a list of aliases to the previous one) is small as a tree
+// but every walk over it (unused-key check, MarkSubtreeUsed, Dump) visits each expansion. Here an
+// alias counts as the size of the node it names, recorded when that node ended: linear time.
+class DocumentChecker : public YAML::EventHandler {
+ public:
+  explicit DocumentChecker(const std::string& source) : source_(source) {}
+
+  void OnDocumentStart(const YAML::Mark&) override {}
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark& mark, YAML::anchor_t anchor) override {
+    Count(1, mark);
+    Record(anchor, 1, nullptr);
+    static const std::string kNull = "~";
+    Complete(mark, &kNull);
+  }
+  void OnAlias(const YAML::Mark& mark, YAML::anchor_t anchor) override {
+    // yaml-cpp resolves unknown anchors itself; one without a size is a node still open, so the
+    // alias would make the tree cyclic (and every walk over it endless).
+    const auto size = sizes_.find(anchor);
+    if (size == sizes_.end()) {
+      throw ConfigError(source_ + ":" + std::to_string(mark.line + 1) +
+                        ": an alias refers to a node that contains it (a cycle)");
+    }
+    Count(size->second, mark);
+    const auto scalar = scalars_.find(anchor);
+    Complete(mark, scalar == scalars_.end() ? nullptr : &scalar->second);
+  }
+  void OnScalar(const YAML::Mark& mark, const std::string&, YAML::anchor_t anchor,
+                const std::string& value) override {
+    Count(1, mark);
+    Record(anchor, 1, &value);
+    Complete(mark, &value);
+  }
+  void OnSequenceStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t anchor,
+                       YAML::EmitterStyle::value) override {
+    Open(mark, anchor, /*is_map=*/false);
+  }
+  void OnSequenceEnd() override { Close(); }
+  void OnMapStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t anchor,
+                  YAML::EmitterStyle::value) override {
+    Open(mark, anchor, /*is_map=*/true);
+  }
+  void OnMapEnd() override { Close(); }
+
+ private:
+  struct Frame {
+    bool is_map = false;
+    std::string path;
+    YAML::anchor_t anchor = 0;
+    std::uint64_t first = 0;    // count_ before this container
+    bool expecting_key = true;  // maps: the next node is a key
+    std::string key;            // maps: the key of the value being read
+    std::size_t index = 0;      // lists: index of the next element
+    std::map<std::string, int> lines;  // maps: line (1-based) of each key read so far
+  };
+
+  void Count(std::uint64_t nodes, const YAML::Mark& mark) {
+    count_ += nodes;
+    if (count_ > ConfigNode::kMaxYamlNodes) {
+      throw ConfigError(source_ + ":" + std::to_string(mark.line + 1) +
+                        ": document too large: more than " +
+                        std::to_string(ConfigNode::kMaxYamlNodes) +
+                        " nodes once its aliases are expanded");
+    }
+  }
+  void Record(YAML::anchor_t anchor, std::uint64_t size, const std::string* scalar) {
+    if (anchor == YAML::NullAnchor) return;
+    sizes_[anchor] = size;
+    if (scalar != nullptr) scalars_[anchor] = *scalar;
+  }
+  // Path of the node starting now (for messages), from the frame that holds it.
+  std::string ChildPath() const {
+    if (stack_.empty()) return "";
+    const Frame& f = stack_.back();
+    if (!f.is_map) return f.path + "[" + std::to_string(f.index) + "]";
+    return f.expecting_key ? f.path : Join(f.path, f.key);
+  }
+  void Open(const YAML::Mark& mark, YAML::anchor_t anchor, bool is_map) {
+    Frame f;
+    f.is_map = is_map;
+    f.path = ChildPath();
+    f.anchor = anchor;
+    f.first = count_;
+    Count(1, mark);
+    stack_.push_back(std::move(f));
+  }
+  void Close() {
+    const Frame f = std::move(stack_.back());
+    stack_.pop_back();
+    Record(f.anchor, count_ - f.first, nullptr);
+    Complete(YAML::Mark(), nullptr);
+  }
+  // A node ended; `scalar` is its text when it is a scalar (a possible key).
+  void Complete(const YAML::Mark& mark, const std::string* scalar) {
+    if (stack_.empty()) return;
+    Frame& f = stack_.back();
+    if (!f.is_map) {
+      ++f.index;
+      return;
+    }
+    if (!f.expecting_key) {
+      f.expecting_key = true;
+      return;
+    }
+    f.expecting_key = false;
+    f.key = scalar != nullptr ? *scalar : "?";
+    if (scalar == nullptr) return;  // a complex key: nothing to compare
+    const int line = mark.line + 1;
+    const auto [first, fresh] = f.lines.emplace(*scalar, line);
+    if (!fresh) {
+      throw ConfigError(source_ + ":" + std::to_string(line) + ": duplicate key '" +
+                        Join(f.path, *scalar) + "' (first given at line " +
+                        std::to_string(first->second) + ")");
+    }
+  }
+
+  const std::string& source_;
+  std::uint64_t count_ = 0;
+  std::vector<Frame> stack_;
+  std::map<YAML::anchor_t, std::uint64_t> sizes_;   // expanded size of each anchored node
+  std::map<YAML::anchor_t, std::string> scalars_;  // text of each anchored scalar
+};
+
+// Checks (DocumentChecker) and parses the first document of `text`.
+YAML::Node ParseDocument(const std::string& text, const std::string& source) {
+  try {
+    std::istringstream in(text);
+    YAML::Parser parser(in);
+    DocumentChecker checker(source);
+    parser.HandleNextDocument(checker);
+    return YAML::Load(text);
+  } catch (const YAML::ParserException& e) {
+    throw ConfigError(source + ":" + std::to_string(e.mark.line + 1) +
+                      ": YAML syntax error: " + e.msg);
+  }
+}
+
 }  // namespace
 
 ConfigNode::ConfigNode(YAML::Node node, std::shared_ptr<const std::string> file, std::string path,
@@ -28,28 +189,19 @@ ConfigNode::ConfigNode(YAML::Node node, std::shared_ptr<const std::string> file,
       used_(std::move(used)) {}
 
 ConfigNode ConfigNode::LoadFile(const std::string& path) {
-  YAML::Node root;
+  std::string text;
   try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::BadFile&) {
-    throw ConfigError(path + ": cannot open file");
-  } catch (const YAML::ParserException& e) {
-    throw ConfigError(path + ":" + std::to_string(e.mark.line + 1) +
-                      ": YAML syntax error: " + e.msg);
+    text = ReadFileBounded(path, kMaxFileBytes, "file");
+  } catch (const FileTooLargeError& e) {
+    throw ConfigError(path + ": " + e.what());
+  } catch (const std::runtime_error& e) {
+    throw ConfigError(e.what());
   }
-  if (!root.IsMap()) throw ConfigError(path + ": expected a mapping at the top level");
-  return ConfigNode(root, std::make_shared<const std::string>(path), "",
-                    std::make_shared<std::set<std::string>>());
+  return LoadString(text, path);
 }
 
 ConfigNode ConfigNode::LoadString(const std::string& text, const std::string& source) {
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::ParserException& e) {
-    throw ConfigError(source + ":" + std::to_string(e.mark.line + 1) +
-                      ": YAML syntax error: " + e.msg);
-  }
+  const YAML::Node root = ParseDocument(text, source);
   if (!root.IsMap()) throw ConfigError(source + ": expected a mapping at the top level");
   return ConfigNode(root, std::make_shared<const std::string>(source), "",
                     std::make_shared<std::set<std::string>>());
@@ -61,12 +213,7 @@ void ConfigNode::Override(const std::string& assignment) {
     throw ConfigError("--set '" + assignment + "': expected key=value (e.g. duration_s=10)");
   }
   const std::string key = assignment.substr(0, eq);
-  YAML::Node value;
-  try {
-    value = YAML::Load(assignment.substr(eq + 1));
-  } catch (const YAML::Exception& e) {
-    throw ConfigError("--set '" + assignment + "': value is not valid YAML (" + e.msg + ")");
-  }
+  const YAML::Node value = ParseDocument(assignment.substr(eq + 1), "--set '" + assignment + "'");
   SetPath(node_, key, value, "--set '" + assignment + "'");
 }
 
@@ -93,11 +240,21 @@ void ConfigNode::SetPath(YAML::Node root, const std::string& key, const YAML::No
 }
 
 bool ConfigNode::Has(const std::string& key) const {
-  return node_.IsMap() && node_[key].IsDefined() && !node_[key].IsNull();
+  if (IsUnset(node_)) return false;
+  if (!node_.IsMap()) Fail("expected a mapping with key '" + key + "', got " + Shape(node_));
+  const YAML::Node child = node_[key];
+  return !IsUnset(child);
+}
+
+std::size_t ConfigNode::size() const {
+  if (IsUnset(node_)) return 0;
+  if (!node_.IsSequence()) Fail("expected a list, got " + Shape(node_));
+  return node_.size();
 }
 
 ConfigNode ConfigNode::Child(const std::string& key) const {
-  if (!node_.IsMap()) Fail("expected a mapping with key '" + key + "'");
+  if (IsUnset(node_)) Fail("missing required key '" + key + "'");
+  if (!node_.IsMap()) Fail("expected a mapping with key '" + key + "', got " + Shape(node_));
   const YAML::Node child = node_[key];
   if (!child.IsDefined()) Fail("missing required key '" + key + "'");
   const std::string p = Join(path_, key);
@@ -106,7 +263,8 @@ ConfigNode ConfigNode::Child(const std::string& key) const {
 }
 
 ConfigNode ConfigNode::Element(std::size_t i) const {
-  if (!node_.IsSequence()) Fail("expected a list");
+  if (IsUnset(node_)) Fail("list has no element " + std::to_string(i) + " (the value is unset)");
+  if (!node_.IsSequence()) Fail("expected a list, got " + Shape(node_));
   if (i >= node_.size()) Fail("list has no element " + std::to_string(i));
   const std::string p = path_ + "[" + std::to_string(i) + "]";
   used_->insert(p);
@@ -115,7 +273,8 @@ ConfigNode ConfigNode::Element(std::size_t i) const {
 
 std::vector<std::string> ConfigNode::Keys() const {
   std::vector<std::string> keys;
-  if (!node_.IsMap()) return keys;
+  if (IsUnset(node_)) return keys;
+  if (!node_.IsMap()) Fail("expected a mapping, got " + Shape(node_));
   for (const auto& kv : node_) keys.push_back(kv.first.as<std::string>());
   return keys;
 }

@@ -6,10 +6,19 @@
 /// nothing read (an unknown or misspelt key is an error, not silently ignored). Errors name the
 /// file, the line, the full key path and what was expected, e.g.
 /// `scenarios/x.yaml:12: control.inner.horizon: expected an integer, got 'fifteen'`.
+///
+/// Shapes are strict: reading a key (`Has`, `Child`, `Get`, `Keys`) of a scalar or a list, or the
+/// length or an element (`size`, `Element`) of a scalar or a mapping, is an error naming the node
+/// ("expected a mapping with key 'qp', got '5'"); a null or absent value (`key: ~`) reads as unset
+/// (no keys, no elements). Documents are checked before they are used: a key given twice in one
+/// mapping is an error naming both lines, and a document that expands to more than
+/// kMaxYamlNodes nodes once its aliases are resolved (a "billion laughs" alias bomb) is refused.
 
 #include <yaml-cpp/yaml.h>
 
 #include <Eigen/Core>
+#include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <set>
 #include <string>
@@ -26,7 +35,13 @@ class ConfigError : public std::invalid_argument {
 /// A node of a YAML document with its file and key path.
 class ConfigNode {
  public:
-  /// Parses `path`. @throws ConfigError naming the file (and line for syntax errors).
+  /// Most nodes a document may hold with every alias expanded (shipped scenarios hold < 1000).
+  static constexpr std::uint64_t kMaxYamlNodes = 100'000;
+  /// Largest file LoadFile reads.
+  static constexpr std::size_t kMaxFileBytes = std::size_t{4} << 20;
+
+  /// Parses `path`. @throws ConfigError naming the file (and line for syntax errors, duplicate
+  ///   keys and alias expansion past kMaxYamlNodes), or if it is larger than kMaxFileBytes.
   static ConfigNode LoadFile(const std::string& path);
   /// Parses YAML text (`source` names it in messages).
   static ConfigNode LoadString(const std::string& text, const std::string& source);
@@ -38,18 +53,22 @@ class ConfigNode {
   /// mappings on the way. @throws ConfigError if a key on the way is not a mapping.
   void Override(const std::string& key, const ConfigNode& value);
 
+  /// True if this mapping holds `key` with a non-null value; false if this node is unset.
+  /// @throws ConfigError if this node is a scalar or a list.
   bool Has(const std::string& key) const;
   bool IsMap() const { return node_.IsMap(); }
   bool IsSequence() const { return node_.IsSequence(); }
   bool IsScalar() const { return node_.IsScalar(); }
-  std::size_t size() const { return node_.size(); }
+  /// Length of this list (0 if unset). @throws ConfigError if this node is a scalar or a mapping.
+  std::size_t size() const;
   const std::string& path() const { return path_; }
 
-  /// The child `key` (marked used). @throws ConfigError if missing.
+  /// The child `key` (marked used). @throws ConfigError if missing or this node is not a mapping.
   ConfigNode Child(const std::string& key) const;
   /// Element `i` of a sequence. @throws ConfigError if not a sequence or out of range.
   ConfigNode Element(std::size_t i) const;
-  /// Keys of a map node, in document order (marks none used).
+  /// Keys of a map node, in document order (marks none used); none if unset.
+  /// @throws ConfigError if this node is a scalar or a list.
   std::vector<std::string> Keys() const;
 
   /// This scalar as T. @throws ConfigError if it is not convertible.

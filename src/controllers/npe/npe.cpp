@@ -6,19 +6,17 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cinttypes>
+#include <climits>
 #include <cmath>
-#include <cstdio>
-#include <fstream>
 #include <limits>
-#include <nlohmann/json.hpp>
-#include <sstream>
+#include <map>
 #include <stdexcept>
+#include <tuple>
 #include <utility>
 
 #include "epc/core/check.hpp"
 #include "epc/core/linearize.hpp"
-#include "epc/io/atomic_file.hpp"
+#include "../../io/table_file.hpp"
 
 namespace epc {
 namespace {
@@ -32,23 +30,7 @@ void Record(std::vector<double>* samples, double value) {
   if (samples->size() < samples->capacity()) samples->push_back(value);
 }
 
-constexpr const char* kFormat = "epc-npe-table";
-constexpr int kVersion = 1;
-
-std::string Checksum(const std::string& text) {
-  std::uint64_t hash = 1469598103934665603ull;
-  for (unsigned char ch : text) {
-    hash ^= ch;
-    hash *= 1099511628211ull;
-  }
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "fnv1a64:%016" PRIx64, hash);
-  return buf;
-}
-
-[[noreturn]] void Refuse(const std::string& path, const std::string& why) {
-  throw std::invalid_argument("NPE table file " + path + " refused: " + why);
-}
+const table_file::Format kTableFormat{"NPE table file", "an NPE table", "epc-npe-table", 1};
 
 // Problem of the intermediate controller: the first N~ steps of the NLP's weights and bounds.
 MpcProblem Truncate(const MpcProblem& p, int steps) {
@@ -283,16 +265,13 @@ void Npe<Model>::DoCompute(const ControllerInput& input, ControllerOutput* out) 
 
 template <DynamicsModel Model>
 void Npe<Model>::SaveTable(const std::string& path) const {
-  using nlohmann::json;
-  json payload;
-  payload["model"] = {
-      {"name", Model::kName}, {"state_size", Model::kStateSize}, {"input_size", Model::kInputSize}};
-  payload["horizon"] = problem_.horizon;
+  using table_file::Json;
+  Json payload;
+  table_file::PutHeader({Model::kName, Model::kStateSize, Model::kInputSize, problem_.horizon,
+                         layout_.num_state_rows, layout_.num_variables, problem_.bounded_states},
+                        &payload);
   payload["dt"] = problem_.dt;
-  payload["constraints"] = {{"state_rows", layout_.num_state_rows},
-                            {"variables", layout_.num_variables},
-                            {"bounded_states", problem_.bounded_states}};
-  json elements = json::array();
+  Json elements = Json::array();
   for (int pos = 0; pos < table_.size(); ++pos) {
     const NpeElement& e = table_.at(pos);
     elements.push_back({{"x_nominal", std::vector<double>(e.x_nominal.data(),
@@ -305,97 +284,59 @@ void Npe<Model>::SaveTable(const std::string& path) const {
                         {"hits", e.hits}});
   }
   payload["elements"] = std::move(elements);
-  json file;
-  file["format"] = kFormat;
-  file["version"] = kVersion;
-  file["checksum"] = Checksum(payload.dump());
-  file["payload"] = std::move(payload);
-  const std::string text = file.dump(1);
-  WriteFileAtomically(path, [&](std::ostream& os) { os << text << '\n'; });
+  table_file::Write(path, kTableFormat, std::move(payload));
 }
 
 template <DynamicsModel Model>
 void Npe<Model>::LoadTable(const std::string& path) {
-  using nlohmann::json;
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error("cannot open NPE table file " + path);
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  const json file = json::parse(buffer.str(), nullptr, /*allow_exceptions=*/false);
-  if (file.is_discarded() || !file.is_object())
-    Refuse(path, "not valid JSON (truncated or corrupted)");
+  using table_file::Json;
+  const table_file::Reader file(path, kTableFormat);
+  file.CheckHeader({Model::kName, Model::kStateSize, Model::kInputSize, problem_.horizon,
+                    layout_.num_state_rows, layout_.num_variables, problem_.bounded_states});
+  const double dt = file.Finite(file.payload(), "dt", "payload");
+  if (std::abs(dt - problem_.dt) > 1e-12) {
+    file.Refuse("step mismatch: expected dt = " + std::to_string(problem_.dt) +
+                " s, file has dt = " + std::to_string(dt) + " s");
+  }
+  const Json& elements = file.Elements(table_.capacity(), "NpeSettings.table_capacity");
   std::vector<NpeElement> loaded;
-  try {
-    if (!file.contains("format") || file.at("format") != kFormat) {
-      Refuse(path, std::string("not an NPE table (format must be '") + kFormat + "')");
+  // (x*, u_NL, active set) -> index of its element: the same triple twice is a corrupt table.
+  std::map<std::tuple<std::vector<double>, std::vector<double>, std::vector<int>>, std::size_t>
+      first_of;
+  for (std::size_t i = 0; i < elements.size(); ++i) {
+    const Json& e = elements[i];
+    const std::string field = "payload.elements[" + std::to_string(i) + "]";
+    const std::vector<double> x = file.FiniteList(e, "x_nominal", field);
+    const std::vector<double> u = file.FiniteList(e, "u_nominal", field);
+    if (static_cast<int>(x.size()) != problem_.state_size) {
+      file.Refuse(field + ".x_nominal: expected " + std::to_string(problem_.state_size) +
+                  " numbers, got " + std::to_string(x.size()));
     }
-    const int version = file.at("version").get<int>();
-    if (version != kVersion) {
-      Refuse(path, "file version " + std::to_string(version) + ", this build reads version " +
-                       std::to_string(kVersion));
+    if (static_cast<int>(u.size()) != problem_.num_variables()) {
+      file.Refuse(field + ".u_nominal: expected " + std::to_string(problem_.num_variables()) +
+                  " numbers, got " + std::to_string(u.size()));
     }
-    const json& payload = file.at("payload");
-    if (file.at("checksum").get<std::string>() != Checksum(payload.dump())) {
-      Refuse(path, "checksum mismatch (the file is corrupted)");
+    const std::vector<int> rows = file.IntegerList(e, "rows", field, 0, INT_MAX);
+    const std::string why = layout_.Check(rows);
+    if (!why.empty()) file.Refuse(field + ".rows: " + why);
+    const double importance = file.Finite(e, "importance", field);
+    const double created = file.Finite(e, "created", field);
+    const long hits = static_cast<long>(file.Integer(e, "hits", field, 0, LONG_MAX));
+    const auto [earlier, unique] = first_of.emplace(std::tuple(x, u, rows), i);
+    if (!unique) {
+      file.Refuse(field + " duplicates element " + std::to_string(earlier->second) +
+                  " (the same x_nominal, u_nominal and active set)");
     }
-    const json& model = payload.at("model");
-    if (model.at("name").get<std::string>() != Model::kName ||
-        model.at("state_size").get<int>() != Model::kStateSize ||
-        model.at("input_size").get<int>() != Model::kInputSize) {
-      Refuse(path, "model '" + model.at("name").get<std::string>() + "' (" +
-                       std::to_string(model.at("state_size").get<int>()) + " states, " +
-                       std::to_string(model.at("input_size").get<int>()) +
-                       " inputs), this controller uses '" + Model::kName + "'");
+    NpeElement el;
+    if (!MakeElement(Eigen::Map<const Eigen::VectorXd>(x.data(), problem_.state_size),
+                     Eigen::Map<const Eigen::VectorXd>(u.data(), problem_.num_variables()), rows,
+                     &el)) {
+      file.Refuse(field + ": its law cannot be rebuilt (dependent active constraints)");
     }
-    if (payload.at("horizon").get<int>() != problem_.horizon) {
-      Refuse(path, "horizon " + std::to_string(payload.at("horizon").get<int>()) +
-                       ", this controller uses " + std::to_string(problem_.horizon));
-    }
-    if (std::abs(payload.at("dt").get<double>() - problem_.dt) > 1e-12) {
-      Refuse(path, "step " + std::to_string(payload.at("dt").get<double>()) +
-                       " s, this controller uses " + std::to_string(problem_.dt) + " s");
-    }
-    const json& c = payload.at("constraints");
-    if (c.at("state_rows").get<int>() != layout_.num_state_rows ||
-        c.at("variables").get<int>() != layout_.num_variables ||
-        c.at("bounded_states").get<std::vector<int>>() != problem_.bounded_states) {
-      Refuse(path,
-             "constraint layout (state rows " + std::to_string(c.at("state_rows").get<int>()) +
-                 ", variables " + std::to_string(c.at("variables").get<int>()) +
-                 ") differs from this controller's (" + std::to_string(layout_.num_state_rows) +
-                 ", " + std::to_string(layout_.num_variables) + " and its bounded states)");
-    }
-    const json& elements = payload.at("elements");
-    if (static_cast<int>(elements.size()) > table_.capacity()) {
-      Refuse(path, std::to_string(elements.size()) + " elements exceed the table capacity " +
-                       std::to_string(table_.capacity()));
-    }
-    for (std::size_t i = 0; i < elements.size(); ++i) {
-      const json& e = elements[i];
-      const auto x = e.at("x_nominal").get<std::vector<double>>();
-      const auto u = e.at("u_nominal").get<std::vector<double>>();
-      if (static_cast<int>(x.size()) != problem_.state_size ||
-          static_cast<int>(u.size()) != problem_.num_variables()) {
-        Refuse(path, "element " + std::to_string(i) + " has the wrong size");
-      }
-      NpeElement el;
-      const std::vector<int> rows = e.at("rows").get<std::vector<int>>();
-      const std::string why = layout_.Check(rows);
-      if (!why.empty()) Refuse(path, "element " + std::to_string(i) + ": " + why);
-      if (!MakeElement(Eigen::Map<const Eigen::VectorXd>(x.data(), problem_.state_size),
-                       Eigen::Map<const Eigen::VectorXd>(u.data(), problem_.num_variables()), rows,
-                       &el)) {
-        Refuse(path, "element " + std::to_string(i) +
-                         ": its law cannot be rebuilt (dependent "
-                         "active constraints)");
-      }
-      el.importance = e.at("importance").get<double>();
-      el.created = e.at("created").get<double>();
-      el.hits = e.at("hits").get<long>();
-      loaded.push_back(std::move(el));
-    }
-  } catch (const nlohmann::json::exception& e) {
-    Refuse(path, std::string("malformed content: ") + e.what());
+    el.importance = importance;
+    el.created = created;
+    el.hits = hits;
+    loaded.push_back(std::move(el));
   }
   worker_.Wait();
   worker_.TryCollect(std::numeric_limits<double>::infinity());  // discard a job of the old table
