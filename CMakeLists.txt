@@ -53,7 +53,7 @@ execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${CMAKE_CUR
 if(NOT EPC_GIT_HASH)
   set(EPC_GIT_HASH "unknown")
 endif()
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/runner/scenario_runner.cpp
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/runner/run_output.cpp
                             PROPERTIES COMPILE_DEFINITIONS EPC_GIT_HASH="${EPC_GIT_HASH}")
 epc_set_warnings(epc)
 

@@ -7,6 +7,15 @@ PYTHON ?= /usr/bin/python3
 RELEASE_DIR := build/release
 SANITIZE_DIR := build/sanitize
 CMAKE_FLAGS ?=
+# Debian's ccache, when present, caches compilations across build folders and clones: paths are
+# made relative to the checkout, so a fresh clone elsewhere (CI) reuses this machine's objects.
+CCACHE := $(shell command -v ccache 2>/dev/null)
+ifneq ($(CCACHE),)
+LAUNCHER_FLAGS := -DCMAKE_CXX_COMPILER_LAUNCHER=$(CCACHE)
+export CCACHE_BASEDIR := $(CURDIR)
+export CCACHE_NOHASHDIR := 1
+export CCACHE_MAXSIZE ?= 5G
+endif
 
 .PHONY: all deps build demo test test-sanitize bench install format clean
 
@@ -16,7 +25,7 @@ deps:
 	@bash scripts/install_deps.sh
 
 $(RELEASE_DIR)/CMakeCache.txt: | deps
-	cmake -S . -B $(RELEASE_DIR) -DCMAKE_BUILD_TYPE=Release $(CMAKE_FLAGS)
+	cmake -S . -B $(RELEASE_DIR) -DCMAKE_BUILD_TYPE=Release $(LAUNCHER_FLAGS) $(CMAKE_FLAGS)
 
 build: deps $(RELEASE_DIR)/CMakeCache.txt
 	cmake --build $(RELEASE_DIR) -j $(JOBS)
@@ -32,7 +41,7 @@ test: build
 	cd $(RELEASE_DIR) && ctest --output-on-failure -j $(JOBS)
 
 $(SANITIZE_DIR)/CMakeCache.txt: | deps
-	cmake -S . -B $(SANITIZE_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEPC_SANITIZE=ON \
+	cmake -S . -B $(SANITIZE_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEPC_SANITIZE=ON $(LAUNCHER_FLAGS) \
 	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO='-O1 -g1' -DEPC_BUILD_BENCH=OFF $(CMAKE_FLAGS)
 
 # -O1 -g1: line tables for the reports, a third of the build time of -O2 -g; assertions stay on.

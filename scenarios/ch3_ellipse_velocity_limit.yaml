@@ -8,7 +8,7 @@ seed: 1
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 trajectory: {type: ellipse, center: [0, 0, 1], axis1: [0.8, 0, 0], axis2: [0, 1.1, 0], speed_mps: 1.1, laps: 5}
 control:
-  structure: direct
+  structure: single
   loop:
     controller: npe
     rate_hz: 200

@@ -12,7 +12,7 @@ trajectory:
   end: [0.0, 1.8, 1.0]
   leg_speeds_mps: [0.6, 0.6, 1.2, 1.2, 1.8, 1.8, 2.4, 2.4, 3.0, 3.0]
 control:
-  structure: direct
+  structure: single
   loop:
     controller: linear_mpc
     rate_hz: 200

@@ -9,7 +9,7 @@ seed: 1
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 trajectory: {type: steps, step_height_m: 1.5, hold_time_s: 4.0, cycles: 12}
 control:
-  structure: direct
+  structure: single
   loop:
     controller: npe
     rate_hz: 200

@@ -2,7 +2,7 @@
 # Installs the Debian 12 packages epc needs. Idempotent: does nothing (quickly) when all are present.
 set -euo pipefail
 packages=(
-  build-essential cmake git pkg-config
+  build-essential cmake git pkg-config ccache
   libeigen3-dev libboost-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libnlopt-cxx-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-matplotlib

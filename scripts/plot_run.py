@@ -3,9 +3,17 @@
 
 Usage: plot_run.py RUN_DIR
 
-Quadrotor runs get the thesis's figures: position vs reference, velocity with its limit,
-inputs with their limits, tracking and cross-track error, disturbance truth, and the
-controller-usage heat map per lap (Fig. 3.4 / 4.3). Other logs get one panel per column.
+Works for every plant from summary.json's `plot` object (plant, state and input names, tracked
+outputs with their reference columns, bounds per column, loops):
+  <quantity>.png              tracked outputs vs reference (position.png, angle.png)
+  velocity.png / <q>_rate.png their rates vs reference, with the bounds that apply
+  path.png                    the path seen from above (two or more tracked positions)
+  states.png                  every state vs its reference, with bounds
+  inputs.png                  every input, with bounds
+  tracking_and_disturbance.png tracking error norm; disturbance truth and the adaptive
+                              controllers' estimates (Fig. 4.6, 4.15)
+  controller_usage.png        time with each controller per lap (Fig. 3.4 / 4.3; EPC, NPE)
+A log without a `plot` object (older runs) gets one panel per column (overview.png).
 """
 import csv
 import json
@@ -38,92 +46,105 @@ def save(fig, run_dir, name):
     print(f"  wrote {out}")
 
 
-def quadrotor_figures(plt, c, summary, run_dir):
+def panels(plt, c, names, bounds, run_dir, file_name, with_reference=True):
+    names = [n for n in names if n in c]
+    if not names:
+        return
     t = c["t"]
-    metrics = summary.get("metrics", {})
-    fig, axes = plt.subplots(3, 1, figsize=(9, 6), sharex=True)
-    for ax, a in zip(axes, "xyz"):
-        ax.plot(t, c["r" + a], "k--", lw=1, label="reference")
-        ax.plot(t, c["p" + a], lw=1, label="vehicle")
-        ax.set_ylabel(f"{a} [m]")
+    fig, axes = plt.subplots(len(names), 1, figsize=(9, 1.7 + 1.4 * len(names)), sharex=True,
+                             squeeze=False)
+    for ax, name in zip(axes[:, 0], names):
+        ref = "ref_" + name
+        if with_reference and ref in c:
+            ax.plot(t, c[ref], "k--", lw=1, label="reference")
+        ax.plot(t, c[name], lw=1, label="plant")
+        if name in bounds:
+            for b in bounds[name]:
+                if abs(b) < 1e200:
+                    ax.axhline(b, color="r", ls="--", lw=0.8)
+        ax.set_ylabel(name, fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("t [s]")
-    save(fig, run_dir, "position.png")
+    axes[0, 0].legend(loc="upper right", fontsize=7)
+    axes[-1, 0].set_xlabel("t [s]")
+    save(fig, run_dir, file_name)
 
-    fig, axes = plt.subplots(3, 1, figsize=(9, 6), sharex=True)
-    vlim = metrics.get("velocity_limit_mps")
-    for ax, a in zip(axes, "xyz"):
-        ax.plot(t, c["rv" + a], "k--", lw=1)
-        ax.plot(t, c["v" + a], lw=1)
-        if vlim:
-            for s in (-1, 1):
-                ax.axhline(s * vlim, color="r", ls="--", lw=0.8)
-        ax.set_ylabel(f"v{a} [m/s]")
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    save(fig, run_dir, "velocity.png")
 
-    fig, axes = plt.subplots(4, 1, figsize=(9, 7), sharex=True)
-    for i, (ax, name) in enumerate(zip(axes, ["thrust", "tau_x", "tau_y", "tau_z"])):
-        ax.plot(t, c[name], lw=0.8)
-        lim = metrics.get(f"torque_limit_nm_{'xyz'[i - 1]}") if i > 0 else None
-        if lim:
-            for s in (-1, 1):
-                ax.axhline(s * lim, color="r", ls="--", lw=0.8)
-        ax.set_ylabel(name)
+def figures(plt, c, summary, run_dir):
+    plot = summary["plot"]
+    bounds = plot.get("bounds", {})
+    tracked = [s for s, _ in plot["tracked"]]
+    quantity, unit = plot.get("tracked_quantity", "position"), plot.get("tracked_unit", "m")
+    t = c["t"]
+    panels(plt, c, tracked, bounds, run_dir, f"{quantity}.png")
+    states = plot["states"]
+    rates = plot.get("rates", [])
+    panels(plt, c, rates, bounds, run_dir, "velocity.png" if unit == "m" else f"{quantity}_rate.png")
+    panels(plt, c, states, bounds, run_dir, "states.png")
+    panels(plt, c, plot["inputs"], bounds, run_dir, "inputs.png", with_reference=False)
+
+    if len(tracked) >= 2:
+        fig, ax = plt.subplots(figsize=(6, 6))
+        ax.plot(c["ref_" + tracked[0]], c["ref_" + tracked[1]], "k--", lw=1, label="reference")
+        ax.plot(c[tracked[0]], c[tracked[1]], lw=1, label="plant")
+        ax.set_xlabel(f"{tracked[0]} [{unit}]")
+        ax.set_ylabel(f"{tracked[1]} [{unit}]")
+        ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    save(fig, run_dir, "inputs.png")
+        ax.legend(fontsize=8)
+        save(fig, run_dir, "path.png")
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
-    err = [math.sqrt(sum((c["p" + a][k] - c["r" + a][k]) ** 2 for a in "xyz"))
+    err = [math.sqrt(sum((c[s][k] - c["ref_" + s][k]) ** 2 for s in tracked))
            for k in range(len(t))]
     axes[0].plot(t, err, lw=0.8)
-    axes[0].set_ylabel("|position error| [m]")
-    axes[1].plot(t, c["dist_tau_x"], lw=0.8, label="torque x (truth)")
-    axes[1].plot(t, c["dist_tau_y"], lw=0.8, label="torque y (truth)")
-    axes[1].plot(t, c["dist_force_x"], lw=0.8, label="force x (truth)")
-    axes[1].plot(t, c["dist_force_y"], lw=0.8, label="force y (truth)")
-    # Input-equivalent estimates of adaptive controllers (Fig. 4.6, 4.15), when the log has them.
-    for col, label in (("est_inner_x", "torque x (estimate)"), ("est_inner_y", "torque y (estimate)"),
-                       ("est_outer_x", "force x (estimate)"), ("est_outer_y", "force y (estimate)")):
-        if col in c and any(v != 0.0 for v in c[col]):
-            axes[1].plot(t, c[col], lw=0.8, ls="--", label=label)
-    axes[1].legend(fontsize=7, loc="upper right")
+    axes[0].set_ylabel(f"|{quantity} error| [{unit}]")
+    for name in sorted(k for k in c if k.startswith("dist_")):
+        if any(v != 0.0 for v in c[name]):
+            axes[1].plot(t, c[name], lw=0.8, label=name[5:] + " (truth)")
+    for loop in plot.get("loops", []):
+        for name in sorted(k for k in c if k.startswith(loop + "_est_")):
+            if any(v != 0.0 for v in c[name]):
+                axes[1].plot(t, c[name], lw=0.8, ls="--", label=name + " (estimate)")
+    if axes[1].lines:
+        axes[1].legend(fontsize=7, loc="upper right")
     axes[1].set_ylabel("disturbance")
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("t [s]")
     save(fig, run_dir, "tracking_and_disturbance.png")
 
-    # Controller usage per lap: index 0 = intermediate (or none), k = database element k - 1.
-    laps = [int(v) for v in c["lap"]]
-    idx = [0 if int(s) == 1 else int(i) + 1 for s, i in zip(c["inner_status"], c["inner_index"])]
-    n_laps, n_idx = max(laps) + 1, max(idx) + 1
-    dt = t[1] - t[0] if len(t) > 1 else 0.0
-    usage = [[0.0] * n_idx for _ in range(n_laps)]
-    for lap, i in zip(laps, idx):
-        usage[lap][max(i, 0)] += dt
-    fig, ax = plt.subplots(figsize=(min(14, 3 + 0.3 * n_idx), 1 + 0.4 * n_laps))
-    im = ax.imshow(usage, aspect="auto", cmap="viridis", origin="lower")
-    ax.set_xlabel("controller index (0 = intermediate)")
-    ax.set_ylabel("lap")
-    fig.colorbar(im, ax=ax, label="time applied [s]")
-    save(fig, run_dir, "controller_usage.png")
+    # Controller usage per lap for the fastest loop that used a database: index 0 = intermediate
+    # (or none), k = database element k - 1.
+    for loop in reversed(plot.get("loops", [])):
+        index, status = c.get(loop + "_index"), c.get(loop + "_status")
+        if index is None or not any(i >= 0 for i in index):
+            continue
+        laps = [int(v) for v in c["lap"]]
+        idx = [0 if int(s) == 1 else int(i) + 1 for s, i in zip(status, index)]
+        n_laps, n_idx = max(laps) + 1, max(idx) + 1
+        dt = t[1] - t[0] if len(t) > 1 else 0.0
+        usage = [[0.0] * n_idx for _ in range(n_laps)]
+        for lap, i in zip(laps, idx):
+            usage[lap][max(i, 0)] += dt
+        fig, ax = plt.subplots(figsize=(min(14, 3 + 0.3 * n_idx), 1 + 0.4 * n_laps))
+        im = ax.imshow(usage, aspect="auto", cmap="viridis", origin="lower")
+        ax.set_xlabel(f"{loop} controller index (0 = intermediate)")
+        ax.set_ylabel("lap")
+        fig.colorbar(im, ax=ax, label="time applied [s]")
+        save(fig, run_dir, "controller_usage.png")
+        break
 
 
 def generic_figure(plt, c, run_dir):
     t = c["t"]
     names = [k for k in c if k != "t"]
-    fig, axes = plt.subplots(len(names), 1, figsize=(8, 1.8 * len(names)), sharex=True)
-    if len(names) == 1:
-        axes = [axes]
-    for ax, k in zip(axes, names):
+    fig, axes = plt.subplots(len(names), 1, figsize=(8, 1.8 * len(names)), sharex=True,
+                             squeeze=False)
+    for ax, k in zip(axes[:, 0], names):
         ax.plot(t, c[k], lw=1.0)
         ax.set_ylabel(k, fontsize=8)
         ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
+    axes[-1, 0].set_xlabel("t [s]")
     save(fig, run_dir, "overview.png")
 
 
@@ -142,8 +163,8 @@ def main():
     if not cols:
         print(f"plot_run.py: {sys.argv[1]}/log.csv has no rows", file=sys.stderr)
         return 1
-    if "px" in cols and "inner_index" in cols:
-        quadrotor_figures(plt, cols, summary, sys.argv[1])
+    if "plot" in summary:
+        figures(plt, cols, summary, sys.argv[1])
     else:
         generic_figure(plt, cols, sys.argv[1])
     return 0

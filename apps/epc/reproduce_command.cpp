@@ -26,6 +26,8 @@ struct ReproduceOptions {
 
 // Metrics shown in the report, in this order, when a run has them.
 const char* kReportedMetrics[] = {"position_rmse_m",
+                                  "angle_rmse_rad",
+                                  "angle_max_error_rad",
                                   "position_max_error_m",
                                   "position_error_peak_mean_second_half_m",
                                   "cross_track_mean_m",
@@ -144,7 +146,8 @@ void Reproduce(const ReproduceOptions& opts) {
       md << "\nPlots (" << labels[i] << "): ";
       const fs::path rel = fs::relative(r.out_dir, opts.out);
       for (const char* png :
-           {"position", "velocity", "inputs", "tracking_and_disturbance", "controller_usage"}) {
+           {"position", "angle", "velocity", "angle_rate", "path", "states", "inputs",
+            "tracking_and_disturbance", "controller_usage"}) {
         if (fs::exists(fs::path(r.out_dir) / (std::string(png) + ".png"))) {
           md << "[" << png << "](" << (rel / (std::string(png) + ".png")).string() << ") ";
         }

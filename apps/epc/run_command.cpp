@@ -45,12 +45,18 @@ void PrintReport(const RunReport& r) {
   std::printf("%s%s (seed %lu, %.1f s simulated) -> %s\n", r.scenario.c_str(),
               r.variant.empty() ? "" : (" [" + r.variant + "]").c_str(), r.seed, r.duration_s,
               r.out_dir.c_str());
-  for (const char* key :
-       {"position_rmse_m", "position_max_error_m", "cross_track_mean_m", "cross_track_std_m",
-        "max_violation_velocity_mps", "input_violation_count", "controllers_learned",
-        "intermediate_fraction", "aborted"}) {
+  std::vector<std::string> keys = {"position_rmse_m",       "position_max_error_m",
+                                   "angle_rmse_rad",        "angle_max_error_rad",
+                                   "cross_track_mean_m",    "cross_track_std_m",
+                                   "input_violation_count", "controllers_learned",
+                                   "intermediate_fraction", "aborted"};
+  // Every bound checked (metrics.velocity_limit_mps, metrics.limits, the plant's own).
+  for (const auto& [k, v] : r.metrics) {
+    if (k.rfind("max_violation_", 0) == 0) keys.push_back(k);
+  }
+  for (const std::string& key : keys) {
     const auto it = r.metrics.find(key);
-    if (it != r.metrics.end()) std::printf("  %-28s %.5g\n", key, it->second);
+    if (it != r.metrics.end()) std::printf("  %-28s %.5g\n", key.c_str(), it->second);
   }
   for (const auto& [k, s] : r.timing_us) {
     std::printf("  %-28s median %.2f us  p99 %.2f us  max %.1f us  (%ld calls)\n",
@@ -72,8 +78,8 @@ void RegisterRunCommands(CLI::App& app) {
   run->add_option("--variant", opts->variant,
                   "run one of the scenario's variants (`epc list` shows them)");
   run->add_option("--set", opts->overrides, "override a scenario key: key=value (repeatable)");
-  run->add_option("--db-in", opts->db_in, "load the inner-loop controller database (EPC)");
-  run->add_option("--db-out", opts->db_out, "save the inner-loop controller database (EPC)");
+  run->add_option("--db-in", opts->db_in, "load the database of the fastest EPC/NPE loop");
+  run->add_option("--db-out", opts->db_out, "save the database of the fastest EPC/NPE loop");
   run->add_flag("--quiet", *quiet, "no progress bar");
   run->callback([opts, scenario, seed, quiet] {
     const std::string path = ResolveScenario(*scenario);

@@ -3,6 +3,7 @@
 #include <exception>
 
 #include "epc/core/check.hpp"
+#include "epc/core/linearize.hpp"
 
 namespace epc {
 
@@ -67,6 +68,15 @@ const ControllerOutput& Controller::Compute(const ControllerInput& input) {
   if (compute_times_us_.size() < compute_times_us_.capacity()) compute_times_us_.push_back(us);
   ++status_counts_[static_cast<std::size_t>(output_.status)];
   return output_;
+}
+
+bool Controller::SetAffineModel(const AffineModel& model) {
+  CheckSize(model.A, state_size_, state_size_, "Controller::SetAffineModel: A");
+  CheckSize(model.B, state_size_, input_size_, "Controller::SetAffineModel: B");
+  CheckSize(model.c, state_size_, 1, "Controller::SetAffineModel: c");
+  EPC_CHECK(model.A.allFinite() && model.B.allFinite() && model.c.allFinite(),
+            name_ << ": SetAffineModel: the model must be finite");
+  return DoSetAffineModel(model);
 }
 
 }  // namespace epc

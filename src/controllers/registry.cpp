@@ -97,7 +97,7 @@ const Quadrotor& FullQuadrotorModel(const ControlLoopSpec& spec, const ConfigNod
   const auto* model = std::any_cast<Quadrotor>(&spec.nonlinear_model);
   if (model == nullptr) {
     s.Fail(std::string(who) +
-           " needs the 12-state quadrotor loop (control.structure: direct), got model '" +
+           " needs the 12-state quadrotor loop (control.structure: single), got model '" +
            spec.model_name + "'");
   }
   return *model;

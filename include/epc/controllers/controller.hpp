@@ -14,12 +14,17 @@
 
 namespace epc {
 
+struct AffineModel;
+
 /// What a controller is given at each control step.
 struct ControllerInput {
   Eigen::VectorXd x;           ///< state estimate (mean), size n
   Eigen::MatrixXd covariance;  ///< state covariance (n x n), or empty when not estimated
   Eigen::MatrixXd reference;   ///< n x N window r_1..r_N (absolute states)
-  double time = 0.0;           ///< s
+  /// m x N nominal inputs u_r,1..u_r,N along the reference (from the trajectory by differential
+  /// flatness, Sect. 6.1.1), or empty when the reference gives none. Controllers may ignore it.
+  Eigen::MatrixXd reference_input;
+  double time = 0.0;  ///< s
 };
 
 /// How a command was produced.
@@ -67,6 +72,12 @@ class Controller {
   /// The command returned when the algorithm fails.
   const Eigen::VectorXd& safe_command() const { return safe_command_; }
 
+  /// Successive linearization: replaces the prediction model by `model` (A, B, c~ in deviation
+  /// coordinates about the controller's nominal point) from the next Compute on.
+  /// @returns false (and changes nothing) for controllers that keep a fixed model.
+  /// @throws std::invalid_argument for a wrongly sized or non-finite model.
+  bool SetAffineModel(const AffineModel& model);
+
  protected:
   /// @param reference_steps number of reference columns Compute expects (the horizon N).
   Controller(std::string name, int state_size, int input_size, int reference_steps,
@@ -75,6 +86,8 @@ class Controller {
  private:
   /// Writes `out->u` (size m, preallocated) and may set status, index and iterations.
   virtual void DoCompute(const ControllerInput& input, ControllerOutput* out) = 0;
+  /// Takes a new model (sizes and finiteness checked); the default keeps the fixed one.
+  virtual bool DoSetAffineModel(const AffineModel& /*model*/) { return false; }
 
   std::string name_;
   int state_size_;

@@ -1,9 +1,13 @@
 #pragma once
 /// @file
-/// Runs a scenario file (scenarios/*.yaml): builds the plant, disturbances, trajectory and the
-/// controllers per loop, closes the loop at the controllers' rates, and writes
-/// `summary.json`, `log.csv` (one row per inner control step) into the output directory.
-/// The runner writes data; scripts/plot_run.py draws it (STYLE.md rule 12).
+/// Runs a scenario file (scenarios/*.yaml) for any plant: builds the plant (runner/
+/// plant_registry.hpp), the trajectory (runner/scenario_trajectory.hpp), the estimator
+/// (runner/state_estimator.hpp) and the loop structure with its controllers
+/// (runner/loop_structure.hpp), closes the loop at the fastest loop's rate, and writes
+/// `summary.json` and `log.csv` (one row per step: time, lap, every state and its reference,
+/// every input, the disturbance truth, and per loop its status, database index, compute time and
+/// disturbance estimate) into the output directory. Metrics: runner/run_metrics.hpp and the
+/// plant's own. The runner writes data; scripts/plot_run.py draws it (STYLE.md rule 12).
 ///
 /// Scenario schema (every key is checked; an unknown key is an error with file and line):
 /// @code
@@ -12,22 +16,20 @@
 /// thesis: {...}                          # free-form: what the thesis reports (for REPORT.md)
 /// waiting_for: "EPC with LWPR"           # present: not runnable yet (listed, not run)
 /// duration_s: 60                         # default: the trajectory's duration
-/// seed: 1
-/// plant: {type: quadrotor, vehicle: thesis_790g | crazyflie, motor_time_constant_s: 0.03,
-///         rotor_drag: [0.2, 0.2, 0.05], quadratic_drag: 0.015, input_delay_s: 0,
-///         integrator_step_s: 0.001}
-/// disturbances: [{type: region_torque, min: [..], max: [..], torque_fraction: [fx, fy, 0]},
-///                {type: fans, layout: ch4_line | ch5_circle}, {type: turbulence, sigma: [..]},
-///                {type: parameter_change, time_s: 10, mass_scale: 1.2}]
-/// estimator: {type: ekf, measurement: mocap | ch5_line_noise | ch5_height_noise}  # default:
+/// seed: 1                                # replaced by --seed
+/// plant: {type: quadrotor | skid_steer | pendulum, ...}   # see plant_registry.hpp
+/// disturbances: [...]                    # the plant's kinds (e.g. region_torque, fans)
+/// estimator: {type: ekf | ukf, measurement: NAME, process_noise_std: [...]}  # default:
 ///                                        # controllers see the true state
 /// trajectory: {type: ellipse | horizontal_circle | vertical_circle | line | steps | random |
-///              hover, ...shape settings...}
+///              waypoints | hover, ...shape settings...}
 /// control:
-///   structure: cascade                  # or direct: one `loop:` on the 12-state model [F, tau]
-///   outer: {controller: lqr, rate_hz: 100, settings: {...}}   # translational loop
-///   inner: {controller: epc, rate_hz: 200, settings: {...}}   # attitude loop
-/// metrics: {velocity_limit_mps: 1.0, velocity_axes: [1], cross_track_axis: [1, 0, 0]}
+///   structure: cascade                  # or single (default: the plant's own)
+///   outer: {controller: lqr, rate_hz: 100, settings: {...}}   # cascade: translational loop
+///   inner: {controller: epc, rate_hz: 200, settings: {...}}   # cascade: attitude loop
+///   loop: {controller: epc, rate_hz: 200, relinearize: false, settings: {...}}   # single
+/// metrics: {velocity_limit_mps: 1.0, velocity_axes: [1], cross_track_axis: [1, 0, 0],
+///           abort_error_m: 5.0, limits: [{column: omega, lower: -2, upper: 2}]}
 /// variants:                              # the rows of the thesis's comparisons
 ///   epc_lwpr: {}                         # the file as written
 ///   l1_adaptive:                         # dotted key -> value replaced before parsing
@@ -51,8 +53,8 @@ struct RunOptions {
   unsigned long seed = 0;              ///< replaces the scenario's seed when has_seed
   std::vector<std::string> overrides;  ///< `key=value`, applied before parsing
   bool progress = true;                ///< progress bar on a terminal (never when not a TTY)
-  std::string db_in;                   ///< inner-loop database to load (EPC)
-  std::string db_out;                  ///< inner-loop database to save at the end (EPC)
+  std::string db_in;   ///< database to load into the fastest loop with an EPC or NPE
+  std::string db_out;  ///< that loop's database, saved at the end
   std::string variant;                 ///< one of the scenario's `variants` (empty: as written)
 };
 

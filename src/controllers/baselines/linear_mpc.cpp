@@ -49,7 +49,20 @@ FiniteHorizonLqr::FiniteHorizonLqr(LinearMpcSetup setup)
   z_.resize(qp_.num_variables());
 }
 
+bool FiniteHorizonLqr::DoSetAffineModel(const AffineModel& model) {
+  setup_.model = model;
+  builder_.Build(data_, &qp_);
+  llt_.compute(qp_.H);
+  hessian_ok_ = llt_.info() == Eigen::Success;
+  return true;
+}
+
 void FiniteHorizonLqr::DoCompute(const ControllerInput& input, ControllerOutput* out) {
+  if (!hessian_ok_) {
+    out->u = safe_command();
+    out->status = ControllerStatus::kFallback;
+    return;
+  }
   data_.x0 = input.x;
   data_.reference = input.reference;
   builder_.UpdateOffsets(data_, &qp_);
@@ -80,7 +93,20 @@ LinearMpc::LinearMpc(LinearMpcSetup setup, LinearMpcSettings settings)
   warm_.reserve(static_cast<std::size_t>(2 * (qp_.num_variables() + qp_.num_state_rows())));
 }
 
+bool LinearMpc::DoSetAffineModel(const AffineModel& model) {
+  setup_.model = model;
+  builder_.Build(data_, &qp_);
+  hessian_ok_ = solver_.SetHessian(qp_.H);
+  return true;
+}
+
 void LinearMpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
+  if (!hessian_ok_) {
+    out->u = safe_command();
+    out->status = ControllerStatus::kFallback;
+    warm_.clear();
+    return;
+  }
   data_.x0 = input.x;
   data_.reference = input.reference;
   builder_.UpdateOffsets(data_, &qp_);

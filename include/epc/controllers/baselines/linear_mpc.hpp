@@ -34,13 +34,15 @@ struct LinearMpcSettings {
   void Validate() const;
 };
 
-/// Unconstrained MPC (finite-horizon LQR) about a fixed linearization.
+/// Unconstrained MPC (finite-horizon LQR) about a fixed linearization, or about the model given
+/// by SetAffineModel (successive linearization; the Hessian is refactorized).
 class FiniteHorizonLqr final : public Controller {
  public:
   explicit FiniteHorizonLqr(LinearMpcSetup setup);
 
  private:
   void DoCompute(const ControllerInput& input, ControllerOutput* out) override;
+  bool DoSetAffineModel(const AffineModel& model) override;
 
   LinearMpcSetup setup_;
   CondensedQpBuilder builder_;
@@ -49,9 +51,11 @@ class FiniteHorizonLqr final : public Controller {
   Eigen::LLT<Eigen::MatrixXd> llt_{Eigen::MatrixXd::Identity(
       1, 1)};  // computed once: a default LLT leaves its status unset, and copying it is UB
   Eigen::VectorXd z_;
+  bool hessian_ok_ = true;
 };
 
-/// Linear MPC with soft state and hard input constraints about a fixed linearization.
+/// Linear MPC with soft state and hard input constraints about a fixed linearization, or about
+/// the model given by SetAffineModel (successive linearization: the QP is rebuilt).
 class LinearMpc final : public Controller {
  public:
   LinearMpc(LinearMpcSetup setup, LinearMpcSettings settings = {});
@@ -61,9 +65,11 @@ class LinearMpc final : public Controller {
 
  private:
   void DoCompute(const ControllerInput& input, ControllerOutput* out) override;
+  bool DoSetAffineModel(const AffineModel& model) override;
 
   LinearMpcSetup setup_;
   LinearMpcSettings settings_;
+  bool hessian_ok_ = true;  // false after a model whose condensed Hessian is not PD
   CondensedQpBuilder builder_;
   MpcStepData data_;
   CondensedQp qp_;

@@ -151,6 +151,10 @@ class Epc final : public Controller {
   struct WorkerJob;
 
   void DoCompute(const ControllerInput& input, ControllerOutput* out) override;
+  bool DoSetAffineModel(const AffineModel& model) override {
+    SetModel(model);
+    return true;
+  }
   void Absorb(double time);
   void Submit(double time);
   void Intermediate(const ControllerInput& input, ControllerOutput* out);

@@ -1,0 +1,129 @@
+#pragma once
+/// @file
+/// How a scenario's controllers are wired to its plant: a loop structure turns the belief about
+/// the plant's state into the plant's input once per step of the fastest loop. Structures are
+/// plug-ins chosen by name (`control.structure`), like plants and controllers; the runner's
+/// stepping, timing, logging and metrics code is the same for all of them.
+///
+/// Built-in structures (src/runner/structures/):
+///  - `single`: one controller on the plant's own model (`control.loop`), the reference window
+///    being the plant's full-state reference at the loop's prediction step. With
+///    `relinearize: true` the loop's model is linearized each step about the current estimate and
+///    the last command (successive linearization; controllers that keep a fixed model refuse it).
+///  - `cascade` (quadrotor only, [81], Ch. 3-6): an outer loop on the translational sub-model whose
+///    world-frame force becomes a thrust and attitude setpoint (differential flatness,
+///    sim/cascade.hpp) for an inner loop on the attitude sub-model (`control.outer`,
+///    `control.inner`, `control.max_tilt_rad`).
+///
+/// A loop's block:
+/// @code
+/// {controller: NAME, rate_hz: 200, settings: {...}, relinearize: false}
+/// @endcode
+/// The prediction step is the control period unless `settings.step_s` says otherwise (Sect. 3.2.1:
+/// 200 Hz control, 20 ms prediction steps); reference windows are sampled at the prediction step.
+
+#include <Eigen/Core>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "epc/controllers/controller.hpp"
+#include "epc/controllers/registry.hpp"
+#include "epc/io/config.hpp"
+#include "epc/runner/plant_registry.hpp"
+#include "epc/runner/run_log.hpp"
+#include "epc/traj/trajectory.hpp"
+
+namespace epc {
+
+/// One controller in a structure, with its preallocated input and its log columns
+/// `<name>_status`, `<name>_index`, `<name>_us` (0 on steps it does not run) and
+/// `<name>_est_<input>` (the input-equivalent disturbance estimate of adaptive controllers).
+class ControlLoop {
+ public:
+  /// Builds the controller of `block` on `spec_for(step)` (the loop's model at its prediction
+  /// step); `input_names` name the loop's inputs in the log.
+  /// @throws ConfigError for bad settings, or a controller whose sizes differ from the model's
+  ///   (naming both).
+  ControlLoop(std::string name, const ConfigNode& block,
+              const std::function<ControlLoopSpec(double dt)>& spec_for,
+              std::vector<std::string> input_names);
+
+  const std::string& name() const { return name_; }
+  const std::string& type() const { return type_; }
+  Controller& controller() const { return *controller_; }
+  double rate_hz() const { return rate_hz_; }
+  double period() const { return 1.0 / rate_hz_; }
+  /// The model's prediction step (the reference window's spacing).
+  double step() const { return spec_.dt; }
+  const ControlLoopSpec& spec() const { return spec_; }
+  bool relinearize() const { return relinearize_; }
+  /// The input the next Compute uses (x, covariance, reference n x N, reference_input m x N).
+  ControllerInput& input() { return input_; }
+  /// Runs the controller on input().
+  const ControllerOutput& Compute();
+  /// The last output (before the first Compute: the safe command).
+  const Eigen::VectorXd& command() const { return command_; }
+
+  void AddColumns(RunLog* log);
+  /// Writes this loop's columns; `ran` says whether Compute ran this step.
+  void Log(double* row, bool ran) const;
+
+ private:
+  std::string name_, type_;
+  double rate_hz_ = 0.0;
+  bool relinearize_ = false;
+  ControlLoopSpec spec_;
+  std::unique_ptr<Controller> controller_;
+  std::vector<std::string> input_names_;
+  ControllerInput input_;
+  Eigen::VectorXd command_, estimate_;
+  int status_ = 0, index_ = -1;
+  double time_us_ = 0.0;
+  int first_column_ = -1;
+};
+
+/// The seam: belief in, plant input out, once per step of the fastest loop.
+class LoopStructure {
+ public:
+  virtual ~LoopStructure() = default;
+  /// The loops, slowest first; the last runs at every step (its rate is the run's step rate).
+  virtual std::vector<ControlLoop*> loops() = 0;
+  /// Adds the loops' and the structure's own columns.
+  virtual void AddColumns(RunLog* log) = 0;
+  /// The plant input `u` (size m, preallocated) for step k at time t from the belief: mean `x`
+  /// and covariance `P` (null when the controllers see the true state). Writes its columns.
+  virtual void Step(long k, double t, const Eigen::VectorXd& x, const Eigen::MatrixXd* P,
+                    Eigen::VectorXd* u, double* row) = 0;
+};
+
+/// What a structure factory reads.
+struct StructureContext {
+  const ConfigNode& control;  ///< the `control:` block
+  const PlantSetup& plant;
+  const Trajectory& trajectory;
+};
+
+using StructureFactory = std::function<std::unique_ptr<LoopStructure>(const StructureContext&)>;
+
+/// The name -> structure table.
+class StructureRegistry {
+ public:
+  static StructureRegistry& Instance();
+  void Register(const std::string& name, const std::string& description, StructureFactory factory);
+  /// @throws ConfigError naming `control.structure` for an unknown name (listing the known ones).
+  std::unique_ptr<LoopStructure> Create(const std::string& name,
+                                        const StructureContext& context) const;
+  std::vector<std::pair<std::string, std::string>> List() const;
+
+ private:
+  StructureRegistry();
+  struct Entry {
+    std::string description;
+    StructureFactory factory;
+  };
+  std::vector<std::pair<std::string, Entry>> entries_;
+};
+
+}  // namespace epc

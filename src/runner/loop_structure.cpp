@@ -1,0 +1,112 @@
+#include "epc/runner/loop_structure.hpp"
+
+#include <algorithm>
+#include <sstream>
+
+#include "structures/structures.hpp"
+
+namespace epc {
+
+ControlLoop::ControlLoop(std::string name, const ConfigNode& block,
+                         const std::function<ControlLoopSpec(double dt)>& spec_for,
+                         std::vector<std::string> input_names)
+    : name_(std::move(name)), input_names_(std::move(input_names)) {
+  type_ = block.Get<std::string>("controller");
+  rate_hz_ = block.Get<double>("rate_hz");
+  if (!(rate_hz_ > 0.0) || !std::isfinite(rate_hz_)) {
+    block.Child("rate_hz").Fail("expected a positive rate");
+  }
+  relinearize_ = block.Get<bool>("relinearize", false);
+  const ConfigNode settings =
+      block.Has("settings") ? block.Child("settings") : ConfigNode::LoadString("{}", block.Where());
+  const double step = settings.Get<double>("step_s", period());
+  if (!(step > 0.0) || !std::isfinite(step)) {
+    settings.Child("step_s").Fail("expected a positive prediction step");
+  }
+  spec_ = spec_for(step);
+  spec_.period = period();
+  controller_ = ControllerRegistry::Instance().Create(type_, spec_, settings);
+  const int n = static_cast<int>(spec_.x_nominal.size()), m = static_cast<int>(spec_.u_nominal.size());
+  if (controller_->state_size() != n || controller_->input_size() != m) {
+    std::ostringstream msg;
+    msg << "controller '" << type_ << "' has " << controller_->state_size() << " states and "
+        << controller_->input_size() << " inputs, but the " << name_ << " loop's model '"
+        << spec_.model_name << "' has " << n << " states and " << m << " inputs";
+    block.Child("controller").Fail(msg.str());
+  }
+  if (static_cast<int>(input_names_.size()) != m) {
+    throw std::logic_error("ControlLoop " + name_ + ": input names do not match the model");
+  }
+  input_.x = spec_.x_nominal;
+  input_.reference = spec_.x_nominal.replicate(1, controller_->horizon());
+  input_.reference_input = spec_.u_nominal.replicate(1, controller_->horizon());
+  command_ = controller_->safe_command();
+  estimate_ = Eigen::VectorXd::Zero(m);
+}
+
+const ControllerOutput& ControlLoop::Compute() {
+  const ControllerOutput& o = controller_->Compute(input_);
+  command_ = o.u;
+  status_ = static_cast<int>(o.status);
+  index_ = o.controller_index;
+  time_us_ = o.compute_time_us;
+  if (o.disturbance_estimate.size() == estimate_.size()) estimate_ = o.disturbance_estimate;
+  return o;
+}
+
+void ControlLoop::AddColumns(RunLog* log) {
+  first_column_ = log->AddColumns({"status", "index", "us"}, name_ + "_");
+  log->AddColumns(input_names_, name_ + "_est_");
+}
+
+void ControlLoop::Log(double* row, bool ran) const {
+  double* c = row + first_column_;
+  c[0] = static_cast<double>(status_);
+  c[1] = static_cast<double>(index_);
+  c[2] = ran ? time_us_ : 0.0;
+  for (Eigen::Index i = 0; i < estimate_.size(); ++i) c[3 + i] = estimate_(i);
+}
+
+StructureRegistry& StructureRegistry::Instance() {
+  static StructureRegistry registry;
+  return registry;
+}
+
+StructureRegistry::StructureRegistry() {
+  structures::RegisterSingle(*this);
+  structures::RegisterCascade(*this);
+}
+
+void StructureRegistry::Register(const std::string& name, const std::string& description,
+                                 StructureFactory factory) {
+  const auto it = std::find_if(entries_.begin(), entries_.end(),
+                               [&](const auto& e) { return e.first == name; });
+  if (it != entries_.end()) {
+    it->second = Entry{description, std::move(factory)};
+  } else {
+    entries_.emplace_back(name, Entry{description, std::move(factory)});
+  }
+}
+
+std::unique_ptr<LoopStructure> StructureRegistry::Create(const std::string& name,
+                                                         const StructureContext& context) const {
+  const auto it = std::find_if(entries_.begin(), entries_.end(),
+                               [&](const auto& e) { return e.first == name; });
+  if (it == entries_.end()) {
+    std::string known;
+    for (const auto& [n, e] : List()) known += (known.empty() ? "" : ", ") + n;
+    const std::string msg = "unknown structure '" + name + "' (known: " + known + ")";
+    if (context.control.Has("structure")) context.control.Child("structure").Fail(msg);
+    context.control.Fail(msg);
+  }
+  return it->second.factory(context);
+}
+
+std::vector<std::pair<std::string, std::string>> StructureRegistry::List() const {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& [name, e] : entries_) out.emplace_back(name, e.description);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace epc

@@ -1,0 +1,214 @@
+// The `quadrotor` plant (App. A.1): the Odeint quadrotor with the effects its controllers' models
+// lack (motor lag, rotor and quadratic drag, input delay, disturbances, parameter changes).
+//
+// plant: {type: quadrotor, vehicle: thesis_790g | crazyflie, motor_time_constant_s: 0.03,
+//         rotor_drag: [0.2, 0.2, 0.05], quadratic_drag: 0.015, input_delay_s: 0,
+//         integrator_step_s: 0.001}
+// disturbances: [{type: region_torque, min, max, torque_fraction | torque_nm},
+//                {type: fans, layout: ch4_line | ch5_circle}, {type: turbulence, ...},
+//                {type: uniform_wind, velocity_mps}, {type: parameter_change, time_s, ...}]
+// metrics: {torque_limit_nm: [x, y, z]}   # default: the vehicle's torque limits
+#include <algorithm>
+#include <cmath>
+
+#include "epc/runner/metrics.hpp"
+#include "epc/sim/disturbances.hpp"
+#include "epc/sim/quadrotor_plant.hpp"
+#include "epc/traj/flat_outputs.hpp"
+#include "model_setup.hpp"
+#include "plants.hpp"
+
+namespace epc::plants {
+namespace {
+
+Eigen::Vector3d Vec3(const ConfigNode& n, const std::string& key, const Eigen::Vector3d& fallback) {
+  return n.Has(key) ? Eigen::Vector3d(n.GetVector(key, 3)) : fallback;
+}
+
+QuadrotorParameters VehicleParameters(const ConfigNode& plant) {
+  const std::string vehicle = plant.Get<std::string>("vehicle", "thesis_790g");
+  if (vehicle == "thesis_790g") return QuadrotorParameters::Thesis790g();
+  if (vehicle == "crazyflie") return QuadrotorParameters::Crazyflie();
+  plant.Child("vehicle").Fail("expected thesis_790g or crazyflie, got '" + vehicle + "'");
+}
+
+std::unique_ptr<QuadrotorPlant> BuildPlant(const ConfigNode& plant, const ConfigNode* disturbances,
+                                           const QuadrotorParameters& params, std::uint64_t seed) {
+  QuadrotorPlantSettings s = params.mass < 0.1 ? QuadrotorPlantSettings::Crazyflie()
+                                               : QuadrotorPlantSettings::Thesis790g();
+  s.parameters = params;
+  s.motor_time_constant = plant.Get<double>("motor_time_constant_s", s.motor_time_constant);
+  s.rotor_drag = Vec3(plant, "rotor_drag", s.rotor_drag);
+  s.quadratic_drag = plant.Get<double>("quadratic_drag", s.quadratic_drag);
+  s.input_delay = plant.Get<double>("input_delay_s", s.input_delay);
+  s.integrator.max_step = plant.Get<double>("integrator_step_s", s.integrator.max_step);
+  s.seed = seed;
+  std::vector<std::unique_ptr<Disturbance>> extra;
+  for (std::size_t i = 0; disturbances != nullptr && i < disturbances->size(); ++i) {
+    const ConfigNode d = disturbances->Element(i);
+    const std::string type = d.Get<std::string>("type");
+    if (type == "region_torque") {
+      RegionTorque::Settings r;
+      r.region = Eigen::AlignedBox3d(d.GetVector("min", 3), d.GetVector("max", 3));
+      if (d.Has("torque_fraction")) {
+        const Eigen::Vector3d f = d.GetVector("torque_fraction", 3);
+        r.torque = f.cwiseProduct(params.torque_max);
+      } else {
+        r.torque = d.GetVector("torque_nm", 3);
+      }
+      extra.push_back(std::make_unique<RegionTorque>(r));
+    } else if (type == "fans") {
+      const std::string layout = d.Get<std::string>("layout");
+      if (layout == "ch4_line") {
+        extra.push_back(std::make_unique<FanWindField>(FanWindField::Chapter4LineLayout()));
+      } else if (layout == "ch5_circle") {
+        extra.push_back(std::make_unique<FanWindField>(FanWindField::Chapter5CircleLayout()));
+      } else {
+        d.Child("layout").Fail("expected ch4_line or ch5_circle, got '" + layout + "'");
+      }
+    } else if (type == "turbulence") {
+      Turbulence::Settings ts;
+      ts.sigma = Vec3(d, "sigma_mps", ts.sigma);
+      ts.intensity = d.Get<double>("intensity", ts.intensity);
+      ts.correlation_time = d.Get<double>("correlation_time_s", ts.correlation_time);
+      extra.push_back(std::make_unique<Turbulence>(ts));
+    } else if (type == "uniform_wind") {
+      extra.push_back(std::make_unique<UniformWind>(d.GetVector("velocity_mps", 3)));
+    } else if (type == "parameter_change") {
+      QuadrotorParameterChange c;
+      c.time = d.Get<double>("time_s");
+      c.mass_scale = d.Get<double>("mass_scale", 1.0);
+      c.inertia_scale = Vec3(d, "inertia_scale", Eigen::Vector3d::Ones());
+      c.motor_efficiency = d.Get<double>("motor_efficiency", 1.0);
+      s.parameter_changes.push_back(c);
+    } else {
+      d.Child("type").Fail(
+          "expected region_torque, fans, turbulence, uniform_wind or parameter_change, got '" +
+          type + "'");
+    }
+  }
+  auto p = std::make_unique<QuadrotorPlant>(s);
+  for (auto& d : extra) p->AddDisturbance(std::move(d));
+  return p;
+}
+
+/// Roll/pitch severity (Fig. 3.3), torque-limit violations, and the rise times of the primary
+/// loop's disturbance estimate after each entry into a torque region (Sect. 4.2.2).
+void QuadrotorMetrics(const RunLog& log, const std::string& primary, const Eigen::Vector3d& limit,
+                      std::map<std::string, double>* m) {
+  double roll = 0.0, pitch = 0.0;
+  for (double v : log.Column("roll")) roll = std::max(roll, std::abs(v));
+  for (double v : log.Column("pitch")) pitch = std::max(pitch, std::abs(v));
+  (*m)["max_abs_roll_rad"] = roll;
+  (*m)["max_abs_pitch_rad"] = pitch;
+  ViolationStats total;
+  const char* tn[3] = {"tau_x", "tau_y", "tau_z"};
+  for (int a = 0; a < 3; ++a) {
+    const ViolationStats v = Violations(log.Column(tn[a]), -limit(a), limit(a), 1e-9);
+    total.count += v.count;
+    total.max = std::max(total.max, v.max);
+  }
+  (*m)["input_violation_count"] = static_cast<double>(total.count);
+  (*m)["torque_limit_nm_x"] = limit(0);
+  (*m)["torque_limit_nm_y"] = limit(1);
+  (*m)["torque_limit_nm_z"] = limit(2);
+  (*m)["max_violation_torque_nm"] = total.max;
+
+  const std::string est = primary + "_est_tau_x";
+  if (!log.Has(est)) return;
+  const auto truth = log.Column("dist_tau_x"), estimate = log.Column(est), time = log.Column("t");
+  double level = 0.0;
+  for (double v : truth) level = std::max(level, std::abs(v));
+  bool estimated = false;
+  for (double v : estimate) estimated = estimated || v != 0.0;
+  if (level <= 0.0 || !estimated) return;
+  const std::vector<double> rise = RiseTimes(time, truth, estimate, level);
+  (*m)["disturbance_rises_measured"] = static_cast<double>(rise.size());
+  if (rise.empty()) return;
+  (*m)["disturbance_rise_time_s_first"] = rise.front();
+  (*m)["disturbance_rise_time_s_last"] = rise.back();
+  const std::size_t h = rise.size() / 2;
+  const auto mean = [](auto first, auto last) {
+    return ComputeMeanStd(std::vector<double>(first, last)).mean;
+  };
+  (*m)["disturbance_rise_time_s_first_half_mean"] =
+      mean(rise.begin(), rise.begin() + static_cast<long>(std::max<std::size_t>(h, 1)));
+  (*m)["disturbance_rise_time_s_second_half_mean"] =
+      mean(rise.begin() + static_cast<long>(h), rise.end());
+}
+
+PlantSetup MakeQuadrotor(const PlantContext& ctx) {
+  const QuadrotorParameters params = VehicleParameters(ctx.plant);
+  auto plant = BuildPlant(ctx.plant, ctx.disturbances, params, ctx.seed);
+  QuadrotorPlant* raw = plant.get();
+  PlantSetup s;
+  s.type = "quadrotor";
+  s.plant = std::move(plant);
+  s.state_names = {"px", "py", "pz", "vx", "vy", "vz", "roll", "pitch", "yaw", "wx", "wy", "wz"};
+  s.input_names = {"thrust", "tau_x", "tau_y", "tau_z"};
+  s.input_lower = Eigen::Vector4d(params.thrust_min, -params.torque_max(0), -params.torque_max(1),
+                                  -params.torque_max(2));
+  s.input_upper = Eigen::Vector4d(params.thrust_max, params.torque_max(0), params.torque_max(1),
+                                  params.torque_max(2));
+  s.x_nominal = Quadrotor::State::Zero();
+  s.u_nominal = Quadrotor::Input(params.HoverThrust(), 0, 0, 0);
+  s.default_structure = "cascade";
+  SetModelParts(Quadrotor(params), &s);
+  s.reference = [params](const FlatState& f, Eigen::Ref<Eigen::VectorXd> x,
+                         Eigen::Ref<Eigen::VectorXd> u) {
+    const QuadrotorReference r = FlatToQuadrotor(f, params);
+    x = r.state;
+    u = r.input;
+  };
+  s.initial_state = [](const FlatState& f) {
+    Eigen::VectorXd x0 = Quadrotor::State::Zero();
+    x0.head<3>() = f.position;
+    x0(8) = f.yaw;
+    return x0;
+  };
+  s.prepare = [params](Plant& p) {
+    static_cast<QuadrotorPlant&>(p).SetActuatorState(Quadrotor::Input(params.HoverThrust(), 0, 0, 0));
+  };
+  s.tracked = {0, 1, 2};
+  s.tracked_rates = {3, 4, 5};
+  s.disturbance_names = {"tau_x", "tau_y", "force_x", "force_y", "wind_x", "wind_y"};
+  s.disturbance_values = [raw](double* v) {
+    const DisturbanceEffect d = raw->CurrentDisturbance();
+    v[0] = d.torque(0);
+    v[1] = d.torque(1);
+    v[2] = d.force(0);
+    v[3] = d.force(1);
+    v[4] = d.wind_velocity(0);
+    v[5] = d.wind_velocity(1);
+  };
+  const MeasurementSettings mocap = MeasurementSettings::MotionCaptureQuadrotor();
+  s.measurements = {{"mocap", mocap},
+                    {"ch5_line_noise", MeasurementSettings::Chapter5LineNoise(mocap)},
+                    {"ch5_height_noise", MeasurementSettings::Chapter5HeightNoise(mocap)}};
+  s.process_noise_std.resize(12);
+  s.process_noise_std << Eigen::Vector3d::Constant(1e-4), Eigen::Vector3d::Constant(0.02),
+      Eigen::Vector3d::Constant(1e-3), Eigen::Vector3d::Constant(0.05);
+  const Eigen::Vector3d torque_limit = Vec3(ctx.metrics, "torque_limit_nm", params.torque_max);
+  if ((torque_limit.array() <= 0.0).any()) {
+    ctx.metrics.Child("torque_limit_nm").Fail("expected three positive limits");
+  }
+  s.extra_metrics = [torque_limit](const RunLog& log, const std::string& primary,
+                                   std::map<std::string, double>* m) {
+    QuadrotorMetrics(log, primary, torque_limit, m);
+  };
+  const char* tn[3] = {"tau_x", "tau_y", "tau_z"};
+  for (int a = 0; a < 3; ++a) s.plot_bounds[tn[a]] = {-torque_limit(a), torque_limit(a)};
+  s.parameters = params;
+  return s;
+}
+
+}  // namespace
+
+void RegisterQuadrotor(PlantRegistry& registry) {
+  registry.Register("quadrotor",
+                    "App. A.1 quadrotor (790 g or Crazyflie) with motor lag, drag, delay, wind, "
+                    "torque regions and parameter changes",
+                    MakeQuadrotor);
+}
+
+}  // namespace epc::plants

@@ -1,0 +1,143 @@
+// The `skid_steer` ground robot (App. A.2, Ch. 5.2.1): eq. (A.2) with low-level velocity loops.
+// Its unmodelled effects: wheel slip (traction factors below 1 on the plant, 1 in the model) and
+// velocity loops slower than the model's (`true_velocity_gain_scale` < 1: actuator lag).
+//
+// plant: {type: skid_steer,
+//         true_traction_linear: 0.9, true_traction_angular: 0.85, true_velocity_gain_scale: 0.8,
+//         max_speed_mps: 1.0, max_turn_rate_radps: 2.0,            # actuator box of the commands
+//         localization: {sparse_regions: [[x0, y0, x1, y1], ...], sigma: 0.03, growth: 0.1},
+// sensors: laser (pose with the zones' extra noise, plus odometry rates), laser_pose (pose only:
+//          the rate states are then unobservable), laser_uniform (laser without the zones)
+//         integrator_step_s: 0.001}
+// disturbances: [{type: input_offset, value: [v, omega]}]
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <numbers>
+
+#include "epc/sim/model_plant.hpp"
+#include "epc/traj/flat_outputs.hpp"
+#include "model_setup.hpp"
+#include "plants.hpp"
+
+namespace epc::plants {
+namespace {
+
+double Positive(const ConfigNode& c, const std::string& key, double fallback) {
+  const double v = c.Get<double>(key, fallback);
+  if (!(v > 0.0) || !std::isfinite(v)) c.Child(key).Fail("expected a positive finite number");
+  return v;
+}
+
+/// The feature-sparse parts of the map where laser registration degrades (Sect. 5.2.1, Fig. 5.3).
+MeasurementSettings Localization(const ConfigNode& plant) {
+  std::vector<Eigen::AlignedBox2d> sparse = {
+      Eigen::AlignedBox2d(Eigen::Vector2d(2.5, -1.0), Eigen::Vector2d(4.5, 5.0))};
+  double sigma = 0.03, growth = 0.1;
+  if (plant.Has("localization")) {
+    const ConfigNode l = plant.Child("localization");
+    if (l.Has("sparse_regions")) {
+      sparse.clear();
+      const ConfigNode r = l.Child("sparse_regions");
+      for (std::size_t i = 0; i < r.size(); ++i) {
+        const Eigen::VectorXd b = r.Element(i).AsVector(4);
+        if (!(b(2) > b(0) && b(3) > b(1))) {
+          r.Element(i).Fail("expected [x_min, y_min, x_max, y_max] with min < max");
+        }
+        sparse.emplace_back(Eigen::Vector2d(b(0), b(1)), Eigen::Vector2d(b(2), b(3)));
+      }
+    }
+    sigma = l.Get<double>("sigma", sigma);
+    growth = l.Get<double>("growth", growth);
+    if (!(sigma >= 0.0) || !(growth >= 0.0)) l.Fail("sigma and growth must be >= 0");
+  }
+  return MeasurementSettings::LaserLocalization(sparse, sigma, growth);
+}
+
+PlantSetup MakeSkidSteer(const PlantContext& ctx) {
+  const ConfigNode& c = ctx.plant;
+  const SkidSteerParameters nominal;
+  SkidSteerParameters truth = nominal;
+  truth.traction_linear = c.Get<double>("true_traction_linear", 0.9);
+  truth.traction_angular = c.Get<double>("true_traction_angular", 0.85);
+  const double gain_scale = Positive(c, "true_velocity_gain_scale", 0.8);
+  truth.K_f *= gain_scale;
+  truth.K_tau *= gain_scale;
+  truth.Validate();
+  const double v_max = Positive(c, "max_speed_mps", 1.0);
+  const double w_max = Positive(c, "max_turn_rate_radps", 2.0);
+  ModelPlantSettings ps;
+  ps.integrator.max_step = c.Get<double>("integrator_step_s", ps.integrator.max_step);
+  ps.input_lower = Eigen::Vector2d(-v_max, -w_max);
+  ps.input_upper = Eigen::Vector2d(v_max, w_max);
+  const Eigen::VectorXd offset = ModelPlantInputOffset(ctx.disturbances, 2);
+  ps.input_offset = offset;
+  const MeasurementSettings laser = Localization(c);
+
+  PlantSetup s;
+  s.type = "skid_steer";
+  s.plant = std::make_unique<SkidSteerPlant>(SkidSteer(truth), ps);
+  s.state_names = {"x", "x_dot", "y", "y_dot", "theta", "theta_dot", "w_left", "w_right"};
+  s.input_names = {"v_des", "omega_des"};
+  s.input_lower = ps.input_lower;
+  s.input_upper = ps.input_upper;
+  s.x_nominal = SkidSteer::State::Zero();
+  s.u_nominal = Eigen::Vector2d::Zero();  // standing still: also the safe command
+  SetModelParts(SkidSteer(nominal), &s);
+  // The heading of the flat map is an atan2 in (-pi, pi]; the robot's heading state is continuous.
+  // References are asked for at nearby times (a window, then the current step), so unwrapping
+  // each against the last one returned keeps the reference heading continuous too.
+  auto last_heading = std::make_shared<double>(std::numeric_limits<double>::quiet_NaN());
+  s.reference = [nominal, last_heading](const FlatState& f, Eigen::Ref<Eigen::VectorXd> x,
+                                        Eigen::Ref<Eigen::VectorXd> u) {
+    const SkidSteerReference r = FlatToSkidSteer(f, nominal);
+    x = r.state;
+    u = r.input;
+    double& last = *last_heading;
+    if (std::isfinite(last) && std::hypot(f.velocity.x(), f.velocity.y()) < 1e-3) {
+      // Nearly at rest the heading of the path is ill-defined (it follows the tiny
+      // acceleration): keep the last one.
+      x(SkidSteerIndex::kTheta) = last;
+    } else if (std::isfinite(last)) {
+      x(SkidSteerIndex::kTheta) =
+          last + std::remainder(x(SkidSteerIndex::kTheta) - last, 2.0 * std::numbers::pi);
+    }
+    last = x(SkidSteerIndex::kTheta);
+  };
+  s.initial_state = [nominal](const FlatState& f) {
+    return Eigen::VectorXd(FlatToSkidSteer(f, nominal).state);
+  };
+  s.tracked = {SkidSteerIndex::kX, SkidSteerIndex::kY};
+  s.tracked_rates = {SkidSteerIndex::kXDot, SkidSteerIndex::kYDot};
+  s.disturbance_names = {"v_des", "omega_des"};
+  s.disturbance_values = [offset](double* v) {
+    v[0] = offset(0);
+    v[1] = offset(1);
+  };
+  // Laser odometry also gives the rates (App. A.3.2: ICP odometry fused with localization).
+  // Without them the model's redundant rate states (x-dot, y-dot, theta-dot, eq. (A.2)) are
+  // unobservable: nothing measured depends on them, and their estimates drift away from the
+  // wheel speeds (measured here: x-dot estimate 0.5 m/s on a robot at rest after 10 s).
+  MeasurementSettings odometry = laser;
+  odometry.measured = {0, 2, 4, 1, 3, 5};
+  odometry.sigma.resize(6);
+  odometry.sigma << laser.sigma, 0.02, 0.02, 0.01;
+  for (NoiseZone& z : odometry.zones) z.channels = {0, 1, 2};  // localization degrades, not odometry
+  MeasurementSettings uniform = odometry;
+  uniform.zones.clear();
+  s.measurements = {{"laser", odometry}, {"laser_pose", laser}, {"laser_uniform", uniform}};
+  s.process_noise_std.resize(8);
+  s.process_noise_std << 1e-4, 1e-3, 1e-4, 1e-3, 1e-4, 1e-3, 1e-2, 1e-2;
+  return s;
+}
+
+}  // namespace
+
+void RegisterSkidSteer(PlantRegistry& registry) {
+  registry.Register("skid_steer",
+                    "App. A.2 skid-steer robot (8 states; v, omega commands) with wheel slip and "
+                    "slower velocity loops than its model",
+                    MakeSkidSteer);
+}
+
+}  // namespace epc::plants

@@ -1,0 +1,154 @@
+#include "epc/runner/scenario_trajectory.hpp"
+
+#include <cmath>
+#include <numbers>
+
+#include "epc/traj/shapes.hpp"
+#include "epc/traj/spline.hpp"
+
+namespace epc {
+namespace {
+
+/// Holds a fixed position (for hover tests).
+class HoverTrajectory final : public Trajectory {
+ public:
+  HoverTrajectory(const Eigen::Vector3d& p, double duration) : p_(p), duration_(duration) {}
+
+ private:
+  void DoEvaluate(double, FlatState* out) const override {
+    *out = FlatState{};
+    out->position = p_;
+  }
+  double DoDuration() const override { return duration_; }
+  Eigen::Vector3d p_;
+  double duration_;
+};
+
+Eigen::Vector3d Vec3(const ConfigNode& n, const std::string& key, const Eigen::Vector3d& fallback) {
+  return n.Has(key) ? Eigen::Vector3d(n.GetVector(key, 3)) : fallback;
+}
+
+Eigen::Vector3d AnyPerpendicular(const Eigen::Vector3d& n) {
+  const Eigen::Vector3d a =
+      std::abs(n.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+  return (a - a.dot(n) * n).normalized();
+}
+
+}  // namespace
+
+ScenarioTrajectory BuildScenarioTrajectory(const ConfigNode& t, std::uint64_t seed) {
+  ScenarioTrajectory b;
+  const std::string type = t.Get<std::string>("type");
+  const auto ellipse_like = [&](EllipticalTrajectory::Settings s) {
+    s.center = Vec3(t, "center", s.center);
+    s.axis1 = Vec3(t, "axis1", s.axis1);
+    s.axis2 = Vec3(t, "axis2", s.axis2);
+    s.max_speed = t.Get<double>("speed_mps", s.max_speed);
+    s.laps = t.Get<double>("laps", s.laps);
+    s.ramp_time = t.Get<double>("ramp_time_s", s.ramp_time);
+    b.trajectory = std::make_shared<EllipticalTrajectory>(s);
+    b.lap_mode = ScenarioTrajectory::LapMode::kAngle;
+    b.center = s.center;
+    b.normal = s.axis1.cross(s.axis2).normalized();
+  };
+  if (type == "ellipse") {
+    ellipse_like(EllipticalTrajectory::Ellipse());
+  } else if (type == "horizontal_circle") {
+    ellipse_like(EllipticalTrajectory::HorizontalCircle());
+  } else if (type == "vertical_circle") {
+    ellipse_like(EllipticalTrajectory::VerticalCircle());
+  } else if (type == "line") {
+    LineBackAndForth::Settings s;
+    s.start = Vec3(t, "start", s.start);
+    s.end = Vec3(t, "end", s.end);
+    if (t.Has("leg_speeds_mps")) {
+      const Eigen::VectorXd v = t.GetVector("leg_speeds_mps");
+      s.leg_speeds.assign(v.data(), v.data() + v.size());
+    }
+    s.dwell = t.Get<double>("dwell_s", s.dwell);
+    b.trajectory = std::make_shared<LineBackAndForth>(s);
+    b.lap_mode = ScenarioTrajectory::LapMode::kLegs;
+    b.line_direction = (s.end - s.start).normalized();
+  } else if (type == "steps") {
+    StepSequence::Settings s;
+    s.ground = Vec3(t, "ground", s.ground);
+    s.step_height = t.Get<double>("step_height_m", s.step_height);
+    s.hold_time = t.Get<double>("hold_time_s", s.hold_time);
+    s.cycles = t.Get<int>("cycles", s.cycles);
+    s.transition_time = t.Get<double>("transition_time_s", s.transition_time);
+    b.trajectory = std::make_shared<StepSequence>(s);
+    b.lap_period = 2.0 * s.hold_time + 2.0 * s.transition_time;
+  } else if (type == "random") {
+    RandomTrajectorySettings s;
+    s.duration = t.Get<double>("duration_s", s.duration);
+    s.max_speed = t.Get<double>("max_speed_mps", s.max_speed);
+    s.max_acceleration = t.Get<double>("max_acceleration_mps2", s.max_acceleration);
+    if (t.Has("box_min")) s.box.min() = t.GetVector("box_min", 3);
+    if (t.Has("box_max")) s.box.max() = t.GetVector("box_max", 3);
+    s.seed = seed;
+    b.trajectory = std::make_shared<MinimumSnapSpline>(MakeRandomSmoothTrajectory(s));
+    b.lap_period = t.Get<double>("lap_period_s", 100.0);
+  } else if (type == "waypoints") {
+    // A minimum-snap spline through the points, at rest at both ends, timed to the bounds.
+    const ConfigNode pts = t.Child("points");
+    if (!pts.IsSequence() || pts.size() < 2) pts.Fail("expected a list of at least two [x, y, z]");
+    Eigen::Matrix3Xd w(3, static_cast<Eigen::Index>(pts.size()));
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      w.col(static_cast<Eigen::Index>(i)) = pts.Element(i).AsVector(3);
+    }
+    MinimumSnapSpline::BoundSettings bounds;
+    bounds.max_speed = t.Get<double>("max_speed_mps");
+    bounds.max_acceleration = t.Get<double>("max_acceleration_mps2");
+    if (!(bounds.max_speed > 0.0) || !(bounds.max_acceleration > 0.0)) {
+      t.Fail("max_speed_mps and max_acceleration_mps2 must be positive");
+    }
+    b.trajectory = std::make_shared<MinimumSnapSpline>(
+        MinimumSnapSpline::FitWithBounds(w, Eigen::VectorXd(), bounds));
+    b.lap_period = t.Get<double>("lap_period_s", b.trajectory->duration() + 1.0);
+  } else if (type == "hover") {
+    b.trajectory = std::make_shared<HoverTrajectory>(Vec3(t, "position", Eigen::Vector3d(0, 0, 1)),
+                                                     t.Get<double>("duration_s", 10.0));
+    b.lap_period = t.Get<double>("lap_period_s", 10.0);
+  } else {
+    t.Child("type").Fail(
+        "expected ellipse, horizontal_circle, vertical_circle, line, steps, random, waypoints or "
+        "hover, got "
+        "'" +
+        type + "'");
+  }
+  return b;
+}
+
+int LapCounter::Update(double t, const FlatState& ref) {
+  switch (b_.lap_mode) {
+    case ScenarioTrajectory::LapMode::kAngle: {
+      const Eigen::Vector3d d = ref.position - b_.center;
+      const Eigen::Vector3d e1 = AnyPerpendicular(b_.normal);
+      const Eigen::Vector3d e2 = b_.normal.cross(e1);
+      const double a = std::atan2(d.dot(e2), d.dot(e1));
+      if (started_) {
+        double da = a - last_angle_;
+        while (da > std::numbers::pi) da -= 2 * std::numbers::pi;
+        while (da < -std::numbers::pi) da += 2 * std::numbers::pi;
+        total_ += da;
+      }
+      started_ = true;
+      last_angle_ = a;
+      return static_cast<int>(std::floor(std::abs(total_) / (2 * std::numbers::pi) + 1e-9));
+    }
+    case ScenarioTrajectory::LapMode::kLegs: {
+      const double v = ref.velocity.dot(b_.line_direction);
+      const int sign = v > 1e-3 ? 1 : (v < -1e-3 ? -1 : 0);
+      if (sign != 0 && sign != last_sign_) {
+        if (last_sign_ != 0) ++legs_;
+        last_sign_ = sign;
+      }
+      return legs_;
+    }
+    case ScenarioTrajectory::LapMode::kPeriod:
+      return static_cast<int>(std::floor(t / b_.lap_period + 1e-9));
+  }
+  return 0;
+}
+
+}  // namespace epc

@@ -1,0 +1,130 @@
+// `structure: cascade`: the quadrotor's outer translational loop and inner attitude loop ([81]).
+#include <cmath>
+
+#include "../plants/model_setup.hpp"
+#include "epc/sim/cascade.hpp"
+#include "structures.hpp"
+
+namespace epc::structures {
+namespace {
+
+const QuadrotorParameters& Parameters(const StructureContext& c) {
+  const auto* p = std::any_cast<QuadrotorParameters>(&c.plant.parameters);
+  if (p == nullptr) {
+    const std::string msg = "the cascade structure needs the quadrotor plant, got '" +
+                            c.plant.type + "' (use structure: single)";
+    if (c.control.Has("structure")) c.control.Child("structure").Fail(msg);
+    c.control.Fail(msg);
+  }
+  return *p;
+}
+
+class Cascade final : public LoopStructure {
+ public:
+  explicit Cascade(const StructureContext& c)
+      : params_(Parameters(c)),
+        trajectory_(c.trajectory),
+        outer_("outer", c.control.Child("outer"), OuterSpec(params_), {"fx", "fy", "fz"}),
+        inner_("inner", c.control.Child("inner"), InnerSpec(params_), {"tau_x", "tau_y", "tau_z"}),
+        max_tilt_(c.control.Get<double>("max_tilt_rad", 0.8)) {
+    const double ratio = inner_.rate_hz() / outer_.rate_hz();
+    ratio_ = static_cast<int>(std::lround(ratio));
+    if (ratio_ < 1 || std::abs(ratio_ * outer_.rate_hz() - inner_.rate_hz()) > 1e-9) {
+      c.control.Child("inner").Child("rate_hz").Fail(
+          "the inner rate must be a whole multiple of the outer rate");
+    }
+    if (!(max_tilt_ > 0.0 && max_tilt_ <= 1.5707963267948966)) {
+      c.control.Child("max_tilt_rad").Fail("expected a tilt in (0, pi/2]");
+    }
+    for (ControlLoop* l : loops()) {
+      if (l->relinearize()) {
+        c.control.Child(l->name()).Child("relinearize").Fail(
+            "the cascade's sub-models are linear about hover; relinearize needs structure: "
+            "single");
+      }
+    }
+    setpoint_ = AttitudeSetpoint{params_.HoverThrust(), Eigen::Vector3d::Zero()};
+    att_ref_.setZero();
+  }
+
+  std::vector<ControlLoop*> loops() override { return {&outer_, &inner_}; }
+
+  void AddColumns(RunLog* log) override {
+    outer_.AddColumns(log);
+    inner_.AddColumns(log);
+    setpoint_column_ = log->AddColumns({"roll_setpoint", "pitch_setpoint"});
+  }
+
+  void Step(long k, double t, const Eigen::VectorXd& xc, const Eigen::MatrixXd* P,
+            Eigen::VectorXd* u, double* row) override {
+    const Quadrotor::State x = xc;
+    const bool outer_due = k % ratio_ == 0;
+    if (outer_due) {
+      ControllerInput& in = outer_.input();
+      in.x = ProjectToTranslation(x);
+      if (P != nullptr) in.covariance = P->topLeftCorner(6, 6);
+      in.time = t;
+      const double h = outer_.step();
+      for (Eigen::Index j = 0; j < in.reference.cols(); ++j) {
+        const FlatState fr = trajectory_.Evaluate(t + static_cast<double>(j + 1) * h);
+        in.reference.col(j) << fr.position, fr.velocity;
+        // The flatness force f = m (a + g e3) (Sect. 6.1.1's nominal input u_r).
+        in.reference_input.col(j) =
+            params_.mass * (fr.acceleration + Eigen::Vector3d(0.0, 0.0, params_.gravity));
+      }
+      const Eigen::Vector3d force = outer_.Compute().u;
+      setpoint_ = ForceToAttitude(force, trajectory_.Evaluate(t).yaw, params_, max_tilt_);
+    }
+    ControllerInput& in = inner_.input();
+    in.x = ProjectToAttitude(x);
+    if (P != nullptr) in.covariance = P->bottomRightCorner(6, 6);
+    in.time = t;
+    att_ref_.head<3>() = setpoint_.attitude;
+    in.reference.colwise() = att_ref_;
+    const ControllerOutput& o = inner_.Compute();
+    (*u)(0) = setpoint_.thrust;
+    u->tail<3>() = o.u;
+    outer_.Log(row, outer_due);
+    inner_.Log(row, true);
+    row[setpoint_column_] = setpoint_.attitude(0);
+    row[setpoint_column_ + 1] = setpoint_.attitude(1);
+  }
+
+ private:
+  static std::function<ControlLoopSpec(double)> OuterSpec(const QuadrotorParameters& p) {
+    return [p](double dt) {
+      const QuadrotorTranslation model(p);
+      const Eigen::Vector3d hi(0.5 * p.thrust_max, 0.5 * p.thrust_max, p.thrust_max);
+      const Eigen::Vector3d lo(-0.5 * p.thrust_max, -0.5 * p.thrust_max, p.thrust_min);
+      return plants::ModelLoopSpec(model, QuadrotorTranslation::State::Zero(), model.HoverInput(),
+                                   dt, lo, hi);
+    };
+  }
+  static std::function<ControlLoopSpec(double)> InnerSpec(const QuadrotorParameters& p) {
+    return [p](double dt) {
+      return plants::ModelLoopSpec(QuadrotorAttitude(p), QuadrotorAttitude::State::Zero(),
+                                   QuadrotorAttitude::Input::Zero(), dt, -p.torque_max,
+                                   p.torque_max);
+    };
+  }
+
+  QuadrotorParameters params_;
+  const Trajectory& trajectory_;
+  ControlLoop outer_, inner_;
+  double max_tilt_;
+  int ratio_ = 1;
+  AttitudeSetpoint setpoint_;
+  Eigen::Matrix<double, 6, 1> att_ref_;
+  int setpoint_column_ = -1;
+};
+
+}  // namespace
+
+void RegisterCascade(StructureRegistry& registry) {
+  registry.Register("cascade",
+                    "quadrotor: outer translational loop (control.outer) -> thrust and attitude "
+                    "setpoint -> inner attitude loop (control.inner)",
+                    [](const StructureContext& c) { return std::make_unique<Cascade>(c); });
+}
+
+}  // namespace epc::structures

@@ -1,0 +1,83 @@
+// Every documented `epc run` flag works on every shipped runnable scenario (through the binary, as
+// a user types it): --out, --seed, --set, --variant, --quiet, and --db-out / --db-in where a loop
+// keeps a database (elsewhere both are refused with a message).
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "epc/runner/scenario_runner.hpp"
+
+namespace epc {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Result {
+  int exit_code = -1;
+  std::string output;
+};
+
+Result Epc(const std::string& args) {
+  const fs::path out = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli_output.txt";
+  fs::create_directories(out.parent_path());
+  const std::string cmd = std::string("cd '") + EPC_SOURCE_DIR + "' && '" + EPC_BINARY_DIR +
+                          "/bin/epc' " + args + " > '" + out.string() + "' 2>&1";
+  Result r;
+  const int status = std::system(cmd.c_str());
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream in(out);
+  r.output.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  return r;
+}
+
+nlohmann::json Summary(const fs::path& dir) {
+  std::ifstream in(dir / "summary.json");
+  return nlohmann::json::parse(in);
+}
+
+TEST(CliFlags, EveryDocumentedFlagWorksOnEveryShippedScenario) {
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(fs::path(EPC_SOURCE_DIR) / "scenarios")) {
+    if (e.path().extension() == ".yaml") files.push_back(e.path());
+  }
+  std::sort(files.begin(), files.end());
+  int runnable = 0;
+  for (const fs::path& f : files) {
+    const ScenarioInfo info = ReadScenarioInfo(f.string());
+    if (!info.waiting_for.empty()) continue;
+    ++runnable;
+    SCOPED_TRACE(info.name);
+    const fs::path dir = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli" / info.name;
+    fs::remove_all(dir);
+    const std::string common = " --quiet --set duration_s=0.3";
+    Result r = Epc("run " + info.name + " --out '" + dir.string() + "' --seed 3" + common);
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    EXPECT_EQ(Summary(dir).at("seed"), 3);
+    if (!info.variants.empty()) {
+      const fs::path vdir = dir / "variant";
+      r = Epc("run " + info.name + " --variant " + info.variants.back() + " --out '" +
+              vdir.string() + "'" + common);
+      ASSERT_EQ(r.exit_code, 0) << r.output;
+      EXPECT_EQ(Summary(vdir).at("variant"), info.variants.back());
+    }
+    const fs::path db = dir / "db.json";
+    r = Epc("run " + info.name + " --out '" + dir.string() + "' --db-out '" + db.string() + "'" +
+            common);
+    if (r.exit_code == 0) {
+      ASSERT_TRUE(fs::exists(db)) << "--db-out must write the database";
+      r = Epc("run " + info.name + " --out '" + dir.string() + "' --db-in '" + db.string() + "'" +
+              common);
+      EXPECT_EQ(r.exit_code, 0) << r.output;
+    } else {
+      EXPECT_NE(r.output.find("needs an epc or npe controller"), std::string::npos) << r.output;
+      EXPECT_FALSE(fs::exists(db));
+    }
+  }
+  EXPECT_GE(runnable, 8);
+}
+
+}  // namespace
+}  // namespace epc
