@@ -15,6 +15,10 @@ void RegisterRunCommands(CLI::App& app);
 /// `epc reproduce [--quick] [--chapter N] [--out DIR]`.
 void RegisterReproduceCommand(CLI::App& app);
 
+/// Thrown after an aborted run has written its outputs: `epc` exits with kExitAborted.
+struct RunAborted {};
+inline constexpr int kExitAborted = 3;
+
 /// Path of a scenario given by file or by name in the scenario directory.
 /// @throws std::runtime_error if neither exists.
 std::string ResolveScenario(const std::string& name_or_path);

@@ -1,6 +1,7 @@
 // The `epc` command-line tool: experiments, demos and data export.
 #include <cstdio>
 #include <exception>
+#include <new>
 
 #include "commands.hpp"
 
@@ -14,6 +15,12 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const epc::app::RunAborted&) {
+    return epc::app::kExitAborted;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "epc: error: out of memory (a horizon, table size or run too large for "
+                         "this machine?)\n");
+    return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "epc: error: %s\n", e.what());
     return 1;

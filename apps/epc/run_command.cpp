@@ -21,9 +21,9 @@ std::string ScenarioDirectory() {
 }
 
 std::string ResolveScenario(const std::string& name_or_path) {
-  if (fs::exists(name_or_path)) return name_or_path;
+  if (fs::is_regular_file(name_or_path)) return name_or_path;
   const fs::path candidate = fs::path(ScenarioDirectory()) / (name_or_path + ".yaml");
-  if (fs::exists(candidate)) return candidate.string();
+  if (fs::is_regular_file(candidate)) return candidate.string();
   throw std::runtime_error("no scenario '" + name_or_path + "' (not a file, and not in " +
                            ScenarioDirectory() + "; `epc list` shows the shipped ones)");
 }
@@ -37,7 +37,18 @@ std::vector<ScenarioInfo> ListScenarios() {
     if (e.path().extension() == ".yaml") files.push_back(e.path());
   }
   std::sort(files.begin(), files.end());
-  for (const auto& f : files) out.push_back(ReadScenarioInfo(f.string()));
+  // One unreadable file is reported and skipped; the others are still listed.
+  for (const auto& f : files) {
+    try {
+      out.push_back(ReadScenarioInfo(f.string()));
+    } catch (const std::exception& e) {
+      ScenarioInfo bad;
+      bad.name = f.stem().string();
+      bad.path = f.string();
+      bad.error = e.what();
+      out.push_back(bad);
+    }
+  }
   return out;
 }
 
@@ -67,17 +78,21 @@ void PrintReport(const RunReport& r) {
 void RegisterRunCommands(CLI::App& app) {
   auto opts = std::make_shared<RunOptions>();
   auto scenario = std::make_shared<std::string>();
-  auto seed = std::make_shared<long>(-1);
+  auto seed = std::make_shared<std::string>();
   auto quiet = std::make_shared<bool>(false);
   CLI::App* run =
       app.add_subcommand("run", "Run a scenario and write summary.json, log.csv, plots");
   run->add_option("scenario", *scenario, "scenario file or name (see `epc list`)")->required();
   run->add_option("--out", opts->out_dir, "output directory (default out/<scenario>)");
-  run->add_option("--seed", *seed, "random seed (default: the scenario's)")
-      ->check(CLI::NonNegativeNumber);
+  run->add_option("--seed", *seed, "random seed, 0 .. 2^63-1 (default: the scenario's)");
   run->add_option("--variant", opts->variant,
                   "run one of the scenario's variants (`epc list` shows them)");
-  run->add_option("--set", opts->overrides, "override a scenario key: key=value (repeatable)");
+  // One value per --set, so `--set a=1 SCENARIO` keeps SCENARIO as the positional argument.
+  run->add_option("--set", opts->overrides, "override a scenario key: key=value (repeatable)")
+      ->expected(1)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  run->add_flag("--allow-large", opts->allow_large,
+                "run even past the memory and integration-step limits");
   run->add_option("--db-in", opts->db_in, "load the database of the fastest EPC/NPE loop");
   run->add_option("--db-out", opts->db_out, "save the database of the fastest EPC/NPE loop");
   run->add_flag("--quiet", *quiet, "no progress bar");
@@ -88,18 +103,43 @@ void RegisterRunCommands(CLI::App& app) {
       o.out_dir = "out/" + fs::path(path).stem().string();
       if (!o.variant.empty()) o.out_dir += "/" + o.variant;
     }
-    if (*seed >= 0) {
+    if (!seed->empty()) {
+      // Strictly a whole number in range: no sign, no fraction, no silent clamping.
+      std::size_t used = 0;
+      unsigned long long v = 0;
+      try {
+        if ((*seed)[0] == '-' || (*seed)[0] == '+') throw std::invalid_argument("sign");
+        v = std::stoull(*seed, &used, 10);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != seed->size() || v > 9223372036854775807ULL) {
+        throw CLI::ValidationError("--seed", "expected a whole number in [0, 2^63-1], got '" +
+                                                 *seed + "'");
+      }
       o.has_seed = true;
-      o.seed = static_cast<unsigned long>(*seed);
+      o.seed = static_cast<unsigned long>(v);
     }
     o.progress = !*quiet;
-    PrintReport(RunScenario(path, o));
+    const RunReport r = RunScenario(path, o);
+    PrintReport(r);
+    if (!r.abort_reason.empty()) {
+      std::fprintf(stderr, "epc: run aborted at %s (outputs written to %s)\n",
+                   r.abort_reason.c_str(), r.out_dir.c_str());
+      throw RunAborted();
+    }
   });
   opts->out_dir.clear();
 
   CLI::App* list = app.add_subcommand("list", "List the shipped scenarios");
   list->callback([] {
+    bool bad = false;
     for (const ScenarioInfo& s : ListScenarios()) {
+      if (!s.error.empty()) {
+        std::fprintf(stderr, "%-28s [unreadable] %s\n", s.name.c_str(), s.error.c_str());
+        bad = true;
+        continue;
+      }
       std::string variants;
       for (const std::string& v : s.variants) variants += (variants.empty() ? "" : ", ") + v;
       std::printf(
@@ -108,6 +148,7 @@ void RegisterRunCommands(CLI::App& app) {
           s.description.c_str(),
           variants.empty() ? "" : ("\n" + std::string(29, ' ') + "variants: " + variants).c_str());
     }
+    if (bad) throw std::runtime_error("some scenario files cannot be read (listed above)");
   });
 }
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <sstream>
 
 #include "epc/controllers/baselines/l1_adaptive.hpp"
 #include "epc/controllers/baselines/linear_mpc.hpp"
@@ -171,7 +172,10 @@ MpcProblem ParseMpcProblem(const ConfigNode& s, const ControlLoopSpec& spec) {
   const int n = static_cast<int>(spec.x_nominal.size());
   const int m = static_cast<int>(spec.u_nominal.size());
   const int horizon = s.Get<int>("horizon", 15);
-  if (horizon < 1) s.Child("horizon").Fail("expected a horizon >= 1");
+  if (horizon < 1 || horizon > kMaxHorizon) {
+    s.Child("horizon").Fail("expected a horizon in [1, " + std::to_string(kMaxHorizon) + "], got " +
+                            std::to_string(horizon));
+  }
   const Eigen::MatrixXd Q = s.Child("Q").AsMatrix(n, n);
   const Eigen::MatrixXd R = s.Child("R").AsMatrix(m, m);
   const Eigen::MatrixXd Qf = s.Has("Qf") ? s.Child("Qf").AsMatrix(n, n) : Q;
@@ -183,6 +187,16 @@ MpcProblem ParseMpcProblem(const ConfigNode& s, const ControlLoopSpec& spec) {
     const ConfigNode b = s.Child("input_bounds");
     lo = b.GetVector("lower", m);
     hi = b.GetVector("upper", m);
+    // Bounds wider than the actuators would let the MPC plan with commands the plant clips.
+    for (int i = 0; i < m; ++i) {
+      if (lo(i) < spec.input_lower(i) - 1e-12 || hi(i) > spec.input_upper(i) + 1e-12) {
+        std::ostringstream msg;
+        msg << "input " << i << " bounds [" << lo(i) << ", " << hi(i)
+            << "] are wider than the actuators' [" << spec.input_lower(i) << ", "
+            << spec.input_upper(i) << "]";
+        b.Fail(msg.str());
+      }
+    }
   }
   p.SetInputBounds(lo, hi);
   if (s.Has("state_bounds")) {

@@ -3,7 +3,12 @@
 // knows which plant or structure it runs.
 #include "epc/runner/scenario_runner.hpp"
 
+#include <unistd.h>
+
+#include <cerrno>
 #include <chrono>
+#include <cstdio>
+#include <cstring>
 #include <cmath>
 #include <filesystem>
 #include <memory>
@@ -83,6 +88,34 @@ std::unique_ptr<StateEstimator> BuildEstimator(const ConfigNode& root, const Pla
   return plant.make_estimator(spec);
 }
 
+/// Intervals [begin, end) without measurements (`estimator.dropouts`): the filter only predicts.
+std::vector<std::pair<double, double>> SensorDropouts(const ConfigNode& root) {
+  std::vector<std::pair<double, double>> out;
+  if (!root.Has("estimator") || !root.Child("estimator").Has("dropouts")) return out;
+  const ConfigNode d = root.Child("estimator").Child("dropouts");
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    const ConfigNode e = d.Element(i);
+    const double b = e.Get<double>("begin_s"), end = e.Get<double>("end_s");
+    if (!(b >= 0.0) || !(end > b) || !std::isfinite(end)) e.Fail("expected 0 <= begin_s < end_s");
+    out.emplace_back(b, end);
+  }
+  return out;
+}
+
+/// Creates `dir` and checks it takes files, so a bad --out fails before the run, not after it.
+void RequireWritableDirectory(const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (!std::filesystem::is_directory(dir)) {
+    throw std::runtime_error("output directory '" + dir + "' cannot be created" +
+                             (ec ? ": " + ec.message() : std::string(" (a file has that name)")));
+  }
+  if (::access(dir.c_str(), W_OK) != 0) {
+    throw std::runtime_error("output directory '" + dir + "' is not writable: " +
+                             std::strerror(errno));
+  }
+}
+
 /// Fixed log columns: time, lap, true state, reference, plant input, disturbance truth, and the
 /// estimate the controllers saw (with an estimator).
 struct Columns {
@@ -99,6 +132,12 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
       PlantRegistry::Instance().Create(PlantContext{root.Child("plant"), dist.get(), metrics_cfg, seed});
   const ScenarioTrajectory traj = BuildScenarioTrajectory(root.Child("trajectory"), seed);
   const double duration = root.Get<double>("duration_s", traj.trajectory->duration());
+  if (!(duration > 0.0) || !(duration <= kMaxDurationS)) {
+    const std::string msg = "expected a duration in (0, " + std::to_string(kMaxDurationS) +
+                            "] s, got " + std::to_string(duration);
+    if (root.Has("duration_s")) root.Child("duration_s").Fail(msg);
+    root.Child("trajectory").Fail("the trajectory's duration: " + msg);
+  }
 
   const ConfigNode control = root.Child("control");
   const std::string structure_name =
@@ -130,6 +169,7 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     }
   }
   std::unique_ptr<StateEstimator> estimator = BuildEstimator(root, plant, seed);
+  const std::vector<std::pair<double, double>> dropouts = SensorDropouts(root);
 
   RunLog log;
   Columns col;
@@ -148,10 +188,24 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
   const double abort_error = metrics_cfg.Get<double>("abort_error_m", 5.0);
   if (!(abort_error > 0.0)) metrics_cfg.Child("abort_error_m").Fail("expected a positive error");
   root.CheckAllKeysUsed();
+  RequireWritableDirectory(options.out_dir);
 
   const int n = plant.state_size(), m = plant.input_size();
   const double dt = primary.period();
-  const long steps = std::lround(duration * primary.rate_hz());
+  // Resources, estimated before anything runs: the log, the per-step timing series, the plant's
+  // integration substeps.
+  const double steps_d = std::round(duration * primary.rate_hz());
+  const double bytes = steps_d * 8.0 * static_cast<double>(log.cols() + loops.size() + 2);
+  const double substeps = steps_d * std::ceil(dt / plant.integrator_step_s - 1e-9);
+  if (!options.allow_large && (bytes > kMaxRunBytes || substeps > kMaxPlantSubsteps)) {
+    char msg[256];
+    std::snprintf(msg, sizeof msg,
+                  "the run needs %.3g steps, about %.3g GB of memory and %.3g plant substeps "
+                  "(limits %.3g GB, %.3g substeps); shorten it or pass --allow-large",
+                  steps_d, bytes / 1e9, substeps, kMaxRunBytes / 1e9, kMaxPlantSubsteps);
+    throw ConfigError(root.Where() + ": " + msg);
+  }
+  const long steps = static_cast<long>(steps_d);
   const FlatState f0 = traj.trajectory->Evaluate(0.0);
   const Eigen::VectorXd x0 = plant.initial_state(f0);
   plant.plant->Reset(x0, 0.0);
@@ -165,12 +219,15 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
   LapCounter laps(traj);
   runner::ProgressBar progress(options.progress);
   bool aborted = false;
+  std::string abort_reason;
   double estimation_sq = 0.0;
   for (long k = 0; k < steps; ++k) {
     const double t = static_cast<double>(k) * dt;
     const Eigen::VectorXd& x = plant.plant->state();  // the truth: logged and scored
     if (estimator) {
-      estimator->Correct(x, t);
+      bool measured = true;
+      for (const auto& [b, e] : dropouts) measured = measured && !(t >= b && t < e);
+      if (measured) estimator->Correct(x, t);
       for (int i : plant.tracked) {
         const double d = estimator->mean()(i) - x(i);
         estimation_sq += d * d;
@@ -200,6 +257,14 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     for (int i : plant.tracked) err += std::pow(plant.plant->state()(i) - x_ref(i), 2);
     if (ps != PlantStatus::kOk || std::sqrt(err) > abort_error) {
       aborted = true;
+      char why[160];
+      if (ps != PlantStatus::kOk) {
+        std::snprintf(why, sizeof why, "t = %.3f s: the plant reports '%s'", t + dt, ToString(ps));
+      } else {
+        std::snprintf(why, sizeof why, "t = %.3f s: tracking error %.3g %s exceeds abort_error_m %.3g",
+                      t + dt, std::sqrt(err), plant.tracked_unit.c_str(), abort_error);
+      }
+      abort_reason = why;
       break;
     }
   }
@@ -219,6 +284,7 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
   r.seed = seed;
   r.duration_s = static_cast<double>(log.rows()) * dt;
   r.out_dir = options.out_dir;
+  r.abort_reason = abort_reason;
   const std::size_t T = log.rows();
   ComputeRunMetrics(log, mspec, &r.metrics);
   r.metrics["aborted"] = aborted ? 1.0 : 0.0;

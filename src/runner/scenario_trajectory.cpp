@@ -1,5 +1,6 @@
 #include "epc/runner/scenario_trajectory.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -46,8 +47,14 @@ ScenarioTrajectory BuildScenarioTrajectory(const ConfigNode& t, std::uint64_t se
     s.max_speed = t.Get<double>("speed_mps", s.max_speed);
     s.laps = t.Get<double>("laps", s.laps);
     s.ramp_time = t.Get<double>("ramp_time_s", s.ramp_time);
+    if (!(s.axis1.norm() > 0.0) || !(s.axis2.norm() > 0.0) ||
+        !(s.axis1.cross(s.axis2).norm() > 1e-9 * s.axis1.norm() * s.axis2.norm())) {
+      t.Fail("axis1 and axis2 must be nonzero and not parallel");
+    }
+    if (!(s.laps > 0.0) || s.laps > 1e5) t.Fail("laps must be in (0, 100000]");
     b.trajectory = std::make_shared<EllipticalTrajectory>(s);
     b.lap_mode = ScenarioTrajectory::LapMode::kAngle;
+    b.lap_count = static_cast<int>(std::ceil(s.laps - 1e-9));
     b.center = s.center;
     b.normal = s.axis1.cross(s.axis2).normalized();
   };
@@ -68,6 +75,7 @@ ScenarioTrajectory BuildScenarioTrajectory(const ConfigNode& t, std::uint64_t se
     s.dwell = t.Get<double>("dwell_s", s.dwell);
     b.trajectory = std::make_shared<LineBackAndForth>(s);
     b.lap_mode = ScenarioTrajectory::LapMode::kLegs;
+    b.lap_count = static_cast<int>(s.leg_speeds.size());
     b.line_direction = (s.end - s.start).normalized();
   } else if (type == "steps") {
     StepSequence::Settings s;
@@ -78,6 +86,7 @@ ScenarioTrajectory BuildScenarioTrajectory(const ConfigNode& t, std::uint64_t se
     s.transition_time = t.Get<double>("transition_time_s", s.transition_time);
     b.trajectory = std::make_shared<StepSequence>(s);
     b.lap_period = 2.0 * s.hold_time + 2.0 * s.transition_time;
+    b.lap_count = s.cycles;
   } else if (type == "random") {
     RandomTrajectorySettings s;
     s.duration = t.Get<double>("duration_s", s.duration);
@@ -120,6 +129,11 @@ ScenarioTrajectory BuildScenarioTrajectory(const ConfigNode& t, std::uint64_t se
 }
 
 int LapCounter::Update(double t, const FlatState& ref) {
+  const int lap = Index(t, ref);
+  return b_.lap_count > 0 ? std::min(lap, b_.lap_count - 1) : lap;
+}
+
+int LapCounter::Index(double t, const FlatState& ref) {
   switch (b_.lap_mode) {
     case ScenarioTrajectory::LapMode::kAngle: {
       const Eigen::Vector3d d = ref.position - b_.center;

@@ -98,6 +98,33 @@ std::vector<Fan> FanWindField::Chapter5CircleLayout() {
   return fans;
 }
 
+void WindGust::Settings::Validate() const {
+  EPC_CHECK(velocity.allFinite(), "WindGust.Settings.velocity must be finite");
+  EPC_CHECK(std::isfinite(t_begin), "WindGust.Settings.t_begin must be finite, got " << t_begin);
+  EPC_CHECK(std::isfinite(duration) && duration > 0.0,
+            "WindGust.Settings.duration must be > 0 and finite, got " << duration);
+  EPC_CHECK(std::isfinite(ramp) && ramp >= 0.0,
+            "WindGust.Settings.ramp must be >= 0 and finite, got " << ramp);
+  EPC_CHECK(2.0 * ramp <= duration, "WindGust.Settings.ramp must be <= duration / 2 = "
+                                        << 0.5 * duration << ", got " << ramp);
+}
+
+WindGust::WindGust(Settings settings) : settings_(std::move(settings)) { settings_.Validate(); }
+
+double WindGust::Envelope(double t) const {
+  const double tau = t - settings_.t_begin;
+  const double T = settings_.duration, r = settings_.ramp;
+  if (!(tau >= 0.0 && tau < T)) return 0.0;
+  if (tau < r) return 0.5 * (1.0 - std::cos(std::numbers::pi * tau / r));
+  if (tau > T - r) return 0.5 * (1.0 - std::cos(std::numbers::pi * (T - tau) / r));
+  return 1.0;
+}
+
+void WindGust::Accumulate(const RigidBodySample&, double t, DisturbanceEffect* effect) const {
+  const double s = Envelope(t);
+  if (s > 0.0) effect->wind_velocity += s * settings_.velocity;
+}
+
 void Turbulence::Settings::Validate() const {
   EPC_CHECK((sigma.array() >= 0.0).all() && sigma.allFinite(),
             "Turbulence.Settings.sigma must be >= 0 and finite");

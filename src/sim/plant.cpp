@@ -10,6 +10,8 @@ const char* ToString(PlantStatus status) {
       return "ok";
     case PlantStatus::kNonFiniteState:
       return "non-finite state";
+    case PlantStatus::kCrashed:
+      return "crashed";
   }
   return "unknown";
 }
@@ -32,17 +34,19 @@ PlantStatus Plant::Step(const Eigen::Ref<const Eigen::VectorXd>& command, double
                                                  << ", got " << command.size());
   EPC_CHECK(command.allFinite(), name_ << " plant: command must be finite");
   EPC_CHECK(std::isfinite(dt) && dt > 0.0, name_ << " plant: dt must be > 0, got " << dt);
-  if (diverged_) return PlantStatus::kNonFiniteState;
+  if (status_ != PlantStatus::kOk) return status_;
   scratch_ = state_;
   // The derived plant may keep internal states (actuators, delay lines); a diverged step leaves
   // the published state at its last finite value and reports the outcome.
   if (!DoStep(command, time_, dt, &scratch_) || !scratch_.allFinite()) {
-    diverged_ = true;
-    return PlantStatus::kNonFiniteState;
+    status_ = PlantStatus::kNonFiniteState;
+    return status_;
   }
   state_ = scratch_;
   time_ += dt;
-  return PlantStatus::kOk;
+  // A terminal state (a crash) is published, so the caller sees where the plant ended up.
+  status_ = DoCheckState(state_, time_);
+  return status_;
 }
 
 void Plant::Reset(const Eigen::Ref<const Eigen::VectorXd>& x0, double t0) {
@@ -52,7 +56,7 @@ void Plant::Reset(const Eigen::Ref<const Eigen::VectorXd>& x0, double t0) {
   EPC_CHECK(std::isfinite(t0), name_ << " plant: initial time must be finite");
   state_ = x0;
   time_ = t0;
-  diverged_ = false;
+  status_ = PlantStatus::kOk;
   DoReset(state_, t0);
 }
 

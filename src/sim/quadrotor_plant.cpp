@@ -2,11 +2,38 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <utility>
 
 #include "epc/models/rotations.hpp"
 
 namespace epc {
+
+void QuadrotorRotorGeometry::Validate() const {
+  EPC_CHECK(std::isfinite(arm_length) && arm_length > 0.0,
+            "QuadrotorRotorGeometry.arm_length must be > 0 and finite, got " << arm_length);
+  EPC_CHECK(std::isfinite(yaw_torque_coefficient) && yaw_torque_coefficient > 0.0,
+            "QuadrotorRotorGeometry.yaw_torque_coefficient must be > 0 and finite, got "
+                << yaw_torque_coefficient);
+}
+
+Eigen::Matrix4d QuadrotorRotorGeometry::Mixer() const {
+  const double d = arm_length / std::sqrt(2.0), k = yaw_torque_coefficient;
+  Eigen::Matrix4d M;
+  // clang-format off
+  M << 1.0, 1.0, 1.0, 1.0,
+         d,   d,  -d,  -d,
+        -d,   d,   d,  -d,
+         k,  -k,   k,  -k;
+  // clang-format on
+  return M;
+}
+
+Eigen::Matrix4d QuadrotorRotorGeometry::Allocation() const {
+  // The rows of M are orthogonal (a scaled Hadamard matrix): M^{-1} = M^T diag(1 / |row_i|^2).
+  const Eigen::Matrix4d M = Mixer();
+  return M.transpose() * M.rowwise().squaredNorm().cwiseInverse().asDiagonal();
+}
 
 void QuadrotorPlantSettings::Validate() const {
   parameters.Validate();
@@ -39,6 +66,24 @@ void QuadrotorPlantSettings::Validate() const {
               "QuadrotorPlantSettings.parameter_changes["
                   << i << "].motor_efficiency must be in (0, 1.5]");
   }
+  rotor_geometry.Validate();
+  for (std::size_t i = 0; i < motor_failures.size(); ++i) {
+    const auto& f = motor_failures[i];
+    EPC_CHECK(std::isfinite(f.time), "QuadrotorPlantSettings.motor_failures["
+                                         << i << "].time must be finite, got " << f.time);
+    EPC_CHECK(i == 0 || f.time >= motor_failures[i - 1].time,
+              "QuadrotorPlantSettings.motor_failures must be sorted by time (entry "
+                  << i << " at " << f.time << " s follows " << motor_failures[i - 1].time << " s)");
+    EPC_CHECK(f.rotor >= 0 && f.rotor < 4, "QuadrotorPlantSettings.motor_failures["
+                                               << i << "].rotor must be in 0..3, got " << f.rotor);
+    EPC_CHECK(f.remaining >= 0.0 && f.remaining <= 1.0,
+              "QuadrotorPlantSettings.motor_failures[" << i << "].remaining must be in [0, 1], got "
+                                                       << f.remaining);
+  }
+  EPC_CHECK(!std::isnan(ground_height) && ground_height < std::numeric_limits<double>::infinity(),
+            "QuadrotorPlantSettings.ground_height must be a number below +infinity (-infinity: no "
+            "ground), got "
+                << ground_height);
 }
 
 QuadrotorPlantSettings QuadrotorPlantSettings::Thesis790g() { return QuadrotorPlantSettings{}; }
@@ -49,6 +94,7 @@ QuadrotorPlantSettings QuadrotorPlantSettings::Crazyflie() {
   s.motor_time_constant = 0.02;
   s.rotor_drag = Eigen::Vector3d(9e-3, 9e-3, 2e-3);
   s.quadratic_drag = 5e-4;
+  s.rotor_geometry = QuadrotorRotorGeometry::Crazyflie();
   return s;
 }
 
@@ -87,6 +133,10 @@ void QuadrotorPlant::DoReset(const Eigen::VectorXd&, double) {
   current_ = settings_.parameters;
   efficiency_ = 1.0;
   next_change_ = 0;
+  next_failure_ = 0;
+  rotor_scale_.setOnes();
+  motors_healthy_ = true;
+  rotor_map_.setIdentity();
   step_count_ = 0;
   SetActuatorState(Quadrotor::Input(current_.HoverThrust(), 0.0, 0.0, 0.0));
   for (std::size_t i = 0; i < disturbances_.size(); ++i) {
@@ -105,6 +155,38 @@ void QuadrotorPlant::ApplyParameterChanges(double t) {
   }
 }
 
+void QuadrotorPlant::ApplyMotorFailures(double t) {
+  const auto& failures = settings_.motor_failures;
+  constexpr double kSlack = 1e-9;  // as for parameter changes
+  bool changed = false;
+  while (next_failure_ < failures.size() && failures[next_failure_].time <= t + kSlack) {
+    const auto& f = failures[next_failure_++];
+    rotor_scale_(f.rotor) = f.remaining;
+    changed = true;
+  }
+  if (!changed) return;
+  motors_healthy_ = (rotor_scale_.array() == 1.0).all();
+  const auto& g = settings_.rotor_geometry;
+  rotor_map_ = g.Mixer() * rotor_scale_.asDiagonal() * g.Allocation();
+}
+
+Eigen::Vector4d QuadrotorPlant::AfterMotorFailures(
+    const Eigen::Ref<const Eigen::Vector4d>& a) const {
+  // Healthy motors skip the round trip through the mixer, so runs without failures stay
+  // bit-identical.
+  if (motors_healthy_) return a;
+  return rotor_map_ * a;
+}
+
+Quadrotor::Input QuadrotorPlant::ProducedWrench() const {
+  return efficiency_ * AfterMotorFailures(actuator_);
+}
+
+PlantStatus QuadrotorPlant::DoCheckState(const Eigen::VectorXd& x, double) const {
+  return x(QuadrotorIndex::kPosition + 2) < settings_.ground_height ? PlantStatus::kCrashed
+                                                                    : PlantStatus::kOk;
+}
+
 Quadrotor::Input QuadrotorPlant::Saturate(const Eigen::VectorXd& u) const {
   Quadrotor::Input s = u;
   if (!settings_.saturate) return s;
@@ -117,7 +199,7 @@ Quadrotor::Input QuadrotorPlant::Saturate(const Eigen::VectorXd& u) const {
 void QuadrotorPlant::Rhs(const Y& y, Y& dy, double t) const {
   using V3 = Eigen::Vector3d;
   const Eigen::Map<const V3> p(y.data()), v(y.data() + 3), xi(y.data() + 6), w(y.data() + 9);
-  const Eigen::Map<const Eigen::Vector4d> a(y.data() + 12);
+  const Eigen::Vector4d a = AfterMotorFailures(Eigen::Map<const Eigen::Vector4d>(y.data() + 12));
   DisturbanceEffect effect;
   if (!disturbances_.empty()) {
     RigidBodySample body;
@@ -143,7 +225,8 @@ void QuadrotorPlant::Rhs(const Y& y, Y& dy, double t) const {
   Eigen::Map<V3>(dy.data() + 9) = BodyAngularAcceleration<double>(current_.inertia, V3(w), tau);
   Eigen::Map<Eigen::Vector4d> a_dot(dy.data() + 12);
   if (settings_.motor_time_constant > 0.0) {
-    a_dot = (target_ - a) / settings_.motor_time_constant;
+    a_dot = (target_ - Eigen::Map<const Eigen::Vector4d>(y.data() + 12)) /
+            settings_.motor_time_constant;
   } else {
     a_dot.setZero();
   }
@@ -170,6 +253,7 @@ bool QuadrotorPlant::DoStep(const Eigen::Ref<const Eigen::VectorXd>& command, do
   for (int i = 0; i < n; ++i) {
     const double ti = t + i * h;
     ApplyParameterChanges(ti);
+    ApplyMotorFailures(ti);
     if (timed_delay) target_ = Saturate(delay_line_.Active(ti, settings_.input_delay));
     if (!lag) actuator_ = target_;
     Eigen::Map<Quadrotor::Input>(y.data() + 12) = actuator_;

@@ -20,11 +20,12 @@ struct Result {
   std::string output;
 };
 
-Result Epc(const std::string& args) {
+Result Epc(const std::string& args, const std::string& cwd = EPC_SOURCE_DIR,
+           const std::string& env = "") {
   const fs::path out = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli_output.txt";
   fs::create_directories(out.parent_path());
-  const std::string cmd = std::string("cd '") + EPC_SOURCE_DIR + "' && '" + EPC_BINARY_DIR +
-                          "/bin/epc' " + args + " > '" + out.string() + "' 2>&1";
+  const std::string cmd = "cd '" + cwd + "' && " + env + " '" + EPC_BINARY_DIR + "/bin/epc' " +
+                          args + " > '" + out.string() + "' 2>&1";
   Result r;
   const int status = std::system(cmd.c_str());
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -77,6 +78,60 @@ TEST(CliFlags, EveryDocumentedFlagWorksOnEveryShippedScenario) {
     }
   }
   EXPECT_GE(runnable, 8);
+}
+
+TEST(CliFlags, SetTakesOneValueAndKeepsTheScenarioArgument) {
+  const fs::path dir = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli_set_order";
+  const Result r = Epc("run --set duration_s=0.2 --set seed=4 --quiet --out '" + dir.string() +
+                       "' pendulum_swing");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(Summary(dir).at("seed"), 4);
+  EXPECT_NEAR(Summary(dir).at("duration_s").get<double>(), 0.2, 1e-9);
+}
+
+TEST(CliFlags, SeedsOutOfRangeAreRefusedNotClamped) {
+  for (const char* seed : {"18446744073709551616", "9223372036854775808", "-1", "1.5", "7x"}) {
+    SCOPED_TRACE(seed);
+    const Result r = Epc(std::string("run pendulum_swing --quiet --set duration_s=0.1 --seed ") +
+                         seed + " --out '" + EPC_BINARY_DIR + "/runner_tests/cli_seed'");
+    EXPECT_NE(r.exit_code, 0) << r.output;
+    EXPECT_NE(r.output.find("2^63-1"), std::string::npos) << r.output;
+  }
+  const Result ok = Epc("run pendulum_swing --quiet --set duration_s=0.1 --seed "
+                        "9223372036854775807 --out '" EPC_BINARY_DIR "/runner_tests/cli_seed'");
+  EXPECT_EQ(ok.exit_code, 0) << ok.output;
+}
+
+TEST(CliFlags, AnAbortedRunExitsWithItsOwnCodeAfterWritingItsOutputs) {
+  const fs::path dir = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli_aborted";
+  fs::remove_all(dir);
+  const Result r = Epc("run pendulum_swing --quiet --set metrics.abort_error_m=1e-9 --out '" +
+                       dir.string() + "'");
+  EXPECT_EQ(r.exit_code, 3) << r.output;
+  EXPECT_NE(r.output.find("aborted"), std::string::npos) << r.output;
+  EXPECT_EQ(Summary(dir).at("metrics").at("aborted"), 1.0);
+}
+
+TEST(CliFlags, ADirectoryNamedLikeTheScenarioIsNotTakenForIt) {
+  const fs::path cwd = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli_cwd";
+  fs::create_directories(cwd / "pendulum_swing");
+  const Result r = Epc("run pendulum_swing --quiet --set duration_s=0.1 --out '" +
+                           (cwd / "out").string() + "'",
+                       cwd.string(), "EPC_SCENARIO_DIR='" EPC_SOURCE_DIR "/scenarios'");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+}
+
+TEST(CliFlags, ListShowsTheGoodScenariosBesideABadOne) {
+  const fs::path dir = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli_list";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  fs::copy_file(fs::path(EPC_SOURCE_DIR) / "scenarios" / "pendulum_swing.yaml",
+                dir / "pendulum_swing.yaml");
+  std::ofstream(dir / "broken.yaml") << "name: broken\ndescription: [unclosed\n";
+  const Result r = Epc("list", EPC_SOURCE_DIR, "EPC_SCENARIO_DIR='" + dir.string() + "'");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("pendulum_swing"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("broken"), std::string::npos) << r.output;
 }
 
 }  // namespace

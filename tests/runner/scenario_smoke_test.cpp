@@ -68,8 +68,12 @@ TEST(ScenarioSmoke, EveryScenarioParsesAndEveryRunnableOneRuns) {
     o.overrides = {"duration_s=3"};
     o.progress = false;
     const RunReport r = RunScenario(f.string(), o);
-    EXPECT_NEAR(r.duration_s, 3.0, 0.011);
-    EXPECT_EQ(r.metrics.at("aborted"), 0.0);
+    // Fault scenarios may end in a crash by design (tests/runner/fault_scenarios_test.cpp).
+    const bool may_abort = info.name.rfind("fault_", 0) == 0;
+    if (!may_abort) {
+      EXPECT_NEAR(r.duration_s, 3.0, 0.011);
+      EXPECT_EQ(r.metrics.at("aborted"), 0.0);
+    }
     ExpectSummaryFollowsTheContract(fs::path(o.out_dir) / "summary.json", info.name);
     std::ifstream log(fs::path(o.out_dir) / "log.csv");
     std::string header;
@@ -84,7 +88,9 @@ TEST(ScenarioSmoke, EveryScenarioParsesAndEveryRunnableOneRuns) {
       ov.overrides = {"duration_s=1"};
       const RunReport rv = RunScenario(f.string(), ov);
       EXPECT_EQ(rv.variant, v);
-      EXPECT_EQ(rv.metrics.at("aborted"), 0.0);
+      if (!may_abort) {
+        EXPECT_EQ(rv.metrics.at("aborted"), 0.0);
+      }
       std::ifstream in(fs::path(ov.out_dir) / "summary.json");
       EXPECT_EQ(nlohmann::json::parse(in).at("variant"), v);
     }

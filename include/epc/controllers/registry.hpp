@@ -10,12 +10,12 @@
 /// `epc` (with a `learner:` block, see learner_config.hpp, it adapts its model online:
 /// AdaptiveEpc). Settings shared by the MPC-based ones (see ParseMpcProblem):
 /// @code
-/// horizon: 15
+/// horizon: 15                     # 1 .. kMaxHorizon (200)
 /// Q: [400, 400, 100, 4, 4, 1]      # diagonal, or a list of rows
 /// R: [10, 10, 100]
 /// Qf: [...]                         # terminal weight, default Q
 /// state_bounds: [{index: 0, lower: -0.35, upper: 0.35}, ...]
-/// input_bounds: {lower: [...], upper: [...]}   # default: the actuator box
+/// input_bounds: {lower: [...], upper: [...]}   # default (and widest): the actuator box
 /// @endcode
 
 #include <any>
@@ -48,6 +48,10 @@ struct ControlLoopSpec {
 /// Factory signature.
 using ControllerFactory =
     std::function<std::unique_ptr<Controller>(const ControlLoopSpec&, const ConfigNode&)>;
+
+/// Longest MPC horizon the registry builds (the condensed QP has m N variables and its
+/// factorizations grow as (m N)^3; `epc qp-export` has the same cap).
+inline constexpr int kMaxHorizon = 200;
 
 /// Parses the MPC settings above into a problem for `spec`.
 /// @throws ConfigError naming the file, line and key.

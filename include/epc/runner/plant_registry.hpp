@@ -48,6 +48,7 @@ struct PlantSetup {
   Eigen::VectorXd x_nominal;              ///< operating point x* of the nominal model
   Eigen::VectorXd u_nominal;              ///< u* (also the loops' safe command)
   std::string default_structure = "single";  ///< used when `control.structure` is absent
+  double integrator_step_s = 1e-3;  ///< the plant's fine integration step (for run-size checks)
 
   /// The nominal model's loop at prediction step dt (structure `single`).
   std::function<ControlLoopSpec(double dt)> loop_spec;

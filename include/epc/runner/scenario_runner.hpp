@@ -56,7 +56,17 @@ struct RunOptions {
   std::string db_in;   ///< database to load into the fastest loop with an EPC or NPE
   std::string db_out;  ///< that loop's database, saved at the end
   std::string variant;                 ///< one of the scenario's `variants` (empty: as written)
+  /// Run even past the resource limits below (kMaxRunBytes, kMaxPlantSubsteps).
+  bool allow_large = false;
 };
+
+/// Longest simulated run, s (about 11.5 days).
+inline constexpr double kMaxDurationS = 1e6;
+/// Largest memory the log and timing series of one run may take, bytes (8 GiB), unless
+/// RunOptions::allow_large.
+inline constexpr double kMaxRunBytes = 8.0 * 1024 * 1024 * 1024;
+/// Most plant integration substeps of one run (steps x substeps per step), unless allow_large.
+inline constexpr double kMaxPlantSubsteps = 2e9;
 
 /// What a run produced (also written to summary.json).
 struct RunReport {
@@ -67,6 +77,8 @@ struct RunReport {
   std::map<std::string, double> metrics;
   std::map<std::string, SampleSummary> timing_us;
   std::string out_dir;
+  /// Why the run stopped early (metrics `aborted` = 1), empty when it ran to the end.
+  std::string abort_reason;
 };
 
 /// Facts about a scenario file without running it.
@@ -76,13 +88,15 @@ struct ScenarioInfo {
   std::string waiting_for;            ///< empty when runnable
   std::vector<std::string> variants;  ///< names under `variants`, in file order
   std::string path;
+  std::string error;  ///< set (by listings) when the file cannot be read; the rest is then empty
 };
 
 /// Reads the header of a scenario file. @throws ConfigError.
 ScenarioInfo ReadScenarioInfo(const std::string& path);
 
-/// Runs `path`. @throws ConfigError for a bad file (naming file, line, key); std::runtime_error
-///   if the scenario waits for a controller that does not exist yet or outputs cannot be written.
+/// Runs `path`. @throws ConfigError for a bad file (naming file, line, key) or a run past the
+///   limits above; std::runtime_error if the scenario waits for a controller that does not exist
+///   yet or the output directory cannot be written (checked before the run starts).
 RunReport RunScenario(const std::string& path, const RunOptions& options);
 
 }  // namespace epc

@@ -28,6 +28,9 @@ struct ScenarioTrajectory {
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();          ///< kAngle: plane of the loop
   Eigen::Vector3d line_direction = Eigen::Vector3d::UnitY();  ///< kLegs
   double lap_period = 100.0;                                  ///< kPeriod, s
+  /// Laps the trajectory has (ellipse laps, line legs, step cycles), or -1 when open-ended; the
+  /// rest after the last lap belongs to the last lap (10 laps give 10, not 11).
+  int lap_count = -1;
 };
 
 /// Builds the trajectory of a `trajectory:` block; `seed` drives the random shapes.
@@ -41,6 +44,7 @@ class LapCounter {
   int Update(double t, const FlatState& reference);
 
  private:
+  int Index(double t, const FlatState& reference);
   const ScenarioTrajectory& b_;
   bool started_ = false;
   double last_angle_ = 0.0, total_ = 0.0;

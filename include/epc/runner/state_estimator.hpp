@@ -9,7 +9,8 @@
 /// Scenario block:
 /// @code
 /// estimator: {type: ekf | ukf, measurement: NAME,      # NAME: one the plant offers
-///             process_noise_std: [n values]}           # per control step; default: the plant's
+///             process_noise_std: [n values],           # per control step; default: the plant's
+///             dropouts: [{begin_s: 5, end_s: 6}]}      # no measurements: the filter predicts
 /// @endcode
 
 #include <Eigen/Core>

@@ -16,7 +16,15 @@
 ///  - turbulence: an Ornstein-Uhlenbeck gust velocity per axis,
 ///    @f$ d\eta = -\eta/\tau_c\,dt + \sqrt{2/\tau_c}\,dW @f$ (unit variance), scaled by
 ///    @f$ \sigma + I\,|w| @f$ with @f$ w @f$ the mean wind of the disturbances listed before it,
-///    sampled exactly once per plant fine step.
+///    sampled exactly once per plant fine step;
+///  - a timed wind gust (fault scenarios): a spatially uniform wind @f$ s(t - t_0)\, w_g @f$
+///    during @f$ [t_0, t_0 + T) @f$ with a raised-cosine onset and offset of length @f$ t_r @f$,
+///    @f$ s(\tau) = \tfrac12(1 - \cos(\pi\tau / t_r)) @f$ for @f$ 0 \le \tau < t_r @f$,
+///    @f$ s = 1 @f$ for @f$ t_r \le \tau \le T - t_r @f$,
+///    @f$ s(\tau) = \tfrac12(1 - \cos(\pi(T - \tau) / t_r)) @f$ for @f$ T - t_r < \tau < T @f$
+///    and @f$ s = 0 @f$ otherwise (@f$ \tau = t - t_0 @f$):
+///    continuous and once continuously differentiable in time for @f$ t_r > 0 @f$, a step for
+///    @f$ t_r = 0 @f$.
 /// Wind velocities are turned into force by the plant's drag model (sim/quadrotor_plant.hpp).
 
 #include <Eigen/Core>
@@ -137,6 +145,32 @@ class UniformWind final : public Disturbance {
 
  private:
   Eigen::Vector3d velocity_;
+};
+
+/// A timed, spatially uniform wind gust with raised-cosine onset and offset (see file comment).
+/// Added to the wind before any Turbulence added after it, which then scales with it.
+class WindGust final : public Disturbance {
+ public:
+  struct Settings {
+    Eigen::Vector3d velocity = Eigen::Vector3d::Zero();  ///< w_g, full gust wind (world), m/s
+    double t_begin = 0.0;                                ///< t_0, s: the gust starts rising
+    double duration = 1.0;  ///< T, s: the gust is zero again from t_0 + T on (> 0)
+    double ramp = 0.0;      ///< t_r, s: onset and offset time each (0: a step; 2 t_r <= T)
+    /// @throws std::invalid_argument naming the field unless every value is finite,
+    ///   duration > 0, ramp >= 0 and 2 ramp <= duration.
+    void Validate() const;
+  };
+
+  explicit WindGust(Settings settings);
+  /// The gust's shape factor s(t - t_0) in [0, 1].
+  double Envelope(double t) const;
+  /// The gust's wind at time t, s(t - t_0) w_g (world frame, m/s).
+  Eigen::Vector3d Velocity(double t) const { return Envelope(t) * settings_.velocity; }
+  void Accumulate(const RigidBodySample& body, double t, DisturbanceEffect* effect) const override;
+  const Settings& settings() const { return settings_; }
+
+ private:
+  Settings settings_;
 };
 
 /// Ornstein-Uhlenbeck gusts added to the wind (see file comment).

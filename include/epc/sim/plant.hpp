@@ -7,8 +7,9 @@
 /// `Step(command, dt)`. The true dynamics may contain effects the controllers do not model
 /// (actuator lag, drag, delay, disturbances, parameter changes).
 ///
-/// Drake-style seam (STYLE.md rule 3): the public non-virtual `Step` checks its arguments and the
-/// private virtual `DoStep` advances the state.
+/// Drake-style seam (STYLE.md rule 3): the public non-virtual `Step` checks its arguments, the
+/// private virtual `DoStep` advances the state and the private virtual `DoCheckState` classifies
+/// the state reached (e.g. a quadrotor below the ground has crashed).
 
 #include <Eigen/Core>
 #include <array>
@@ -22,8 +23,10 @@ namespace epc {
 
 /// Outcome of a plant step.
 enum class PlantStatus {
-  kOk,             ///< state advanced and finite
-  kNonFiniteState  ///< the true state left the finite numbers (e.g. a crash); the plant is stuck
+  kOk,              ///< state advanced and finite
+  kNonFiniteState,  ///< the true state left the finite numbers; the plant is stuck
+  kCrashed          ///< the true state reached a physically terminal region (e.g. below the
+                    ///< ground); the plant is stuck
 };
 
 /// Human-readable name of a PlantStatus.
@@ -57,6 +60,10 @@ class Plant {
   ///   not positive and finite.
   /// @returns kNonFiniteState if the integration diverged; the state then stays at its last finite
   ///   value and every further Step returns kNonFiniteState until Reset.
+  ///   Otherwise the state and time advance and the status is the derived plant's DoCheckState of
+  ///   the new state (kOk for plants without terminal regions); any status but kOk is final:
+  ///   the state stays where that step left it and every further Step returns the same status
+  ///   until Reset.
   PlantStatus Step(const Eigen::Ref<const Eigen::VectorXd>& command, double dt);
 
   /// Sets the true state (size n) and time; resets internal states (actuators, delay lines,
@@ -68,6 +75,8 @@ class Plant {
   int state_size() const { return static_cast<int>(state_.size()); }
   int input_size() const { return input_size_; }
   const std::string& name() const { return name_; }
+  /// kOk, or the final status the plant is stuck in (see Step) until the next Reset.
+  PlantStatus status() const { return status_; }
 
  protected:
   Plant(std::string name, int state_size, int input_size);
@@ -77,13 +86,20 @@ class Plant {
   virtual bool DoStep(const Eigen::Ref<const Eigen::VectorXd>& command, double t, double dt,
                       Eigen::VectorXd* x) = 0;
   virtual void DoReset(const Eigen::VectorXd& x0, double t0) = 0;
+  /// Classifies the finite state `x` at time `t` a step has just reached: kOk to go on, or a final
+  /// status (kCrashed). The default accepts every finite state.
+  virtual PlantStatus DoCheckState(const Eigen::VectorXd& x, double t) const {
+    (void)x;
+    (void)t;
+    return PlantStatus::kOk;
+  }
 
   std::string name_;
   int input_size_;
   Eigen::VectorXd state_;
   Eigen::VectorXd scratch_;
   double time_ = 0.0;
-  bool diverged_ = false;
+  PlantStatus status_ = PlantStatus::kOk;
 };
 
 namespace internal {

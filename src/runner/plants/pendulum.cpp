@@ -18,17 +18,18 @@ namespace {
 PlantSetup MakePendulum(const PlantContext& ctx) {
   const ConfigNode& c = ctx.plant;
   PendulumParameters nominal;
-  nominal.mass = c.Get<double>("mass_kg", nominal.mass);
-  nominal.length = c.Get<double>("length_m", nominal.length);
+  nominal.mass = Ranged(c, "mass_kg", nominal.mass, 1e-3, 1e3);
+  nominal.length = Ranged(c, "length_m", nominal.length, 1e-3, 100.0);
   PendulumParameters truth = nominal;
-  truth.mass = nominal.mass * c.Get<double>("true_mass_scale", 1.1);
-  truth.damping = c.Get<double>("true_damping", 0.05);
+  truth.mass = nominal.mass * Ranged(c, "true_mass_scale", 1.1, 0.1, 10.0);
+  truth.damping = Ranged(c, "true_damping", 0.05, 0.0, 100.0);
   const double torque_max = c.Get<double>("torque_max_nm", 3.0);
   if (!(torque_max > 0.0) || !std::isfinite(torque_max)) {
     c.Child("torque_max_nm").Fail("expected a positive finite torque");
   }
   ModelPlantSettings ps;
-  ps.integrator.max_step = c.Get<double>("integrator_step_s", ps.integrator.max_step);
+  ps.integrator.max_step =
+      Ranged(c, "integrator_step_s", ps.integrator.max_step, kMinIntegratorStep, kMaxIntegratorStep);
   ps.input_lower = Eigen::VectorXd::Constant(1, -torque_max);
   ps.input_upper = Eigen::VectorXd::Constant(1, torque_max);
   const Eigen::VectorXd offset = ModelPlantInputOffset(ctx.disturbances, 1);
@@ -36,6 +37,7 @@ PlantSetup MakePendulum(const PlantContext& ctx) {
 
   PlantSetup s;
   s.type = "pendulum";
+  s.integrator_step_s = ps.integrator.max_step;
   s.plant = std::make_unique<PendulumPlant>(Pendulum(truth), ps);
   s.state_names = {"theta", "omega"};
   s.input_names = {"tau"};

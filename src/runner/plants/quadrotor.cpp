@@ -3,10 +3,12 @@
 //
 // plant: {type: quadrotor, vehicle: thesis_790g | crazyflie, motor_time_constant_s: 0.03,
 //         rotor_drag: [0.2, 0.2, 0.05], quadratic_drag: 0.015, input_delay_s: 0,
-//         integrator_step_s: 0.001}
+//         integrator_step_s: 0.001, ground_height_m: 0}   # ground: none unless given
 // disturbances: [{type: region_torque, min, max, torque_fraction | torque_nm},
 //                {type: fans, layout: ch4_line | ch5_circle}, {type: turbulence, ...},
-//                {type: uniform_wind, velocity_mps}, {type: parameter_change, time_s, ...}]
+//                {type: uniform_wind, velocity_mps}, {type: parameter_change, time_s, ...},
+//                {type: gust, velocity_mps, time_s, duration_s, ramp_s},
+//                {type: motor_failure, time_s, rotor: 0..3, remaining: 0..1}]  # X layout
 // metrics: {torque_limit_nm: [x, y, z]}   # default: the vehicle's torque limits
 #include <algorithm>
 #include <cmath>
@@ -37,11 +39,17 @@ std::unique_ptr<QuadrotorPlant> BuildPlant(const ConfigNode& plant, const Config
   QuadrotorPlantSettings s = params.mass < 0.1 ? QuadrotorPlantSettings::Crazyflie()
                                                : QuadrotorPlantSettings::Thesis790g();
   s.parameters = params;
-  s.motor_time_constant = plant.Get<double>("motor_time_constant_s", s.motor_time_constant);
-  s.rotor_drag = Vec3(plant, "rotor_drag", s.rotor_drag);
-  s.quadratic_drag = plant.Get<double>("quadratic_drag", s.quadratic_drag);
-  s.input_delay = plant.Get<double>("input_delay_s", s.input_delay);
-  s.integrator.max_step = plant.Get<double>("integrator_step_s", s.integrator.max_step);
+  s.motor_time_constant = Ranged(plant, "motor_time_constant_s", s.motor_time_constant, 0.0, 1.0);
+  s.rotor_drag = Ranged3(plant, "rotor_drag", s.rotor_drag, 0.0, 100.0);
+  s.quadratic_drag = Ranged(plant, "quadratic_drag", s.quadratic_drag, 0.0, 10.0);
+  s.input_delay = Ranged(plant, "input_delay_s", s.input_delay, 0.0, 1.0);
+  s.integrator.max_step = Ranged(plant, "integrator_step_s", s.integrator.max_step,
+                                 kMinIntegratorStep, kMaxIntegratorStep);
+  // Opt-in: below it the vehicle has crashed and the run aborts (a take-off from z = 0 would
+  // touch it by rounding alone).
+  if (plant.Has("ground_height_m")) {
+    s.ground_height = Ranged(plant, "ground_height_m", 0.0, -1e4, 1e4);
+  }
   s.seed = seed;
   std::vector<std::unique_ptr<Disturbance>> extra;
   for (std::size_t i = 0; disturbances != nullptr && i < disturbances->size(); ++i) {
@@ -54,7 +62,7 @@ std::unique_ptr<QuadrotorPlant> BuildPlant(const ConfigNode& plant, const Config
         const Eigen::Vector3d f = d.GetVector("torque_fraction", 3);
         r.torque = f.cwiseProduct(params.torque_max);
       } else {
-        r.torque = d.GetVector("torque_nm", 3);
+        r.torque = Ranged3(d, "torque_nm", Eigen::Vector3d::Zero(), -100.0, 100.0);
       }
       extra.push_back(std::make_unique<RegionTorque>(r));
     } else if (type == "fans") {
@@ -68,12 +76,30 @@ std::unique_ptr<QuadrotorPlant> BuildPlant(const ConfigNode& plant, const Config
       }
     } else if (type == "turbulence") {
       Turbulence::Settings ts;
-      ts.sigma = Vec3(d, "sigma_mps", ts.sigma);
-      ts.intensity = d.Get<double>("intensity", ts.intensity);
-      ts.correlation_time = d.Get<double>("correlation_time_s", ts.correlation_time);
+      ts.sigma = Ranged3(d, "sigma_mps", ts.sigma, 0.0, 20.0);
+      ts.intensity = Ranged(d, "intensity", ts.intensity, 0.0, 10.0);
+      ts.correlation_time = Ranged(d, "correlation_time_s", ts.correlation_time, 1e-3, 100.0);
       extra.push_back(std::make_unique<Turbulence>(ts));
     } else if (type == "uniform_wind") {
-      extra.push_back(std::make_unique<UniformWind>(d.GetVector("velocity_mps", 3)));
+      extra.push_back(std::make_unique<UniformWind>(
+          Ranged3(d, "velocity_mps", Eigen::Vector3d::Zero(), -50.0, 50.0)));
+    } else if (type == "gust") {
+      WindGust::Settings g;
+      g.velocity = Ranged3(d, "velocity_mps", Eigen::Vector3d::Zero(), -50.0, 50.0);
+      g.t_begin = Ranged(d, "time_s", g.t_begin, 0.0, 1e6);
+      g.duration = Ranged(d, "duration_s", g.duration, 1e-3, 1e6);
+      g.ramp = Ranged(d, "ramp_s", g.ramp, 0.0, 0.5 * g.duration);
+      extra.push_back(std::make_unique<WindGust>(g));
+    } else if (type == "motor_failure") {
+      QuadrotorMotorFailure f;
+      f.time = Ranged(d, "time_s", f.time, 0.0, 1e6);
+      const double rotor = Ranged(d, "rotor", 0.0, 0.0, 3.0);
+      if (rotor != std::floor(rotor)) d.Child("rotor").Fail("expected a rotor index 0..3");
+      f.rotor = static_cast<int>(rotor);
+      f.remaining = Ranged(d, "remaining", f.remaining, 0.0, 1.0);
+      s.motor_failures.push_back(f);
+      std::stable_sort(s.motor_failures.begin(), s.motor_failures.end(),
+                       [](const auto& a, const auto& b) { return a.time < b.time; });
     } else if (type == "parameter_change") {
       QuadrotorParameterChange c;
       c.time = d.Get<double>("time_s");
@@ -83,7 +109,8 @@ std::unique_ptr<QuadrotorPlant> BuildPlant(const ConfigNode& plant, const Config
       s.parameter_changes.push_back(c);
     } else {
       d.Child("type").Fail(
-          "expected region_torque, fans, turbulence, uniform_wind or parameter_change, got '" +
+          "expected region_torque, fans, turbulence, uniform_wind, gust, motor_failure or "
+          "parameter_change, got '" +
           type + "'");
     }
   }
@@ -153,6 +180,7 @@ PlantSetup MakeQuadrotor(const PlantContext& ctx) {
   s.x_nominal = Quadrotor::State::Zero();
   s.u_nominal = Quadrotor::Input(params.HoverThrust(), 0, 0, 0);
   s.default_structure = "cascade";
+  s.integrator_step_s = raw->settings().integrator.max_step;
   SetModelParts(Quadrotor(params), &s);
   s.reference = [params](const FlatState& f, Eigen::Ref<Eigen::VectorXd> x,
                          Eigen::Ref<Eigen::VectorXd> u) {

@@ -67,7 +67,8 @@ PlantSetup MakeSkidSteer(const PlantContext& ctx) {
   const double v_max = Positive(c, "max_speed_mps", 1.0);
   const double w_max = Positive(c, "max_turn_rate_radps", 2.0);
   ModelPlantSettings ps;
-  ps.integrator.max_step = c.Get<double>("integrator_step_s", ps.integrator.max_step);
+  ps.integrator.max_step =
+      Ranged(c, "integrator_step_s", ps.integrator.max_step, kMinIntegratorStep, kMaxIntegratorStep);
   ps.input_lower = Eigen::Vector2d(-v_max, -w_max);
   ps.input_upper = Eigen::Vector2d(v_max, w_max);
   const Eigen::VectorXd offset = ModelPlantInputOffset(ctx.disturbances, 2);
@@ -76,6 +77,7 @@ PlantSetup MakeSkidSteer(const PlantContext& ctx) {
 
   PlantSetup s;
   s.type = "skid_steer";
+  s.integrator_step_s = ps.integrator.max_step;
   s.plant = std::make_unique<SkidSteerPlant>(SkidSteer(truth), ps);
   s.state_names = {"x", "x_dot", "y", "y_dot", "theta", "theta_dot", "w_left", "w_right"};
   s.input_names = {"v_des", "omega_des"};
