@@ -76,6 +76,18 @@ bool ComputeKktLaw(const Eigen::LLT<Eigen::MatrixXd>& llt, const Eigen::MatrixXd
   const int ns = static_cast<int>(SB.rows());
   const int np = ns + nv;
   const int k = e.size();
+  if (k == 0) {
+    // The empty active set: no multipliers, every pair inactive, the law is the unconstrained
+    // optimum. Handled apart because blocks and rows of zero-column matrices are pointer
+    // arithmetic on their null data (undefined behaviour, reported by clang's UBSan).
+    e.Minv.resize(0, 0);
+    e.inactive.resize(static_cast<std::size_t>(np));
+    for (int p = 0; p < np; ++p) e.inactive[static_cast<std::size_t>(p)] = p;
+    e.R.resize(np, 0);
+    e.last_violated = -1;
+    e.last_dual = -1;
+    return true;
+  }
   // X = H^-1 Gamma_a', P = G X with G = [SB; I].
   Eigen::MatrixXd X = Eigen::MatrixXd::Zero(nv, k);
   for (int i = 0; i < k; ++i) {
