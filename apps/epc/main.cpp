@@ -18,8 +18,9 @@ int main(int argc, char** argv) {
   } catch (const epc::app::RunAborted&) {
     return epc::app::kExitAborted;
   } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "epc: error: out of memory (a horizon, table size or run too large for "
-                         "this machine?)\n");
+    std::fprintf(stderr,
+                 "epc: error: out of memory (a horizon, table size or run too large for "
+                 "this machine?)\n");
     return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "epc: error: %s\n", e.what());

@@ -145,9 +145,8 @@ void Reproduce(const ReproduceOptions& opts) {
       }
       md << "\nPlots (" << labels[i] << "): ";
       const fs::path rel = fs::relative(r.out_dir, opts.out);
-      for (const char* png :
-           {"position", "angle", "velocity", "angle_rate", "path", "states", "inputs",
-            "tracking_and_disturbance", "controller_usage"}) {
+      for (const char* png : {"position", "angle", "velocity", "angle_rate", "path", "states",
+                              "inputs", "tracking_and_disturbance", "controller_usage"}) {
         if (fs::exists(fs::path(r.out_dir) / (std::string(png) + ".png"))) {
           md << "[" << png << "](" << (rel / (std::string(png) + ".png")).string() << ") ";
         }

@@ -114,8 +114,8 @@ void RegisterRunCommands(CLI::App& app) {
         used = 0;
       }
       if (used != seed->size() || v > 9223372036854775807ULL) {
-        throw CLI::ValidationError("--seed", "expected a whole number in [0, 2^63-1], got '" +
-                                                 *seed + "'");
+        throw CLI::ValidationError("--seed",
+                                   "expected a whole number in [0, 2^63-1], got '" + *seed + "'");
       }
       o.has_seed = true;
       o.seed = static_cast<unsigned long>(v);

@@ -168,8 +168,8 @@ void WriteFileAtomically(const std::string& path, const std::function<void(std::
     throw std::runtime_error("cannot move " + temp + " to " + path + ": " + Reason(error));
   }
   if (const int error = SyncFolder(target); error != 0) {
-    throw std::runtime_error("wrote " + path + " but cannot sync its folder to disk: " +
-                             Reason(error));
+    throw std::runtime_error("wrote " + path +
+                             " but cannot sync its folder to disk: " + Reason(error));
   }
 }
 

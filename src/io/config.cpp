@@ -1,12 +1,12 @@
 #include "epc/io/config.hpp"
 
+#include <yaml-cpp/eventhandler.h>
+
 #include <cmath>
 #include <cstdint>
 #include <map>
 #include <sstream>
 #include <vector>
-
-#include <yaml-cpp/eventhandler.h>
 
 #include "epc/io/read_file.hpp"
 
@@ -91,20 +91,19 @@ class DocumentChecker : public YAML::EventHandler {
     bool is_map = false;
     std::string path;
     YAML::anchor_t anchor = 0;
-    std::uint64_t first = 0;    // count_ before this container
-    bool expecting_key = true;  // maps: the next node is a key
-    std::string key;            // maps: the key of the value being read
-    std::size_t index = 0;      // lists: index of the next element
+    std::uint64_t first = 0;           // count_ before this container
+    bool expecting_key = true;         // maps: the next node is a key
+    std::string key;                   // maps: the key of the value being read
+    std::size_t index = 0;             // lists: index of the next element
     std::map<std::string, int> lines;  // maps: line (1-based) of each key read so far
   };
 
   void Count(std::uint64_t nodes, const YAML::Mark& mark) {
     count_ += nodes;
     if (count_ > ConfigNode::kMaxYamlNodes) {
-      throw ConfigError(source_ + ":" + std::to_string(mark.line + 1) +
-                        ": document too large: more than " +
-                        std::to_string(ConfigNode::kMaxYamlNodes) +
-                        " nodes once its aliases are expanded");
+      throw ConfigError(
+          source_ + ":" + std::to_string(mark.line + 1) + ": document too large: more than " +
+          std::to_string(ConfigNode::kMaxYamlNodes) + " nodes once its aliases are expanded");
     }
   }
   void Record(YAML::anchor_t anchor, std::uint64_t size, const std::string* scalar) {
@@ -161,7 +160,7 @@ class DocumentChecker : public YAML::EventHandler {
   const std::string& source_;
   std::uint64_t count_ = 0;
   std::vector<Frame> stack_;
-  std::map<YAML::anchor_t, std::uint64_t> sizes_;   // expanded size of each anchored node
+  std::map<YAML::anchor_t, std::uint64_t> sizes_;  // expanded size of each anchored node
   std::map<YAML::anchor_t, std::string> scalars_;  // text of each anchored scalar
 };
 

@@ -145,15 +145,15 @@ void Reader::CheckHeader(const Header& expected) const {
   const Json& model = Object(p, "model", "payload");
   const std::string name = String(model, "name", "payload.model");
   if (name != expected.model_name) {
-    Refuse("model mismatch: this controller runs '" + expected.model_name +
-           "', the file is for '" + name + "'");
+    Refuse("model mismatch: this controller runs '" + expected.model_name + "', the file is for '" +
+           name + "'");
   }
   const long long n = Integer(model, "state_size", "payload.model", 0, INT_MAX);
   const long long m = Integer(model, "input_size", "payload.model", 0, INT_MAX);
   if (n != expected.state_size || m != expected.input_size) {
     Refuse("model dimension mismatch: expected n = " + std::to_string(expected.state_size) +
-           ", m = " + std::to_string(expected.input_size) + ", file has n = " +
-           std::to_string(n) + ", m = " + std::to_string(m));
+           ", m = " + std::to_string(expected.input_size) + ", file has n = " + std::to_string(n) +
+           ", m = " + std::to_string(m));
   }
   const long long horizon = Integer(p, "horizon", "payload", 1, INT_MAX);
   if (horizon != expected.horizon) {

@@ -81,8 +81,8 @@ class Reader {
   /// parent[key], which must exist.
   const Json& Member(const Json& parent, const char* key, const std::string& field) const;
   const Json& Object(const Json& parent, const char* key, const std::string& field) const;
-  long long Integer(const Json& parent, const char* key, const std::string& field,
-                    long long lo, long long hi) const;
+  long long Integer(const Json& parent, const char* key, const std::string& field, long long lo,
+                    long long hi) const;
   double Finite(const Json& parent, const char* key, const std::string& field) const;
   std::string String(const Json& parent, const char* key, const std::string& field) const;
   std::vector<int> IntegerList(const Json& parent, const char* key, const std::string& field,
@@ -94,8 +94,7 @@ class Reader {
   [[noreturn]] void Refuse(const std::string& why) const;
 
  private:
-  long long IntegerValue(const Json& j, const std::string& name, long long lo,
-                         long long hi) const;
+  long long IntegerValue(const Json& j, const std::string& name, long long lo, long long hi) const;
 
   std::string path_;
   Format format_;

@@ -26,7 +26,8 @@ ControlLoop::ControlLoop(std::string name, const ConfigNode& block,
   spec_ = spec_for(step);
   spec_.period = period();
   controller_ = ControllerRegistry::Instance().Create(type_, spec_, settings);
-  const int n = static_cast<int>(spec_.x_nominal.size()), m = static_cast<int>(spec_.u_nominal.size());
+  const int n = static_cast<int>(spec_.x_nominal.size()),
+            m = static_cast<int>(spec_.u_nominal.size());
   if (controller_->state_size() != n || controller_->input_size() != m) {
     std::ostringstream msg;
     msg << "controller '" << type_ << "' has " << controller_->state_size() << " states and "

@@ -48,7 +48,8 @@ RunMetricsSpec ParseRunMetricsSpec(const ConfigNode& m, const PlantSetup& plant,
   s.signed_cross_track = m.Has("cross_track_axis");
   if (s.signed_cross_track) {
     s.cross_track_axis = m.GetVector("cross_track_axis", 3);
-    if (!(s.cross_track_axis.norm() > 0.0)) m.Child("cross_track_axis").Fail("expected a nonzero axis");
+    if (!(s.cross_track_axis.norm() > 0.0))
+      m.Child("cross_track_axis").Fail("expected a nonzero axis");
   }
   if (m.Has("limits")) {
     const ConfigNode limits = m.Child("limits");
@@ -113,8 +114,8 @@ void ComputeRunMetrics(const RunLog& log, const RunMetricsSpec& s,
     const MeanStd all = ComputeMeanStd(ct);
     r["cross_track_mean_m"] = all.mean;
     r["cross_track_std_m"] = all.std;
-    const MeanStd late =
-        ComputeMeanStd(std::vector<double>(ct.begin() + static_cast<long>(ct.size() / 2), ct.end()));
+    const MeanStd late = ComputeMeanStd(
+        std::vector<double>(ct.begin() + static_cast<long>(ct.size() / 2), ct.end()));
     r["cross_track_mean_second_half_m"] = late.mean;
     r["cross_track_std_second_half_m"] = late.std;
     for (const auto& [l, st] : PerLap(ct, lap)) {

@@ -17,7 +17,7 @@ struct PlotInfo {
   std::vector<std::string> rates;                            ///< state columns of their rates
   std::string tracked_quantity, tracked_unit;
   std::map<std::string, std::pair<double, double>> bounds;  ///< column -> (lower, upper)
-  std::vector<std::string> loops;                            ///< slowest first
+  std::vector<std::string> loops;                           ///< slowest first
 };
 
 /// Writes `path` atomically: scenario, variant, seed, git, duration_s, metrics, timing_us, plot.

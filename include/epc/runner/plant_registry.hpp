@@ -39,14 +39,14 @@ namespace epc {
 
 /// What a plant registration provides to the runner.
 struct PlantSetup {
-  std::string type;              ///< the registered name, e.g. "pendulum"
-  std::unique_ptr<Plant> plant;  ///< the true system
+  std::string type;                      ///< the registered name, e.g. "pendulum"
+  std::unique_ptr<Plant> plant;          ///< the true system
   std::vector<std::string> state_names;  ///< log column names of the n states
   std::vector<std::string> input_names;  ///< log column names of the m inputs
   Eigen::VectorXd input_lower;           ///< actuator box (m)
   Eigen::VectorXd input_upper;
-  Eigen::VectorXd x_nominal;              ///< operating point x* of the nominal model
-  Eigen::VectorXd u_nominal;              ///< u* (also the loops' safe command)
+  Eigen::VectorXd x_nominal;                 ///< operating point x* of the nominal model
+  Eigen::VectorXd u_nominal;                 ///< u* (also the loops' safe command)
   std::string default_structure = "single";  ///< used when `control.structure` is absent
   double integrator_step_s = 1e-3;  ///< the plant's fine integration step (for run-size checks)
 
@@ -100,9 +100,9 @@ struct PlantSetup {
 
 /// What a plant factory reads.
 struct PlantContext {
-  const ConfigNode& plant;          ///< the `plant:` block
-  const ConfigNode* disturbances;   ///< the `disturbances:` list, or null
-  const ConfigNode& metrics;        ///< the `metrics:` block (plant-specific keys)
+  const ConfigNode& plant;         ///< the `plant:` block
+  const ConfigNode* disturbances;  ///< the `disturbances:` list, or null
+  const ConfigNode& metrics;       ///< the `metrics:` block (plant-specific keys)
   std::uint64_t seed = 0;
 };
 

@@ -53,9 +53,9 @@ struct RunOptions {
   unsigned long seed = 0;              ///< replaces the scenario's seed when has_seed
   std::vector<std::string> overrides;  ///< `key=value`, applied before parsing
   bool progress = true;                ///< progress bar on a terminal (never when not a TTY)
-  std::string db_in;   ///< database to load into the fastest loop with an EPC or NPE
-  std::string db_out;  ///< that loop's database, saved at the end
-  std::string variant;                 ///< one of the scenario's `variants` (empty: as written)
+  std::string db_in;    ///< database to load into the fastest loop with an EPC or NPE
+  std::string db_out;   ///< that loop's database, saved at the end
+  std::string variant;  ///< one of the scenario's `variants` (empty: as written)
   /// Run even past the resource limits below (kMaxRunBytes, kMaxPlantSubsteps).
   bool allow_large = false;
 };

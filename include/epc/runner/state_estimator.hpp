@@ -45,9 +45,9 @@ class StateEstimator {
 
 /// What to build: filter type, sensor and process noise.
 struct EstimatorSpec {
-  std::string type = "ekf";               ///< "ekf" or "ukf"
-  MeasurementSettings measurement;        ///< the sensor (its seed is replaced by `seed`)
-  Eigen::VectorXd process_noise_std;      ///< size n, per predict step
+  std::string type = "ekf";           ///< "ekf" or "ukf"
+  MeasurementSettings measurement;    ///< the sensor (its seed is replaced by `seed`)
+  Eigen::VectorXd process_noise_std;  ///< size n, per predict step
   std::uint64_t seed = 0;
 };
 
@@ -113,9 +113,8 @@ std::unique_ptr<StateEstimator> MakeModelEstimator(const Model& model, const Est
             "estimator: process_noise_std must have " << Model::kStateSize << " entries, got "
                                                       << spec.process_noise_std.size());
   EPC_CHECK(spec.measurement.state_size == Model::kStateSize,
-            "estimator: the measurement model is for " << spec.measurement.state_size
-                                                       << " states, the model has "
-                                                       << Model::kStateSize);
+            "estimator: the measurement model is for "
+                << spec.measurement.state_size << " states, the model has " << Model::kStateSize);
   if (spec.type == "ekf") {
     return std::make_unique<internal::FilterEstimator<Model, ExtendedKalmanFilter<Model>>>(model,
                                                                                            spec);

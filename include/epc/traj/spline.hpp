@@ -11,7 +11,8 @@
 ///  - ends: @f$ \sigma = w_0, w_M @f$ and derivatives 1..3 as given;
 ///  - interior knot i: @f$ \sigma_{i-1}(1) = \sigma_i(0) = w_i @f$ and derivatives 1..6 continuous.
 /// Time allocation for bounds (`FitWithBounds`): segment times are
-/// @f$ T_i = s_i T_i^0 @f$ with the nominal @f$ T_i^0 = \max(d_i / v_{max}, \sqrt{d_i / a_{max}}) @f$
+/// @f$ T_i = s_i T_i^0 @f$ with the nominal @f$ T_i^0 = \max(d_i / v_{max}, \sqrt{d_i / a_{max}})
+/// @f$
 /// (@f$ d_i @f$ the waypoint distance). Each pass measures every segment's sampled peak ratio
 /// @f$ r_i = \max(\|v\|_{max,i} / v_{max}, \sqrt{\|a\|_{max,i} / a_{max}}) @f$ and updates
 /// @f$ \log s_i \mathrel{+}= \log(r_i / 0.95) @f$ (clamped to a factor 2), then raises the

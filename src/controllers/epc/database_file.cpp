@@ -32,10 +32,10 @@ struct LoadedElement {
 void Epc::SaveDatabase(const std::string& path) const {
   using table_file::Json;
   Json payload;
-  table_file::PutHeader({setup_.model_name, state_size(), input_size(), setup_.problem.horizon,
-                         layout_.num_state_rows, layout_.num_variables,
-                         setup_.problem.bounded_states},
-                        &payload);
+  table_file::PutHeader(
+      {setup_.model_name, state_size(), input_size(), setup_.problem.horizon,
+       layout_.num_state_rows, layout_.num_variables, setup_.problem.bounded_states},
+      &payload);
   payload["constraints"]["rows"] = layout_.num_rows();
   Json elements = Json::array();
   for (int slot : database_.order()) {
@@ -54,11 +54,9 @@ void Epc::LoadDatabase(const std::string& path) {
   using table_file::Json;
   const table_file::Reader file(path, kFormat);
   file.CheckHeader({setup_.model_name, state_size(), input_size(), setup_.problem.horizon,
-                    layout_.num_state_rows, layout_.num_variables,
-                    setup_.problem.bounded_states});
-  const long long rows =
-      file.Integer(file.Object(file.payload(), "constraints", "payload"), "rows",
-                   "payload.constraints", 0, INT_MAX);
+                    layout_.num_state_rows, layout_.num_variables, setup_.problem.bounded_states});
+  const long long rows = file.Integer(file.Object(file.payload(), "constraints", "payload"), "rows",
+                                      "payload.constraints", 0, INT_MAX);
   if (rows != layout_.num_rows()) {
     file.Refuse("constraint layout mismatch: expected " + std::to_string(layout_.num_rows()) +
                 " one-sided rows, file has " + std::to_string(rows));

@@ -14,9 +14,9 @@
 #include <tuple>
 #include <utility>
 
+#include "../../io/table_file.hpp"
 #include "epc/core/check.hpp"
 #include "epc/core/linearize.hpp"
-#include "../../io/table_file.hpp"
 
 namespace epc {
 namespace {

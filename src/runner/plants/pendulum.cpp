@@ -28,8 +28,8 @@ PlantSetup MakePendulum(const PlantContext& ctx) {
     c.Child("torque_max_nm").Fail("expected a positive finite torque");
   }
   ModelPlantSettings ps;
-  ps.integrator.max_step =
-      Ranged(c, "integrator_step_s", ps.integrator.max_step, kMinIntegratorStep, kMaxIntegratorStep);
+  ps.integrator.max_step = Ranged(c, "integrator_step_s", ps.integrator.max_step,
+                                  kMinIntegratorStep, kMaxIntegratorStep);
   ps.input_lower = Eigen::VectorXd::Constant(1, -torque_max);
   ps.input_upper = Eigen::VectorXd::Constant(1, torque_max);
   const Eigen::VectorXd offset = ModelPlantInputOffset(ctx.disturbances, 1);

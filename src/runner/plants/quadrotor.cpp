@@ -195,7 +195,8 @@ PlantSetup MakeQuadrotor(const PlantContext& ctx) {
     return x0;
   };
   s.prepare = [params](Plant& p) {
-    static_cast<QuadrotorPlant&>(p).SetActuatorState(Quadrotor::Input(params.HoverThrust(), 0, 0, 0));
+    static_cast<QuadrotorPlant&>(p).SetActuatorState(
+        Quadrotor::Input(params.HoverThrust(), 0, 0, 0));
   };
   s.tracked = {0, 1, 2};
   s.tracked_rates = {3, 4, 5};

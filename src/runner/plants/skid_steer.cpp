@@ -67,8 +67,8 @@ PlantSetup MakeSkidSteer(const PlantContext& ctx) {
   const double v_max = Positive(c, "max_speed_mps", 1.0);
   const double w_max = Positive(c, "max_turn_rate_radps", 2.0);
   ModelPlantSettings ps;
-  ps.integrator.max_step =
-      Ranged(c, "integrator_step_s", ps.integrator.max_step, kMinIntegratorStep, kMaxIntegratorStep);
+  ps.integrator.max_step = Ranged(c, "integrator_step_s", ps.integrator.max_step,
+                                  kMinIntegratorStep, kMaxIntegratorStep);
   ps.input_lower = Eigen::Vector2d(-v_max, -w_max);
   ps.input_upper = Eigen::Vector2d(v_max, w_max);
   const Eigen::VectorXd offset = ModelPlantInputOffset(ctx.disturbances, 2);
@@ -124,7 +124,8 @@ PlantSetup MakeSkidSteer(const PlantContext& ctx) {
   odometry.measured = {0, 2, 4, 1, 3, 5};
   odometry.sigma.resize(6);
   odometry.sigma << laser.sigma, 0.02, 0.02, 0.01;
-  for (NoiseZone& z : odometry.zones) z.channels = {0, 1, 2};  // localization degrades, not odometry
+  for (NoiseZone& z : odometry.zones)
+    z.channels = {0, 1, 2};  // localization degrades, not odometry
   MeasurementSettings uniform = odometry;
   uniform.zones.clear();
   s.measurements = {{"laser", odometry}, {"laser_pose", laser}, {"laser_uniform", uniform}};
