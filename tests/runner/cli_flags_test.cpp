@@ -22,7 +22,10 @@ struct Result {
 
 Result Epc(const std::string& args, const std::string& cwd = EPC_SOURCE_DIR,
            const std::string& env = "") {
-  const fs::path out = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli_output.txt";
+  // One capture file per test: ctest runs these tests in parallel processes.
+  const fs::path out = fs::path(EPC_BINARY_DIR) / "runner_tests" /
+                       (std::string("cli_output_") +
+                        ::testing::UnitTest::GetInstance()->current_test_info()->name() + ".txt");
   fs::create_directories(out.parent_path());
   const std::string cmd = "cd '" + cwd + "' && " + env + " '" + EPC_BINARY_DIR + "/bin/epc' " +
                           args + " > '" + out.string() + "' 2>&1";
