@@ -4,6 +4,9 @@ thesis:
   chapter: 3
   figures: ["3.9"]
   finding: "NPE enforces the 1.0 m/s limit with minor violations; LQR follows the 1.1 m/s profile"
+  findings:
+    - {claim: "NPE holds the 1.0 m/s limit where LQR exceeds it (Fig. 3.9)", thesis: "minor violations vs 1.1 m/s", metric: max_violation_velocity_mps, lower: npe, than: lqr}
+    - {claim: "NPE's violations of the velocity limit are minor (Fig. 3.9)", thesis: "minor", metric: max_violation_velocity_mps, row: npe, at_most: 0.05}
 seed: 1
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 trajectory: {type: ellipse, center: [0, 0, 1], axis1: [0.8, 0, 0], axis2: [0, 1.1, 0], speed_mps: 1.1, laps: 5}

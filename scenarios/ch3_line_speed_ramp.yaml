@@ -1,11 +1,17 @@
 name: ch3_line_speed_ramp
-description: "Ch. 3.2.1: line back and forth with leg speeds from 0.6 to 3.0 m/s on the full 12-state model (N=10, 20 ms prediction steps, 200 Hz). Variants: linear_mpc about hover, lqr (the thesis PD row: finite-horizon LQR gains), npe, online_nmpc (the NLP every step)"
+description: "Ch. 3.2.1: line back and forth with leg speeds from 0.6 to 3.0 m/s on the full 12-state model (N=10, 20 ms prediction steps, 200 Hz). Variants: linear_mpc about hover, pd (static gains of the finite-horizon LQR's first step, as the thesis chooses them), npe, online_nmpc (the NLP every step), and npe on a plant with rotor and quadratic drag"
 thesis:
   chapter: 3
   figures: ["3.2", "3.3"]
   finding: "NPE has lower tracking error and less severe roll than PD and linear MPC; linear MPC keeps a sustained tracking error and large roll from its hover linearization; PD overshoots and oscillates at high speed"
+  findings:
+    - {claim: "NPE tracks better than PD (Fig. 3.3)", thesis: "NPE below PD", metric: position_rmse_m, lower: npe, than: pd}
+    - {claim: "NPE tracks better than linear MPC (Fig. 3.3)", thesis: "NPE below linear MPC", metric: position_rmse_m, lower: npe, than: linear_mpc}
+    - {claim: "NPE rolls less than linear MPC (Fig. 3.3)", thesis: "less severe roll", metric: max_abs_roll_rad, lower: npe, than: linear_mpc}
+    - {claim: "NPE rolls less than PD (Fig. 3.3)", thesis: "less severe roll", metric: max_abs_roll_rad, lower: npe, than: pd}
 seed: 1
-plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
+# The effect Sect. 3.2.1 names: the motor time constant (no drag); npe_drag_plant adds drag.
+plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03, rotor_drag: [0, 0, 0], quadratic_drag: 0}
 trajectory:
   type: line
   start: [0.0, -1.8, 1.0]
@@ -31,9 +37,11 @@ control:
 metrics: {cross_track_axis: [1, 0, 0]}
 variants:
   linear_mpc: {}
-  lqr:
-    control.loop.controller: lqr
-    control.loop.settings: {horizon: 10, step_s: 0.02, Q: [40, 40, 40, 4, 4, 4, 2, 2, 2, 0.05, 0.05, 0.05], R: [0.05, 20, 20, 20]}
+  # "PD control gains ... comparable to an unconstrained version of the linear MPC (i.e., finite
+  # horizon LQR)": the LQR's first-step gain on position, velocity, attitude and rate errors.
+  pd:
+    control.loop.controller: pd
+    control.loop.settings: {gains: lqr, horizon: 10, step_s: 0.02, Q: [40, 40, 40, 4, 4, 4, 2, 2, 2, 0.05, 0.05, 0.05], R: [0.05, 20, 20, 20]}
   npe:
     control.loop.controller: npe
     control.loop.settings:
@@ -64,3 +72,21 @@ variants:
         - {index: 5, lower: -2.0, upper: 2.0}
         - {index: 6, lower: -0.6, upper: 0.6}
         - {index: 7, lower: -0.6, upper: 0.6}
+  npe_drag_plant:
+    plant.rotor_drag: [0.2, 0.2, 0.05]
+    plant.quadratic_drag: 0.015
+    control.loop.controller: npe
+    control.loop.settings:
+      horizon: 10
+      step_s: 0.02
+      Q: [40, 40, 40, 4, 4, 4, 2, 2, 2, 0.05, 0.05, 0.05]
+      R: [0.05, 20, 20, 20]
+      state_bounds:
+        - {index: 3, lower: -3.5, upper: 3.5}
+        - {index: 4, lower: -3.5, upper: 3.5}
+        - {index: 5, lower: -2.0, upper: 2.0}
+        - {index: 6, lower: -0.6, upper: 0.6}
+        - {index: 7, lower: -0.6, upper: 0.6}
+      table_capacity: 50
+      intermediate_horizon: 5
+      worker: {mode: deterministic, latency_s: 0.005}

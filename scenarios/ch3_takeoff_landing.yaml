@@ -5,8 +5,27 @@ thesis:
   figures: ["3.4", "3.5", "3.6"]
   controllers_learned: 36
   table_3_1: {query_ms: 1.107, intermediate_ms: 0.923, nlp_ms: 1412.6, local_qp_ms: 6.232, add_element_ms: 1.404, control_iterations: 20807, nlp_solves: 36}
+  # Fig. 3.6: the same sequences again, starting from the table the first run learned.
+  database_from: {npe_stored_table: npe}
+  findings:
+    - claim: "NPE largely holds the z-velocity limit; violations come from the unmodeled motor lag (Fig. 3.5)"
+      thesis: "minimal violations"
+      metric: max_violation_velocity_mps
+      row: npe
+      at_most: 0.05
+    - claim: "With the stored table the intermediate controller is used less (Fig. 3.6)"
+      thesis: "never applied"
+      metric: intermediate_fraction
+      lower: npe_stored_table
+      than: npe
+    - claim: "With the stored table the intermediate controller is never applied (Fig. 3.6)"
+      thesis: "0"
+      metric: intermediate_fraction
+      row: npe_stored_table
+      at_most: 0
 seed: 1
-plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
+# The effect Sect. 3.2.1 names: the motor time constant (no drag).
+plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03, rotor_drag: [0, 0, 0], quadratic_drag: 0}
 trajectory: {type: steps, step_height_m: 1.5, hold_time_s: 4.0, cycles: 12}
 control:
   structure: single
@@ -24,3 +43,6 @@ control:
       intermediate_horizon: 5
       worker: {mode: deterministic, latency_s: 0.005}
 metrics: {velocity_limit_mps: 1.5, velocity_axes: [2]}
+variants:
+  npe: {}
+  npe_stored_table: {}

@@ -8,6 +8,37 @@ thesis:
   qp_time_ms: {mean: 4.7, std: 3.2}
   peak_error_reduction_vs_l1: 0.268
   peak_error_reduction_vs_luenberger: 0.172
+  findings:
+    - claim: "Adaptation lowers the peak error in the region once experienced (Fig. 4.5)"
+      thesis: "EPC-LWPR below EPC without adaptation"
+      metric: region_position_error_peak_mean_second_half_m
+      lower: epc_lwpr
+      than: epc_no_adaptation
+      sensitivity:
+        - {label: cutoff, keys: [control.inner.settings.learner.filter.cutoff_hz]}
+    - claim: "EPC-LWPR lowers the peak error vs L1 adaptive control (Fig. 4.7)"
+      thesis: "-26.8%"
+      metric: region_position_error_peak_mean_second_half_m
+      lower: epc_lwpr_loose_limits
+      than: l1_adaptive_loose_limits
+      thesis_reduction: 0.268
+      sensitivity:
+        - {label: cutoff, keys: [control.inner.settings.learner.filter.cutoff_hz, control.inner.settings.cutoff_hz]}
+        - {label: observer_gain, keys: [control.inner.settings.observer_gain]}
+    - claim: "EPC-LWPR lowers the peak error vs EPC-Luenberger (Fig. 4.7)"
+      thesis: "-17.2%"
+      metric: region_position_error_peak_mean_second_half_m
+      lower: epc_lwpr_loose_limits
+      than: epc_luenberger_loose_limits
+      thesis_reduction: 0.172
+      sensitivity:
+        - {label: cutoff, keys: [control.inner.settings.learner.filter.cutoff_hz]}
+        - {label: observer_gain, keys: [control.inner.settings.learner.luenberger.gain]}
+    - claim: "EPC holds the torque limits by switching controllers (Fig. 4.4)"
+      thesis: "limits held"
+      metric: input_violation_count
+      row: epc_lwpr
+      at_most: 0
 seed: 1
 plant:
   type: quadrotor
@@ -24,13 +55,20 @@ trajectory:
   speed_mps: 0.7
   laps: 10
 control:
+  # Sect. 4.2.1: EPC "separately to the translational and rotational dynamics". The outer EPC
+  # tracks the flatness force m (a + g e3) of the trajectory as its nominal input u_r
+  # (Sect. 6.1.1), so the attitude loop is not left to correct a feedforward-free lag.
   outer:
-    controller: lqr
+    controller: epc
     rate_hz: 100
     settings:
       horizon: 20
       Q: [30, 30, 30, 4, 4, 4]
       R: [0.5, 0.5, 0.5]
+      track_reference_input: true
+      max_table_size: 100
+      intermediate_horizon: 5
+      worker: {mode: deterministic, latency_s: 0.02}
   inner:
     controller: epc
     rate_hz: 200
@@ -38,33 +76,41 @@ control:
       horizon: 15
       Q: [400, 400, 100, 4, 4, 1]
       R: [10, 10, 100]
-      # Torque limits tighter than what a large attitude error asks for (Sect. 4.2.1).
+      # Torque limits tighter than what the attitude loop asks for in the region (Sect. 4.2.1).
       input_bounds: {lower: [-0.05, -0.05, -0.02], upper: [0.05, 0.05, 0.02]}
       state_bounds: [{index: 0, lower: -0.5, upper: 0.5}, {index: 1, lower: -0.5, upper: 0.5}]
       max_table_size: 100
       intermediate_horizon: 5
       worker: {mode: deterministic, latency_s: 0.01}
-      # Model adaptation (Sect. 4.1.1): z = [attitude; rates; torques] -> p (6).
-      learner: &lwpr
+      # Model adaptation (Sect. 4.1.1): z = [attitude; rates; torques; position] -> p (6). The
+      # region is defined by position, which the attitude state alone cannot locate (`context`).
+      learner:
         type: lwpr
+        context: true
         lwpr:
-          norm_in: [0.3, 0.3, 0.3, 2.0, 2.0, 2.0, 0.05, 0.05, 0.02]
+          norm_in: [0.3, 0.3, 0.3, 2.0, 2.0, 2.0, 0.05, 0.05, 0.02, 1.0, 1.0, 1.0]
           norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
           init_D: 1.0
           init_alpha: 100
           w_gen: 0.2
         gate_threshold: 0.05
+        # The thesis gives no cutoff; 1 Hz for every adaptive row (EPC and L1 alike, Sect. 4.2.1:
+        # "the low-pass filter bandwidth is equivalent"), about a tenth of the attitude loop's
+        # closed-loop bandwidth. REPORT.md shows the findings with it halved and doubled.
         filter: {cutoff_hz: 1.0}
 metrics:
   torque_limit_nm: [0.05, 0.05, 0.02]
+  # Peaks inside and outside the disturbance region, per lap (Fig. 4.5, 4.7).
+  region: {min: [-1.4, -0.6, 0.0], max: [-0.6, 0.6, 3.0]}
 variants:
   epc_lwpr: {}
   epc_issgpr:
     control.inner.settings.learner:
       type: issgpr
+      context: true
       issgpr:
         num_frequencies: 100
-        length_scales: [0.5, 0.5, 1.0, 3.0, 3.0, 3.0, 0.08, 0.08, 0.04]
+        length_scales: [0.5, 0.5, 1.0, 3.0, 3.0, 3.0, 0.08, 0.08, 0.04, 1.0, 1.0, 1.0]
         signal_std: 1.0
         noise_std: 0.05
         norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
@@ -76,6 +122,8 @@ variants:
   epc_lwpr_loose_limits:
     control.inner.settings.input_bounds: {lower: [-0.5, -0.5, -0.1], upper: [0.5, 0.5, 0.1]}
     metrics.torque_limit_nm: [0.5, 0.5, 0.1]
+  # Observer gain: the thesis gives none; 0.2 per step (a 25 ms time constant at 200 Hz) for
+  # both rows that use the observer (EPC-Luenberger and L1 share it, Sect. 4.2.2).
   epc_luenberger_loose_limits:
     control.inner.settings.input_bounds: {lower: [-0.5, -0.5, -0.1], upper: [0.5, 0.5, 0.1]}
     control.inner.settings.learner:
@@ -88,5 +136,6 @@ variants:
     control.inner.settings:
       # The nominal law EPC computes away from constraints: finite-horizon LQR, same Q, R, N.
       nominal: {type: lqr, settings: {horizon: 15, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100]}}
+      observer_gain: 0.2
       cutoff_hz: 1.0
     metrics.torque_limit_nm: [0.5, 0.5, 0.1]

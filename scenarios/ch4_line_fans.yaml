@@ -6,6 +6,15 @@ thesis:
   cross_track_mean_m: {l1: 0.0422, epc_luenberger: 0.0334, epc_lwpr: -0.0019, epc_issgpr: 0.0032, epc_lwpr_second_half: -0.0016, epc_issgpr_second_half: 0.0001}
   cross_track_std_m: {l1: 0.0518, epc_luenberger: 0.0527, epc_lwpr: 0.0623, epc_issgpr: 0.0514, epc_lwpr_second_half: 0.0587, epc_issgpr_second_half: 0.0494}
   velocity_limit: "L1 violates the 1.0 m/s limit repeatedly; every EPC variant satisfies it (LWPR: minor violations)"
+  findings:
+    - {claim: "LWPR removes the mean cross-track error the Luenberger observer leaves (Table 4.1)", thesis: "|mean| 0.0019 vs 0.0334 m", metric: cross_track_abs_mean_m, lower: epc_lwpr, than: epc_luenberger,
+       sensitivity: [{label: cutoff, keys: [control.outer.settings.learner.filter.cutoff_hz]}, {label: observer_gain, keys: [control.outer.settings.learner.luenberger.gain]}]}
+    - {claim: "ISSGPR removes the mean cross-track error the Luenberger observer leaves (Table 4.1)", thesis: "|mean| 0.0032 vs 0.0334 m", metric: cross_track_abs_mean_m, lower: epc_issgpr, than: epc_luenberger}
+    - {claim: "EPC-Luenberger and L1 leave a comparable mean error, both larger than LWPR's (Table 4.1)", thesis: "|mean| 0.0019 vs 0.0422 m", metric: cross_track_abs_mean_m, lower: epc_lwpr, than: l1_adaptive}
+    - {claim: "ISSGPR has a smaller cross-track spread than LWPR (Table 4.1)", thesis: "std 0.0514 vs 0.0623 m", metric: cross_track_std_m, lower: epc_issgpr, than: epc_lwpr}
+    - {claim: "L1 violates the velocity limit more than EPC (Fig. 4.14)", thesis: "repeated violations", metric: max_violation_velocity_mps, lower: epc_luenberger, than: l1_adaptive}
+    - {claim: "EPC-LWPR's velocity violations are minor (Fig. 4.14)", thesis: "minor", metric: max_violation_velocity_mps, row: epc_lwpr, at_most: 0.05}
+    - {claim: "EPC-ISSGPR holds the velocity limit (Fig. 4.14)", thesis: "held", metric: max_violation_velocity_mps, row: epc_issgpr, at_most: 0.05}
 seed: 1
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 disturbances:
@@ -24,6 +33,8 @@ control:
       horizon: 20
       Q: [30, 30, 30, 4, 4, 4]
       R: [0.5, 0.5, 0.5]
+      # The flatness force m (a + g e3) is the nominal input u_r (Sect. 6.1.1).
+      track_reference_input: true
       state_bounds: [{index: 4, lower: -1.0, upper: 1.0}]
       max_table_size: 100
       intermediate_horizon: 5
@@ -38,6 +49,8 @@ control:
           init_alpha: 100
           w_gen: 0.2
         gate_threshold: 0.05
+        # Unspecified in the thesis: 1 Hz for every adaptive row, L1 included ("the low-pass
+        # filter bandwidth is equivalent"); REPORT.md shows it halved and doubled.
         filter: {cutoff_hz: 1.0}
   inner:
     controller: lqr
@@ -45,11 +58,14 @@ control:
     settings: {horizon: 15, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100]}
 metrics: {cross_track_axis: [1, 0, 0], velocity_limit_mps: 1.0, velocity_axes: [1]}
 variants:
+  # "Both L1 and the first EPC instance use the same Luenberger observer" (Sect. 4.2.2): the
+  # same gain, the same filter, and the nominal gains of EPC's unconstrained law.
   l1_adaptive:
     control.outer.controller: l1_adaptive
     control.outer.settings:
       cutoff_hz: 1.0
-      nominal: {type: lqr, settings: {horizon: 20, Q: [30, 30, 30, 4, 4, 4], R: [0.5, 0.5, 0.5]}}
+      observer_gain: 0.2
+      nominal: {type: lqr, settings: {horizon: 20, Q: [30, 30, 30, 4, 4, 4], R: [0.5, 0.5, 0.5], track_reference_input: true}}
   epc_luenberger:
     control.outer.settings.learner:
       type: luenberger

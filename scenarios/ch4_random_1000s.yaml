@@ -6,6 +6,14 @@ thesis:
   controllers_learned: 52
   query_time_ms: {mean: 0.30}
   disturbance_rise_time_s: {early: "> 1.5", late: 0.5}
+  findings:
+    - claim: "Experience shortens the disturbance estimate's rise time (Fig. 4.10)"
+      thesis: "> 1.5 s early, about 0.5 s late"
+      metric: disturbance_rise_time_s_second_half_mean
+      lower: ""
+      than: ""
+      than_metric: disturbance_rise_time_s_first_half_mean
+    - {claim: "EPC holds the torque limits for the whole run (Fig. 4.11)", thesis: "held", metric: input_violation_count, row: "", at_most: 0}
 seed: 1
 duration_s: 1000
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
@@ -14,7 +22,12 @@ disturbances:
   - {type: turbulence, sigma_mps: [0.3, 0.3, 0.15]}
 trajectory: {type: random, duration_s: 1000, max_speed_mps: 1.7, max_acceleration_mps2: 5.1}
 control:
-  outer: {controller: lqr, rate_hz: 100, settings: {horizon: 20, Q: [30, 30, 30, 4, 4, 4], R: [0.5, 0.5, 0.5]}}
+  # EPC in both loops (Sect. 4.2.1); the outer one tracks the flatness force as u_r.
+  outer:
+    controller: epc
+    rate_hz: 100
+    settings: {horizon: 20, Q: [30, 30, 30, 4, 4, 4], R: [0.5, 0.5, 0.5], track_reference_input: true,
+               max_table_size: 100, intermediate_horizon: 5, worker: {mode: deterministic, latency_s: 0.02}}
   inner:
     controller: epc
     rate_hz: 200
@@ -27,10 +40,12 @@ control:
       max_table_size: 200
       intermediate_horizon: 5
       worker: {mode: deterministic, latency_s: 0.01}
+      # z = [attitude; rates; torques; position]: the region is defined by position.
       learner:
         type: lwpr
+        context: true
         lwpr:
-          norm_in: [0.3, 0.3, 0.3, 2.0, 2.0, 2.0, 0.05, 0.05, 0.02]
+          norm_in: [0.3, 0.3, 0.3, 2.0, 2.0, 2.0, 0.05, 0.05, 0.02, 1.0, 1.0, 1.0]
           norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
           init_D: 1.0
           init_alpha: 100
@@ -39,3 +54,4 @@ control:
         filter: {cutoff_hz: 1.0}
 metrics:
   torque_limit_nm: [0.05, 0.05, 0.02]
+  region: {min: [-1.4, -0.6, 0.0], max: [-0.6, 0.6, 3.0]}

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Writes tests/runner/golden/pinned_metrics.json: the metrics of a few short, deterministic
-quadrotor runs, which the runner must keep reproducing to 1e-9 (tests/runner/pinned_metrics_test.cpp).
+quadrotor runs, which the runner must keep reproducing to 1e-9 (tests/runner/pinned_metrics_test.cpp),
+on the frozen scenario copies in tests/runner/golden/scenarios/.
 
 Usage: scripts/pin_runner_metrics.py [EPC_BINARY]   (default build/release/bin/epc)
 Re-run it only when a change is meant to alter these runs, and say why in the commit."""
@@ -25,7 +26,8 @@ def main():
            "cases": []}
     for case in CASES:
         with tempfile.TemporaryDirectory() as d:
-            cmd = [epc, "run", case["scenario"], "--variant", case["variant"], "--out", d, "--quiet"]
+            scenario = os.path.join(ROOT, "tests/runner/golden/scenarios", case["scenario"] + ".yaml")
+            cmd = [epc, "run", scenario, "--variant", case["variant"], "--out", d, "--quiet"]
             for s in case["set"]:
                 cmd += ["--set", s]
             subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)

@@ -12,7 +12,8 @@ void RegisterQpExportCommand(CLI::App& app);
 /// `epc run SCENARIO [--out DIR] [--seed N] [--set k=v ...]` and `epc list`.
 void RegisterRunCommands(CLI::App& app);
 
-/// `epc reproduce [--quick] [--chapter N] [--out DIR]`.
+/// `epc reproduce [--quick] [--chapter N] [--scenario NAME] [--seeds K] [--no-sensitivity]
+/// [--out DIR]`.
 void RegisterReproduceCommand(CLI::App& app);
 
 /// Thrown after an aborted run has written its outputs: `epc` exits with kExitAborted.

@@ -1,5 +1,10 @@
-// `epc reproduce [--quick] [--chapter N]`: runs the thesis experiments that can run and writes
-// out/reproduce/REPORT.md with, for each, the thesis's numbers beside ours and the plots.
+// `epc reproduce [--quick] [--chapter N] [--scenario NAME] [--seeds K]`: runs the thesis
+// experiments that can run, each row over K seeds, and writes out/reproduce/REPORT.md with, for
+// each, the thesis's numbers beside ours (mean ± std), a verdict per thesis finding
+// (runner/findings.hpp), the halved/doubled reruns of parameters the thesis leaves open, and the
+// plots of the first seed.
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -10,6 +15,7 @@
 #include "commands.hpp"
 #include "epc/io/atomic_file.hpp"
 #include "epc/io/config.hpp"
+#include "epc/runner/findings.hpp"
 #include "epc/runner/scenario_runner.hpp"
 
 namespace epc::app {
@@ -19,18 +25,24 @@ namespace fs = std::filesystem;
 
 struct ReproduceOptions {
   bool quick = false;
-  int chapter = 0;  // 0: all
+  int chapter = 0;   // 0: all
+  std::string only;  // one scenario by name (empty: all)
+  int seeds = 5;
+  bool sensitivity = true;  // halve/double the parameters findings name (off with --quick)
   std::string out = "out/reproduce";
   double quick_duration_s = 20.0;
 };
 
-// Metrics shown in the report, in this order, when a run has them.
 const char* kReportedMetrics[] = {"position_rmse_m",
                                   "angle_rmse_rad",
                                   "angle_max_error_rad",
                                   "position_max_error_m",
                                   "position_error_peak_mean_second_half_m",
+                                  "region_position_error_peak_mean_m",
+                                  "region_position_error_peak_mean_second_half_m",
+                                  "outside_region_position_error_peak_mean_second_half_m",
                                   "cross_track_mean_m",
+                                  "cross_track_abs_mean_m",
                                   "cross_track_std_m",
                                   "cross_track_mean_second_half_m",
                                   "cross_track_std_second_half_m",
@@ -67,94 +79,334 @@ void RunPlots(const std::string& dir) {
   }
 }
 
+// One row of a comparison (a variant, or the file as written) with its runs over seeds.
+struct Row {
+  std::string variant;  // empty: the file as written
+  std::string label;
+  std::string database_from;    // the row whose database (same seed) this row starts from
+  bool keeps_database = false;  // another row starts from this row's database
+  std::vector<RunReport> runs;
+  std::string error;
+};
+
+// Counts runs and prints "[k/total] ... elapsed, about T left" as they go.
+class Progress {
+ public:
+  explicit Progress(int total) : total_(total), start_(std::chrono::steady_clock::now()) {}
+  void Begin(const std::string& what) {
+    ++done_;
+    const double elapsed = Seconds();
+    std::string eta;
+    if (done_ > 1) {
+      const double left = elapsed / (done_ - 1) * (total_ - done_ + 1);
+      eta = ", about " + Clock(left) + " left";
+    }
+    std::printf("[%d/%d] %s (%s elapsed%s)\n", done_, total_, what.c_str(), Clock(elapsed).c_str(),
+                eta.c_str());
+    std::fflush(stdout);
+  }
+  double Seconds() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
+  static std::string Clock(double s) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%d:%02d", static_cast<int>(s) / 60, static_cast<int>(s) % 60);
+    return buf;
+  }
+
+ private:
+  int total_;
+  int done_ = 0;
+  std::chrono::steady_clock::time_point start_;
+};
+
+struct Scenario {
+  fs::path path;
+  ScenarioInfo info;
+  int chapter = 0;
+  std::string thesis_dump;
+  std::vector<FindingSpec> findings;
+  long seed = 0;
+  std::vector<Row> rows;
+};
+
+// Runs one row over `seeds` seeds; `extra` overrides go after the quick duration.
+void RunRow(const Scenario& sc, const ReproduceOptions& opts, const std::string& out_dir,
+            const std::vector<std::string>& extra, bool plots, Progress* progress, Row* row) {
+  for (int i = 0; i < opts.seeds; ++i) {
+    RunOptions ro;
+    ro.variant = row->variant;
+    ro.has_seed = true;
+    ro.seed = static_cast<unsigned long>(sc.seed + i);
+    ro.out_dir = out_dir + "/seed_" + std::to_string(ro.seed);
+    ro.progress = false;
+    if (row->keeps_database) ro.db_out = ro.out_dir + "/database.json";
+    if (!row->database_from.empty()) {
+      ro.db_in = (fs::path(out_dir).parent_path() / row->database_from /
+                  ("seed_" + std::to_string(ro.seed)) / "database.json")
+                     .string();
+    }
+    if (opts.quick) ro.overrides.push_back("duration_s=" + std::to_string(opts.quick_duration_s));
+    ro.overrides.insert(ro.overrides.end(), extra.begin(), extra.end());
+    progress->Begin(sc.info.name + (row->variant.empty() ? "" : "/" + row->variant) + " seed " +
+                    std::to_string(ro.seed));
+    try {
+      row->runs.push_back(RunScenario(sc.path.string(), ro));
+      if (plots && i == 0) RunPlots(ro.out_dir);
+    } catch (const std::exception& e) {
+      row->error = e.what();
+      std::fprintf(stderr, "epc reproduce: %s failed: %s\n", row->label.c_str(), e.what());
+      return;
+    }
+  }
+}
+
+RowSamples Samples(const std::vector<Row>& rows) {
+  RowSamples s;
+  for (const Row& r : rows) {
+    for (const RunReport& run : r.runs) {
+      for (const auto& [k, v] : run.metrics) s[r.variant][k].push_back(v);
+    }
+  }
+  return s;
+}
+
+// The scalar at a dotted key of the resolved scenario, if present.
+bool FindScalar(ConfigNode node, const std::string& dotted, double* value) {
+  std::size_t pos = 0;
+  while (true) {
+    const std::size_t dot = dotted.find('.', pos);
+    const std::string key = dotted.substr(pos, dot == std::string::npos ? dot : dot - pos);
+    if (!node.IsMap() || !node.Has(key)) return false;
+    node = node.Child(key);
+    if (dot == std::string::npos) break;
+    pos = dot + 1;
+  }
+  if (!node.IsScalar()) return false;
+  *value = node.As<double>();
+  return true;
+}
+
+// The `key=value` overrides that scale a sensitivity parameter in one row.
+std::vector<std::string> ScaledOverrides(const Scenario& sc, const std::string& variant,
+                                         const FindingSensitivity& p, double scale) {
+  const ConfigNode root = LoadScenarioConfig(sc.path.string(), variant, {});
+  std::vector<std::string> out;
+  for (const std::string& key : p.keys) {
+    double v = 0.0;
+    if (FindScalar(root, key, &v)) {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "%.17g", v * scale);
+      out.push_back(key + "=" + buf);
+    }
+  }
+  return out;
+}
+
+std::string MarkdownCell(std::string s) {
+  for (char& c : s) {
+    if (c == '|' || c == '\n') c = ' ';
+  }
+  return s;
+}
+
 void Reproduce(const ReproduceOptions& opts) {
+  // Gather the scenarios and their rows first, so that progress can count the runs.
   std::vector<fs::path> files;
   for (const auto& e : fs::directory_iterator(ScenarioDirectory())) {
     if (e.path().extension() == ".yaml") files.push_back(e.path());
   }
   std::sort(files.begin(), files.end());
-  std::ostringstream md;
-  md << "# Reproduction report\n\n"
-     << "Each section is one thesis experiment: what the thesis reports (its `thesis:` block, "
-        "copied from the scenario file) and what this build measures in simulation"
-     << (opts.quick ? ", with runs shortened to " + std::to_string(opts.quick_duration_s) +
-                          " s (`--quick`)"
-                    : "")
-     << ". Timings are from this machine, not the thesis's ODROID or laptop.\n\n";
+  std::vector<Scenario> scenarios;
+  int total_runs = 0;
   for (const fs::path& f : files) {
     const ConfigNode root = ConfigNode::LoadFile(f.string());
     const ConfigNode thesis = root.Child("thesis");
-    const int chapter = thesis.Get<int>("chapter", 0);
-    if (opts.chapter != 0 && chapter != opts.chapter) continue;
-    const ScenarioInfo info = ReadScenarioInfo(f.string());
-    std::printf("epc reproduce: %s\n", info.name.c_str());
-    md << "## " << info.name << " (Ch. " << chapter << ")\n\n" << info.description << "\n\n";
-    md << "Thesis:\n\n```yaml\n" << thesis.Dump() << "\n```\n\n";
-    if (!info.waiting_for.empty()) {
-      md << "Ours: **not run yet** - waiting for " << info.waiting_for << ".\n\n";
-      continue;
-    }
-    // One run per variant (the rows of the thesis's comparison), or the file as written.
-    std::vector<std::string> variants = info.variants;
+    Scenario sc;
+    sc.path = f;
+    sc.chapter = thesis.Get<int>("chapter", 0);
+    if (opts.chapter != 0 && sc.chapter != opts.chapter) continue;
+    sc.info = ReadScenarioInfo(f.string());
+    if (!opts.only.empty() && sc.info.name != opts.only) continue;
+    sc.thesis_dump = thesis.Dump();
+    sc.findings = ParseFindings(thesis);
+    sc.seed = root.Get<long>("seed", 0);
+    std::vector<std::string> variants = sc.info.variants;
     if (variants.empty()) variants.push_back("");
-    std::vector<RunReport> reports;
-    std::vector<std::string> labels;
     for (const std::string& v : variants) {
-      RunOptions ro;
-      ro.variant = v;
-      ro.out_dir = opts.out + "/" + info.name + (v.empty() ? "" : "/" + v);
-      ro.progress = true;
-      if (opts.quick) {
-        ro.overrides.push_back("duration_s=" + std::to_string(opts.quick_duration_s));
-      }
-      const std::string label = v.empty() ? info.name : v;
-      if (!v.empty()) std::printf("  variant %s\n", v.c_str());
-      try {
-        reports.push_back(RunScenario(f.string(), ro));
-        labels.push_back(label);
-        RunPlots(ro.out_dir);
-      } catch (const std::exception& e) {
-        md << "Ours (" << label << "): **run failed**: " << e.what() << "\n\n";
+      sc.rows.push_back(Row{v, v.empty() ? sc.info.name : v, "", false, {}, {}});
+    }
+    // `database_from: {row: earlier_row}`: the row starts from the database the earlier row
+    // stored (same seed), e.g. Fig. 3.6's rerun with the learned table.
+    if (thesis.Has("database_from")) {
+      const ConfigNode d = thesis.Child("database_from");
+      for (const std::string& consumer : d.Keys()) {
+        const std::string producer = d.Get<std::string>(consumer);
+        auto find = [&](const std::string& v) {
+          return std::find_if(sc.rows.begin(), sc.rows.end(),
+                              [&](const Row& r) { return r.variant == v; });
+        };
+        const auto c = find(consumer), p = find(producer);
+        if (c == sc.rows.end() || p == sc.rows.end() || p >= c) {
+          d.Child(consumer).Fail("expected a variant taking the database of an earlier variant");
+        }
+        c->database_from = producer;
+        p->keeps_database = true;
       }
     }
-    if (reports.empty()) continue;
-    md << "Ours (seed " << reports.front().seed << ", " << reports.front().duration_s
-       << " s simulated):\n\n| metric |";
-    for (const std::string& l : labels) md << " " << l << " |";
-    md << "\n|---|";
-    for (std::size_t i = 0; i < labels.size(); ++i) md << "---|";
-    md << "\n";
-    for (const char* key : kReportedMetrics) {
-      bool any = false;
-      for (const RunReport& r : reports) any = any || r.metrics.count(key) > 0;
-      if (!any) continue;
-      md << "| `" << key << "` |";
-      for (const RunReport& r : reports) {
-        const auto it = r.metrics.find(key);
-        md << " " << (it == r.metrics.end() ? std::string("-") : FormatNumber(it->second)) << " |";
-      }
-      md << "\n";
-    }
-    for (std::size_t i = 0; i < reports.size(); ++i) {
-      const RunReport& r = reports[i];
-      md << "\nCompute times, " << labels[i]
-         << ":\n\n| component | median us | p99 us | max us | calls |\n|---|---|---|---|---|\n";
-      for (const auto& [k, s] : r.timing_us) {
-        md << "| " << k << " | " << FormatNumber(s.median) << " | " << FormatNumber(s.p99) << " | "
-           << FormatNumber(s.max) << " | " << s.count << " |\n";
-      }
-      md << "\nPlots (" << labels[i] << "): ";
-      const fs::path rel = fs::relative(r.out_dir, opts.out);
-      for (const char* png : {"position", "angle", "velocity", "angle_rate", "path", "states",
-                              "inputs", "tracking_and_disturbance", "controller_usage"}) {
-        if (fs::exists(fs::path(r.out_dir) / (std::string(png) + ".png"))) {
-          md << "[" << png << "](" << (rel / (std::string(png) + ".png")).string() << ") ";
+    for (const FindingSpec& fnd : sc.findings) {
+      for (const std::string& r : fnd.Rows()) {
+        if (std::find(variants.begin(), variants.end(), r) == variants.end()) {
+          throw ConfigError(f.string() + ": finding '" + fnd.claim + "' names row '" + r +
+                            "', which is not a variant of the scenario");
         }
       }
-      md << "\n";
     }
-    md << "\n";
+    if (sc.info.waiting_for.empty()) {
+      total_runs += static_cast<int>(sc.rows.size()) * opts.seeds;
+      if (opts.sensitivity) {
+        for (const FindingSpec& fnd : sc.findings) {
+          total_runs +=
+              static_cast<int>(fnd.sensitivity.size() * 2 * fnd.Rows().size()) * opts.seeds;
+        }
+      }
+    }
+    scenarios.push_back(std::move(sc));
   }
+  if (scenarios.empty()) throw std::runtime_error("epc reproduce: no scenario matches");
+  std::printf("epc reproduce: %zu scenarios, %d runs (%d seeds per row)%s\n", scenarios.size(),
+              total_runs, opts.seeds, opts.quick ? ", quick" : "");
+  Progress progress(total_runs);
+
+  std::ostringstream findings_md, body;
+  findings_md << "| scenario | finding | thesis | ours (mean ± std over seeds) | verdict |\n"
+              << "|---|---|---|---|---|\n";
+  int verdicts[4] = {0, 0, 0, 0};  // reproduced, partly, not reproduced, not run
+  for (Scenario& sc : scenarios) {
+    body << "## " << sc.info.name << " (Ch. " << sc.chapter << ")\n\n"
+         << sc.info.description << "\n\n"
+         << "Thesis:\n\n```yaml\n"
+         << sc.thesis_dump << "\n```\n\n";
+    if (!sc.info.waiting_for.empty()) {
+      body << "Ours: **not run yet** - waiting for " << sc.info.waiting_for << ".\n\n";
+      continue;
+    }
+    for (Row& row : sc.rows) {
+      const std::string dir =
+          opts.out + "/" + sc.info.name + (row.variant.empty() ? "" : "/" + row.variant);
+      RunRow(sc, opts, dir, {}, true, &progress, &row);
+    }
+    // Metrics: mean ± std over seeds per row.
+    body << "Ours (" << opts.seeds << " seeds from " << sc.seed << ", "
+         << (sc.rows.front().runs.empty() ? 0.0 : sc.rows.front().runs.front().duration_s)
+         << " s simulated; mean ± std):\n\n| metric |";
+    for (const Row& r : sc.rows) body << " " << r.label << " |";
+    body << "\n|---|";
+    for (std::size_t i = 0; i < sc.rows.size(); ++i) body << "---|";
+    body << "\n";
+    const RowSamples samples = Samples(sc.rows);
+    for (const char* key : kReportedMetrics) {
+      bool any = false;
+      for (const auto& [row, m] : samples) any = any || m.count(key) > 0;
+      if (!any) continue;
+      body << "| `" << key << "` |";
+      for (const Row& r : sc.rows) {
+        const std::vector<double>* values = nullptr;
+        if (const auto it = samples.find(r.variant); it != samples.end()) {
+          if (const auto jt = it->second.find(key); jt != it->second.end()) values = &jt->second;
+        }
+        if (values == nullptr) {
+          body << " - |";
+          continue;
+        }
+        const SeedStats ms = ComputeSeedStats(*values);
+        body << " " << FormatNumber(ms.mean)
+             << (ms.count > 1 ? " ± " + FormatNumber(ms.std) : std::string()) << " |";
+      }
+      body << "\n";
+    }
+    for (const Row& r : sc.rows) {
+      if (!r.error.empty()) body << "\nRow " << r.label << ": **run failed**: " << r.error << "\n";
+    }
+    // Findings, with the halved/doubled reruns of the parameters the thesis leaves open.
+    if (!sc.findings.empty()) body << "\nFindings:\n\n";
+    for (const FindingSpec& f : sc.findings) {
+      const FindingResult res = EvaluateFinding(f, samples);
+      const int idx = res.verdict == "reproduced" ? 0
+                      : res.verdict == "partly"   ? 1
+                      : res.verdict == "not run"  ? 3
+                                                  : 2;
+      ++verdicts[idx];
+      std::string ours = res.ours;
+      if (res.verdict != "reproduced" && !f.cause.empty()) ours += "; cause: " + f.cause;
+      findings_md << "| " << sc.info.name << " | " << MarkdownCell(f.claim) << " | "
+                  << MarkdownCell(f.thesis) << " | " << MarkdownCell(ours) << " | **" << res.verdict
+                  << "** |\n";
+      body << "- " << f.claim << " (`" << f.metric << "`): **" << res.verdict << "**, " << ours
+           << (f.thesis.empty() ? "" : "; thesis: " + f.thesis) << "\n";
+      if (!opts.sensitivity) continue;
+      for (const FindingSensitivity& p : f.sensitivity) {
+        for (const double scale : {0.5, 2.0}) {
+          std::vector<Row> rows;
+          for (const std::string& v : f.Rows()) {
+            Row row{v, v.empty() ? sc.info.name : v, "", false, {}, {}};
+            const std::vector<std::string> extra = ScaledOverrides(sc, v, p, scale);
+            const std::string dir = opts.out + "/" + sc.info.name + "/sensitivity/" + p.label +
+                                    (scale < 1.0 ? "_half/" : "_double/") + row.label;
+            RunRow(sc, opts, dir, extra, false, &progress, &row);
+            rows.push_back(std::move(row));
+          }
+          const FindingResult s = EvaluateFinding(f, Samples(rows));
+          body << "  - " << p.label << (scale < 1.0 ? " halved" : " doubled") << ": **" << s.verdict
+               << "**, " << s.ours << "\n";
+        }
+      }
+    }
+    // Compute times of the first seed.
+    for (const Row& r : sc.rows) {
+      if (r.runs.empty()) continue;
+      const RunReport& run = r.runs.front();
+      body << "\nCompute times, " << r.label << " (seed " << run.seed
+           << "):\n\n| component | median us | p99 us | max us | calls |\n|---|---|---|---|---|\n";
+      for (const auto& [k, s] : run.timing_us) {
+        body << "| " << k << " | " << FormatNumber(s.median) << " | " << FormatNumber(s.p99)
+             << " | " << FormatNumber(s.max) << " | " << s.count << " |\n";
+      }
+      body << "\nPlots (" << r.label << "): ";
+      const fs::path rel = fs::relative(run.out_dir, opts.out);
+      for (const char* png : {"position", "angle", "velocity", "angle_rate", "path", "states",
+                              "inputs", "tracking_and_disturbance", "controller_usage"}) {
+        if (fs::exists(fs::path(run.out_dir) / (std::string(png) + ".png"))) {
+          body << "[" << png << "](" << (rel / (std::string(png) + ".png")).string() << ") ";
+        }
+      }
+      body << "\n";
+    }
+    body << "\n";
+  }
+  std::ostringstream md;
+  md << "# Reproduction report\n\n"
+     << "Each section is one thesis experiment: what the thesis reports (its `thesis:` block, "
+        "copied from the scenario file) and what this build measures in simulation over "
+     << opts.seeds << " seeds per row"
+     << (opts.quick ? ", with runs shortened to " + FormatNumber(opts.quick_duration_s) +
+                          " s (`--quick`: findings about later laps need the full runs)"
+                    : "")
+     << ". Timings are from this machine, not the thesis's ODROID or laptop. Produced by `epc "
+        "reproduce"
+     << (opts.quick ? " --quick" : "")
+     << (opts.chapter ? " --chapter " + std::to_string(opts.chapter) : "")
+     << (opts.only.empty() ? "" : " --scenario " + opts.only) << " --seeds " << opts.seeds
+     << "` in " << Progress::Clock(progress.Seconds()) << " (min:s).\n\n"
+     << "## Findings\n\n"
+     << "Verdict rules (runner/findings.hpp): a comparison is **reproduced** when the difference "
+        "of the means exceeds twice its standard error and, where the thesis gives a reduction, "
+        "reaches half of it; **partly** when it goes the thesis's way otherwise; a bound is "
+        "reproduced when every seed holds it. "
+     << verdicts[0] << " reproduced, " << verdicts[1] << " partly, " << verdicts[2]
+     << " not reproduced, " << verdicts[3] << " not run.\n\n"
+     << findings_md.str() << "\n"
+     << body.str();
   const std::string report = opts.out + "/REPORT.md";
   WriteFileAtomically(report, [&](std::ostream& o) { o << md.str(); });
   std::printf("wrote %s\n", report.c_str());
@@ -169,8 +421,18 @@ void RegisterReproduceCommand(CLI::App& app) {
   cmd->add_flag("--quick", opts->quick, "shorten every run so the whole set takes minutes");
   cmd->add_option("--chapter", opts->chapter, "only this thesis chapter (3-6)")
       ->check(CLI::Range(3, 6));
+  cmd->add_option("--scenario", opts->only, "only this scenario (by name)");
+  cmd->add_option("--seeds", opts->seeds, "seeds per row (the file's seed, +1, ...)")
+      ->check(CLI::Range(1, 100))
+      ->capture_default_str();
+  cmd->add_flag(
+      "--no-sensitivity", [opts](std::int64_t) { opts->sensitivity = false; },
+      "skip the halved/doubled reruns of unspecified parameters");
   cmd->add_option("--out", opts->out, "output directory")->capture_default_str();
-  cmd->callback([opts] { Reproduce(*opts); });
+  cmd->callback([opts] {
+    if (opts->quick) opts->sensitivity = false;
+    Reproduce(*opts);
+  });
 }
 
 }  // namespace epc::app

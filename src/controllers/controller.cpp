@@ -43,11 +43,16 @@ const ControllerOutput& Controller::Compute(const ControllerInput& input) {
   EPC_CHECK(input.reference.rows() == state_size_ && input.reference.cols() == horizon_,
             name_ << ": ControllerInput.reference must be " << state_size_ << "x" << horizon_
                   << ", got " << input.reference.rows() << "x" << input.reference.cols());
+  EPC_CHECK(input.reference_input.size() == 0 || (input.reference_input.rows() == input_size_ &&
+                                                  input.reference_input.cols() == horizon_),
+            name_ << ": ControllerInput.reference_input must be empty or " << input_size_ << "x"
+                  << horizon_ << ", got " << input.reference_input.rows() << "x"
+                  << input.reference_input.cols());
   const auto t0 = std::chrono::steady_clock::now();
   output_.status = ControllerStatus::kOk;
   output_.controller_index = -1;
   output_.qp_iterations = 0;
-  if (!input.x.allFinite() || !input.reference.allFinite()) {
+  if (!input.x.allFinite() || !input.reference.allFinite() || !input.reference_input.allFinite()) {
     output_.u = safe_command_;
     output_.status = ControllerStatus::kBadEstimate;
   } else {

@@ -32,8 +32,18 @@ QpSettings ParseQpSettings(const ConfigNode& s) {
 
 std::unique_ptr<Controller> MakePd(const ControlLoopSpec& spec, const ConfigNode& s) {
   PdSettings p;
-  p.K = s.Child("K").AsMatrix(static_cast<int>(spec.u_nominal.size()),
-                              static_cast<int>(spec.x_nominal.size()));
+  if (s.Has("K") == s.Has("gains")) {
+    s.Fail("pd needs either K: [...] (m x n) or gains: lqr (with horizon, Q, R)");
+  }
+  if (s.Has("K")) {
+    p.K = s.Child("K").AsMatrix(static_cast<int>(spec.u_nominal.size()),
+                                static_cast<int>(spec.x_nominal.size()));
+  } else {
+    const std::string g = s.Get<std::string>("gains");
+    if (g != "lqr") s.Child("gains").Fail("expected 'lqr', got '" + g + "'");
+    // Static gains of the finite-horizon LQR's first step (Sect. 3.2.1).
+    p.K = FirstStepLqrGain(ParseMpcProblem(s, spec), spec.model);
+  }
   p.u_nominal = spec.u_nominal;
   p.input_lower = spec.input_lower;
   p.input_upper = spec.input_upper;
@@ -72,6 +82,10 @@ std::unique_ptr<Controller> MakeL1(const ControlLoopSpec& spec, const ConfigNode
   l.dt = spec.dt;
   l.predictor_pole = s.Get<double>("predictor_pole", l.predictor_pole);
   l.cutoff_hz = s.Get<double>("cutoff_hz", l.cutoff_hz);
+  l.observer_gain = s.Get<double>("observer_gain", l.observer_gain);
+  if (!(l.observer_gain >= 0.0 && l.observer_gain < 2.0)) {
+    s.Child("observer_gain").Fail("expected a gain in [0, 2) (0: the piecewise-constant law)");
+  }
   l.input_lower = spec.input_lower;
   l.input_upper = spec.input_upper;
   return std::make_unique<L1AdaptiveAugmentation>(std::move(inner), l);
@@ -158,11 +172,18 @@ std::unique_ptr<Controller> MakeEpc(const ControlLoopSpec& spec, const ConfigNod
   if (!s.Has("learner")) return epc;
   RequirePeriodSteps(spec, s, "the model learner");
   // Model adaptation (Sect. 4.1.1): EPC-LWPR, EPC-ISSGPR or EPC-Luenberger.
+  const ConfigNode learner = s.Child("learner");
+  const bool context = learner.Get<bool>("context", false);
+  if (context && spec.context_names.empty()) {
+    learner.Child("context").Fail("this loop passes no context to its controller");
+  }
+  const int context_size = context ? static_cast<int>(spec.context_names.size()) : 0;
   const LearnerConfig learning =
-      ParseLearnerConfig(s.Child("learner"), static_cast<int>(spec.x_nominal.size()),
-                         static_cast<int>(spec.u_nominal.size()), spec.dt);
+      ParseLearnerConfig(learner, static_cast<int>(spec.x_nominal.size()),
+                         static_cast<int>(spec.u_nominal.size()), spec.dt, context_size);
   AdaptiveEpcSettings a;
   a.compensate = learning.compensate;
+  a.context_size = context_size;
   return std::make_unique<AdaptiveEpc>(std::move(epc), MakePerturbationEstimator(learning), a);
 }
 
@@ -182,6 +203,7 @@ MpcProblem ParseMpcProblem(const ConfigNode& s, const ControlLoopSpec& spec) {
   MpcProblem p = MpcProblem::Uniform(horizon, spec.dt, Q, R, Qf);
   p.state_size = n;
   p.input_size = m;
+  p.track_input_reference = s.Get<bool>("track_reference_input", false);
   Eigen::VectorXd lo = spec.input_lower, hi = spec.input_upper;
   if (s.Has("input_bounds")) {
     const ConfigNode b = s.Child("input_bounds");
@@ -227,7 +249,10 @@ MpcProblem ParseMpcProblem(const ConfigNode& s, const ControlLoopSpec& spec) {
 }
 
 ControllerRegistry::ControllerRegistry() {
-  Register("pd", "static gain u = u* + K (r_1 - x), saturated", MakePd);
+  Register("pd",
+           "static gain u = u* + K (r_1 - x), saturated; K given or the finite-horizon LQR's "
+           "first-step gain (gains: lqr)",
+           MakePd);
   Register("lqr", "finite-horizon LQR (unconstrained MPC) about the nominal point", MakeLqr);
   Register("linear_mpc", "linear MPC: soft state, hard input constraints (3.12)-(3.13)",
            MakeLinearMpc);

@@ -41,10 +41,10 @@ void ParseLuenberger(const ConfigNode& n, int num_outputs, LuenbergerSettings* s
 
 }  // namespace
 
-LearnerConfig ParseLearnerConfig(const ConfigNode& node, int state_size, int input_size,
-                                 double dt) {
+LearnerConfig ParseLearnerConfig(const ConfigNode& node, int state_size, int input_size, double dt,
+                                 int context_size) {
   LearnerConfig c;
-  const int num_inputs = state_size + input_size;
+  const int num_inputs = state_size + input_size + context_size;
   c.learner.type = node.Get<std::string>("type");
   c.learner.num_inputs = num_inputs;
   c.learner.num_outputs = state_size;

@@ -34,6 +34,7 @@ CondensedQpBuilder::CondensedQpBuilder(MpcProblem problem) : problem_(std::move(
   v_next_.resize(n);
   x_bar0_.resize(n);
   u_p_.resize(m);
+  u_target_.resize(m);
 }
 
 void CondensedQpBuilder::CheckStepData(const MpcStepData& data) const {
@@ -49,6 +50,9 @@ void CondensedQpBuilder::CheckStepData(const MpcStepData& data) const {
   CheckSize(data.reference, n, problem_.horizon, "MpcStepData.reference");
   EPC_CHECK(data.u_compensation.size() == 0 || data.u_compensation.size() == m,
             "MpcStepData.u_compensation must be empty or have " << m << " entries");
+  EPC_CHECK(data.input_reference.size() == 0 || (data.input_reference.rows() == m &&
+                                                 data.input_reference.cols() == problem_.horizon),
+            "MpcStepData.input_reference must be empty or " << m << " x " << problem_.horizon);
 }
 
 void CondensedQpBuilder::BuildPowers(const AffineModel& model) {
@@ -132,7 +136,7 @@ void CondensedQpBuilder::UpdateOffsets(const MpcStepData& data, CondensedQp* out
   for (int k = 0; k < N; ++k) {
     e_.segment(k * n, n) = out->c.segment(k * n, n) - (data.reference.col(k) - data.x_nominal);
   }
-  // h_j = B' v_{j+1} - R_j u_p, v_N = Q_N e_N, v_k = Q_k e_k + A' v_{k+1}.
+  // h_j = B' v_{j+1} - R_j (u_p + ubar_r,j), v_N = Q_N e_N, v_k = Q_k e_k + A' v_{k+1}.
   if (data.u_compensation.size() == m) {
     u_p_ = data.u_compensation;
   } else {
@@ -142,7 +146,12 @@ void CondensedQpBuilder::UpdateOffsets(const MpcStepData& data, CondensedQp* out
   v_.noalias() = problem_.Q[N - 1] * e_.segment((N - 1) * n, n);
   for (int j = N - 1; j >= 0; --j) {
     out->h.segment(j * m, m).noalias() = data.model->B.transpose() * v_;
-    out->h.segment(j * m, m).noalias() -= problem_.R[j] * u_p_;
+    if (data.input_reference.size() != 0) {
+      u_target_ = u_p_ + data.input_reference.col(j) - data.u_nominal;
+      out->h.segment(j * m, m).noalias() -= problem_.R[j] * u_target_;
+    } else {
+      out->h.segment(j * m, m).noalias() -= problem_.R[j] * u_p_;
+    }
     if (j > 0) {
       v_next_.noalias() = A.transpose() * v_;
       v_next_.noalias() += problem_.Q[j - 1] * e_.segment((j - 1) * n, n);
@@ -166,6 +175,16 @@ void CondensedQpBuilder::UpdateOffsets(const MpcStepData& data, CondensedQp* out
   for (int k = 0; k < N; ++k) {
     out->input_lower.segment(k * m, m) = problem_.input_lower.col(k) - data.u_nominal;
     out->input_upper.segment(k * m, m) = problem_.input_upper.col(k) - data.u_nominal;
+  }
+}
+
+void SetInputReference(const MpcProblem& problem, const Eigen::MatrixXd& reference_input,
+                       MpcStepData* data) {
+  if (problem.track_input_reference && reference_input.rows() == problem.input_size &&
+      reference_input.cols() >= problem.horizon) {
+    data->input_reference = reference_input.leftCols(problem.horizon);
+  } else if (data->input_reference.size() != 0) {
+    data->input_reference.resize(0, 0);
   }
 }
 

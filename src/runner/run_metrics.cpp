@@ -51,6 +51,18 @@ RunMetricsSpec ParseRunMetricsSpec(const ConfigNode& m, const PlantSetup& plant,
     if (!(s.cross_track_axis.norm() > 0.0))
       m.Child("cross_track_axis").Fail("expected a nonzero axis");
   }
+  if (m.Has("region")) {
+    const ConfigNode region = m.Child("region");
+    if (s.unit != "m" || s.tracked.size() < 2) {
+      region.Fail("the " + plant.type + " plant tracks no position to place in a region");
+    }
+    const int d = static_cast<int>(s.tracked.size());
+    s.region_min = region.GetVector("min", d);
+    s.region_max = region.GetVector("max", d);
+    if (!(s.region_min.array() < s.region_max.array()).all()) {
+      region.Fail("expected min < max on every axis");
+    }
+  }
   if (m.Has("limits")) {
     const ConfigNode limits = m.Child("limits");
     if (!limits.IsSequence()) limits.Fail("expected a list of {column, lower, upper}");
@@ -85,6 +97,46 @@ double Fraction(const std::vector<double>& status, ControllerStatus which, bool 
   return status.empty() ? 0.0 : static_cast<double>(count) / static_cast<double>(status.size());
 }
 
+// Per-lap peak error inside and outside the metrics region (Fig. 4.5 and 4.7 measure the effect
+// of a disturbance confined to it), and their means over all laps and the second half.
+void AddRegionPeaks(const RunLog& log, const RunMetricsSpec& s, const std::vector<double>& norms,
+                    const std::vector<int>& lap, int num_laps, std::map<std::string, double>* out) {
+  const std::string q = s.quantity, u = s.unit;
+  std::vector<std::vector<double>> pos;
+  for (const std::string& c : s.tracked) pos.push_back(log.Column(c));
+  std::map<int, double> in_peak, out_peak;
+  for (std::size_t i = 0; i < norms.size(); ++i) {
+    if (lap[i] < 0) continue;
+    bool inside = true;
+    for (std::size_t a = 0; a < pos.size(); ++a) {
+      const double v = pos[a][i];
+      const auto ai = static_cast<Eigen::Index>(a);
+      inside = inside && v >= s.region_min(ai) && v <= s.region_max(ai);
+    }
+    double& p = (inside ? in_peak : out_peak)[lap[i]];
+    p = std::max(p, norms[i]);
+  }
+  auto summarize = [&](const std::map<int, double>& peaks, const std::string& prefix) {
+    double sum = 0.0, late = 0.0;
+    int late_count = 0;
+    for (const auto& [l, p] : peaks) {
+      (*out)[prefix + q + "_error_peak_" + u + "_lap" + std::to_string(l + 1)] = p;
+      sum += p;
+      if (2 * l >= num_laps) {
+        late += p;
+        ++late_count;
+      }
+    }
+    if (!peaks.empty()) {
+      (*out)[prefix + q + "_error_peak_mean_" + u] = sum / static_cast<double>(peaks.size());
+    }
+    if (late_count > 0)
+      (*out)[prefix + q + "_error_peak_mean_second_half_" + u] = late / late_count;
+  };
+  summarize(in_peak, "region_");
+  summarize(out_peak, "outside_region_");
+}
+
 }  // namespace
 
 void ComputeRunMetrics(const RunLog& log, const RunMetricsSpec& s,
@@ -116,7 +168,9 @@ void ComputeRunMetrics(const RunLog& log, const RunMetricsSpec& s,
     r["cross_track_std_m"] = all.std;
     const MeanStd late = ComputeMeanStd(
         std::vector<double>(ct.begin() + static_cast<long>(ct.size() / 2), ct.end()));
+    r["cross_track_abs_mean_m"] = std::abs(all.mean);
     r["cross_track_mean_second_half_m"] = late.mean;
+    r["cross_track_abs_mean_second_half_m"] = std::abs(late.mean);
     r["cross_track_std_second_half_m"] = late.std;
     for (const auto& [l, st] : PerLap(ct, lap)) {
       r["cross_track_mean_m_lap" + std::to_string(l + 1)] = st.mean;
@@ -146,6 +200,7 @@ void ComputeRunMetrics(const RunLog& log, const RunMetricsSpec& s,
     }
   }
   if (late_count > 0) r[q + "_error_peak_mean_second_half_" + u] = late_sum / late_count;
+  if (s.region_min.size() != 0) AddRegionPeaks(log, s, norms, lap, num_laps, out);
   r["laps"] = lap.empty() ? 0.0 : static_cast<double>(lap.back() + 1);
 
   if (s.velocity_limit > 0) {

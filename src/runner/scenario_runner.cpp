@@ -7,9 +7,9 @@
 
 #include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <cmath>
 #include <filesystem>
 #include <memory>
 
@@ -111,8 +111,8 @@ void RequireWritableDirectory(const std::string& dir) {
                              (ec ? ": " + ec.message() : std::string(" (a file has that name)")));
   }
   if (::access(dir.c_str(), W_OK) != 0) {
-    throw std::runtime_error("output directory '" + dir + "' is not writable: " +
-                             std::strerror(errno));
+    throw std::runtime_error("output directory '" + dir +
+                             "' is not writable: " + std::strerror(errno));
   }
 }
 
@@ -128,8 +128,8 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
       root.Has("metrics") ? root.Child("metrics") : ConfigNode::LoadString("{}", "metrics");
   std::unique_ptr<ConfigNode> dist;
   if (root.Has("disturbances")) dist = std::make_unique<ConfigNode>(root.Child("disturbances"));
-  PlantSetup plant =
-      PlantRegistry::Instance().Create(PlantContext{root.Child("plant"), dist.get(), metrics_cfg, seed});
+  PlantSetup plant = PlantRegistry::Instance().Create(
+      PlantContext{root.Child("plant"), dist.get(), metrics_cfg, seed});
   const ScenarioTrajectory traj = BuildScenarioTrajectory(root.Child("trajectory"), seed);
   const double duration = root.Get<double>("duration_s", traj.trajectory->duration());
   if (!(duration > 0.0) || !(duration <= kMaxDurationS)) {
@@ -140,8 +140,7 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
   }
 
   const ConfigNode control = root.Child("control");
-  const std::string structure_name =
-      control.Get<std::string>("structure", plant.default_structure);
+  const std::string structure_name = control.Get<std::string>("structure", plant.default_structure);
   std::unique_ptr<LoopStructure> structure = StructureRegistry::Instance().Create(
       structure_name, StructureContext{control, plant, *traj.trajectory});
   const std::vector<ControlLoop*> loops = structure->loops();
@@ -261,8 +260,9 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
       if (ps != PlantStatus::kOk) {
         std::snprintf(why, sizeof why, "t = %.3f s: the plant reports '%s'", t + dt, ToString(ps));
       } else {
-        std::snprintf(why, sizeof why, "t = %.3f s: tracking error %.3g %s exceeds abort_error_m %.3g",
-                      t + dt, std::sqrt(err), plant.tracked_unit.c_str(), abort_error);
+        std::snprintf(why, sizeof why,
+                      "t = %.3f s: tracking error %.3g %s exceeds abort_error_m %.3g", t + dt,
+                      std::sqrt(err), plant.tracked_unit.c_str(), abort_error);
       }
       abort_reason = why;
       break;
@@ -312,7 +312,8 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     usage_per_lap(db_loop->name());
     const auto status = log.Column(db_loop->name() + "_status");
     std::vector<double> loop_status;
-    const auto every = static_cast<std::size_t>(std::lround(primary.rate_hz() / db_loop->rate_hz()));
+    const auto every =
+        static_cast<std::size_t>(std::lround(primary.rate_hz() / db_loop->rate_hz()));
     for (std::size_t i = 0; i < T; i += every) loop_status.push_back(status[i]);
     const std::vector<double>& loop_us = db_epc->compute_times_us();
     AddTiming(&r, "epc_hit", TimesWithStatus(loop_us, loop_status, ControllerStatus::kOk));
@@ -388,22 +389,28 @@ ScenarioInfo ReadScenarioInfo(const std::string& path) {
   return info;
 }
 
-RunReport RunScenario(const std::string& path, const RunOptions& options) {
+ConfigNode LoadScenarioConfig(const std::string& path, const std::string& variant,
+                              const std::vector<std::string>& overrides) {
   ConfigNode root = ConfigNode::LoadFile(path);
-  if (!options.variant.empty()) {
-    if (!root.Has("variants") || !root.Child("variants").Has(options.variant)) {
+  if (!variant.empty()) {
+    if (!root.Has("variants") || !root.Child("variants").Has(variant)) {
       std::string known;
       if (root.Has("variants")) {
         for (const std::string& k : root.Child("variants").Keys()) known += " " + k;
       }
-      throw ConfigError(path + ": no variant '" + options.variant +
+      throw ConfigError(path + ": no variant '" + variant +
                         "' (variants:" + (known.empty() ? std::string(" none") : known) + ")");
     }
-    const ConfigNode v = root.Child("variants").Child(options.variant);
+    const ConfigNode v = root.Child("variants").Child(variant);
     if (!v.IsMap()) v.Fail("expected a mapping of dotted keys to values ({} for none)");
     for (const std::string& key : v.Keys()) root.Override(key, v.Child(key));
   }
-  for (const std::string& o : options.overrides) root.Override(o);
+  for (const std::string& o : overrides) root.Override(o);
+  return root;
+}
+
+RunReport RunScenario(const std::string& path, const RunOptions& options) {
+  ConfigNode root = LoadScenarioConfig(path, options.variant, options.overrides);
   if (root.Has("variants")) root.Child("variants").MarkSubtreeUsed();
   const std::string name = root.Get<std::string>("name");
   root.Get<std::string>("description", "");
@@ -415,7 +422,8 @@ RunReport RunScenario(const std::string& path, const RunOptions& options) {
   // The file's seed is read (and checked) even when --seed replaces it.
   const long file_seed = root.Get<long>("seed", 0);
   if (file_seed < 0) root.Child("seed").Fail("expected a seed >= 0");
-  const std::uint64_t seed = options.has_seed ? options.seed : static_cast<std::uint64_t>(file_seed);
+  const std::uint64_t seed =
+      options.has_seed ? options.seed : static_cast<std::uint64_t>(file_seed);
   return Run(root, name, seed, options);
 }
 

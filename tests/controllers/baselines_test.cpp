@@ -190,7 +190,8 @@ struct DisturbedAttitudeRun {
   Eigen::VectorXd estimate;
 };
 
-DisturbedAttitudeRun RunDisturbedAttitude(bool with_l1, const Eigen::Vector3d& disturbance) {
+DisturbedAttitudeRun RunDisturbedAttitude(bool with_l1, const Eigen::Vector3d& disturbance,
+                                          double observer_gain = 0.0) {
   const StandardMpc mpc = MakeStandardMpc("attitude", 15, false);
   LinearMpcSetup setup = SetupFrom(mpc);
   setup.problem.SetInputBounds(Eigen::Vector3d::Constant(-1.0), Eigen::Vector3d::Constant(1.0));
@@ -204,6 +205,7 @@ DisturbedAttitudeRun RunDisturbedAttitude(bool with_l1, const Eigen::Vector3d& d
     s.u_nominal = mpc.u_nominal;
     s.dt = mpc.problem.dt;
     s.cutoff_hz = 8.0;
+    s.observer_gain = observer_gain;
     s.input_lower = Eigen::Vector3d::Constant(-1.0);
     s.input_upper = Eigen::Vector3d::Constant(1.0);
     auto aug = std::make_unique<L1AdaptiveAugmentation>(std::move(lqr), s);
@@ -239,6 +241,42 @@ TEST(L1Adaptive, RemovesMostOfTheSteadyStateErrorOfAConstantMatchedDisturbance) 
   // The estimate converges to the true disturbance (the plant's 10% inertia error adds little at
   // rest, where the estimate is measured).
   EXPECT_LT((adaptive.estimate - d).norm(), 0.05 * d.norm());
+}
+
+// With the Luenberger law (the observer EPC-Luenberger uses, Sect. 4.2.2) the estimate converges
+// more slowly but to the same disturbance.
+TEST(L1Adaptive, TheLuenbergerObserverLawAlsoCancelsAConstantDisturbance) {
+  const Eigen::Vector3d d(0.02, -0.015, 0.004);
+  const DisturbedAttitudeRun nominal = RunDisturbedAttitude(false, d);
+  const DisturbedAttitudeRun adaptive = RunDisturbedAttitude(true, d, 0.2);
+  EXPECT_LE(adaptive.final_error, 0.1 * nominal.final_error);
+  EXPECT_LT((adaptive.estimate - d).norm(), 0.05 * d.norm());
+}
+
+}  // namespace
+}  // namespace epc
+
+namespace epc {
+namespace {
+
+// The PD row of Sect. 3.2.1 uses the finite-horizon LQR's first-step gain as a static law: it
+// must equal the unconstrained MPC's response to a state offset about the nominal point.
+TEST(FirstStepLqrGain, IsTheUnconstrainedMpcsFeedbackOnTheState) {
+  const StandardMpc mpc = MakeStandardMpc("attitude", 15, false);
+  LinearMpcSetup setup = SetupFrom(mpc);
+  const Eigen::Vector3d wide = Eigen::Vector3d::Constant(1e3);
+  setup.problem.SetInputBounds(-wide, wide);
+  const Eigen::MatrixXd K = FirstStepLqrGain(setup.problem, setup.model);
+  ASSERT_EQ(K.rows(), 3);
+  ASSERT_EQ(K.cols(), 6);
+  FiniteHorizonLqr lqr(setup);
+  Eigen::VectorXd delta(6);
+  delta << 0.1, -0.05, 0.02, 0.3, -0.2, 0.1;
+  const Eigen::VectorXd x = mpc.x_nominal + delta;
+  const ControllerOutput& out = lqr.Compute(HoldReference(x, mpc.x_nominal, 15));
+  const Eigen::VectorXd expected = mpc.u_nominal - K * delta;
+  EXPECT_LT((out.u - expected).cwiseAbs().maxCoeff(), 1e-9 * (1.0 + expected.norm()))
+      << out.u.transpose() << " vs " << expected.transpose();
 }
 
 }  // namespace

@@ -111,5 +111,30 @@ TEST(AdaptiveEpc, MismatchedLearnerSizesAreRejected) {
   EXPECT_THROW(AdaptiveEpc(nullptr, nullptr), std::invalid_argument);
 }
 
+// With a context the query is z = [x; u; context]: the learner must take it, and a step without
+// it gets the safe command (never a crash or a stale query).
+TEST(AdaptiveEpc, AContextWidensTheQueryAndMustBeGiven) {
+  const StandardMpc s = MakeStandardMpc("attitude", 5, false);
+  PerturbationLearnerSettings l;
+  l.type = "luenberger";
+  l.num_inputs = 9;  // n + m, without the context
+  l.num_outputs = 6;
+  AdaptiveEpcSettings a;
+  a.context_size = 3;
+  EXPECT_THROW(AdaptiveEpc(MakeAttitudeEpc(s),
+                           std::make_unique<PerturbationEstimator>(MakePerturbationLearner(l)), a),
+               std::invalid_argument);
+  l.num_inputs = 12;
+  AdaptiveEpc epc(MakeAttitudeEpc(s),
+                  std::make_unique<PerturbationEstimator>(MakePerturbationLearner(l)), a);
+  ControllerInput in;
+  in.x = s.x_nominal;
+  in.reference = s.x_nominal.replicate(1, s.problem.horizon);
+  EXPECT_EQ(epc.Compute(in).status, ControllerStatus::kFallback);
+  EXPECT_TRUE(epc.Compute(in).u.allFinite());
+  in.context = Eigen::Vector3d(-1.0, 0.0, 1.0);
+  EXPECT_NE(epc.Compute(in).status, ControllerStatus::kFallback);
+}
+
 }  // namespace
 }  // namespace epc

@@ -93,6 +93,9 @@ NaiveQp BuildNaive(const Instance& inst) {
     Rc.block(k * m, k * m, m, m) = p.R[k];
     r.segment(k * n, n) = inst.data.reference.col(k) - inst.data.x_nominal;
     up.segment(k * m, m) = inst.data.u_compensation;
+    if (inst.data.input_reference.size() != 0) {
+      up.segment(k * m, m) += inst.data.input_reference.col(k) - inst.data.u_nominal;
+    }
   }
   q.H = q.Bcal.transpose() * Qc * q.Bcal + Rc;
   q.h = q.Bcal.transpose() * Qc * (q.c - r) - Rc * up;
@@ -282,6 +285,50 @@ TEST(CondensedQpBuilder, CondensedOptimumEqualsUncondensedOptimum) {
   EXPECT_GE(tested, 40);
 }
 
+TEST(CondensedQpBuilder, MatchesNaiveDenseConstructionWithAnInputReference) {
+  std::mt19937_64 rng(11);
+  Instance inst = MakeInstance(rng, 4, 2, 6);
+  inst.data.input_reference = RandomMatrix(2, 6, rng, 0.3);
+  CondensedQpBuilder builder(inst.problem);
+  CondensedQp qp;
+  builder.Build(inst.data, &qp);
+  const NaiveQp naive = BuildNaive(inst);
+  EXPECT_TRUE(qp.h.isApprox(naive.h, 1e-12)) << (qp.h - naive.h).norm();
+  // The reference only moves h: the same as with no reference and u_p shifted step by step.
+  inst.data.input_reference.resize(0, 0);
+  CondensedQp plain;
+  builder.Build(inst.data, &plain);
+  EXPECT_FALSE(plain.h.isApprox(qp.h, 1e-6));
+  EXPECT_TRUE(plain.H.isApprox(qp.H, 0.0));
+}
+
+// A reference the model can follow exactly, with the inputs that generate it: tracking the input
+// reference makes those inputs the optimum; the hover-centred cost pulls them towards u*.
+TEST(CondensedQpBuilder, AConsistentInputReferenceIsTheUnconstrainedOptimum) {
+  std::mt19937_64 rng(5);
+  Instance inst = MakeInstance(rng, 4, 2, 8);
+  const int m = 2, N = 8;
+  const Eigen::MatrixXd u_r = RandomMatrix(m, N, rng, 0.4).colwise() + inst.data.u_nominal;
+  Eigen::VectorXd x = inst.data.x0 - inst.data.x_nominal;
+  for (int k = 0; k < N; ++k) {
+    x = inst.model.A * x + inst.model.B * (u_r.col(k) - inst.data.u_nominal) + inst.model.c;
+    inst.data.reference.col(k) = x + inst.data.x_nominal;
+  }
+  inst.data.u_compensation.setZero();
+  inst.data.input_reference = u_r;
+  CondensedQpBuilder builder(inst.problem);
+  CondensedQp qp;
+  builder.Build(inst.data, &qp);
+  const Eigen::VectorXd z = qp.H.llt().solve(-qp.h);
+  Eigen::VectorXd expected(m * N);
+  for (int k = 0; k < N; ++k) expected.segment(k * m, m) = u_r.col(k) - inst.data.u_nominal;
+  EXPECT_LT((z - expected).cwiseAbs().maxCoeff(), 1e-10);
+  inst.data.input_reference.resize(0, 0);
+  builder.Build(inst.data, &qp);
+  const Eigen::VectorXd z_hover = qp.H.llt().solve(-qp.h);
+  EXPECT_GT((z_hover - expected).cwiseAbs().maxCoeff(), 1e-3);
+}
+
 TEST(CondensedQpBuilder, RejectsBadInput) {
   std::mt19937_64 rng(1);
   Instance inst = MakeInstance(rng, 3, 2, 5);
@@ -303,6 +350,14 @@ TEST(CondensedQpBuilder, RejectsBadInput) {
     FAIL() << "expected a size error";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("reference"), std::string::npos) << e.what();
+  }
+  inst.data.reference = Eigen::MatrixXd::Zero(3, 5);
+  inst.data.input_reference = Eigen::MatrixXd::Zero(2, 4);
+  try {
+    builder.Build(inst.data, &qp);
+    FAIL() << "expected a size error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("input_reference"), std::string::npos) << e.what();
   }
 }
 

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "epc/runner/run_metrics.hpp"
+
 namespace epc {
 namespace {
 
@@ -67,6 +69,50 @@ TEST(Metrics, ControllerUsagePerLap) {
   EXPECT_DOUBLE_EQ(u.at(0).at(1), 0.5);
   EXPECT_DOUBLE_EQ(u.at(1).at(0), 0.5);  // -1 counts as the intermediate controller
   EXPECT_DOUBLE_EQ(u.at(1).at(2), 0.5);
+}
+
+}  // namespace
+}  // namespace epc
+
+namespace epc {
+namespace {
+
+// Two laps, each with one sample inside the region and one outside: the peaks are kept apart.
+TEST(Metrics, PeaksInsideAndOutsideARegion) {
+  RunLog log;
+  log.AddColumns({"lap", "x", "y", "ref_x", "ref_y", "loop_status"});
+  struct Sample {
+    int lap;
+    double x, y, error;
+  };
+  const Sample samples[] = {{0, -1.0, 0.0, 0.3},
+                            {0, 1.0, 0.0, 0.1},  // lap 1: in 0.3, out 0.1
+                            {1, -1.0, 0.1, 0.2},
+                            {1, 1.0, 0.0, 0.5}};  // lap 2: in 0.2, out 0.5
+  for (const Sample& s : samples) {
+    double* row = log.BeginRow();
+    row[0] = s.lap;
+    row[1] = s.x;
+    row[2] = s.y;
+    row[3] = s.x + s.error;  // the reference, `error` away along x
+    row[4] = s.y;
+    row[5] = 0.0;
+  }
+  RunMetricsSpec spec;
+  spec.tracked = {"x", "y"};
+  spec.references = {"ref_x", "ref_y"};
+  spec.primary_loop = "loop";
+  spec.region_min = Eigen::Vector2d(-1.5, -0.5);
+  spec.region_max = Eigen::Vector2d(-0.5, 0.5);
+  std::map<std::string, double> m;
+  ComputeRunMetrics(log, spec, &m);
+  EXPECT_NEAR(m.at("region_position_error_peak_m_lap1"), 0.3, 1e-12);
+  EXPECT_NEAR(m.at("region_position_error_peak_m_lap2"), 0.2, 1e-12);
+  EXPECT_NEAR(m.at("region_position_error_peak_mean_m"), 0.25, 1e-12);
+  EXPECT_NEAR(m.at("region_position_error_peak_mean_second_half_m"), 0.2, 1e-12);
+  EXPECT_NEAR(m.at("outside_region_position_error_peak_mean_m"), 0.3, 1e-12);
+  EXPECT_NEAR(m.at("outside_region_position_error_peak_mean_second_half_m"), 0.5, 1e-12);
+  EXPECT_NEAR(m.at("position_error_peak_mean_second_half_m"), 0.5, 1e-12);
 }
 
 }  // namespace

@@ -1,5 +1,7 @@
 // The plant-generic runner reproduces the quadrotor runs of the runner it replaced: every metric of
-// tests/runner/golden/pinned_metrics.json (written by scripts/pin_runner_metrics.py) to 1e-9.
+// tests/runner/golden/pinned_metrics.json (written by scripts/pin_runner_metrics.py) to 1e-9, on
+// frozen copies of the scenarios (tests/runner/golden/scenarios/): the shipped scenarios evolve
+// with the experiments, while these runs check that the runner's defaults do not.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -25,7 +27,8 @@ TEST(PinnedMetrics, QuadrotorRunsGiveTheRecordedMetrics) {
     o.variant = c.at("variant");
     for (const auto& s : c.at("set")) o.overrides.push_back(s);
     o.out_dir = std::string(EPC_BINARY_DIR) + "/runner_tests/pinned" + std::to_string(case_index++);
-    const RunReport r = RunScenario(std::string(EPC_SOURCE_DIR) + "/scenarios/" + scenario + ".yaml", o);
+    const RunReport r = RunScenario(
+        std::string(EPC_SOURCE_DIR) + "/tests/runner/golden/scenarios/" + scenario + ".yaml", o);
     int compared = 0;
     for (const auto& [key, value] : c.at("metrics").items()) {
       const auto it = r.metrics.find(key);

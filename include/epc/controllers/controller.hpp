@@ -24,6 +24,10 @@ struct ControllerInput {
   /// m x N nominal inputs u_r,1..u_r,N along the reference (from the trajectory by differential
   /// flatness, Sect. 6.1.1), or empty when the reference gives none. Controllers may ignore it.
   Eigen::MatrixXd reference_input;
+  /// Quantities outside the loop's state that a model learner may condition on (e.g. the
+  /// vehicle's position for an attitude loop, where a disturbance is defined by position), or
+  /// empty. What it holds is the loop's ControlLoopSpec::context_names.
+  Eigen::VectorXd context;
   double time = 0.0;  ///< s
 };
 

@@ -43,6 +43,9 @@ struct ControlLoopSpec {
   Eigen::VectorXd input_upper;
   /// The loop's nonlinear model object (e.g. a Quadrotor), for NLP-based controllers (`npe`).
   std::any nonlinear_model;
+  /// What ControllerInput::context holds in this loop (e.g. {"x", "y", "z"}), empty for nothing;
+  /// a learner with `context: true` appends it to its query z.
+  std::vector<std::string> context_names;
 };
 
 /// Factory signature.

@@ -16,6 +16,8 @@
 ///   issgpr: {num_frequencies: 100, length_scales: [...], signal_std: 1, noise_std: 0.1,
 ///            norm_out: [...], seed: 1}
 ///   luenberger: {gain: 0.2}    # or gain_diagonal: [...]
+///   context: true              # z = [x; u; context] with the loop's context (read by the
+///                              # controller registry; norm_in / length_scales then cover it)
 /// @endcode
 
 #include <memory>
@@ -35,9 +37,10 @@ struct LearnerConfig {
 };
 
 /// Parses `node` (the `learner:` block) for a loop with `state_size` states, `input_size`
-/// inputs and control period `dt`.
+/// inputs, control period `dt` and `context_size` context entries in the query.
 /// @throws ConfigError naming the file, line and key of the first bad entry.
-LearnerConfig ParseLearnerConfig(const ConfigNode& node, int state_size, int input_size, double dt);
+LearnerConfig ParseLearnerConfig(const ConfigNode& node, int state_size, int input_size, double dt,
+                                 int context_size = 0);
 
 /// Builds the estimator of a parsed block. @throws std::invalid_argument on invalid settings.
 std::unique_ptr<PerturbationEstimator> MakePerturbationEstimator(const LearnerConfig& config);

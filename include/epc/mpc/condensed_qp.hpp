@@ -7,8 +7,9 @@
 /// @f$ c_1 = A \bar x_0 + \tilde c,\; c_{k+1} = A c_k + \tilde c @f$, (4.2) becomes
 /// @f[ \min_u \tfrac12 u^T \mathcal{H} u + h^T u \;\; \text{s.t.}\;\; \Gamma u \le \gamma, @f]
 /// @f$ \mathcal{H} = \mathcal{B}^T \mathcal{Q} \mathcal{B} + \mathcal{R} @f$,
-/// @f$ h = \mathcal{B}^T \mathcal{Q}(c - r) - \mathcal{R} u_{\hat p} @f$ and, keeping upper and
-/// lower bounds as separate row blocks (the @f$ g^+ / g^- @f$ split of (4.5)),
+/// @f$ h = \mathcal{B}^T \mathcal{Q}(c - r) - \mathcal{R} (u_{\hat p} + \bar u_r) @f$ (with
+/// @f$ \bar u_r = 0 @f$ unless a per-step input reference is given, see MpcStepData) and, keeping
+/// upper and lower bounds as separate row blocks (the @f$ g^+ / g^- @f$ split of (4.5)),
 /// @f[ \Gamma = \begin{bmatrix} \mathcal{S}\mathcal{B} \\ -\mathcal{S}\mathcal{B} \\ I \\ -I
 /// \end{bmatrix}, \quad
 ///     \gamma = \begin{bmatrix} g_x^+ - \mathcal{S} c \\ -g_x^- + \mathcal{S} c \\ g_u^+ \\ -g_u^-
@@ -63,7 +64,17 @@ struct MpcStepData {
   Eigen::VectorXd u_nominal;           ///< u* (absolute)
   Eigen::MatrixXd reference;           ///< n x N, r_1..r_N (absolute)
   Eigen::VectorXd u_compensation;      ///< m, u_p in deviation coordinates (zero if empty)
+  /// m x N nominal inputs u_r,0..u_r,N-1 along the reference (absolute), or empty. When given,
+  /// the input cost is (u_k - u_r,k - u_p)' R (u_k - u_r,k - u_p) in absolute terms: the
+  /// trajectory's feedforward (Sect. 6.1.1) is not penalized. Empty: u_r,k = u*.
+  Eigen::MatrixXd input_reference;
 };
+
+/// Sets `data->input_reference` to the first `problem.horizon` columns of `reference_input` when
+/// the problem tracks the input reference and the window has them; empties it otherwise. Does not
+/// allocate once the size is set.
+void SetInputReference(const MpcProblem& problem, const Eigen::MatrixXd& reference_input,
+                       MpcStepData* data);
 
 /// Builds CondensedQp for a fixed MpcProblem. Holds preallocated workspace (Model/Data split):
 /// after construction, `Build` does not allocate when `out` already has the right sizes.
@@ -92,7 +103,7 @@ class CondensedQpBuilder {
   std::vector<Eigen::MatrixXd> AkB_;  // A^k B, k = 0..N-1
   std::vector<Eigen::MatrixXd> M_;    // M_1..M_N
   Eigen::MatrixXd BtM_;               // m x n
-  Eigen::VectorXd e_, v_, v_next_, x_bar0_, u_p_;
+  Eigen::VectorXd e_, v_, v_next_, x_bar0_, u_p_, u_target_;
 };
 
 }  // namespace epc

@@ -33,6 +33,11 @@ struct MpcProblem {
   Eigen::MatrixXd input_lower;      ///< m x N; column k bounds u_k (absolute)
   Eigen::MatrixXd input_upper;      ///< m x N
 
+  /// Penalize u_k - u_r,k, with u_r the trajectory's nominal input (Sect. 6.1.1), instead of
+  /// u_k - u*: the feedforward a trajectory needs (e.g. the flatness force m (a + g e3) of a
+  /// translational loop) is then not fought by R. Off by default (the hover-centred cost).
+  bool track_input_reference = false;
+
   /// A problem with the same Q on steps 1..N-1, terminal weight Qf on step N, the same R on every
   /// step, no state bounds and unbounded inputs.
   static MpcProblem Uniform(int horizon, double dt, const Eigen::MatrixXd& Q,

@@ -10,6 +10,10 @@
 ///    and over the second half;
 ///  - `velocity_limit_mps` on the tracked rates (`velocity_axes` index them):
 ///    `velocity_violation_count`, `max_violation_velocity_mps`, `velocity_violation_fraction`;
+///  - `region: {min, max}` (a box of tracked positions, e.g. where a disturbance acts): per lap
+///    `region_<q>_error_peak_<u>_lapK` and `outside_region_...`, their means over the laps
+///    `region_<q>_error_peak_mean_<u>` and over the second half
+///    `region_<q>_error_peak_mean_second_half_<u>` (Fig. 4.5, 4.7);
 ///  - any state or input bound (`limits:`): `violation_count_<column>`, `max_violation_<column>`,
 ///    `violation_fraction_<column>`;
 ///  - per loop: `intermediate_fraction` and `fallback_fraction` of the loop that runs every step,
@@ -17,7 +21,8 @@
 ///  - `laps`.
 /// @code
 /// metrics: {velocity_limit_mps: 1.0, velocity_axes: [1], cross_track_axis: [1, 0, 0],
-///           abort_error_m: 5.0, limits: [{column: omega, lower: -2.0, upper: 2.0}, ...]}
+///           abort_error_m: 5.0, limits: [{column: omega, lower: -2.0, upper: 2.0}, ...],
+///           region: {min: [-1.4, -0.6, 0.0], max: [-0.6, 0.6, 3.0]}}
 /// @endcode
 
 #include <Eigen/Core>
@@ -50,6 +55,8 @@ struct RunMetricsSpec {
   bool signed_cross_track = false;
   Eigen::Vector3d cross_track_axis = Eigen::Vector3d::UnitX();
   std::vector<ColumnLimit> limits;
+  /// Box of tracked positions (empty: none) inside which per-lap peaks are measured apart.
+  Eigen::VectorXd region_min, region_max;
   std::string primary_loop;              ///< the loop that runs every step
   std::vector<std::string> other_loops;  ///< the slower ones
 };

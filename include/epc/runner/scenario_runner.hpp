@@ -43,6 +43,7 @@
 #include <vector>
 
 #include "epc/core/statistics.hpp"
+#include "epc/io/config.hpp"
 
 namespace epc {
 
@@ -93,6 +94,11 @@ struct ScenarioInfo {
 
 /// Reads the header of a scenario file. @throws ConfigError.
 ScenarioInfo ReadScenarioInfo(const std::string& path);
+
+/// The scenario as a run sees it: the file, then the variant's assignments, then `overrides`
+/// (`key=value`). No key is marked used. @throws ConfigError (unknown variant, bad override).
+ConfigNode LoadScenarioConfig(const std::string& path, const std::string& variant,
+                              const std::vector<std::string>& overrides);
 
 /// Runs `path`. @throws ConfigError for a bad file (naming file, line, key) or a run past the
 ///   limits above; std::runtime_error if the scenario waits for a controller that does not exist

@@ -22,6 +22,8 @@ void L1AdaptiveSettings::Validate() const {
   EPC_CHECK(predictor_pole >= 0.0 && predictor_pole < 1.0,
             "L1AdaptiveSettings.predictor_pole must be in [0, 1), got " << predictor_pole);
   EPC_CHECK(cutoff_hz > 0.0, "L1AdaptiveSettings.cutoff_hz must be > 0, got " << cutoff_hz);
+  EPC_CHECK(observer_gain >= 0.0 && observer_gain < 2.0,
+            "L1AdaptiveSettings.observer_gain must be in [0, 2), got " << observer_gain);
 }
 
 L1AdaptiveAugmentation::L1AdaptiveAugmentation(std::unique_ptr<Controller> nominal,
@@ -41,6 +43,11 @@ L1AdaptiveAugmentation::L1AdaptiveAugmentation(std::unique_ptr<Controller> nomin
   sigma_ = Eigen::VectorXd::Zero(n);
   sigma_filtered_ = Eigen::VectorXd::Zero(n);
   compensation_ = Eigen::VectorXd::Zero(input_size());
+  if (settings_.observer_gain > 0.0) {
+    LuenbergerSettings ls;
+    ls.gain = settings_.observer_gain;
+    observer_ = std::make_unique<LuenbergerObserver>(n + input_size(), n, ls);
+  }
   // Discrete first-order low-pass: y += alpha (x - y), alpha = 1 - exp(-omega_c dt).
   alpha_ = 1.0 - std::exp(-2.0 * std::numbers::pi * settings_.cutoff_hz * settings_.dt);
 }
@@ -51,7 +58,12 @@ Eigen::VectorXd L1AdaptiveAugmentation::input_disturbance_estimate() const {
 
 void L1AdaptiveAugmentation::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   const double pole = settings_.predictor_pole;
-  if (started_) {
+  if (started_ && observer_ != nullptr) {
+    // x_hat_ holds last step's nominal prediction F(x, u) (no estimate in it).
+    observer_->Observe(input.x, x_hat_);
+    sigma_ = observer_->estimate();
+    sigma_filtered_ += alpha_ * (sigma_ - sigma_filtered_);
+  } else if (started_) {
     // x_tilde_ holds the previous error; the new error uses the prediction made last step.
     const Eigen::VectorXd& x = input.x;
     sigma_ += pole * x_tilde_;
@@ -71,7 +83,11 @@ void L1AdaptiveAugmentation::DoCompute(const ControllerInput& input, ControllerO
   out->disturbance_estimate = compensation_;
   // Predictor for the next step, with the command actually applied.
   const AffineModel& md = settings_.model;
-  x_hat_ = settings_.x_nominal + md.c + sigma_ + pole * x_tilde_;
+  if (observer_ != nullptr) {
+    x_hat_ = settings_.x_nominal + md.c;
+  } else {
+    x_hat_ = settings_.x_nominal + md.c + sigma_ + pole * x_tilde_;
+  }
   x_hat_.noalias() += md.A * (input.x - settings_.x_nominal);
   x_hat_.noalias() += md.B * (out->u - settings_.u_nominal);
 }

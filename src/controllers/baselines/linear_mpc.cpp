@@ -65,6 +65,7 @@ void FiniteHorizonLqr::DoCompute(const ControllerInput& input, ControllerOutput*
   }
   data_.x0 = input.x;
   data_.reference = input.reference;
+  SetInputReference(setup_.problem, input.reference_input, &data_);
   builder_.UpdateOffsets(data_, &qp_);
   z_ = -qp_.h;
   llt_.solveInPlace(z_);
@@ -109,6 +110,7 @@ void LinearMpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   }
   data_.x0 = input.x;
   data_.reference = input.reference;
+  SetInputReference(setup_.problem, input.reference_input, &data_);
   builder_.UpdateOffsets(data_, &qp_);
   const SoftQpResult& r = solver_.Solve(qp_.h, qp_.SB, qp_.state_lower, qp_.state_upper,
                                         qp_.input_lower, qp_.input_upper, warm_);
@@ -121,6 +123,28 @@ void LinearMpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   }
   warm_.assign(r.active_set.begin(), r.active_set.end());
   out->u = setup_.u_nominal + r.z.head(input_size());
+}
+
+Eigen::MatrixXd FirstStepLqrGain(const MpcProblem& problem, const AffineModel& model) {
+  problem.Validate();
+  const int n = problem.state_size, m = problem.input_size, N = problem.horizon;
+  CheckSize(model.A, n, n, "FirstStepLqrGain: A");
+  CheckSize(model.B, n, m, "FirstStepLqrGain: B");
+  // Step k's cost: Q_k on x_k (Q[k-1]), R_k on u_k. P_N = Q_N.
+  Eigen::MatrixXd P = problem.Q[static_cast<std::size_t>(N - 1)];
+  Eigen::MatrixXd K(m, n);
+  for (int k = N - 1; k >= 0; --k) {
+    const Eigen::MatrixXd S =
+        problem.R[static_cast<std::size_t>(k)] + model.B.transpose() * P * model.B;
+    const Eigen::LLT<Eigen::MatrixXd> llt(S);
+    EPC_CHECK(llt.info() == Eigen::Success,
+              "FirstStepLqrGain: R + B'PB is not positive definite at step " << k);
+    K = llt.solve(model.B.transpose() * P * model.A);
+    const Eigen::MatrixXd& Qk = problem.Q[static_cast<std::size_t>(k > 0 ? k - 1 : 0)];
+    P = Qk + model.A.transpose() * P * (model.A - model.B * K);
+    P = 0.5 * (P + P.transpose()).eval();
+  }
+  return K;
 }
 
 }  // namespace epc

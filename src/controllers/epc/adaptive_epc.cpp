@@ -28,9 +28,11 @@ AdaptiveEpc::AdaptiveEpc(std::unique_ptr<Epc> epc, std::unique_ptr<PerturbationE
                                                << estimator_->state_size()
                                                << " perturbation elements, the model has " << n
                                                << " states");
-  EPC_CHECK(estimator_->query_size() == n + m, "AdaptiveEpc: the learner's query has size "
-                                                   << estimator_->query_size()
-                                                   << ", expected n + m = " << n + m);
+  const int c = settings_.context_size;
+  EPC_CHECK(c >= 0, "AdaptiveEpc: context_size must be >= 0, got " << c);
+  EPC_CHECK(estimator_->query_size() == n + m + c,
+            "AdaptiveEpc: the learner's query has size "
+                << estimator_->query_size() << ", expected n + m + context = " << n + m + c);
   const Eigen::MatrixXd& B = epc_->setup().model.B;
   b_pinv_ = B.completeOrthogonalDecomposition().pseudoInverse();
   disturbance_ = Eigen::VectorXd::Zero(m);
@@ -38,14 +40,27 @@ AdaptiveEpc::AdaptiveEpc(std::unique_ptr<Epc> epc, std::unique_ptr<PerturbationE
   dx_ = Eigen::VectorXd::Zero(n);
   du_ = Eigen::VectorXd::Zero(m);
   u_prev_ = epc_->safe_command();
-  z_ = Eigen::VectorXd::Zero(n + m);
+  z_ = Eigen::VectorXd::Zero(n + m + c);
+  context_prev_ = Eigen::VectorXd::Zero(c);
   x_next_nominal_ = Eigen::VectorXd::Zero(n);
   p_hat_ = Eigen::VectorXd::Zero(n);
   c_tilde_ = epc_->setup().model.c;
   u_p_ = Eigen::VectorXd::Zero(m);
 }
 
+void AdaptiveEpc::Stack(const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                        const Eigen::VectorXd& context) {
+  const Eigen::Index n = x.size(), m = u.size();
+  z_.head(n) = x;
+  z_.segment(n, m) = u;
+  if (settings_.context_size > 0) z_.tail(settings_.context_size) = context;
+}
+
 void AdaptiveEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
+  // A missing context is an error of the caller; Compute turns the throw into the safe command.
+  EPC_CHECK(input.context.size() == settings_.context_size || settings_.context_size == 0,
+            "AdaptiveEpc: ControllerInput.context must have "
+                << settings_.context_size << " entries, got " << input.context.size());
   const EpcSetup& setup = epc_->setup();
   const AffineModel& nominal = setup.model;
   if (have_previous_) {
@@ -56,11 +71,11 @@ void AdaptiveEpc::DoCompute(const ControllerInput& input, ControllerOutput* out)
     x_next_nominal_.noalias() = nominal.A * dx_;
     x_next_nominal_.noalias() += nominal.B * du_;
     x_next_nominal_ += setup.x_nominal + nominal.c;
-    StackQuery(x_prev_, u_prev_, z_);
+    Stack(x_prev_, u_prev_, context_prev_);
     estimator_->Observe(z_, input.x, x_next_nominal_);
   }
   // Step 2: p_hat at z = [x_k; u_{k-1}], gated and filtered.
-  StackQuery(input.x, u_prev_, z_);
+  Stack(input.x, u_prev_, input.context);
   p_hat_ = estimator_->Estimate(z_);
   // Step 3: the adapted model (4.1) and the compensating input of (4.2).
   c_tilde_ = nominal.c + p_hat_;
@@ -76,6 +91,7 @@ void AdaptiveEpc::DoCompute(const ControllerInput& input, ControllerOutput* out)
   out->disturbance_estimate = disturbance_;
   x_prev_ = input.x;
   u_prev_ = inner.u;
+  if (settings_.context_size > 0) context_prev_ = input.context;
   have_previous_ = true;
 }
 

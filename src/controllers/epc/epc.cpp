@@ -281,6 +281,7 @@ void Epc::Intermediate(const ControllerInput& input, ControllerOutput* out) {
   const int Ns = settings_.intermediate_horizon;
   short_data_.x0 = input.x;
   short_data_.reference = input.reference.leftCols(Ns);
+  SetInputReference(short_builder_.problem(), input.reference_input, &short_data_);
   if (short_version_ != query_.model_version()) {
     short_builder_.Build(short_data_, &short_qp_);
     soft_.SetHessian(short_qp_.H);
@@ -316,6 +317,7 @@ void Epc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
 
   data_.x0 = input.x;
   data_.reference = input.reference;
+  SetInputReference(setup_.problem, input.reference_input, &data_);
   if (structure_dirty_) {
     ApplyStructureChange();
     info_.structure_changed = true;

@@ -1,8 +1,9 @@
 // `structure: cascade`: the quadrotor's outer translational loop and inner attitude loop ([81]).
+#include "epc/sim/cascade.hpp"
+
 #include <cmath>
 
 #include "../plants/model_setup.hpp"
-#include "epc/sim/cascade.hpp"
 #include "structures.hpp"
 
 namespace epc::structures {
@@ -38,9 +39,11 @@ class Cascade final : public LoopStructure {
     }
     for (ControlLoop* l : loops()) {
       if (l->relinearize()) {
-        c.control.Child(l->name()).Child("relinearize").Fail(
-            "the cascade's sub-models are linear about hover; relinearize needs structure: "
-            "single");
+        c.control.Child(l->name())
+            .Child("relinearize")
+            .Fail(
+                "the cascade's sub-models are linear about hover; relinearize needs structure: "
+                "single");
       }
     }
     setpoint_ = AttitudeSetpoint{params_.HoverThrust(), Eigen::Vector3d::Zero()};
@@ -77,6 +80,7 @@ class Cascade final : public LoopStructure {
     }
     ControllerInput& in = inner_.input();
     in.x = ProjectToAttitude(x);
+    in.context = x.head<3>();  // the position, for learners that condition on it
     if (P != nullptr) in.covariance = P->bottomRightCorner(6, 6);
     in.time = t;
     att_ref_.head<3>() = setpoint_.attitude;
@@ -102,9 +106,11 @@ class Cascade final : public LoopStructure {
   }
   static std::function<ControlLoopSpec(double)> InnerSpec(const QuadrotorParameters& p) {
     return [p](double dt) {
-      return plants::ModelLoopSpec(QuadrotorAttitude(p), QuadrotorAttitude::State::Zero(),
-                                   QuadrotorAttitude::Input::Zero(), dt, -p.torque_max,
-                                   p.torque_max);
+      ControlLoopSpec spec =
+          plants::ModelLoopSpec(QuadrotorAttitude(p), QuadrotorAttitude::State::Zero(),
+                                QuadrotorAttitude::Input::Zero(), dt, -p.torque_max, p.torque_max);
+      spec.context_names = {"x", "y", "z"};
+      return spec;
     };
   }
 

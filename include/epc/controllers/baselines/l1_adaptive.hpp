@@ -14,11 +14,18 @@
 /// matched part is cancelled through the input: @f$ u = u_{nom} - B^{+} \hat\sigma_f @f$.
 /// The compensation is added after the nominal law, so input constraints are not enforced
 /// (the thesis's point in Ch. 4); the command is only clamped to the actuator box.
+///
+/// With `observer_gain` l > 0 the adaptation law is instead the Luenberger observer EPC-Luenberger
+/// uses (learning/luenberger.hpp), @f$ \hat\sigma_{k+1} = \hat\sigma_k + l(x_{k+1} - F(x_k,
+/// u_k) - \hat\sigma_k) @f$: Sect. 4.2.2 compares L1 and EPC-Luenberger with the same observer
+/// and the same low-pass filter, so that only the use of the estimate differs (cancelled after
+/// the law here, embedded in the prediction model by EPC).
 
 #include <memory>
 
 #include "epc/controllers/controller.hpp"
 #include "epc/core/linearize.hpp"
+#include "epc/learning/luenberger.hpp"
 
 namespace epc {
 
@@ -30,6 +37,7 @@ struct L1AdaptiveSettings {
   double dt = 0.005;            ///< control step, s
   double predictor_pole = 0.5;  ///< A_e = pole I, in [0, 1)
   double cutoff_hz = 5.0;       ///< low-pass filter bandwidth
+  double observer_gain = 0.0;   ///< > 0: Luenberger adaptation with L = l I, l in (0, 2)
   Eigen::VectorXd input_lower;  ///< actuator box (m), may be -inf
   Eigen::VectorXd input_upper;  ///< actuator box (m), may be +inf
   void Validate() const;
@@ -50,6 +58,7 @@ class L1AdaptiveAugmentation final : public Controller {
 
   std::unique_ptr<Controller> nominal_;
   L1AdaptiveSettings settings_;
+  std::unique_ptr<LuenbergerObserver> observer_;  // set when observer_gain > 0
   Eigen::MatrixXd B_pinv_;
   Eigen::VectorXd x_hat_, x_tilde_, sigma_, sigma_filtered_, compensation_;
   double alpha_ = 0.0;

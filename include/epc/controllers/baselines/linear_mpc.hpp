@@ -34,6 +34,14 @@ struct LinearMpcSettings {
   void Validate() const;
 };
 
+/// The first-step feedback gain K_0 of the finite-horizon LQR on (A, B) with the problem's
+/// Q_1..Q_N and R_0..R_{N-1} (Riccati recursion P_N = Q_N, K_k = (R_k + B'P_{k+1}B)^{-1}
+/// B'P_{k+1}A, P_k = Q_k + A'P_{k+1}(A - B K_k), with Q_0 = Q_1): the unconstrained MPC law about
+/// a reference at the nominal point is u_0 = u* - K_0 (x - x*). A static PD law with these gains
+/// is what Sect. 3.2.1 compares ("PD gains comparable to a finite horizon LQR").
+/// @throws std::invalid_argument on size mismatch or an R_k + B'PB that is not positive definite.
+Eigen::MatrixXd FirstStepLqrGain(const MpcProblem& problem, const AffineModel& model);
+
 /// Unconstrained MPC (finite-horizon LQR) about a fixed linearization, or about the model given
 /// by SetAffineModel (successive linearization; the Hessian is refactorized).
 class FiniteHorizonLqr final : public Controller {

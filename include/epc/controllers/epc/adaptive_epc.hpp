@@ -30,13 +30,17 @@ namespace epc {
 struct AdaptiveEpcSettings {
   /// Use u_p = -B^+ p_hat in the cost of (4.2); false: u_p = 0.
   bool compensate = true;
+  /// Entries of ControllerInput::context appended to the query, z = [x; u; context]: what
+  /// determines a disturbance may lie outside the loop's state (a torque region defined by
+  /// position, for an attitude loop). 0: z = [x; u] as in Sect. 4.1.1.
+  int context_size = 0;
 };
 
 /// Epc whose offset c~ and compensating input u_p follow a learned perturbation model.
 class AdaptiveEpc final : public Controller {
  public:
   /// @throws std::invalid_argument if either pointer is null or the estimator's sizes do not
-  ///   match the controller (p of size n, z of size n + m).
+  ///   match the controller (p of size n, z of size n + m + settings.context_size).
   AdaptiveEpc(std::unique_ptr<Epc> epc, std::unique_ptr<PerturbationEstimator> estimator,
               AdaptiveEpcSettings settings = {});
 
@@ -59,7 +63,9 @@ class AdaptiveEpc final : public Controller {
   Eigen::MatrixXd b_pinv_;       // B^+ (m x n)
   Eigen::VectorXd disturbance_;  // B^+ p_hat, the input-equivalent disturbance
   bool have_previous_ = false;
-  Eigen::VectorXd x_prev_, u_prev_, z_, x_next_nominal_, p_hat_, c_tilde_, u_p_;
+  void Stack(const Eigen::VectorXd& x, const Eigen::VectorXd& u, const Eigen::VectorXd& context);
+
+  Eigen::VectorXd x_prev_, u_prev_, context_prev_, z_, x_next_nominal_, p_hat_, c_tilde_, u_p_;
   Eigen::VectorXd dx_, du_;  // deviation workspaces of the learning step
 };
 
