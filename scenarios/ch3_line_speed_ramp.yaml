@@ -9,6 +9,8 @@ thesis:
     - {claim: "NPE tracks better than linear MPC (Fig. 3.3)", thesis: "NPE below linear MPC", metric: position_rmse_m, lower: npe, than: linear_mpc}
     - {claim: "NPE rolls less than linear MPC (Fig. 3.3)", thesis: "less severe roll", metric: max_abs_roll_rad, lower: npe, than: linear_mpc}
     - {claim: "NPE rolls less than PD (Fig. 3.3)", thesis: "less severe roll", metric: max_abs_roll_rad, lower: npe, than: pd}
+    - {claim: "NPE's peak error on the last 3.0 m/s leg is below PD's (Fig. 3.3)", thesis: "PD overshoots and oscillates at high speed", metric: position_error_peak_m_lap10, lower: npe, than: pd}
+    - {claim: "NPE's peak error on the last 3.0 m/s leg is below linear MPC's (Fig. 3.3)", thesis: "linear MPC keeps a sustained error", metric: position_error_peak_m_lap10, lower: npe, than: linear_mpc}
 seed: 1
 # The effect Sect. 3.2.1 names: the motor time constant (no drag); npe_drag_plant adds drag.
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03, rotor_drag: [0, 0, 0], quadratic_drag: 0}

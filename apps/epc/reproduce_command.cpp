@@ -203,11 +203,16 @@ std::vector<std::string> ScaledOverrides(const Scenario& sc, const std::string& 
   return out;
 }
 
-std::string MarkdownCell(std::string s) {
-  for (char& c : s) {
-    if (c == '|' || c == '\n') c = ' ';
+std::string MarkdownCell(const std::string& s) {
+  std::string out;
+  for (const char c : s) {
+    if (c == '|') {
+      out += "\\|";
+    } else {
+      out += c == '\n' ? ' ' : c;
+    }
   }
-  return s;
+  return out;
 }
 
 void Reproduce(const ReproduceOptions& opts) {

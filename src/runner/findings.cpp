@@ -48,6 +48,8 @@ SeedStats ComputeSeedStats(const std::vector<double>& values) {
     double ss = 0.0;
     for (double v : values) ss += (v - s.mean) * (v - s.mean);
     s.std = std::sqrt(ss / static_cast<double>(values.size() - 1));
+    // Identical runs differ in the last bits of the mean's rounding only.
+    if (s.std <= 1e-12 * std::abs(s.mean)) s.std = 0.0;
   }
   return s;
 }

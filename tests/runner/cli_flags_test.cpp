@@ -100,8 +100,9 @@ TEST(CliFlags, SeedsOutOfRangeAreRefusedNotClamped) {
     EXPECT_NE(r.exit_code, 0) << r.output;
     EXPECT_NE(r.output.find("2^63-1"), std::string::npos) << r.output;
   }
-  const Result ok = Epc("run pendulum_swing --quiet --set duration_s=0.1 --seed "
-                        "9223372036854775807 --out '" EPC_BINARY_DIR "/runner_tests/cli_seed'");
+  const Result ok =
+      Epc("run pendulum_swing --quiet --set duration_s=0.1 --seed "
+          "9223372036854775807 --out '" EPC_BINARY_DIR "/runner_tests/cli_seed'");
   EXPECT_EQ(ok.exit_code, 0) << ok.output;
 }
 
@@ -118,9 +119,9 @@ TEST(CliFlags, AnAbortedRunExitsWithItsOwnCodeAfterWritingItsOutputs) {
 TEST(CliFlags, ADirectoryNamedLikeTheScenarioIsNotTakenForIt) {
   const fs::path cwd = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli_cwd";
   fs::create_directories(cwd / "pendulum_swing");
-  const Result r = Epc("run pendulum_swing --quiet --set duration_s=0.1 --out '" +
-                           (cwd / "out").string() + "'",
-                       cwd.string(), "EPC_SCENARIO_DIR='" EPC_SOURCE_DIR "/scenarios'");
+  const Result r =
+      Epc("run pendulum_swing --quiet --set duration_s=0.1 --out '" + (cwd / "out").string() + "'",
+          cwd.string(), "EPC_SCENARIO_DIR='" EPC_SOURCE_DIR "/scenarios'");
   EXPECT_EQ(r.exit_code, 0) << r.output;
 }
 
@@ -135,6 +136,61 @@ TEST(CliFlags, ListShowsTheGoodScenariosBesideABadOne) {
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("pendulum_swing"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("broken"), std::string::npos) << r.output;
+}
+
+}  // namespace
+}  // namespace epc
+
+namespace epc {
+namespace {
+
+// `epc reproduce` runs every row over the seeds, reports mean ± std, and gives each thesis
+// finding its verdict; a finding naming a row that does not exist is refused before any run.
+TEST(CliFlags, ReproduceGivesEachFindingAVerdictOverSeeds) {
+  const fs::path dir = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli_reproduce";
+  fs::remove_all(dir);
+  fs::create_directories(dir / "scenarios");
+  std::ifstream in(fs::path(EPC_SOURCE_DIR) / "scenarios" / "pendulum_swing.yaml");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string findings = R"(  findings:
+    - {claim: "never aborts", metric: aborted, row: epc, at_most: 0}
+    - {claim: "an impossible bound", metric: angle_rmse_rad, row: epc, at_most: -1}
+    - {claim: "epc against linear mpc", metric: angle_rmse_rad, lower: epc, than: linear_mpc}
+)";
+  const std::string anchor = "thesis:\n  chapter: 6\n";
+  ASSERT_NE(text.find(anchor), std::string::npos);
+  // Concatenation rather than insert/replace (GCC 12 warns falsely on those at -O2).
+  auto replace = [&](const std::string& from, const std::string& to) {
+    const std::size_t at = text.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    text = text.substr(0, at) + to + text.substr(at + from.size());
+  };
+  replace(anchor, anchor + findings);
+  replace("duration_s: 30", "duration_s: 1");
+  std::ofstream(dir / "scenarios" / "pendulum_swing.yaml") << text;
+  const std::string env = "EPC_SCENARIO_DIR='" + (dir / "scenarios").string() + "'";
+  const Result r =
+      Epc("reproduce --scenario pendulum_swing --seeds 2 --out '" + (dir / "out").string() + "'",
+          EPC_SOURCE_DIR, env);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("[4/4]"), std::string::npos) << r.output;  // 2 rows x 2 seeds
+  std::ifstream report(dir / "out" / "REPORT.md");
+  const std::string md((std::istreambuf_iterator<char>(report)), std::istreambuf_iterator<char>());
+  EXPECT_NE(md.find("| pendulum_swing | never aborts |"), std::string::npos) << md;
+  EXPECT_NE(md.find("held in 2 of 2 seeds) | **reproduced** |"), std::string::npos) << md;
+  EXPECT_NE(md.find("held in 0 of 2 seeds) | **not reproduced** |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| epc against linear mpc |"), std::string::npos) << md;
+  EXPECT_NE(md.find(" ± "), std::string::npos) << md;
+  EXPECT_TRUE(fs::exists(dir / "out" / "pendulum_swing" / "epc" / "seed_2" / "summary.json"));
+  // A finding that names no row of the scenario.
+  replace("than: linear_mpc", "than: lqr_typo");
+  std::ofstream(dir / "scenarios" / "pendulum_swing.yaml") << text;
+  const Result bad = Epc(
+      "reproduce --scenario pendulum_swing --seeds 2 --out '" + (dir / "out_bad").string() + "'",
+      EPC_SOURCE_DIR, env);
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.output.find("lqr_typo"), std::string::npos) << bad.output;
+  EXPECT_FALSE(fs::exists(dir / "out_bad" / "pendulum_swing"));
 }
 
 }  // namespace

@@ -23,6 +23,7 @@ TEST(Findings, MeanAndSampleStd) {
   EXPECT_NEAR(s.std, 1.2909944487358056, 1e-15);
   EXPECT_EQ(s.count, 4);
   EXPECT_EQ(ComputeSeedStats({7.0}).std, 0.0);
+  EXPECT_EQ(ComputeSeedStats({0.1, 0.1, 0.1, 0.1, 0.1}).std, 0.0);  // not a rounding residue
 }
 
 TEST(Findings, AClearlyLowerRowIsReproducedAndANoisyOneOnlyPartly) {
