@@ -8,13 +8,18 @@ thesis:
   velocity_limit: "L1 violates the 1.0 m/s limit repeatedly; every EPC variant satisfies it (LWPR: minor violations)"
   findings:
     - {claim: "LWPR removes the mean cross-track error the Luenberger observer leaves (Table 4.1)", thesis: "|mean| 0.0019 vs 0.0334 m", metric: cross_track_abs_mean_m, lower: epc_lwpr, than: epc_luenberger,
+       cause: "measured: our Luenberger observer leaves no mean error (|mean| 0.0007 m, 0.0006 to 0.0008 m with its gain or the filter cutoff halved or doubled). The fan field is static along the line and the observer converges within a fraction of a 3 s leg. LWPR's estimate is the noisier one (cross-track std 0.083 vs 0.044 m even without turbulence)",
        sensitivity: [{label: cutoff, keys: [control.outer.settings.learner.filter.cutoff_hz]}, {label: observer_gain, keys: [control.outer.settings.learner.luenberger.gain]}]}
-    - {claim: "ISSGPR removes the mean cross-track error the Luenberger observer leaves (Table 4.1)", thesis: "|mean| 0.0032 vs 0.0334 m", metric: cross_track_abs_mean_m, lower: epc_issgpr, than: epc_luenberger}
-    - {claim: "EPC-Luenberger and L1 leave a comparable mean error, both larger than LWPR's (Table 4.1)", thesis: "|mean| 0.0019 vs 0.0422 m", metric: cross_track_abs_mean_m, lower: epc_lwpr, than: l1_adaptive}
+    - {claim: "ISSGPR removes the mean cross-track error the Luenberger observer leaves (Table 4.1)", thesis: "|mean| 0.0032 vs 0.0334 m", metric: cross_track_abs_mean_m, lower: epc_issgpr, than: epc_luenberger,
+       cause: "measured: our Luenberger observer leaves no mean error (|mean| 0.0007 m, 0.0006 to 0.0008 m with its gain or the filter cutoff halved or doubled). The fan field is static along the line and the observer converges within a fraction of a 3 s leg. LWPR's estimate is the noisier one (cross-track std 0.083 vs 0.044 m even without turbulence)"}
+    - {claim: "EPC-Luenberger and L1 leave a comparable mean error, both larger than LWPR's (Table 4.1)", thesis: "|mean| 0.0019 vs 0.0422 m", metric: cross_track_abs_mean_m, lower: epc_lwpr, than: l1_adaptive,
+       cause: "measured: the Luenberger observer L1 shares leaves no mean error (|mean| 0.0007 m, 0.0006 to 0.0008 m with its gain or the filter cutoff halved or doubled). The fan field is static along the line and the observer converges within a fraction of a 3 s leg. LWPR's estimate is the noisier one (cross-track std 0.083 vs 0.044 m even without turbulence)"}
     - {claim: "ISSGPR has a smaller cross-track spread than LWPR (Table 4.1)", thesis: "std 0.0514 vs 0.0623 m", metric: cross_track_std_m, lower: epc_issgpr, than: epc_lwpr}
     - {claim: "L1 violates the velocity limit more than EPC (Fig. 4.14)", thesis: "repeated violations", metric: max_violation_velocity_mps, lower: epc_luenberger, than: l1_adaptive}
-    - {claim: "EPC-LWPR's velocity violations are minor (Fig. 4.14)", thesis: "minor", metric: max_violation_velocity_mps, row: epc_lwpr, at_most: 0.05}
-    - {claim: "EPC-ISSGPR holds the velocity limit (Fig. 4.14)", thesis: "held", metric: max_violation_velocity_mps, row: epc_issgpr, at_most: 0.05}
+    - {claim: "EPC-LWPR's velocity violations are minor (Fig. 4.14)", thesis: "minor", metric: max_violation_velocity_mps, row: epc_lwpr, at_most: 0.05,
+       cause: "measured: the violations come from the turbulence (sigma 0.3 m/s). Without it the largest violation is 0.010 m/s (LWPR) and 0.005 m/s (ISSGPR, Luenberger)"}
+    - {claim: "EPC-ISSGPR holds the velocity limit (Fig. 4.14)", thesis: "held", metric: max_violation_velocity_mps, row: epc_issgpr, at_most: 0.05,
+       cause: "measured: the violations come from the turbulence (sigma 0.3 m/s). Without it the largest violation is 0.010 m/s (LWPR) and 0.005 m/s (ISSGPR, Luenberger)"}
 seed: 1
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 disturbances:
