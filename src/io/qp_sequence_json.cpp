@@ -1,16 +1,25 @@
 #include "epc/io/qp_sequence_json.hpp"
 
+#include <climits>
 #include <cmath>
-#include <fstream>
+#include <cstdint>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "bounded_json.hpp"
 #include "epc/io/atomic_file.hpp"
+#include "epc/io/read_file.hpp"
 
 namespace epc {
 namespace {
 
 using nlohmann::json;
+
+// A file nests 4 levels (file, steps, step, active_set entry); a file of millions of tiny values
+// would take many times its size in memory.
+constexpr int kMaxDepth = 8;
+constexpr std::size_t kMaxValues = 32'000'000;
 
 double Finite(double v) {
   if (std::isinf(v)) return v > 0 ? kQpExportInfinity : -kQpExportInfinity;
@@ -35,34 +44,74 @@ json MatrixToJson(const Eigen::MatrixXd& M) {
   return rows;
 }
 
+[[noreturn]] void Fail(const std::string& where, const std::string& what) {
+  throw std::runtime_error(where + ": " + what);
+}
+
 const json& Key(const json& j, const char* key, const std::string& where) {
-  if (!j.is_object() || !j.contains(key)) {
-    throw std::runtime_error(where + ": missing key '" + key + "'");
-  }
+  if (!j.is_object() || !j.contains(key)) Fail(where, std::string("missing key '") + key + "'");
   return j.at(key);
 }
 
-Eigen::VectorXd JsonToVector(const json& a, const std::string& where) {
-  if (!a.is_array()) throw std::runtime_error(where + ": expected an array of numbers");
+// A JSON integer in [lo, hi]: not 1.5, not 1e20 (whose conversion to int would be undefined).
+long long Integer(const json& j, const char* key, const std::string& where, long long lo,
+                  long long hi) {
+  const json& v = Key(j, key, where);
+  bool ok = false;
+  long long value = 0;
+  if (v.is_number_unsigned()) {
+    const auto u = v.get<std::uint64_t>();
+    ok = hi >= 0 && u <= static_cast<std::uint64_t>(hi) &&
+         (lo <= 0 || u >= static_cast<std::uint64_t>(lo));
+    if (ok) value = static_cast<long long>(u);
+  } else if (v.is_number_integer()) {
+    value = v.get<std::int64_t>();
+    ok = value >= lo && value <= hi;
+  }
+  if (!ok) {
+    Fail(where, std::string("'") + key + "' must be an integer in [" + std::to_string(lo) + ", " +
+                    std::to_string(hi) + "], got " + v.dump().substr(0, 40));
+  }
+  return value;
+}
+
+std::string String(const json& j, const char* key, const std::string& where) {
+  const json& v = Key(j, key, where);
+  if (!v.is_string()) Fail(where, std::string("'") + key + "' must be a string");
+  return v.get<std::string>();
+}
+
+// A vector of `size` numbers (any size when size < 0).
+Eigen::VectorXd JsonToVector(const json& a, const std::string& where, Eigen::Index size = -1) {
+  if (!a.is_array()) Fail(where, "expected an array of numbers");
+  if (size >= 0 && a.size() != static_cast<std::size_t>(size)) {
+    Fail(where, "expected " + std::to_string(size) + " entries, got " + std::to_string(a.size()));
+  }
   Eigen::VectorXd v(static_cast<Eigen::Index>(a.size()));
   for (std::size_t i = 0; i < a.size(); ++i) {
-    if (!a[i].is_number())
-      throw std::runtime_error(where + ": entry " + std::to_string(i) + " is not a number");
+    if (!a[i].is_number()) Fail(where, "entry " + std::to_string(i) + " is not a number");
     v(static_cast<Eigen::Index>(i)) = FromFile(a[i].get<double>());
   }
   return v;
 }
 
-Eigen::MatrixXd JsonToMatrix(const json& rows, Eigen::Index cols, const std::string& where) {
-  if (!rows.is_array()) throw std::runtime_error(where + ": expected an array of rows");
-  Eigen::MatrixXd M(static_cast<Eigen::Index>(rows.size()), cols);
+// Every row is checked before the matrix is allocated, so its size is one the file holds.
+Eigen::MatrixXd JsonToMatrix(const json& rows, Eigen::Index num_rows, Eigen::Index cols,
+                             const std::string& where) {
+  if (!rows.is_array()) Fail(where, "expected an array of rows");
+  if (rows.size() != static_cast<std::size_t>(num_rows)) {
+    Fail(where,
+         "expected " + std::to_string(num_rows) + " rows, got " + std::to_string(rows.size()));
+  }
   for (std::size_t i = 0; i < rows.size(); ++i) {
-    const Eigen::VectorXd r = JsonToVector(rows[i], where + " row " + std::to_string(i));
-    if (r.size() != cols) {
-      throw std::runtime_error(where + " row " + std::to_string(i) + ": expected " +
-                               std::to_string(cols) + " entries");
+    if (!rows[i].is_array() || rows[i].size() != static_cast<std::size_t>(cols)) {
+      Fail(where + " row " + std::to_string(i), "expected " + std::to_string(cols) + " entries");
     }
-    M.row(static_cast<Eigen::Index>(i)) = r.transpose();
+  }
+  Eigen::MatrixXd M(num_rows, cols);
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    M.row(static_cast<Eigen::Index>(i)) =
+        JsonToVector(rows[i], where + " row " + std::to_string(i), cols).transpose();
   }
   return M;
 }
@@ -104,51 +153,69 @@ void WriteQpSequenceJson(const QpSequence& seq, const std::string& path) {
   WriteFileAtomically(path, [&](std::ostream& out) { out << j.dump() << '\n'; });
 }
 
-QpSequence ReadQpSequenceJson(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error("cannot open " + path);
-  json j;
+QpSequence ReadQpSequenceJson(const std::string& path, std::size_t max_bytes) {
+  std::string text;
   try {
-    in >> j;
-  } catch (const json::exception& e) {
-    throw std::runtime_error(path + ": not valid JSON (" + e.what() + ")");
+    text = ReadFileBounded(path, max_bytes, "QP sequence file");
+  } catch (const FileTooLargeError& e) {
+    Fail(path, std::string("QP sequence file ") + e.what());
   }
-  if (Key(j, "format", path) != "epc-qp-sequence") {
-    throw std::runtime_error(path + ": not an epc QP sequence (format key)");
+  std::string why;
+  const json j = bounded_json::Parse(text, {kMaxDepth, kMaxValues}, &why);
+  if (j.is_discarded()) Fail(path, why);
+  if (!j.is_object() || !j.contains("format") || j.at("format") != "epc-qp-sequence") {
+    Fail(path, "not an epc QP sequence (format key)");
   }
-  const int version = Key(j, "version", path).get<int>();
+  const long long version = Integer(j, "version", path, INT_MIN, INT_MAX);
   if (version != kQpSequenceFormatVersion) {
-    throw std::runtime_error(path + ": format version " + std::to_string(version) +
-                             ", this build reads version " +
-                             std::to_string(kQpSequenceFormatVersion));
+    Fail(path, "format version " + std::to_string(version) + ", this build reads version " +
+                   std::to_string(kQpSequenceFormatVersion));
   }
   QpSequence seq;
-  seq.problem = Key(j, "problem", path).get<std::string>();
-  seq.horizon = Key(j, "horizon", path).get<int>();
-  seq.dt = Key(j, "dt", path).get<double>();
-  const auto nv = Key(j, "num_variables", path).get<Eigen::Index>();
-  seq.H = JsonToMatrix(Key(j, "H", path), nv, path + ": H");
-  seq.A = JsonToMatrix(Key(j, "A", path), nv, path + ": A");
-  for (const json& s : Key(j, "steps", path)) {
+  seq.problem = String(j, "problem", path);
+  seq.horizon = static_cast<int>(Integer(j, "horizon", path, 1, INT_MAX));
+  const json& dt = Key(j, "dt", path);
+  if (!dt.is_number() || !(dt.get<double>() > 0.0) || !std::isfinite(dt.get<double>())) {
+    Fail(path, "'dt' must be a finite number > 0");
+  }
+  seq.dt = dt.get<double>();
+  const auto nv = static_cast<Eigen::Index>(Integer(j, "num_variables", path, 0, INT_MAX));
+  const auto nr = static_cast<Eigen::Index>(Integer(j, "num_rows", path, 0, INT_MAX));
+  seq.H = JsonToMatrix(Key(j, "H", path), nv, nv, path + ": H");
+  seq.A = JsonToMatrix(Key(j, "A", path), nr, nv, path + ": A");
+  const json& steps = Key(j, "steps", path);
+  if (!steps.is_array()) Fail(path, "'steps' must be an array");
+  for (const json& s : steps) {
     const std::string where = path + ": step " + std::to_string(seq.steps.size());
     RecordedQp r;
     r.x = JsonToVector(Key(s, "x", where), where + " x");
-    r.h = JsonToVector(Key(s, "h", where), where + " h");
-    r.lower = JsonToVector(Key(s, "lower", where), where + " lower");
-    r.upper = JsonToVector(Key(s, "upper", where), where + " upper");
-    r.lower_bound = JsonToVector(Key(s, "lb", where), where + " lb");
-    r.upper_bound = JsonToVector(Key(s, "ub", where), where + " ub");
-    r.solution = JsonToVector(Key(s, "solution", where), where + " solution");
-    r.iterations = Key(s, "iterations", where).get<int>();
-    const std::string status = Key(s, "status", where).get<std::string>();
-    r.status = QpStatus::kBadInput;
+    r.h = JsonToVector(Key(s, "h", where), where + " h", nv);
+    r.lower = JsonToVector(Key(s, "lower", where), where + " lower", nr);
+    r.upper = JsonToVector(Key(s, "upper", where), where + " upper", nr);
+    r.lower_bound = JsonToVector(Key(s, "lb", where), where + " lb", nv);
+    r.upper_bound = JsonToVector(Key(s, "ub", where), where + " ub", nv);
+    r.solution = JsonToVector(Key(s, "solution", where), where + " solution", nv);
+    r.iterations = static_cast<int>(Integer(s, "iterations", where, 0, INT_MAX));
+    const std::string status = String(s, "status", where);
+    bool known = false;
     for (QpStatus st : {QpStatus::kSolved, QpStatus::kInfeasible, QpStatus::kIterationLimit,
                         QpStatus::kTimeLimit, QpStatus::kBadInput}) {
-      if (status == ToString(st)) r.status = st;
+      if (status == ToString(st)) {
+        r.status = st;
+        known = true;
+      }
     }
-    for (const json& a : Key(s, "active_set", where)) {
-      r.active_set.push_back(
-          {Key(a, "index", where).get<int>(), Key(a, "side", where).get<std::string>() == "upper"});
+    if (!known) Fail(where, "unknown status '" + status.substr(0, 40) + "'");
+    const json& active = Key(s, "active_set", where);
+    if (!active.is_array()) Fail(where, "'active_set' must be an array");
+    for (const json& a : active) {
+      const int index =
+          static_cast<int>(Integer(a, "index", where + " active_set", 0, nr + nv - 1));
+      const std::string side = String(a, "side", where + " active_set");
+      if (side != "upper" && side != "lower") {
+        Fail(where + " active_set", "'side' must be \"upper\" or \"lower\"");
+      }
+      r.active_set.push_back({index, side == "upper"});
     }
     seq.steps.push_back(std::move(r));
   }

@@ -9,6 +9,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "bounded_json.hpp"
 #include "epc/io/atomic_file.hpp"
 #include "epc/io/read_file.hpp"
 
@@ -34,32 +35,6 @@ std::string IntList(const std::vector<int>& v) {
   for (std::size_t i = 0; i < v.size(); ++i) s << (i ? ", " : "") << v[i];
   s << "]";
   return s.str();
-}
-
-// Deepest nesting of containers in `text`, stopping early once past `limit`. Exact for valid JSON;
-// for invalid JSON any answer will do (the parse refuses it). No allocation, no recursion.
-int NestingDepth(const std::string& text, int limit) {
-  int depth = 0, deepest = 0;
-  bool in_string = false, escaped = false;
-  for (const char c : text) {
-    if (in_string) {
-      if (escaped) {
-        escaped = false;
-      } else if (c == '\\') {
-        escaped = true;
-      } else if (c == '"') {
-        in_string = false;
-      }
-    } else if (c == '"') {
-      in_string = true;
-    } else if (c == '[' || c == '{') {
-      deepest = std::max(deepest, ++depth);
-      if (deepest > limit) break;
-    } else if (c == ']' || c == '}') {
-      --depth;
-    }
-  }
-  return deepest;
 }
 
 }  // namespace
@@ -103,29 +78,10 @@ Reader::Reader(const std::string& path, const Format& format) : path_(path), for
   } catch (const FileTooLargeError& e) {
     Refuse(e.what());
   }
-  if (NestingDepth(text, kMaxDepth) > kMaxDepth) {
-    Refuse("nested deeper than " + std::to_string(kMaxDepth) + " levels (not a table file)");
-  }
-  // The callback keeps the parse iterative and bounded: past kMaxValues values everything is
-  // discarded (and the file refused), so a file of millions of tiny values cannot fill the memory.
-  std::size_t values = 0;
-  bool too_many = false;
-  const Json::parser_callback_t count = [&](int /*depth*/, Json::parse_event_t event, Json&) {
-    if (event == Json::parse_event_t::key || event == Json::parse_event_t::object_end ||
-        event == Json::parse_event_t::array_end) {
-      return !too_many;
-    }
-    if (++values > kMaxValues) too_many = true;
-    return !too_many;
-  };
-  file_ = Json::parse(text, count, /*allow_exceptions=*/false);
-  if (too_many) {
-    file_ = Json();
-    Refuse("holds more than " + std::to_string(kMaxValues) + " JSON values (not a table file)");
-  }
-  if (file_.is_discarded() || !file_.is_object()) {
-    Refuse("not valid JSON (truncated or corrupted)");
-  }
+  std::string why;
+  file_ = bounded_json::Parse(text, {kMaxDepth, kMaxValues}, &why);
+  if (file_.is_discarded()) Refuse(why);
+  if (!file_.is_object()) Refuse("not a JSON object");
   if (!file_.contains("format") || file_.at("format") != format.name) {
     Refuse(std::string("not ") + format.description + " (format must be '" + format.name + "')");
   }

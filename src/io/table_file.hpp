@@ -15,7 +15,7 @@
 //   - a file larger than kMaxFileBytes (a regular file from its size; a device or pipe, such as
 //     /dev/zero, after reading one byte past the limit);
 //   - JSON nested deeper than kMaxDepth levels (a shipped file uses 5) or holding more than
-//     kMaxValues values (the parse is iterative; dump() and the destructor are not).
+//     kMaxValues values (src/io/bounded_json.hpp; the parse is iterative, dump() is not).
 // Every field is read through a typed accessor that names it in the message: integers must be
 // JSON integers within the range of their destination, numbers must be finite.
 #include <cstddef>

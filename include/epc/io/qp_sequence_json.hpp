@@ -4,6 +4,7 @@
 /// on exactly the QPs our controllers meet. The format is documented in README.md
 /// ("QP export format"); `version` changes whenever a key changes meaning.
 
+#include <cstddef>
 #include <string>
 
 #include "epc/mpc/closed_loop_qps.hpp"
@@ -20,8 +21,15 @@ inline constexpr double kQpExportInfinity = 1e30;
 /// @throws std::runtime_error if the file cannot be written.
 void WriteQpSequenceJson(const QpSequence& seq, const std::string& path);
 
-/// Reads a file written by WriteQpSequenceJson.
-/// @throws std::runtime_error naming the file and the missing or malformed key.
-QpSequence ReadQpSequenceJson(const std::string& path);
+/// Largest file ReadQpSequenceJson reads by default, 256 MiB: `epc qp-export --problem
+/// crazyflie-hover --horizon 200` writes about 100 KB per step, so about 2600 steps.
+inline constexpr std::size_t kMaxQpSequenceFileBytes = std::size_t{256} << 20;
+
+/// Reads a file written by WriteQpSequenceJson, of at most `max_bytes` (a larger file, or an
+/// endless one such as /dev/zero, is refused before it is read). Every size is checked against
+/// `num_variables` and `num_rows`, every integer must be an integer in range.
+/// @throws std::runtime_error naming the file and the limit, or the missing or malformed key.
+QpSequence ReadQpSequenceJson(const std::string& path,
+                              std::size_t max_bytes = kMaxQpSequenceFileBytes);
 
 }  // namespace epc
