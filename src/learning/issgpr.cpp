@@ -1,7 +1,9 @@
 #include "epc/learning/issgpr.hpp"
 
 #include <Eigen/Cholesky>
+#include <climits>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <nlopt.hpp>
 #include <numbers>
@@ -361,6 +363,7 @@ IssgprFitResult FitIssgprHyperparameters(const Eigen::Ref<const Eigen::MatrixXd>
 namespace {
 
 using learning_internal::Field;
+using learning_internal::IntegerField;
 using learning_internal::Json;
 using learning_internal::MatrixFromJson;
 using learning_internal::MatrixToJson;
@@ -392,16 +395,12 @@ std::string Issgpr::ToJson() const {
 Issgpr Issgpr::FromJson(const std::string& text) {
   const Json payload = learning_internal::Unseal(text, kIssgprFormat, kIssgprVersion);
   const std::string ctx = "issgpr model";
-  const double n_d = NumberField(payload, "num_inputs", ctx);
-  const double m_d = NumberField(payload, "num_outputs", ctx);
-  const double D_d = NumberField(payload, "num_frequencies", ctx);
-  if (n_d < 1 || m_d < 1 || D_d < 1 || n_d > 1e6 || m_d > 1e6 || D_d > 1e5) {
-    throw std::runtime_error(ctx + ": invalid dimensions");
-  }
-  const int n = static_cast<int>(n_d);
-  const int n_out = static_cast<int>(m_d);
+  const int n = static_cast<int>(IntegerField(payload, "num_inputs", ctx, 1, INT_MAX));
+  const int n_out = static_cast<int>(IntegerField(payload, "num_outputs", ctx, 1, INT_MAX));
+  const int D = static_cast<int>(IntegerField(payload, "num_frequencies", ctx, 1, 100000));
+  const int m = 2 * D;
   IssgprSettings s;
-  s.num_frequencies = static_cast<int>(D_d);
+  s.num_frequencies = D;
   s.length_scales = VectorFromJson(Field(payload, "length_scales", ctx), "length_scales", n);
   s.signal_std = NumberField(payload, "signal_std", ctx);
   s.noise_std = NumberField(payload, "noise_std", ctx);
@@ -413,24 +412,27 @@ Issgpr Issgpr::FromJson(const std::string& text) {
   } catch (const std::exception&) {
     throw std::runtime_error(ctx + ": invalid seed");
   }
+  // The matrices are read before the model is built, so that every size the model allocates
+  // (D x n, m x m, m x n_out) is one the file actually holds.
+  Eigen::MatrixXd xi = MatrixFromJson(Field(payload, "xi", ctx), "xi", D, n);
+  const Eigen::MatrixXd R = MatrixFromJson(Field(payload, "R", ctx), "R", m, m);
+  if (!R.triangularView<Eigen::StrictlyLower>().toDenseMatrix().isZero(0.0) ||
+      (R.diagonal().array() <= 0.0).any()) {
+    throw std::runtime_error(ctx + ": R is not an upper-triangular factor");
+  }
+  Eigen::MatrixXd b = MatrixFromJson(Field(payload, "b", ctx), "b", m, n_out);
+  const std::int64_t num_samples = IntegerField(payload, "num_samples", ctx, 0, INT64_MAX);
   std::optional<Issgpr> model;
   try {
     model.emplace(n, n_out, s);
   } catch (const std::invalid_argument& e) {
     throw std::runtime_error(ctx + ": invalid settings: " + e.what());
   }
-  const int D = s.num_frequencies;
-  const int m = 2 * D;
-  model->xi_ = MatrixFromJson(Field(payload, "xi", ctx), "xi", D, n);
+  model->xi_ = std::move(xi);
   model->omega_ = model->xi_ * s.length_scales.cwiseInverse().asDiagonal();
-  const Eigen::MatrixXd R = MatrixFromJson(Field(payload, "R", ctx), "R", m, m);
-  if (!R.triangularView<Eigen::StrictlyLower>().toDenseMatrix().isZero(0.0) ||
-      (R.diagonal().array() <= 0.0).any()) {
-    throw std::runtime_error(ctx + ": R is not an upper-triangular factor");
-  }
   model->R_ = R;
-  model->b_ = MatrixFromJson(Field(payload, "b", ctx), "b", m, n_out);
-  model->num_samples_ = static_cast<std::int64_t>(NumberField(payload, "num_samples", ctx));
+  model->b_ = std::move(b);
+  model->num_samples_ = num_samples;
   model->weights_valid_ = false;
   return std::move(*model);
 }

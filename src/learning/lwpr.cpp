@@ -2,7 +2,9 @@
 
 #include <Eigen/Cholesky>
 #include <algorithm>
+#include <climits>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <optional>
 #include <stdexcept>
@@ -562,6 +564,7 @@ namespace {
 
 using learning_internal::BoolField;
 using learning_internal::Field;
+using learning_internal::IntegerField;
 using learning_internal::Json;
 using learning_internal::MatrixFromJson;
 using learning_internal::MatrixToJson;
@@ -570,6 +573,8 @@ using learning_internal::VectorFromJson;
 
 constexpr const char* kLwprFormat = "epc.lwpr";
 constexpr int kLwprVersion = 1;
+// Most inputs a model file may declare (its n x n matrices then take 8 MB each).
+constexpr std::int64_t kMaxFileInputs = 1000;
 
 }  // namespace
 
@@ -638,13 +643,14 @@ std::string Lwpr::ToJson() const {
 Lwpr Lwpr::FromJson(const std::string& text) {
   const Json payload = learning_internal::Unseal(text, kLwprFormat, kLwprVersion);
   const std::string ctx = "lwpr model";
-  const double n_in_d = NumberField(payload, "num_inputs", ctx);
-  const double n_out_d = NumberField(payload, "num_outputs", ctx);
-  if (n_in_d < 1 || n_out_d < 1 || n_in_d > 1e6 || n_out_d > 1e6) {
-    throw std::runtime_error(ctx + ": invalid dimensions");
+  // Every size is checked against what the file holds before anything of that size is allocated
+  // (the model allocates n x n work matrices and a list per output).
+  const int n = static_cast<int>(IntegerField(payload, "num_inputs", ctx, 1, kMaxFileInputs));
+  const int m = static_cast<int>(IntegerField(payload, "num_outputs", ctx, 1, INT_MAX));
+  const Json& outputs = Field(payload, "outputs", ctx);
+  if (!outputs.is_array() || outputs.size() != static_cast<std::size_t>(m)) {
+    throw std::runtime_error(ctx + ": expected " + std::to_string(m) + " outputs");
   }
-  const int n = static_cast<int>(n_in_d);
-  const int m = static_cast<int>(n_out_d);
   const Json& js = Field(payload, "settings", ctx);
   const std::string sctx = ctx + " settings";
   LwprSettings s;
@@ -666,28 +672,29 @@ Lwpr Lwpr::FromJson(const std::string& text) {
   s.update_D = BoolField(js, "update_D", sctx);
   s.meta = BoolField(js, "meta", sctx);
   s.meta_rate = NumberField(js, "meta_rate", sctx);
-  s.max_receptive_fields = static_cast<int>(NumberField(js, "max_receptive_fields", sctx));
+  s.max_receptive_fields =
+      static_cast<int>(IntegerField(js, "max_receptive_fields", sctx, 1, INT_MAX));
   std::optional<Lwpr> model;
   try {
     model.emplace(n, m, s);
   } catch (const std::invalid_argument& e) {
     throw std::runtime_error(ctx + ": invalid settings: " + e.what());
   }
-  model->num_samples_ = static_cast<std::int64_t>(NumberField(payload, "num_samples", ctx));
-  const Json& outputs = Field(payload, "outputs", ctx);
-  if (!outputs.is_array() || static_cast<int>(outputs.size()) != m) {
-    throw std::runtime_error(ctx + ": expected " + std::to_string(m) + " outputs");
-  }
+  model->num_samples_ = IntegerField(payload, "num_samples", ctx, 0, INT64_MAX);
   for (int o = 0; o < m; ++o) {
     const Json& list = outputs[static_cast<std::size_t>(o)];
     if (!list.is_array()) throw std::runtime_error(ctx + ": output list is not an array");
+    if (list.size() > static_cast<std::size_t>(s.max_receptive_fields)) {
+      throw std::runtime_error(ctx + ": output " + std::to_string(o) + " holds " +
+                               std::to_string(list.size()) +
+                               " receptive fields, more than max_receptive_fields = " +
+                               std::to_string(s.max_receptive_fields));
+    }
     for (std::size_t i = 0; i < list.size(); ++i) {
       const Json& j = list[i];
       const std::string fctx = ctx + " output " + std::to_string(o) + " field " + std::to_string(i);
       ReceptiveField rf;
-      const double R = NumberField(j, "num_proj", fctx);
-      if (R < 1 || R > n) throw std::runtime_error(fctx + ": invalid num_proj");
-      rf.num_proj = static_cast<int>(R);
+      rf.num_proj = static_cast<int>(IntegerField(j, "num_proj", fctx, 1, n));
       rf.c = VectorFromJson(Field(j, "c", fctx), fctx + " c", n);
       rf.M = MatrixFromJson(Field(j, "M", fctx), fctx + " M", n, n);
       rf.D = rf.M.transpose() * rf.M;

@@ -4,9 +4,12 @@
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
-#include <iterator>
 #include <sstream>
 #include <stdexcept>
+
+#include "../io/bounded_json.hpp"
+#include "epc/io/read_file.hpp"
+#include "epc/learning/perturbation_learner.hpp"
 
 namespace epc::learning_internal {
 namespace {
@@ -38,11 +41,20 @@ Eigen::MatrixXd MatrixFromJson(const Json& j, const std::string& what, Eigen::In
       !j["rows"].is_number_integer() || !j["cols"].is_number_integer() || !j["data"].is_array()) {
     Fail(what + ": expected a matrix {rows, cols, data}");
   }
-  const auto r = j["rows"].get<std::int64_t>();
-  const auto c = j["cols"].get<std::int64_t>();
-  if (r < 0 || c < 0 || static_cast<std::int64_t>(j["data"].size()) != r * c) {
+  // nlohmann stores every non-negative integer as unsigned: a signed one is negative.
+  const auto dimension = [](const Json& d, std::uint64_t* out) {
+    *out = d.is_number_unsigned() ? d.get<std::uint64_t>() : 0;
+    return d.is_number_unsigned() && *out <= static_cast<std::uint64_t>(INT32_MAX);
+  };
+  std::uint64_t r_u = 0, c_u = 0;
+  const std::uint64_t entries = j["data"].size();
+  // rows * cols == entries, tested without forming a product that could overflow.
+  if (!dimension(j["rows"], &r_u) || !dimension(j["cols"], &c_u) ||
+      !(r_u == 0 || c_u == 0 ? entries == 0 : entries % r_u == 0 && entries / r_u == c_u)) {
     Fail(what + ": matrix data does not match its size");
   }
+  const auto r = static_cast<Eigen::Index>(r_u);
+  const auto c = static_cast<Eigen::Index>(c_u);
   if ((rows >= 0 && r != rows) || (cols >= 0 && c != cols)) {
     std::ostringstream os;
     os << what << ": expected a " << rows << "x" << cols << " matrix, got " << r << "x" << c;
@@ -74,6 +86,27 @@ double NumberField(const Json& j, const char* key, const std::string& context) {
   return v.get<double>();
 }
 
+std::int64_t IntegerField(const Json& j, const char* key, const std::string& context,
+                          std::int64_t lo, std::int64_t hi) {
+  const Json& v = Field(j, key, context);
+  bool in_range = false;
+  std::int64_t value = 0;
+  if (v.is_number_unsigned()) {
+    const auto u = v.get<std::uint64_t>();
+    in_range = hi >= 0 && u <= static_cast<std::uint64_t>(hi) &&
+               (lo <= 0 || u >= static_cast<std::uint64_t>(lo));
+    if (in_range) value = static_cast<std::int64_t>(u);
+  } else if (v.is_number_integer()) {
+    value = v.get<std::int64_t>();
+    in_range = value >= lo && value <= hi;
+  }
+  if (!in_range) {
+    Fail(context + ": field '" + key + "' must be an integer in [" + std::to_string(lo) + ", " +
+         std::to_string(hi) + "], got " + v.dump().substr(0, 40));
+  }
+  return value;
+}
+
 bool BoolField(const Json& j, const char* key, const std::string& context) {
   const Json& v = Field(j, key, context);
   if (!v.is_boolean()) Fail(context + ": field '" + key + "' is not a boolean");
@@ -90,20 +123,20 @@ std::string Seal(const std::string& format, int version, const Json& payload) {
 }
 
 Json Unseal(const std::string& text, const std::string& format, int version) {
-  Json file;
-  try {
-    file = Json::parse(text);
-  } catch (const Json::exception& e) {
-    Fail(format + " model: file does not parse (truncated or corrupted): " + e.what());
-  }
   const std::string context = format + " model";
+  if (text.size() > kMaxLearnerModelBytes) {
+    Fail(context + ": larger than the limit of " + DescribeByteLimit(kMaxLearnerModelBytes));
+  }
+  std::string why;
+  const Json file = bounded_json::Parse(text, {kMaxModelDepth, kMaxModelValues}, &why);
+  if (file.is_discarded()) Fail(context + ": file refused: " + why);
   const Json& f = Field(file, "format", context);
   if (!f.is_string() || f.get<std::string>() != format) {
     Fail(context + ": not a " + format + " file (format '" +
          (f.is_string() ? f.get<std::string>() : "?") + "')");
   }
   const Json& v = Field(file, "version", context);
-  if (!v.is_number_integer() || v.get<int>() != version) {
+  if (!v.is_number_integer() || v.get<std::int64_t>() != version) {
     Fail(context + ": unsupported version " + v.dump() + " (expected " + std::to_string(version) +
          ")");
   }
@@ -124,9 +157,11 @@ void WriteTextFile(const std::string& path, const std::string& text) {
 }
 
 std::string ReadTextFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) Fail("cannot open '" + path + "' for reading");
-  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  try {
+    return ReadFileBounded(path, kMaxLearnerModelBytes, "model file");
+  } catch (const FileTooLargeError& e) {
+    Fail(std::string("file ") + e.what());
+  }
 }
 
 }  // namespace epc::learning_internal

@@ -14,9 +14,15 @@
 /// field). Learners keep a mutable workspace, so one instance must not be used from two threads.
 
 #include <Eigen/Core>
+#include <cstddef>
 #include <string>
 
 namespace epc {
+
+/// Largest model file Lwpr::Load and Issgpr::Load read, and the largest text their FromJson
+/// accept (128 MiB). A larger file, or an endless one such as /dev/zero, is refused with a message
+/// naming the file and this limit, before it is read.
+inline constexpr std::size_t kMaxLearnerModelBytes = std::size_t{128} << 20;
 
 /// Mean and per-element standard deviation of a learner's prediction. A standard deviation of
 /// +infinity means the learner has no information at the query point.
