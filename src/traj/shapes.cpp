@@ -190,12 +190,17 @@ void StepSequence::DoEvaluate(double t, FlatState* out) const {
 void RandomTrajectorySettings::Validate() const {
   EPC_CHECK(!box.isEmpty() && box.min().allFinite() && box.max().allFinite(),
             "RandomTrajectorySettings.box must be a finite, non-empty box");
-  EPC_CHECK(duration > 0.0, "RandomTrajectorySettings.duration must be > 0, got " << duration);
-  EPC_CHECK(max_speed > 0.0, "RandomTrajectorySettings.max_speed must be > 0");
-  EPC_CHECK(max_acceleration > 0.0, "RandomTrajectorySettings.max_acceleration must be > 0");
-  EPC_CHECK(min_spacing > 0.0 && max_spacing >= min_spacing,
-            "RandomTrajectorySettings: need 0 < min_spacing <= max_spacing");
-  EPC_CHECK(max_yaw >= 0.0, "RandomTrajectorySettings.max_yaw must be >= 0");
+  EPC_CHECK(std::isfinite(duration) && duration > 0.0,
+            "RandomTrajectorySettings.duration must be finite and > 0, got " << duration);
+  EPC_CHECK(std::isfinite(max_speed) && max_speed > 0.0,
+            "RandomTrajectorySettings.max_speed must be finite and > 0, got " << max_speed);
+  EPC_CHECK(
+      std::isfinite(max_acceleration) && max_acceleration > 0.0,
+      "RandomTrajectorySettings.max_acceleration must be finite and > 0, got " << max_acceleration);
+  EPC_CHECK(min_spacing > 0.0 && max_spacing >= min_spacing && std::isfinite(max_spacing),
+            "RandomTrajectorySettings: need 0 < min_spacing <= max_spacing (finite)");
+  EPC_CHECK(std::isfinite(max_yaw) && max_yaw >= 0.0,
+            "RandomTrajectorySettings.max_yaw must be finite and >= 0");
 }
 
 MinimumSnapSpline MakeRandomSmoothTrajectory(const RandomTrajectorySettings& settings) {
@@ -209,8 +214,14 @@ MinimumSnapSpline MakeRandomSmoothTrajectory(const RandomTrajectorySettings& set
   };
   std::vector<Eigen::Vector3d> points{uniform_in_box()};
   std::vector<double> yaws{0.0};
-  const auto add_waypoints = [&](int count) {
-    for (int n = 0; n < count; ++n) {
+  // Counts are estimated in double and checked before they become ints (or allocations).
+  const auto add_waypoints = [&](double count) {
+    EPC_CHECK(static_cast<double>(points.size()) + count <= kMaxRandomWaypoints,
+              "RandomTrajectorySettings: a duration of "
+                  << settings.duration << " s needs about "
+                  << static_cast<double>(points.size()) + count << " waypoints at max_speed "
+                  << settings.max_speed << " m/s, more than " << kMaxRandomWaypoints);
+    for (int n = 0; n < static_cast<int>(count); ++n) {
       // A random direction and spacing, retried until the point lies in the box.
       Eigen::Vector3d next = points.back();
       for (int attempt = 0; attempt < 100; ++attempt) {
@@ -232,8 +243,8 @@ MinimumSnapSpline MakeRandomSmoothTrajectory(const RandomTrajectorySettings& set
   bounds.max_acceleration = settings.max_acceleration;
   // Rough count from the average spacing at 60% of the speed bound, extended until long enough.
   const double mean_spacing = 0.5 * (settings.min_spacing + settings.max_spacing);
-  add_waypoints(std::max(
-      2, static_cast<int>(std::ceil(settings.duration * 0.6 * settings.max_speed / mean_spacing))));
+  add_waypoints(
+      std::max(2.0, std::ceil(settings.duration * 0.6 * settings.max_speed / mean_spacing)));
   for (;;) {
     Eigen::Matrix3Xd W(3, points.size());
     Eigen::VectorXd Y(points.size());
@@ -244,8 +255,7 @@ MinimumSnapSpline MakeRandomSmoothTrajectory(const RandomTrajectorySettings& set
     MinimumSnapSpline spline = MinimumSnapSpline::FitWithBounds(W, Y, bounds);
     if (spline.duration() >= settings.duration) return spline;
     const double per_segment = spline.duration() / spline.segment_count();
-    add_waypoints(
-        1 + static_cast<int>(std::ceil((settings.duration - spline.duration()) / per_segment)));
+    add_waypoints(1.0 + std::ceil((settings.duration - spline.duration()) / per_segment));
   }
 }
 

@@ -6,6 +6,9 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <limits>
+#include <stdexcept>
+#include <string>
 
 #include "epc/traj/shapes.hpp"
 #include "smoothness.hpp"
@@ -122,6 +125,34 @@ TEST(RandomSmoothTrajectory, IsSeededBoundedAndLongEnough) {
   std::vector<double> knots;
   for (int i = 1; i < a.segment_count(); i += 7) knots.push_back(a.knot_time(i));
   testing::ExpectContinuousToSnap(a, knots, 1e-6);
+}
+
+// Seen while fuzzing the scenario reader: a huge or infinite duration (or a tiny spacing) made the
+// waypoint count an undefined float-to-int conversion, or hours of spline fitting before any
+// resource limit was checked. Refused before any waypoint is placed.
+TEST(RandomSmoothTrajectory, RefusesSettingsNeedingTooManyWaypoints) {
+  const auto message = [](RandomTrajectorySettings settings) {
+    try {
+      MakeRandomSmoothTrajectory(settings);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  RandomTrajectorySettings settings;
+  settings.duration = 1e6;
+  EXPECT_NE(message(settings).find("more than 3000"), std::string::npos) << message(settings);
+  settings.duration = 1e300;
+  EXPECT_NE(message(settings).find("waypoints"), std::string::npos) << message(settings);
+  settings.duration = std::numeric_limits<double>::infinity();
+  EXPECT_NE(message(settings).find("duration must be finite"), std::string::npos);
+  settings.duration = 100.0;
+  settings.min_spacing = settings.max_spacing = 1e-300;
+  EXPECT_NE(message(settings).find("more than 3000"), std::string::npos) << message(settings);
+  settings.min_spacing = 0.8;
+  settings.max_spacing = 2.5;
+  settings.max_speed = std::numeric_limits<double>::infinity();
+  EXPECT_NE(message(settings).find("max_speed must be finite"), std::string::npos);
 }
 
 // Regression: the per-segment reallocation used to diverge on these reversal-heavy waypoints and

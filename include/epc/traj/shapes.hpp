@@ -118,7 +118,14 @@ struct RandomTrajectorySettings {
   void Validate() const;
 };
 
+/// Most waypoints MakeRandomSmoothTrajectory places (a duration of about 5000 s at the thesis's
+/// speed and spacing; ch4_random_1000s needs about 620), so that a huge duration or a tiny
+/// spacing is refused before the work rather than fitting a spline for hours.
+inline constexpr int kMaxRandomWaypoints = 3000;
+
 /// Random smooth trajectory (see file comment); it starts at a random point in the box, at rest.
+/// @throws std::invalid_argument if the settings are invalid or need more than
+///   kMaxRandomWaypoints waypoints.
 MinimumSnapSpline MakeRandomSmoothTrajectory(const RandomTrajectorySettings& settings);
 
 }  // namespace epc
