@@ -16,9 +16,11 @@ option(EPC_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(EPC_BUILD_BENCH "Build the Google Benchmark binary" ON)
 option(EPC_BUILD_APPS "Build the epc command-line tool" ON)
 option(EPC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(EPC_TSAN "Build with ThreadSanitizer" OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(EpcWarnings)
+include(EpcSanitizers)
 include(GNUInstallDirs)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
@@ -32,13 +34,13 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(NLopt REQUIRED)
 
-if(EPC_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
-  add_link_options(-fsanitize=address,undefined)
-endif()
-
 # ---- library ----
 file(GLOB_RECURSE EPC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+# A partial library for builds of a few test binaries (make test-tsan leaves out the runner).
+set(EPC_LIBRARY_EXCLUDE "" CACHE STRING "src/ folders left out of the library (partial builds)")
+foreach(folder ${EPC_LIBRARY_EXCLUDE})
+  list(FILTER EPC_SOURCES EXCLUDE REGEX "/src/${folder}/")
+endforeach()
 add_library(epc ${EPC_SOURCES})
 add_library(epc::epc ALIAS epc)
 target_include_directories(epc PUBLIC

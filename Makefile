@@ -5,7 +5,10 @@ JOBS ?= 2
 # Debian's interpreter, which has python3-matplotlib (a pyenv shim may shadow it on PATH).
 PYTHON ?= /usr/bin/python3
 RELEASE_DIR := build/release
-SANITIZE_DIR := build/sanitize
+SANITIZE_DIR ?= build/clang-sanitize
+TSAN_DIR ?= build/tsan
+# Debian's clang (scripts/install_deps.sh): the sanitizer builds.
+CLANG_CXX ?= clang++-14
 CMAKE_FLAGS ?=
 # Debian's ccache, when present, caches compilations across build folders and clones: paths are
 # made relative to the checkout, so a fresh clone elsewhere (CI) reuses this machine's objects.
@@ -17,7 +20,7 @@ export CCACHE_NOHASHDIR := 1
 export CCACHE_MAXSIZE ?= 5G
 endif
 
-.PHONY: all deps build demo test test-sanitize bench install format clean
+.PHONY: all deps build demo test test-sanitize test-tsan bench install format clean
 
 all: build
 
@@ -40,16 +43,37 @@ demo: build
 test: build
 	cd $(RELEASE_DIR) && ctest --output-on-failure -j $(JOBS)
 
+# Clang ASan + UBSan, every report fatal.
 $(SANITIZE_DIR)/CMakeCache.txt: | deps
-	cmake -S . -B $(SANITIZE_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEPC_SANITIZE=ON $(LAUNCHER_FLAGS) \
+	cmake -S . -B $(SANITIZE_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=$(CLANG_CXX) \
+	  -DEPC_SANITIZE=ON $(LAUNCHER_FLAGS) \
 	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO='-O1 -g1' -DEPC_BUILD_BENCH=OFF $(CMAKE_FLAGS)
 
 # -O1 -g1: line tables for the reports, a third of the build time of -O2 -g; assertions stay on.
 # The allocation-counting tests interpose malloc, which the sanitizers own; they run in `make test`.
 test-sanitize: deps $(SANITIZE_DIR)/CMakeCache.txt
 	cmake --build $(SANITIZE_DIR) -j $(JOBS)
-	cd $(SANITIZE_DIR) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
+	cd $(SANITIZE_DIR) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --output-on-failure -j $(JOBS) -E '^install\.|NoMalloc\.'
+
+# ThreadSanitizer on the tests of the threaded background worker: only the EPC and NPE test
+# binaries are built, on a library without the folders they do not use (runner, traj, estimation).
+TSAN_TESTS := epc_epc_tests epc_npe_tests
+$(TSAN_DIR)/CMakeCache.txt: | deps
+	cmake -S . -B $(TSAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=$(CLANG_CXX) \
+	  -DEPC_TSAN=ON $(LAUNCHER_FLAGS) -DCMAKE_CXX_FLAGS_RELWITHDEBINFO='-O1 -g1' \
+	  -DEPC_BUILD_BENCH=OFF -DEPC_BUILD_APPS=OFF '-DEPC_LIBRARY_EXCLUDE=runner;traj;estimation' \
+	  $(CMAKE_FLAGS)
+
+# Left out: the allocation-counting tests and the KKT query's (single-threaded, the slowest).
+test-tsan: deps $(TSAN_DIR)/CMakeCache.txt
+	cmake --build $(TSAN_DIR) -j $(JOBS) --target $(TSAN_TESTS)
+	@status=0; for t in $(TSAN_TESTS); do \
+	  echo "tsan: $$t"; \
+	  TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
+	    $(TSAN_DIR)/bin/$$t --gtest_filter='-*NoMalloc*:KktQueryTest.*' --gtest_brief=1 \
+	    || status=1; \
+	done; exit $$status
 
 bench: build
 	$(RELEASE_DIR)/bin/epc_bench --benchmark_out=$(RELEASE_DIR)/bench.json --benchmark_out_format=json

@@ -5,6 +5,7 @@ packages=(
   build-essential cmake git pkg-config ccache
   libeigen3-dev libboost-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libnlopt-cxx-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
+  clang-14 libclang-rt-14-dev
   python3 python3-matplotlib
 )
 missing=()

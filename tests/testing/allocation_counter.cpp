@@ -3,10 +3,11 @@
 #include <cerrno>
 #include <cstddef>
 
-#if defined(__SANITIZE_ADDRESS__)
+// The sanitizers own malloc: under ASan or TSan nothing is interposed (and nothing counted).
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
 #define EPC_COUNT_MALLOC 0
 #elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
 #define EPC_COUNT_MALLOC 0
 #endif
 #endif
