@@ -17,6 +17,7 @@ option(EPC_BUILD_BENCH "Build the Google Benchmark binary" ON)
 option(EPC_BUILD_APPS "Build the epc command-line tool" ON)
 option(EPC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(EPC_TSAN "Build with ThreadSanitizer" OFF)
+option(EPC_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (clang)" OFF)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(EpcWarnings)
@@ -42,6 +43,14 @@ foreach(folder ${EPC_LIBRARY_EXCLUDE})
   list(FILTER EPC_SOURCES EXCLUDE REGEX "/src/${folder}/")
 endforeach()
 add_library(epc ${EPC_SOURCES})
+# The readers of untrusted files, whose checks of exact values the fuzzers should see.
+epc_fuzz_trace_comparisons(${CMAKE_CURRENT_SOURCE_DIR}/src/io/bounded_json.cpp
+                           ${CMAKE_CURRENT_SOURCE_DIR}/src/io/config.cpp
+                           ${CMAKE_CURRENT_SOURCE_DIR}/src/io/qp_sequence_json.cpp
+                           ${CMAKE_CURRENT_SOURCE_DIR}/src/io/read_file.cpp
+                           ${CMAKE_CURRENT_SOURCE_DIR}/src/io/table_file.cpp
+                           ${CMAKE_CURRENT_SOURCE_DIR}/src/learning/serialization.cpp
+                           ${CMAKE_CURRENT_SOURCE_DIR}/src/controllers/epc/database_file.cpp)
 add_library(epc::epc ALIAS epc)
 target_include_directories(epc PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
@@ -122,6 +131,11 @@ if(EPC_BUILD_BENCH)
     target_link_libraries(epc_bench PRIVATE epc benchmark::benchmark nlohmann_json::nlohmann_json)
     epc_set_warnings(epc_bench)
   endif()
+endif()
+
+# ---- fuzz targets ----
+if(EPC_BUILD_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 
 # ---- install (find_package(epc) -> epc::epc) ----

@@ -7,7 +7,7 @@ PYTHON ?= /usr/bin/python3
 RELEASE_DIR := build/release
 SANITIZE_DIR ?= build/clang-sanitize
 TSAN_DIR ?= build/tsan
-# Debian's clang (scripts/install_deps.sh): the sanitizer builds.
+# Debian's clang (scripts/install_deps.sh): the sanitizer builds and the fuzz targets.
 CLANG_CXX ?= clang++-14
 CMAKE_FLAGS ?=
 # Debian's ccache, when present, caches compilations across build folders and clones: paths are
@@ -20,7 +20,7 @@ export CCACHE_NOHASHDIR := 1
 export CCACHE_MAXSIZE ?= 5G
 endif
 
-.PHONY: all deps build demo test test-sanitize test-tsan bench install format clean
+.PHONY: all deps build demo test test-sanitize test-tsan fuzz bench install format clean
 
 all: build
 
@@ -43,10 +43,11 @@ demo: build
 test: build
 	cd $(RELEASE_DIR) && ctest --output-on-failure -j $(JOBS)
 
-# Clang ASan + UBSan, every report fatal.
+# Clang ASan + UBSan, every report fatal; the same build holds the fuzz targets (EPC_BUILD_FUZZ:
+# libFuzzer's coverage instrumentation, which the tests ignore), so `make fuzz` reuses its library.
 $(SANITIZE_DIR)/CMakeCache.txt: | deps
 	cmake -S . -B $(SANITIZE_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=$(CLANG_CXX) \
-	  -DEPC_SANITIZE=ON $(LAUNCHER_FLAGS) \
+	  -DEPC_SANITIZE=ON -DEPC_BUILD_FUZZ=ON $(LAUNCHER_FLAGS) \
 	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO='-O1 -g1' -DEPC_BUILD_BENCH=OFF $(CMAKE_FLAGS)
 
 # -O1 -g1: line tables for the reports, a third of the build time of -O2 -g; assertions stay on.
@@ -74,6 +75,17 @@ test-tsan: deps $(TSAN_DIR)/CMakeCache.txt
 	    $(TSAN_DIR)/bin/$$t --gtest_filter='-*NoMalloc*:KktQueryTest.*' --gtest_brief=1 \
 	    || status=1; \
 	done; exit $$status
+
+# libFuzzer: each target of fuzz/ for FUZZ_SECONDS from its seeds in fuzz/corpus/<target>/, JOBS
+# at a time (scripts/run_fuzzers.sh). A crash, leak, UB report, input slower than FUZZ_TIMEOUT s
+# or allocation past FUZZ_RSS_MB fails it; the input is kept in $(SANITIZE_DIR)/fuzz/.
+FUZZ_TARGETS := scenario epc_database npe_table learner_model qp_sequence
+FUZZ_SECONDS ?= 60
+export FUZZ_TIMEOUT ?= 120
+export FUZZ_RSS_MB ?= 2048
+fuzz: deps $(SANITIZE_DIR)/CMakeCache.txt
+	cmake --build $(SANITIZE_DIR) -j $(JOBS) --target $(addprefix fuzz_,$(FUZZ_TARGETS))
+	bash scripts/run_fuzzers.sh $(SANITIZE_DIR) $(FUZZ_SECONDS) $(JOBS) $(FUZZ_TARGETS)
 
 bench: build
 	$(RELEASE_DIR)/bin/epc_bench --benchmark_out=$(RELEASE_DIR)/bench.json --benchmark_out_format=json

@@ -1,0 +1,161 @@
+// Writes the seed corpora of the file-format fuzz targets with the library's own writers:
+//   epc_fuzz_seeds DIR   ->  DIR/{epc_database,npe_table,learner_model,qp_sequence}/*.json
+// (fuzz/corpus/ holds its output; the scenario seeds are copies of shipped scenarios). Run it
+// again when a format changes.
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "epc/controllers/epc/epc.hpp"
+#include "epc/controllers/npe/npe.hpp"
+#include "epc/io/qp_sequence_json.hpp"
+#include "epc/learning/issgpr.hpp"
+#include "epc/learning/lwpr.hpp"
+#include "epc/models/quadrotor.hpp"
+#include "epc/mpc/closed_loop_qps.hpp"
+#include "epc/mpc/standard_problems.hpp"
+#include "epc/nlp/quadrotor_nlp.hpp"
+#include "fuzz_support.hpp"
+#include "io/table_file.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+void Write(const fs::path& path, const std::string& text) {
+  fs::create_directories(path.parent_path());
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+  std::printf("wrote %s (%zu bytes)\n", path.c_str(), text.size());
+}
+
+std::string ReadAll(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// The attitude EPC of fuzz/epc_database_fuzzer.cpp: empty, with hand-inserted active sets, and
+// after a short closed loop that learned its own.
+void EpcDatabases(const fs::path& dir) {
+  const epc::StandardMpc s = epc::MakeStandardMpc("attitude", 15, true);
+  epc::EpcSettings settings;
+  settings.worker.mode = epc::WorkerMode::kDeterministic;
+  settings.max_table_size = 64;
+  const epc::EpcSetup setup{s.name, s.problem, s.model, s.x_nominal, s.u_nominal};
+  {
+    epc::Epc e(setup, settings);
+    e.SaveDatabase((dir / "empty.json").string());
+    e.InsertActiveSet(std::vector<int>{}, 1.0);
+    e.InsertActiveSet(std::vector<int>{0}, 2.0);
+    e.InsertActiveSet(std::vector<int>{0, 3}, 3.0);
+    e.SaveDatabase((dir / "inserted.json").string());
+  }
+  epc::Epc e(setup, settings);
+  epc::ControllerInput in;
+  in.reference = s.x_nominal.replicate(1, e.horizon());
+  in.x = s.initial_state;
+  Eigen::VectorXd x = s.initial_state;
+  for (int k = 0; k < 20; ++k) {
+    in.x = x;
+    in.time = 0.01 * k;
+    const epc::ControllerOutput& out = e.Compute(in);
+    x = s.x_nominal + s.model.A * (x - s.x_nominal) + s.model.B * (out.u - s.u_nominal) + s.model.c;
+  }
+  e.SaveDatabase((dir / "learned.json").string());
+  std::printf("epc: learned %d elements\n", e.database().size());
+}
+
+// The quadrotor NPE of fuzz/npe_table_fuzzer.cpp: empty, and with hand-made elements about hover
+// that its own LoadTable accepts, saved by SaveTable.
+void NpeTables(const fs::path& dir) {
+  const epc::QuadrotorParameters params = epc::QuadrotorParameters::Thesis790g();
+  const epc::Quadrotor model(params);
+  epc::NpeSettings settings;
+  settings.worker.mode = epc::WorkerMode::kDeterministic;
+  settings.reserve_steps = 10;
+  settings.table_capacity = 32;
+  const Eigen::VectorXd u_hover = model.HoverInput();
+  epc::Npe<epc::Quadrotor> npe(model, epc::MakeQuadrotorNlpProblem(params, 10, 0.02), u_hover,
+                               Eigen::VectorXd::Zero(12), u_hover, settings);
+  const std::string empty = (dir / "empty.json").string();
+  fs::create_directories(dir);
+  npe.SaveTable(empty);
+  json file = json::parse(ReadAll(empty));
+  std::vector<double> u;
+  for (int k = 0; k < npe.horizon(); ++k) u.insert(u.end(), u_hover.data(), u_hover.data() + 4);
+  json elements = json::array();
+  const std::vector<std::vector<int>> candidates = {{}, {0}, {1, 6}};
+  for (std::size_t i = 0; i < candidates.size(); ++i) {
+    std::vector<double> x(12, 0.0);
+    x[2] = 0.1 * static_cast<double>(i);
+    elements.push_back({{"x_nominal", x},
+                        {"u_nominal", u},
+                        {"rows", candidates[i]},
+                        {"importance", 1.0 + static_cast<double>(i)},
+                        {"created", 0.5 * static_cast<double>(i)},
+                        {"hits", 3 * i}});
+  }
+  file["payload"]["elements"] = elements;
+  file["checksum"] = epc::table_file::Checksum(file["payload"].dump());
+  const std::string made = (dir / "elements.json").string();
+  Write(made, file.dump(1));
+  npe.LoadTable(made);  // throws if the hand-made elements are refused
+  npe.SaveTable(made);  // the file as the controller writes it
+  std::printf("npe: %d elements\n", npe.table().size());
+}
+
+void LearnerModels(const fs::path& dir) {
+  epc::LwprSettings wide;
+  wide.init_D = 2.0;  // a few wide receptive fields keep the seed small
+  epc::Lwpr lwpr(2, 1, wide);
+  epc::Issgpr issgpr(2, 2, [] {
+    epc::IssgprSettings s;
+    s.num_frequencies = 4;
+    return s;
+  }());
+  for (int k = 0; k < 100; ++k) {
+    Eigen::Vector2d z(std::sin(0.1 * k), std::cos(0.07 * k));
+    lwpr.Update(z, Eigen::VectorXd::Constant(1, z(0) * z(1)));
+    issgpr.Update(z, Eigen::Vector2d(z(0) - z(1), z(0) * z(0)));
+  }
+  Write(dir / "lwpr.json", lwpr.ToJson());
+  Write(dir / "issgpr.json", issgpr.ToJson());
+  Write(dir / "lwpr_empty.json", epc::Lwpr(3, 2).ToJson());
+}
+
+void QpSequences(const fs::path& dir) {
+  fs::create_directories(dir);
+  epc::WriteQpSequenceJson(epc::RecordClosedLoopQps(epc::MakeStandardMpc("pendulum", 4, true), 3),
+                           (dir / "pendulum.json").string());
+  epc::WriteQpSequenceJson(epc::RecordClosedLoopQps(epc::MakeStandardMpc("attitude", 2, false), 2),
+                           (dir / "attitude_no_state_bounds.json").string());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 2) {
+    std::fprintf(stderr, "usage: %s DIR\n", argv[0]);
+    return 2;
+  }
+  try {
+    const fs::path dir = argv[1];
+    EpcDatabases(dir / "epc_database");
+    NpeTables(dir / "npe_table");
+    LearnerModels(dir / "learner_model");
+    QpSequences(dir / "qp_sequence");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "epc_fuzz_seeds: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
