@@ -89,6 +89,7 @@ class DocumentChecker : public YAML::EventHandler {
  private:
   struct Frame {
     bool is_map = false;
+    YAML::Mark mark;  // where the container starts
     std::string path;
     YAML::anchor_t anchor = 0;
     std::uint64_t first = 0;           // count_ before this container
@@ -121,6 +122,7 @@ class DocumentChecker : public YAML::EventHandler {
   void Open(const YAML::Mark& mark, YAML::anchor_t anchor, bool is_map) {
     Frame f;
     f.is_map = is_map;
+    f.mark = mark;
     f.path = ChildPath();
     f.anchor = anchor;
     f.first = count_;
@@ -131,7 +133,7 @@ class DocumentChecker : public YAML::EventHandler {
     const Frame f = std::move(stack_.back());
     stack_.pop_back();
     Record(f.anchor, count_ - f.first, nullptr);
-    Complete(YAML::Mark(), nullptr);
+    Complete(f.mark, nullptr);
   }
   // A node ended; `scalar` is its text when it is a scalar (a possible key).
   void Complete(const YAML::Mark& mark, const std::string* scalar) {
@@ -146,9 +148,15 @@ class DocumentChecker : public YAML::EventHandler {
       return;
     }
     f.expecting_key = false;
-    f.key = scalar != nullptr ? *scalar : "?";
-    if (scalar == nullptr) return;  // a complex key: nothing to compare
     const int line = mark.line + 1;
+    if (scalar == nullptr) {
+      // A list or mapping as a key (`? [a, b]`): no key path can name it, and yaml-cpp cannot
+      // read it as a string.
+      throw ConfigError(source_ + ":" + std::to_string(line) + ": " +
+                        (f.path.empty() ? std::string("(top level)") : f.path) +
+                        ": a key must be a plain value, not a list or a mapping");
+    }
+    f.key = *scalar;
     const auto [first, fresh] = f.lines.emplace(*scalar, line);
     if (!fresh) {
       throw ConfigError(source_ + ":" + std::to_string(line) + ": duplicate key '" +

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "epc/io/config.hpp"
 
@@ -22,9 +23,9 @@ std::string MessageOf(const std::function<void()>& f) {
   return "";
 }
 
-#define EXPECT_CONTAINS(haystack, needle)                                          \
-  do {                                                                            \
-    const std::string h_ = (haystack);                                            \
+#define EXPECT_CONTAINS(haystack, needle)                                       \
+  do {                                                                          \
+    const std::string h_ = (haystack);                                          \
     EXPECT_NE(h_.find(needle), std::string::npos) << "message: '" << h_ << "'"; \
   } while (0)
 
@@ -76,11 +77,11 @@ TEST(ConfigDuplicateKeys, AreErrorsNamingFileLineAndKey) {
   // Before: accepted, and every read saw the first value.
   EXPECT_CONTAINS(MessageOf([] { ConfigNode::LoadString("a: 1\nb: 2\na: 3\n", "d.yaml"); }),
                   "d.yaml:3: duplicate key 'a' (first given at line 1)");
-  EXPECT_CONTAINS(
-      MessageOf([] {
-        ConfigNode::LoadString("name: x\ncontrol:\n  rate_hz: 100\n  rate_hz: 200\n", "d.yaml");
-      }),
-      "d.yaml:4: duplicate key 'control.rate_hz' (first given at line 3)");
+  EXPECT_CONTAINS(MessageOf([] {
+                    ConfigNode::LoadString("name: x\ncontrol:\n  rate_hz: 100\n  rate_hz: 200\n",
+                                           "d.yaml");
+                  }),
+                  "d.yaml:4: duplicate key 'control.rate_hz' (first given at line 3)");
   EXPECT_CONTAINS(MessageOf([] { ConfigNode::LoadString("m: {x: 1, x: 2}\n", "d.yaml"); }),
                   "duplicate key 'm.x'");
   EXPECT_CONTAINS(
@@ -114,6 +115,23 @@ std::string BillionLaughs() {
     text += "]\n";
   }
   return text;
+}
+
+// Seen while writing the scenario fuzz target (which aborts on it): a list or mapping as a key
+// made every walk over the document (unused-key check, Keys, MarkSubtreeUsed) throw yaml-cpp's
+// "bad conversion", naming no file.
+TEST(ConfigKeys, AListOrMappingAsAKeyIsAnErrorNamingFileAndLine) {
+  EXPECT_EQ(MessageOf([] { ConfigNode::LoadString("? [a, b]\n: 1\nname: x\n", "k.yaml"); }),
+            "k.yaml:1: (top level): a key must be a plain value, not a list or a mapping");
+  EXPECT_EQ(MessageOf([] { ConfigNode::LoadString("control:\n  ? {a: 1}\n  : 2\n", "k.yaml"); }),
+            "k.yaml:2: control: a key must be a plain value, not a list or a mapping");
+  EXPECT_CONTAINS(MessageOf([] { ConfigNode::LoadString("l: &x [1]\nm: {*x : 1}\n", "k.yaml"); }),
+                  "k.yaml:2: m: a key must be a plain value");
+  ConfigNode c = ConfigNode::LoadString("a: 1\n", "k.yaml");
+  EXPECT_CONTAINS(MessageOf([&] { c.Override("a={? [1] : 2}"); }), "a key must be a plain value");
+  // Scalar keys, quoted or not, and aliases of scalars still work.
+  const ConfigNode ok = ConfigNode::LoadString("s: &k key\nm: {\"q\": 1, *k : 2}\n", "k.yaml");
+  EXPECT_EQ(ok.Child("m").Keys(), (std::vector<std::string>{"q", "key"}));
 }
 
 TEST(ConfigAliases, AnAliasBombIsRefusedAtLoad) {
