@@ -12,7 +12,7 @@ namespace epc {
 namespace {
 
 RunReport RunFault(const std::string& scenario, const std::string& variant,
-              std::vector<std::string> overrides = {}) {
+                   std::vector<std::string> overrides = {}) {
   RunOptions o;
   o.progress = false;
   o.variant = variant;

@@ -133,8 +133,9 @@ TEST(ScenarioRunner, TenLapsAreTenLaps) {
 TEST(ScenarioRunner, AnAbortedRunSaysWhy) {
   const std::string path = testing::WriteScenario("aborted", kPendulum);
   const RunReport r = RunScenario(
-      path, Quiet("aborted", {"control.loop={controller: pd, rate_hz: 100, settings: {K: [[0, 0]]}}",
-                              "metrics={abort_error_m: 0.01}"}));
+      path,
+      Quiet("aborted", {"control.loop={controller: pd, rate_hz: 100, settings: {K: [[0, 0]]}}",
+                        "metrics={abort_error_m: 0.01}"}));
   EXPECT_EQ(r.metrics.at("aborted"), 1.0);
   EXPECT_NE(r.abort_reason.find("abort_error_m"), std::string::npos) << r.abort_reason;
 }
