@@ -1,8 +1,10 @@
 #include "epc/learning/issgpr.hpp"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <climits>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <limits>
 #include <nlopt.hpp>
@@ -10,6 +12,7 @@
 #include <optional>
 #include <random>
 #include <stdexcept>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -19,10 +22,10 @@
 namespace epc {
 
 struct Issgpr::Workspace {
-  Workspace(int n_freq, int m) : oz(n_freq), phi(m), x(m), v(m) {}
+  Workspace(int n_freq, int m, int n_out) : oz(n_freq), phi(m), x(m + n_out), v(m) {}
   Eigen::VectorXd oz;   // Omega z
   Eigen::VectorXd phi;  // features
-  Eigen::VectorXd x;    // rank-1 update vector
+  Eigen::VectorXd x;    // rank-1 update row [phi; y]
   Eigen::VectorXd v;    // R^{-T} phi
 };
 
@@ -51,6 +54,57 @@ Eigen::MatrixXd StandardNormalDraws(int rows, int cols, std::uint64_t seed) {
     }
   }
   return xi;
+}
+
+// The two O(D^2) kernels of the online step are compiled for AVX-512 and AVX2 + FMA too and picked
+// at load time by the CPU they run on (GCC/Clang function multi-versioning).
+// (Not in sanitizer builds, whose runtimes should see every call.)
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define EPC_ISSGPR_SANITIZED 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define EPC_ISSGPR_SANITIZED 1
+#endif
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(EPC_ISSGPR_SANITIZED)
+#define EPC_ISSGPR_CLONES \
+  __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#else
+#define EPC_ISSGPR_CLONES
+#endif
+
+// sin and cos of one angle in one call where the C library offers it (same values as std::sin,
+// std::cos).
+inline void SinCos(double a, double* s, double* c) {
+#if defined(__GLIBC__)
+  ::sincos(a, s, c);
+#else
+  *s = std::sin(a);
+  *c = std::cos(a);
+#endif
+}
+
+// One Givens rotation of a row tail of [R V] with the update vector's tail (distinct arrays).
+EPC_ISSGPR_CLONES void RotateTail(double* __restrict row, double* __restrict x, int len, double c,
+                                  double s, double inv_c) {
+  for (int j = 0; j < len; ++j) {
+    const double rj = (row[j] + s * x[j]) * inv_c;
+    x[j] = c * x[j] - s * rj;
+    row[j] = rj;
+  }
+}
+
+// v <- R^{-T} v for the upper-triangular m x m block of the row-major [R V] (row stride
+// `stride`): column-oriented forward substitution, one contiguous row tail per step.
+EPC_ISSGPR_CLONES void SolveUpperTransposed(const double* __restrict R, int m, int stride,
+                                            double* __restrict v) {
+  for (int k = 0; k < m; ++k) {
+    const double* row = R + static_cast<std::ptrdiff_t>(k) * stride;
+    const double vk = v[k] / row[k];
+    v[k] = vk;
+    for (int j = k + 1; j < m; ++j) v[j] -= vk * row[j];
+  }
 }
 
 Eigen::VectorXd LengthScales(const IssgprSettings& s, int n) {
@@ -89,10 +143,10 @@ Issgpr::Issgpr(int num_inputs, int num_outputs, const IssgprSettings& settings)
   const int m = 2 * D;
   xi_ = StandardNormalDraws(D, num_inputs, settings_.seed);
   omega_ = xi_ * LengthScales(settings_, num_inputs).cwiseInverse().asDiagonal();
-  R_.resize(m, m);
+  RV_.resize(m, m + num_outputs);
   b_.resize(m, num_outputs);
   w_.resize(m, num_outputs);
-  ws_ = std::make_unique<Workspace>(D, m);
+  ws_ = std::make_unique<Workspace>(D, m, num_outputs);
   Reset();
 }
 
@@ -104,7 +158,7 @@ Issgpr::Issgpr(Issgpr&& other)
       norm_out_(std::move(other.norm_out_)),
       xi_(std::move(other.xi_)),
       omega_(std::move(other.omega_)),
-      R_(std::move(other.R_)),
+      RV_(std::move(other.RV_)),
       b_(std::move(other.b_)),
       num_samples_(other.num_samples_),
       w_(std::move(other.w_)),
@@ -112,8 +166,8 @@ Issgpr::Issgpr(Issgpr&& other)
       ws_(std::move(other.ws_)) {}
 
 void Issgpr::Reset() {
-  R_.setZero();
-  R_.diagonal().setConstant(settings_.noise_std);
+  RV_.setZero();
+  RV_.diagonal().setConstant(settings_.noise_std);
   b_.setZero();
   w_.setZero();
   weights_valid_ = true;
@@ -127,44 +181,52 @@ void Issgpr::Features(const Eigen::Ref<const Eigen::VectorXd>& z,
   const int D = settings_.num_frequencies;
   const double scale = settings_.signal_std / std::sqrt(static_cast<double>(D));
   ws_->oz.noalias() = omega_ * z;
-  phi.head(D) = scale * ws_->oz.array().cos();
-  phi.tail(D) = scale * ws_->oz.array().sin();
+  for (int i = 0; i < D; ++i) {
+    double sin_i, cos_i;
+    SinCos(ws_->oz(i), &sin_i, &cos_i);
+    phi(i) = scale * cos_i;
+    phi(D + i) = scale * sin_i;
+  }
 }
 
 void Issgpr::DoUpdate(const Eigen::Ref<const Eigen::VectorXd>& z,
                       const Eigen::Ref<const Eigen::VectorXd>& p) {
   Workspace& ws = *ws_;
-  Features(z, ws.phi);
-  for (int o = 0; o < num_outputs(); ++o) b_.col(o) += (p(o) / norm_out_(o)) * ws.phi;
-  // Rank-1 update R^T R + x x^T by Givens rotations, row by row.
   const int m = num_features();
-  ws.x = ws.phi;
+  const int n_out = num_outputs();
+  Features(z, ws.phi);
+  ws.x.head(m) = ws.phi;
+  for (int o = 0; o < n_out; ++o) {
+    const double y = p(o) / norm_out_(o);
+    b_.col(o) += y * ws.phi;
+    ws.x(m + o) = y;
+  }
+  // Givens rotations of [R V; phi^T y^T] onto [R' V'; 0 *], row by row: R'^T R' = R^T R +
+  // phi phi^T and R'^T V' = R^T V + phi y^T = b', so V' = R'^{-T} b' without a solve. Each row k
+  // is one contiguous sweep over its tail of R and its V entries; the rotation is written with
+  // c = r / r_kk, s = x_k / r_kk and the reciprocal of c, so the sweep does not divide.
+  const int cols = m + n_out;
+  double* const x = ws.x.data();
   for (int k = 0; k < m; ++k) {
-    const double rkk = R_(k, k);
-    const double xk = ws.x(k);
+    double* const row = RV_.row(k).data();
+    const double rkk = row[k];
+    const double xk = x[k];
     const double r = std::sqrt(rkk * rkk + xk * xk);
-    const double c = r / rkk;
-    const double s = xk / rkk;
-    R_(k, k) = r;
-    const int len = m - k - 1;
-    if (len > 0) {
-      auto row = R_.row(k).tail(len);
-      auto xt = ws.x.tail(len);
-      row = (row + s * xt.transpose()) / c;
-      xt = c * xt - s * row.transpose();
-    }
+    const double inv_rkk = 1.0 / rkk;
+    const double c = r * inv_rkk;
+    const double s = xk * inv_rkk;
+    const double inv_c = rkk / r;
+    row[k] = r;
+    RotateTail(row + k + 1, x + k + 1, cols - k - 1, c, s, inv_c);
   }
   weights_valid_ = false;
   ++num_samples_;
 }
 
 void Issgpr::SolveWeights() const {
-  for (int o = 0; o < num_outputs(); ++o) {
-    auto w = w_.col(o);
-    w = b_.col(o);
-    R_.triangularView<Eigen::Upper>().transpose().solveInPlace(w);
-    R_.triangularView<Eigen::Upper>().solveInPlace(w);
-  }
+  const int m = num_features();
+  w_ = RV_.rightCols(num_outputs());
+  RV_.leftCols(m).triangularView<Eigen::Upper>().solveInPlace(w_);
   weights_valid_ = true;
 }
 
@@ -176,13 +238,14 @@ const Eigen::MatrixXd& Issgpr::weights() const {
 void Issgpr::DoPredict(const Eigen::Ref<const Eigen::VectorXd>& z, Eigen::Ref<Eigen::VectorXd> mean,
                        Eigen::Ref<Eigen::VectorXd> stddev) const {
   Workspace& ws = *ws_;
+  const int m = num_features();
   Features(z, ws.phi);
-  if (!weights_valid_) SolveWeights();
+  // mu = phi^T R^{-1} V = (R^{-T} phi)^T V: one triangular solve serves mean and variance.
   ws.v = ws.phi;
-  R_.triangularView<Eigen::Upper>().transpose().solveInPlace(ws.v);
+  SolveUpperTransposed(RV_.data(), m, static_cast<int>(RV_.cols()), ws.v.data());
   const double sd = settings_.noise_std * std::sqrt(1.0 + ws.v.squaredNorm());
   for (int o = 0; o < num_outputs(); ++o) {
-    mean(o) = norm_out_(o) * w_.col(o).dot(ws.phi);
+    mean(o) = norm_out_(o) * RV_.col(m + o).dot(ws.v);
     stddev(o) = norm_out_(o) * sd;
   }
 }
@@ -195,6 +258,8 @@ std::string ToString(IssgprFitStatus status) {
       return "converged";
     case IssgprFitStatus::kMaxEvaluations:
       return "max_evaluations";
+    case IssgprFitStatus::kAtBound:
+      return "at_bound";
     case IssgprFitStatus::kFailed:
       return "failed";
   }
@@ -206,6 +271,8 @@ void IssgprFitSettings::Validate() const {
             "IssgprFitSettings.max_evaluations must be >= 1, got " << max_evaluations);
   EPC_CHECK(xtol_rel > 0, "IssgprFitSettings.xtol_rel must be > 0, got " << xtol_rel);
   EPC_CHECK(log_range > 0, "IssgprFitSettings.log_range must be > 0, got " << log_range);
+  EPC_CHECK(max_widenings >= 0,
+            "IssgprFitSettings.max_widenings must be >= 0, got " << max_widenings);
 }
 
 namespace {
@@ -327,25 +394,51 @@ IssgprFitResult FitIssgprHyperparameters(const Eigen::Ref<const Eigen::MatrixXd>
     result.log_marginal_likelihood = IssgprLogMarginalLikelihood(Z, P, initial);
     return result;
   }
-  std::vector<double> lower(x.size()), upper(x.size());
-  for (std::size_t k = 0; k < x.size(); ++k) {
-    lower[k] = x[k] - fit.log_range;
-    upper[k] = x[k] + fit.log_range;
+  // Names of the parameters, in the order of x, for the at-bound report.
+  std::vector<std::string> names;
+  if (fit.fit_length_scales) {
+    for (int i = 0; i < n; ++i) names.push_back("length_scales[" + std::to_string(i) + "]");
   }
-  nlopt::opt opt(nlopt::LN_BOBYQA, static_cast<unsigned>(x.size()));
-  opt.set_max_objective(FitObjective, &problem);
-  opt.set_lower_bounds(lower);
-  opt.set_upper_bounds(upper);
-  opt.set_xtol_rel(fit.xtol_rel);
-  opt.set_maxeval(fit.max_evaluations);
+  if (fit.fit_signal_std) names.push_back("signal_std");
+  if (fit.fit_noise_std) names.push_back("noise_std");
+  // A parameter within this distance (in log units) of its bound is taken to sit on it.
+  const double at_bound_tol = std::max(1e-6, 10.0 * fit.xtol_rel * fit.log_range);
   double best = -std::numeric_limits<double>::infinity();
-  try {
-    const nlopt::result r = opt.optimize(x, best);
-    result.status = r == nlopt::MAXEVAL_REACHED ? IssgprFitStatus::kMaxEvaluations
-                                                : IssgprFitStatus::kConverged;
-  } catch (const std::exception&) {
-    result.status = IssgprFitStatus::kFailed;
-    best = opt.last_optimum_value();
+  for (int round = 0;; ++round) {
+    std::vector<double> lower(x.size()), upper(x.size());
+    for (std::size_t k = 0; k < x.size(); ++k) {
+      lower[k] = x[k] - fit.log_range;
+      upper[k] = x[k] + fit.log_range;
+    }
+    nlopt::opt opt(nlopt::LN_BOBYQA, static_cast<unsigned>(x.size()));
+    opt.set_max_objective(FitObjective, &problem);
+    opt.set_lower_bounds(lower);
+    opt.set_upper_bounds(upper);
+    opt.set_xtol_rel(fit.xtol_rel);
+    opt.set_maxeval(fit.max_evaluations);
+    try {
+      const nlopt::result r = opt.optimize(x, best);
+      result.status = r == nlopt::MAXEVAL_REACHED ? IssgprFitStatus::kMaxEvaluations
+                                                  : IssgprFitStatus::kConverged;
+    } catch (const std::exception&) {
+      result.status = IssgprFitStatus::kFailed;
+      best = opt.last_optimum_value();
+      break;
+    }
+    result.at_bound.clear();
+    for (std::size_t k = 0; k < x.size(); ++k) {
+      if (x[k] - lower[k] <= at_bound_tol || upper[k] - x[k] <= at_bound_tol) {
+        result.at_bound.push_back(names[k]);
+      }
+    }
+    if (result.status != IssgprFitStatus::kConverged || result.at_bound.empty()) break;
+    // Converged on the box's edge: the optimum may lie outside it. Search again in a box of
+    // the same size centred on the point found, at most max_widenings times.
+    if (round == fit.max_widenings) {
+      result.status = IssgprFitStatus::kAtBound;
+      break;
+    }
+    ++result.widenings;
   }
   Eigen::VectorXd l;
   double sf, sn;
@@ -376,7 +469,7 @@ constexpr int kIssgprVersion = 1;
 }  // namespace
 
 std::string Issgpr::ToJson() const {
-  const Eigen::MatrixXd R = R_;
+  const Eigen::MatrixXd R = RV_.leftCols(num_features());
   Json payload{{"num_inputs", num_inputs()},
                {"num_outputs", num_outputs()},
                {"num_samples", num_samples_},
@@ -388,7 +481,8 @@ std::string Issgpr::ToJson() const {
                {"seed", std::to_string(settings_.seed)},
                {"xi", MatrixToJson(xi_)},
                {"R", MatrixToJson(R)},
-               {"b", MatrixToJson(b_)}};
+               {"b", MatrixToJson(b_)},
+               {"V", MatrixToJson(Eigen::MatrixXd(RV_.rightCols(num_outputs())))}};
   return learning_internal::Seal(kIssgprFormat, kIssgprVersion, payload);
 }
 
@@ -430,7 +524,16 @@ Issgpr Issgpr::FromJson(const std::string& text) {
   }
   model->xi_ = std::move(xi);
   model->omega_ = model->xi_ * s.length_scales.cwiseInverse().asDiagonal();
-  model->R_ = R;
+  model->RV_.leftCols(m) = R;
+  if (payload.contains("V")) {
+    // V = R^{-T} b as the updates carried it, so that a loaded model predicts bit for bit as the
+    // saved one; files written before V was stored get it from a solve.
+    model->RV_.rightCols(n_out) = MatrixFromJson(Field(payload, "V", ctx), "V", m, n_out);
+  } else {
+    model->RV_.rightCols(n_out) = b;
+    model->RV_.leftCols(m).triangularView<Eigen::Upper>().transpose().solveInPlace(
+        model->RV_.rightCols(n_out));
+  }
   model->b_ = std::move(b);
   model->num_samples_ = num_samples;
   model->weights_valid_ = false;

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -108,6 +109,123 @@ TEST(Issgpr, IncrementalMatchesBatchSolution) {
   EXPECT_NEAR(p.mean(1), 2.5 * w_batch.col(1).dot(phi), 1e-9);
   EXPECT_NEAR(p.stddev(0), std::sqrt(var), 1e-12);
   EXPECT_NEAR(p.stddev(1), 2.5 * std::sqrt(var), 1e-12);
+}
+
+// The online step as it was first written: the rank-1 update of R alone (dividing by c in the
+// sweep), b += phi y^T, and at a prediction after an update the weights from two triangular
+// solves per output, then R^{-T} phi for the variance.
+class DivisionFormIssgpr {
+ public:
+  DivisionFormIssgpr(int m, int n_out, double noise_std)
+      : R_(Eigen::MatrixXd::Identity(m, m) * noise_std),
+        b_(Eigen::MatrixXd::Zero(m, n_out)),
+        w_(m, n_out),
+        noise_std_(noise_std) {}
+  void Update(const Eigen::VectorXd& phi, const Eigen::VectorXd& y) {
+    b_ += phi * y.transpose();
+    Eigen::VectorXd x = phi;
+    const Eigen::Index m = x.size();
+    for (Eigen::Index k = 0; k < m; ++k) {
+      const double rkk = R_(k, k);
+      const double r = std::sqrt(rkk * rkk + x(k) * x(k));
+      const double c = r / rkk;
+      const double s = x(k) / rkk;
+      R_(k, k) = r;
+      const Eigen::Index len = m - k - 1;
+      if (len > 0) {
+        auto row = R_.row(k).tail(len);
+        auto xt = x.tail(len);
+        row = (row + s * xt.transpose()) / c;
+        xt = c * xt - s * row.transpose();
+      }
+    }
+  }
+  void Predict(const Eigen::VectorXd& phi, Eigen::VectorXd* mean, double* stddev) {
+    for (Eigen::Index o = 0; o < b_.cols(); ++o) {
+      auto w = w_.col(o);
+      w = b_.col(o);
+      R_.triangularView<Eigen::Upper>().transpose().solveInPlace(w);
+      R_.triangularView<Eigen::Upper>().solveInPlace(w);
+    }
+    *mean = w_.transpose() * phi;
+    Eigen::VectorXd v = phi;
+    R_.triangularView<Eigen::Upper>().transpose().solveInPlace(v);
+    *stddev = noise_std_ * std::sqrt(1.0 + v.squaredNorm());
+  }
+
+ private:
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> R_;
+  Eigen::MatrixXd b_, w_;
+  double noise_std_;
+};
+
+TEST(Issgpr, OnlineStepEqualsDivisionFormWithTwoSolvesPerOutput) {
+  // 9 inputs, 6 outputs, D = 100 (the EPC loop's learner): update, then predict at the next
+  // query, 10,000 times, against the first implementation of the same algebra.
+  IssgprSettings s;
+  s.num_frequencies = 100;
+  s.length_scales = Eigen::VectorXd::Constant(9, 0.8);
+  s.noise_std = 0.05;
+  s.norm_out = (Eigen::VectorXd(6) << 0.01, 0.01, 0.01, 0.3, 0.3, 0.3).finished();
+  Issgpr model(9, 6, s);
+  DivisionFormIssgpr reference(model.num_features(), 6, s.noise_std);
+  std::mt19937_64 rng(21);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Eigen::VectorXd z(9), q(9), p(6), phi(model.num_features()), mean(6), stddev(6), ref_mean(6);
+  double ref_std = 0.0, worst_mean = 0.0, worst_std = 0.0;
+  for (int k = 0; k < 10000; ++k) {
+    for (int i = 0; i < 9; ++i) z(i) = u(rng);
+    for (int i = 0; i < 6; ++i)
+      p(i) = s.norm_out(i) * (std::sin(2.0 * z(i)) * z(i + 3) + 0.1 * u(rng));
+    for (int i = 0; i < 9; ++i) q(i) = u(rng);
+    model.Update(z, p);
+    model.Features(z, phi);
+    reference.Update(phi, s.norm_out.cwiseInverse().cwiseProduct(p));
+    model.Predict(q, mean, stddev);
+    model.Features(q, phi);
+    reference.Predict(phi, &ref_mean, &ref_std);
+    for (int o = 0; o < 6; ++o) {
+      worst_mean = std::max(worst_mean, std::abs(mean(o) / s.norm_out(o) - ref_mean(o)));
+      worst_std = std::max(worst_std, std::abs(stddev(o) / s.norm_out(o) - ref_std));
+    }
+  }
+  EXPECT_LE(worst_mean, 1e-9);
+  EXPECT_LE(worst_std, 1e-9);
+  // The lazily solved weights predict the same mean.
+  model.Features(q, phi);
+  for (int o = 0; o < 6; ++o) {
+    EXPECT_NEAR(s.norm_out(o) * model.weights().col(o).dot(phi), mean(o), 1e-9 * s.norm_out(o));
+  }
+}
+
+TEST(Issgpr, FitOnTheSearchBoxEdgeIsReportedOrWidened) {
+  // Length scales starting 30x too long in a box of +-exp(0.5): the likelihood pulls them to
+  // the lower edge.
+  Eigen::MatrixXd Z, P;
+  Samples(300, 6, &Z, &P);
+  IssgprSettings initial;
+  initial.num_frequencies = 30;
+  initial.length_scales = Eigen::Vector2d(10.0, 10.0);
+  IssgprFitSettings fit;
+  fit.log_range = 0.5;
+  fit.xtol_rel = 1e-3;
+  fit.fit_signal_std = false;
+  fit.fit_noise_std = false;
+  fit.max_widenings = 0;
+  const IssgprFitResult stuck = FitIssgprHyperparameters(Z, P, initial, fit);
+  EXPECT_EQ(stuck.status, IssgprFitStatus::kAtBound);
+  EXPECT_EQ(ToString(stuck.status), "at_bound");
+  ASSERT_FALSE(stuck.at_bound.empty());
+  EXPECT_EQ(stuck.at_bound[0], "length_scales[0]");
+  EXPECT_NEAR(stuck.settings.length_scales(0), 10.0 * std::exp(-0.5), 1e-2);
+  // Re-centred searches follow the likelihood down to length scales below 1.
+  fit.max_widenings = 20;
+  const IssgprFitResult widened = FitIssgprHyperparameters(Z, P, initial, fit);
+  EXPECT_EQ(widened.status, IssgprFitStatus::kConverged) << ToString(widened.status);
+  EXPECT_TRUE(widened.at_bound.empty());
+  EXPECT_GT(widened.widenings, 0);
+  EXPECT_LT(widened.settings.length_scales.maxCoeff(), 1.0);
+  EXPECT_GT(widened.log_marginal_likelihood, stuck.log_marginal_likelihood);
 }
 
 TEST(Issgpr, FeaturesApproximateTheSquaredExponentialKernel) {

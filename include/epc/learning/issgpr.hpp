@@ -21,8 +21,12 @@
 /// Update() applies a rank-1 Cholesky update R <- chol(R^T R + phi phi^T) and b += phi y^T:
 /// O(D^2) per sample, independent of the number of samples. All outputs share the factor R (one
 /// column of b per output); outputs are scaled by norm_out, so sigma_f and sigma_n are in
-/// normalized output units and the standard deviation is rescaled per output. The weights are
-/// solved lazily (two triangular solves) at the first prediction after an update.
+/// normalized output units and the standard deviation is rescaled per output. The same Givens
+/// rotations carry V = R^{-T} b along with R, so that a prediction needs one triangular solve,
+/// for all outputs and the variance together:
+/// @f[ \mathbf{v} = \mathbf{R}^{-T}oldsymbol{\phi},\qquad \mu_o = \mathbf{v}^T\mathbf{V}_{:o},
+///     \qquad \sigma^2 = \sigma_n^2 (1 + \|\mathbf{v}\|^2). @f]
+/// The weights w = R^{-1} V are solved only when weights() asks for them.
 ///
 /// FitIssgprHyperparameters() fits (l, sigma_f, sigma_n) offline by maximizing the log marginal
 /// likelihood (summed over outputs; N samples, m = 2D)
@@ -36,6 +40,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "epc/learning/perturbation_learner.hpp"
 
@@ -103,8 +108,9 @@ class Issgpr final : public PerturbationLearner {
   Eigen::VectorXd norm_out_;
   Eigen::MatrixXd xi_;     // standard normal draws (D x n)
   Eigen::MatrixXd omega_;  // xi_ diag(1/l)
-  // Upper-triangular factor of A, row-major so a rank-1 update sweeps contiguous row tails.
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> R_;
+  // [R V]: R the upper-triangular factor of A (m x m), V = R^{-T} b (m x num_outputs); row-major
+  // so a rank-1 update sweeps one contiguous row tail of both.
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RV_;
   Eigen::MatrixXd b_;  // Phi^T Y (m x num_outputs)
   std::int64_t num_samples_ = 0;
   mutable Eigen::MatrixXd w_;
@@ -112,15 +118,23 @@ class Issgpr final : public PerturbationLearner {
   std::unique_ptr<Workspace> ws_;
 };
 
-enum class IssgprFitStatus { kConverged, kMaxEvaluations, kFailed };
+/// kConverged: the optimizer met xtol_rel inside the search box. kAtBound: it converged with a
+/// parameter on the box's edge even after max_widenings re-centred searches (the optimum may lie
+/// outside; IssgprFitResult::at_bound names the parameters). kMaxEvaluations: the budget of a
+/// search ran out. kFailed: the optimizer failed.
+enum class IssgprFitStatus { kConverged, kMaxEvaluations, kAtBound, kFailed };
 std::string ToString(IssgprFitStatus status);
 
 struct IssgprFitSettings {
+  /// Evaluations of the likelihood per search.
   int max_evaluations = 300;
   /// Relative tolerance on the log-parameters.
   double xtol_rel = 1e-4;
   /// Search box for each parameter, as a factor around its initial value (exp(+-log_range)).
   double log_range = 5.0;
+  /// A search that converges with a parameter on the box's edge is repeated in a box of the same
+  /// size centred on the point found, at most this many times; still on the edge: kAtBound.
+  int max_widenings = 2;
   bool fit_length_scales = true;
   bool fit_signal_std = true;
   bool fit_noise_std = true;
@@ -135,6 +149,11 @@ struct IssgprFitResult {
   IssgprSettings settings;
   double log_marginal_likelihood = 0.0;
   int evaluations = 0;
+  /// Searches repeated in a re-centred box (see IssgprFitSettings::max_widenings).
+  int widenings = 0;
+  /// Parameters on the edge of the last search box ("length_scales[i]", "signal_std",
+  /// "noise_std"); empty when none is.
+  std::vector<std::string> at_bound;
 };
 
 /// Fits the hyper-parameters of `initial` (its num_frequencies, seed and norm_out are kept) to the
