@@ -17,34 +17,42 @@
 namespace epc {
 
 // All quantities of a field live in normalized input/output units. Matrices whose columns are
-// indexed by projection (U, P, Axs) and the per-projection vectors are allocated for the maximum
-// of num_inputs projections when the field is created, so updates never allocate.
+// indexed by projection (U, SXY, P, SXs) and the per-projection vectors are allocated for the
+// maximum of num_inputs projections when the field is created, so updates never allocate.
+// M, alpha, meta_b and meta_h are used in their upper triangle (the diagonal if diag_only).
 struct Lwpr::ReceptiveField {
   int num_proj = 0;
-  Eigen::VectorXd c;  // centre
-  Eigen::MatrixXd M;  // D = M^T M, M upper triangular (diagonal if diag_only)
-  Eigen::MatrixXd D;
+  Eigen::VectorXd c;       // centre
+  Eigen::MatrixXd M;       // D = M^T M, M upper triangular
+  Eigen::MatrixXd D;       // distance metric
   Eigen::MatrixXd alpha;   // learning rate per entry of M
   Eigen::MatrixXd meta_b;  // log(alpha), meta-learning
   Eigen::MatrixXd meta_h;  // IDBD memory trace
   Eigen::VectorXd x0;      // weighted input mean
   double beta0 = 0.0;      // weighted output mean
-  double W = 0.0;          // forgetting-weighted sum of activations
-  double n_data = 0.0;     // forgetting-weighted number of updates
-  double lambda = 0.0;
+  double sum_e2 = 0.0;     // sum_i w_i e_i^2, residual of the updated model (fit error)
   bool trustworthy = false;
-  // Leave-one-out statistics, accumulated once the field is trustworthy.
-  double Wt = 0.0;        // sum of activations
-  double E = 0.0;         // sum_i w_i sum_r e_cv,r^2 (distance-metric cost)
-  double sum_ecv2 = 0.0;  // sum_i w_i e_cv^2 of the full model (local noise estimate)
-  // PLS, one column / entry per projection.
-  Eigen::MatrixXd U;    // unnormalized projection directions u_r
-  Eigen::MatrixXd P;    // input loadings rho_r
-  Eigen::MatrixXd Axs;  // a_xs,r
-  Eigen::VectorXd inv_u_norm;
-  Eigen::VectorXd a_ss, a_sr, beta;
-  Eigen::VectorXd mse, wsum, nproj;  // residual error trace, weight and count per projection
-  Eigen::VectorXd H, Rt;             // memory traces of paper Table 2
+  // PLS, one column / entry per projection r.
+  Eigen::MatrixXd U;                      // unit projection directions u_r / |u_r|
+  Eigen::MatrixXd SXY;                    // u_r = sum w z_res,r y_res,r (unnormalized directions)
+  Eigen::MatrixXd P;                      // input loadings rho_r = SXs_r / a_ss,r
+  Eigen::MatrixXd SXs;                    // sum w s_r z_res,r
+  Eigen::VectorXd a_ss, a_sy, beta;       // sum w s_r^2, sum w s_r y_res,r, beta_r = a_sy / a_ss
+  Eigen::VectorXd sum_w, n_data, lambda;  // forgetting-weighted weight and count, lambda_r
+  Eigen::VectorXd sum_ecv2;  // sum_i w_i e_cv,r,i^2 (leave-one-out error after r projections)
+  Eigen::VectorXd sum_wcv;   // sum_i w_i over the same samples
+  Eigen::VectorXd H, Rt;     // memory traces of paper Table 2
+};
+
+// The fields of one output, with their centres and metrics also kept side by side (field i at
+// c[i n], m[i stride]) so that the activation scan over all fields reads contiguous memory.
+// The metric row holds diag(D) (diag_only) or the rows of M's upper triangle.
+struct Lwpr::OutputModel {
+  std::vector<ReceptiveField> rfs;
+  std::vector<double> c;
+  std::vector<double> m;
+  std::vector<char> trusted;
+  std::int64_t refused = 0;  // samples that found no field above w_gen while at the cap
 };
 
 struct Lwpr::Workspace {
@@ -52,35 +60,37 @@ struct Lwpr::Workspace {
       : x(n),
         d(n),
         Md(n),
-        xres(n),
+        xmz(n),
+        xu(n),
         Xres(n, n),
         s(n),
-        e(n),
         ecv(n),
+        ytarget(n),
         t(n),
         dwdx(n),
         jw(n),
         jdw(n),
         jsdw(n),
-        grad(n, n),
-        grad2(n, n),
-        step(n, n) {}
-  Eigen::VectorXd x;          // normalized query / sample input
-  Eigen::VectorXd d;          // x - c of the current field
-  Eigen::VectorXd Md;         // M d
-  Eigen::VectorXd xres;       // PLS input residual
-  Eigen::MatrixXd Xres;       // PLS input residual before each projection
-  Eigen::VectorXd s, e, ecv;  // per projection: score, residual after r, LOO residual after r
+        dJdM(n, n) {}
+  Eigen::VectorXd x;                       // normalized query / sample input
+  Eigen::VectorXd d;                       // x - c of the current field
+  Eigen::VectorXd Md;                      // M d of the current field (full metric)
+  Eigen::VectorXd xmz;                     // x - x0
+  Eigen::VectorXd xu;                      // PLS input residual
+  Eigen::MatrixXd Xres;                    // PLS input residual before each projection
+  Eigen::VectorXd s, ecv, ytarget;         // per projection: score, LOO residual, regression target
   Eigen::VectorXd t, dwdx, jw, jdw, jsdw;  // Jacobian accumulators
-  Eigen::MatrixXd grad, grad2, step;
+  Eigen::MatrixXd dJdM;
 };
 
 namespace {
 
 constexpr double kMinOneMinusLeverage = 1e-4;
 constexpr double kMaxRelativeMetricStep = 0.1;
-constexpr double kMinLogAlpha = -20.0;
-constexpr double kMaxLogAlpha = 20.0;
+constexpr double kMaxMetaStep = 0.1;
+constexpr double kMaxLogAlpha = 10.0;
+// Fraction of w_gen above which a new field copies the metric of the most activated one.
+constexpr double kInheritFraction = 0.1;
 
 }  // namespace
 
@@ -146,9 +156,21 @@ Lwpr::Lwpr(int num_inputs, int num_outputs, const LwprSettings& settings)
   } else {
     init_M_ = D0.llt().matrixU();
   }
-  fields_.resize(num_outputs);
+  metric_stride_ = settings_.diag_only ? num_inputs : num_inputs * (num_inputs + 1) / 2;
+  outputs_.resize(num_outputs);
   const int reserve = std::min(settings_.max_receptive_fields, 256);
-  for (auto& f : fields_) f.reserve(reserve);
+  for (OutputModel& om : outputs_) {
+    om.rfs.reserve(reserve);
+    om.c.reserve(static_cast<std::size_t>(reserve) * num_inputs);
+    om.m.reserve(static_cast<std::size_t>(reserve) * metric_stride_);
+    om.trusted.reserve(reserve);
+  }
+  // A field activated at most this little is neither updated nor a candidate for creation,
+  // inheritance or pruning: its distance scan stops as soon as q reaches -2 ln(w).
+  const double w_min =
+      std::min({settings_.w_cutoff, kInheritFraction * settings_.w_gen, settings_.w_prune});
+  q_max_update_ = -2.0 * std::log(w_min);
+  q_max_predict_ = -2.0 * std::log(settings_.w_cutoff);
   ws_ = std::make_unique<Workspace>(num_inputs);
 }
 
@@ -160,58 +182,113 @@ Lwpr::Lwpr(Lwpr&& other)
       norm_in_(std::move(other.norm_in_)),
       norm_out_(std::move(other.norm_out_)),
       init_M_(std::move(other.init_M_)),
-      fields_(std::move(other.fields_)),
+      metric_stride_(other.metric_stride_),
+      q_max_update_(other.q_max_update_),
+      q_max_predict_(other.q_max_predict_),
+      outputs_(std::move(other.outputs_)),
       num_samples_(other.num_samples_),
       ws_(std::move(other.ws_)) {}
 
 int Lwpr::num_receptive_fields(int output) const {
   EPC_CHECK(output >= 0 && output < num_outputs(),
             "Lwpr: output must be in [0, " << num_outputs() << "), got " << output);
-  return static_cast<int>(fields_[output].size());
+  return static_cast<int>(outputs_[output].rfs.size());
 }
 
 int Lwpr::num_receptive_fields() const {
   int n = 0;
-  for (const auto& f : fields_) n += static_cast<int>(f.size());
+  for (const OutputModel& om : outputs_) n += static_cast<int>(om.rfs.size());
   return n;
+}
+
+int Lwpr::num_trustworthy_fields() const {
+  int n = 0;
+  for (const OutputModel& om : outputs_) {
+    for (const char t : om.trusted) n += t != 0;
+  }
+  return n;
+}
+
+std::int64_t Lwpr::num_fields_refused(int output) const {
+  EPC_CHECK(output >= 0 && output < num_outputs(),
+            "Lwpr: output must be in [0, " << num_outputs() << "), got " << output);
+  return outputs_[output].refused;
+}
+
+std::int64_t Lwpr::num_fields_refused() const {
+  std::int64_t n = 0;
+  for (const OutputModel& om : outputs_) n += om.refused;
+  return n;
+}
+
+bool Lwpr::receptive_field_cap_reached() const {
+  for (const OutputModel& om : outputs_) {
+    if (static_cast<int>(om.rfs.size()) >= settings_.max_receptive_fields) return true;
+  }
+  return false;
 }
 
 LwprReceptiveFieldInfo Lwpr::receptive_field(int output, int index) const {
   EPC_CHECK(index >= 0 && index < num_receptive_fields(output),
             "Lwpr: receptive field index must be in [0, " << num_receptive_fields(output)
                                                           << "), got " << index);
-  const ReceptiveField& rf = fields_[output][index];
-  return {rf.c, rf.D, rf.alpha, rf.num_proj, rf.W, rf.lambda, rf.trustworthy};
+  const ReceptiveField& rf = outputs_[output].rfs[index];
+  return {rf.c,        rf.D,         rf.alpha,     rf.num_proj,
+          rf.sum_w(0), rf.n_data(0), rf.lambda(0), rf.trustworthy};
 }
 
 namespace {
 
-// out = M v for upper-triangular M.
-void UpperTimes(const Eigen::MatrixXd& M, const Eigen::VectorXd& v, Eigen::VectorXd& out) {
-  const Eigen::Index n = v.size();
-  for (Eigen::Index k = 0; k < n; ++k) {
-    double sum = 0.0;
-    for (Eigen::Index j = k; j < n; ++j) sum += M(k, j) * v(j);
-    out(k) = sum;
+// q = (x - c)^T D (x - c) of one field from its packed centre and metric, or +infinity as soon
+// as a partial sum (each term is >= 0) reaches q_max. Leaves d = x - c and, for a full metric,
+// Md = M d in the workspace.
+template <class WS>
+double Distance(const double* c, const double* m, int n, bool diag, double q_max, WS& ws) {
+  const double* x = ws.x.data();
+  double* d = ws.d.data();
+  double q = 0.0;
+  if (diag) {
+    for (int k = 0; k < n; ++k) {
+      const double dk = x[k] - c[k];
+      d[k] = dk;
+      q += m[k] * dk * dk;
+      if (q >= q_max) return std::numeric_limits<double>::infinity();
+    }
+    return q;
   }
+  for (int k = 0; k < n; ++k) d[k] = x[k] - c[k];
+  double* Md = ws.Md.data();
+  for (int k = 0; k < n; ++k) {
+    double sum = 0.0;
+    for (int j = k; j < n; ++j) sum += m[j - k] * d[j];
+    m += n - k;
+    Md[k] = sum;
+    q += sum * sum;
+    if (q >= q_max) return std::numeric_limits<double>::infinity();
+  }
+  return q;
 }
 
-// Activation of `rf` at ws.x; leaves d = x - c (and M d for a full metric) in the workspace.
-template <class RF, class WS>
-double Activation(const RF& rf, WS& ws, bool diag_only) {
-  ws.d.noalias() = ws.x - rf.c;
-  double q;
-  if (diag_only) {
-    q = 0.0;
-    for (Eigen::Index k = 0; k < ws.d.size(); ++k) q += rf.D(k, k) * ws.d(k) * ws.d(k);
-  } else {
-    UpperTimes(rf.M, ws.d, ws.Md);
-    q = ws.Md.squaredNorm();
-  }
-  return std::exp(-0.5 * q);
+double Dot(const double* a, const double* b, int n) {
+  double sum = 0.0;
+  for (int i = 0; i < n; ++i) sum += a[i] * b[i];
+  return sum;
 }
 
 }  // namespace
+
+void Lwpr::StoreMetric(OutputModel& om, int index) const {
+  const ReceptiveField& rf = om.rfs[index];
+  const int n = num_inputs();
+  double* m = om.m.data() + static_cast<std::ptrdiff_t>(index) * metric_stride_;
+  if (settings_.diag_only) {
+    for (int k = 0; k < n; ++k) m[k] = rf.D(k, k);
+  } else {
+    for (int k = 0; k < n; ++k) {
+      for (int j = k; j < n; ++j) *m++ = rf.M(k, j);
+    }
+  }
+}
 
 void Lwpr::DoUpdate(const Eigen::Ref<const Eigen::VectorXd>& z,
                     const Eigen::Ref<const Eigen::VectorXd>& p) {
@@ -221,12 +298,19 @@ void Lwpr::DoUpdate(const Eigen::Ref<const Eigen::VectorXd>& z,
 }
 
 void Lwpr::UpdateOutput(int output, double y) {
-  std::vector<ReceptiveField>& rfs = fields_[output];
+  OutputModel& om = outputs_[output];
   Workspace& ws = *ws_;
+  const int n = num_inputs();
+  const bool diag = settings_.diag_only;
   double w1 = 0.0, w2 = 0.0;  // the two largest activations
   int i1 = -1, i2 = -1;
-  for (int i = 0; i < static_cast<int>(rfs.size()); ++i) {
-    const double w = Activation(rfs[i], ws, settings_.diag_only);
+  const int count = static_cast<int>(om.rfs.size());
+  for (int i = 0; i < count; ++i) {
+    const double q = Distance(om.c.data() + static_cast<std::ptrdiff_t>(i) * n,
+                              om.m.data() + static_cast<std::ptrdiff_t>(i) * metric_stride_, n,
+                              diag, q_max_update_, ws);
+    if (q >= q_max_update_) continue;
+    const double w = std::exp(-0.5 * q);
     if (w > w1) {
       w2 = w1;
       i2 = i1;
@@ -236,229 +320,368 @@ void Lwpr::UpdateOutput(int output, double y) {
       w2 = w;
       i2 = i;
     }
-    if (w > settings_.w_cutoff) UpdateField(rfs[i], y, w);
+    if (w > settings_.w_cutoff) {
+      ReceptiveField& rf = om.rfs[i];
+      if (UpdateField(rf, y, w)) StoreMetric(om, i);
+      om.trusted[i] = rf.trustworthy;
+    }
   }
-  if (w1 < settings_.w_gen) {
-    if (static_cast<int>(rfs.size()) < settings_.max_receptive_fields) {
-      const bool inherit = i1 >= 0 && w1 > settings_.w_cutoff && rfs[i1].trustworthy;
-      CreateField(output, y, inherit ? &rfs[i1] : nullptr);
+  if (w1 <= settings_.w_gen) {
+    if (count < settings_.max_receptive_fields) {
+      const bool inherit =
+          i1 >= 0 && w1 > kInheritFraction * settings_.w_gen && om.rfs[i1].trustworthy;
+      CreateField(output, y, inherit ? i1 : -1);
+    } else {
+      ++om.refused;
     }
   } else if (i2 >= 0 && w2 > settings_.w_prune) {
-    // Both overlap too much: drop the narrower field (larger metric).
-    const int drop = rfs[i1].D.squaredNorm() > rfs[i2].D.squaredNorm() ? i1 : i2;
-    if (drop != static_cast<int>(rfs.size()) - 1) std::swap(rfs[drop], rfs.back());
-    rfs.pop_back();
+    // Both overlap too much: drop the narrower field (larger trace of D), as the paper does.
+    const int drop = om.rfs[i1].D.trace() > om.rfs[i2].D.trace() ? i1 : i2;
+    RemoveField(om, drop);
   }
 }
 
-void Lwpr::CreateField(int output, double y, const ReceptiveField* nearest) {
+void Lwpr::RemoveField(OutputModel& om, int index) {
+  const int last = static_cast<int>(om.rfs.size()) - 1;
+  const int n = num_inputs();
+  if (index != last) {
+    std::swap(om.rfs[index], om.rfs[last]);
+    std::copy_n(om.c.data() + static_cast<std::ptrdiff_t>(last) * n, n,
+                om.c.data() + static_cast<std::ptrdiff_t>(index) * n);
+    std::copy_n(om.m.data() + static_cast<std::ptrdiff_t>(last) * metric_stride_, metric_stride_,
+                om.m.data() + static_cast<std::ptrdiff_t>(index) * metric_stride_);
+    om.trusted[index] = om.trusted[last];
+  }
+  om.rfs.pop_back();
+  om.c.resize(static_cast<std::size_t>(last) * n);
+  om.m.resize(static_cast<std::size_t>(last) * metric_stride_);
+  om.trusted.pop_back();
+}
+
+void Lwpr::InitProjection(ReceptiveField& rf, int r) const {
+  rf.U.col(r).setZero();
+  rf.U(r, r) = 1.0;
+  rf.P.col(r).setZero();
+  rf.P(r, r) = 1.0;
+  rf.SXY.col(r).setZero();
+  rf.SXs.col(r).setZero();
+  rf.a_ss(r) = settings_.init_S2;
+  rf.a_sy(r) = rf.beta(r) = rf.n_data(r) = rf.sum_ecv2(r) = rf.sum_wcv(r) = 0.0;
+  rf.H(r) = rf.Rt(r) = 0.0;
+  rf.sum_w(r) = 1e-10;
+  rf.lambda(r) = settings_.init_lambda;
+}
+
+void Lwpr::CreateField(int output, double y, int nearest) {
+  OutputModel& om = outputs_[output];
   const int n = num_inputs();
   ReceptiveField rf;
-  rf.num_proj = std::min(2, n);
   rf.c = ws_->x;
-  if (nearest != nullptr) {
-    rf.M = nearest->M;
-    rf.D = nearest->D;
-    rf.alpha = nearest->alpha;
-    rf.meta_b = nearest->meta_b;
+  if (nearest >= 0) {
+    const ReceptiveField& t = om.rfs[nearest];
+    rf.num_proj = t.num_proj;
+    rf.M = t.M;
+    rf.D = t.D;
+    rf.alpha = t.alpha;
   } else {
+    rf.num_proj = std::min(2, n);
     rf.M = init_M_;
     rf.D = init_M_.transpose() * init_M_;
     rf.alpha = Eigen::MatrixXd::Constant(n, n, settings_.init_alpha);
-    rf.meta_b = Eigen::MatrixXd::Constant(n, n, std::log(settings_.init_alpha));
   }
+  rf.meta_b = (rf.alpha.array() + 1e-10).log();
   rf.meta_h = Eigen::MatrixXd::Zero(n, n);
   rf.x0 = ws_->x;
   rf.beta0 = y;
-  rf.lambda = settings_.init_lambda;
-  rf.U = Eigen::MatrixXd::Zero(n, n);
-  rf.P = Eigen::MatrixXd::Zero(n, n);
-  rf.Axs = Eigen::MatrixXd::Zero(n, n);
-  rf.inv_u_norm = Eigen::VectorXd::Zero(n);
-  rf.a_ss = Eigen::VectorXd::Constant(n, settings_.init_S2);
-  rf.a_sr = Eigen::VectorXd::Zero(n);
-  rf.beta = Eigen::VectorXd::Zero(n);
-  rf.mse = Eigen::VectorXd::Zero(n);
-  rf.wsum = Eigen::VectorXd::Zero(n);
-  rf.nproj = Eigen::VectorXd::Zero(n);
-  rf.H = Eigen::VectorXd::Zero(n);
-  rf.Rt = Eigen::VectorXd::Zero(n);
-  ws_->d.setZero();
-  UpdateField(rf, y, 1.0);
-  fields_[output].push_back(std::move(rf));
+  rf.U.resize(n, n);
+  rf.SXY.resize(n, n);
+  rf.P.resize(n, n);
+  rf.SXs.resize(n, n);
+  for (Eigen::VectorXd* v : {&rf.a_ss, &rf.a_sy, &rf.beta, &rf.sum_w, &rf.n_data, &rf.lambda,
+                             &rf.sum_ecv2, &rf.sum_wcv, &rf.H, &rf.Rt}) {
+    *v = Eigen::VectorXd::Zero(n);
+  }
+  for (int r = 0; r < n; ++r) InitProjection(rf, r);
+  for (int r = 0; r < rf.num_proj; ++r) rf.n_data(r) = 1e-10;
+  om.rfs.push_back(std::move(rf));
+  om.c.insert(om.c.end(), ws_->x.data(), ws_->x.data() + n);
+  om.m.resize(om.m.size() + static_cast<std::size_t>(metric_stride_));
+  om.trusted.push_back(0);
+  StoreMetric(om, static_cast<int>(om.rfs.size()) - 1);
 }
 
-void Lwpr::UpdateField(ReceptiveField& rf, double y, double w) {
-  Workspace& ws = *ws_;
+int Lwpr::UsedProjections(const ReceptiveField& rf) const {
   const int R = rf.num_proj;
-  const double lam = rf.lambda;
-
-  // Weighted means (paper Table 1, step 1).
-  rf.W = lam * rf.W + w;
-  const double a = w / rf.W;
-  rf.x0 += a * (ws.x - rf.x0);
-  rf.beta0 += a * (y - rf.beta0);
-  rf.n_data = lam * rf.n_data + 1.0;
-
-  // Prediction pass with the current projections (paper Table 1, step 2b): scores s_r, input
-  // residuals z_res,r and, with the mean already updated, the leave-one-out residuals e_cv,r.
-  ws.Xres.col(0).noalias() = ws.x - rf.x0;
-  double res = y - rf.beta0;
-  for (int r = 0; r < R; ++r) {
-    const double s = rf.inv_u_norm(r) * rf.U.col(r).dot(ws.Xres.col(r));
-    ws.s(r) = s;
-    res -= rf.beta(r) * s;
-    ws.ecv(r) = res;
-    if (r + 1 < R) ws.Xres.col(r + 1).noalias() = ws.Xres.col(r) - s * rf.P.col(r);
-  }
-
-  // Incremental PLS update (paper Table 1, step 2c).
-  res = y - rf.beta0;
-  for (int r = 0; r < R; ++r) {
-    const double s = ws.s(r);
-    const auto xres = ws.Xres.col(r);
-    rf.a_ss(r) = lam * rf.a_ss(r) + w * s * s;
-    rf.a_sr(r) = lam * rf.a_sr(r) + w * s * res;
-    rf.beta(r) = rf.a_sr(r) / rf.a_ss(r);
-    rf.Axs.col(r) = lam * rf.Axs.col(r) + (w * s) * xres;
-    auto u = rf.U.col(r);
-    u = lam * u + (w * res) * xres;
-    const double norm = u.norm();
-    rf.inv_u_norm(r) = norm > 0.0 ? 1.0 / norm : 0.0;
-    rf.P.col(r) = rf.Axs.col(r) / rf.a_ss(r);
-    res -= s * rf.beta(r);
-    ws.e(r) = res;
-    rf.mse(r) = lam * rf.mse(r) + w * res * res;
-    rf.wsum(r) = lam * rf.wsum(r) + w;
-    rf.nproj(r) = lam * rf.nproj(r) + 1.0;
-  }
-
-  if (rf.trustworthy) {
-    rf.Wt = lam * rf.Wt + w;
-    rf.sum_ecv2 = lam * rf.sum_ecv2 + w * ws.ecv(R - 1) * ws.ecv(R - 1);
-    UpdateDistanceMetric(rf, w);
-  } else if (rf.W > 2.0 * (num_inputs() + 1)) {
-    rf.trustworthy = true;
-  }
-  MaybeAddProjection(rf);
-  rf.lambda = settings_.tau_lambda * lam + (1.0 - settings_.tau_lambda) * settings_.final_lambda;
+  return R > 1 && rf.n_data(R - 1) <= 2.0 * num_inputs() ? R - 1 : R;
 }
 
-void Lwpr::UpdateDistanceMetric(ReceptiveField& rf, double w) {
+bool Lwpr::UpdateField(ReceptiveField& rf, double y, double w) {
   Workspace& ws = *ws_;
   const int n = num_inputs();
   const int R = rf.num_proj;
-  const double lam = rf.lambda;
-  // J1 is normalized by the field's total weight W^{n+1} (paper Table 2); the traces E, H, R
-  // start when the field becomes trustworthy, so the first, unreliable residuals stay out.
-  const double W = rf.W;
 
-  // dJ1/dw for the newest sample (paper Table 2), from the memory traces before this sample.
-  double sum_ecv2 = 0.0;
-  double bracket = 0.0;
-  for (int r = 0; r < R; ++r) {
-    const double s = ws.s(r);
-    const double p = 1.0 / rf.a_ss(r);
-    sum_ecv2 += ws.ecv(r) * ws.ecv(r);
-    bracket += -2.0 * p * s * ws.e(r) * rf.H(r) - 2.0 * p * p * s * s * rf.Rt(r);
+  // Weighted means (paper Table 1, step 1).
+  const double swl = rf.sum_w(0) * rf.lambda(0);
+  const double inv = 1.0 / (swl + w);
+  for (int i = 0; i < n; ++i) {
+    rf.x0(i) = (swl * rf.x0(i) + w * ws.x(i)) * inv;
+    ws.xmz(i) = ws.x(i) - rf.x0(i);
   }
-  bracket += sum_ecv2;
-  rf.E = lam * rf.E + w * sum_ecv2;
-  const double dJ1dw = -rf.E / (W * W) + bracket / W;
-  for (int r = 0; r < R; ++r) {
-    const double s = ws.s(r);
-    const double h = std::max(1.0 - w * s * s / rf.a_ss(r), kMinOneMinusLeverage);
-    const double ecv = ws.ecv(r);
-    rf.H(r) = lam * rf.H(r) + w * s * ecv / h;
-    rf.Rt(r) = lam * rf.Rt(r) + w * w * s * s * ecv * ecv / h;
-  }
-  if (!settings_.update_D) return;
+  rf.beta0 = (swl * rf.beta0 + w * y) * inv;
+  const double ymz = y - rf.beta0;
 
-  // dJ/dM = dJ1/dw dw/dM + (w / W) dJ2/dM, with dw/dM = -w (M d) d^T and
-  // dJ2/dM = 4 gamma / n M D (upper triangle of M only).
-  const double pen = (w / W) * 4.0 * settings_.penalty / n;
+  // Prediction pass with the current projections: scores s_r, input residuals z_res,r and the
+  // residuals e_cv,r of the model before this sample enters it (its leave-one-out errors).
+  double* Xres = ws.Xres.data();
+  std::copy_n(ws.xmz.data(), n, Xres);
+  double yres = 0.0;
+  for (int r = 0; r < R; ++r) {
+    const double* xr = Xres + static_cast<std::ptrdiff_t>(r) * n;
+    const double s = Dot(rf.U.col(r).data(), xr, n);
+    ws.s(r) = s;
+    if (r + 1 < R) {
+      double* next = Xres + static_cast<std::ptrdiff_t>(r + 1) * n;
+      const double* p = rf.P.col(r).data();
+      for (int i = 0; i < n; ++i) next[i] = xr[i] - s * p[i];
+    }
+    yres += rf.beta(r) * s;
+    rf.sum_w(r) = rf.sum_w(r) * rf.lambda(r) + w;
+    ws.ecv(r) = ymz - yres;
+    ws.ytarget(r) = r == 0 ? ymz : ws.ecv(r - 1);
+  }
+
+  // Incremental PLS (paper Table 1, step 2c). The directions forget faster than the other
+  // statistics (0.9 + 0.1 lambda), so they follow a changing local gradient.
+  for (int r = 0; r < R; ++r) {
+    const double lam = rf.lambda(r);
+    const double lam_slow = 0.9 + 0.1 * lam;
+    const double s = ws.s(r);
+    const double wy = w * ws.ytarget(r);
+    const double ws_r = w * s;
+    const double* xr = Xres + static_cast<std::ptrdiff_t>(r) * n;
+    double* sxy = rf.SXY.col(r).data();
+    double* sxs = rf.SXs.col(r).data();
+    double norm2 = 0.0;
+    for (int i = 0; i < n; ++i) {
+      sxy[i] = lam_slow * sxy[i] + wy * xr[i];
+      norm2 += sxy[i] * sxy[i];
+      sxs[i] = lam * sxs[i] + ws_r * xr[i];
+    }
+    if (norm2 > 1e-24) {
+      const double inv_norm = 1.0 / std::sqrt(norm2);
+      double* u = rf.U.col(r).data();
+      for (int i = 0; i < n; ++i) u[i] = inv_norm * sxy[i];
+    }
+    rf.a_ss(r) = lam * rf.a_ss(r) + ws_r * s;
+    rf.a_sy(r) = lam * rf.a_sy(r) + ws_r * ws.ytarget(r);
+    const double inv_ss = 1.0 / rf.a_ss(r);
+    rf.beta(r) = rf.a_sy(r) * inv_ss;
+    double* p = rf.P.col(r).data();
+    for (int i = 0; i < n; ++i) p[i] = sxs[i] * inv_ss;
+  }
+
+  // Scores of the sample under the updated projections, and the residual e of the updated
+  // model (its fit error); a newest projection not yet trusted stays out.
+  std::copy_n(ws.xmz.data(), n, ws.xu.data());
+  for (int r = 0; r < R; ++r) {
+    const double s = Dot(rf.U.col(r).data(), ws.xu.data(), n);
+    ws.s(r) = s;
+    if (r + 1 < R) {
+      const double* p = rf.P.col(r).data();
+      for (int i = 0; i < n; ++i) ws.xu(i) -= s * p[i];
+    }
+  }
+  const int R_used = UsedProjections(rf);
+  double ypred = 0.0;
+  for (int r = 0; r < R_used; ++r) ypred += rf.beta(r) * ws.s(r);
+  const double e = ymz - ypred;
+  const double e_cv = ws.ecv(R_used - 1);
+  if (rf.n_data(0) * (1.0 - rf.lambda(0)) > 0.1) {
+    rf.sum_e2 = rf.sum_e2 * rf.lambda(R - 1) + w * e * e;
+    for (int r = 0; r < R; ++r) {
+      rf.sum_ecv2(r) = rf.sum_ecv2(r) * rf.lambda(r) + w * ws.ecv(r) * ws.ecv(r);
+      rf.sum_wcv(r) = rf.sum_wcv(r) * rf.lambda(r) + w;
+    }
+  }
+  // Trustworthy after more than 2n updates: the local model has then seen enough samples to
+  // be determined (paper Sect. 3.4; the original library's rule).
+  if (rf.n_data(0) > 2.0 * n) rf.trustworthy = true;
+
+  const bool metric_changed = settings_.update_D && UpdateDistanceMetric(rf, w, e_cv, e, R_used);
+  MaybeAddProjection(rf);
+  const double tau = settings_.tau_lambda;
+  for (int r = 0; r < rf.num_proj; ++r) {
+    rf.n_data(r) = rf.n_data(r) * rf.lambda(r) + 1.0;
+    rf.lambda(r) = tau * rf.lambda(r) + (1.0 - tau) * settings_.final_lambda;
+  }
+  return metric_changed;
+}
+
+bool Lwpr::UpdateDistanceMetric(ReceptiveField& rf, double w, double e_cv, double e, int R_used) {
+  Workspace& ws = *ws_;
+  const int n = num_inputs();
+  const int R = rf.num_proj;
+  const double lam0 = rf.lambda(0);
+  // A projection's statistics enter the gradient once it has seen about 0.1 / (1 - lambda)
+  // samples; before the first has, the metric stays.
+  if (!(rf.n_data(0) * (1.0 - lam0) > 0.1)) return false;
+  int R_ok = 0;
+  while (R_ok < R && rf.n_data(R_ok) * (1.0 - lam0) > 0.1) ++R_ok;
+
+  // Leverage of the sample in the whole local model (paper: h = w s^T P s).
+  double h = 0.0;
+  for (int r = 0; r < R_ok; ++r) h += ws.s(r) * ws.s(r) / rf.a_ss(r);
+  h *= w;
+  const double W = rf.sum_w(0);
+  const double E = rf.sum_ecv2(R_used - 1);
+  // Damping of the step while the fit error is much smaller than the leave-one-out error
+  // (a field that still overfits): (sum e^2 / sum e_cv^2)^4, at most 1.
+  double damp = rf.sum_e2 / (E + 1e-10);
+  damp *= damp;
+  damp *= damp;
+  damp = std::min(damp, 1.0);
+
+  // dJ1/dw (paper Table 2), from the traces before this sample.
+  double dJ1dw = -E / W + e_cv * e_cv;
+  double sPse = 0.0;
+  for (int r = 0; r < R_ok; ++r) {
+    const double Ps = ws.s(r) / rf.a_ss(r);
+    const double Pse = e * Ps;
+    dJ1dw -= 2.0 * Pse * rf.H(r) + 2.0 * Ps * Ps * rf.Rt(r);
+    sPse += ws.s(r) * Pse;
+  }
+  dJ1dw /= W;
+  const double wW = w / W;
+  const double pen4 = 4.0 * settings_.penalty / n;
   const bool diag = settings_.diag_only;
-  if (!diag) UpperTimes(rf.M, ws.d, ws.Md);
-  const double d2J1dw2 = 2.0 * rf.E / (W * W * W) - 2.0 * sum_ecv2 / (W * W);
-  double max_step = 0.0;
+  const bool meta = settings_.meta;
+  double ddJ1dwdw = 0.0;
+  if (meta) {
+    ddJ1dwdw = 2.0 * (e * e * h / w - e_cv * e_cv / W) + E / (W * W);
+    for (int r = 0; r < R_ok; ++r) {
+      const double Ps = ws.s(r) / rf.a_ss(r);
+      ddJ1dwdw += 4.0 * (e * Ps / W + Ps * sPse) * rf.H(r);
+    }
+    ddJ1dwdw /= W;
+  }
+
+  // dJ/dM = dJ1/dw dw/dM + (w / W) dJ2/dM over the upper triangle of M (its diagonal if
+  // diag_only), with dw/dM_kl = -w (M d)_k d_l and dJ2/dM = 4 gamma / n (M D).
+  const double* d = ws.d.data();
   double max_M = 0.0;
   for (int l = 0; l < n; ++l) {
     for (int k = diag ? l : 0; k <= l; ++k) {
-      const double Mdk = diag ? rf.M(k, k) * ws.d(k) : ws.Md(k);
-      const double dl = ws.d(l);
-      const double dwdM = -w * Mdk * dl;
-      double MD_kl = 0.0;
-      for (int j = k; j < n; ++j) MD_kl += rf.M(k, j) * rf.D(j, l);
-      ws.grad(k, l) = dJ1dw * dwdM + pen * MD_kl;
-      if (settings_.meta) {
+      const double Mdk = diag ? rf.M(k, k) * d[k] : ws.Md(k);
+      const double dwdM = -w * Mdk * d[l];
+      double MD_kl;
+      if (diag) {
+        MD_kl = rf.M(k, k) * rf.D(k, k);
+      } else {
+        MD_kl = 0.0;
+        for (int j = k; j < n; ++j) MD_kl += rf.M(k, j) * rf.D(j, l);
+      }
+      const double dJdM = wW * pen4 * MD_kl + dwdM * dJ1dw;
+      ws.dJdM(k, l) = dJdM;
+      max_M = std::max(max_M, std::abs(rf.M(k, l)));
+      if (meta) {
+        // Incremental delta-bar-delta (Sutton 1992) on log alpha, with the original library's
+        // safety limits on the step of log alpha and on log alpha itself.
         double row_sq = 0.0;
         for (int j = k; j < n; ++j) row_sq += rf.M(k, j) * rf.M(k, j);
-        const double d2wdM2 = w * Mdk * Mdk * dl * dl - w * dl * dl;
-        // Curvature of J along M_kl; clipped at zero so the IDBD trace decays, never grows.
-        ws.grad2(k, l) = std::max(0.0, d2J1dw2 * dwdM * dwdM + dJ1dw * d2wdM2 +
-                                           pen * (rf.D(l, l) + rf.M(k, l) * rf.M(k, l) + row_sq));
-      }
-      max_M = std::max(max_M, std::abs(rf.M(k, l)));
-    }
-  }
-  for (int l = 0; l < n; ++l) {
-    for (int k = diag ? l : 0; k <= l; ++k) {
-      if (settings_.meta) {
+        const double ddwdMdM = w * d[l] * d[l] * (Mdk * Mdk - 1.0);
+        const double ddJ2dMdM =
+            diag ? 3.0 * pen4 * rf.D(k, k) : pen4 * (rf.D(l, l) + row_sq + rf.M(k, l) * rf.M(k, l));
+        const double ddJdMdM = wW * ddJ2dMdM + ddwdMdM * dJ1dw + dwdM * dwdM * ddJ1dwdw;
+        const double step_b = std::clamp(settings_.meta_rate * damp * dJdM * rf.meta_h(k, l),
+                                         -kMaxMetaStep, kMaxMetaStep);
         double& b = rf.meta_b(k, l);
-        b = std::clamp(b - settings_.meta_rate * ws.grad(k, l) * rf.meta_h(k, l), kMinLogAlpha,
-                       kMaxLogAlpha);
-        rf.alpha(k, l) = std::exp(b);
+        b = std::clamp(b - step_b, -kMaxLogAlpha, kMaxLogAlpha);
+        const double alpha = std::exp(b);
+        rf.alpha(k, l) = alpha;
+        const double decay = std::max(0.0, 1.0 - alpha * ddJdMdM * damp);
+        rf.meta_h(k, l) = rf.meta_h(k, l) * decay - alpha * damp * dJdM;
       }
-      ws.step(k, l) = rf.alpha(k, l) * ws.grad(k, l);
-      max_step = std::max(max_step, std::abs(ws.step(k, l)));
     }
   }
-  if (!std::isfinite(max_step)) return;
-  if (max_step > kMaxRelativeMetricStep * max_M) {
-    // The step would change the metric too much: slow this field down instead.
-    rf.alpha *= 0.5;
-    rf.meta_b.array() -= std::log(2.0);
-    return;
-  }
+  if (!std::isfinite(max_M) || !ws.dJdM.allFinite()) return false;
+  // Gradient step per entry; an entry whose step would shrink M_kl (widen the field) by more
+  // than a tenth of max |M| halves its learning rate instead. Only widening steps are limited:
+  // they could drive M through zero (an unbounded field), narrowing steps cannot.
+  bool changed = false;
   for (int l = 0; l < n; ++l) {
     for (int k = diag ? l : 0; k <= l; ++k) {
-      rf.M(k, l) -= ws.step(k, l);
-      if (settings_.meta) {
-        const double decay = std::max(0.0, 1.0 - rf.alpha(k, l) * ws.grad2(k, l));
-        rf.meta_h(k, l) = rf.meta_h(k, l) * decay - ws.step(k, l);
+      const double step = rf.alpha(k, l) * damp * ws.dJdM(k, l);
+      if (step > kMaxRelativeMetricStep * max_M) {
+        rf.alpha(k, l) *= 0.5;
+      } else if (step != 0.0) {
+        rf.M(k, l) -= step;
+        changed = true;
       }
     }
   }
-  if (diag) {
-    for (int k = 0; k < n; ++k) rf.D(k, k) = rf.M(k, k) * rf.M(k, k);
-  } else {
-    rf.D.noalias() = rf.M.transpose() * rf.M;  // M is kept upper triangular
+  if (changed) {
+    if (diag) {
+      for (int k = 0; k < n; ++k) rf.D(k, k) = rf.M(k, k) * rf.M(k, k);
+    } else {
+      for (int j = 0; j < n; ++j) {
+        for (int i = j; i < n; ++i) {
+          double sum = 0.0;
+          for (int k = 0; k <= j; ++k) sum += rf.M(k, i) * rf.M(k, j);
+          rf.D(i, j) = rf.D(j, i) = sum;
+        }
+      }
+    }
   }
+
+  // Memory traces of paper Table 2, after the gradient that used them.
+  const double one_minus_h = std::max(1.0 - h, kMinOneMinusLeverage);
+  for (int r = 0; r < R_ok; ++r) {
+    const double s = ws.s(r);
+    rf.H(r) = rf.lambda(r) * rf.H(r) + (w / one_minus_h) * s * e_cv * damp;
+    rf.Rt(r) = rf.lambda(r) * rf.Rt(r) + (w * w * e_cv * e_cv / one_minus_h) * s * s * damp;
+  }
+  return changed;
 }
 
 void Lwpr::MaybeAddProjection(ReceptiveField& rf) {
   const int R = rf.num_proj;
   if (R >= num_inputs() || R < 2) return;
   // The newest projection must have seen (nearly) all the data the first one has, and enough
-  // for its statistics to have settled under the current forgetting factor.
-  const bool mature =
-      rf.nproj(R - 1) > 0.99 * rf.nproj(0) && rf.nproj(R - 1) * (1.0 - rf.lambda) > 0.5;
-  if (!mature) return;
-  const double mse_last = rf.mse(R - 1) / rf.wsum(R - 1) + 1e-10;
-  const double mse_prev = rf.mse(R - 2) / rf.wsum(R - 2) + 1e-10;
-  if (mse_last / mse_prev >= settings_.add_threshold) return;
-  rf.U.col(R).setZero();
-  rf.P.col(R).setZero();
-  rf.Axs.col(R).setZero();
-  rf.inv_u_norm(R) = 0.0;
-  rf.a_ss(R) = settings_.init_S2;
-  rf.a_sr(R) = rf.beta(R) = rf.mse(R) = rf.wsum(R) = rf.nproj(R) = rf.H(R) = rf.Rt(R) = 0.0;
+  // for its statistics to have settled under its forgetting factor; then it is kept growing
+  // while it lowers the leave-one-out error enough.
+  if (!(rf.n_data(R - 1) > 0.99 * rf.n_data(0)) ||
+      !(rf.n_data(R - 1) * (1.0 - rf.lambda(R - 1)) > 0.5)) {
+    return;
+  }
+  const double mse_last = rf.sum_ecv2(R - 1) / rf.sum_w(R - 1) + 1e-10;
+  const double mse_prev = rf.sum_ecv2(R - 2) / rf.sum_w(R - 2) + 1e-10;
+  if (!(mse_last < settings_.add_threshold * mse_prev)) return;
+  InitProjection(rf, R);
   rf.num_proj = R + 1;
 }
 
 void Lwpr::DoPredict(const Eigen::Ref<const Eigen::VectorXd>& z, Eigen::Ref<Eigen::VectorXd> mean,
                      Eigen::Ref<Eigen::VectorXd> stddev) const {
   PredictImpl(z, mean, stddev);
+}
+
+double Lwpr::LocalPrediction(const ReceptiveField& rf, int R_used, double* leverage) const {
+  Workspace& ws = *ws_;
+  const int n = num_inputs();
+  for (int i = 0; i < n; ++i) ws.xu(i) = ws.x(i) - rf.x0(i);
+  double yk = rf.beta0;
+  double lev = 0.0;
+  for (int r = 0; r < R_used; ++r) {
+    const double s = Dot(rf.U.col(r).data(), ws.xu.data(), n);
+    yk += rf.beta(r) * s;
+    lev += s * s / rf.a_ss(r);
+    if (r + 1 < R_used) {
+      const double* p = rf.P.col(r).data();
+      for (int i = 0; i < n; ++i) ws.xu(i) -= s * p[i];
+    }
+  }
+  *leverage = lev;
+  return yk;
 }
 
 void Lwpr::PredictWithJacobian(const Eigen::Ref<const Eigen::VectorXd>& z,
@@ -474,37 +697,39 @@ void Lwpr::PredictWithJacobian(const Eigen::Ref<const Eigen::VectorXd>& z,
   Workspace& ws = *ws_;
   ws.x = z.cwiseQuotient(norm_in_);
   const int n = num_inputs();
+  const bool diag = settings_.diag_only;
   for (int o = 0; o < num_outputs(); ++o) {
     if (!std::isfinite(stddev(o))) {
       jacobian.row(o).setZero();
       continue;
     }
+    const OutputModel& om = outputs_[o];
     const double yhat = mean(o) / norm_out_(o);
     ws.jw.setZero();
     ws.jdw.setZero();
     ws.jsdw.setZero();
     double sum_w = 0.0;
-    for (const ReceptiveField& rf : fields_[o]) {
-      if (!rf.trustworthy) continue;
-      const double w = Activation(rf, ws, settings_.diag_only);
-      if (w <= settings_.w_cutoff) continue;
-      ws.xres.noalias() = ws.x - rf.x0;
-      double yk = rf.beta0;
-      for (int r = 0; r < rf.num_proj; ++r) {
-        const double s = rf.inv_u_norm(r) * rf.U.col(r).dot(ws.xres);
-        yk += rf.beta(r) * s;
-        ws.xres.noalias() -= s * rf.P.col(r);
-      }
+    const int count = static_cast<int>(om.rfs.size());
+    for (int i = 0; i < count; ++i) {
+      if (!om.trusted[i]) continue;
+      const double* m = om.m.data() + static_cast<std::ptrdiff_t>(i) * metric_stride_;
+      const double q = Distance(om.c.data() + static_cast<std::ptrdiff_t>(i) * n, m, n, diag,
+                                q_max_predict_, ws);
+      if (q >= q_max_predict_) continue;
+      const double w = std::exp(-0.5 * q);
+      const ReceptiveField& rf = om.rfs[i];
+      const int R_used = UsedProjections(rf);
+      double leverage;
+      const double yk = LocalPrediction(rf, R_used, &leverage);
       // Slope of the local model: t = sum_r prod_{q<r}(I - u_q rho_q^T) u_r beta_r (Horner).
       ws.t.setZero();
-      for (int r = rf.num_proj - 1; r >= 0; --r) {
+      for (int r = R_used - 1; r >= 0; --r) {
         const double ptt = rf.P.col(r).dot(ws.t);
-        ws.t.noalias() += (rf.beta(r) * rf.inv_u_norm(r) - ptt * rf.inv_u_norm(r)) * rf.U.col(r);
+        ws.t.noalias() += (rf.beta(r) - ptt) * rf.U.col(r);
       }
-      if (settings_.diag_only) {
-        for (int k = 0; k < n; ++k) ws.dwdx(k) = -w * rf.D(k, k) * ws.d(k);
+      if (diag) {
+        for (int k = 0; k < n; ++k) ws.dwdx(k) = -w * m[k] * ws.d(k);
       } else {
-        UpperTimes(rf.M, ws.d, ws.Md);
         for (int k = 0; k < n; ++k) {
           double sum = 0.0;
           for (int j = 0; j <= k; ++j) sum += rf.M(j, k) * ws.Md(j);
@@ -525,22 +750,25 @@ void Lwpr::PredictImpl(const Eigen::Ref<const Eigen::VectorXd>& z, Eigen::Ref<Ei
                        Eigen::Ref<Eigen::VectorXd> stddev) const {
   Workspace& ws = *ws_;
   ws.x = z.cwiseQuotient(norm_in_);
+  const int n = num_inputs();
+  const bool diag = settings_.diag_only;
   for (int o = 0; o < num_outputs(); ++o) {
+    const OutputModel& om = outputs_[o];
     double sum_w = 0.0, sum_wy = 0.0, sum_wyy = 0.0, sum_wv = 0.0;
-    for (const ReceptiveField& rf : fields_[o]) {
-      if (!rf.trustworthy) continue;
-      const double w = Activation(rf, ws, settings_.diag_only);
-      if (w <= settings_.w_cutoff) continue;
-      ws.xres.noalias() = ws.x - rf.x0;
-      double yk = rf.beta0;
-      double leverage = 0.0;
-      for (int r = 0; r < rf.num_proj; ++r) {
-        const double s = rf.inv_u_norm(r) * rf.U.col(r).dot(ws.xres);
-        yk += rf.beta(r) * s;
-        leverage += s * s / rf.a_ss(r);
-        ws.xres.noalias() -= s * rf.P.col(r);
-      }
-      const double noise = rf.Wt > 0.0 ? rf.sum_ecv2 / rf.Wt : 0.0;
+    const int count = static_cast<int>(om.rfs.size());
+    for (int i = 0; i < count; ++i) {
+      if (!om.trusted[i]) continue;
+      const double q = Distance(om.c.data() + static_cast<std::ptrdiff_t>(i) * n,
+                                om.m.data() + static_cast<std::ptrdiff_t>(i) * metric_stride_, n,
+                                diag, q_max_predict_, ws);
+      if (q >= q_max_predict_) continue;
+      const double w = std::exp(-0.5 * q);
+      const ReceptiveField& rf = om.rfs[i];
+      const int R_used = UsedProjections(rf);
+      double leverage;
+      const double yk = LocalPrediction(rf, R_used, &leverage);
+      const int r = R_used - 1;
+      const double noise = rf.sum_wcv(r) > 0.0 ? rf.sum_ecv2(r) / rf.sum_wcv(r) : 0.0;
       sum_w += w;
       sum_wy += w * yk;
       sum_wyy += w * yk * yk;
@@ -572,7 +800,9 @@ using learning_internal::NumberField;
 using learning_internal::VectorFromJson;
 
 constexpr const char* kLwprFormat = "epc.lwpr";
-constexpr int kLwprVersion = 1;
+// Version 2: per-projection forgetting, counts and leave-one-out statistics (the update rules
+// of the original library); version 1 files are refused.
+constexpr int kLwprVersion = 2;
 // Most inputs a model file may declare (its n x n matrices then take 8 MB each).
 constexpr std::int64_t kMaxFileInputs = 1000;
 
@@ -600,9 +830,10 @@ std::string Lwpr::ToJson() const {
                 {"meta_rate", s.meta_rate},
                 {"max_receptive_fields", s.max_receptive_fields}};
   Json outputs = Json::array();
-  for (const auto& rfs : fields_) {
+  Json refused = Json::array();
+  for (const OutputModel& om : outputs_) {
     Json list = Json::array();
-    for (const ReceptiveField& rf : rfs) {
+    for (const ReceptiveField& rf : om.rfs) {
       list.push_back(Json{{"num_proj", rf.num_proj},
                           {"c", MatrixToJson(rf.c)},
                           {"M", MatrixToJson(rf.M)},
@@ -611,32 +842,29 @@ std::string Lwpr::ToJson() const {
                           {"meta_h", MatrixToJson(rf.meta_h)},
                           {"x0", MatrixToJson(rf.x0)},
                           {"beta0", rf.beta0},
-                          {"W", rf.W},
-                          {"n_data", rf.n_data},
-                          {"lambda", rf.lambda},
+                          {"sum_e2", rf.sum_e2},
                           {"trustworthy", rf.trustworthy},
-                          {"Wt", rf.Wt},
-                          {"E", rf.E},
-                          {"sum_ecv2", rf.sum_ecv2},
                           {"U", MatrixToJson(rf.U)},
+                          {"SXY", MatrixToJson(rf.SXY)},
                           {"P", MatrixToJson(rf.P)},
-                          {"Axs", MatrixToJson(rf.Axs)},
+                          {"SXs", MatrixToJson(rf.SXs)},
                           {"a_ss", MatrixToJson(rf.a_ss)},
-                          {"a_sr", MatrixToJson(rf.a_sr)},
+                          {"a_sy", MatrixToJson(rf.a_sy)},
                           {"beta", MatrixToJson(rf.beta)},
-                          {"mse", MatrixToJson(rf.mse)},
-                          {"wsum", MatrixToJson(rf.wsum)},
-                          {"nproj", MatrixToJson(rf.nproj)},
+                          {"sum_w", MatrixToJson(rf.sum_w)},
+                          {"n_data", MatrixToJson(rf.n_data)},
+                          {"lambda", MatrixToJson(rf.lambda)},
+                          {"sum_ecv2", MatrixToJson(rf.sum_ecv2)},
+                          {"sum_wcv", MatrixToJson(rf.sum_wcv)},
                           {"H", MatrixToJson(rf.H)},
                           {"Rt", MatrixToJson(rf.Rt)}});
     }
     outputs.push_back(std::move(list));
+    refused.push_back(om.refused);
   }
-  Json payload{{"num_inputs", num_inputs()},
-               {"num_outputs", num_outputs()},
-               {"num_samples", num_samples_},
-               {"settings", std::move(settings)},
-               {"outputs", std::move(outputs)}};
+  Json payload{{"num_inputs", num_inputs()},    {"num_outputs", num_outputs()},
+               {"num_samples", num_samples_},   {"settings", std::move(settings)},
+               {"outputs", std::move(outputs)}, {"refused", std::move(refused)}};
   return learning_internal::Seal(kLwprFormat, kLwprVersion, payload);
 }
 
@@ -650,6 +878,10 @@ Lwpr Lwpr::FromJson(const std::string& text) {
   const Json& outputs = Field(payload, "outputs", ctx);
   if (!outputs.is_array() || outputs.size() != static_cast<std::size_t>(m)) {
     throw std::runtime_error(ctx + ": expected " + std::to_string(m) + " outputs");
+  }
+  const Json& refused = Field(payload, "refused", ctx);
+  if (!refused.is_array() || refused.size() != static_cast<std::size_t>(m)) {
+    throw std::runtime_error(ctx + ": expected " + std::to_string(m) + " 'refused' counts");
   }
   const Json& js = Field(payload, "settings", ctx);
   const std::string sctx = ctx + " settings";
@@ -683,6 +915,7 @@ Lwpr Lwpr::FromJson(const std::string& text) {
   model->num_samples_ = IntegerField(payload, "num_samples", ctx, 0, INT64_MAX);
   for (int o = 0; o < m; ++o) {
     const Json& list = outputs[static_cast<std::size_t>(o)];
+    const std::string octx = ctx + " output " + std::to_string(o);
     if (!list.is_array()) throw std::runtime_error(ctx + ": output list is not an array");
     if (list.size() > static_cast<std::size_t>(s.max_receptive_fields)) {
       throw std::runtime_error(ctx + ": output " + std::to_string(o) + " holds " +
@@ -690,46 +923,58 @@ Lwpr Lwpr::FromJson(const std::string& text) {
                                " receptive fields, more than max_receptive_fields = " +
                                std::to_string(s.max_receptive_fields));
     }
+    OutputModel& om = model->outputs_[o];
+    const Json& r = refused[static_cast<std::size_t>(o)];
+    if (!r.is_number_integer() || r.get<std::int64_t>() < 0) {
+      throw std::runtime_error(octx + ": 'refused' is not a count");
+    }
+    om.refused = r.get<std::int64_t>();
     for (std::size_t i = 0; i < list.size(); ++i) {
       const Json& j = list[i];
-      const std::string fctx = ctx + " output " + std::to_string(o) + " field " + std::to_string(i);
+      const std::string fctx = octx + " field " + std::to_string(i);
       ReceptiveField rf;
       rf.num_proj = static_cast<int>(IntegerField(j, "num_proj", fctx, 1, n));
       rf.c = VectorFromJson(Field(j, "c", fctx), fctx + " c", n);
       rf.M = MatrixFromJson(Field(j, "M", fctx), fctx + " M", n, n);
-      rf.D = rf.M.transpose() * rf.M;
+      if (s.diag_only) {
+        rf.D = Eigen::MatrixXd::Zero(n, n);
+        rf.D.diagonal() = rf.M.diagonal().cwiseAbs2();
+      } else {
+        rf.D = rf.M.transpose() * rf.M;
+      }
       rf.alpha = MatrixFromJson(Field(j, "alpha", fctx), fctx + " alpha", n, n);
       rf.meta_b = MatrixFromJson(Field(j, "meta_b", fctx), fctx + " meta_b", n, n);
       rf.meta_h = MatrixFromJson(Field(j, "meta_h", fctx), fctx + " meta_h", n, n);
       rf.x0 = VectorFromJson(Field(j, "x0", fctx), fctx + " x0", n);
       rf.beta0 = NumberField(j, "beta0", fctx);
-      rf.W = NumberField(j, "W", fctx);
-      rf.n_data = NumberField(j, "n_data", fctx);
-      rf.lambda = NumberField(j, "lambda", fctx);
+      rf.sum_e2 = NumberField(j, "sum_e2", fctx);
       rf.trustworthy = BoolField(j, "trustworthy", fctx);
-      rf.Wt = NumberField(j, "Wt", fctx);
-      rf.E = NumberField(j, "E", fctx);
-      rf.sum_ecv2 = NumberField(j, "sum_ecv2", fctx);
       rf.U = MatrixFromJson(Field(j, "U", fctx), fctx + " U", n, n);
+      rf.SXY = MatrixFromJson(Field(j, "SXY", fctx), fctx + " SXY", n, n);
       rf.P = MatrixFromJson(Field(j, "P", fctx), fctx + " P", n, n);
-      rf.Axs = MatrixFromJson(Field(j, "Axs", fctx), fctx + " Axs", n, n);
+      rf.SXs = MatrixFromJson(Field(j, "SXs", fctx), fctx + " SXs", n, n);
       rf.a_ss = VectorFromJson(Field(j, "a_ss", fctx), fctx + " a_ss", n);
-      rf.a_sr = VectorFromJson(Field(j, "a_sr", fctx), fctx + " a_sr", n);
+      rf.a_sy = VectorFromJson(Field(j, "a_sy", fctx), fctx + " a_sy", n);
       rf.beta = VectorFromJson(Field(j, "beta", fctx), fctx + " beta", n);
-      rf.mse = VectorFromJson(Field(j, "mse", fctx), fctx + " mse", n);
-      rf.wsum = VectorFromJson(Field(j, "wsum", fctx), fctx + " wsum", n);
-      rf.nproj = VectorFromJson(Field(j, "nproj", fctx), fctx + " nproj", n);
+      rf.sum_w = VectorFromJson(Field(j, "sum_w", fctx), fctx + " sum_w", n);
+      rf.n_data = VectorFromJson(Field(j, "n_data", fctx), fctx + " n_data", n);
+      rf.lambda = VectorFromJson(Field(j, "lambda", fctx), fctx + " lambda", n);
+      rf.sum_ecv2 = VectorFromJson(Field(j, "sum_ecv2", fctx), fctx + " sum_ecv2", n);
+      rf.sum_wcv = VectorFromJson(Field(j, "sum_wcv", fctx), fctx + " sum_wcv", n);
       rf.H = VectorFromJson(Field(j, "H", fctx), fctx + " H", n);
       rf.Rt = VectorFromJson(Field(j, "Rt", fctx), fctx + " Rt", n);
-      rf.inv_u_norm.resize(n);
-      for (int r = 0; r < n; ++r) {
-        const double norm = rf.U.col(r).norm();
-        rf.inv_u_norm(r) = norm > 0.0 ? 1.0 / norm : 0.0;
-      }
-      if ((rf.a_ss.head(rf.num_proj).array() <= 0.0).any() || rf.W < 0.0) {
+      const auto R = rf.num_proj;
+      if ((rf.a_ss.head(R).array() <= 0.0).any() || (rf.sum_w.head(R).array() <= 0.0).any() ||
+          (rf.n_data.head(R).array() < 0.0).any() || (rf.lambda.head(R).array() <= 0.0).any() ||
+          (rf.lambda.head(R).array() > 1.0).any()) {
         throw std::runtime_error(fctx + ": inconsistent statistics");
       }
-      model->fields_[o].push_back(std::move(rf));
+      const bool trusted = rf.trustworthy;
+      om.rfs.push_back(std::move(rf));
+      om.c.insert(om.c.end(), om.rfs.back().c.data(), om.rfs.back().c.data() + n);
+      om.m.resize(om.m.size() + static_cast<std::size_t>(model->metric_stride_));
+      om.trusted.push_back(trusted);
+      model->StoreMetric(om, static_cast<int>(om.rfs.size()) - 1);
     }
   }
   return std::move(*model);

@@ -2,10 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cinttypes>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <string>
 #include <utility>
@@ -47,6 +49,13 @@ double Nmse2d(const Lwpr& model) {
   });
 }
 
+// Bounds on field counts and nMSE below come from the authors' C library (LWPR 1.2) run on the
+// same sample streams with the same settings (its default build, the inputs of these tests fed
+// through lwpr_update, its predictions on the same grid): 2-D cross 53 fields at nMSE 0.02314,
+// full metric (seed 8) 55 at 0.02164, meta-learning (seed 9) 61 at 0.02022; 10-D 401 fields at
+// nMSE 0.01375 with 3 never trustworthy; the 9-input trajectory stream 75 fields. The tests
+// allow 5% more fields and no worse nMSE (to the 4th digit).
+
 TEST(Lwpr, LearnsCrossFunction2d) {
   const Lwpr model = TrainCross2d(20000, 1);
   const double nmse = Nmse2d(model);
@@ -54,9 +63,12 @@ TEST(Lwpr, LearnsCrossFunction2d) {
   RecordProperty("nmse", std::to_string(nmse));
   RecordProperty("receptive_fields", num_rfs);
   std::printf("[ LWPR 2-D ] nMSE %.4f with %d receptive fields\n", nmse, num_rfs);
-  EXPECT_LT(nmse, 0.04);
+  EXPECT_LE(nmse, 0.0232);
   EXPECT_GE(num_rfs, 40);
-  EXPECT_LE(num_rfs, 80);
+  EXPECT_LE(num_rfs, 55);  // reference: 53
+  EXPECT_EQ(model.num_trustworthy_fields(), num_rfs);
+  EXPECT_FALSE(model.receptive_field_cap_reached());
+  EXPECT_EQ(model.num_fields_refused(), 0);
 }
 
 TEST(Lwpr, ConfidenceFiniteInsideInfiniteFarOutside) {
@@ -107,10 +119,16 @@ TEST(Lwpr, LearnsCrossFunctionWithRedundantAndIrrelevantInputs10d) {
     model.Predict(Embed10d(x1, x2, zero), mean, stddev);
     return mean(0);
   });
+  const int num_rfs = model.num_receptive_fields();
   RecordProperty("nmse", std::to_string(nmse));
-  std::printf("[ LWPR 10-D ] nMSE %.4f with %d receptive fields\n", nmse,
-              model.num_receptive_fields());
-  EXPECT_LT(nmse, 0.03);
+  std::printf("[ LWPR 10-D ] nMSE %.4f with %d receptive fields, %d trustworthy\n", nmse, num_rfs,
+              model.num_trustworthy_fields());
+  EXPECT_LE(nmse, 0.0138);  // reference: 0.01375
+  EXPECT_LE(num_rfs, 421);  // reference: 401
+  EXPECT_GE(num_rfs, 300);
+  // Fields become trustworthy by their number of updates: nearly all do (reference: 3 of 401
+  // never do; counting summed activation instead left 13% of the fields untrusted here).
+  EXPECT_GE(model.num_trustworthy_fields(), num_rfs - static_cast<int>(0.01 * num_rfs));
 }
 
 TEST(Lwpr, OutputsLearnIndependently) {
@@ -203,7 +221,8 @@ TEST(Lwpr, FullMetricLearnsCrossFunction) {
     const double y = sampler.Next(&x);
     model.Update(x, Eigen::VectorXd::Constant(1, y));
   }
-  EXPECT_LT(Nmse2d(model), 0.04);
+  EXPECT_LE(Nmse2d(model), 0.0217);             // reference: 0.02164
+  EXPECT_LE(model.num_receptive_fields(), 57);  // reference: 55
 }
 
 TEST(Lwpr, MetaLearningLearnsCrossFunction) {
@@ -216,7 +235,8 @@ TEST(Lwpr, MetaLearningLearnsCrossFunction) {
     const double y = sampler.Next(&x);
     model.Update(x, Eigen::VectorXd::Constant(1, y));
   }
-  EXPECT_LT(Nmse2d(model), 0.04);
+  EXPECT_LE(Nmse2d(model), 0.0203);             // reference: 0.02022
+  EXPECT_LE(model.num_receptive_fields(), 64);  // reference: 61
 }
 
 TEST(Lwpr, AddsProjectionsWhenTheyPayOff) {
@@ -251,7 +271,7 @@ TEST(Lwpr, AddsProjectionsWhenTheyPayOff) {
   EXPECT_LT(rms, 0.1 * rms_fixed);
 }
 
-TEST(Lwpr, RespectsReceptiveFieldCap) {
+TEST(Lwpr, ReachingTheReceptiveFieldCapIsReported) {
   LwprSettings s = CrossSettings();
   s.max_receptive_fields = 10;
   Lwpr model(2, 1, s);
@@ -260,8 +280,99 @@ TEST(Lwpr, RespectsReceptiveFieldCap) {
   for (int k = 0; k < 2000; ++k) {
     const double y = sampler.Next(&x);
     model.Update(x, Eigen::VectorXd::Constant(1, y));
+    if (model.num_receptive_fields() < 10) {
+      EXPECT_FALSE(model.receptive_field_cap_reached());
+      EXPECT_EQ(model.num_fields_refused(), 0);
+    }
   }
   EXPECT_EQ(model.num_receptive_fields(), 10);
+  EXPECT_TRUE(model.receptive_field_cap_reached());
+  // The cross needs about 50 fields: many samples found none above w_gen.
+  EXPECT_GT(model.num_fields_refused(0), 100);
+  EXPECT_EQ(model.num_fields_refused(), model.num_fields_refused(0));
+  const Lwpr loaded = Lwpr::FromJson(model.ToJson());
+  EXPECT_EQ(loaded.num_fields_refused(0), model.num_fields_refused(0));
+  EXPECT_TRUE(loaded.receptive_field_cap_reached());
+}
+
+// A stream like the EPC scenarios' learner sees: 9 inputs along a smooth random path (sums of
+// three sinusoids per input, 100 Hz), 6 outputs scaled 1e-4 and 0.02, with the scenarios'
+// settings (ch4_line_fans: init_D 1, init_alpha 100, w_gen 0.2, norm_in, norm_out).
+TEST(Lwpr, TrajectoryStreamNeedsNoMoreFieldsThanTheReference) {
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::normal_distribution<double> noise(0.0, 0.01);
+  double f[9][3], phase[9][3], amp[9][3];
+  for (int i = 0; i < 9; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      f[i][j] = 0.05 + 0.5 * (u(rng) + 1);
+      phase[i][j] = 3 * u(rng);
+      amp[i][j] = 0.5 * u(rng);
+    }
+  }
+  LwprSettings s;
+  s.init_D = 1.0;
+  s.init_alpha = 100.0;
+  s.w_gen = 0.2;
+  s.norm_in = (Eigen::VectorXd(9) << 1, 1, 1, 1, 1, 1, 2, 2, 2).finished();
+  s.norm_out = (Eigen::VectorXd(6) << 1e-4, 1e-4, 1e-4, 0.02, 0.02, 0.02).finished();
+  Lwpr model(9, 6, s);
+  Eigen::VectorXd z(9), p(6);
+  for (int k = 0; k < 60000; ++k) {
+    const double t = k * 0.01;
+    for (int i = 0; i < 9; ++i) {
+      z(i) = 0;
+      for (int j = 0; j < 3; ++j) {
+        z(i) += amp[i][j] * std::sin(2 * M_PI * f[i][j] * t + phase[i][j]);
+      }
+    }
+    z.tail(3) *= 2.0;
+    for (int i = 0; i < 3; ++i) {
+      p(i) = 1e-4 * (z(3 + i) + noise(rng));
+      p(3 + i) = 0.02 * (-0.3 * z(3 + i) * std::abs(z(3 + i)) + 0.2 * std::sin(2.0 * z(i)) +
+                         0.1 * z(6 + i) * z((i + 1) % 3) + noise(rng));
+    }
+    model.Update(z, p);
+  }
+  // The metrics stay near init_D, as the reference's do (geometric mean of D_jj 1.237 there;
+  // 2.10 here, with 187 fields, when the metric followed the summed per-projection cost).
+  double log_sum = 0.0;
+  int count = 0;
+  for (int o = 0; o < 6; ++o) {
+    for (int i = 0; i < model.num_receptive_fields(o); ++i) {
+      const Eigen::MatrixXd D = model.receptive_field(o, i).D;
+      for (int j = 0; j < 9; ++j) {
+        log_sum += std::log(D(j, j));
+        ++count;
+      }
+    }
+  }
+  const double geometric_mean_D = std::exp(log_sum / count);
+  std::printf("[ LWPR 9x6 ] %d receptive fields, geometric mean of D_jj %.3f\n",
+              model.num_receptive_fields(), geometric_mean_D);
+  EXPECT_LE(model.num_receptive_fields(), 78);  // reference: 75
+  EXPECT_LT(geometric_mean_D, 1.3);             // reference: 1.237
+}
+
+TEST(Lwpr, FieldIsTrustworthyAfterMoreThanTwoNUpdates) {
+  // One wide field; samples far from its centre (w ~ 0.55) each count as one update. With
+  // n = 2 the field predicts once its forgetting-weighted count n_1 exceeds 2n = 4 at an
+  // update: the creating sample does not train it, updates 1-5 leave n_1 at 4.99, the 6th
+  // finds n_1 > 4. (Counting summed activation, W > 2(n + 1) = 6, took 10 such updates.)
+  LwprSettings s;
+  s.init_D = 1.0;
+  Lwpr model(2, 1, s);
+  const Eigen::Matrix<double, 1, 1> y(0.5);
+  model.Update(Eigen::Vector2d(0.0, 0.0), y);
+  for (int k = 1; k <= 6; ++k) {
+    EXPECT_FALSE(model.receptive_field(0, 0).trustworthy) << "after " << k - 1 << " updates";
+    EXPECT_TRUE(std::isinf(model.Predict(Eigen::Vector2d(0.0, 0.0)).stddev(0)));
+    const double a = 0.3 * k;
+    model.Update(Eigen::Vector2d(1.1 * std::cos(a), 1.1 * std::sin(a)), y);
+  }
+  ASSERT_EQ(model.num_receptive_fields(), 1);
+  EXPECT_TRUE(model.receptive_field(0, 0).trustworthy);
+  EXPECT_NEAR(model.Predict(Eigen::Vector2d(0.0, 0.0)).mean(0), 0.5, 1e-9);
 }
 
 TEST(Lwpr, PrunesOverlappingFields) {
@@ -276,6 +387,45 @@ TEST(Lwpr, PrunesOverlappingFields) {
   ASSERT_EQ(model.num_receptive_fields(), 2);
   model.Update(Eigen::VectorXd::Constant(1, 0.125), Eigen::VectorXd::Constant(1, 0.0));
   EXPECT_EQ(model.num_receptive_fields(), 1);
+}
+
+// Seals a model file as the writer does: FNV-1a 64 of payload.dump() in 16 hex digits.
+std::string Sealed(nlohmann::json file) {
+  std::uint64_t hash = 1469598103934665603ull;
+  for (const unsigned char ch : file["payload"].dump()) {
+    hash ^= ch;
+    hash *= 1099511628211ull;
+  }
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%016" PRIx64, hash);
+  file["checksum"] = buf;
+  return file.dump();
+}
+
+TEST(Lwpr, PruningRemovesTheNarrowerField) {
+  // Two fields 0.25 apart, the second made four times narrower in the model file; a sample
+  // between them activates both above w_prune. The paper removes the narrower one (the C
+  // library the wider one).
+  LwprSettings s;
+  s.init_D = 4.0;
+  s.w_gen = 0.5;
+  s.w_prune = 0.6;
+  s.update_D = false;
+  Lwpr model(1, 1, s);
+  model.Update(Eigen::VectorXd::Constant(1, 0.0), Eigen::VectorXd::Constant(1, 0.0));
+  nlohmann::json file = nlohmann::json::parse(model.ToJson());
+  nlohmann::json second = file["payload"]["outputs"][0][0];
+  second["c"]["data"][0] = 0.25;
+  second["x0"]["data"][0] = 0.25;
+  second["M"]["data"][0] = 4.0;  // D = 16
+  file["payload"]["outputs"][0].push_back(second);
+  Lwpr two = Lwpr::FromJson(Sealed(file));
+  ASSERT_EQ(two.num_receptive_fields(), 2);
+  // Activations at 0.2: exp(-0.5 * 4 * 0.04) = 0.92 (wide), exp(-0.5 * 16 * 0.0025) = 0.98.
+  two.Update(Eigen::VectorXd::Constant(1, 0.2), Eigen::VectorXd::Constant(1, 0.0));
+  ASSERT_EQ(two.num_receptive_fields(), 1);
+  EXPECT_DOUBLE_EQ(two.receptive_field(0, 0).D(0, 0), 4.0);
+  EXPECT_DOUBLE_EQ(two.receptive_field(0, 0).center(0), 0.0);
 }
 
 TEST(Lwpr, SaveLoadRoundTripGivesIdenticalPredictions) {

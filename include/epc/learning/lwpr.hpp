@@ -18,22 +18,45 @@
 /// @f[ p_i(\mathbf{z}) = \frac{1}{W}\sum_j w_j(\mathbf{z}) \Psi_j(\mathbf{z}),\qquad
 ///     W = \sum_j w_j(\mathbf{z}). @f]
 ///
-/// The incremental algorithm (paper Tables 1-3), per sample and output:
+/// The incremental algorithm (paper Tables 1-3), per sample and output, with the update rules
+/// of the authors' C library (LWPR 1.2) wherever the paper leaves a detail open:
 ///  - every RF with w > w_cutoff updates its forgetting-weighted statistics (mean x_0, beta_0,
-///    PLS directions u_r, loadings rho_r = a_xs,r / a_ss,r, slopes beta_r = a_sr,r / a_ss,r), with
-///    forgetting factor lambda annealed as lambda <- tau_lambda lambda + (1 - tau_lambda)
-///    final_lambda;
+///    PLS directions u_r, loadings rho_r = a_xs,r / a_ss,r, slopes beta_r = a_sr,r / a_ss,r).
+///    Each projection r has its own forgetting factor, annealed from init_lambda as
+///    lambda_r <- tau_lambda lambda_r + (1 - tau_lambda) final_lambda, and its own count n_r
+///    (n_r <- lambda_r n_r + 1); the directions u_r forget with 0.9 + 0.1 lambda_r;
+///  - the leave-one-out residual e_cv,r of a sample is its residual after r projections under
+///    the model before the sample enters it; the fit residual e is the one under the updated
+///    model. A newest projection with n_r <= 2n is not used (in predictions or the cost);
 ///  - a projection r+1 is added when the last one still paid off:
-///    MSE_r / MSE_{r-1} < add_threshold (MSE of the residual after r projections);
-///  - the distance metric follows stochastic gradient descent on the leave-one-out cost
-///    @f[ J = \frac{1}{W}\sum_i\sum_r \frac{w_i\, e_{r,i}^2}{(1 - w_i s_{r,i}^2/a_{ss,r})^2}
-///        + \frac{\gamma}{N}\sum_{kl} D_{kl}^2 , \qquad
-///        \mathbf{M} \leftarrow \mathbf{M} - \boldsymbol{\alpha} \odot \partial J/\partial
-///        \mathbf{M}, @f]
-///    with the memory traces H_r, R_r, E of paper Table 2 and, optionally, incremental
-///    delta-bar-delta meta-learning of alpha (meta, meta_rate);
-///  - a new RF is created at z when no RF is activated above w_gen; of two RFs both activated
-///    above w_prune the one with the larger metric (the narrower one) is removed.
+///    MSE_r < add_threshold MSE_{r-1} (leave-one-out MSE after r projections), and that one has
+///    seen nearly all the field's data (n_r > 0.99 n_1) and n_r (1 - lambda_r) > 0.5;
+///  - the distance metric follows stochastic gradient descent on the leave-one-out cost of the
+///    whole local model (the last used projection R):
+///    @f[ J = \frac{1}{W}\sum_i \frac{w_i\, e_{cv,i}^2}{(1 - h_i)^2}
+///        + \frac{\gamma}{n}\sum_{kl} D_{kl}^2 ,\qquad
+///        h_i = w_i \sum_{r} s_{r,i}^2 / a_{ss,r},\qquad
+///        \mathbf{M} \leftarrow \mathbf{M} - \kappa\,\boldsymbol{\alpha} \odot
+///        \partial J/\partial\mathbf{M}, @f]
+///    with the memory traces H_r, R_r, E of paper Table 2, the scores s_r of the updated
+///    projections, and the damping kappa = min(1, (sum w e^2 / sum w e_cv^2)^4), which slows a
+///    field down while its fit error is far below its leave-one-out error. Adaptation starts
+///    once n_1 (1 - lambda_1) > 0.1 (about 0.1 / (1 - init_lambda) updates), when the traces
+///    mean something. An entry whose widening step kappa alpha_kl dJ/dM_kl (> 0, M_kl shrinks)
+///    would exceed a tenth of max |M| halves its alpha_kl instead; narrowing steps are not
+///    limited, since only a widening step can drive M through zero. Optionally alpha is
+///    meta-learned by incremental delta-bar-delta (meta, meta_rate) with the library's limits
+///    (|step of log alpha| <= 0.1, |log alpha| <= 10);
+///  - a field is trustworthy, i.e. predicts, after more than 2n updates (n_1 > 2n; the paper's
+///    and the library's count of samples, not of summed activation);
+///  - a new RF is created at z when no RF is activated above w_gen. It copies the metric (and
+///    number of projections) of the most activated RF if that one is trustworthy and activated
+///    above 0.1 w_gen, else starts from init_D; it is not trained on the sample that created
+///    it. At most max_receptive_fields RFs per output are kept: a sample that would create one
+///    beyond the cap is counted (num_fields_refused(), receptive_field_cap_reached()) so the
+///    caller can report it;
+///  - of two RFs both activated above w_prune the narrower one (larger trace of D) is removed,
+///    as the paper describes; the C library removes the wider one (smaller trace).
 ///
 /// Inputs and outputs are scaled by norm_in / norm_out before learning. Predictive standard
 /// deviation per output (paper Sect. 3.4, in the form used here):
@@ -89,7 +112,9 @@ struct LwprSettings {
   /// Meta-learning of the learning rates (incremental delta-bar-delta) and its rate.
   bool meta = false;
   double meta_rate = 250.0;
-  /// Maximum number of RFs per output; new ones are not created beyond it.
+  /// Maximum number of RFs per output (a safety limit for the real-time path): new ones are not
+  /// created beyond it, and every sample that would have created one is counted
+  /// (Lwpr::num_fields_refused()).
   int max_receptive_fields = 1000;
 
   /// @throws std::invalid_argument naming the first invalid field.
@@ -103,7 +128,8 @@ struct LwprReceptiveFieldInfo {
   Eigen::MatrixXd alpha;   ///< current learning rates of the entries of M
   int num_projections = 0;
   double sum_weights = 0.0;  ///< forgetting-weighted W of the field
-  double lambda = 0.0;
+  double num_updates = 0.0;  ///< forgetting-weighted number of updates n_1
+  double lambda = 0.0;       ///< forgetting factor of the first projection
   bool trustworthy = false;
 };
 
@@ -119,6 +145,15 @@ class Lwpr final : public PerturbationLearner {
   int num_receptive_fields(int output) const;
   /// Total number of receptive fields over all outputs.
   int num_receptive_fields() const;
+  /// Number of trustworthy (predicting) receptive fields over all outputs.
+  int num_trustworthy_fields() const;
+  /// Samples for which output `output` found no field above w_gen but could not create one
+  /// because it holds max_receptive_fields; 0 while the cap has not stopped growth.
+  std::int64_t num_fields_refused(int output) const;
+  /// Sum of num_fields_refused(output) over the outputs.
+  std::int64_t num_fields_refused() const;
+  /// True when some output holds max_receptive_fields fields.
+  bool receptive_field_cap_reached() const;
   LwprReceptiveFieldInfo receptive_field(int output, int index) const;
   /// Number of samples incorporated by Update().
   std::int64_t num_samples() const { return num_samples_; }
@@ -141,6 +176,7 @@ class Lwpr final : public PerturbationLearner {
   Lwpr(Lwpr&& other);
 
   struct ReceptiveField;
+  struct OutputModel;
   struct Workspace;
 
  private:
@@ -151,17 +187,25 @@ class Lwpr final : public PerturbationLearner {
 
   void PredictImpl(const Eigen::Ref<const Eigen::VectorXd>& z, Eigen::Ref<Eigen::VectorXd> mean,
                    Eigen::Ref<Eigen::VectorXd> stddev) const;
+  double LocalPrediction(const ReceptiveField& rf, int R_used, double* leverage) const;
+  int UsedProjections(const ReceptiveField& rf) const;
   void UpdateOutput(int output, double y);
-  void UpdateField(ReceptiveField& rf, double y, double w);
-  void UpdateDistanceMetric(ReceptiveField& rf, double w);
+  bool UpdateField(ReceptiveField& rf, double y, double w);
+  bool UpdateDistanceMetric(ReceptiveField& rf, double w, double e_cv, double e, int R_used);
   void MaybeAddProjection(ReceptiveField& rf);
-  void CreateField(int output, double y, const ReceptiveField* nearest);
+  void InitProjection(ReceptiveField& rf, int r) const;
+  void CreateField(int output, double y, int nearest);
+  void RemoveField(OutputModel& om, int index);
+  void StoreMetric(OutputModel& om, int index) const;
 
   LwprSettings settings_;
   Eigen::VectorXd norm_in_;
   Eigen::VectorXd norm_out_;
   Eigen::MatrixXd init_M_;  // upper-triangular factor of the initial metric
-  std::vector<std::vector<ReceptiveField>> fields_;
+  int metric_stride_ = 0;   // doubles per field in OutputModel::m
+  double q_max_update_ = 0.0;
+  double q_max_predict_ = 0.0;
+  std::vector<OutputModel> outputs_;
   std::int64_t num_samples_ = 0;
   std::unique_ptr<Workspace> ws_;  // scratch vectors, mutable through the pointer
 };
