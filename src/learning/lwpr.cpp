@@ -32,16 +32,33 @@ struct Lwpr::ReceptiveField {
   double beta0 = 0.0;      // weighted output mean
   double sum_e2 = 0.0;     // sum_i w_i e_i^2, residual of the updated model (fit error)
   bool trustworthy = false;
-  // PLS, one column / entry per projection r.
-  Eigen::MatrixXd U;                      // unit projection directions u_r / |u_r|
-  Eigen::MatrixXd SXY;                    // u_r = sum w z_res,r y_res,r (unnormalized directions)
-  Eigen::MatrixXd P;                      // input loadings rho_r = SXs_r / a_ss,r
-  Eigen::MatrixXd SXs;                    // sum w s_r z_res,r
-  Eigen::VectorXd a_ss, a_sy, beta;       // sum w s_r^2, sum w s_r y_res,r, beta_r = a_sy / a_ss
-  Eigen::VectorXd sum_w, n_data, lambda;  // forgetting-weighted weight and count, lambda_r
-  Eigen::VectorXd sum_ecv2;  // sum_i w_i e_cv,r,i^2 (leave-one-out error after r projections)
-  Eigen::VectorXd sum_wcv;   // sum_i w_i over the same samples
-  Eigen::VectorXd H, Rt;     // memory traces of paper Table 2
+  // PLS, per projection r: four columns [u_r/|u_r|, u_r, rho_r, sum w s_r z_res,r] side by side
+  // in PLS, and its scalars in column r of S, so that one projection's data is contiguous.
+  Eigen::MatrixXd PLS;                      // n x 4n
+  Eigen::MatrixXd S;                        // kNumStats x n
+  auto U(int r) { return PLS.col(4 * r); }  // unit projection direction
+  auto U(int r) const { return PLS.col(4 * r); }
+  auto SXY(int r) { return PLS.col(4 * r + 1); }  // u_r = sum w z_res,r y_res,r
+  auto SXY(int r) const { return PLS.col(4 * r + 1); }
+  auto P(int r) { return PLS.col(4 * r + 2); }  // loading rho_r = SXs_r / a_ss,r
+  auto P(int r) const { return PLS.col(4 * r + 2); }
+  auto SXs(int r) { return PLS.col(4 * r + 3); }  // sum w s_r z_res,r
+  auto SXs(int r) const { return PLS.col(4 * r + 3); }
+#define EPC_LWPR_STAT(name, row)            \
+  double& name(int r) { return S(row, r); } \
+  double name(int r) const { return S(row, r); }
+  EPC_LWPR_STAT(a_ss, 0)      // sum w s_r^2
+  EPC_LWPR_STAT(a_sy, 1)      // sum w s_r y_res,r
+  EPC_LWPR_STAT(beta, 2)      // a_sy / a_ss
+  EPC_LWPR_STAT(sum_w, 3)     // forgetting-weighted weight
+  EPC_LWPR_STAT(n_data, 4)    // forgetting-weighted count of updates
+  EPC_LWPR_STAT(lambda, 5)    // forgetting factor
+  EPC_LWPR_STAT(sum_ecv2, 6)  // sum_i w_i e_cv,r,i^2 (leave-one-out error after r projections)
+  EPC_LWPR_STAT(sum_wcv, 7)   // sum_i w_i over the same samples
+  EPC_LWPR_STAT(H, 8)         // memory traces of paper Table 2
+  EPC_LWPR_STAT(Rt, 9)
+#undef EPC_LWPR_STAT
+  static constexpr int kNumStats = 10;
 };
 
 // The fields of one output, with their centres and metrics also kept side by side (field i at
@@ -359,12 +376,12 @@ void Lwpr::RemoveField(OutputModel& om, int index) {
 }
 
 void Lwpr::InitProjection(ReceptiveField& rf, int r) const {
-  rf.U.col(r).setZero();
-  rf.U(r, r) = 1.0;
-  rf.P.col(r).setZero();
-  rf.P(r, r) = 1.0;
-  rf.SXY.col(r).setZero();
-  rf.SXs.col(r).setZero();
+  rf.U(r).setZero();
+  rf.U(r)(r) = 1.0;
+  rf.P(r).setZero();
+  rf.P(r)(r) = 1.0;
+  rf.SXY(r).setZero();
+  rf.SXs(r).setZero();
   rf.a_ss(r) = settings_.init_S2;
   rf.a_sy(r) = rf.beta(r) = rf.n_data(r) = rf.sum_ecv2(r) = rf.sum_wcv(r) = 0.0;
   rf.H(r) = rf.Rt(r) = 0.0;
@@ -393,14 +410,8 @@ void Lwpr::CreateField(int output, double y, int nearest) {
   rf.meta_h = Eigen::MatrixXd::Zero(n, n);
   rf.x0 = ws_->x;
   rf.beta0 = y;
-  rf.U.resize(n, n);
-  rf.SXY.resize(n, n);
-  rf.P.resize(n, n);
-  rf.SXs.resize(n, n);
-  for (Eigen::VectorXd* v : {&rf.a_ss, &rf.a_sy, &rf.beta, &rf.sum_w, &rf.n_data, &rf.lambda,
-                             &rf.sum_ecv2, &rf.sum_wcv, &rf.H, &rf.Rt}) {
-    *v = Eigen::VectorXd::Zero(n);
-  }
+  rf.PLS.resize(n, 4 * n);
+  rf.S = Eigen::MatrixXd::Zero(ReceptiveField::kNumStats, n);
   for (int r = 0; r < n; ++r) InitProjection(rf, r);
   for (int r = 0; r < rf.num_proj; ++r) rf.n_data(r) = 1e-10;
   om.rfs.push_back(std::move(rf));
@@ -437,11 +448,11 @@ bool Lwpr::UpdateField(ReceptiveField& rf, double y, double w) {
   double yres = 0.0;
   for (int r = 0; r < R; ++r) {
     const double* xr = Xres + static_cast<std::ptrdiff_t>(r) * n;
-    const double s = Dot(rf.U.col(r).data(), xr, n);
+    const double s = Dot(rf.U(r).data(), xr, n);
     ws.s(r) = s;
     if (r + 1 < R) {
       double* next = Xres + static_cast<std::ptrdiff_t>(r + 1) * n;
-      const double* p = rf.P.col(r).data();
+      const double* p = rf.P(r).data();
       for (int i = 0; i < n; ++i) next[i] = xr[i] - s * p[i];
     }
     yres += rf.beta(r) * s;
@@ -459,8 +470,8 @@ bool Lwpr::UpdateField(ReceptiveField& rf, double y, double w) {
     const double wy = w * ws.ytarget(r);
     const double ws_r = w * s;
     const double* xr = Xres + static_cast<std::ptrdiff_t>(r) * n;
-    double* sxy = rf.SXY.col(r).data();
-    double* sxs = rf.SXs.col(r).data();
+    double* sxy = rf.SXY(r).data();
+    double* sxs = rf.SXs(r).data();
     double norm2 = 0.0;
     for (int i = 0; i < n; ++i) {
       sxy[i] = lam_slow * sxy[i] + wy * xr[i];
@@ -469,14 +480,14 @@ bool Lwpr::UpdateField(ReceptiveField& rf, double y, double w) {
     }
     if (norm2 > 1e-24) {
       const double inv_norm = 1.0 / std::sqrt(norm2);
-      double* u = rf.U.col(r).data();
+      double* u = rf.U(r).data();
       for (int i = 0; i < n; ++i) u[i] = inv_norm * sxy[i];
     }
     rf.a_ss(r) = lam * rf.a_ss(r) + ws_r * s;
     rf.a_sy(r) = lam * rf.a_sy(r) + ws_r * ws.ytarget(r);
     const double inv_ss = 1.0 / rf.a_ss(r);
     rf.beta(r) = rf.a_sy(r) * inv_ss;
-    double* p = rf.P.col(r).data();
+    double* p = rf.P(r).data();
     for (int i = 0; i < n; ++i) p[i] = sxs[i] * inv_ss;
   }
 
@@ -484,10 +495,10 @@ bool Lwpr::UpdateField(ReceptiveField& rf, double y, double w) {
   // model (its fit error); a newest projection not yet trusted stays out.
   std::copy_n(ws.xmz.data(), n, ws.xu.data());
   for (int r = 0; r < R; ++r) {
-    const double s = Dot(rf.U.col(r).data(), ws.xu.data(), n);
+    const double s = Dot(rf.U(r).data(), ws.xu.data(), n);
     ws.s(r) = s;
     if (r + 1 < R) {
-      const double* p = rf.P.col(r).data();
+      const double* p = rf.P(r).data();
       for (int i = 0; i < n; ++i) ws.xu(i) -= s * p[i];
     }
   }
@@ -569,6 +580,7 @@ bool Lwpr::UpdateDistanceMetric(ReceptiveField& rf, double w, double e_cv, doubl
   // diag_only), with dw/dM_kl = -w (M d)_k d_l and dJ2/dM = 4 gamma / n (M D).
   const double* d = ws.d.data();
   double max_M = 0.0;
+  double sum_dJdM = 0.0;  // non-finite if any entry is
   for (int l = 0; l < n; ++l) {
     for (int k = diag ? l : 0; k <= l; ++k) {
       const double Mdk = diag ? rf.M(k, k) * d[k] : ws.Md(k);
@@ -582,6 +594,7 @@ bool Lwpr::UpdateDistanceMetric(ReceptiveField& rf, double w, double e_cv, doubl
       }
       const double dJdM = wW * pen4 * MD_kl + dwdM * dJ1dw;
       ws.dJdM(k, l) = dJdM;
+      sum_dJdM += dJdM;
       max_M = std::max(max_M, std::abs(rf.M(k, l)));
       if (meta) {
         // Incremental delta-bar-delta (Sutton 1992) on log alpha, with the original library's
@@ -603,7 +616,7 @@ bool Lwpr::UpdateDistanceMetric(ReceptiveField& rf, double w, double e_cv, doubl
       }
     }
   }
-  if (!std::isfinite(max_M) || !ws.dJdM.allFinite()) return false;
+  if (!std::isfinite(max_M) || !std::isfinite(sum_dJdM)) return false;
   // Gradient step per entry; an entry whose step would shrink M_kl (widen the field) by more
   // than a tenth of max |M| halves its learning rate instead. Only widening steps are limited:
   // they could drive M through zero (an unbounded field), narrowing steps cannot.
@@ -672,11 +685,11 @@ double Lwpr::LocalPrediction(const ReceptiveField& rf, int R_used, double* lever
   double yk = rf.beta0;
   double lev = 0.0;
   for (int r = 0; r < R_used; ++r) {
-    const double s = Dot(rf.U.col(r).data(), ws.xu.data(), n);
+    const double s = Dot(rf.U(r).data(), ws.xu.data(), n);
     yk += rf.beta(r) * s;
     lev += s * s / rf.a_ss(r);
     if (r + 1 < R_used) {
-      const double* p = rf.P.col(r).data();
+      const double* p = rf.P(r).data();
       for (int i = 0; i < n; ++i) ws.xu(i) -= s * p[i];
     }
   }
@@ -724,8 +737,8 @@ void Lwpr::PredictWithJacobian(const Eigen::Ref<const Eigen::VectorXd>& z,
       // Slope of the local model: t = sum_r prod_{q<r}(I - u_q rho_q^T) u_r beta_r (Horner).
       ws.t.setZero();
       for (int r = R_used - 1; r >= 0; --r) {
-        const double ptt = rf.P.col(r).dot(ws.t);
-        ws.t.noalias() += (rf.beta(r) - ptt) * rf.U.col(r);
+        const double ptt = rf.P(r).dot(ws.t);
+        ws.t.noalias() += (rf.beta(r) - ptt) * rf.U(r);
       }
       if (diag) {
         for (int k = 0; k < n; ++k) ws.dwdx(k) = -w * m[k] * ws.d(k);
@@ -808,6 +821,14 @@ constexpr std::int64_t kMaxFileInputs = 1000;
 
 }  // namespace
 
+// The n x n matrix of one kind of PLS column (0: U, 1: SXY, 2: P, 3: SXs), by projection.
+Eigen::MatrixXd Lwpr::PlsBlock(const ReceptiveField& rf, int kind) {
+  const Eigen::Index n = rf.PLS.rows();
+  Eigen::MatrixXd out(n, n);
+  for (Eigen::Index r = 0; r < n; ++r) out.col(r) = rf.PLS.col(4 * r + kind);
+  return out;
+}
+
 std::string Lwpr::ToJson() const {
   const LwprSettings& s = settings_;
   Json settings{{"norm_in", MatrixToJson(norm_in_)},
@@ -844,20 +865,20 @@ std::string Lwpr::ToJson() const {
                           {"beta0", rf.beta0},
                           {"sum_e2", rf.sum_e2},
                           {"trustworthy", rf.trustworthy},
-                          {"U", MatrixToJson(rf.U)},
-                          {"SXY", MatrixToJson(rf.SXY)},
-                          {"P", MatrixToJson(rf.P)},
-                          {"SXs", MatrixToJson(rf.SXs)},
-                          {"a_ss", MatrixToJson(rf.a_ss)},
-                          {"a_sy", MatrixToJson(rf.a_sy)},
-                          {"beta", MatrixToJson(rf.beta)},
-                          {"sum_w", MatrixToJson(rf.sum_w)},
-                          {"n_data", MatrixToJson(rf.n_data)},
-                          {"lambda", MatrixToJson(rf.lambda)},
-                          {"sum_ecv2", MatrixToJson(rf.sum_ecv2)},
-                          {"sum_wcv", MatrixToJson(rf.sum_wcv)},
-                          {"H", MatrixToJson(rf.H)},
-                          {"Rt", MatrixToJson(rf.Rt)}});
+                          {"U", MatrixToJson(PlsBlock(rf, 0))},
+                          {"SXY", MatrixToJson(PlsBlock(rf, 1))},
+                          {"P", MatrixToJson(PlsBlock(rf, 2))},
+                          {"SXs", MatrixToJson(PlsBlock(rf, 3))},
+                          {"a_ss", MatrixToJson(rf.S.row(0).transpose())},
+                          {"a_sy", MatrixToJson(rf.S.row(1).transpose())},
+                          {"beta", MatrixToJson(rf.S.row(2).transpose())},
+                          {"sum_w", MatrixToJson(rf.S.row(3).transpose())},
+                          {"n_data", MatrixToJson(rf.S.row(4).transpose())},
+                          {"lambda", MatrixToJson(rf.S.row(5).transpose())},
+                          {"sum_ecv2", MatrixToJson(rf.S.row(6).transpose())},
+                          {"sum_wcv", MatrixToJson(rf.S.row(7).transpose())},
+                          {"H", MatrixToJson(rf.S.row(8).transpose())},
+                          {"Rt", MatrixToJson(rf.S.row(9).transpose())}});
     }
     outputs.push_back(std::move(list));
     refused.push_back(om.refused);
@@ -949,24 +970,24 @@ Lwpr Lwpr::FromJson(const std::string& text) {
       rf.beta0 = NumberField(j, "beta0", fctx);
       rf.sum_e2 = NumberField(j, "sum_e2", fctx);
       rf.trustworthy = BoolField(j, "trustworthy", fctx);
-      rf.U = MatrixFromJson(Field(j, "U", fctx), fctx + " U", n, n);
-      rf.SXY = MatrixFromJson(Field(j, "SXY", fctx), fctx + " SXY", n, n);
-      rf.P = MatrixFromJson(Field(j, "P", fctx), fctx + " P", n, n);
-      rf.SXs = MatrixFromJson(Field(j, "SXs", fctx), fctx + " SXs", n, n);
-      rf.a_ss = VectorFromJson(Field(j, "a_ss", fctx), fctx + " a_ss", n);
-      rf.a_sy = VectorFromJson(Field(j, "a_sy", fctx), fctx + " a_sy", n);
-      rf.beta = VectorFromJson(Field(j, "beta", fctx), fctx + " beta", n);
-      rf.sum_w = VectorFromJson(Field(j, "sum_w", fctx), fctx + " sum_w", n);
-      rf.n_data = VectorFromJson(Field(j, "n_data", fctx), fctx + " n_data", n);
-      rf.lambda = VectorFromJson(Field(j, "lambda", fctx), fctx + " lambda", n);
-      rf.sum_ecv2 = VectorFromJson(Field(j, "sum_ecv2", fctx), fctx + " sum_ecv2", n);
-      rf.sum_wcv = VectorFromJson(Field(j, "sum_wcv", fctx), fctx + " sum_wcv", n);
-      rf.H = VectorFromJson(Field(j, "H", fctx), fctx + " H", n);
-      rf.Rt = VectorFromJson(Field(j, "Rt", fctx), fctx + " Rt", n);
+      rf.PLS.resize(n, 4 * n);
+      const char* const pls_names[4] = {"U", "SXY", "P", "SXs"};
+      for (int kind = 0; kind < 4; ++kind) {
+        const Eigen::MatrixXd block =
+            MatrixFromJson(Field(j, pls_names[kind], fctx), fctx + " " + pls_names[kind], n, n);
+        for (int r = 0; r < n; ++r) rf.PLS.col(4 * r + kind) = block.col(r);
+      }
+      rf.S.resize(ReceptiveField::kNumStats, n);
+      const char* const stat_names[ReceptiveField::kNumStats] = {
+          "a_ss", "a_sy", "beta", "sum_w", "n_data", "lambda", "sum_ecv2", "sum_wcv", "H", "Rt"};
+      for (int k = 0; k < ReceptiveField::kNumStats; ++k) {
+        rf.S.row(k) = VectorFromJson(Field(j, stat_names[k], fctx), fctx + " " + stat_names[k], n)
+                          .transpose();
+      }
       const auto R = rf.num_proj;
-      if ((rf.a_ss.head(R).array() <= 0.0).any() || (rf.sum_w.head(R).array() <= 0.0).any() ||
-          (rf.n_data.head(R).array() < 0.0).any() || (rf.lambda.head(R).array() <= 0.0).any() ||
-          (rf.lambda.head(R).array() > 1.0).any()) {
+      const auto stat = [&](int k) { return rf.S.row(k).head(R).array(); };
+      if ((stat(0) <= 0.0).any() || (stat(3) <= 0.0).any() || (stat(4) < 0.0).any() ||
+          (stat(5) <= 0.0).any() || (stat(5) > 1.0).any()) {
         throw std::runtime_error(fctx + ": inconsistent statistics");
       }
       const bool trusted = rf.trustworthy;

@@ -197,6 +197,7 @@ class Lwpr final : public PerturbationLearner {
   void CreateField(int output, double y, int nearest);
   void RemoveField(OutputModel& om, int index);
   void StoreMetric(OutputModel& om, int index) const;
+  static Eigen::MatrixXd PlsBlock(const ReceptiveField& rf, int kind);
 
   LwprSettings settings_;
   Eigen::VectorXd norm_in_;
