@@ -19,10 +19,13 @@ namespace epc {
 // All quantities of a field live in normalized input/output units. Matrices whose columns are
 // indexed by projection (U, SXY, P, SXs) and the per-projection vectors are allocated for the
 // maximum of num_inputs projections when the field is created, so updates never allocate.
-// M, alpha, meta_b and meta_h are used in their upper triangle (the diagonal if diag_only).
+// M, alpha, meta_b and meta_h are used in their upper triangle (full metric only).
 struct Lwpr::ReceptiveField {
   int num_proj = 0;
-  Eigen::VectorXd c;       // centre
+  Eigen::VectorXd c;  // centre
+  // Diagonal metric (diag_only): row k holds M_kk, D_kk, alpha_kk, log alpha_kk and the IDBD
+  // trace h_kk side by side, and the n x n matrices below stay empty.
+  Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> G;
   Eigen::MatrixXd M;       // D = M^T M, M upper triangular
   Eigen::MatrixXd D;       // distance metric
   Eigen::MatrixXd alpha;   // learning rate per entry of M
@@ -250,6 +253,16 @@ LwprReceptiveFieldInfo Lwpr::receptive_field(int output, int index) const {
             "Lwpr: receptive field index must be in [0, " << num_receptive_fields(output)
                                                           << "), got " << index);
   const ReceptiveField& rf = outputs_[output].rfs[index];
+  if (settings_.diag_only) {
+    return {rf.c,
+            Eigen::MatrixXd(rf.G.col(1).asDiagonal()),
+            Eigen::MatrixXd(rf.G.col(2).asDiagonal()),
+            rf.num_proj,
+            rf.sum_w(0),
+            rf.n_data(0),
+            rf.lambda(0),
+            rf.trustworthy};
+  }
   return {rf.c,        rf.D,         rf.alpha,     rf.num_proj,
           rf.sum_w(0), rf.n_data(0), rf.lambda(0), rf.trustworthy};
 }
@@ -258,20 +271,34 @@ namespace {
 
 // q = (x - c)^T D (x - c) of one field from its packed centre and metric, or +infinity as soon
 // as a partial sum (each term is >= 0) reaches q_max. Leaves d = x - c and, for a full metric,
-// Md = M d in the workspace.
-template <class WS>
-double Distance(const double* c, const double* m, int n, bool diag, double q_max, WS& ws) {
+// Md = M d in the workspace. N > 0 fixes n at compile time (small inputs, where loop overhead
+// would dominate); N = 0 reads it from `n_runtime`.
+template <int N, class WS>
+double DistanceN(const double* c, const double* m, int n_runtime, bool diag, double q_max, WS& ws) {
+  const int n = N > 0 ? N : n_runtime;
   const double* x = ws.x.data();
   double* d = ws.d.data();
   double q = 0.0;
   if (diag) {
-    for (int k = 0; k < n; ++k) {
+    // Four terms at a time, summed pairwise, so the running sum's latency does not serialize
+    // every term; the test against q_max once per block.
+    int k = 0;
+    for (; k + 4 <= n; k += 4) {
+      const double d0 = x[k] - c[k], d1 = x[k + 1] - c[k + 1];
+      const double d2 = x[k + 2] - c[k + 2], d3 = x[k + 3] - c[k + 3];
+      d[k] = d0;
+      d[k + 1] = d1;
+      d[k + 2] = d2;
+      d[k + 3] = d3;
+      q += (m[k] * d0 * d0 + m[k + 1] * d1 * d1) + (m[k + 2] * d2 * d2 + m[k + 3] * d3 * d3);
+      if (q >= q_max) return std::numeric_limits<double>::infinity();
+    }
+    for (; k < n; ++k) {
       const double dk = x[k] - c[k];
       d[k] = dk;
       q += m[k] * dk * dk;
-      if (q >= q_max) return std::numeric_limits<double>::infinity();
     }
-    return q;
+    return q >= q_max ? std::numeric_limits<double>::infinity() : q;
   }
   for (int k = 0; k < n; ++k) d[k] = x[k] - c[k];
   double* Md = ws.Md.data();
@@ -281,9 +308,25 @@ double Distance(const double* c, const double* m, int n, bool diag, double q_max
     m += n - k;
     Md[k] = sum;
     q += sum * sum;
-    if (q >= q_max) return std::numeric_limits<double>::infinity();
+    if (N == 0 && q >= q_max) return std::numeric_limits<double>::infinity();
   }
-  return q;
+  return q >= q_max ? std::numeric_limits<double>::infinity() : q;
+}
+
+template <class WS>
+double Distance(const double* c, const double* m, int n, bool diag, double q_max, WS& ws) {
+  switch (n) {
+    case 1:
+      return DistanceN<1>(c, m, n, diag, q_max, ws);
+    case 2:
+      return DistanceN<2>(c, m, n, diag, q_max, ws);
+    case 3:
+      return DistanceN<3>(c, m, n, diag, q_max, ws);
+    case 4:
+      return DistanceN<4>(c, m, n, diag, q_max, ws);
+    default:
+      return DistanceN<0>(c, m, n, diag, q_max, ws);
+  }
 }
 
 double Dot(const double* a, const double* b, int n) {
@@ -299,7 +342,7 @@ void Lwpr::StoreMetric(OutputModel& om, int index) const {
   const int n = num_inputs();
   double* m = om.m.data() + static_cast<std::ptrdiff_t>(index) * metric_stride_;
   if (settings_.diag_only) {
-    for (int k = 0; k < n; ++k) m[k] = rf.D(k, k);
+    for (int k = 0; k < n; ++k) m[k] = rf.G(k, 1);
   } else {
     for (int k = 0; k < n; ++k) {
       for (int j = k; j < n; ++j) *m++ = rf.M(k, j);
@@ -353,9 +396,13 @@ void Lwpr::UpdateOutput(int output, double y) {
     }
   } else if (i2 >= 0 && w2 > settings_.w_prune) {
     // Both overlap too much: drop the narrower field (larger trace of D), as the paper does.
-    const int drop = om.rfs[i1].D.trace() > om.rfs[i2].D.trace() ? i1 : i2;
+    const int drop = TraceD(om.rfs[i1]) > TraceD(om.rfs[i2]) ? i1 : i2;
     RemoveField(om, drop);
   }
+}
+
+double Lwpr::TraceD(const ReceptiveField& rf) const {
+  return settings_.diag_only ? rf.G.col(1).sum() : rf.D.trace();
 }
 
 void Lwpr::RemoveField(OutputModel& om, int index) {
@@ -394,20 +441,37 @@ void Lwpr::CreateField(int output, double y, int nearest) {
   const int n = num_inputs();
   ReceptiveField rf;
   rf.c = ws_->x;
+  const bool diag = settings_.diag_only;
   if (nearest >= 0) {
     const ReceptiveField& t = om.rfs[nearest];
     rf.num_proj = t.num_proj;
-    rf.M = t.M;
-    rf.D = t.D;
-    rf.alpha = t.alpha;
+    if (diag) {
+      rf.G = t.G;
+    } else {
+      rf.M = t.M;
+      rf.D = t.D;
+      rf.alpha = t.alpha;
+    }
   } else {
     rf.num_proj = std::min(2, n);
-    rf.M = init_M_;
-    rf.D = init_M_.transpose() * init_M_;
-    rf.alpha = Eigen::MatrixXd::Constant(n, n, settings_.init_alpha);
+    if (diag) {
+      rf.G.resize(n, 5);
+      rf.G.col(0) = init_M_.diagonal();
+      rf.G.col(1) = init_M_.diagonal().cwiseAbs2();
+      rf.G.col(2).setConstant(settings_.init_alpha);
+    } else {
+      rf.M = init_M_;
+      rf.D = init_M_.transpose() * init_M_;
+      rf.alpha = Eigen::MatrixXd::Constant(n, n, settings_.init_alpha);
+    }
   }
-  rf.meta_b = (rf.alpha.array() + 1e-10).log();
-  rf.meta_h = Eigen::MatrixXd::Zero(n, n);
+  if (diag) {
+    rf.G.col(3) = (rf.G.col(2).array() + 1e-10).log();
+    rf.G.col(4).setZero();
+  } else {
+    rf.meta_b = (rf.alpha.array() + 1e-10).log();
+    rf.meta_h = Eigen::MatrixXd::Zero(n, n);
+  }
   rf.x0 = ws_->x;
   rf.beta0 = y;
   rf.PLS.resize(n, 4 * n);
@@ -577,65 +641,59 @@ bool Lwpr::UpdateDistanceMetric(ReceptiveField& rf, double w, double e_cv, doubl
   }
 
   // dJ/dM = dJ1/dw dw/dM + (w / W) dJ2/dM over the upper triangle of M (its diagonal if
-  // diag_only), with dw/dM_kl = -w (M d)_k d_l and dJ2/dM = 4 gamma / n (M D).
+  // diag_only, kept in G), with dw/dM_kl = -w (M d)_k d_l and dJ2/dM = 4 gamma / n (M D).
   const double* d = ws.d.data();
-  double max_M = 0.0;
-  double sum_dJdM = 0.0;  // non-finite if any entry is
-  for (int l = 0; l < n; ++l) {
-    for (int k = diag ? l : 0; k <= l; ++k) {
-      const double Mdk = diag ? rf.M(k, k) * d[k] : ws.Md(k);
-      const double dwdM = -w * Mdk * d[l];
-      double MD_kl;
-      if (diag) {
-        MD_kl = rf.M(k, k) * rf.D(k, k);
-      } else {
-        MD_kl = 0.0;
-        for (int j = k; j < n; ++j) MD_kl += rf.M(k, j) * rf.D(j, l);
-      }
-      const double dJdM = wW * pen4 * MD_kl + dwdM * dJ1dw;
-      ws.dJdM(k, l) = dJdM;
-      sum_dJdM += dJdM;
-      max_M = std::max(max_M, std::abs(rf.M(k, l)));
-      if (meta) {
-        // Incremental delta-bar-delta (Sutton 1992) on log alpha, with the original library's
-        // safety limits on the step of log alpha and on log alpha itself.
-        double row_sq = 0.0;
-        for (int j = k; j < n; ++j) row_sq += rf.M(k, j) * rf.M(k, j);
-        const double ddwdMdM = w * d[l] * d[l] * (Mdk * Mdk - 1.0);
-        const double ddJ2dMdM =
-            diag ? 3.0 * pen4 * rf.D(k, k) : pen4 * (rf.D(l, l) + row_sq + rf.M(k, l) * rf.M(k, l));
-        const double ddJdMdM = wW * ddJ2dMdM + ddwdMdM * dJ1dw + dwdM * dwdM * ddJ1dwdw;
-        const double step_b = std::clamp(settings_.meta_rate * damp * dJdM * rf.meta_h(k, l),
-                                         -kMaxMetaStep, kMaxMetaStep);
-        double& b = rf.meta_b(k, l);
-        b = std::clamp(b - step_b, -kMaxLogAlpha, kMaxLogAlpha);
-        const double alpha = std::exp(b);
-        rf.alpha(k, l) = alpha;
-        const double decay = std::max(0.0, 1.0 - alpha * ddJdMdM * damp);
-        rf.meta_h(k, l) = rf.meta_h(k, l) * decay - alpha * damp * dJdM;
-      }
-    }
-  }
-  if (!std::isfinite(max_M) || !std::isfinite(sum_dJdM)) return false;
-  // Gradient step per entry; an entry whose step would shrink M_kl (widen the field) by more
-  // than a tenth of max |M| halves its learning rate instead. Only widening steps are limited:
-  // they could drive M through zero (an unbounded field), narrowing steps cannot.
   bool changed = false;
-  for (int l = 0; l < n; ++l) {
-    for (int k = diag ? l : 0; k <= l; ++k) {
-      const double step = rf.alpha(k, l) * damp * ws.dJdM(k, l);
-      if (step > kMaxRelativeMetricStep * max_M) {
-        rf.alpha(k, l) *= 0.5;
-      } else if (step != 0.0) {
-        rf.M(k, l) -= step;
-        changed = true;
+  if (diag) {
+    changed = StepDiagonalMetric(rf, w, wW * pen4, dJ1dw, ddJ1dwdw, damp);
+  } else {
+    double max_M = 0.0;
+    double sum_dJdM = 0.0;  // non-finite if any entry is
+    for (int l = 0; l < n; ++l) {
+      for (int k = 0; k <= l; ++k) {
+        const double Mdk = ws.Md(k);
+        const double dwdM = -w * Mdk * d[l];
+        double MD_kl = 0.0;
+        for (int j = k; j < n; ++j) MD_kl += rf.M(k, j) * rf.D(j, l);
+        const double dJdM = wW * pen4 * MD_kl + dwdM * dJ1dw;
+        ws.dJdM(k, l) = dJdM;
+        sum_dJdM += dJdM;
+        max_M = std::max(max_M, std::abs(rf.M(k, l)));
+        if (meta) {
+          // Incremental delta-bar-delta (Sutton 1992) on log alpha, with the original library's
+          // safety limits on the step of log alpha and on log alpha itself.
+          double row_sq = 0.0;
+          for (int j = k; j < n; ++j) row_sq += rf.M(k, j) * rf.M(k, j);
+          const double ddwdMdM = w * d[l] * d[l] * (Mdk * Mdk - 1.0);
+          const double ddJ2dMdM = pen4 * (rf.D(l, l) + row_sq + rf.M(k, l) * rf.M(k, l));
+          const double ddJdMdM = wW * ddJ2dMdM + ddwdMdM * dJ1dw + dwdM * dwdM * ddJ1dwdw;
+          const double step_b = std::clamp(settings_.meta_rate * damp * dJdM * rf.meta_h(k, l),
+                                           -kMaxMetaStep, kMaxMetaStep);
+          double& b = rf.meta_b(k, l);
+          b = std::clamp(b - step_b, -kMaxLogAlpha, kMaxLogAlpha);
+          const double alpha = std::exp(b);
+          rf.alpha(k, l) = alpha;
+          const double decay = std::max(0.0, 1.0 - alpha * ddJdMdM * damp);
+          rf.meta_h(k, l) = rf.meta_h(k, l) * decay - alpha * damp * dJdM;
+        }
       }
     }
-  }
-  if (changed) {
-    if (diag) {
-      for (int k = 0; k < n; ++k) rf.D(k, k) = rf.M(k, k) * rf.M(k, k);
-    } else {
+    if (!std::isfinite(max_M) || !std::isfinite(sum_dJdM)) return false;
+    // Gradient step per entry; an entry whose step would shrink M_kl (widen the field) by more
+    // than a tenth of max |M| halves its learning rate instead. Only widening steps are limited:
+    // they could drive M through zero (an unbounded field), narrowing steps cannot.
+    for (int l = 0; l < n; ++l) {
+      for (int k = 0; k <= l; ++k) {
+        const double step = rf.alpha(k, l) * damp * ws.dJdM(k, l);
+        if (step > kMaxRelativeMetricStep * max_M) {
+          rf.alpha(k, l) *= 0.5;
+        } else if (step != 0.0) {
+          rf.M(k, l) -= step;
+          changed = true;
+        }
+      }
+    }
+    if (changed) {
       for (int j = 0; j < n; ++j) {
         for (int i = j; i < n; ++i) {
           double sum = 0.0;
@@ -652,6 +710,51 @@ bool Lwpr::UpdateDistanceMetric(ReceptiveField& rf, double w, double e_cv, doubl
     const double s = ws.s(r);
     rf.H(r) = rf.lambda(r) * rf.H(r) + (w / one_minus_h) * s * e_cv * damp;
     rf.Rt(r) = rf.lambda(r) * rf.Rt(r) + (w * w * e_cv * e_cv / one_minus_h) * s * s * damp;
+  }
+  return changed;
+}
+
+bool Lwpr::StepDiagonalMetric(ReceptiveField& rf, double w, double pen, double dJ1dw,
+                              double ddJ1dwdw, double damp) {
+  // Row k of G: M_kk, D_kk, alpha_kk, log alpha_kk, IDBD trace h_kk. pen = (w / W) 4 gamma / n.
+  Workspace& ws = *ws_;
+  const int n = num_inputs();
+  const double* d = ws.d.data();
+  double* g = ws.dJdM.data();  // first n entries: dJ/dM_kk
+  double max_M = 0.0;
+  double sum = 0.0;
+  for (int k = 0; k < n; ++k) {
+    double* G = rf.G.row(k).data();
+    const double Mk = G[0];
+    const double Mdk = Mk * d[k];
+    const double dwdM = -w * Mdk * d[k];
+    const double dJdM = pen * Mk * G[1] + dwdM * dJ1dw;
+    g[k] = dJdM;
+    sum += dJdM;
+    max_M = std::max(max_M, std::abs(Mk));
+    if (settings_.meta) {
+      const double ddwdMdM = w * d[k] * d[k] * (Mdk * Mdk - 1.0);
+      const double ddJdMdM = 3.0 * pen * G[1] + ddwdMdM * dJ1dw + dwdM * dwdM * ddJ1dwdw;
+      const double step_b =
+          std::clamp(settings_.meta_rate * damp * dJdM * G[4], -kMaxMetaStep, kMaxMetaStep);
+      G[3] = std::clamp(G[3] - step_b, -kMaxLogAlpha, kMaxLogAlpha);
+      G[2] = std::exp(G[3]);
+      const double decay = std::max(0.0, 1.0 - G[2] * ddJdMdM * damp);
+      G[4] = G[4] * decay - G[2] * damp * dJdM;
+    }
+  }
+  if (!std::isfinite(max_M) || !std::isfinite(sum)) return false;
+  bool changed = false;
+  for (int k = 0; k < n; ++k) {
+    double* G = rf.G.row(k).data();
+    const double step = G[2] * damp * g[k];
+    if (step > kMaxRelativeMetricStep * max_M) {
+      G[2] *= 0.5;
+    } else if (step != 0.0) {
+      G[0] -= step;
+      G[1] = G[0] * G[0];
+      changed = true;
+    }
   }
   return changed;
 }
@@ -821,6 +924,12 @@ constexpr std::int64_t kMaxFileInputs = 1000;
 
 }  // namespace
 
+// diag(G.col(k)) as an n x n matrix (the file holds the full metric matrices either way).
+Eigen::MatrixXd Diagonal(const Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor>& G,
+                         int k) {
+  return G.col(k).asDiagonal();
+}
+
 // The n x n matrix of one kind of PLS column (0: U, 1: SXY, 2: P, 3: SXs), by projection.
 Eigen::MatrixXd Lwpr::PlsBlock(const ReceptiveField& rf, int kind) {
   const Eigen::Index n = rf.PLS.rows();
@@ -850,6 +959,7 @@ std::string Lwpr::ToJson() const {
                 {"meta", s.meta},
                 {"meta_rate", s.meta_rate},
                 {"max_receptive_fields", s.max_receptive_fields}};
+  const bool diag = s.diag_only;
   Json outputs = Json::array();
   Json refused = Json::array();
   for (const OutputModel& om : outputs_) {
@@ -857,10 +967,10 @@ std::string Lwpr::ToJson() const {
     for (const ReceptiveField& rf : om.rfs) {
       list.push_back(Json{{"num_proj", rf.num_proj},
                           {"c", MatrixToJson(rf.c)},
-                          {"M", MatrixToJson(rf.M)},
-                          {"alpha", MatrixToJson(rf.alpha)},
-                          {"meta_b", MatrixToJson(rf.meta_b)},
-                          {"meta_h", MatrixToJson(rf.meta_h)},
+                          {"M", MatrixToJson(diag ? Diagonal(rf.G, 0) : rf.M)},
+                          {"alpha", MatrixToJson(diag ? Diagonal(rf.G, 2) : rf.alpha)},
+                          {"meta_b", MatrixToJson(diag ? Diagonal(rf.G, 3) : rf.meta_b)},
+                          {"meta_h", MatrixToJson(diag ? Diagonal(rf.G, 4) : rf.meta_h)},
                           {"x0", MatrixToJson(rf.x0)},
                           {"beta0", rf.beta0},
                           {"sum_e2", rf.sum_e2},
@@ -957,15 +1067,23 @@ Lwpr Lwpr::FromJson(const std::string& text) {
       rf.num_proj = static_cast<int>(IntegerField(j, "num_proj", fctx, 1, n));
       rf.c = VectorFromJson(Field(j, "c", fctx), fctx + " c", n);
       rf.M = MatrixFromJson(Field(j, "M", fctx), fctx + " M", n, n);
-      if (s.diag_only) {
-        rf.D = Eigen::MatrixXd::Zero(n, n);
-        rf.D.diagonal() = rf.M.diagonal().cwiseAbs2();
-      } else {
-        rf.D = rf.M.transpose() * rf.M;
-      }
       rf.alpha = MatrixFromJson(Field(j, "alpha", fctx), fctx + " alpha", n, n);
       rf.meta_b = MatrixFromJson(Field(j, "meta_b", fctx), fctx + " meta_b", n, n);
       rf.meta_h = MatrixFromJson(Field(j, "meta_h", fctx), fctx + " meta_h", n, n);
+      if (s.diag_only) {
+        rf.G.resize(n, 5);
+        rf.G.col(0) = rf.M.diagonal();
+        rf.G.col(1) = rf.M.diagonal().cwiseAbs2();
+        rf.G.col(2) = rf.alpha.diagonal();
+        rf.G.col(3) = rf.meta_b.diagonal();
+        rf.G.col(4) = rf.meta_h.diagonal();
+        rf.M.resize(0, 0);
+        rf.alpha.resize(0, 0);
+        rf.meta_b.resize(0, 0);
+        rf.meta_h.resize(0, 0);
+      } else {
+        rf.D = rf.M.transpose() * rf.M;
+      }
       rf.x0 = VectorFromJson(Field(j, "x0", fctx), fctx + " x0", n);
       rf.beta0 = NumberField(j, "beta0", fctx);
       rf.sum_e2 = NumberField(j, "sum_e2", fctx);

@@ -197,6 +197,9 @@ class Lwpr final : public PerturbationLearner {
   void CreateField(int output, double y, int nearest);
   void RemoveField(OutputModel& om, int index);
   void StoreMetric(OutputModel& om, int index) const;
+  bool StepDiagonalMetric(ReceptiveField& rf, double w, double pen, double dJ1dw, double ddJ1dwdw,
+                          double damp);
+  double TraceD(const ReceptiveField& rf) const;
   static Eigen::MatrixXd PlsBlock(const ReceptiveField& rf, int kind);
 
   LwprSettings settings_;
