@@ -1056,9 +1056,10 @@ Lwpr Lwpr::FromJson(const std::string& text) {
     }
     OutputModel& om = model->outputs_[o];
     const Json& r = refused[static_cast<std::size_t>(o)];
-    if (!r.is_number_integer() || r.get<std::int64_t>() < 0) {
-      throw std::runtime_error(octx + ": 'refused' is not a count");
-    }
+    const bool count = r.is_number_unsigned()
+                           ? r.get<std::uint64_t>() <= static_cast<std::uint64_t>(INT64_MAX)
+                           : r.is_number_integer() && r.get<std::int64_t>() >= 0;
+    if (!count) throw std::runtime_error(octx + ": 'refused' is not a count");
     om.refused = r.get<std::int64_t>();
     for (std::size_t i = 0; i < list.size(); ++i) {
       const Json& j = list[i];
