@@ -56,7 +56,10 @@
 ///    beyond the cap is counted (num_fields_refused(), receptive_field_cap_reached()) so the
 ///    caller can report it;
 ///  - of two RFs both activated above w_prune the narrower one (larger trace of D) is removed,
-///    as the paper describes; the C library removes the wider one (smaller trace).
+///    as the paper describes; the C library removes the wider one (smaller trace). The default
+///    w_prune = 1 never prunes. With pruning on, this rule keeps wide fields: on the 2-D cross
+///    with w_prune = 0.35 it ends with 27 fields at nMSE 0.12 where the library's rule keeps 58
+///    at 0.036.
 ///
 /// Inputs and outputs are scaled by norm_in / norm_out before learning. Predictive standard
 /// deviation per output (paper Sect. 3.4, in the form used here):
