@@ -34,6 +34,11 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(NLopt REQUIRED)
+# nanoflann (header-only, Debian libnanoflann-dev): the CL-RRT's nearest-node queries.
+find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp)
+if(NOT NANOFLANN_INCLUDE_DIR)
+  message(FATAL_ERROR "nanoflann.hpp not found: install Debian's libnanoflann-dev (make deps)")
+endif()
 
 # ---- library ----
 file(GLOB_RECURSE EPC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
@@ -57,6 +62,7 @@ target_include_directories(epc PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(epc PUBLIC Eigen3::Eigen Boost::boost Threads::Threads
                           PRIVATE yaml-cpp nlohmann_json::nlohmann_json NLopt::nlopt)
+target_include_directories(epc SYSTEM PRIVATE ${NANOFLANN_INCLUDE_DIR})
 set_target_properties(epc PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # The commit a run came from, recorded in every summary.json.
 execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}

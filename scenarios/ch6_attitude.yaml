@@ -1,13 +1,88 @@
 name: ch6_attitude
-description: "Ch. 6.2.2: explicit adaptive NMPC attitude database (N=15, roll/pitch and torque constraints), 600 s of random trajectories with LQR translational control; database simplification"
-waiting_for: "the explicit adaptive NMPC database builder and query"
+description: "Ch. 6.2.2: explicit adaptive NMPC in the attitude loop (N = 15, roll/pitch limits of 0.5 rad and three torque limits, 200 Hz) of the 790 g quadrotor, LQR translational control at 100 Hz, 600 s of random smooth trajectories (1.7 m/s, 5.1 m/s^2). The database is built offline by Alg. 6.1 over roll, pitch and yaw; variants compare the simple (EPC) order, the Markov order and the simplified chain (Table 6.4), and a torque region of 30% of the roll/pitch torque limit without and with adaptation (Table 6.5). The plant has motor lag and drag the models lack"
 thesis:
   chapter: 6
-  tables: ["6.3", "6.4"]
+  tables: ["6.3", "6.4", "6.5"]
   database_size: 570
+  tree_branches: 3000
+  simulation_steps: 602060
+  table_6_4:
+    simple: {queries: 49166, coverage: 1.0, mean_loop_ms: 1.49, safety: "failed on first call"}
+    markov: {queries: 49074, coverage: 1.0, mean_loop_ms: 1.24, safety: "failed on first call"}
+    markov_simplified: {queries: 118956, coverage: 0.9997, mean_loop_ms: 1.45, safety_calls: 34}
+  table_6_5:
+    no_adaptation: {roll_rad: 0.0908, pitch_rad: 0.0909, x_m: 0.0400, y_m: 0.0360}
+    adaptation: {roll_rad: 0.0597, pitch_rad: 0.0585, x_m: 0.0299, y_m: 0.0271}
+  database_from: {simple: markov_simplified, markov: markov_simplified,
+                  region_no_adaptation: markov_simplified, region_adaptation: markov_simplified}
+  findings:
+    - {claim: "The database stays far below the explicit-MPC bound 3^75 (Table 6.3)", thesis: "570", metric: controllers_learned, row: markov_simplified, at_most: 100000}
+    - {claim: "The simplified chain completes the 600 s with nearly full coverage (Table 6.4)", thesis: "99.97%", metric: explicit_coverage, row: markov_simplified, at_least: 0.999}
+    - claim: "The Markov order evaluates fewer candidates than the simple order (Table 6.4)"
+      thesis: "1.24 vs 1.49 ms"
+      metric: explicit_candidates_mean
+      lower: markov
+      than: simple
+    - {claim: "The torque limits hold (Fig. 6.9)", thesis: "held", metric: input_violation_count, row: markov_simplified, at_most: 0}
+    - claim: "Adaptation lowers the position error in the torque region (Table 6.5)"
+      thesis: "-25%"
+      metric: region_position_error_peak_mean_m
+      lower: region_adaptation
+      than: region_no_adaptation
+      thesis_reduction: 0.25
 seed: 1
-plant: {type: quadrotor, vehicle: thesis_790g}
-trajectory: {type: random, duration_s: 600}
+duration_s: 600
+plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
+trajectory: {type: random, duration_s: 600, max_speed_mps: 1.7, max_acceleration_mps2: 5.1}
 control:
-  outer: {controller: lqr, rate_hz: 100}
-  inner: {controller: explicit_nmpc, rate_hz: 200, settings: {horizon: 15}}
+  outer:
+    controller: lqr
+    rate_hz: 100
+    settings: {horizon: 20, Q: [30, 30, 30, 4, 4, 4], R: [0.5, 0.5, 0.5], track_reference_input: true}
+  inner:
+    controller: explicit_nmpc
+    rate_hz: 200
+    settings:
+      horizon: 15
+      Q: [400, 400, 100, 4, 4, 1]
+      R: [10, 10, 100]
+      input_bounds: {lower: [-0.05, -0.05, -0.02], upper: [0.05, 0.05, 0.02]}
+      state_bounds: [{index: 0, lower: -0.5, upper: 0.5}, {index: 1, lower: -0.5, upper: 0.5}]
+      ordering: markov_simplified
+      rho: 0.99
+      # Alg. 6.1 over roll, pitch (to their limits) and yaw; 1 s branches are the thesis's
+      # steps per branch (602,060 / 3,000) at 200 Hz. Angle rates and accelerations of the
+      # segments: 0.5 rad/s and 2 rad/s^2 (with 3 rad/s and 20 rad/s^2 every eighth step needs a
+      # new controller and 9,500 are found in 80,000 steps).
+      # M = 50,000 covered steps in a row is not reached here (10,900 controllers after 12,300
+      # branches, still growing), so the tree stops at the thesis's 3,000 branches (Table 6.3).
+      build: {sample_lower: [-0.5, -0.5, -0.5], sample_upper: [0.5, 0.5, 0.5], max_speed: 0.5,
+              max_acceleration: 2.0, segment_s: 1.0, consecutive_covered: 50000,
+              max_branches: 3000, threads: 2, seed: 1}
+quick: ["control.inner.settings.build.consecutive_covered=2000",
+        "control.inner.settings.build.max_branches=60"]
+metrics:
+  torque_limit_nm: [0.05, 0.05, 0.02]
+  region: {min: [-1.4, -0.6, 0.0], max: [-0.6, 0.6, 3.0]}
+variants:
+  markov_simplified: {}
+  simple:
+    control.inner.settings.ordering: simple
+  markov:
+    control.inner.settings.ordering: markov
+  # Table 6.5: a torque of 30% of the roll/pitch torque limit in a region of the flight volume.
+  region_no_adaptation:
+    disturbances: [{type: region_torque, min: [-1.4, -0.6, 0.0], max: [-0.6, 0.6, 3.0], torque_nm: [0.015, 0.015, 0.0]}]
+  region_adaptation:
+    disturbances: [{type: region_torque, min: [-1.4, -0.6, 0.0], max: [-0.6, 0.6, 3.0], torque_nm: [0.015, 0.015, 0.0]}]
+    control.inner.settings.learner:
+      type: lwpr
+      context: true
+      lwpr:
+        norm_in: [0.3, 0.3, 0.3, 2.0, 2.0, 2.0, 0.05, 0.05, 0.02, 1.0, 1.0, 1.0]
+        norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
+        init_D: 1.0
+        init_alpha: 100
+        w_gen: 0.2
+      gate_threshold: 0.05
+      filter: {cutoff_hz: 1.0}

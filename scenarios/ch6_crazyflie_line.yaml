@@ -1,12 +1,53 @@
 name: ch6_crazyflie_line
-description: "Ch. 6.3: Crazyflie 2.x line flight with the explicit database small enough for a Cortex-M4"
-waiting_for: "the explicit adaptive NMPC database and the embedded runtime"
+description: "Ch. 6.3: the Crazyflie (32 g) flies a line with the explicit database in the outer (translational) loop at 100 Hz (N = 10, x- and y-velocity limits of 0.5 m/s and the three force limits), a PD attitude loop inside; the database is built offline by Alg. 6.1 and simplified to the successors covering 99% of each controller's transitions. The plant has motor lag, rotor drag and a control delay the models lack"
 thesis:
   chapter: 6
+  tables: ["6.6"]
   platform: "Crazyflie 2.0, 32 g, STM32F405 168 MHz"
+  database_size: 191
+  database_bytes: {active_sets_and_successors: 3900, with_cached_matrices: 8800}
+  successors_mean: 9
+  coverage: 0.97443
+  queries: 8268
+  safety_calls: 217
+  findings:
+    - {claim: "The database is small (Table 6.6)", thesis: "191 entries", metric: controllers_learned, row: "", at_most: 1000}
+    - {claim: "Active sets and successor lists fit in a few kilobytes (Table 6.6)", thesis: "3.9 KB", metric: explicit_database_bytes, row: "", at_most: 8000}
+    - {claim: "Few successors per controller after simplification (Sect. 6.3)", thesis: "9 on average", metric: explicit_successors_mean, row: "", at_most: 20}
+    - {claim: "The database covers most queries (Table 6.6)", thesis: "97.4%", metric: explicit_coverage, row: "", at_least: 0.95}
+    - {claim: "The x- and y-velocity limits hold (Sect. 6.3)", thesis: "held", metric: max_violation_velocity_mps, row: "", at_most: 0.05}
 seed: 1
+duration_s: 82.68
 plant: {type: quadrotor, vehicle: crazyflie}
-trajectory: {type: line, start: [0, -1, 1], end: [0, 1, 1], leg_speeds_mps: [0.5, 0.5, 0.5, 0.5]}
+trajectory: {type: line, start: [0, -1, 1], end: [0, 1, 1],
+             leg_speeds_mps: [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5,
+                              0.5, 0.5, 0.5, 0.5, 0.5, 0.5]}
 control:
-  outer: {controller: lqr, rate_hz: 100}
-  inner: {controller: explicit_nmpc, rate_hz: 500}
+  outer:
+    controller: explicit_nmpc
+    rate_hz: 100
+    settings:
+      horizon: 10
+      # The 790 g vehicle's weights with R scaled by the mass ratio squared (forces are 25x
+      # smaller): the same closed-loop bandwidth.
+      Q: [30, 30, 30, 4, 4, 4]
+      R: [300, 300, 300]
+      track_reference_input: true
+      input_bounds: {lower: [-0.1, -0.1, 0.15], upper: [0.1, 0.1, 0.5]}
+      state_bounds: [{index: 3, lower: -0.5, upper: 0.5}, {index: 4, lower: -0.5, upper: 0.5}]
+      ordering: markov_simplified
+      rho: 0.99
+      # Alg. 6.1 over positions in a 2 m cube and speeds up to 0.7 m/s (beyond the limit, so that
+      # the velocity rows bind).
+      build: {sample_lower: [-1.0, -1.0, -1.0], sample_upper: [1.0, 1.0, 1.0], max_speed: 0.7,
+              max_acceleration: 2.0, segment_s: 3.0, consecutive_covered: 50000, threads: 2,
+              seed: 1}
+  inner:
+    controller: pd
+    rate_hz: 500
+    # PD attitude gains: the finite-horizon LQR's first-step gain (inertia ~200x smaller than the
+    # 790 g vehicle's: R scaled by its square).
+    settings: {gains: lqr, horizon: 15, Q: [400, 400, 100, 4, 4, 1], R: [4.0e+5, 4.0e+5, 4.0e+6]}
+quick: ["control.outer.settings.build.consecutive_covered=2000",
+        "control.outer.settings.build.max_branches=60"]
+metrics: {cross_track_axis: [1, 0, 0], velocity_limit_mps: 0.5, velocity_axes: [0, 1]}

@@ -3,7 +3,7 @@
 set -euo pipefail
 packages=(
   build-essential cmake git pkg-config ccache
-  libeigen3-dev libboost-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libnlopt-cxx-dev
+  libeigen3-dev libboost-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libnlopt-cxx-dev libnanoflann-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   clang-14 libclang-rt-14-dev
   python3 python3-matplotlib

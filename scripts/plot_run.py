@@ -13,6 +13,9 @@ outputs with their reference columns, bounds per column, loops):
   tracking_and_disturbance.png tracking error norm; disturbance truth and the adaptive
                               controllers' estimates (Fig. 4.6, 4.15)
   controller_usage.png        time with each controller per lap (Fig. 3.4 / 4.3; EPC, NPE)
+  database_growth.png         an explicit database's size over the tree's branches (Fig. 6.1,
+                              6.6), when the run directory holds its database.json
+  transitions.png             its Markov chain's transition probabilities (Fig. 6.2, 6.7, 6.11)
 A log without a `plot` object (older runs) gets one panel per column (overview.png).
 """
 import csv
@@ -135,6 +138,43 @@ def figures(plt, c, summary, run_dir):
         break
 
 
+def explicit_database_figures(plt, run_dir):
+    """Growth curve and transition matrix of an explicit database file (Ch. 6)."""
+    path = os.path.join(run_dir, "database.json")
+    if not os.path.exists(path):
+        return
+    with open(path) as f:
+        doc = json.load(f)
+    if doc.get("format") != "epc-explicit-database":
+        return
+    p = doc["payload"]
+    growth = p.get("growth", [])
+    if growth:
+        fig, ax = plt.subplots(figsize=(7, 3.2))
+        ax.step([0] + [g[0] for g in growth] + [p["stats"]["branches"]],
+                [0] + [g[1] for g in growth] + [growth[-1][1]], where="post")
+        ax.set_xlabel("tree branches")
+        ax.set_ylabel("controllers in the database")
+        ax.grid(alpha=0.3)
+        save(fig, run_dir, "database_growth.png")
+    n = len(p["elements"])
+    if n == 0:
+        return
+    import numpy as np
+    counts = np.zeros((n, n))
+    for frm, to, c in p["transitions"]:
+        if frm >= 0:
+            counts[frm, to] += c
+    rows = counts.sum(axis=1, keepdims=True)
+    prob = np.divide(counts, rows, out=np.zeros_like(counts), where=rows > 0)
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    im = ax.imshow(prob, cmap="viridis", interpolation="nearest", vmin=0, vmax=1)
+    ax.set_xlabel("next controller")
+    ax.set_ylabel("previous controller")
+    fig.colorbar(im, ax=ax, label="transition probability")
+    save(fig, run_dir, "transitions.png")
+
+
 def generic_figure(plt, c, run_dir):
     t = c["t"]
     names = [k for k in c if k != "t"]
@@ -163,6 +203,7 @@ def main():
     if not cols:
         print(f"plot_run.py: {sys.argv[1]}/log.csv has no rows", file=sys.stderr)
         return 1
+    explicit_database_figures(plt, sys.argv[1])
     if "plot" in summary:
         figures(plt, cols, summary, sys.argv[1])
     else:

@@ -16,6 +16,9 @@ void RegisterRunCommands(CLI::App& app);
 /// [--out DIR]`.
 void RegisterReproduceCommand(CLI::App& app);
 
+/// `epc explicit-build SCENARIO --out FILE` and `epc explicit-merge FILES... --out FILE`.
+void RegisterExplicitCommands(CLI::App& app);
+
 /// Thrown after an aborted run has written its outputs: `epc` exits with kExitAborted.
 struct RunAborted {};
 inline constexpr int kExitAborted = 3;

@@ -11,6 +11,7 @@ int main(int argc, char** argv) {
   epc::app::RegisterQpExportCommand(app);
   epc::app::RegisterRunCommands(app);
   epc::app::RegisterReproduceCommand(app);
+  epc::app::RegisterExplicitCommands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

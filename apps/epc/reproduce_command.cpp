@@ -146,7 +146,11 @@ void RunRow(const Scenario& sc, const ReproduceOptions& opts, const std::string&
                   ("seed_" + std::to_string(ro.seed)) / "database.json")
                      .string();
     }
-    if (opts.quick) ro.overrides.push_back("duration_s=" + std::to_string(opts.quick_duration_s));
+    if (opts.quick) {
+      ro.overrides.push_back("duration_s=" + std::to_string(opts.quick_duration_s));
+      ro.overrides.insert(ro.overrides.end(), sc.info.quick_overrides.begin(),
+                          sc.info.quick_overrides.end());
+    }
     ro.overrides.insert(ro.overrides.end(), extra.begin(), extra.end());
     progress->Begin(sc.info.name + (row->variant.empty() ? "" : "/" + row->variant) + " seed " +
                     std::to_string(ro.seed));

@@ -52,6 +52,7 @@ const ControllerOutput& Controller::Compute(const ControllerInput& input) {
   output_.status = ControllerStatus::kOk;
   output_.controller_index = -1;
   output_.qp_iterations = 0;
+  output_.candidates = 0;
   if (!input.x.allFinite() || !input.reference.allFinite() || !input.reference_input.allFinite()) {
     output_.u = safe_command_;
     output_.status = ControllerStatus::kBadEstimate;

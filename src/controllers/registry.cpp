@@ -13,6 +13,7 @@
 #include "epc/controllers/epc/epc.hpp"
 #include "epc/controllers/npe/npe.hpp"
 #include "epc/learning/learner_config.hpp"
+#include "explicit/explicit_factory.hpp"
 
 namespace epc {
 namespace {
@@ -170,6 +171,16 @@ std::unique_ptr<Controller> MakeEpc(const ControlLoopSpec& spec, const ConfigNod
   e.qp = ParseQpSettings(s);
   auto epc = std::make_unique<Epc>(setup, e);
   if (!s.Has("learner")) return epc;
+  AdaptiveEpcSettings a;
+  auto estimator = ParseLearnerBlock(spec, s, &a);
+  return std::make_unique<AdaptiveEpc>(std::move(epc), std::move(estimator), a);
+}
+
+}  // namespace
+
+std::unique_ptr<PerturbationEstimator> ParseLearnerBlock(const ControlLoopSpec& spec,
+                                                         const ConfigNode& s,
+                                                         AdaptiveEpcSettings* adaptive) {
   RequirePeriodSteps(spec, s, "the model learner");
   // Model adaptation (Sect. 4.1.1): EPC-LWPR, EPC-ISSGPR or EPC-Luenberger.
   const ConfigNode learner = s.Child("learner");
@@ -181,13 +192,10 @@ std::unique_ptr<Controller> MakeEpc(const ControlLoopSpec& spec, const ConfigNod
   const LearnerConfig learning =
       ParseLearnerConfig(learner, static_cast<int>(spec.x_nominal.size()),
                          static_cast<int>(spec.u_nominal.size()), spec.dt, context_size);
-  AdaptiveEpcSettings a;
-  a.compensate = learning.compensate;
-  a.context_size = context_size;
-  return std::make_unique<AdaptiveEpc>(std::move(epc), MakePerturbationEstimator(learning), a);
+  adaptive->compensate = learning.compensate;
+  adaptive->context_size = context_size;
+  return MakePerturbationEstimator(learning);
 }
-
-}  // namespace
 
 MpcProblem ParseMpcProblem(const ConfigNode& s, const ControlLoopSpec& spec) {
   const int n = static_cast<int>(spec.x_nominal.size());
@@ -264,6 +272,7 @@ ControllerRegistry::ControllerRegistry() {
            MakeOnlineNmpc);
   Register("npe", "nonlinear partial enumeration (Alg. 3.1/3.2) on the 12-state quadrotor",
            MakeNpe);
+  RegisterExplicit(*this);
 }
 
 ControllerRegistry& ControllerRegistry::Instance() {

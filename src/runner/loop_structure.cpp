@@ -25,6 +25,7 @@ ControlLoop::ControlLoop(std::string name, const ConfigNode& block,
   }
   spec_ = spec_for(step);
   spec_.period = period();
+  spec_.relinearize = relinearize_;
   controller_ = ControllerRegistry::Instance().Create(type_, spec_, settings);
   const int n = static_cast<int>(spec_.x_nominal.size()),
             m = static_cast<int>(spec_.u_nominal.size());

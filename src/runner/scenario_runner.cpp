@@ -12,12 +12,15 @@
 #include <cstring>
 #include <filesystem>
 #include <memory>
+#include <nlohmann/json.hpp>
 
 #include "epc/controllers/epc/adaptive_epc.hpp"
 #include "epc/controllers/epc/epc.hpp"
+#include "epc/controllers/explicit/explicit_nmpc.hpp"
 #include "epc/controllers/npe/npe.hpp"
 #include "epc/io/atomic_file.hpp"
 #include "epc/io/config.hpp"
+#include "epc/runner/explicit_build.hpp"
 #include "epc/runner/loop_structure.hpp"
 #include "epc/runner/metrics.hpp"
 #include "epc/runner/plant_registry.hpp"
@@ -37,8 +40,41 @@ double MicrosSince(Clock::time_point t0) {
 /// The EPC inside a controller (plain or adaptive), or null.
 Epc* FindEpc(Controller* c) {
   if (auto* e = dynamic_cast<Epc*>(c)) return e;
-  if (auto* a = dynamic_cast<AdaptiveEpc*>(c)) return &a->epc();
+  if (auto* a = dynamic_cast<AdaptiveEpc*>(c)) {
+    return a->explicit_nmpc() == nullptr ? &a->epc() : nullptr;
+  }
   return nullptr;
+}
+
+/// The explicit NMPC inside a controller, or null.
+const ExplicitNmpc* FindExplicit(const Controller* c) {
+  if (const auto* a = dynamic_cast<const AdaptiveEpc*>(c)) return a->explicit_nmpc();
+  return dynamic_cast<const ExplicitNmpc*>(c);
+}
+
+/// Coverage, safety calls, query time and storage of an explicit database (Tables 6.2-6.6).
+void AddExplicitMetrics(const ExplicitNmpc& e, RunReport* r) {
+  const ExplicitTotals& t = e.totals();
+  const double q = std::max<double>(1.0, static_cast<double>(t.queries));
+  r->metrics["controllers_learned"] = static_cast<double>(e.database().size());
+  r->metrics["explicit_queries"] = static_cast<double>(t.queries);
+  r->metrics["explicit_coverage"] = static_cast<double>(t.hits) / q;
+  r->metrics["explicit_safety_calls"] = static_cast<double>(t.safety_calls);
+  r->metrics["explicit_budget_stops"] = static_cast<double>(t.budget_ended);
+  r->metrics["explicit_candidates_mean"] = static_cast<double>(t.candidates) / q;
+  r->metrics["explicit_query_mean_us"] = t.query_us / q;
+  const ExplicitFootprint f = e.Footprint();
+  r->metrics["explicit_successors_mean"] = f.successors_mean;
+  r->metrics["explicit_database_bytes"] = static_cast<double>(f.bytes());
+  r->metrics["explicit_database_cached_bytes"] = static_cast<double>(f.bytes_with_cache());
+  const ExplicitBuildStats& b = e.database().stats();
+  r->metrics["explicit_build_branches"] = static_cast<double>(b.branches);
+  r->metrics["explicit_build_steps"] = static_cast<double>(b.steps);
+  r->metrics["explicit_build_s"] = b.seconds;
+  double mean_us = 0.0;
+  for (double v : e.compute_times_us()) mean_us += v;
+  if (!e.compute_times_us().empty()) mean_us /= static_cast<double>(e.compute_times_us().size());
+  r->metrics["explicit_loop_mean_us"] = mean_us;
 }
 
 /// Compute times of the steps whose status equals `status`.
@@ -150,17 +186,20 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
   ControlLoop* db_loop = nullptr;
   Epc* db_epc = nullptr;
   Npe<Quadrotor>* npe = nullptr;
+  const ExplicitNmpc* db_explicit = nullptr;
   for (auto it = loops.rbegin(); it != loops.rend() && db_loop == nullptr; ++it) {
     if ((npe = dynamic_cast<Npe<Quadrotor>*>(&(*it)->controller())) != nullptr ||
-        (db_epc = FindEpc(&(*it)->controller())) != nullptr) {
+        (db_epc = FindEpc(&(*it)->controller())) != nullptr ||
+        (db_explicit = FindExplicit(&(*it)->controller())) != nullptr) {
       db_loop = *it;
     }
   }
   if ((!options.db_in.empty() || !options.db_out.empty()) && db_loop == nullptr) {
     throw std::runtime_error(std::string(options.db_in.empty() ? "--db-out" : "--db-in") +
-                             " needs an epc or npe controller in a loop");
+                             " needs an epc, npe or explicit_nmpc controller in a loop");
   }
-  if (!options.db_in.empty()) {
+  // An explicit database of --db-in was given to the controller as its `database` (RunScenario).
+  if (!options.db_in.empty() && db_explicit == nullptr) {
     if (npe != nullptr) {
       npe->LoadTable(options.db_in);
     } else {
@@ -274,6 +313,8 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
       npe->SaveTable(options.db_out);
     } else if (db_epc != nullptr) {
       db_epc->SaveDatabase(options.db_out);
+    } else if (db_explicit != nullptr) {
+      db_explicit->database().Save(options.db_out);
     }
   }
 
@@ -334,13 +375,14 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     AddTiming(&r, "npe_local_qp", nt.local_qp);
     AddTiming(&r, "npe_add_element", nt.add_element);
   }
+  if (db_explicit != nullptr) AddExplicitMetrics(*db_explicit, &r);
   for (ControlLoop* l : loops) {
     AddTiming(&r, l->name() + "_controller", l->controller().compute_times_us());
     // Model adaptation cost: the whole adaptive step minus the EPC call inside it.
     const auto* a = dynamic_cast<const AdaptiveEpc*>(&l->controller());
     if (a == nullptr) continue;
     const std::vector<double>& total = a->compute_times_us();
-    const std::vector<double>& query = a->epc().compute_times_us();
+    const std::vector<double>& query = a->inner().compute_times_us();
     std::vector<double> learning(std::min(total.size(), query.size()));
     for (std::size_t i = 0; i < learning.size(); ++i) learning[i] = total[i] - query[i];
     AddTiming(&r, l->name() + "_model_learning", learning);
@@ -382,6 +424,13 @@ ScenarioInfo ReadScenarioInfo(const std::string& path) {
   info.description = root.Get<std::string>("description", "");
   info.waiting_for = root.Get<std::string>("waiting_for", "");
   if (root.Has("variants")) info.variants = root.Child("variants").Keys();
+  if (root.Has("quick")) {
+    const ConfigNode q = root.Child("quick");
+    if (!q.IsSequence()) q.Fail("expected a list of key=value overrides");
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      info.quick_overrides.push_back(q.Element(i).As<std::string>());
+    }
+  }
   const std::string stem = std::filesystem::path(path).stem().string();
   if (stem != info.name) {
     root.Child("name").Fail("must match the file name '" + stem + "'");
@@ -415,6 +464,7 @@ RunReport RunScenario(const std::string& path, const RunOptions& options) {
   const std::string name = root.Get<std::string>("name");
   root.Get<std::string>("description", "");
   if (root.Has("thesis")) root.Child("thesis").MarkSubtreeUsed();
+  if (root.Has("quick")) root.Child("quick").MarkSubtreeUsed();
   if (root.Has("waiting_for")) {
     throw std::runtime_error(path + ": scenario '" + name + "' is waiting for " +
                              root.Get<std::string>("waiting_for") + " (not runnable yet)");
@@ -424,6 +474,13 @@ RunReport RunScenario(const std::string& path, const RunOptions& options) {
   if (file_seed < 0) root.Child("seed").Fail("expected a seed >= 0");
   const std::uint64_t seed =
       options.has_seed ? options.seed : static_cast<std::uint64_t>(file_seed);
+  // --db-in for an explicit database replaces the one the controller would build or load.
+  if (!options.db_in.empty()) {
+    for (const std::string& settings : ExplicitLoopSettings(root)) {
+      root.Override(settings + ".database=" + nlohmann::json(options.db_in).dump());
+      root.Override(settings + ".build=null");
+    }
+  }
   return Run(root, name, seed, options);
 }
 

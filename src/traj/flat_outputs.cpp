@@ -66,6 +66,26 @@ QuadrotorReference FlatToQuadrotor(const FlatState& flat, const QuadrotorParamet
   return ref;
 }
 
+AttitudeReference FlatToAttitude(const FlatState& f, const QuadrotorParameters& p) {
+  const Eigen::Vector3d& xi = f.position;
+  const Eigen::Vector3d& d = f.velocity;
+  const Eigen::Vector3d& dd = f.acceleration;
+  const double sf = std::sin(xi(0)), cf = std::cos(xi(0));
+  const double st = std::sin(xi(1)), ct = std::cos(xi(1));
+  // omega = W(xi) xi' (p = phi' - sin(theta) psi', ...) and its time derivative.
+  const Eigen::Vector3d w(d(0) - st * d(2), cf * d(1) + sf * ct * d(2),
+                          -sf * d(1) + cf * ct * d(2));
+  const Eigen::Vector3d wd(dd(0) - ct * d(1) * d(2) - st * dd(2),
+                           -sf * d(0) * d(1) + cf * dd(1) + cf * d(0) * ct * d(2) -
+                               sf * st * d(1) * d(2) + sf * ct * dd(2),
+                           -cf * d(0) * d(1) - sf * dd(1) - sf * d(0) * ct * d(2) -
+                               cf * st * d(1) * d(2) + cf * ct * dd(2));
+  AttitudeReference r;
+  r.state << xi, w;
+  r.input = p.inertia.cwiseProduct(wd) + w.cross(p.inertia.cwiseProduct(w));
+  return r;
+}
+
 SkidSteerReference FlatToSkidSteer(const FlatState& flat, const SkidSteerParameters& p) {
   SkidSteerReference ref;
   const double xd = flat.velocity.x(), yd = flat.velocity.y();

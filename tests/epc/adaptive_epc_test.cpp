@@ -108,7 +108,8 @@ TEST(AdaptiveEpc, MismatchedLearnerSizesAreRejected) {
   EXPECT_THROW(AdaptiveEpc(MakeAttitudeEpc(s),
                            std::make_unique<PerturbationEstimator>(MakePerturbationLearner(l))),
                std::invalid_argument);
-  EXPECT_THROW(AdaptiveEpc(nullptr, nullptr), std::invalid_argument);
+  EXPECT_THROW(AdaptiveEpc(std::unique_ptr<Epc>(), nullptr), std::invalid_argument);
+  EXPECT_THROW(AdaptiveEpc(std::unique_ptr<ExplicitNmpc>(), nullptr), std::invalid_argument);
 }
 
 // With a context the query is z = [x; u; context]: the learner must take it, and a step without

@@ -56,7 +56,8 @@ TEST(CliFlags, EveryDocumentedFlagWorksOnEveryShippedScenario) {
     SCOPED_TRACE(info.name);
     const fs::path dir = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli" / info.name;
     fs::remove_all(dir);
-    const std::string common = " --quiet --set duration_s=0.3";
+    std::string common = " --quiet --set duration_s=0.3";
+    for (const std::string& q : info.quick_overrides) common += " --set '" + q + "'";
     Result r = Epc("run " + info.name + " --out '" + dir.string() + "' --seed 3" + common);
     ASSERT_EQ(r.exit_code, 0) << r.output;
     EXPECT_EQ(Summary(dir).at("seed"), 3);
@@ -76,7 +77,8 @@ TEST(CliFlags, EveryDocumentedFlagWorksOnEveryShippedScenario) {
               common);
       EXPECT_EQ(r.exit_code, 0) << r.output;
     } else {
-      EXPECT_NE(r.output.find("needs an epc or npe controller"), std::string::npos) << r.output;
+      EXPECT_NE(r.output.find("needs an epc, npe or explicit_nmpc controller"), std::string::npos)
+          << r.output;
       EXPECT_FALSE(fs::exists(db));
     }
   }

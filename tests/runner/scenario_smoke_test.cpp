@@ -66,6 +66,7 @@ TEST(ScenarioSmoke, EveryScenarioParsesAndEveryRunnableOneRuns) {
     RunOptions o;
     o.out_dir = std::string(EPC_BINARY_DIR) + "/smoke/" + info.name;
     o.overrides = {"duration_s=3"};
+    o.overrides.insert(o.overrides.end(), info.quick_overrides.begin(), info.quick_overrides.end());
     o.progress = false;
     const RunReport r = RunScenario(f.string(), o);
     // Fault scenarios may end in a crash by design (tests/runner/fault_scenarios_test.cpp).

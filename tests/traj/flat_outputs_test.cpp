@@ -83,6 +83,30 @@ TEST(FlatToQuadrotor, RoundTripFeedingTheReferenceInputsReproducesTheReference) 
       testing::MatrixNear(end, FlatToQuadrotor(traj.Evaluate(traj.duration()), p).state, 1e-7));
 }
 
+TEST(FlatToAttitude, ReferenceStateSatisfiesTheAttitudeModelWithTheReferenceTorque) {
+  // Roll, pitch and yaw of a twisting spline (scaled to attitude-sized angles) as flat outputs.
+  const QuadrotorParameters p;
+  const QuadrotorAttitude model(p);
+  const MinimumSnapSpline traj = TwistingTrajectory();
+  const auto angles = [&](double t) {
+    FlatState f = traj.Evaluate(t);
+    f.position *= 0.3;
+    f.velocity *= 0.3;
+    f.acceleration *= 0.3;
+    return f;
+  };
+  const double h = 1e-5;
+  for (int k = 1; k < 100; ++k) {
+    const double t = traj.duration() * k / 100;
+    const AttitudeReference r = FlatToAttitude(angles(t), p);
+    EXPECT_TRUE(testing::MatrixNear(r.state.head<3>(), angles(t).position, 0.0));
+    const QuadrotorAttitude::State fd =
+        (FlatToAttitude(angles(t + h), p).state - FlatToAttitude(angles(t - h), p).state) / (2 * h);
+    EXPECT_TRUE(testing::MatrixNear(model.Derivative<double>(r.state, r.input), fd, 1e-5, 1e-5))
+        << "t = " << t;
+  }
+}
+
 TEST(FlatToSkidSteer, RoundTripOnAHorizontalCircle) {
   const SkidSteerParameters p;
   const SkidSteer model(p);

@@ -28,6 +28,7 @@
 #include "epc/core/linearize.hpp"
 #include "epc/io/config.hpp"
 #include "epc/mpc/mpc_problem.hpp"
+#include "epc/traj/trajectory.hpp"
 
 namespace epc {
 
@@ -36,6 +37,7 @@ struct ControlLoopSpec {
   std::string model_name;       ///< e.g. "quadrotor_attitude"
   double dt = 0.0;              ///< prediction step of the model below, s
   double period = 0.0;          ///< control period, s (0: equal to dt)
+  bool relinearize = false;     ///< the loop relinearizes the model each step (`relinearize`)
   AffineModel model;            ///< discrete linearization about (x*, u*) at dt
   Eigen::VectorXd x_nominal;    ///< x*
   Eigen::VectorXd u_nominal;    ///< u*
@@ -46,6 +48,26 @@ struct ControlLoopSpec {
   /// What ControllerInput::context holds in this loop (e.g. {"x", "y", "z"}), empty for nothing;
   /// a learner with `context: true` appends it to its query z.
   std::vector<std::string> context_names;
+
+  // What offline closed-loop simulation of this loop needs (the CL-RRT of Alg. 6.1); each may be
+  // empty when the loop does not provide it.
+  /// The nominal nonlinear model integrated over `duration` from x with u held: `next` = x(t+T).
+  std::function<void(const Eigen::VectorXd& x, const Eigen::VectorXd& u, double duration,
+                     Eigen::VectorXd* next)>
+      simulate;
+  /// Successive linearization about (x, u) at step dt, in deviation coordinates about (x*, u*).
+  std::function<void(const Eigen::VectorXd& x, const Eigen::VectorXd& u, double dt,
+                     AffineModel* out)>
+      linearize;
+  /// The loop's flat-output map: its state reference and nominal input at a flat sample.
+  std::function<void(const FlatState& flat, Eigen::Ref<Eigen::VectorXd> x,
+                     Eigen::Ref<Eigen::VectorXd> u)>
+      flat_reference;
+  /// Which FlatState::position channels carry this loop's flat outputs (e.g. {0} for the
+  /// pendulum's angle, {0, 1, 2} for a position or for roll, pitch, yaw).
+  std::vector<int> flat_channels;
+  /// Log names of those channels (e.g. {"theta"}).
+  std::vector<std::string> flat_names;
 };
 
 /// Factory signature.

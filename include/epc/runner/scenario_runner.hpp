@@ -88,6 +88,9 @@ struct ScenarioInfo {
   std::string description;
   std::string waiting_for;            ///< empty when runnable
   std::vector<std::string> variants;  ///< names under `variants`, in file order
+  /// `quick:` overrides (key=value) that shorten what `duration_s` does not (e.g. an offline
+  /// database build), for quick checks: `epc reproduce --quick` and the smoke tests.
+  std::vector<std::string> quick_overrides;
   std::string path;
   std::string error;  ///< set (by listings) when the file cannot be read; the rest is then empty
 };

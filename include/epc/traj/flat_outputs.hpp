@@ -15,6 +15,11 @@
 /// @f$ u = [F; \tau] @f$ to (A.1) from @f$ x = [p; \dot p; \xi; \omega] @f$ reproduces the
 /// reference.
 ///
+/// Attitude sub-model (A.3.1) from ZYX Euler angles @f$ \xi(t) @f$ as flat outputs (the
+/// attitude loop simulated alone, Sect. 6.2.2): @f$ \omega = W(\xi)\dot\xi @f$ with W the
+/// inverse of the Euler-rate map, @f$ \dot\omega = W\ddot\xi + \dot W\dot\xi @f$ and
+/// @f$ \tau = J\dot\omega + \omega \times J\omega @f$.
+///
 /// Skid-steer robot (A.2) from the planar flat outputs (x, y): heading
 /// @f$ \theta = \mathrm{atan2}(\dot y, \dot x) @f$, speed @f$ v = \|(\dot x, \dot y)\| @f$, yaw
 /// rate @f$ \omega = (\dot x\ddot y - \dot y\ddot x)/v^2 @f$, wheel speeds from (v, omega), and
@@ -41,6 +46,16 @@ struct QuadrotorReference {
 /// The quadrotor flat-output map above (allocation-free).
 /// @throws std::invalid_argument if the required thrust vanishes (free fall: no attitude).
 QuadrotorReference FlatToQuadrotor(const FlatState& flat, const QuadrotorParameters& parameters);
+
+/// State [xi; omega] and torque reference of the attitude sub-model.
+struct AttitudeReference {
+  QuadrotorAttitude::State state = QuadrotorAttitude::State::Zero();
+  QuadrotorAttitude::Input input = QuadrotorAttitude::Input::Zero();
+};
+
+/// The attitude map above from roll, pitch, yaw in `flat.position` (and their derivatives in
+/// velocity and acceleration). Allocation-free.
+AttitudeReference FlatToAttitude(const FlatState& flat, const QuadrotorParameters& parameters);
 
 /// State and input reference of the skid-steer robot.
 struct SkidSteerReference {

@@ -7,18 +7,44 @@
 namespace epc {
 namespace {
 
-const Epc& Checked(const std::unique_ptr<Epc>& epc) {
-  EPC_CHECK(epc != nullptr, "AdaptiveEpc: the EPC controller must be given");
-  return *epc;
+template <class C>
+const C& Checked(const std::unique_ptr<C>& c) {
+  EPC_CHECK(c != nullptr, "AdaptiveEpc: the controller to adapt must be given");
+  return *c;
 }
 
 }  // namespace
 
 AdaptiveEpc::AdaptiveEpc(std::unique_ptr<Epc> epc, std::unique_ptr<PerturbationEstimator> estimator,
                          AdaptiveEpcSettings settings)
-    : Controller("epc_adaptive", Checked(epc).state_size(), Checked(epc).input_size(),
-                 Checked(epc).horizon(), Checked(epc).safe_command()),
-      epc_(std::move(epc)),
+    : AdaptiveEpc(nullptr, epc.get(), nullptr, Checked(epc).setup(), std::move(estimator),
+                  settings) {
+  inner_ = std::move(epc);
+}
+
+AdaptiveEpc::AdaptiveEpc(std::unique_ptr<ExplicitNmpc> explicit_nmpc,
+                         std::unique_ptr<PerturbationEstimator> estimator,
+                         AdaptiveEpcSettings settings)
+    : AdaptiveEpc(nullptr, nullptr, explicit_nmpc.get(), Checked(explicit_nmpc).setup(),
+                  std::move(estimator), settings) {
+  inner_ = std::move(explicit_nmpc);
+}
+
+Epc& AdaptiveEpc::epc() {
+  if (epc_ == nullptr) throw std::logic_error("AdaptiveEpc: the adapted controller is not an EPC");
+  return *epc_;
+}
+
+AdaptiveEpc::AdaptiveEpc(std::unique_ptr<Controller> /*inner*/, Epc* epc,
+                         ExplicitNmpc* explicit_nmpc, const EpcSetup& setup,
+                         std::unique_ptr<PerturbationEstimator> estimator,
+                         AdaptiveEpcSettings settings)
+    : Controller(epc != nullptr ? "epc_adaptive" : "explicit_nmpc_adaptive",
+                 setup.problem.state_size, setup.problem.input_size, setup.problem.horizon,
+                 epc != nullptr ? epc->safe_command() : explicit_nmpc->safe_command()),
+      epc_(epc),
+      explicit_(explicit_nmpc),
+      setup_(&setup),
       estimator_(std::move(estimator)),
       settings_(settings) {
   EPC_CHECK(estimator_ != nullptr, "AdaptiveEpc: the perturbation estimator must be given");
@@ -33,18 +59,18 @@ AdaptiveEpc::AdaptiveEpc(std::unique_ptr<Epc> epc, std::unique_ptr<PerturbationE
   EPC_CHECK(estimator_->query_size() == n + m + c,
             "AdaptiveEpc: the learner's query has size "
                 << estimator_->query_size() << ", expected n + m + context = " << n + m + c);
-  const Eigen::MatrixXd& B = epc_->setup().model.B;
+  const Eigen::MatrixXd& B = setup_->model.B;
   b_pinv_ = B.completeOrthogonalDecomposition().pseudoInverse();
   disturbance_ = Eigen::VectorXd::Zero(m);
   x_prev_ = Eigen::VectorXd::Zero(n);
   dx_ = Eigen::VectorXd::Zero(n);
   du_ = Eigen::VectorXd::Zero(m);
-  u_prev_ = epc_->safe_command();
+  u_prev_ = safe_command();
   z_ = Eigen::VectorXd::Zero(n + m + c);
   context_prev_ = Eigen::VectorXd::Zero(c);
   x_next_nominal_ = Eigen::VectorXd::Zero(n);
   p_hat_ = Eigen::VectorXd::Zero(n);
-  c_tilde_ = epc_->setup().model.c;
+  c_tilde_ = setup_->model.c;
   u_p_ = Eigen::VectorXd::Zero(m);
 }
 
@@ -61,7 +87,7 @@ void AdaptiveEpc::DoCompute(const ControllerInput& input, ControllerOutput* out)
   EPC_CHECK(input.context.size() == settings_.context_size || settings_.context_size == 0,
             "AdaptiveEpc: ControllerInput.context must have "
                 << settings_.context_size << " entries, got " << input.context.size());
-  const EpcSetup& setup = epc_->setup();
+  const EpcSetup& setup = *setup_;
   const AffineModel& nominal = setup.model;
   if (have_previous_) {
     // Step 1: learn p = x_k - x_k^nom at z = [x_{k-1}; u_{k-1}] (Sect. 4.1.1).
@@ -81,13 +107,18 @@ void AdaptiveEpc::DoCompute(const ControllerInput& input, ControllerOutput* out)
   c_tilde_ = nominal.c + p_hat_;
   disturbance_.noalias() = b_pinv_ * p_hat_;
   if (settings_.compensate) u_p_ = -disturbance_;
-  epc_->SetOffset(c_tilde_, u_p_);
+  if (epc_ != nullptr) {
+    epc_->SetOffset(c_tilde_, u_p_);
+  } else {
+    explicit_->SetOffset(c_tilde_, u_p_);
+  }
 
-  const ControllerOutput& inner = epc_->Compute(input);
+  const ControllerOutput& inner = inner_->Compute(input);
   out->u = inner.u;
   out->status = inner.status;
   out->controller_index = inner.controller_index;
   out->qp_iterations = inner.qp_iterations;
+  out->candidates = inner.candidates;
   out->disturbance_estimate = disturbance_;
   x_prev_ = input.x;
   u_prev_ = inner.u;

@@ -1,7 +1,10 @@
 #pragma once
 // The parts of a PlantSetup that follow from the controllers' nominal model alone (its loop spec,
 // successive linearization, estimators), shared by every plant registration.
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <functional>
 #include <string>
 
 #include "epc/core/linearize.hpp"
@@ -41,6 +44,22 @@ inline Eigen::Vector3d Ranged3(const ConfigNode& node, const std::string& key,
 /// The fine integration step every plant accepts, s.
 inline constexpr double kMinIntegratorStep = 1e-6, kMaxIntegratorStep = 0.1;
 
+/// Successive linearization of `model`: its RK4 affine model at step dt about (x, u), written in
+/// deviation coordinates about (x*, u*).
+template <DynamicsModel Model>
+std::function<void(const Eigen::VectorXd&, const Eigen::VectorXd&, double, AffineModel*)>
+ModelLinearizer(const Model& model, const Eigen::VectorXd& x_nom, const Eigen::VectorXd& u_nom) {
+  return [=](const Eigen::VectorXd& x, const Eigen::VectorXd& u, double dt, AffineModel* out) {
+    LinearizeDiscrete(model, StateOf<Model>(x), InputOf<Model>(u), dt, out);
+    // F(x, u) = x + c; about (x*, u*): x' - x* = A (x - x*) + B (u - u*) + c~ with
+    // c~ = x + c - x* - A (x - x*) - B (u - u*).
+    const Eigen::VectorXd dx = x - x_nom, du = u - u_nom;
+    out->c += dx;
+    out->c.noalias() -= out->A * dx;
+    out->c.noalias() -= out->B * du;
+  };
+}
+
 /// The loop of `model` at prediction step dt about (x*, u*) with the actuator box.
 template <DynamicsModel Model>
 ControlLoopSpec ModelLoopSpec(const Model& model, const Eigen::VectorXd& x_nominal,
@@ -55,6 +74,14 @@ ControlLoopSpec ModelLoopSpec(const Model& model, const Eigen::VectorXd& x_nomin
   spec.input_lower = lower;
   spec.input_upper = upper;
   spec.nonlinear_model = model;
+  spec.linearize = ModelLinearizer(model, x_nominal, u_nominal);
+  spec.simulate = [model](const Eigen::VectorXd& x, const Eigen::VectorXd& u, double duration,
+                          Eigen::VectorXd* next) {
+    // RK4 substeps of at most 1 ms: the controller's own discretization, refined.
+    const int substeps = std::max(1, static_cast<int>(std::ceil(duration / 1e-3 - 1e-9)));
+    *next = DiscreteStep<Model, double>(model, StateOf<Model>(x), InputOf<Model>(u), duration,
+                                        substeps);
+  };
   return spec;
 }
 
@@ -65,16 +92,7 @@ void SetModelParts(const Model& model, PlantSetup* setup) {
   const Eigen::VectorXd x_nom = setup->x_nominal, u_nom = setup->u_nominal;
   const Eigen::VectorXd lo = setup->input_lower, hi = setup->input_upper;
   setup->loop_spec = [=](double dt) { return ModelLoopSpec(model, x_nom, u_nom, dt, lo, hi); };
-  setup->linearize = [=](const Eigen::VectorXd& x, const Eigen::VectorXd& u, double dt,
-                         AffineModel* out) {
-    LinearizeDiscrete(model, StateOf<Model>(x), InputOf<Model>(u), dt, out);
-    // F(x, u) = x + c; about (x*, u*): x' - x* = A (x - x*) + B (u - u*) + c~ with
-    // c~ = x + c - x* - A (x - x*) - B (u - u*).
-    const Eigen::VectorXd dx = x - x_nom, du = u - u_nom;
-    out->c += dx;
-    out->c.noalias() -= out->A * dx;
-    out->c.noalias() -= out->B * du;
-  };
+  setup->linearize = ModelLinearizer(model, x_nom, u_nom);
   setup->make_estimator = [model](const EstimatorSpec& spec) {
     return MakeModelEstimator(model, spec);
   };

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "../plants/model_setup.hpp"
+#include "epc/traj/flat_outputs.hpp"
 #include "structures.hpp"
 
 namespace epc::structures {
@@ -100,8 +101,17 @@ class Cascade final : public LoopStructure {
       const QuadrotorTranslation model(p);
       const Eigen::Vector3d hi(0.5 * p.thrust_max, 0.5 * p.thrust_max, p.thrust_max);
       const Eigen::Vector3d lo(-0.5 * p.thrust_max, -0.5 * p.thrust_max, p.thrust_min);
-      return plants::ModelLoopSpec(model, QuadrotorTranslation::State::Zero(), model.HoverInput(),
-                                   dt, lo, hi);
+      ControlLoopSpec spec = plants::ModelLoopSpec(model, QuadrotorTranslation::State::Zero(),
+                                                   model.HoverInput(), dt, lo, hi);
+      // Flat outputs: the position; u_r is the flatness force f = m (a + g e3).
+      spec.flat_reference = [p](const FlatState& f, Eigen::Ref<Eigen::VectorXd> x,
+                                Eigen::Ref<Eigen::VectorXd> u) {
+        x << f.position, f.velocity;
+        u = p.mass * (f.acceleration + Eigen::Vector3d(0.0, 0.0, p.gravity));
+      };
+      spec.flat_channels = {0, 1, 2};
+      spec.flat_names = {"px", "py", "pz"};
+      return spec;
     };
   }
   static std::function<ControlLoopSpec(double)> InnerSpec(const QuadrotorParameters& p) {
@@ -110,6 +120,16 @@ class Cascade final : public LoopStructure {
           plants::ModelLoopSpec(QuadrotorAttitude(p), QuadrotorAttitude::State::Zero(),
                                 QuadrotorAttitude::Input::Zero(), dt, -p.torque_max, p.torque_max);
       spec.context_names = {"x", "y", "z"};
+      // Flat outputs: roll, pitch and yaw in the position channels (offline simulation of the
+      // attitude loop alone, Sect. 6.2.2).
+      spec.flat_reference = [p](const FlatState& f, Eigen::Ref<Eigen::VectorXd> x,
+                                Eigen::Ref<Eigen::VectorXd> u) {
+        const AttitudeReference r = FlatToAttitude(f, p);
+        x = r.state;
+        u = r.input;
+      };
+      spec.flat_channels = {0, 1, 2};
+      spec.flat_names = {"roll", "pitch", "yaw"};
       return spec;
     };
   }

@@ -5,19 +5,35 @@
 namespace epc::structures {
 namespace {
 
+/// The plant's loop spec with what offline simulation needs: successive linearization and the
+/// plant's flat-output map (its tracked outputs are the flat channels).
+std::function<ControlLoopSpec(double)> SpecWithFlatOutputs(const PlantSetup& plant) {
+  return [&plant](double dt) {
+    ControlLoopSpec spec = plant.loop_spec(dt);
+    spec.linearize = plant.linearize;
+    spec.flat_reference = plant.reference;
+    for (std::size_t i = 0; i < plant.tracked.size() && i < 3; ++i) {
+      spec.flat_channels.push_back(static_cast<int>(i));
+      spec.flat_names.push_back(plant.state_names[static_cast<std::size_t>(plant.tracked[i])]);
+    }
+    return spec;
+  };
+}
+
 class SingleLoop final : public LoopStructure {
  public:
   explicit SingleLoop(const StructureContext& c)
       : plant_(c.plant),
         trajectory_(c.trajectory),
-        loop_("loop", c.control.Child("loop"), c.plant.loop_spec, c.plant.input_names) {
+        loop_("loop", c.control.Child("loop"), SpecWithFlatOutputs(c.plant), c.plant.input_names) {
     if (loop_.relinearize()) {
       AffineModel probe;
       plant_.linearize(plant_.x_nominal, plant_.u_nominal, loop_.step(), &probe);
       if (!loop_.controller().SetAffineModel(probe)) {
-        c.control.Child("loop").Child("relinearize").Fail(
-            "controller '" + loop_.type() +
-            "' keeps a fixed model (successive linearization needs epc, linear_mpc or lqr)");
+        c.control.Child("loop")
+            .Child("relinearize")
+            .Fail("controller '" + loop_.type() +
+                  "' keeps a fixed model (successive linearization needs epc, linear_mpc or lqr)");
       }
     }
   }

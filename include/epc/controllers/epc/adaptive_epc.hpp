@@ -16,12 +16,15 @@
 /// (A, B) never change, so every stored law stays precomputed and a hit stays cheap.
 ///
 /// The learner may be LWPR, ISSGPR or the Luenberger observer (EPC-Luenberger of Sect. 4.2):
-/// the same mechanism, chosen by name (learner_config.hpp).
+/// the same mechanism, chosen by name (learner_config.hpp). The controller adapted may also be
+/// the explicit NMPC of Ch. 6, whose laws are parameterized by (A, B, c~) in the same way
+/// (Sect. 6.2.2).
 
 #include <memory>
 
 #include "epc/controllers/controller.hpp"
 #include "epc/controllers/epc/epc.hpp"
+#include "epc/controllers/explicit/explicit_nmpc.hpp"
 #include "epc/learning/perturbation_estimator.hpp"
 
 namespace epc {
@@ -43,9 +46,17 @@ class AdaptiveEpc final : public Controller {
   ///   match the controller (p of size n, z of size n + m + settings.context_size).
   AdaptiveEpc(std::unique_ptr<Epc> epc, std::unique_ptr<PerturbationEstimator> estimator,
               AdaptiveEpcSettings settings = {});
+  /// The same for an explicit NMPC (Sect. 6.2.2).
+  AdaptiveEpc(std::unique_ptr<ExplicitNmpc> explicit_nmpc,
+              std::unique_ptr<PerturbationEstimator> estimator, AdaptiveEpcSettings settings = {});
 
-  Epc& epc() { return *epc_; }
-  const Epc& epc() const { return *epc_; }
+  /// The adapted EPC. @throws std::logic_error when the adapted controller is an explicit NMPC.
+  Epc& epc();
+  const Epc& epc() const { return const_cast<AdaptiveEpc*>(this)->epc(); }
+  /// The adapted explicit NMPC, or null when it is an EPC.
+  const ExplicitNmpc* explicit_nmpc() const { return explicit_; }
+  /// The adapted controller.
+  const Controller& inner() const { return *inner_; }
   const PerturbationEstimator& estimator() const { return *estimator_; }
   /// The p_hat used in the last step (zero before the first).
   const Eigen::VectorXd& perturbation_estimate() const { return p_hat_; }
@@ -55,9 +66,15 @@ class AdaptiveEpc final : public Controller {
   void ResetSample() { have_previous_ = false; }
 
  private:
+  AdaptiveEpc(std::unique_ptr<Controller> inner, Epc* epc, ExplicitNmpc* explicit_nmpc,
+              const EpcSetup& setup, std::unique_ptr<PerturbationEstimator> estimator,
+              AdaptiveEpcSettings settings);
   void DoCompute(const ControllerInput& input, ControllerOutput* out) override;
 
-  std::unique_ptr<Epc> epc_;
+  std::unique_ptr<Controller> inner_;
+  Epc* epc_ = nullptr;
+  ExplicitNmpc* explicit_ = nullptr;
+  const EpcSetup* setup_ = nullptr;
   std::unique_ptr<PerturbationEstimator> estimator_;
   AdaptiveEpcSettings settings_;
   Eigen::MatrixXd b_pinv_;       // B^+ (m x n)

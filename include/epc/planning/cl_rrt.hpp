@@ -1,0 +1,99 @@
+#pragma once
+/// @file
+/// Controller database generation from closed-loop RRT experience (Alg. 6.1, Sect. 6.1.2-6.1.3).
+///
+/// The tree starts at a flat state at rest (the root, no previous controller). Each sample:
+///  1. draw a target s' in the reference space of the controller (lines 4): flat outputs uniform
+///     in their box and their rates uniform in [-v_max, v_max] per channel (norm capped at
+///     v_max). Sampling positions alone degenerates: the nearest node is then ever closer, the
+///     segments ever shorter and slower, and the constraints that bind at speed are never met;
+///  2. take the tree node nearest in flat outputs and rates, each scaled by its sampling range
+///     (line 5; a nanoflann k-d tree);
+///  3. build the polynomial segment from the node's flat state (position to jerk) to s' (line 6;
+///     FlatSegment, within the speed and acceleration bounds);
+///  4. simulate the closed loop along the segment, for at most `segment_duration_s` (T), at the
+///     control period from the
+///     node's state (lines 7-23): each step the reference window comes from the segment through
+///     the loop's flat-output map, the condensed QP (6.1) of the loop's affine model (fixed, or
+///     relinearized about the state and the last command as the runner does) is formed, and the
+///     database is searched with the KKT test (the previous controller's successors first, which
+///     changes only the cost of the search). A hit counts the transition
+///     @f$ \Phi_{ji} \mathrel{+}= 1 @f$ and the covered-step counter k; a miss solves the QP
+///     (DenseQpSolver), adds its active set and resets k. The nominal nonlinear model is
+///     integrated with the command (RK4);
+///  5. add a node with the end state, the segment's flat state at T and the last controller.
+/// Generation stops once k reaches `consecutive_covered` (M; thesis 50,000) or after
+/// `max_branches`. A step whose QP is infeasible (the state bounds cannot be met) takes the
+/// unconstrained optimum clamped to the input box, adds nothing and leaves k unchanged; a branch
+/// whose state becomes non-finite is dropped.
+///
+/// Threads. Samples run in rounds of `threads` branches in parallel against the database and tree
+/// as they were at the round's start, each worker holding its own replica of the laws; the
+/// round's results are then merged in sample order (new active sets deduplicated, transitions and
+/// k replayed step by step, a step that found an active set another branch of the round had just
+/// added counting as covered). The result depends on the seed and the thread count only; one
+/// thread is exactly the sequential Alg. 6.1.
+
+#include <cstdint>
+#include <functional>
+#include <string>
+
+#include "epc/controllers/epc/kkt_query.hpp"
+#include "epc/controllers/explicit/explicit_database.hpp"
+#include "epc/controllers/registry.hpp"
+#include "epc/mpc/mpc_problem.hpp"
+#include "epc/qp/qp_types.hpp"
+#include "epc/traj/trajectory.hpp"
+
+namespace epc {
+
+/// Sampling and termination of Alg. 6.1.
+struct ClRrtSettings {
+  /// Box of the flat outputs (the loop's flat channels; other channels are ignored).
+  Eigen::Vector3d sample_lower = Eigen::Vector3d::Constant(-1.0);
+  Eigen::Vector3d sample_upper = Eigen::Vector3d::Constant(1.0);
+  double max_speed = 1.0;            ///< segment speed bound (flat units / s)
+  double max_acceleration = 1.0;     ///< segment acceleration bound (flat units / s^2)
+  double segment_duration_s = 2.0;   ///< T, the longest simulated branch
+  long consecutive_covered = 50000;  ///< M: stop after this many covered steps in a row
+  long max_branches = 1000000;       ///< stop after this many branches regardless
+  int threads = 1;                   ///< branches simulated in parallel
+  std::uint64_t seed = 1;
+
+  /// @throws std::invalid_argument naming the first invalid field.
+  void Validate() const;
+};
+
+/// The closed loop Alg. 6.1 simulates.
+struct ClRrtProblem {
+  std::string model_name;
+  /// The loop (nominal model at the prediction step `spec.dt`, simulate, flat_reference,
+  /// flat_channels and, with `relinearize`, linearize).
+  ControlLoopSpec spec;
+  double period = 0.0;       ///< control period = simulation step, s
+  bool relinearize = false;  ///< successive linearization each step
+  MpcProblem problem;
+  KktQuerySettings kkt;
+  QpSettings qp;
+  FlatState root;  ///< the root node's flat state (at rest)
+
+  /// @throws std::invalid_argument naming what is missing or inconsistent.
+  void Validate() const;
+};
+
+/// Progress of a build, reported after each round.
+struct ClRrtProgress {
+  long branches = 0;
+  long steps = 0;
+  long covered = 0;  ///< k, consecutive covered steps
+  int size = 0;      ///< database entries
+  double elapsed_s = 0.0;
+};
+
+/// Runs Alg. 6.1. `progress` (optional) is called about once a second and at the end.
+/// @throws std::invalid_argument for invalid settings or problem.
+ExplicitDatabase BuildExplicitDatabase(
+    const ClRrtProblem& problem, const ClRrtSettings& settings,
+    const std::function<void(const ClRrtProgress&)>& progress = {});
+
+}  // namespace epc

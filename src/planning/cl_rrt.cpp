@@ -1,0 +1,435 @@
+#include "epc/planning/cl_rrt.hpp"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <nanoflann.hpp>
+#include <thread>
+#include <vector>
+
+#include "epc/core/check.hpp"
+#include "epc/mpc/condensed_qp.hpp"
+#include "epc/planning/flat_segment.hpp"
+#include "epc/qp/dense_qp_solver.hpp"
+
+namespace epc {
+namespace {
+
+std::uint64_t SplitMix(std::uint64_t* s) {
+  std::uint64_t z = (*s += 0x9e3779b97f4a7c15ull);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  return z ^ (z >> 31);
+}
+
+double Uniform(std::uint64_t* s) { return static_cast<double>(SplitMix(s) >> 11) * 0x1.0p-53; }
+
+/// A tree node: the state and flat state at the end of its branch and the last controller.
+struct Node {
+  Eigen::VectorXd x;
+  Eigen::VectorXd u;  // last command
+  FlatState flat;
+  int controller = -1;
+};
+
+/// nanoflann's view of the nodes' flat positions.
+struct NodeCloud {
+  std::vector<std::array<double, 6>> points;
+  std::size_t kdtree_get_point_count() const { return points.size(); }
+  double kdtree_get_pt(std::size_t i, std::size_t d) const { return points[i][d]; }
+  template <class Box>
+  bool kdtree_get_bbox(Box&) const {
+    return false;
+  }
+};
+using NodeIndex =
+    nanoflann::KDTreeSingleIndexDynamicAdaptor<nanoflann::L2_Simple_Adaptor<double, NodeCloud>,
+                                               NodeCloud, -1, std::uint32_t>;
+
+/// One simulated step: the entry used (index in the worker's replica; -1 infeasible QP, -2 a
+/// solved QP whose active set is dependent and cannot be stored) and whether it was created.
+struct StepEvent {
+  int entry = -1;
+  bool created = false;
+};
+
+struct BranchResult {
+  bool valid = false;
+  int start_controller = -1;
+  std::vector<ExperienceElement> created;
+  std::vector<StepEvent> events;
+  Node end;
+  long qp_solves = 0;
+};
+
+/// What the workers read during a round (written only between rounds).
+struct RoundView {
+  const ExplicitDatabase* database = nullptr;
+  const std::vector<int>* usage_order = nullptr;
+  long round = 0;
+};
+
+/// One thread's closed-loop simulator with its replica of the database's laws.
+class Worker {
+ public:
+  explicit Worker(const ClRrtProblem& p)
+      : p_(p),
+        n_(p.problem.state_size),
+        m_(p.problem.input_size),
+        N_(p.problem.horizon),
+        layout_{p.problem.num_state_rows(), p.problem.num_variables()},
+        model_(p.spec.model),
+        builder_(p.problem),
+        query_(layout_, p.kkt) {
+    data_.model = &model_;
+    data_.x0 = p.spec.x_nominal;
+    data_.x_nominal = p.spec.x_nominal;
+    data_.u_nominal = p.spec.u_nominal;
+    data_.reference = p.spec.x_nominal.replicate(1, N_);
+    data_.u_compensation = Eigen::VectorXd::Zero(m_);
+    reference_input_ = Eigen::MatrixXd::Zero(m_, N_);
+    builder_.Build(data_, &qp_);
+    EPC_CHECK(query_.SetStructure(qp_), "CL-RRT: the condensed Hessian is not positive definite");
+    solver_.Setup(layout_.num_variables, layout_.num_state_rows, p.qp);
+    if (!p.relinearize) {
+      EPC_CHECK(solver_.SetHessian(qp_.H),
+                "CL-RRT: the condensed Hessian is not positive definite");
+    }
+  }
+
+  /// Appends entries the merge added (in database order).
+  void Sync(const std::vector<ExperienceElement>& added) {
+    for (const ExperienceElement& e : added) {
+      elements_.push_back(e);
+      ExperienceElement& mine = elements_.back();
+      mine.last_violated = mine.last_dual = mine.last_violated_pair = -1;
+      mine.law_version = p_.relinearize ? -1 : query_.model_version();
+    }
+  }
+
+  BranchResult Run(const Node& start, const FlatState& target, const ClRrtSettings& s,
+                   const RoundView& view) {
+    BranchResult out;
+    out.start_controller = start.controller;
+    const int base = static_cast<int>(elements_.size());
+    const FlatSegment segment(
+        start.flat, target, {s.max_speed, s.max_acceleration, std::min(0.2, s.segment_duration_s)});
+    const double h = p_.spec.dt;
+    // The branch follows its segment, for at most T (Alg. 6.1 line 8).
+    const double length = std::min(segment.duration(), s.segment_duration_s);
+    const long steps = std::max(1L, std::lround(length / p_.period));
+    const auto lo = p_.problem.input_lower.col(0);
+    const auto hi = p_.problem.input_upper.col(0);
+    Eigen::VectorXd x = start.x, u_prev = start.u, u(m_), next(n_);
+    int j = start.controller;
+    out.events.reserve(static_cast<std::size_t>(steps));
+    for (long k = 0; k < steps; ++k) {
+      const double t = static_cast<double>(k) * p_.period;
+      for (int c = 0; c < N_; ++c) {
+        p_.spec.flat_reference(segment.Evaluate(t + (c + 1) * h), data_.reference.col(c),
+                               reference_input_.col(c));
+      }
+      data_.x0 = x;
+      SetInputReference(p_.problem, reference_input_, &data_);
+      if (p_.relinearize) {
+        p_.spec.linearize(x, u_prev, h, &model_);
+        builder_.Build(data_, &qp_);
+        query_.SetStructure(qp_);
+      } else {
+        builder_.UpdateOffsets(data_, &qp_);
+      }
+      query_.SetOffsets(qp_);
+      const int found = Search(j, base, view);
+      if (found >= 0) {
+        u = p_.spec.u_nominal + query_.solution().head(m_);
+        out.events.push_back({found, false});
+        j = found;
+      } else {
+        ++out.qp_solves;
+        if (p_.relinearize && !solver_.SetHessian(qp_.H)) return out;
+        const QpResult& r = solver_.Solve(qp_.h, qp_.SB, qp_.state_lower, qp_.state_upper,
+                                          qp_.input_lower, qp_.input_upper);
+        if (r.status != QpStatus::kSolved) {
+          u = p_.spec.u_nominal + query_.unconstrained().head(m_);
+          out.events.push_back({-1, false});
+        } else {
+          u = p_.spec.u_nominal + r.z.head(m_);
+          ExperienceElement e;
+          ToOneSidedRows(r.active_set, layout_, &e.rows);
+          e.pair.resize(e.rows.size());
+          e.sign.resize(static_cast<Eigen::Index>(e.rows.size()));
+          for (std::size_t i = 0; i < e.rows.size(); ++i) {
+            e.pair[i] = layout_.PairOf(e.rows[i]);
+            e.sign[static_cast<Eigen::Index>(i)] = layout_.IsUpper(e.rows[i]) ? 1.0 : -1.0;
+          }
+          const bool usable = p_.relinearize || query_.ComputeLaw(&e);
+          if (!usable) {
+            out.events.push_back({-2, false});
+          } else {
+            elements_.push_back(e);
+            out.events.push_back({static_cast<int>(elements_.size()) - 1, true});
+            j = static_cast<int>(elements_.size()) - 1;
+          }
+        }
+      }
+      u = u.cwiseMax(lo).cwiseMin(hi);
+      p_.spec.simulate(x, u, p_.period, &next);
+      if (!next.allFinite()) {
+        elements_.resize(static_cast<std::size_t>(base));
+        return out;
+      }
+      x = next;
+      u_prev = u;
+    }
+    out.created.assign(elements_.begin() + base, elements_.end());
+    elements_.resize(static_cast<std::size_t>(base));
+    out.end.x = x;
+    out.end.u = u_prev;
+    out.end.flat =
+        segment.Evaluate(std::min(segment.duration(), static_cast<double>(steps) * p_.period));
+    out.end.controller = j;  // a replica index; the merge maps it
+    out.valid = true;
+    return out;
+  }
+
+ private:
+  // The previous controller, its successors, every other entry by usage, then this branch's new
+  // entries (newest first). The order changes the search's cost, not its decision.
+  int Search(int j, int base, const RoundView& view) {
+    ++stamp_;
+    if (seen_.size() < elements_.size()) seen_.resize(elements_.size(), 0);
+    const auto tryOne = [&](int i) {
+      if (seen_[i] == stamp_) return false;
+      seen_[i] = stamp_;
+      return query_.Evaluate(&elements_[i], !p_.relinearize);
+    };
+    if (j >= 0 && tryOne(j)) return j;
+    if (j >= 0 && j < base) {
+      if (succ_round_.size() < static_cast<std::size_t>(base)) {
+        succ_round_.resize(static_cast<std::size_t>(base), -1);
+        succ_.resize(static_cast<std::size_t>(base));
+      }
+      if (succ_round_[j] != view.round) {
+        succ_[j] = view.database->Successors(j);
+        succ_round_[j] = view.round;
+      }
+      for (int i : succ_[j]) {
+        if (tryOne(i)) return i;
+      }
+    }
+    for (int i : *view.usage_order) {
+      if (tryOne(i)) return i;
+    }
+    for (int i = static_cast<int>(elements_.size()) - 1; i >= base; --i) {
+      if (tryOne(i)) return i;
+    }
+    return -1;
+  }
+
+  const ClRrtProblem& p_;
+  int n_, m_, N_;
+  ConstraintLayout layout_;
+  AffineModel model_;
+  CondensedQpBuilder builder_;
+  MpcStepData data_;
+  CondensedQp qp_;
+  KktQuery query_;
+  DenseQpSolver solver_;
+  Eigen::MatrixXd reference_input_;
+  std::vector<ExperienceElement> elements_;
+  std::vector<long> seen_;
+  long stamp_ = 0;
+  std::vector<std::vector<int>> succ_;
+  std::vector<long> succ_round_;
+};
+
+}  // namespace
+
+void ClRrtSettings::Validate() const {
+  EPC_CHECK(sample_lower.allFinite() && sample_upper.allFinite() &&
+                (sample_lower.array() <= sample_upper.array()).all(),
+            "ClRrtSettings: the sample box must be finite with lower <= upper");
+  EPC_CHECK(std::isfinite(max_speed) && max_speed > 0.0, "ClRrtSettings.max_speed must be > 0");
+  EPC_CHECK(std::isfinite(max_acceleration) && max_acceleration > 0.0,
+            "ClRrtSettings.max_acceleration must be > 0");
+  EPC_CHECK(
+      std::isfinite(segment_duration_s) && segment_duration_s > 0.0 && segment_duration_s <= 3600.0,
+      "ClRrtSettings.segment_duration_s must be in (0, 3600], got " << segment_duration_s);
+  EPC_CHECK(consecutive_covered >= 1, "ClRrtSettings.consecutive_covered must be >= 1");
+  EPC_CHECK(max_branches >= 1, "ClRrtSettings.max_branches must be >= 1");
+  EPC_CHECK(threads >= 1 && threads <= 256, "ClRrtSettings.threads must be in [1, 256]");
+}
+
+void ClRrtProblem::Validate() const {
+  problem.Validate();
+  EPC_CHECK(!model_name.empty(), "ClRrtProblem.model_name must not be empty");
+  EPC_CHECK(spec.simulate && spec.flat_reference && !spec.flat_channels.empty(),
+            "the loop of model '" << model_name
+                                  << "' has no nonlinear model or flat-output map to simulate");
+  EPC_CHECK(!relinearize || spec.linearize,
+            "the loop of model '" << model_name << "' cannot be relinearized");
+  EPC_CHECK(std::isfinite(period) && period > 0.0, "ClRrtProblem.period must be > 0");
+  EPC_CHECK(spec.dt > 0.0, "ClRrtProblem.spec.dt must be > 0");
+  for (int c : spec.flat_channels) {
+    EPC_CHECK(c >= 0 && c < 3, "ClRrtProblem: flat channel " << c << " is not in 0..2");
+  }
+  kkt.Validate();
+  qp.Validate();
+}
+
+ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSettings& s,
+                                       const std::function<void(const ClRrtProgress&)>& progress) {
+  p.Validate();
+  s.Validate();
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto elapsed = [&] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  };
+  ExplicitDatabase db(
+      ExplicitProblemSignature::Of(p.model_name, p.problem, p.spec.model, p.spec.dt));
+
+  // The tree, rooted at the flat state at rest.
+  std::vector<Node> nodes;
+  NodeCloud cloud;
+  const int dim = static_cast<int>(p.spec.flat_channels.size());
+  // Nodes are compared by their flat outputs and rates, each scaled by its sampling range.
+  const auto Key = [&](const FlatState& f) {
+    std::array<double, 6> k{};
+    for (int d = 0; d < dim; ++d) {
+      const int c = p.spec.flat_channels[d];
+      const double width = std::max(1e-9, s.sample_upper(c) - s.sample_lower(c));
+      k[d] = f.position(c) / width;
+      k[dim + d] = f.velocity(c) / (2.0 * s.max_speed);
+    }
+    return k;
+  };
+  NodeIndex index(2 * dim, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
+  const auto add_node = [&](Node node) {
+    cloud.points.push_back(Key(node.flat));
+    nodes.push_back(std::move(node));
+    const auto i = static_cast<std::uint32_t>(nodes.size() - 1);
+    index.addPoints(i, i);
+  };
+  {
+    Node root;
+    root.x = Eigen::VectorXd::Zero(p.problem.state_size);
+    root.u = Eigen::VectorXd::Zero(p.problem.input_size);
+    p.spec.flat_reference(p.root, root.x, root.u);
+    root.u = root.u.cwiseMax(p.problem.input_lower.col(0)).cwiseMin(p.problem.input_upper.col(0));
+    root.flat = p.root;
+    add_node(std::move(root));
+  }
+
+  std::vector<std::unique_ptr<Worker>> workers;
+  for (int w = 0; w < s.threads; ++w) workers.push_back(std::make_unique<Worker>(p));
+
+  ExplicitBuildStats& stats = db.stats();
+  long covered = 0, sample = 0, round = 0;
+  double last_report = 0.0;
+  bool done = false;
+  std::vector<int> usage = db.usage_order();
+  while (!done) {
+    // Draw the round's targets and parents in sample order (deterministic).
+    const int count = static_cast<int>(std::min<long>(s.threads, s.max_branches - stats.branches));
+    std::vector<FlatState> targets(static_cast<std::size_t>(count));
+    std::vector<int> parents(static_cast<std::size_t>(count));
+    for (int b = 0; b < count; ++b) {
+      std::uint64_t state = s.seed * 0x9e3779b97f4a7c15ull + static_cast<std::uint64_t>(sample++);
+      FlatState target;
+      target.position = p.root.position;
+      for (int d = 0; d < dim; ++d) {
+        const int c = p.spec.flat_channels[d];
+        target.position(c) =
+            s.sample_lower(c) + (s.sample_upper(c) - s.sample_lower(c)) * Uniform(&state);
+      }
+      for (int d = 0; d < dim; ++d) {
+        target.velocity(p.spec.flat_channels[d]) = s.max_speed * (2.0 * Uniform(&state) - 1.0);
+      }
+      const double speed = target.velocity.norm();
+      if (speed > s.max_speed) target.velocity *= s.max_speed / speed;
+      const std::array<double, 6> query = Key(target);
+      std::uint32_t nearest = 0;
+      double dist = 0.0;
+      nanoflann::KNNResultSet<double, std::uint32_t> result(1);
+      result.init(&nearest, &dist);
+      index.findNeighbors(result, query.data(), nanoflann::SearchParams());
+      targets[b] = target;
+      parents[b] = static_cast<int>(nearest);
+    }
+    const RoundView view{&db, &usage, ++round};
+    std::vector<BranchResult> results(static_cast<std::size_t>(count));
+    if (count == 1) {
+      results[0] = workers[0]->Run(nodes[parents[0]], targets[0], s, view);
+    } else {
+      std::vector<std::thread> threads;
+      for (int b = 0; b < count; ++b) {
+        threads.emplace_back(
+            [&, b] { results[b] = workers[b]->Run(nodes[parents[b]], targets[b], s, view); });
+      }
+      for (auto& t : threads) t.join();
+    }
+
+    // Merge in sample order.
+    std::vector<ExperienceElement> added;
+    const int base = db.size();
+    for (BranchResult& r : results) {
+      ++stats.branches;
+      stats.qp_solves += r.qp_solves;
+      std::vector<int> map(r.created.size(), -1);
+      std::vector<char> fresh(r.created.size(), 0);
+      for (std::size_t i = 0; i < r.created.size() && r.valid; ++i) {
+        const int existing = db.Find(r.created[i].rows);
+        if (existing >= 0) {
+          map[i] = existing;
+        } else {
+          map[i] = db.Add(r.created[i].rows);
+          fresh[i] = 1;
+          added.push_back(r.created[i]);
+        }
+      }
+      const auto global = [&](int entry) {
+        return entry < base ? entry : map[static_cast<std::size_t>(entry - base)];
+      };
+      int prev = r.start_controller;
+      for (const StepEvent& e : r.events) {
+        ++stats.steps;
+        if (e.entry < 0) {
+          ++stats.infeasible_steps;
+          continue;
+        }
+        if (!r.valid && e.entry >= base) continue;  // a dropped branch's own entries
+        const int g = global(e.entry);
+        if (e.created && fresh[static_cast<std::size_t>(e.entry - base)]) {
+          covered = 0;
+        } else {
+          db.CountTransition(prev, g);
+          ++covered;
+        }
+        prev = g;
+      }
+      if (r.valid) {
+        if (!r.created.empty()) stats.growth.emplace_back(stats.branches, db.size());
+        r.end.controller = r.end.controller < 0 ? -1 : global(r.end.controller);
+        add_node(std::move(r.end));
+      }
+      if (covered >= s.consecutive_covered || stats.branches >= s.max_branches) {
+        done = true;
+        break;
+      }
+    }
+    for (auto& w : workers) w->Sync(added);
+    if (!added.empty()) usage = db.usage_order();
+    if (progress && (elapsed() - last_report >= 1.0 || done)) {
+      last_report = elapsed();
+      progress({stats.branches, stats.steps, covered, db.size(), last_report});
+    }
+  }
+  stats.seconds = elapsed();
+  return db;
+}
+
+}  // namespace epc

@@ -1,0 +1,280 @@
+// Alg. 6.1 and 6.2 on the pendulum (Sect. 6.2.1): the database's laws are the QP's solutions, the
+// orderings change only the search's cost, the budget bounds the search, builds are reproducible.
+#include "epc/controllers/explicit/explicit_nmpc.hpp"
+
+#include <gtest/gtest.h>
+
+#include "epc/controllers/baselines/linear_mpc.hpp"
+#include "epc/mpc/condensed_qp.hpp"
+#include "epc/planning/cl_rrt.hpp"
+#include "epc/planning/flat_segment.hpp"
+#include "epc/qp/dense_qp_solver.hpp"
+#include "epc/runner/plant_registry.hpp"
+#include "epc/traj/shapes.hpp"
+
+namespace epc {
+namespace {
+
+const char* kSettings =
+    "{horizon: 10, step_s: 0.02, Q: [200, 2], R: [0.2], input_bounds: {lower: [-2.0], upper: "
+    "[2.0]}, state_bounds: [{index: 1, lower: -1.0, upper: 1.0}]}";
+
+/// The pendulum loop of ch6_pendulum: 200 Hz, 20 ms prediction steps, relinearized each step.
+struct PendulumLoop {
+  ControlLoopSpec spec;
+  MpcProblem problem;
+  PendulumLoop() {
+    const ConfigNode plant = ConfigNode::LoadString("{type: pendulum}", "test");
+    const ConfigNode metrics = ConfigNode::LoadString("{}", "test");
+    const PlantSetup setup =
+        PlantRegistry::Instance().Create(PlantContext{plant, nullptr, metrics, 1});
+    spec = setup.loop_spec(0.02);
+    spec.period = 0.005;
+    spec.relinearize = true;
+    spec.linearize = setup.linearize;
+    spec.flat_reference = setup.reference;
+    spec.flat_channels = {0};
+    problem = ParseMpcProblem(ConfigNode::LoadString(kSettings, "test"), spec);
+  }
+  ClRrtProblem Problem() const {
+    ClRrtProblem p;
+    p.model_name = spec.model_name;
+    p.spec = spec;
+    p.period = spec.period;
+    p.relinearize = true;
+    p.problem = problem;
+    return p;
+  }
+  static ClRrtSettings Build(long covered, int threads) {
+    ClRrtSettings s;
+    s.sample_lower = Eigen::Vector3d(-0.8, 0, 0);
+    s.sample_upper = Eigen::Vector3d(0.8, 0, 0);
+    s.max_speed = 1.2;
+    s.max_acceleration = 4.0;
+    s.segment_duration_s = 3.7;
+    s.consecutive_covered = covered;
+    s.threads = threads;
+    return s;
+  }
+  EpcSetup Setup() const {
+    return EpcSetup{spec.model_name, problem, spec.model, spec.x_nominal, spec.u_nominal};
+  }
+  std::unique_ptr<ExplicitNmpc> Controller(const ExplicitDatabase& db,
+                                           ExplicitNmpcSettings settings = {}) const {
+    auto safety = std::make_unique<FiniteHorizonLqr>(
+        LinearMpcSetup{problem, spec.model, spec.x_nominal, spec.u_nominal});
+    return std::make_unique<ExplicitNmpc>(Setup(), db, std::move(safety), settings);
+  }
+};
+
+const ExplicitDatabase& SharedDatabase() {
+  static const ExplicitDatabase db = [] {
+    const PendulumLoop loop;
+    return BuildExplicitDatabase(loop.Problem(), PendulumLoop::Build(3000, 2));
+  }();
+  return db;
+}
+
+TEST(ClRrt, ABuildDependsOnTheSeedAndThreadCountOnly) {
+  const PendulumLoop loop;
+  const ExplicitDatabase a = BuildExplicitDatabase(loop.Problem(), PendulumLoop::Build(1500, 2));
+  const ExplicitDatabase b = BuildExplicitDatabase(loop.Problem(), PendulumLoop::Build(1500, 2));
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_GT(a.size(), 3);
+  for (int i = 0; i < a.size(); ++i) EXPECT_EQ(a.active_set(i), b.active_set(i));
+  for (int from = -1; from < a.size(); ++from) {
+    EXPECT_EQ(a.Successors(from), b.Successors(from));
+    EXPECT_EQ(a.outgoing(from), b.outgoing(from));
+  }
+  EXPECT_EQ(a.stats().steps, b.stats().steps);
+  // The growth curve rises, and the build ended on M covered steps in a row.
+  for (std::size_t i = 1; i < a.stats().growth.size(); ++i) {
+    EXPECT_GT(a.stats().growth[i].second, a.stats().growth[i - 1].second);
+    EXPECT_GT(a.stats().growth[i].first, a.stats().growth[i - 1].first);
+  }
+  EXPECT_GE(a.total_transitions(), 1500);
+  const ExplicitDatabase one = BuildExplicitDatabase(loop.Problem(), PendulumLoop::Build(1500, 1));
+  EXPECT_GT(one.size(), 3);
+}
+
+TEST(ExplicitNmpc, AHitIsTheQpSolutionAlongHeldOutTrajectories) {
+  const PendulumLoop loop;
+  auto c = loop.Controller(SharedDatabase());
+  // A trajectory the build never saw, flown on the nominal model; each step's QP solved apart.
+  RandomTrajectorySettings rs;
+  rs.duration = 60.0;
+  rs.max_speed = 1.2;
+  rs.max_acceleration = 4.0;
+  rs.box = Eigen::AlignedBox3d(Eigen::Vector3d(-0.8, 0, 0), Eigen::Vector3d(0.8, 0, 0));
+  rs.min_spacing = 0.2;
+  rs.max_spacing = 1.2;
+  rs.seed = 99;
+  const MinimumSnapSpline traj = MakeRandomSmoothTrajectory(rs);
+  CondensedQpBuilder builder(loop.problem);
+  DenseQpSolver solver(loop.problem.num_variables(), loop.problem.num_state_rows());
+  AffineModel model;
+  MpcStepData data;
+  data.model = &model;
+  data.x_nominal = loop.spec.x_nominal;
+  data.u_nominal = loop.spec.u_nominal;
+  data.u_compensation = Eigen::VectorXd::Zero(1);
+  CondensedQp qp;
+  ControllerInput in;
+  in.x = Eigen::Vector2d(traj.Evaluate(0).position.x(), 0.0);
+  in.reference = Eigen::MatrixXd::Zero(2, 10);
+  Eigen::MatrixXd unused(1, 10);
+  Eigen::VectorXd u = loop.spec.u_nominal, next(2);
+  int hits = 0, steps = 10000;
+  double worst = 0.0;
+  for (int k = 0; k < steps; ++k) {
+    const double t = k * loop.spec.period;
+    for (int j = 0; j < 10; ++j) {
+      loop.spec.flat_reference(traj.Evaluate(t + (j + 1) * 0.02), in.reference.col(j),
+                               unused.col(j));
+    }
+    in.time = t;
+    loop.spec.linearize(in.x, u, 0.02, &model);
+    c->SetModel(model);
+    const ControllerOutput& out = c->Compute(in);
+    if (out.status == ControllerStatus::kOk) {
+      ++hits;
+      data.x0 = in.x;
+      data.reference = in.reference;
+      builder.Build(data, &qp);
+      const QpResult& r = solver.Solve(qp.H, qp.h, qp.SB, qp.state_lower, qp.state_upper,
+                                       qp.input_lower, qp.input_upper);
+      ASSERT_EQ(r.status, QpStatus::kSolved);
+      worst = std::max(worst, (r.z - c->last_solution()).lpNorm<Eigen::Infinity>() /
+                                  (1.0 + r.z.lpNorm<Eigen::Infinity>()));
+    }
+    u = out.u;
+    loop.spec.simulate(in.x, u, loop.spec.period, &next);
+    in.x = next;
+  }
+  EXPECT_LT(worst, 1e-8);
+  EXPECT_GT(hits, steps * 95 / 100) << "coverage of a held-out trajectory";
+}
+
+TEST(ExplicitNmpc, OrderingsChangeTheCostOfTheSearchNotTheLaw) {
+  const PendulumLoop loop;
+  ExplicitNmpcSettings simple, markov, simplified;
+  simple.ordering = ExplicitOrdering::kSimple;
+  markov.ordering = ExplicitOrdering::kMarkov;
+  simplified.ordering = ExplicitOrdering::kMarkovSimplified;
+  std::vector<std::unique_ptr<ExplicitNmpc>> c;
+  for (const auto& s : {simple, markov, simplified})
+    c.push_back(loop.Controller(SharedDatabase(), s));
+  ControllerInput in;
+  in.x = Eigen::Vector2d::Zero();
+  in.reference = Eigen::MatrixXd::Zero(2, 10);
+  AffineModel model;
+  Eigen::VectorXd u = loop.spec.u_nominal, next(2);
+  int both = 0;
+  for (int k = 0; k < 4000; ++k) {
+    const double t = k * 0.005;
+    for (int j = 0; j < 10; ++j) {
+      const double tj = t + (j + 1) * 0.02;
+      in.reference.col(j) << 0.7 * std::sin(1.3 * tj), 0.7 * 1.3 * std::cos(1.3 * tj);
+    }
+    in.time = t;
+    loop.spec.linearize(in.x, u, 0.02, &model);
+    Eigen::VectorXd cmd[3];
+    bool hit[3];
+    for (int i = 0; i < 3; ++i) {
+      c[i]->SetModel(model);
+      const ControllerOutput& o = c[i]->Compute(in);
+      cmd[i] = o.u;
+      hit[i] = o.status == ControllerStatus::kOk;
+    }
+    for (int i = 1; i < 3; ++i) {
+      if (hit[0] && hit[i]) {
+        ++both;
+        EXPECT_NEAR(cmd[i](0), cmd[0](0), 1e-9) << "step " << k;
+      }
+    }
+    u = cmd[1];
+    loop.spec.simulate(in.x, u, 0.005, &next);
+    in.x = next;
+  }
+  EXPECT_GT(both, 4000);
+  // Which order is cheaper depends on the trajectory (Table 6.2 is a scenario finding); both
+  // start from the previous controller, so a smooth reference costs a few candidates per step.
+  for (const auto& ci : c) {
+    EXPECT_LT(ci->totals().candidates, 4 * ci->totals().queries)
+        << ToString(ci->settings().ordering);
+  }
+}
+
+TEST(ExplicitNmpc, TheBudgetBoundsTheSearchAndHandsOverToTheSafetyController) {
+  const PendulumLoop loop;
+  ExplicitNmpcSettings s;
+  s.ordering = ExplicitOrdering::kMarkov;
+  s.max_candidates = 2;
+  auto c = loop.Controller(SharedDatabase(), s);
+  ControllerInput in;
+  in.reference = Eigen::MatrixXd::Zero(2, 10);
+  AffineModel model;
+  int safety = 0;
+  for (int k = 0; k < 400; ++k) {
+    // States all over the box: the previous controller's successors rarely fit.
+    in.x = Eigen::Vector2d(0.8 * std::sin(0.37 * k), 1.2 * std::cos(0.91 * k));
+    in.reference.row(0).setConstant(0.6 * std::cos(0.23 * k));
+    in.time = k * 0.005;
+    loop.spec.linearize(in.x, loop.spec.u_nominal, 0.02, &model);
+    c->SetModel(model);
+    const ControllerOutput& o = c->Compute(in);
+    EXPECT_LE(c->last_step().candidates, 2);
+    EXPECT_EQ(o.candidates, c->last_step().candidates);
+    if (o.status != ControllerStatus::kOk) {
+      ++safety;
+      EXPECT_EQ(o.controller_index, -1);
+    }
+    EXPECT_TRUE(o.u.allFinite());
+    EXPECT_LE(std::abs(o.u(0)), 2.0 + 1e-12);
+  }
+  EXPECT_GT(safety, 0);
+  EXPECT_EQ(c->totals().safety_calls, safety);
+}
+
+TEST(ExplicitNmpc, ADatabaseOfAnotherProblemIsRefusedNamingTheDifference) {
+  const PendulumLoop loop;
+  MpcProblem other = loop.problem;
+  other.Q[0] *= 2.0;
+  EpcSetup setup = loop.Setup();
+  setup.problem = other;
+  try {
+    ExplicitNmpc c(setup, SharedDatabase(),
+                   std::make_unique<FiniteHorizonLqr>(LinearMpcSetup{
+                       other, loop.spec.model, loop.spec.x_nominal, loop.spec.u_nominal}));
+    FAIL() << "accepted a database of another problem";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("weights"), std::string::npos) << e.what();
+  }
+}
+
+TEST(FlatSegment, ContinuesItsStartAndEndsOnItsTargetWithinTheBounds) {
+  FlatState start;
+  start.position = Eigen::Vector3d(0.1, -0.2, 0.3);
+  start.velocity = Eigen::Vector3d(0.4, 0.0, -0.1);
+  start.acceleration = Eigen::Vector3d(-0.5, 0.2, 0.0);
+  start.jerk = Eigen::Vector3d(0.3, 0.0, 0.1);
+  FlatState target;
+  target.position = Eigen::Vector3d(-0.6, 0.5, 0.0);
+  target.velocity = Eigen::Vector3d(0.2, 0.1, 0.0);
+  const FlatSegment s(start, target, {1.0, 2.0, 0.2});
+  const FlatState a = s.Evaluate(0.0), b = s.Evaluate(s.duration());
+  EXPECT_LT((a.position - start.position).norm(), 1e-12);
+  EXPECT_LT((a.velocity - start.velocity).norm(), 1e-12);
+  EXPECT_LT((a.acceleration - start.acceleration).norm(), 1e-12);
+  EXPECT_LT((a.jerk - start.jerk).norm(), 1e-12);
+  EXPECT_LT((b.position - target.position).norm(), 1e-12);
+  EXPECT_LT((b.velocity - target.velocity).norm(), 1e-12);
+  EXPECT_LT(b.acceleration.norm(), 1e-9);
+  const Eigen::Vector2d peaks = s.Peaks(256);
+  EXPECT_LE(peaks(0), 1.0 * 1.01);
+  EXPECT_LE(peaks(1), 2.0 * 1.01);
+  EXPECT_LT(s.Evaluate(s.duration() + 1.0).velocity.norm(), 1e-15);
+}
+
+}  // namespace
+}  // namespace epc
