@@ -32,14 +32,7 @@ epc::Epc& Controller() {
 
 // "" when the file loaded, else the refusal.
 std::string Load(const std::string& path) {
-  try {
-    Controller().LoadDatabase(path);
-    return "";
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
+  return epc::fuzz::Refusal([&] { Controller().LoadDatabase(path); });
 }
 
 }  // namespace

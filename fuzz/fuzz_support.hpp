@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <stdexcept>
 #include <string>
 
 namespace epc::fuzz {
@@ -55,6 +56,20 @@ inline std::string Checksum(const std::string& prefix, const std::string& text) 
 
 inline bool Contains(const std::string& haystack, const char* needle) {
   return haystack.find(needle) != std::string::npos;
+}
+
+/// Runs `read`: "" when it succeeds, else the message of the std::invalid_argument or
+/// std::runtime_error it threw (a refusal). Anything else escapes: a finding.
+template <class Read>
+std::string Refusal(Read&& read) {
+  try {
+    read();
+    return "";
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  } catch (const std::runtime_error& e) {
+    return e.what();
+  }
 }
 
 /// A property the code promises was broken: report it as a crash, with the input kept by libFuzzer.

@@ -36,14 +36,7 @@ epc::Npe<epc::Quadrotor>& Controller() {
 }
 
 std::string Load(const std::string& path) {
-  try {
-    Controller().LoadTable(path);
-    return "";
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
+  return epc::fuzz::Refusal([&] { Controller().LoadTable(path); });
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 // Writes the seed corpora of the file-format fuzz targets with the library's own writers:
-//   epc_fuzz_seeds DIR   ->  DIR/{epc_database,npe_table,learner_model,qp_sequence}/*.json
+//   epc_fuzz_seeds DIR   ->  DIR/{epc_database,npe_table,learner_model,qp_sequence,
+//                                 explicit_database}/*.json
 // (fuzz/corpus/ holds its output; the scenario seeds are copies of shipped scenarios). Run it
 // again when a format changes.
 #include <cmath>
@@ -13,6 +14,7 @@
 #include <vector>
 
 #include "epc/controllers/epc/epc.hpp"
+#include "epc/controllers/explicit/explicit_database.hpp"
 #include "epc/controllers/npe/npe.hpp"
 #include "epc/io/qp_sequence_json.hpp"
 #include "epc/learning/issgpr.hpp"
@@ -140,6 +142,35 @@ void QpSequences(const fs::path& dir) {
                            (dir / "attitude_no_state_bounds.json").string());
 }
 
+// Explicit databases as Save writes them: an empty one and a small Markov chain.
+void ExplicitDatabases(const fs::path& dir) {
+  fs::create_directories(dir);
+  epc::MpcProblem p =
+      epc::MpcProblem::Uniform(4, 0.1, Eigen::MatrixXd::Identity(2, 2),
+                               Eigen::MatrixXd::Identity(1, 1), Eigen::MatrixXd::Identity(2, 2));
+  p.state_size = 2;
+  p.input_size = 1;
+  p.SetInputBounds(Eigen::VectorXd::Constant(1, -1.0), Eigen::VectorXd::Constant(1, 1.0));
+  p.SetStateBounds({1}, Eigen::VectorXd::Constant(1, -1.0), Eigen::VectorXd::Constant(1, 1.0));
+  const epc::AffineModel m{Eigen::MatrixXd::Identity(2, 2), Eigen::MatrixXd::Ones(2, 1),
+                           Eigen::VectorXd::Zero(2)};
+  epc::ExplicitDatabase db(epc::ExplicitProblemSignature::Of("toy", p, m, 0.1));
+  db.Save((dir / "empty.json").string());
+  const int a = db.Add(std::vector<int>{});
+  const int b = db.Add(std::vector<int>{0});
+  const int c = db.Add(std::vector<int>{0, 9});
+  db.CountTransition(-1, a, 1);
+  db.CountTransition(a, a, 40);
+  db.CountTransition(a, b, 3);
+  db.CountTransition(b, c, 2);
+  db.CountTransition(c, a, 2);
+  db.stats().branches = 5;
+  db.stats().steps = 48;
+  db.stats().growth = {{1, 1}, {3, 3}};
+  db.Save((dir / "chain.json").string());
+  std::printf("explicit: %d entries\n", db.size());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -153,6 +184,7 @@ int main(int argc, char** argv) {
     NpeTables(dir / "npe_table");
     LearnerModels(dir / "learner_model");
     QpSequences(dir / "qp_sequence");
+    ExplicitDatabases(dir / "explicit_database");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "epc_fuzz_seeds: %s\n", e.what());
     return 1;

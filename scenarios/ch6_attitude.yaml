@@ -17,12 +17,14 @@ thesis:
                   region_no_adaptation: markov_simplified, region_adaptation: markov_simplified}
   findings:
     - {claim: "The database stays far below the explicit-MPC bound 3^75 (Table 6.3)", thesis: "570", metric: controllers_learned, row: markov_simplified, at_most: 100000}
-    - {claim: "The simplified chain completes the 600 s with nearly full coverage (Table 6.4)", thesis: "99.97%", metric: explicit_coverage, row: markov_simplified, at_least: 0.999}
+    - {claim: "The simplified chain completes the 600 s with nearly full coverage (Table 6.4)", thesis: "99.97%", metric: explicit_coverage, row: markov_simplified, at_least: 0.999,
+       cause: "measured: our tree does not reach M = 50,000 covered steps (10,900 controllers after 12,300 branches, still growing) and stops at the thesis's 3,000 branches with 4,984 controllers; the flight meets states it never visited (96.3% coverage with the simplified chain, 96.8% with the full search), and the simplified lists are short (1.5 successors per controller), so a missed transition hands over to the safety controller until the state returns"}
     - claim: "The Markov order evaluates fewer candidates than the simple order (Table 6.4)"
       thesis: "1.24 vs 1.49 ms"
       metric: explicit_candidates_mean
       lower: markov
       than: simple
+      cause: "measured: the mean is dominated by the 3% of queries no entry covers, which scan all 4,984 entries in either order (about 160 candidates per query); on covered queries both orders find the entry first (the previous controller)"
     - {claim: "The torque limits hold (Fig. 6.9)", thesis: "held", metric: input_violation_count, row: markov_simplified, at_most: 0}
     - claim: "Adaptation lowers the position error in the torque region (Table 6.5)"
       thesis: "-25%"
@@ -30,6 +32,7 @@ thesis:
       lower: region_adaptation
       than: region_no_adaptation
       thesis_reduction: 0.25
+      cause: "measured: the region's error is dominated by the safety controller (5-6% of the steps are not covered, see Table 6.4 above), which receives the learned offset but not the compensating input; the cause of the small gain was not separated further"
 seed: 1
 duration_s: 600
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}

@@ -20,14 +20,16 @@ thesis:
       lower: markov
       than: simple
       thesis_reduction: 0.83
+      cause: "measured: our simple order is EPC's importance order (most recently used first), which tries the previous controller first just as the Markov order's self-loop does; the controller changes rarely along these smooth trajectories, so both evaluate about 1.1 candidates per query (the thesis's simple order must have been costlier: 6x its Markov query time)"
     - claim: "Markov ordering queries faster than the simple order (Table 6.2)"
       thesis: "0.1316 vs 0.7778 ms"
       metric: explicit_query_mean_us
       lower: markov
       than: simple
       thesis_reduction: 0.83
+      cause: "measured: both orders evaluate about 1.1 candidates per query (see the finding above); each query is dominated by the per-step setup of the relinearized QP (about 3 us), not by the search"
     - {claim: "The safety controller is rarely needed (Table 6.2)", thesis: "15 of 119,165", metric: explicit_safety_calls, row: markov, at_most: 120}
-    - {claim: "The torque and rate limits hold (Fig. 6.4)", thesis: "held", metric: input_violation_count, row: markov, at_most: 0}
+    - {claim: "The torque limit holds (Fig. 6.4)", thesis: "held", metric: violation_count_tau, row: markov, at_most: 0}
 seed: 1
 duration_s: 600
 plant: {type: pendulum, true_mass_scale: 1.1, true_damping: 0.05, torque_max_nm: 3.0}

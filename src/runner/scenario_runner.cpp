@@ -20,6 +20,7 @@
 #include "epc/controllers/npe/npe.hpp"
 #include "epc/io/atomic_file.hpp"
 #include "epc/io/config.hpp"
+#include "epc/learning/lwpr.hpp"
 #include "epc/runner/explicit_build.hpp"
 #include "epc/runner/loop_structure.hpp"
 #include "epc/runner/metrics.hpp"
@@ -381,6 +382,19 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     // Model adaptation cost: the whole adaptive step minus the EPC call inside it.
     const auto* a = dynamic_cast<const AdaptiveEpc*>(&l->controller());
     if (a == nullptr) continue;
+    // LWPR's size, and whether its safety cap on receptive fields refused any (never silently).
+    if (const auto* lwpr = dynamic_cast<const Lwpr*>(&a->estimator().learner())) {
+      r.metrics[l->name() + "_lwpr_receptive_fields"] = lwpr->num_receptive_fields();
+      r.metrics[l->name() + "_lwpr_trustworthy_fields"] = lwpr->num_trustworthy_fields();
+      r.metrics[l->name() + "_lwpr_fields_refused"] =
+          static_cast<double>(lwpr->num_fields_refused());
+      if (lwpr->receptive_field_cap_reached()) {
+        std::fprintf(stderr,
+                     "epc: warning: the %s loop's LWPR reached its cap of receptive fields per "
+                     "output (max_receptive_fields) and refused %lld new fields\n",
+                     l->name().c_str(), static_cast<long long>(lwpr->num_fields_refused()));
+      }
+    }
     const std::vector<double>& total = a->compute_times_us();
     const std::vector<double>& query = a->inner().compute_times_us();
     std::vector<double> learning(std::min(total.size(), query.size()));
