@@ -53,6 +53,9 @@ control:
       state_bounds: [{index: 0, lower: -0.5, upper: 0.5}, {index: 1, lower: -0.5, upper: 0.5}]
       ordering: markov_simplified
       rho: 0.99
+      # The budget bounds a query at 64 candidates (about 20 us here); within it a transition the
+      # simplified lists dropped is still found.
+      max_candidates: 64
       # Alg. 6.1 over roll, pitch (to their limits) and yaw; 1 s branches are the thesis's
       # steps per branch (602,060 / 3,000) at 200 Hz. Angle rates and accelerations of the
       # segments: 0.5 rad/s and 2 rad/s^2 (with 3 rad/s and 20 rad/s^2 every eighth step needs a
@@ -69,10 +72,13 @@ metrics:
   region: {min: [-1.4, -0.6, 0.0], max: [-0.6, 0.6, 3.0]}
 variants:
   markov_simplified: {}
+  # The full searches of Table 6.4, without a budget.
   simple:
     control.inner.settings.ordering: simple
+    control.inner.settings.max_candidates: 0
   markov:
     control.inner.settings.ordering: markov
+    control.inner.settings.max_candidates: 0
   # Table 6.5: a torque of 30% of the roll/pitch torque limit in a region of the flight volume.
   region_no_adaptation:
     disturbances: [{type: region_torque, min: [-1.4, -0.6, 0.0], max: [-0.6, 0.6, 3.0], torque_nm: [0.015, 0.015, 0.0]}]

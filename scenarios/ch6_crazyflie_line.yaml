@@ -37,6 +37,9 @@ control:
       state_bounds: [{index: 3, lower: -0.5, upper: 0.5}, {index: 4, lower: -0.5, upper: 0.5}]
       ordering: markov_simplified
       rho: 0.99
+      # The budget bounds a query at 64 candidates (about 20 us here); within it a transition the
+      # simplified lists dropped is still found.
+      max_candidates: 64
       # Alg. 6.1 over positions in a 2 m cube and speeds up to 0.7 m/s (beyond the limit, so that
       # the velocity rows bind).
       build: {sample_lower: [-1.0, -1.0, -1.0], sample_upper: [1.0, 1.0, 1.0], max_speed: 0.7,

@@ -66,3 +66,4 @@ variants:
     control.loop.settings.ordering: simple
   markov_simplified:
     control.loop.settings.ordering: markov_simplified
+    control.loop.settings.max_candidates: 64

@@ -207,33 +207,37 @@ TEST(ExplicitNmpc, OrderingsChangeTheCostOfTheSearchNotTheLaw) {
 
 TEST(ExplicitNmpc, TheBudgetBoundsTheSearchAndHandsOverToTheSafetyController) {
   const PendulumLoop loop;
-  ExplicitNmpcSettings s;
-  s.ordering = ExplicitOrdering::kMarkov;
-  s.max_candidates = 2;
-  auto c = loop.Controller(SharedDatabase(), s);
-  ControllerInput in;
-  in.reference = Eigen::MatrixXd::Zero(2, 10);
-  AffineModel model;
-  int safety = 0;
-  for (int k = 0; k < 400; ++k) {
-    // States all over the box: the previous controller's successors rarely fit.
-    in.x = Eigen::Vector2d(0.8 * std::sin(0.37 * k), 1.2 * std::cos(0.91 * k));
-    in.reference.row(0).setConstant(0.6 * std::cos(0.23 * k));
-    in.time = k * 0.005;
-    loop.spec.linearize(in.x, loop.spec.u_nominal, 0.02, &model);
-    c->SetModel(model);
-    const ControllerOutput& o = c->Compute(in);
-    EXPECT_LE(c->last_step().candidates, 2);
-    EXPECT_EQ(o.candidates, c->last_step().candidates);
-    if (o.status != ControllerStatus::kOk) {
-      ++safety;
-      EXPECT_EQ(o.controller_index, -1);
+  for (ExplicitOrdering ordering :
+       {ExplicitOrdering::kMarkov, ExplicitOrdering::kMarkovSimplified}) {
+    SCOPED_TRACE(ToString(ordering));
+    ExplicitNmpcSettings s;
+    s.ordering = ordering;
+    s.max_candidates = 2;
+    auto c = loop.Controller(SharedDatabase(), s);
+    ControllerInput in;
+    in.reference = Eigen::MatrixXd::Zero(2, 10);
+    AffineModel model;
+    int safety = 0;
+    for (int k = 0; k < 400; ++k) {
+      // States all over the box: the previous controller's successors rarely fit.
+      in.x = Eigen::Vector2d(0.8 * std::sin(0.37 * k), 1.2 * std::cos(0.91 * k));
+      in.reference.row(0).setConstant(0.6 * std::cos(0.23 * k));
+      in.time = k * 0.005;
+      loop.spec.linearize(in.x, loop.spec.u_nominal, 0.02, &model);
+      c->SetModel(model);
+      const ControllerOutput& o = c->Compute(in);
+      EXPECT_LE(c->last_step().candidates, 2);
+      EXPECT_EQ(o.candidates, c->last_step().candidates);
+      if (o.status != ControllerStatus::kOk) {
+        ++safety;
+        EXPECT_EQ(o.controller_index, -1);
+      }
+      EXPECT_TRUE(o.u.allFinite());
+      EXPECT_LE(std::abs(o.u(0)), 2.0 + 1e-12);
     }
-    EXPECT_TRUE(o.u.allFinite());
-    EXPECT_LE(std::abs(o.u(0)), 2.0 + 1e-12);
+    EXPECT_GT(safety, 0);
+    EXPECT_EQ(c->totals().safety_calls, safety);
   }
-  EXPECT_GT(safety, 0);
-  EXPECT_EQ(c->totals().safety_calls, safety);
 }
 
 TEST(ExplicitNmpc, ADatabaseOfAnotherProblemIsRefusedNamingTheDifference) {

@@ -227,7 +227,10 @@ void ExplicitNmpc::DoCompute(const ControllerInput& input, ControllerOutput* out
   } else {
     const bool has_successors = previous_ >= 0 && !omega_[previous_].empty();
     if (has_successors) walk(omega_[previous_]);
-    if (found < 0 && exhausted && (o == ExplicitOrdering::kMarkov || !has_successors)) {
+    // The rest of the database: always for `markov`; for `markov_simplified` only as far as a
+    // budget allows (without one its query ends with the simplified successors).
+    const bool budgeted = settings_.max_candidates > 0 || settings_.max_query_us > 0.0;
+    if (found < 0 && exhausted && (o == ExplicitOrdering::kMarkov || !has_successors || budgeted)) {
       walk(usage_order_);
     }
   }

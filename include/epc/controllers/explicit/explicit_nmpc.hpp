@@ -8,9 +8,10 @@
 /// @f$ u^* + u_0 @f$. The order is chosen by `ordering`:
 ///  - `markov`: @f$ \Omega_{j^*} @f$, the successors of the previous controller @f$ j^* @f$ by
 ///    decreasing transition probability, then every other entry by decreasing usage;
-///  - `markov_simplified`: only the successors covering `rho` of @f$ j^* @f$'s transitions
-///    (Sect. 6.1.3); with no previous controller, or one without recorded successors, every
-///    entry by usage;
+///  - `markov_simplified`: the successors covering `rho` of @f$ j^* @f$'s transitions
+///    (Sect. 6.1.3), then the other entries by usage only while a budget is configured and
+///    lasts (so a transition the simplified list dropped is still found when time allows);
+///    with no previous controller, or one without recorded successors, every entry by usage;
 ///  - `simple`: EPC's importance order (most recently used first, Sect. 3.1.2), no Markov chain.
 /// A per-step budget (`max_candidates`, `max_query_us`; 0 = none) ends the search early; when it
 /// ends without a hit the **safety controller** computes the command (a short-horizon
