@@ -87,6 +87,8 @@ TEST(ScenarioSmoke, EveryScenarioParsesAndEveryRunnableOneRuns) {
       ov.variant = v;
       ov.out_dir = o.out_dir + "/" + v;
       ov.overrides = {"duration_s=1"};
+      ov.overrides.insert(ov.overrides.end(), info.quick_overrides.begin(),
+                          info.quick_overrides.end());
       const RunReport rv = RunScenario(f.string(), ov);
       EXPECT_EQ(rv.variant, v);
       if (!may_abort) {
