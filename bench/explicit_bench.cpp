@@ -27,11 +27,11 @@ void BM_ExplicitBuildPendulum(benchmark::State& state) {
   double steps = 0.0, seconds = 0.0;
   int size = 0;
   for (auto _ : state) {
-    const ExplicitBuildResult r = BuildScenarioExplicitDatabase(
-        ScenarioPath("ch6_pendulum"), "markov",
-        {"control.loop.settings.build.consecutive_covered=20000",
-         "control.loop.settings.build.threads=" + threads},
-        false);
+    const ExplicitBuildResult r =
+        BuildScenarioExplicitDatabase(ScenarioPath("ch6_pendulum"), "markov",
+                                      {"control.loop.settings.build.consecutive_covered=20000",
+                                       "control.loop.settings.build.threads=" + threads},
+                                      false);
     steps += static_cast<double>(r.database.stats().steps);
     seconds += r.database.stats().seconds;
     size = r.database.size();
@@ -64,8 +64,7 @@ const std::string& DatabaseFile(const Case& c) {
   const fs::path dir = fs::temp_directory_path() / "epc_explicit_bench";
   fs::create_directories(dir);
   const std::string path = (dir / (std::string(c.scenario) + ".json")).string();
-  BuildScenarioExplicitDatabase(ScenarioPath(c.scenario), c.variant, {}, false)
-      .database.Save(path);
+  BuildScenarioExplicitDatabase(ScenarioPath(c.scenario), c.variant, {}, false).database.Save(path);
   return files.emplace(c.scenario, path).first->second;
 }
 

@@ -383,9 +383,9 @@ void Reproduce(const ReproduceOptions& opts) {
       }
       body << "\nPlots (" << r.label << "): ";
       const fs::path rel = fs::relative(run.out_dir, opts.out);
-      for (const char* png : {"position", "angle", "velocity", "angle_rate", "path", "states",
-                              "inputs", "tracking_and_disturbance", "controller_usage",
-                              "database_growth", "transitions"}) {
+      for (const char* png :
+           {"position", "angle", "velocity", "angle_rate", "path", "states", "inputs",
+            "tracking_and_disturbance", "controller_usage", "database_growth", "transitions"}) {
         if (fs::exists(fs::path(run.out_dir) / (std::string(png) + ".png"))) {
           body << "[" << png << "](" << (rel / (std::string(png) + ".png")).string() << ") ";
         }
