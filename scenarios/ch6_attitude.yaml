@@ -57,14 +57,13 @@ control:
       # simplified lists dropped is still found.
       max_candidates: 64
       # Alg. 6.1 over roll, pitch (to their limits) and yaw; 1 s branches are the thesis's
-      # steps per branch (602,060 / 3,000) at 200 Hz. Angle rates and accelerations of the
-      # segments: 0.5 rad/s and 2 rad/s^2 (with 3 rad/s and 20 rad/s^2 every eighth step needs a
-      # new controller and 9,500 are found in 80,000 steps).
-      # M = 50,000 covered steps in a row is not reached here (10,900 controllers after 12,300
-      # branches, still growing), so the tree stops at the thesis's 3,000 branches (Table 6.3).
+      # steps per branch (602,060 / 3,000) at 200 Hz. The segments are the attitude setpoint's
+      # path (held over the window, as the outer loop feeds it), at up to 0.5 rad/s and
+      # 2 rad/s^2; a branch ends where its setpoint leaves the roll/pitch limits. The tree
+      # stops at M = 50,000 covered steps in a row; max_branches only guards the build time.
       build: {sample_lower: [-0.5, -0.5, -0.5], sample_upper: [0.5, 0.5, 0.5], max_speed: 0.5,
               max_acceleration: 2.0, segment_s: 1.0, consecutive_covered: 50000,
-              max_branches: 3000, threads: 2, seed: 1}
+              max_branches: 40000, threads: 2, seed: 1}
 quick: ["control.inner.settings.build.consecutive_covered=2000",
         "control.inner.settings.build.max_branches=60"]
 metrics:

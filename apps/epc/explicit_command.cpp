@@ -14,10 +14,10 @@ namespace {
 void PrintDatabase(const ExplicitDatabase& db, const std::string& out) {
   const ExplicitBuildStats& s = db.stats();
   std::printf(
-      "%s: %d controllers from %ld branches (%ld simulated steps, %ld QPs solved, %ld infeasible "
-      "steps, %d run%s, %.1f s)\n",
-      out.c_str(), db.size(), s.branches, s.steps, s.qp_solves, s.infeasible_steps, s.runs,
-      s.runs == 1 ? "" : "s", s.seconds);
+      "%s: %d controllers from %ld branches (%ld ended at the state constraints; %ld simulated "
+      "steps, %ld QPs solved, %ld infeasible steps, %d run%s, %.1f s)\n",
+      out.c_str(), db.size(), s.branches, s.truncated_branches, s.steps, s.qp_solves,
+      s.infeasible_steps, s.runs, s.runs == 1 ? "" : "s", s.seconds);
 }
 
 }  // namespace

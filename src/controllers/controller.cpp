@@ -85,4 +85,13 @@ bool Controller::SetAffineModel(const AffineModel& model) {
   return DoSetAffineModel(model);
 }
 
+bool Controller::SetInputCompensation(const Eigen::VectorXd& u_p) {
+  EPC_CHECK(u_p.size() == 0 || u_p.size() == input_size_,
+            name_ << ": SetInputCompensation: u_p must be empty or have " << input_size_
+                  << " entries, got " << u_p.size());
+  EPC_CHECK(u_p.allFinite(), name_ << ": SetInputCompensation: u_p must be finite");
+  if (u_p.size() == 0) return DoSetInputCompensation(Eigen::VectorXd::Zero(input_size_));
+  return DoSetInputCompensation(u_p);
+}
+
 }  // namespace epc

@@ -64,6 +64,7 @@ struct BranchResult {
   std::vector<StepEvent> events;
   Node end;
   long qp_solves = 0;
+  bool truncated = false;  ///< the reference left the state constraints before T
 };
 
 /// What the workers read during a round (written only between rounds).
@@ -127,11 +128,31 @@ class Worker {
     Eigen::VectorXd x = start.x, u_prev = start.u, u(m_), next(n_);
     int j = start.controller;
     out.events.reserve(static_cast<std::size_t>(steps));
-    for (long k = 0; k < steps; ++k) {
+    long done = 0;
+    for (long k = 0; k < steps; ++k, ++done) {
       const double t = static_cast<double>(k) * p_.period;
-      for (int c = 0; c < N_; ++c) {
-        p_.spec.flat_reference(segment.Evaluate(t + (c + 1) * h), data_.reference.col(c),
-                               reference_input_.col(c));
+      if (p_.spec.reference_hold) {
+        // The segment is the setpoint's path: its value now, held with zero derivatives.
+        FlatState held;
+        held.position = segment.Evaluate(t + h).position;
+        p_.spec.flat_reference(held, data_.reference.col(0), reference_input_.col(0));
+        for (int c = 1; c < N_; ++c) {
+          data_.reference.col(c) = data_.reference.col(0);
+          reference_input_.col(c) = reference_input_.col(0);
+        }
+      } else {
+        for (int c = 0; c < N_; ++c) {
+          p_.spec.flat_reference(segment.Evaluate(t + (c + 1) * h), data_.reference.col(c),
+                                 reference_input_.col(c));
+        }
+      }
+      // The references are drawn from X^N (Sect. 6.1.2): a segment whose window leaves the state
+      // constraints ends the branch here, as an RRT extension stops at an obstacle. Followed
+      // further, the loop is pushed against (and, by model error, past) the bounds, and the tree
+      // fills with infeasible QPs and active sets no feasible reference ever needs.
+      if (!ReferenceInsideStateBounds()) {
+        out.truncated = true;
+        break;
       }
       data_.x0 = x;
       SetInputReference(p_.problem, reference_input_, &data_);
@@ -187,16 +208,28 @@ class Worker {
     }
     out.created.assign(elements_.begin() + base, elements_.end());
     elements_.resize(static_cast<std::size_t>(base));
+    if (done == 0) return out;  // no step inside X: no new node
     out.end.x = x;
     out.end.u = u_prev;
     out.end.flat =
-        segment.Evaluate(std::min(segment.duration(), static_cast<double>(steps) * p_.period));
+        segment.Evaluate(std::min(segment.duration(), static_cast<double>(done) * p_.period));
     out.end.controller = j;  // a replica index; the merge maps it
     out.valid = true;
     return out;
   }
 
  private:
+  bool ReferenceInsideStateBounds() const {
+    const MpcProblem& pr = p_.problem;
+    for (int c = 0; c < N_; ++c) {
+      for (int b = 0; b < pr.num_bounded_states(); ++b) {
+        const double r = data_.reference(pr.bounded_states[static_cast<std::size_t>(b)], c);
+        if (r < pr.state_lower(b, c) || r > pr.state_upper(b, c)) return false;
+      }
+    }
+    return true;
+  }
+
   // The previous controller, its successors, every other entry by usage, then this branch's new
   // entries (newest first). The order changes the search's cost, not its decision.
   int Search(int j, int base, const RoundView& view) {
@@ -379,6 +412,8 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
     for (BranchResult& r : results) {
       ++stats.branches;
       stats.qp_solves += r.qp_solves;
+      stats.truncated_branches += r.truncated ? 1 : 0;
+      const int size_before = db.size();
       std::vector<int> map(r.created.size(), -1);
       std::vector<char> fresh(r.created.size(), 0);
       for (std::size_t i = 0; i < r.created.size() && r.valid; ++i) {
@@ -412,7 +447,8 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
         prev = g;
       }
       if (r.valid) {
-        if (!r.created.empty()) stats.growth.emplace_back(stats.branches, db.size());
+        // Entries another branch of the round created first are not growth.
+        if (db.size() > size_before) stats.growth.emplace_back(stats.branches, db.size());
         r.end.controller = r.end.controller < 0 ? -1 : global(r.end.controller);
         add_node(std::move(r.end));
       }

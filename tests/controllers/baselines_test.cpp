@@ -64,6 +64,33 @@ TEST(LinearMpc, NeverExceedsItsInputBoundsOnTheAttitudePlant) {
   EXPECT_LT(x.head<3>().cwiseAbs().maxCoeff(), 0.01);
 }
 
+// (4.2) with c~ = B d and u_p = -d: holding the nominal state with u = u* - d costs nothing, so
+// that is the optimum; without u_p the input penalty leaves part of d uncountered.
+TEST(LinearMpc, TheCompensatingInputCentresTheInputCost) {
+  const StandardMpc mpc = MakeStandardMpc("attitude", 15, true);
+  const Eigen::Vector3d d(0.01, -0.012, 0.004);  // a torque disturbance inside the input bounds
+  AffineModel model = mpc.model;
+  model.c = mpc.model.B * d;
+  for (const bool compensate : {false, true}) {
+    LinearMpc controller(SetupFrom(mpc));
+    ASSERT_TRUE(controller.SetAffineModel(model));
+    ASSERT_TRUE(
+        controller.SetInputCompensation(compensate ? Eigen::VectorXd(-d) : Eigen::VectorXd()));
+    const ControllerOutput& out =
+        controller.Compute(HoldReference(mpc.x_nominal, mpc.x_nominal, 15));
+    ASSERT_EQ(out.status, ControllerStatus::kOk);
+    const Eigen::VectorXd applied = out.u - mpc.u_nominal;
+    if (compensate) {
+      EXPECT_LT((applied + d).cwiseAbs().maxCoeff(), 1e-9) << applied.transpose();
+    } else {
+      EXPECT_GT((applied + d).cwiseAbs().maxCoeff(), 1e-4) << applied.transpose();
+    }
+  }
+  LinearMpc controller(SetupFrom(mpc));
+  EXPECT_THROW(controller.SetInputCompensation(Eigen::VectorXd::Zero(2)), std::invalid_argument);
+  EXPECT_THROW(controller.SetInputCompensation(Eigen::Vector3d(NAN, 0, 0)), std::invalid_argument);
+}
+
 TEST(LinearMpc, SoftStateConstraintsKeepTheQpFeasibleOutsideTheBounds) {
   const StandardMpc mpc = MakeStandardMpc("attitude", 15, true);
   LinearMpc controller(SetupFrom(mpc));

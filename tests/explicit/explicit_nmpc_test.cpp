@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 #include "epc/controllers/baselines/linear_mpc.hpp"
 #include "epc/mpc/condensed_qp.hpp"
 #include "epc/planning/cl_rrt.hpp"
@@ -95,6 +97,24 @@ TEST(ClRrt, ABuildDependsOnTheSeedAndThreadCountOnly) {
   EXPECT_GE(a.total_transitions(), 1500);
   const ExplicitDatabase one = BuildExplicitDatabase(loop.Problem(), PendulumLoop::Build(1500, 1));
   EXPECT_GT(one.size(), 3);
+}
+
+// Sect. 6.1.2 draws the references from X^N: segments faster than the rate bound end early; slower
+// ones never do.
+TEST(ClRrt, ABranchEndsWhereItsReferenceLeavesTheStateConstraints) {
+  const PendulumLoop loop;
+  ClRrtSettings slow = PendulumLoop::Build(1500, 2);
+  slow.max_speed = 0.9;  // below the angular-rate bound of 1 rad/s
+  const ExplicitDatabase inside = BuildExplicitDatabase(loop.Problem(), slow);
+  EXPECT_EQ(inside.stats().truncated_branches, 0);
+  const ExplicitDatabase fast = BuildExplicitDatabase(loop.Problem(), PendulumLoop::Build(1500, 2));
+  EXPECT_GT(fast.stats().truncated_branches, 0);
+  EXPECT_LT(fast.stats().truncated_branches, fast.stats().branches);
+  const std::filesystem::path dir = std::filesystem::path(EPC_BINARY_DIR) / "explicit_tests";
+  std::filesystem::create_directories(dir);
+  fast.Save((dir / "truncated.json").string());
+  const ExplicitDatabase back = ExplicitDatabase::Load((dir / "truncated.json").string());
+  EXPECT_EQ(back.stats().truncated_branches, fast.stats().truncated_branches);
 }
 
 TEST(ExplicitNmpc, AHitIsTheQpSolutionAlongHeldOutTrajectories) {

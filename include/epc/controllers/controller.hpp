@@ -84,6 +84,14 @@ class Controller {
   /// @throws std::invalid_argument for a wrongly sized or non-finite model.
   bool SetAffineModel(const AffineModel& model);
 
+  /// Learned compensation: the input u_p (deviation coordinates, size m; empty for zero) that the
+  /// cost's input term is centred on, `(u - u_p)' R (u - u_p)` in (4.2) and (6.1), so a learned
+  /// offset c~ is countered without the input penalty fighting it. Sent together with a model
+  /// whose c~ holds the learned perturbation.
+  /// @returns false (and changes nothing) for controllers whose cost has no such term.
+  /// @throws std::invalid_argument for a wrongly sized or non-finite u_p.
+  bool SetInputCompensation(const Eigen::VectorXd& u_p);
+
  protected:
   /// @param reference_steps number of reference columns Compute expects (the horizon N).
   Controller(std::string name, int state_size, int input_size, int reference_steps,
@@ -94,6 +102,8 @@ class Controller {
   virtual void DoCompute(const ControllerInput& input, ControllerOutput* out) = 0;
   /// Takes a new model (sizes and finiteness checked); the default keeps the fixed one.
   virtual bool DoSetAffineModel(const AffineModel& /*model*/) { return false; }
+  /// Takes a new compensating input (size m, finite; checked); the default has none.
+  virtual bool DoSetInputCompensation(const Eigen::VectorXd& /*u_p*/) { return false; }
 
   std::string name_;
   int state_size_;

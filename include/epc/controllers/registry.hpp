@@ -68,6 +68,11 @@ struct ControlLoopSpec {
   std::vector<int> flat_channels;
   /// Log names of those channels (e.g. {"theta"}).
   std::vector<std::string> flat_names;
+  /// How the loop's reference window is filled when it runs: false, a preview of the trajectory
+  /// (r_1..r_N along the flat outputs); true, a setpoint held over the window with zero
+  /// derivatives (a cascade's inner loop, fed the outer loop's command). Alg. 6.1 presents its
+  /// synthetic references the same way, so the database holds the laws the loop will need.
+  bool reference_hold = false;
 };
 
 /// Factory signature.

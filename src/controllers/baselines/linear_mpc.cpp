@@ -17,6 +17,7 @@ MpcStepData MakeStepData(const LinearMpcSetup& s) {
   d.x_nominal = s.x_nominal;
   d.u_nominal = s.u_nominal;
   d.reference = s.x_nominal.replicate(1, s.problem.horizon);
+  d.u_compensation = Eigen::VectorXd::Zero(s.problem.input_size);
   return d;
 }
 
@@ -92,6 +93,16 @@ LinearMpc::LinearMpc(LinearMpcSetup setup, LinearMpcSettings settings)
   solver_.Setup(qp_.num_variables(), qp_.num_state_rows(), soft, settings_.qp);
   EPC_CHECK(solver_.SetHessian(qp_.H), "LinearMpc: condensed Hessian is not positive definite");
   warm_.reserve(static_cast<std::size_t>(2 * (qp_.num_variables() + qp_.num_state_rows())));
+}
+
+bool FiniteHorizonLqr::DoSetInputCompensation(const Eigen::VectorXd& u_p) {
+  data_.u_compensation = u_p;
+  return true;
+}
+
+bool LinearMpc::DoSetInputCompensation(const Eigen::VectorXd& u_p) {
+  data_.u_compensation = u_p;
+  return true;
 }
 
 bool LinearMpc::DoSetAffineModel(const AffineModel& model) {

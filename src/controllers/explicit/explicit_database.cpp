@@ -224,6 +224,7 @@ void ExplicitDatabase::Merge(const ExplicitDatabase& other) {
   stats_.steps += o.steps;
   stats_.qp_solves += o.qp_solves;
   stats_.infeasible_steps += o.infeasible_steps;
+  stats_.truncated_branches += o.truncated_branches;
   stats_.seconds += o.seconds;
   stats_.runs += o.runs;
 }
@@ -260,6 +261,7 @@ void ExplicitDatabase::Save(const std::string& path) const {
                       {"qp_solves", stats_.qp_solves},
                       {"runs", stats_.runs},
                       {"infeasible_steps", stats_.infeasible_steps},
+                      {"truncated_branches", stats_.truncated_branches},
                       {"seconds", stats_.seconds}};
   Json growth = Json::array();
   for (const auto& [b, n] : stats_.growth) growth.push_back({b, n});
@@ -343,6 +345,10 @@ ExplicitDatabase ExplicitDatabase::Load(const std::string& path) {
   bs.qp_solves = static_cast<long>(file.Integer(st, "qp_solves", "payload.stats", 0, LONG_MAX));
   bs.infeasible_steps =
       static_cast<long>(file.Integer(st, "infeasible_steps", "payload.stats", 0, LONG_MAX));
+  if (st.contains("truncated_branches")) {  // absent from files written before it was counted
+    bs.truncated_branches =
+        static_cast<long>(file.Integer(st, "truncated_branches", "payload.stats", 0, LONG_MAX));
+  }
   bs.runs = static_cast<int>(file.Integer(st, "runs", "payload.stats", 1, INT_MAX));
   bs.seconds = file.Finite(st, "seconds", "payload.stats");
   const Json& g = file.Member(p, "growth", "payload");

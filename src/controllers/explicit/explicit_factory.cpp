@@ -8,8 +8,9 @@
 //   max_candidates: 0                # per-step budget (0: none)
 //   max_query_us: 0                  # per-step budget in microseconds (0: none)
 //   keep_most_used: 0                # keep only the K most used entries (0: all)
-//   safety: {controller: linear_mpc, settings: {horizon: 5}}   # default: the soft MPC with
-//                                    # this problem's weights and bounds over 5 steps
+//   safety: {controller: linear_mpc, settings: {horizon: 5}}   # any registered controller; its
+//                                    # settings default to this problem's weights and bounds
+//                                    # over the same horizon N, overridden key by key
 //   learner: {...}                   # model adaptation (learner_config.hpp), as for epc
 //   database: FILE                   # load a database built by `epc explicit-build`, or
 //   build: {sample_lower: [..3], sample_upper: [..3], max_speed, max_acceleration,
@@ -49,22 +50,32 @@ ClRrtSettings ParseBuild(const ConfigNode& b) {
   return s;
 }
 
+// The default safety controller is the soft-constrained MPC of (3.12)-(3.13) with this
+// problem's weights and bounds over the same horizon N: a shorter one recovers too slowly (on
+// ch6_attitude at 200 Hz, 5 steps leave the flight outside the database for 8.8 s at a time,
+// 98.5% coverage; 15 steps give 99.98%). For `linear_mpc`, `safety.settings`
+// overrides those key by key; any other controller takes its settings as given.
 std::unique_ptr<Controller> MakeSafety(const ControlLoopSpec& spec, const ConfigNode& s) {
-  if (s.Has("safety")) {
-    const ConfigNode n = s.Child("safety");
+  const std::string name = s.Has("safety")
+                               ? s.Child("safety").Get<std::string>("controller", "linear_mpc")
+                               : std::string("linear_mpc");
+  const bool given = s.Has("safety") && s.Child("safety").Has("settings");
+  if (name != "linear_mpc") {
     return ControllerRegistry::Instance().Create(
-        n.Get<std::string>("controller"), spec,
-        n.Has("settings") ? n.Child("settings") : ConfigNode::LoadString("{}", n.Where()));
+        name, spec,
+        given ? s.Child("safety").Child("settings") : ConfigNode::LoadString("{}", s.Where()));
   }
-  // The default: the soft-constrained MPC of (3.12)-(3.13) with this problem's weights and
-  // bounds over N~ = min(5, N) steps.
-  std::string text = "{horizon: " + std::to_string(std::min(5, s.Get<int>("horizon", 15))) + "}";
+  std::string text = "{horizon: " + std::to_string(s.Get<int>("horizon", 15)) + "}";
   ConfigNode merged = ConfigNode::LoadString(text, s.Where());
   for (const char* key :
        {"Q", "R", "Qf", "input_bounds", "state_bounds", "track_reference_input"}) {
     if (s.Has(key)) merged.Override(key, s.Child(key));
   }
-  return ControllerRegistry::Instance().Create("linear_mpc", spec, merged);
+  if (given) {
+    const ConfigNode settings = s.Child("safety").Child("settings");
+    for (const std::string& key : settings.Keys()) merged.Override(key, settings.Child(key));
+  }
+  return ControllerRegistry::Instance().Create(name, spec, merged);
 }
 
 }  // namespace

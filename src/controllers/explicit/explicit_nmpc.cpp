@@ -154,6 +154,7 @@ void ExplicitNmpc::SetOffset(const Eigen::VectorXd& c_tilde, const Eigen::Vector
     data_.u_compensation.setZero();
   }
   safety_->SetAffineModel(model_);
+  safety_->SetInputCompensation(data_.u_compensation);
 }
 
 ExplicitFootprint ExplicitNmpc::Footprint() const {

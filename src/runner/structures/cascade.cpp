@@ -130,6 +130,7 @@ class Cascade final : public LoopStructure {
       };
       spec.flat_channels = {0, 1, 2};
       spec.flat_names = {"roll", "pitch", "yaw"};
+      spec.reference_hold = true;  // Step: the outer loop's attitude, zero rates, over the window
       return spec;
     };
   }

@@ -51,6 +51,7 @@ class FiniteHorizonLqr final : public Controller {
  private:
   void DoCompute(const ControllerInput& input, ControllerOutput* out) override;
   bool DoSetAffineModel(const AffineModel& model) override;
+  bool DoSetInputCompensation(const Eigen::VectorXd& u_p) override;
 
   LinearMpcSetup setup_;
   CondensedQpBuilder builder_;
@@ -74,6 +75,7 @@ class LinearMpc final : public Controller {
  private:
   void DoCompute(const ControllerInput& input, ControllerOutput* out) override;
   bool DoSetAffineModel(const AffineModel& model) override;
+  bool DoSetInputCompensation(const Eigen::VectorXd& u_p) override;
 
   LinearMpcSetup setup_;
   LinearMpcSettings settings_;

@@ -68,8 +68,11 @@ struct ExplicitBuildStats {
   long steps = 0;             ///< simulated control steps
   long qp_solves = 0;         ///< QPs solved on misses
   long infeasible_steps = 0;  ///< steps whose QP had no solution (soft MPC used)
-  double seconds = 0.0;       ///< wall time of generation
-  int runs = 1;               ///< databases merged into this one
+  /// Branches ended early because their reference left the state constraints (Sect. 6.1.2);
+  /// those that ended before their first step added no node.
+  long truncated_branches = 0;
+  double seconds = 0.0;  ///< wall time of generation
+  int runs = 1;          ///< databases merged into this one
   /// Database size after each branch that added a controller: (branch index, size) (Fig. 6.1).
   std::vector<std::pair<long, int>> growth;
 };
