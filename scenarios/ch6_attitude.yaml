@@ -18,13 +18,13 @@ thesis:
   findings:
     - {claim: "The database stays far below the explicit-MPC bound 3^75 (Table 6.3)", thesis: "570", metric: controllers_learned, row: markov_simplified, at_most: 100000}
     - {claim: "The simplified chain completes the 600 s with nearly full coverage (Table 6.4)", thesis: "99.97%", metric: explicit_coverage, row: markov_simplified, at_least: 0.999,
-       cause: "measured: our tree does not reach M = 50,000 covered steps (10,900 controllers after 12,300 branches, still growing) and stops at the thesis's 3,000 branches with 4,984 controllers; the flight meets states it never visited (96.3% coverage with the simplified chain, 96.8% with the full search), and the simplified lists are short (1.5 successors per controller), so a missed transition hands over to the safety controller until the state returns"}
+       cause: "measured: every safety call of the simplified chain is a budget stop (65 per 600 s on average, 64 candidates each): its lists keep 1.39 successors per controller, and a transition they dropped is not always found within the budget. The full Markov search covers 99.987% (16 calls), above the thesis's figure"}
     - claim: "The Markov order evaluates fewer candidates than the simple order (Table 6.4)"
       thesis: "1.24 vs 1.49 ms"
       metric: explicit_candidates_mean
       lower: markov
       than: simple
-      cause: "measured: the mean is dominated by the 3% of queries no entry covers, which scan all 4,984 entries in either order (about 160 candidates per query); on covered queries both orders find the entry first (the previous controller)"
+      cause: "measured: the database covers 99.99% of the queries, and on those both orders try the previous controller first (the Markov order's self-loop, the simple order's most recent entry) and find the law within 1.3 candidates on average; when the controller changes, recency finds the next law slightly sooner than the tree's transition frequencies (1.22 vs 1.29 candidates per query). The thesis's simple order must have been costlier (6x its Markov query time on the pendulum)"
     - {claim: "The torque limits hold (Fig. 6.9)", thesis: "held", metric: input_violation_count, row: markov_simplified, at_most: 0}
     - claim: "Adaptation lowers the position error in the torque region (Table 6.5)"
       thesis: "-25%"
@@ -32,7 +32,7 @@ thesis:
       lower: region_adaptation
       than: region_no_adaptation
       thesis_reduction: 0.25
-      cause: "measured: the region's error is dominated by the safety controller (5-6% of the steps are not covered, see Table 6.4 above), which receives the learned offset but not the compensating input; the cause of the small gain was not separated further"
+      cause: "measured: the 30% torque barely moves our attitude loop, so there is little for adaptation to remove. The region's peak error is 0.1444 m with no torque at all (the markov_simplified row), 0.1492 m with it and 0.1453 m with adaptation, which removes 81% of the torque's excess; seed 1's mean x error in the region is 0.0400, 0.0420 and 0.0405 m. The learner's estimate reaches 70% of the torque. The thesis's -25% means its torque raised the error by at least a third"
 seed: 1
 duration_s: 600
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}

@@ -41,10 +41,10 @@ control:
       # simplified lists dropped is still found.
       max_candidates: 64
       # Alg. 6.1 over positions in a 2 m cube and speeds up to 0.7 m/s (beyond the limit, so that
-      # the velocity rows bind).
+      # the velocity rows bind, as on the line; ended at X the tree keeps only 5 entries).
       build: {sample_lower: [-1.0, -1.0, -1.0], sample_upper: [1.0, 1.0, 1.0], max_speed: 0.7,
               max_acceleration: 2.0, segment_s: 3.0, consecutive_covered: 50000, threads: 2,
-              seed: 1}
+              seed: 1, references_in_state_bounds: false}
   inner:
     controller: pd
     rate_hz: 500

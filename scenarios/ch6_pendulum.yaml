@@ -52,9 +52,11 @@ control:
       ordering: markov
       # Alg. 6.1: targets in the trajectories' angle box, segments within their speed and
       # acceleration bounds; T = 3.7 s is the thesis's steps per branch (415,517 / 560) at 200 Hz.
+      # The flight's references run faster than the rate limit (so that it binds), so the tree's
+      # do too: ended at X, the tree lacks those laws (99.75% coverage, 301 safety calls).
       build: {sample_lower: [-0.8, 0, 0], sample_upper: [0.8, 0, 0], max_speed: 1.2,
               max_acceleration: 4.0, segment_s: 3.7, consecutive_covered: 50000, threads: 2,
-              seed: 1}
+              seed: 1, references_in_state_bounds: false}
 # Smoke tests and `epc reproduce --quick`: a database from fewer covered steps.
 quick: ["control.loop.settings.build.consecutive_covered=2000",
         "control.loop.settings.build.max_branches=60"]

@@ -150,7 +150,7 @@ class Worker {
       // constraints ends the branch here, as an RRT extension stops at an obstacle. Followed
       // further, the loop is pushed against (and, by model error, past) the bounds, and the tree
       // fills with infeasible QPs and active sets no feasible reference ever needs.
-      if (!ReferenceInsideStateBounds()) {
+      if (s.references_in_state_bounds && !ReferenceInsideStateBounds()) {
         out.truncated = true;
         break;
       }
@@ -181,12 +181,7 @@ class Worker {
           u = p_.spec.u_nominal + r.z.head(m_);
           ExperienceElement e;
           ToOneSidedRows(r.active_set, layout_, &e.rows);
-          e.pair.resize(e.rows.size());
-          e.sign.resize(static_cast<Eigen::Index>(e.rows.size()));
-          for (std::size_t i = 0; i < e.rows.size(); ++i) {
-            e.pair[i] = layout_.PairOf(e.rows[i]);
-            e.sign[static_cast<Eigen::Index>(i)] = layout_.IsUpper(e.rows[i]) ? 1.0 : -1.0;
-          }
+          e.SetRows(e.rows, layout_);
           const bool usable = p_.relinearize || query_.ComputeLaw(&e);
           if (!usable) {
             out.events.push_back({-2, false});

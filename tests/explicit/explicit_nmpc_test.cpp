@@ -110,6 +110,13 @@ TEST(ClRrt, ABranchEndsWhereItsReferenceLeavesTheStateConstraints) {
   const ExplicitDatabase fast = BuildExplicitDatabase(loop.Problem(), PendulumLoop::Build(1500, 2));
   EXPECT_GT(fast.stats().truncated_branches, 0);
   EXPECT_LT(fast.stats().truncated_branches, fast.stats().branches);
+  // Held over the window (a cascade's inner loop), the reference has zero rate: the same fast
+  // segments never leave the rate bound.
+  ClRrtProblem held = loop.Problem();
+  held.spec.reference_hold = true;
+  const ExplicitDatabase setpoints = BuildExplicitDatabase(held, PendulumLoop::Build(1500, 2));
+  EXPECT_EQ(setpoints.stats().truncated_branches, 0);
+  EXPECT_GT(setpoints.size(), 0);
   const std::filesystem::path dir = std::filesystem::path(EPC_BINARY_DIR) / "explicit_tests";
   std::filesystem::create_directories(dir);
   fast.Save((dir / "truncated.json").string());

@@ -57,7 +57,11 @@ struct ClRrtSettings {
   double segment_duration_s = 2.0;   ///< T, the longest simulated branch
   long consecutive_covered = 50000;  ///< M: stop after this many covered steps in a row
   long max_branches = 1000000;       ///< stop after this many branches regardless
-  int threads = 1;                   ///< branches simulated in parallel
+  /// End a branch where its reference window leaves the state constraints (r in X^N, Sect.
+  /// 6.1.2). Off, the tree also learns the laws that hold the state at its bounds while the
+  /// reference runs past them, which a flight whose references leave X needs.
+  bool references_in_state_bounds = true;
+  int threads = 1;  ///< branches simulated in parallel
   std::uint64_t seed = 1;
 
   /// @throws std::invalid_argument naming the first invalid field.

@@ -49,13 +49,7 @@ struct Epc::WorkerJob {
     status = r.status;
     if (status != QpStatus::kSolved) return;
     ToOneSidedRows(r.active_set, layout, &element.rows);
-    const int k = element.size();
-    element.pair.resize(static_cast<std::size_t>(k));
-    element.sign.resize(k);
-    for (int i = 0; i < k; ++i) {
-      element.pair[i] = layout.PairOf(element.rows[i]);
-      element.sign[i] = layout.IsUpper(element.rows[i]) ? 1.0 : -1.0;
-    }
+    element.SetRows(element.rows, layout);
     law_ok = ComputeKktLaw(llt, SB, dependency_tolerance, &element);
   }
 };

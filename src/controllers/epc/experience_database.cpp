@@ -7,6 +7,20 @@
 
 namespace epc {
 
+void ExperienceElement::SetRows(std::span<const int> active, const ConstraintLayout& layout) {
+  if (active.data() != rows.data()) rows.assign(active.begin(), active.end());
+  pair.resize(rows.size());
+  sign.resize(static_cast<Eigen::Index>(rows.size()));
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    pair[i] = layout.PairOf(rows[i]);
+    sign[static_cast<Eigen::Index>(i)] = layout.IsUpper(rows[i]) ? 1.0 : -1.0;
+  }
+  law_version = -1;
+  last_violated = -1;
+  last_dual = -1;
+  last_violated_pair = -1;
+}
+
 std::string ConstraintLayout::Check(std::span<const int> rows) const {
   std::ostringstream why;
   if (static_cast<int>(rows.size()) > num_variables) {
@@ -84,20 +98,11 @@ InsertResult ExperienceDatabase::Insert(std::span<const int> rows, double time) 
   const int slot = free_.back();
   free_.pop_back();
   ExperienceElement& e = elements_[slot];
-  e.rows.assign(rows.begin(), rows.end());
+  e.SetRows(rows, layout_);
   e.importance = time;
   e.created = time;
   e.hits = 0;
   e.last_hit = 0.0;
-  e.pair.resize(rows.size());
-  e.sign.resize(static_cast<Eigen::Index>(rows.size()));
-  for (std::size_t i = 0; i < rows.size(); ++i) {
-    e.pair[i] = layout_.PairOf(rows[i]);
-    e.sign[static_cast<Eigen::Index>(i)] = layout_.IsUpper(rows[i]) ? 1.0 : -1.0;
-  }
-  e.law_version = -1;
-  e.last_violated = -1;
-  e.last_dual = -1;
   used_[slot] = 1;
   order_.insert(order_.begin(), slot);
   result.slot = slot;

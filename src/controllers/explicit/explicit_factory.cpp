@@ -15,7 +15,8 @@
 //   database: FILE                   # load a database built by `epc explicit-build`, or
 //   build: {sample_lower: [..3], sample_upper: [..3], max_speed, max_acceleration,
 //           segment_s: 2.0, consecutive_covered: 50000, max_branches: 1000000,
-//           threads: 2, seed: 1, progress: false}       # build it now (Alg. 6.1)
+//           threads: 2, seed: 1, progress: false,        # build it now (Alg. 6.1)
+//           references_in_state_bounds: true}            # end branches whose r leaves X
 #include "explicit_factory.hpp"
 
 #include <cstdio>
@@ -39,6 +40,8 @@ ClRrtSettings ParseBuild(const ConfigNode& b) {
   s.consecutive_covered = b.Get<long>("consecutive_covered", s.consecutive_covered);
   s.max_branches = b.Get<long>("max_branches", s.max_branches);
   s.threads = b.Get<int>("threads", 2);
+  s.references_in_state_bounds =
+      b.Get<bool>("references_in_state_bounds", s.references_in_state_bounds);
   const long seed = b.Get<long>("seed", 1);
   if (seed < 0) b.Child("seed").Fail("expected a seed >= 0");
   s.seed = static_cast<std::uint64_t>(seed);

@@ -99,13 +99,7 @@ ExplicitNmpc::ExplicitNmpc(EpcSetup setup, ExplicitDatabase database,
   elements_.resize(static_cast<std::size_t>(K));
   for (int i = 0; i < K; ++i) {
     ExperienceElement& e = elements_[i];
-    e.rows = database_.active_set(i);
-    e.pair.resize(e.rows.size());
-    e.sign.resize(static_cast<Eigen::Index>(e.rows.size()));
-    for (std::size_t r = 0; r < e.rows.size(); ++r) {
-      e.pair[r] = layout.PairOf(e.rows[r]);
-      e.sign[static_cast<Eigen::Index>(r)] = layout.IsUpper(e.rows[r]) ? 1.0 : -1.0;
-    }
+    e.SetRows(database_.active_set(i), layout);
     query_.ComputeLaw(&e);
   }
   laws_version_ = query_.model_version();

@@ -86,6 +86,9 @@ struct ExperienceElement {
   int last_violated_pair = -1;
 
   int size() const { return static_cast<int>(rows.size()); }
+  /// Sets the active set `rows` (sorted one-sided rows of `layout`) with its pairs and signs,
+  /// and drops any law derived from the previous rows. Keeps the usage statistics.
+  void SetRows(std::span<const int> active, const ConstraintLayout& layout);
 };
 
 /// Result of ExperienceDatabase::Insert.
