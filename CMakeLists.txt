@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.22)
-project(epc VERSION 0.1.0 LANGUAGES CXX)
+project(epc VERSION 0.1.0 LANGUAGES C CXX)
 
 # Experience-driven predictive control: library, command-line tool, tests and benchmarks.
 # Source files are collected per folder (one concept per folder), so adding a file needs no edit here.
@@ -78,7 +78,10 @@ epc_set_warnings(epc)
 if(EPC_BUILD_APPS)
   file(GLOB_RECURSE EPC_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/apps/epc/*.cpp)
   if(EPC_APP_SOURCES)
-    add_executable(epc_cli ${EPC_APP_SOURCES})
+    # The microcontroller runtime (embedded/, C99): `epc explicit-export` checks what it writes
+    # with the runtime's own validation.
+    add_executable(epc_cli ${EPC_APP_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/embedded/src/epc_query.c)
+    target_include_directories(epc_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/embedded/include)
     set_target_properties(epc_cli PROPERTIES OUTPUT_NAME epc)
     target_link_libraries(epc_cli PRIVATE epc yaml-cpp nlohmann_json::nlohmann_json)
     target_compile_definitions(epc_cli PRIVATE
@@ -118,6 +121,33 @@ if(EPC_BUILD_TESTS)
       add_dependencies(${test_target} epc_cli)
     endif()
   endforeach()
+  # tests/embedded/ checks the C99 runtime itself, compiled for the host.
+  if(TARGET epc_embedded_tests)
+    target_sources(epc_embedded_tests PRIVATE
+                   ${CMAKE_CURRENT_SOURCE_DIR}/embedded/src/epc_query.c)
+    target_include_directories(epc_embedded_tests PRIVATE
+                               ${CMAKE_CURRENT_SOURCE_DIR}/embedded/include)
+  endif()
+  # The microcontroller runtime (embedded/, Sect. 6.3): a quick Crazyflie database, a recorded
+  # host run replayed through the runtime built for the host and, in QEMU, through the STM32F405
+  # firmware (embedded/scripts/replay.sh; the QEMU tests fail naming the cross tools if absent).
+  if(TARGET epc_cli)
+    set(EPC_REPLAY_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/embedded/scripts/replay.sh)
+    set(EPC_REPLAY_WORK ${CMAKE_BINARY_DIR}/embedded_replay)
+    add_test(NAME embedded.BuildDatabase
+             COMMAND bash ${EPC_REPLAY_SCRIPT} build-db $<TARGET_FILE:epc_cli> ${EPC_REPLAY_WORK})
+    set_tests_properties(embedded.BuildDatabase PROPERTIES FIXTURES_SETUP epc_embedded_db
+                                                           TIMEOUT 600)
+    foreach(mode host qemu)
+      add_test(NAME embedded.Replay_${mode}
+               COMMAND bash ${EPC_REPLAY_SCRIPT} ${mode} $<TARGET_FILE:epc_cli> ${EPC_REPLAY_WORK})
+      add_test(NAME embedded.Replay_${mode}_cached
+               COMMAND bash ${EPC_REPLAY_SCRIPT} ${mode} $<TARGET_FILE:epc_cli> ${EPC_REPLAY_WORK}
+                       --cached)
+      set_tests_properties(embedded.Replay_${mode} embedded.Replay_${mode}_cached
+                           PROPERTIES FIXTURES_REQUIRED epc_embedded_db TIMEOUT 600)
+    endforeach()
+  endif()
   # A separate CMake project built against the installed package (find_package(epc)).
   add_test(NAME install.ConsumerProjectBuilds
            COMMAND ${CMAKE_COMMAND} -DEPC_BINARY_DIR=${CMAKE_BINARY_DIR}

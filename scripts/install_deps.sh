@@ -6,6 +6,7 @@ packages=(
   libeigen3-dev libboost-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libnlopt-cxx-dev libnanoflann-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   clang-14 libclang-rt-14-dev
+  gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
   python3 python3-matplotlib
 )
 missing=()

@@ -19,6 +19,10 @@ void RegisterReproduceCommand(CLI::App& app);
 /// `epc explicit-build SCENARIO --out FILE` and `epc explicit-merge FILES... --out FILE`.
 void RegisterExplicitCommands(CLI::App& app);
 
+/// `epc explicit-export DB --scenario S --out DIR [--cached] [--replay-s T]` and
+/// `epc explicit-replay-check DIR` (the microcontroller runtime, embedded/).
+void RegisterExplicitExportCommands(CLI::App& app);
+
 /// Thrown after an aborted run has written its outputs: `epc` exits with kExitAborted.
 struct RunAborted {};
 inline constexpr int kExitAborted = 3;

@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   epc::app::RegisterRunCommands(app);
   epc::app::RegisterReproduceCommand(app);
   epc::app::RegisterExplicitCommands(app);
+  epc::app::RegisterExplicitExportCommands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
