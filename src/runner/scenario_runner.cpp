@@ -292,6 +292,10 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     if (estimator) estimator->Predict(u, dt);
     plant_us.push_back(MicrosSince(tp));
     progress.Update(static_cast<double>(k + 1) / static_cast<double>(steps));
+    if (options.keep_going &&
+        !options.keep_going(static_cast<double>(k + 1) / static_cast<double>(steps))) {
+      throw RunCancelled(name + ": run stopped at t = " + std::to_string(t + dt) + " s");
+    }
     double err = 0.0;
     for (int i : plant.tracked) err += std::pow(plant.plant->state()(i) - x_ref(i), 2);
     if (ps != PlantStatus::kOk || std::sqrt(err) > abort_error) {
@@ -424,6 +428,7 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
   }
   for (ControlLoop* l : loops) plot.loops.push_back(l->name());
   WriteFileAtomically(options.out_dir + "/log.csv", [&](std::ostream& o) { log.Write(o); });
+  if (options.log_out != nullptr) *options.log_out = log;
   runner::WriteSummary(r, plot, options.out_dir + "/summary.json");
   return r;
 }

@@ -38,12 +38,15 @@
 /// @endcode
 /// A variant's assignments are applied before `--set` overrides, so the command line wins.
 
+#include <functional>
 #include <map>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "epc/core/statistics.hpp"
 #include "epc/io/config.hpp"
+#include "epc/runner/run_log.hpp"
 
 namespace epc {
 
@@ -59,6 +62,17 @@ struct RunOptions {
   std::string variant;  ///< one of the scenario's `variants` (empty: as written)
   /// Run even past the resource limits below (kMaxRunBytes, kMaxPlantSubsteps).
   bool allow_large = false;
+  /// Called after every step with the fraction done; returning false stops the run, which then
+  /// throws RunCancelled (nothing is written). Empty: never stops. Embedders use it for Ctrl-C.
+  std::function<bool(double fraction)> keep_going;
+  /// When set, receives a copy of the run's log (the rows of log.csv, at full precision).
+  RunLog* log_out = nullptr;
+};
+
+/// Thrown by RunScenario when RunOptions::keep_going asked the run to stop.
+class RunCancelled : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
 };
 
 /// Longest simulated run, s (about 11.5 days).
