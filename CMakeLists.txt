@@ -18,6 +18,7 @@ option(EPC_BUILD_APPS "Build the epc command-line tool" ON)
 option(EPC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(EPC_TSAN "Build with ThreadSanitizer" OFF)
 option(EPC_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (clang)" OFF)
+option(EPC_BUILD_PYTHON "Build the Python module epc (python/, pybind11)" ON)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(EpcWarnings)
@@ -125,6 +126,11 @@ if(EPC_BUILD_TESTS)
                    -DWORK_DIR=${CMAKE_BINARY_DIR}/install_test
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/tests/install/run_install_test.cmake)
   set_tests_properties(install.ConsumerProjectBuilds PROPERTIES TIMEOUT 600)
+endif()
+
+# ---- Python module (python/) ----
+if(EPC_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 
 # ---- benchmarks ----

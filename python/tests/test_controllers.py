@@ -1,0 +1,184 @@
+"""epc.LinearMpc, epc.Epc, epc.ExplicitNmpc: equal to the C++ results for the same inputs, shapes,
+errors, and the EPC database in the CLI's file format."""
+import json
+
+import numpy as np
+import pytest
+
+import epc
+from conftest import load_json, run_cli
+
+
+def _export(tmp, problem, horizon, state_bounds, steps=80):
+    path = tmp / f"{problem}_{horizon}_{state_bounds}.json"
+    args = ["qp-export", "--problem", problem, "--horizon", str(horizon), "--steps", str(steps),
+            "--out", str(path)]
+    if not state_bounds:
+        args.append("--no-state-bounds")
+    run_cli(*args)
+    return load_json(path)
+
+
+def _arrays(p):
+    return dict(dt=p["dt"], u_lower=p["u_lower"], u_upper=p["u_upper"],
+                state_bounds=p["state_bounds"] or None, Qf=p["Qf"], x_nominal=p["x_nominal"],
+                u_nominal=p["u_nominal"])
+
+
+def test_linear_mpc_commands_equal_the_cpp_qp_solutions(tmp):
+    # Without state bounds the soft-constrained MPC is the export's QP (input bounds only).
+    N = 10
+    seq = _export(tmp, "pendulum", N, state_bounds=False)
+    p = epc.standard_problem("pendulum", N, with_state_bounds=False)
+    mpc = epc.LinearMpc(p["A"], p["B"], p["c"], p["Q"], p["R"], N, **_arrays(p))
+    m = mpc.input_size
+    worst, bound_steps = 0.0, 0
+    for step in seq["steps"]:
+        u, info = mpc.compute(np.array(step["x"]), p["target_state"])
+        assert info["status"] == "ok"
+        want = p["u_nominal"] + np.array(step["solution"][:m])
+        worst = max(worst, float(np.max(np.abs(u - want))))
+        bound_steps += bool(step["active_set"])
+    assert worst <= 1e-12
+    assert bound_steps > 0
+
+
+@pytest.mark.parametrize("problem,horizon", [("pendulum", 10), ("attitude", 8)])
+def test_epc_hits_equal_the_cpp_qp_solutions(tmp, problem, horizon):
+    # The states of the C++ closed loop, replayed: each EPC hit must be that step's optimum.
+    seq = _export(tmp, problem, horizon, state_bounds=True)
+    p = epc.standard_problem(problem, horizon)
+    ctrl = epc.Epc(p["A"], p["B"], p["c"], p["Q"], p["R"], horizon, **_arrays(p),
+                   settings={"max_table_size": 50})
+    m = ctrl.input_size
+    hits, worst = 0, 0.0
+    for step in seq["steps"]:
+        u, info = ctrl.compute(np.array(step["x"]), p["target_state"])
+        if info["status"] == "ok":
+            hits += 1
+            assert info["controller_index"] >= 0
+            want = p["u_nominal"] + np.array(step["solution"][:m])
+            worst = max(worst, float(np.max(np.abs(u - want))))
+        else:
+            assert info["status"] == "intermediate"
+    assert hits >= len(seq["steps"]) // 2
+    assert ctrl.database_size > 0
+    assert worst <= 1e-12
+    assert ctrl.status_counts["ok"] == hits
+
+
+def test_compute_refuses_wrong_shapes_and_dtypes():
+    p = epc.standard_problem("pendulum", 5)
+    ctrl = epc.LinearMpc(p["A"], p["B"], None, p["Q"], p["R"], 5, **_arrays(p))
+    x, r = p["initial_state"], p["target_state"]
+    with pytest.raises(ValueError, match="x: expected length 2, got 3"):
+        ctrl.compute(np.zeros(3), r)
+    with pytest.raises(ValueError, match=r"reference: expected shape \(2, 5\), got \(2, 4\)"):
+        ctrl.compute(x, np.zeros((2, 4)))
+    with pytest.raises(TypeError, match="x: expected a float64 array, got dtype int64"):
+        ctrl.compute(np.zeros(2, dtype=np.int64), r)
+    with pytest.raises(ValueError, match=r"covariance: expected shape \(2, 2\)"):
+        ctrl.compute(x, r, covariance=np.eye(3))
+    u, info = ctrl.compute(x, np.tile(r[:, None], (1, 5)))
+    assert u.shape == (1,) and set(info) >= {"status", "controller_index", "time_us"}
+    # A NaN estimate is a status, and the command stays finite.
+    u, info = ctrl.compute(np.array([np.nan, 0.0]), r)
+    assert info["status"] == "bad_estimate" and np.all(np.isfinite(u))
+
+
+def test_construction_errors_name_the_argument_or_key():
+    p = epc.standard_problem("pendulum", 5)
+    with pytest.raises(ValueError, match="A: expected a square"):
+        epc.Epc(np.zeros((2, 3)), p["B"], None, p["Q"], p["R"], 5, dt=0.05)
+    with pytest.raises(ValueError, match=r"B: expected shape \(2, any\)"):
+        epc.Epc(p["A"], np.zeros((3, 1)), None, p["Q"], p["R"], 5, dt=0.05)
+    with pytest.raises(ValueError, match=r"Q: expected shape \(2, 2\) or a diagonal"):
+        epc.Epc(p["A"], p["B"], None, np.zeros((2, 2, 2)), p["R"], 5, dt=0.05)
+    with pytest.raises(epc.ConfigError, match="horizon"):
+        epc.Epc(p["A"], p["B"], None, p["Q"], p["R"], 0, dt=0.05)
+    with pytest.raises(epc.ConfigError, match="max_tabel_size"):
+        epc.Epc(p["A"], p["B"], None, p["Q"], p["R"], 5, dt=0.05,
+                settings={"max_tabel_size": 3})
+    settings = {"max_table_size": 3}
+    epc.Epc(p["A"], p["B"], None, p["Q"], p["R"], 5, dt=0.05, settings=settings)
+    assert settings == {"max_table_size": 3}  # the caller's dict is not changed
+    with pytest.raises(ValueError, match="'horizon' is also given as the argument N"):
+        epc.Epc(p["A"], p["B"], None, p["Q"], p["R"], 5, dt=0.05, settings={"horizon": 4})
+    assert issubclass(epc.ConfigError, ValueError)
+
+
+def test_from_scenario_and_the_database_file_of_the_cli(tmp):
+    out, db = tmp / "run", tmp / "db.json"
+    run_cli("run", "pendulum_swing", "--set", "duration_s=2", "--out", str(out), "--db-out",
+            str(db), "--quiet")
+    learned = load_json(out / "summary.json")["metrics"]["controllers_learned"]
+    assert learned > 0
+    ctrl = epc.Epc.from_scenario("pendulum_swing")
+    assert (ctrl.state_size, ctrl.input_size, ctrl.horizon) == (2, 1, 10)
+    ctrl.load_database(str(db))
+    assert ctrl.database_size == learned
+    again = tmp / "again.json"
+    ctrl.save_database(str(again))
+    assert load_json(again) == load_json(db)
+    # The CLI loads what Python wrote.
+    run_cli("run", "pendulum_swing", "--set", "duration_s=0.5", "--out", str(tmp / "run2"),
+            "--db-in", str(again), "--quiet")
+    assert load_json(tmp / "run2" / "summary.json")["metrics"]["controllers_learned"] >= learned
+    # A database of another horizon is refused, naming it, and the database is unchanged.
+    other = epc.Epc.from_scenario("pendulum_swing",
+                                  overrides={"control.loop.settings.horizon": 8})
+    with pytest.raises(ValueError, match="horizon"):
+        other.load_database(str(db))
+    assert other.database_size == 0
+    # The loop's nonlinear model, for successive linearization from Python.
+    A, B, c = ctrl.linearize(ctrl.x_nominal, ctrl.u_nominal)
+    assert A.shape == (2, 2) and B.shape == (2, 1) and c.shape == (2,)
+    assert ctrl.set_model(A, B, c)
+    x1 = ctrl.simulate(np.array([0.1, 0.0]), ctrl.u_nominal, ctrl.dt)
+    assert x1.shape == (2,) and x1[0] != 0.1
+    with pytest.raises(ValueError, match="runs epc, not linear_mpc"):
+        epc.LinearMpc.from_scenario("pendulum_swing")
+    lin = epc.LinearMpc.from_scenario("pendulum_swing", variant="linear_mpc")
+    u, info = lin.compute(np.array([0.1, 0.0]), np.zeros(2))
+    assert info["status"] == "ok" and abs(u[0]) <= 2.0
+    with pytest.raises(epc.ConfigError, match="no variant 'nope'"):
+        epc.Epc.from_scenario("pendulum_swing", variant="nope")
+    with pytest.raises(ValueError, match="has no loop 'inner'"):
+        epc.Epc.from_scenario("pendulum_swing", loop="inner")
+
+
+def test_explicit_nmpc_from_a_scenario_and_from_its_database_file(tmp):
+    ctrl = epc.ExplicitNmpc.from_scenario("ch6_pendulum", quick=True)
+    assert ctrl.database_size > 0
+    x = ctrl.x_nominal + np.array([0.05, 0.0])
+    u, info = ctrl.compute(x, ctrl.x_nominal)
+    assert np.all(np.isfinite(u)) and info["status"] in ("ok", "intermediate", "fallback")
+    assert ctrl.totals["queries"] == 1
+    path = tmp / "explicit.json"
+    ctrl.save_database(str(path))
+    loaded = epc.ExplicitNmpc.from_scenario(
+        "ch6_pendulum", overrides={"control.loop.settings.build": None,
+                                   "control.loop.settings.database": str(path)})
+    assert loaded.database_size == ctrl.database_size
+    u2, info2 = loaded.compute(x, ctrl.x_nominal)
+    np.testing.assert_array_equal(u, u2)
+    assert info2["controller_index"] == info["controller_index"]
+    # From arrays: the scenario loop's model and problem, with the database file.
+    A, B, c = ctrl.model
+    kw = dict(dt=ctrl.dt, u_lower=ctrl.u_lower, u_upper=ctrl.u_upper,
+              state_bounds=[(1, -1.0, 1.0)], x_nominal=ctrl.x_nominal, u_nominal=ctrl.u_nominal,
+              settings={"input_bounds": {"lower": [-2.0], "upper": [2.0]}}, database=str(path))
+    arrays = epc.ExplicitNmpc(A, B, c, [200.0, 2.0], [0.2], 10, model_name="pendulum", **kw)
+    assert arrays.database_size == ctrl.database_size
+    u3, info3 = arrays.compute(x, ctrl.x_nominal)
+    np.testing.assert_array_equal(u, u3)
+    with pytest.raises(ValueError, match="model"):
+        epc.ExplicitNmpc(A, B, c, [200.0, 2.0], [0.2], 10, model_name="other", **kw)
+
+
+def test_docstrings():
+    for cls in (epc.Controller, epc.LinearMpc, epc.Epc, epc.ExplicitNmpc):
+        assert cls.__doc__ and len(cls.__doc__) > 40
+    for f in (epc.Controller.compute, epc.Epc.save_database, epc.Epc.load_database,
+              epc.Epc.from_scenario, epc.Epc.__init__):
+        assert f.__doc__ and len(f.__doc__) > 40, f

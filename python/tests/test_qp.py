@@ -1,0 +1,126 @@
+"""epc.DenseQpSolver against the C++ solver's own results (`epc qp-export`), shapes and errors."""
+import numpy as np
+import pytest
+
+import epc
+from conftest import load_json, run_cli
+
+INF = 1e30  # the export's "no bound"
+
+
+def _bounds(v):
+    v = np.asarray(v, dtype=float)
+    v[v >= INF] = np.inf
+    v[v <= -INF] = -np.inf
+    return v
+
+
+@pytest.mark.parametrize("problem,horizon", [("pendulum", 10), ("attitude", 8)])
+def test_solutions_equal_the_cpp_solver_on_a_closed_loop_sequence(tmp, problem, horizon):
+    path = tmp / "qps.json"
+    run_cli("qp-export", "--problem", problem, "--horizon", str(horizon), "--steps", "60",
+            "--out", str(path))
+    seq = load_json(path)
+    H = np.array(seq["H"])
+    A = np.array(seq["A"]).reshape(seq["num_rows"], seq["num_variables"])
+    solver = epc.DenseQpSolver(seq["num_variables"], seq["num_rows"])
+    assert solver.set_hessian(H)
+    previous = None
+    worst = 0.0
+    active_steps = 0
+    for k, step in enumerate(seq["steps"]):
+        r = solver.solve(np.array(step["h"]), A, _bounds(step["lower"]), _bounds(step["upper"]),
+                         _bounds(step["lb"]), _bounds(step["ub"]), warm_start=previous)
+        assert str(r.status) == step["status"], f"step {k}"
+        assert r.iterations == step["iterations"], f"step {k}"
+        want = [(a["index"], a["side"] == "upper") for a in step["active_set"]]
+        assert [tuple(a) for a in r.active_set] == want, f"step {k}"
+        worst = max(worst, float(np.max(np.abs(r.z - np.array(step["solution"])))))
+        active_steps += bool(want)
+        previous = r
+    assert worst <= 1e-12
+    assert active_steps > 0  # the sequence exercises constraints, not only unconstrained steps
+
+
+def _small_qp():
+    H = np.array([[4.0, 1.0, 0.0], [1.0, 3.0, 0.5], [0.0, 0.5, 2.0]])
+    h = np.array([-1.0, 2.0, -3.0])
+    A = np.array([[1.0, 1.0, 1.0], [1.0, -1.0, 0.0]])
+    return H, h, A
+
+
+def test_layouts_give_the_same_solution_and_warm_start_reuses_the_active_set():
+    H, h, A = _small_qp()
+    l, u = np.array([-np.inf, -0.1]), np.array([0.5, 0.1])
+    lb, ub = -np.ones(3), np.ones(3)
+    s = epc.DenseQpSolver(3, 2)
+    r_c = s.solve(h, A, l, u, lb, ub, H=H)                       # C-ordered: copied
+    r_f = s.solve(h, np.asfortranarray(A), l, u, lb, ub, H=np.asfortranarray(H))  # in place
+    assert r_c.status == epc.QpStatus.solved and r_c.solved
+    np.testing.assert_array_equal(r_c.z, r_f.z)
+    # KKT: H z + h + A' lam + mu = 0.
+    np.testing.assert_allclose(H @ r_c.z + h + A.T @ r_c.lam + r_c.mu, 0.0, atol=1e-12)
+    assert r_c.active_set, "this QP has active constraints"
+    warm = s.solve(h, A, l, u, lb, ub, warm_start=r_c)
+    np.testing.assert_allclose(warm.z, r_c.z, atol=1e-14)
+    assert warm.iterations <= r_c.iterations
+    as_pairs = s.solve(h, A, l, u, lb, ub, warm_start=[tuple(a) for a in r_c.active_set])
+    np.testing.assert_allclose(as_pairs.z, r_c.z, atol=1e-14)
+    # The result is a copy: a later solve does not change it.
+    z = r_c.z.copy()
+    s.solve(-h, A, l, u, lb, ub)
+    np.testing.assert_array_equal(r_c.z, z)
+
+
+def test_outcomes_are_statuses_not_exceptions():
+    H, h, A = _small_qp()
+    s = epc.DenseQpSolver(3, 2)
+    s.set_hessian(H)
+    r = s.solve(h, A, np.array([1.0, -np.inf]), np.array([np.inf, np.inf]),
+                -0.1 * np.ones(3), 0.1 * np.ones(3))
+    assert r.status == epc.QpStatus.infeasible
+    assert not s.set_hessian(-np.eye(3))
+    assert s.solve(h, A).status == epc.QpStatus.bad_input
+    limited = epc.DenseQpSolver(3, 2, max_iterations=1)
+    r = limited.solve(h, A, np.array([0.2, -0.1]), np.array([0.2, 0.1]), -np.ones(3), np.ones(3),
+                      H=H)
+    assert r.status == epc.QpStatus.iteration_limit
+    assert str(r.status) == "iteration limit"  # the C++ ToString
+
+
+def test_wrong_shapes_and_dtypes_are_refused_naming_the_argument():
+    H, h, A = _small_qp()
+    s = epc.DenseQpSolver(3, 2)
+    with pytest.raises(ValueError, match=r"H: expected shape \(3, 3\), got \(2, 2\)"):
+        s.set_hessian(np.eye(2))
+    with pytest.raises(TypeError, match="H: expected a float64 array, got dtype int64"):
+        s.set_hessian(np.eye(3, dtype=np.int64))
+    s.set_hessian(H)
+    with pytest.raises(ValueError, match="h: expected length 3, got 2"):
+        s.solve(h[:2], A)
+    with pytest.raises(ValueError, match=r"A: expected shape \(2, 3\), got \(3, 3\)"):
+        s.solve(h, H)
+    with pytest.raises(ValueError, match="A: the solver was set up for 2 rows"):
+        s.solve(h)
+    with pytest.raises(ValueError, match="ub: give both simple bounds"):
+        s.solve(h, A, lb=np.zeros(3))
+    with pytest.raises(ValueError, match="h: expected a 1-D array"):
+        s.solve(h.reshape(3, 1), A)
+    with pytest.raises(TypeError, match="warm_start"):
+        s.solve(h, A, warm_start=3)
+    with pytest.raises(ValueError, match="unknown setting 'max_iter'"):
+        epc.DenseQpSolver(3, max_iter=4)
+    # The C++ checks' own messages.
+    with pytest.raises(ValueError, match="QpSettings::max_iterations must be >= 1, got 0"):
+        epc.DenseQpSolver(3, max_iterations=0)
+    with pytest.raises(ValueError, match=r"n \(number of variables\) must be >= 1, got 0"):
+        epc.DenseQpSolver(0)
+    # Lists are taken as float64.
+    r = s.solve(list(h), A.tolist())
+    assert r.solved
+
+
+def test_help_is_documented():
+    for obj in (epc.DenseQpSolver, epc.DenseQpSolver.solve, epc.DenseQpSolver.set_hessian,
+                epc.QpSettings, epc.standard_problem):
+        assert obj.__doc__ and len(obj.__doc__) > 40, obj
