@@ -20,7 +20,7 @@ export CCACHE_NOHASHDIR := 1
 export CCACHE_MAXSIZE ?= 5G
 endif
 
-.PHONY: all deps build demo test test-sanitize test-tsan fuzz bench install format clean
+.PHONY: all deps build python demo test test-sanitize test-tsan fuzz bench install format clean
 
 all: build
 
@@ -28,17 +28,28 @@ deps:
 	@bash scripts/install_deps.sh
 
 $(RELEASE_DIR)/CMakeCache.txt: | deps
-	cmake -S . -B $(RELEASE_DIR) -DCMAKE_BUILD_TYPE=Release $(LAUNCHER_FLAGS) $(CMAKE_FLAGS)
+	cmake -S . -B $(RELEASE_DIR) -DCMAKE_BUILD_TYPE=Release -DEPC_PYTHON=$(PYTHON) $(LAUNCHER_FLAGS) \
+	  $(CMAKE_FLAGS)
 
 build: deps $(RELEASE_DIR)/CMakeCache.txt
 	cmake --build $(RELEASE_DIR) -j $(JOBS)
 
+# The Python module epc (python/), importable with PYTHONPATH=$(RELEASE_DIR)/python.
+python: deps $(RELEASE_DIR)/CMakeCache.txt
+	cmake --build $(RELEASE_DIR) -j $(JOBS) --target python
+
 # The flagship scenario with the best controller that exists.
 DEMO_SCENARIO ?= ch4_ellipse_torque_region
 
-demo: build
+# Builds only what the demo needs (the library and the epc tool); `make test` builds the rest.
+demo: deps $(RELEASE_DIR)/CMakeCache.txt
+	@echo "epc demo: building the library and the epc tool (not the tests; make test builds those)"
+	cmake --build $(RELEASE_DIR) -j $(JOBS) --target epc_cli
+	@echo "epc demo: flying $(DEMO_SCENARIO) (writes out/demo/summary.json and log.csv)"
 	$(RELEASE_DIR)/bin/epc run $(DEMO_SCENARIO) --out out/demo
+	@echo "epc demo: drawing the plots into out/demo/"
 	$(PYTHON) scripts/plot_run.py out/demo
+	@echo "epc demo: done; open out/demo/*.png"
 
 test: build
 	cd $(RELEASE_DIR) && ctest --output-on-failure -j $(JOBS)
@@ -48,7 +59,8 @@ test: build
 $(SANITIZE_DIR)/CMakeCache.txt: | deps
 	cmake -S . -B $(SANITIZE_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=$(CLANG_CXX) \
 	  -DEPC_SANITIZE=ON -DEPC_BUILD_FUZZ=ON $(LAUNCHER_FLAGS) \
-	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO='-O1 -g1' -DEPC_BUILD_BENCH=OFF $(CMAKE_FLAGS)
+	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO='-O1 -g1' -DEPC_BUILD_BENCH=OFF -DEPC_BUILD_PYTHON=OFF \
+	  $(CMAKE_FLAGS)
 
 # -O1 -g1: line tables for the reports, a third of the build time of -O2 -g; assertions stay on.
 # The allocation-counting tests interpose malloc, which the sanitizers own; they run in `make test`.
@@ -63,7 +75,8 @@ TSAN_TESTS := epc_epc_tests epc_npe_tests
 $(TSAN_DIR)/CMakeCache.txt: | deps
 	cmake -S . -B $(TSAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=$(CLANG_CXX) \
 	  -DEPC_TSAN=ON $(LAUNCHER_FLAGS) -DCMAKE_CXX_FLAGS_RELWITHDEBINFO='-O1 -g1' \
-	  -DEPC_BUILD_BENCH=OFF -DEPC_BUILD_APPS=OFF '-DEPC_LIBRARY_EXCLUDE=runner;traj;estimation' \
+	  -DEPC_BUILD_BENCH=OFF -DEPC_BUILD_APPS=OFF -DEPC_BUILD_PYTHON=OFF \
+	  '-DEPC_LIBRARY_EXCLUDE=runner;traj;estimation' \
 	  $(CMAKE_FLAGS)
 
 # Left out: the allocation-counting tests and the KKT query's (single-threaded, the slowest).
