@@ -9,12 +9,13 @@ SANITIZE_DIR ?= build/clang-sanitize
 TSAN_DIR ?= build/tsan
 # Debian's clang (scripts/install_deps.sh): the sanitizer builds and the fuzz targets.
 CLANG_CXX ?= clang++-14
+CLANG_CC ?= clang-14
 CMAKE_FLAGS ?=
 # Debian's ccache, when present, caches compilations across build folders and clones: paths are
 # made relative to the checkout, so a fresh clone elsewhere (CI) reuses this machine's objects.
 CCACHE := $(shell command -v ccache 2>/dev/null)
 ifneq ($(CCACHE),)
-LAUNCHER_FLAGS := -DCMAKE_CXX_COMPILER_LAUNCHER=$(CCACHE)
+LAUNCHER_FLAGS := -DCMAKE_CXX_COMPILER_LAUNCHER=$(CCACHE) -DCMAKE_C_COMPILER_LAUNCHER=$(CCACHE)
 export CCACHE_BASEDIR := $(CURDIR)
 export CCACHE_NOHASHDIR := 1
 export CCACHE_MAXSIZE ?= 5G
@@ -57,7 +58,7 @@ test: build
 # Clang ASan + UBSan, every report fatal; the same build holds the fuzz targets (EPC_BUILD_FUZZ:
 # libFuzzer's coverage instrumentation, which the tests ignore), so `make fuzz` reuses its library.
 $(SANITIZE_DIR)/CMakeCache.txt: | deps
-	cmake -S . -B $(SANITIZE_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=$(CLANG_CXX) \
+	cmake -S . -B $(SANITIZE_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=$(CLANG_CXX) -DCMAKE_C_COMPILER=$(CLANG_CC) \
 	  -DEPC_SANITIZE=ON -DEPC_BUILD_FUZZ=ON $(LAUNCHER_FLAGS) \
 	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO='-O1 -g1' -DEPC_BUILD_BENCH=OFF -DEPC_BUILD_PYTHON=OFF \
 	  $(CMAKE_FLAGS)
@@ -73,7 +74,7 @@ test-sanitize: deps $(SANITIZE_DIR)/CMakeCache.txt
 # binaries are built, on a library without the folders they do not use (runner, traj, estimation).
 TSAN_TESTS := epc_epc_tests epc_npe_tests
 $(TSAN_DIR)/CMakeCache.txt: | deps
-	cmake -S . -B $(TSAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=$(CLANG_CXX) \
+	cmake -S . -B $(TSAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=$(CLANG_CXX) -DCMAKE_C_COMPILER=$(CLANG_CC) \
 	  -DEPC_TSAN=ON $(LAUNCHER_FLAGS) -DCMAKE_CXX_FLAGS_RELWITHDEBINFO='-O1 -g1' \
 	  -DEPC_BUILD_BENCH=OFF -DEPC_BUILD_APPS=OFF -DEPC_BUILD_PYTHON=OFF \
 	  '-DEPC_LIBRARY_EXCLUDE=runner;traj;estimation' \

@@ -17,6 +17,7 @@
 #include "epc/io/config.hpp"
 #include "epc/runner/findings.hpp"
 #include "epc/runner/scenario_runner.hpp"
+#include "microcontroller_report.hpp"
 
 namespace epc::app {
 namespace {
@@ -393,6 +394,10 @@ void Reproduce(const ReproduceOptions& opts) {
       body << "\n";
     }
     body << "\n";
+    // Sect. 6.3 flies this database on the Crazyflie's microcontroller: the firmware's row.
+    if (sc.info.name == "ch6_crazyflie_line") {
+      body << MicrocontrollerSection(opts.out + "/" + sc.info.name + "/embedded");
+    }
   }
   std::ostringstream md;
   md << "# Reproduction report\n\n"
