@@ -418,11 +418,9 @@ static epc_status BuildMatrices(const epc_db* db, epc_workspace* ws) {
 }
 #endif
 
-epc_status epc_init(const epc_db* db, uint32_t expected_fingerprint_lo,
-                    uint32_t expected_fingerprint_hi, epc_workspace* ws) {
+static epc_status InitWorkspace(const epc_db* db, uint32_t expected_fingerprint_lo,
+                                uint32_t expected_fingerprint_hi, epc_workspace* ws) {
   epc_status st;
-  if (ws == 0) return EPC_ERR_NULL;
-  ws->ready = 0;
   if (db == 0) return EPC_ERR_NULL;
   if (db->magic != EPC_DB_MAGIC) return EPC_ERR_MAGIC;
   if (db->version != EPC_DB_VERSION) return EPC_ERR_VERSION;
@@ -474,6 +472,21 @@ epc_status epc_init(const epc_db* db, uint32_t expected_fingerprint_lo,
   memset(&ws->info, 0, sizeof ws->info);
   ws->info.index = -1;
   ws->info.previous = -1;
+  return EPC_OK;
+}
+
+epc_status epc_init(const epc_db* db, uint32_t expected_fingerprint_lo,
+                    uint32_t expected_fingerprint_hi, epc_workspace* ws) {
+  epc_status st;
+  if (ws == 0) return EPC_ERR_NULL;
+  ws->ready = 0;
+  st = InitWorkspace(db, expected_fingerprint_lo, expected_fingerprint_hi, ws);
+  if (st != EPC_OK) {
+    /* A refused database is forgotten: later queries must not read it (it may be gone). */
+    ws->db = 0;
+    ws->m = 0;
+    return st;
+  }
   ws->ready = 1;
   return EPC_OK;
 }
@@ -706,12 +719,8 @@ epc_status epc_query(epc_workspace* ws, const float* x0, const float* r, const f
   int found = -1, exhausted = 1, j, n, m, N;
   const float* law;
   if (ws == 0 || u_out == 0) return EPC_ERR_NULL;
-  if (!ws->ready) {
-    /* Without a database there is no u* to return: zero is the only finite choice. */
-    for (j = 0; ws->db == 0 && j < EPC_MAX_INPUTS; ++j) u_out[j] = 0.0f;
-    if (ws->db != 0) SafeCommand(ws, u_out);
-    return EPC_NOT_READY;
-  }
+  /* Without an accepted database neither u* nor even m is known: u_out is left as it was. */
+  if (!ws->ready || ws->db == 0) return EPC_NOT_READY;
   db = ws->db;
   n = ws->n;
   m = ws->m;

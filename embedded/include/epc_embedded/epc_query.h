@@ -110,7 +110,7 @@ typedef enum {
   EPC_OK = 0,             /**< a database entry gave the command (query) / valid (init) */
   EPC_SAFETY = 1,         /**< no entry passed: the safety controller gave the command */
   EPC_BAD_INPUT = 2,      /**< a non-finite input: the safe command u* was returned */
-  EPC_NOT_READY = 3,      /**< the workspace was not initialized: the safe command */
+  EPC_NOT_READY = 3,      /**< no database was accepted by epc_init: u_out left unchanged */
   EPC_ERR_NULL = 10,      /**< a null pointer where a database or workspace is needed */
   EPC_ERR_MAGIC = 11,     /**< not an exported database (wrong magic word) */
   EPC_ERR_VERSION = 12,   /**< exported by another layout version */
@@ -267,8 +267,9 @@ void epc_reset(epc_workspace* ws);
  * @param c_tilde the model's offset c~ (n): the nominal c plus the learned perturbation
  * @param u_p compensating input (m, deviation coordinates), or null for zero
  * @param u_out the command (m, absolute), always finite and inside the input box
- * @returns EPC_OK (an entry's law), EPC_SAFETY (the safety controller), EPC_BAD_INPUT or
- *   EPC_NOT_READY (both with u* as the command).
+ * @returns EPC_OK (an entry's law), EPC_SAFETY (the safety controller), EPC_BAD_INPUT (with u*
+ *   as the command) or EPC_NOT_READY (no accepted database: u_out is not written, its size m
+ *   being unknown).
  */
 epc_status epc_query(epc_workspace* ws, const float* x0, const float* r, const float* u_ref,
                      const float* c_tilde, const float* u_p, float* u_out);
