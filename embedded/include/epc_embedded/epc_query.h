@@ -67,9 +67,9 @@
 #define EPC_CACHED_MATRICES 0
 #endif
 
-#define EPC_MAX_VARIABLES (EPC_MAX_INPUTS * EPC_MAX_HORIZON)           /* n_v = m N */
-#define EPC_MAX_STATE_ROWS (EPC_MAX_BOUNDED_STATES * EPC_MAX_HORIZON)  /* n_s = |S| N */
-#define EPC_MAX_PAIRS (EPC_MAX_STATE_ROWS + EPC_MAX_VARIABLES)         /* n_p = n_s + n_v */
+#define EPC_MAX_VARIABLES (EPC_MAX_INPUTS * EPC_MAX_HORIZON)          /* n_v = m N */
+#define EPC_MAX_STATE_ROWS (EPC_MAX_BOUNDED_STATES * EPC_MAX_HORIZON) /* n_s = |S| N */
+#define EPC_MAX_PAIRS (EPC_MAX_STATE_ROWS + EPC_MAX_VARIABLES)        /* n_p = n_s + n_v */
 
 #ifdef __cplusplus
 extern "C" {
@@ -107,21 +107,21 @@ typedef enum {
 
 /** Outcome of epc_init and epc_query. */
 typedef enum {
-  EPC_OK = 0,             /**< a database entry gave the command (query) / valid (init) */
-  EPC_SAFETY = 1,         /**< no entry passed: the safety controller gave the command */
-  EPC_BAD_INPUT = 2,      /**< a non-finite input: the safe command u* was returned */
-  EPC_NOT_READY = 3,      /**< no database was accepted by epc_init: u_out left unchanged */
-  EPC_ERR_NULL = 10,      /**< a null pointer where a database or workspace is needed */
-  EPC_ERR_MAGIC = 11,     /**< not an exported database (wrong magic word) */
-  EPC_ERR_VERSION = 12,   /**< exported by another layout version */
-  EPC_ERR_SIZES = 13,     /**< sizes inconsistent or beyond this build's EPC_MAX_* limits */
-  EPC_ERR_PROBLEM = 14,   /**< the fingerprint is not the expected problem's */
+  EPC_OK = 0,              /**< a database entry gave the command (query) / valid (init) */
+  EPC_SAFETY = 1,          /**< no entry passed: the safety controller gave the command */
+  EPC_BAD_INPUT = 2,       /**< a non-finite input: the safe command u* was returned */
+  EPC_NOT_READY = 3,       /**< no database was accepted by epc_init: u_out left unchanged */
+  EPC_ERR_NULL = 10,       /**< a null pointer where a database or workspace is needed */
+  EPC_ERR_MAGIC = 11,      /**< not an exported database (wrong magic word) */
+  EPC_ERR_VERSION = 12,    /**< exported by another layout version */
+  EPC_ERR_SIZES = 13,      /**< sizes inconsistent or beyond this build's EPC_MAX_* limits */
+  EPC_ERR_PROBLEM = 14,    /**< the fingerprint is not the expected problem's */
   EPC_ERR_ACTIVE_SET = 15, /**< an active set is not sorted, out of range or two-sided */
   EPC_ERR_SUCCESSORS = 16, /**< a successor index is out of range */
-  EPC_ERR_CHECKSUM = 17,  /**< the content does not match its checksum (corrupted) */
-  EPC_ERR_DATA = 18,      /**< a weight, bound or matrix entry is not finite or not valid */
-  EPC_ERR_HESSIAN = 19,   /**< the condensed Hessian is not positive definite */
-  EPC_ERR_CACHE = 20      /**< cached matrices present/absent against EPC_CACHED_MATRICES */
+  EPC_ERR_CHECKSUM = 17,   /**< the content does not match its checksum (corrupted) */
+  EPC_ERR_DATA = 18,       /**< a weight, bound or matrix entry is not finite or not valid */
+  EPC_ERR_HESSIAN = 19,    /**< the condensed Hessian is not positive definite */
+  EPC_ERR_CACHE = 20       /**< cached matrices present/absent against EPC_CACHED_MATRICES */
 } epc_status;
 
 /** A short description of `status`, naming what was wrong. Never null. */
@@ -132,37 +132,37 @@ const char* epc_status_string(epc_status status);
  * Written by `epc explicit-export`; its fields are not meant to be filled by hand.
  */
 typedef struct {
-  uint32_t magic;           /**< EPC_DB_MAGIC */
-  uint32_t version;         /**< EPC_DB_VERSION */
-  uint32_t fingerprint_lo;  /**< low word of the host's problem fingerprint (FNV-1a) */
-  uint32_t fingerprint_hi;  /**< high word */
-  uint32_t checksum;        /**< FNV-1a over the content (see epc_db_checksum) */
-  uint16_t n, m, horizon;   /**< n, m, N */
-  uint16_t num_bounded;     /**< |S| */
-  uint16_t num_entries;     /**< |M| */
-  uint16_t max_active;      /**< largest |a| */
-  uint16_t ordering;        /**< epc_ordering */
-  uint16_t max_candidates;  /**< evaluation budget per query (0: none) */
+  uint32_t magic;                 /**< EPC_DB_MAGIC */
+  uint32_t version;               /**< EPC_DB_VERSION */
+  uint32_t fingerprint_lo;        /**< low word of the host's problem fingerprint (FNV-1a) */
+  uint32_t fingerprint_hi;        /**< high word */
+  uint32_t checksum;              /**< FNV-1a over the content (see epc_db_checksum) */
+  uint16_t n, m, horizon;         /**< n, m, N */
+  uint16_t num_bounded;           /**< |S| */
+  uint16_t num_entries;           /**< |M| */
+  uint16_t max_active;            /**< largest |a| */
+  uint16_t ordering;              /**< epc_ordering */
+  uint16_t max_candidates;        /**< evaluation budget per query (0: none) */
   uint16_t track_input_reference; /**< 1: the input cost is about u_r (Sect. 6.1.1) */
   uint16_t successor_index_bytes; /**< 1 or 2 */
-  uint16_t encoding;        /**< epc_encoding of the entries */
+  uint16_t encoding;              /**< epc_encoding of the entries */
   /** EPC_CONSTANT_* bits: those per-step arrays hold one row, used at every step. */
   uint16_t constant_rows;
-  float primal_tolerance;   /**< eps_p */
-  float dual_tolerance;     /**< eps_d */
-  float dependency_tolerance; /**< sine below which active rows count as dependent */
-  const float* x_nominal;   /**< x* (n) */
-  const float* u_nominal;   /**< u* (m) */
-  const float* A;           /**< n x n */
-  const float* B;           /**< n x m */
-  const float* q_diag;      /**< N x n: diag(Q_1) .. diag(Q_N) (1 x n if EPC_CONSTANT_Q) */
-  const float* r_diag;      /**< N x m: diag(R_0) .. diag(R_{N-1}) (1 x m if EPC_CONSTANT_R) */
+  float primal_tolerance;        /**< eps_p */
+  float dual_tolerance;          /**< eps_d */
+  float dependency_tolerance;    /**< sine below which active rows count as dependent */
+  const float* x_nominal;        /**< x* (n) */
+  const float* u_nominal;        /**< u* (m) */
+  const float* A;                /**< n x n */
+  const float* B;                /**< n x m */
+  const float* q_diag;           /**< N x n: diag(Q_1) .. diag(Q_N) (1 x n if EPC_CONSTANT_Q) */
+  const float* r_diag;           /**< N x m: diag(R_0) .. diag(R_{N-1}) (1 x m if EPC_CONSTANT_R) */
   const uint8_t* bounded_states; /**< |S| state indices */
-  const float* state_lower; /**< N x |S| (absolute), row k-1 bounds S x_k (one row if
-                                 EPC_CONSTANT_STATE_BOUNDS) */
-  const float* state_upper; /**< N x |S| */
-  const float* input_lower; /**< N x m (absolute; one row if EPC_CONSTANT_INPUT_BOUNDS) */
-  const float* input_upper; /**< N x m */
+  const float* state_lower;      /**< N x |S| (absolute), row k-1 bounds S x_k (one row if
+                                      EPC_CONSTANT_STATE_BOUNDS) */
+  const float* state_upper;      /**< N x |S| */
+  const float* input_lower;      /**< N x m (absolute; one row if EPC_CONSTANT_INPUT_BOUNDS) */
+  const float* input_upper;      /**< N x m */
   /** EPC_ENCODING_ROWS: |a_i|. EPC_ENCODING_RUNS: the entry's header byte, bits 0-2 the
    * number of runs of a_i, bit 3 set when Omega_i starts with i itself (the self-loop, not
    * stored), bits 4-7 the number of stored successors. */
@@ -176,10 +176,10 @@ typedef struct {
    * successor_index_bytes each. */
   const uint8_t* successors;
   /* Cached matrices (null when exported without them). */
-  const float* L;           /**< n_v x n_v lower Cholesky factor of H (row-major) */
-  const float* W;           /**< n_p x n_v: row p is (L^-1 G_p')' */
-  const float* SB;          /**< n_s x n_v: S Bcal */
-  float h_diag_max;         /**< max_i |H_ii| (with the cached matrices) */
+  const float* L;   /**< n_v x n_v lower Cholesky factor of H (row-major) */
+  const float* W;   /**< n_p x n_v: row p is (L^-1 G_p')' */
+  const float* SB;  /**< n_s x n_v: S Bcal */
+  float h_diag_max; /**< max_i |H_ii| (with the cached matrices) */
 } epc_db;
 
 /** FNV-1a (32 bit) over the database's sizes, tolerances and arrays: what epc_init compares
@@ -188,11 +188,11 @@ uint32_t epc_db_checksum(const epc_db* db);
 
 /** What the last query did. */
 typedef struct {
-  int32_t index;       /**< entry applied, -1 when the safety controller (or u*) ran */
-  int32_t previous;    /**< j* the order came from (-1: none) */
-  uint16_t candidates; /**< entries evaluated */
+  int32_t index;        /**< entry applied, -1 when the safety controller (or u*) ran */
+  int32_t previous;     /**< j* the order came from (-1: none) */
+  uint16_t candidates;  /**< entries evaluated */
   uint8_t budget_ended; /**< the budget stopped the search before the order ran out */
-  uint8_t dependent;   /**< candidates rejected as linearly dependent */
+  uint8_t dependent;    /**< candidates rejected as linearly dependent */
 } epc_step_info;
 
 /**
