@@ -536,7 +536,7 @@ long RecordReplay(LoadedScenario& s, const Blob& b, double seconds, const std::s
     const double t = static_cast<double>(k) * dt;
     const long before = nmpc.totals().queries;
     double* row = log.BeginRow();
-    s.structure->Step(k, t, s.plant.plant->state(), nullptr, &u, row);
+    s.structure->Step(k, t, s.plant.plant->state(), BeliefView{}, &u, row);
     if (nmpc.totals().queries > before) {
       const ControllerInput& in = s.control_loop->input();
       Record r;

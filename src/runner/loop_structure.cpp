@@ -7,6 +7,42 @@
 
 namespace epc {
 
+void SetLoopBelief(const BeliefView& belief, int first, int size, ControllerInput* in) {
+  if (belief.covariance == nullptr) {
+    in->covariance.resize(0, 0);
+    in->measurement_matrix.resize(0, 0);
+    in->measurement_covariance.resize(0, 0);
+    return;
+  }
+  in->covariance = belief.covariance->block(first, first, size, size);
+  if (belief.measurement_matrix == nullptr || belief.measurement_covariance == nullptr) {
+    in->measurement_matrix.resize(0, size);
+    in->measurement_covariance.resize(0, 0);
+    return;
+  }
+  const Eigen::MatrixXd& C = *belief.measurement_matrix;
+  const Eigen::MatrixXd& V = *belief.measurement_covariance;
+  // A channel belongs to the loop when it observes the loop's block and nothing outside it.
+  const auto ours = [&](Eigen::Index i) {
+    const double inside = C.row(i).segment(first, size).cwiseAbs().sum();
+    return inside > 0.0 && C.row(i).cwiseAbs().sum() == inside;
+  };
+  int channels = 0;
+  for (Eigen::Index i = 0; i < C.rows(); ++i) channels += ours(i) ? 1 : 0;
+  in->measurement_matrix.resize(channels, size);
+  in->measurement_covariance.resize(channels, channels);
+  int a = 0;
+  for (Eigen::Index i = 0; i < C.rows(); ++i) {
+    if (!ours(i)) continue;
+    in->measurement_matrix.row(a) = C.row(i).segment(first, size);
+    int b = 0;
+    for (Eigen::Index j = 0; j < C.rows(); ++j) {
+      if (ours(j)) in->measurement_covariance(a, b++) = V(i, j);
+    }
+    ++a;
+  }
+}
+
 ControlLoop::ControlLoop(std::string name, const ConfigNode& block,
                          const std::function<ControlLoopSpec(double dt)>& spec_for,
                          std::vector<std::string> input_names)

@@ -273,8 +273,13 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
       }
     }
     double* row = log.BeginRow();
-    structure->Step(k, t, estimator ? estimator->mean() : x,
-                    estimator ? &estimator->covariance() : nullptr, &u, row);
+    BeliefView belief;
+    if (estimator) {
+      belief.covariance = &estimator->covariance();
+      belief.measurement_matrix = &estimator->measurement_matrix();
+      belief.measurement_covariance = &estimator->measurement_covariance();
+    }
+    structure->Step(k, t, estimator ? estimator->mean() : x, belief, &u, row);
     const FlatState ref = traj.trajectory->Evaluate(t);
     plant.reference(ref, x_ref, u_ref);
     row[col.t] = t;

@@ -20,6 +20,12 @@ struct AffineModel;
 struct ControllerInput {
   Eigen::VectorXd x;           ///< state estimate (mean), size n
   Eigen::MatrixXd covariance;  ///< state covariance (n x n), or empty when not estimated
+  /// The estimator's sensor as the loop sees it: measurement matrix C (channels x n) and the
+  /// covariance V it reported with its last measurement (channels x channels), so that Robust
+  /// EPC propagates the belief with the measurements it will receive (5.3). Empty when not
+  /// estimated or when the sensor observes none of the loop's states.
+  Eigen::MatrixXd measurement_matrix;
+  Eigen::MatrixXd measurement_covariance;
   Eigen::MatrixXd reference;   ///< n x N window r_1..r_N (absolute states)
   /// m x N nominal inputs u_r,1..u_r,N along the reference (from the trajectory by differential
   /// flatness, Sect. 6.1.1), or empty when the reference gives none. Controllers may ignore it.

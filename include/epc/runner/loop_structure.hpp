@@ -84,6 +84,20 @@ class ControlLoop {
   int first_column_ = -1;
 };
 
+/// What the estimator tells the loops besides its mean: the state covariance and its sensor's
+/// measurement matrix C (channels x n) with the covariance V of its last measurement.
+struct BeliefView {
+  const Eigen::MatrixXd* covariance = nullptr;
+  const Eigen::MatrixXd* measurement_matrix = nullptr;
+  const Eigen::MatrixXd* measurement_covariance = nullptr;
+};
+
+/// Writes into `in` the covariance and measurement model of the loop whose state is the
+/// contiguous block [first, first + size) of the plant's state: the block of P, and the sensor
+/// channels that observe only that block (their columns of C and their rows/columns of V).
+/// Leaves them empty when `belief.covariance` is null. Does not allocate once sized.
+void SetLoopBelief(const BeliefView& belief, int first, int size, ControllerInput* in);
+
 /// The seam: belief in, plant input out, once per step of the fastest loop.
 class LoopStructure {
  public:
@@ -93,8 +107,8 @@ class LoopStructure {
   /// Adds the loops' and the structure's own columns.
   virtual void AddColumns(RunLog* log) = 0;
   /// The plant input `u` (size m, preallocated) for step k at time t from the belief: mean `x`
-  /// and covariance `P` (null when the controllers see the true state). Writes its columns.
-  virtual void Step(long k, double t, const Eigen::VectorXd& x, const Eigen::MatrixXd* P,
+  /// and `belief` (all null when the controllers see the true state). Writes its columns.
+  virtual void Step(long k, double t, const Eigen::VectorXd& x, const BeliefView& belief,
                     Eigen::VectorXd* u, double* row) = 0;
 };
 

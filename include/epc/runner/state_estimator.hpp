@@ -37,8 +37,11 @@ class StateEstimator {
   virtual void Predict(const Eigen::VectorXd& u, double dt) = 0;
   virtual const Eigen::VectorXd& mean() const = 0;
   virtual const Eigen::MatrixXd& covariance() const = 0;
-  /// The covariance the sensor reported with its last measurement.
+  /// The covariance V the sensor reported with its last measurement (channels x channels).
   virtual const Eigen::MatrixXd& measurement_covariance() const = 0;
+  /// The sensor's measurement matrix C (channels x n): what the belief propagation of Robust
+  /// EPC (5.3) assumes future measurements observe, with covariance measurement_covariance().
+  virtual const Eigen::MatrixXd& measurement_matrix() const = 0;
   /// Updates whose innovation covariance was not positive definite (the belief was kept).
   virtual long failed_updates() const = 0;
 };
@@ -86,6 +89,7 @@ class FilterEstimator final : public StateEstimator {
   const Eigen::VectorXd& mean() const override { return mean_; }
   const Eigen::MatrixXd& covariance() const override { return covariance_; }
   const Eigen::MatrixXd& measurement_covariance() const override { return R_; }
+  const Eigen::MatrixXd& measurement_matrix() const override { return sensor_.H(); }
   long failed_updates() const override { return failed_; }
 
  private:

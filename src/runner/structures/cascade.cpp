@@ -59,14 +59,14 @@ class Cascade final : public LoopStructure {
     setpoint_column_ = log->AddColumns({"roll_setpoint", "pitch_setpoint"});
   }
 
-  void Step(long k, double t, const Eigen::VectorXd& xc, const Eigen::MatrixXd* P,
+  void Step(long k, double t, const Eigen::VectorXd& xc, const BeliefView& belief,
             Eigen::VectorXd* u, double* row) override {
     const Quadrotor::State x = xc;
     const bool outer_due = k % ratio_ == 0;
     if (outer_due) {
       ControllerInput& in = outer_.input();
       in.x = ProjectToTranslation(x);
-      if (P != nullptr) in.covariance = P->topLeftCorner(6, 6);
+      SetLoopBelief(belief, 0, 6, &in);
       in.time = t;
       const double h = outer_.step();
       for (Eigen::Index j = 0; j < in.reference.cols(); ++j) {
@@ -82,7 +82,7 @@ class Cascade final : public LoopStructure {
     ControllerInput& in = inner_.input();
     in.x = ProjectToAttitude(x);
     in.context = x.head<3>();  // the position, for learners that condition on it
-    if (P != nullptr) in.covariance = P->bottomRightCorner(6, 6);
+    SetLoopBelief(belief, 6, 6, &in);
     in.time = t;
     att_ref_.head<3>() = setpoint_.attitude;
     in.reference.colwise() = att_ref_;
