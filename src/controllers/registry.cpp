@@ -152,7 +152,10 @@ std::unique_ptr<Controller> MakeOnlineNmpc(const ControlLoopSpec& spec, const Co
                                                  n);
 }
 
-std::unique_ptr<Controller> MakeEpc(const ControlLoopSpec& spec, const ConfigNode& s) {
+/// An EPC from its settings; `online` (R-MPC) has no database: every step solves the soft QP
+/// over the whole horizon, so the database keys are refused.
+std::unique_ptr<Epc> MakePlainEpc(const ControlLoopSpec& spec, const ConfigNode& s,
+                                  bool online = false) {
   EpcSetup setup;
   setup.model_name = spec.model_name;
   setup.problem = ParseMpcProblem(s, spec);
@@ -169,11 +172,74 @@ std::unique_ptr<Controller> MakeEpc(const ControlLoopSpec& spec, const ConfigNod
   e.kkt.dual_tolerance = s.Get<double>("dual_tolerance", e.kkt.dual_tolerance);
   e.worker = ParseWorker(s);
   e.qp = ParseQpSettings(s);
-  auto epc = std::make_unique<Epc>(setup, e);
+  if (online) {
+    for (const char* key : {"intermediate_horizon", "learn", "max_table_size", "learner"}) {
+      if (s.Has(key)) {
+        s.Child(key).Fail("robust_mpc solves its QP online: it takes no " + std::string(key));
+      }
+    }
+    e.intermediate_horizon = setup.problem.horizon;
+    e.learn = false;
+    e.max_table_size = 1;
+  }
+  return std::make_unique<Epc>(setup, e);
+}
+
+std::unique_ptr<Controller> MakeEpc(const ControlLoopSpec& spec, const ConfigNode& s) {
+  auto epc = MakePlainEpc(spec, s);
   if (!s.Has("learner")) return epc;
   AdaptiveEpcSettings a;
   auto estimator = ParseLearnerBlock(spec, s, &a);
   return std::make_unique<AdaptiveEpc>(std::move(epc), std::move(estimator), a);
+}
+
+/// The tube of Robust EPC (Sect. 5.1.2) and its baselines (Figs. 5.11, 5.12).
+TubeSettings ParseTube(const ControlLoopSpec& spec, const ConfigNode& s, const MpcProblem& p) {
+  TubeSettings t;
+  const int n = static_cast<int>(spec.x_nominal.size());
+  const int m = static_cast<int>(spec.u_nominal.size());
+  const std::string type = s.Get<std::string>("tube", ToString(t.type));
+  try {
+    t.type = ParseTubeType(type);
+  } catch (const std::invalid_argument& e) {
+    s.Child("tube").Fail(e.what());
+  }
+  t.alpha = s.Get<double>("alpha", t.alpha);
+  t.chi_square_dof = s.Get<int>("chi_square_dof", t.chi_square_dof);
+  if (s.Has("process_noise_std")) t.process_noise_std = s.GetVector("process_noise_std", n);
+  if (t.type == TubeType::kFixed) {
+    t.fixed_state_delta = s.GetVector("fixed_state_delta", p.num_bounded_states());
+    t.fixed_input_delta = s.GetVector("fixed_input_delta", m);
+  }
+  try {
+    t.Validate(n, m, p.num_bounded_states());
+  } catch (const std::invalid_argument& e) {
+    s.Fail(e.what());
+  }
+  return t;
+}
+
+std::unique_ptr<Controller> MakeRobust(const ControlLoopSpec& spec, const ConfigNode& s,
+                                       bool online) {
+  auto epc = MakePlainEpc(spec, s, online);
+  RobustEpcSettings r;
+  r.online = online;
+  r.tube = ParseTube(spec, s, epc->setup().problem);
+  auto robust = std::make_unique<RobustEpc>(std::move(epc), r);
+  if (!s.Has("learner")) return robust;
+  AdaptiveEpcSettings a;
+  auto estimator = ParseLearnerBlock(spec, s, &a);
+  return std::make_unique<AdaptiveEpc>(std::move(robust), std::move(estimator), a);
+}
+
+std::unique_ptr<Controller> MakeRobustEpc(const ControlLoopSpec& spec, const ConfigNode& s) {
+  return MakeRobust(spec, s, false);
+}
+
+/// R-MPC (Sect. 5.2.2): the soft-constrained robust QP solved online every step, on the same
+/// tube; the database machinery is off (its intermediate horizon is the whole horizon).
+std::unique_ptr<Controller> MakeRobustMpc(const ControlLoopSpec& spec, const ConfigNode& s) {
+  return MakeRobust(spec, s, true);
 }
 
 }  // namespace
@@ -268,6 +334,13 @@ ControllerRegistry::ControllerRegistry() {
   Register("epc",
            "experience-driven predictive control (Alg. 4.1); `learner:` adds model adaptation",
            MakeEpc);
+  Register("robust_epc",
+           "Robust EPC (Alg. 5.1): chance-constrained tube from the estimator's covariance "
+           "(tube: belief | fixed | set_propagation)",
+           MakeRobustEpc);
+  Register("robust_mpc",
+           "R-MPC (Sect. 5.2.2): the soft-constrained robust QP on the same tube, solved online",
+           MakeRobustMpc);
   Register("online_nmpc", "NMPC: the NLP (3.1) by SQP every step (12-state quadrotor)",
            MakeOnlineNmpc);
   Register("npe", "nonlinear partial enumeration (Alg. 3.1/3.2) on the 12-state quadrotor",

@@ -41,6 +41,7 @@ double MicrosSince(Clock::time_point t0) {
 /// The EPC inside a controller (plain or adaptive), or null.
 Epc* FindEpc(Controller* c) {
   if (auto* e = dynamic_cast<Epc*>(c)) return e;
+  if (auto* r = dynamic_cast<RobustEpc*>(c)) return &r->epc();
   if (auto* a = dynamic_cast<AdaptiveEpc*>(c)) {
     return a->explicit_nmpc() == nullptr ? &a->epc() : nullptr;
   }

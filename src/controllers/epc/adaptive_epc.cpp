@@ -17,16 +17,26 @@ const C& Checked(const std::unique_ptr<C>& c) {
 
 AdaptiveEpc::AdaptiveEpc(std::unique_ptr<Epc> epc, std::unique_ptr<PerturbationEstimator> estimator,
                          AdaptiveEpcSettings settings)
-    : AdaptiveEpc(nullptr, epc.get(), nullptr, Checked(epc).setup(), std::move(estimator),
+    : AdaptiveEpc("epc_adaptive", epc.get(), nullptr, Checked(epc).setup(), std::move(estimator),
                   settings) {
   inner_ = std::move(epc);
+}
+
+AdaptiveEpc::AdaptiveEpc(std::unique_ptr<RobustEpc> robust_epc,
+                         std::unique_ptr<PerturbationEstimator> estimator,
+                         AdaptiveEpcSettings settings)
+    : AdaptiveEpc(Checked(robust_epc).settings().online ? "robust_mpc_adaptive"
+                                                         : "robust_epc_adaptive",
+                  &robust_epc->epc(), nullptr, robust_epc->epc().setup(), std::move(estimator),
+                  settings) {
+  inner_ = std::move(robust_epc);
 }
 
 AdaptiveEpc::AdaptiveEpc(std::unique_ptr<ExplicitNmpc> explicit_nmpc,
                          std::unique_ptr<PerturbationEstimator> estimator,
                          AdaptiveEpcSettings settings)
-    : AdaptiveEpc(nullptr, nullptr, explicit_nmpc.get(), Checked(explicit_nmpc).setup(),
-                  std::move(estimator), settings) {
+    : AdaptiveEpc("explicit_nmpc_adaptive", nullptr, explicit_nmpc.get(),
+                  Checked(explicit_nmpc).setup(), std::move(estimator), settings) {
   inner_ = std::move(explicit_nmpc);
 }
 
@@ -35,12 +45,10 @@ Epc& AdaptiveEpc::epc() {
   return *epc_;
 }
 
-AdaptiveEpc::AdaptiveEpc(std::unique_ptr<Controller> /*inner*/, Epc* epc,
-                         ExplicitNmpc* explicit_nmpc, const EpcSetup& setup,
-                         std::unique_ptr<PerturbationEstimator> estimator,
+AdaptiveEpc::AdaptiveEpc(const char* name, Epc* epc, ExplicitNmpc* explicit_nmpc,
+                         const EpcSetup& setup, std::unique_ptr<PerturbationEstimator> estimator,
                          AdaptiveEpcSettings settings)
-    : Controller(epc != nullptr ? "epc_adaptive" : "explicit_nmpc_adaptive",
-                 setup.problem.state_size, setup.problem.input_size, setup.problem.horizon,
+    : Controller(name, setup.problem.state_size, setup.problem.input_size, setup.problem.horizon,
                  epc != nullptr ? epc->safe_command() : explicit_nmpc->safe_command()),
       epc_(epc),
       explicit_(explicit_nmpc),

@@ -204,6 +204,40 @@ void Epc::SetOffset(const Eigen::VectorXd& c_tilde, const Eigen::VectorXd& u_p) 
   short_data_.u_compensation = data_.u_compensation;
 }
 
+void Epc::SetTightening(const Eigen::MatrixXd& delta_state, const Eigen::MatrixXd& delta_input) {
+  const MpcProblem& p = setup_.problem;
+  const auto check = [&](const Eigen::MatrixXd& d, int rows, const char* what) {
+    EPC_CHECK(d.size() == 0 || (d.rows() == rows && d.cols() == p.horizon),
+              "Epc::SetTightening: " << what << " must be empty or " << rows << " x " << p.horizon
+                                     << ", got " << d.rows() << " x " << d.cols());
+    EPC_CHECK(d.allFinite() && (d.array() >= 0.0).all(),
+              "Epc::SetTightening: " << what << " must be finite and >= 0");
+  };
+  check(delta_state, p.num_bounded_states(), "delta_state");
+  check(delta_input, p.input_size, "delta_input");
+  tighten_state_ = delta_state;
+  tighten_input_ = delta_input;
+}
+
+void Epc::Tighten(CondensedQp* qp, int steps) const {
+  const int nb = setup_.problem.num_bounded_states();
+  const int m = setup_.problem.input_size;
+  if (tighten_state_.size() != 0) {
+    for (int k = 0; k < steps; ++k) {
+      for (int s = 0; s < nb; ++s) {
+        qp->state_lower(k * nb + s) += tighten_state_(s, k);
+        qp->state_upper(k * nb + s) -= tighten_state_(s, k);
+      }
+    }
+  }
+  if (tighten_input_.size() != 0) {
+    for (int k = 0; k < steps; ++k) {
+      qp->input_lower.segment(k * m, m) += tighten_input_.col(k);
+      qp->input_upper.segment(k * m, m) -= tighten_input_.col(k);
+    }
+  }
+}
+
 void Epc::ApplyStructureChange() {
   builder_.Build(data_, &qp_);
   query_.SetStructure(qp_);
@@ -284,6 +318,7 @@ void Epc::Intermediate(const ControllerInput& input, ControllerOutput* out) {
   } else {
     short_builder_.UpdateOffsets(short_data_, &short_qp_);
   }
+  Tighten(&short_qp_, Ns);
   const SoftQpResult& r =
       soft_.Solve(short_qp_.h, short_qp_.SB, short_qp_.state_lower, short_qp_.state_upper,
                   short_qp_.input_lower, short_qp_.input_upper, short_warm_);
@@ -318,9 +353,13 @@ void Epc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   } else {
     builder_.UpdateOffsets(data_, &qp_);
   }
+  Tighten(&qp_, setup_.problem.horizon);
   query_.SetOffsets(qp_);
 
-  const int pos = query_.FindFirst(&database_, database_.order(), true, &info_.query);
+  const bool skip_query = intermediate_requested_;
+  intermediate_requested_ = false;
+  const int pos =
+      skip_query ? -1 : query_.FindFirst(&database_, database_.order(), true, &info_.query);
   if (pos >= 0) {
     database_.Touch(pos, time);
     info_.hit = true;

@@ -24,6 +24,7 @@
 
 #include "epc/controllers/controller.hpp"
 #include "epc/controllers/epc/epc.hpp"
+#include "epc/controllers/epc/robust/robust_epc.hpp"
 #include "epc/controllers/explicit/explicit_nmpc.hpp"
 #include "epc/learning/perturbation_estimator.hpp"
 
@@ -50,6 +51,11 @@ class AdaptiveEpc final : public Controller {
   AdaptiveEpc(std::unique_ptr<ExplicitNmpc> explicit_nmpc,
               std::unique_ptr<PerturbationEstimator> estimator, AdaptiveEpcSettings settings = {});
 
+  /// The same for Robust EPC (Sect. 5.1.4): the learner sees the estimate and the applied command
+  /// (ancillary term included); its offset goes to the robust controller's EPC.
+  AdaptiveEpc(std::unique_ptr<RobustEpc> robust_epc,
+              std::unique_ptr<PerturbationEstimator> estimator, AdaptiveEpcSettings settings = {});
+
   /// The adapted EPC. @throws std::logic_error when the adapted controller is an explicit NMPC.
   Epc& epc();
   const Epc& epc() const { return const_cast<AdaptiveEpc*>(this)->epc(); }
@@ -66,9 +72,8 @@ class AdaptiveEpc final : public Controller {
   void ResetSample() { have_previous_ = false; }
 
  private:
-  AdaptiveEpc(std::unique_ptr<Controller> inner, Epc* epc, ExplicitNmpc* explicit_nmpc,
-              const EpcSetup& setup, std::unique_ptr<PerturbationEstimator> estimator,
-              AdaptiveEpcSettings settings);
+  AdaptiveEpc(const char* name, Epc* epc, ExplicitNmpc* explicit_nmpc, const EpcSetup& setup,
+              std::unique_ptr<PerturbationEstimator> estimator, AdaptiveEpcSettings settings);
   void DoCompute(const ControllerInput& input, ControllerOutput* out) override;
 
   std::unique_ptr<Controller> inner_;

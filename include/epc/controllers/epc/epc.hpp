@@ -109,6 +109,19 @@ class Epc final : public Controller {
   /// @throws std::invalid_argument on a size mismatch or a non-finite entry.
   void SetOffset(const Eigen::VectorXd& c_tilde, const Eigen::VectorXd& u_p);
 
+  /// Tightened constraints (5.9) of Robust EPC: from the next step on, every state bound of step
+  /// k (k = 1..N) moves inwards by `delta_state(s, k-1)` for bounded component s, and every input
+  /// bound of step k (k = 0..N-1) by `delta_input(j, k)`, in the full QP, the intermediate QP and
+  /// the background solves. Only the right-hand side gamma changes, so the precomputed laws stay
+  /// valid (the deltas enter the offsets of (5.13)/(5.15)). Empty matrices remove the tightening.
+  /// The caller keeps each tightened interval non-empty. Does not allocate once sized.
+  /// @throws std::invalid_argument on a size mismatch, a negative or non-finite entry.
+  void SetTightening(const Eigen::MatrixXd& delta_state, const Eigen::MatrixXd& delta_input);
+
+  /// The next step skips the database and applies the intermediate controller (Alg. 5.1: a state
+  /// outside the nominal set X_0 is recovered by the soft-constrained QP).
+  void RequestIntermediate() { intermediate_requested_ = true; }
+
   /// Rebuilds the law of every element for the current (A, B) (growth call; allocates). Elements
   /// whose rows are dependent for this model keep no law and never hit.
   void PrecomputeLaws();
@@ -159,6 +172,8 @@ class Epc final : public Controller {
   void Submit(double time);
   void Intermediate(const ControllerInput& input, ControllerOutput* out);
   void ApplyStructureChange();
+  // Moves the bounds of `qp` (horizon `steps`) inwards by the tightening.
+  void Tighten(CondensedQp* qp, int steps) const;
 
   EpcSetup setup_;
   EpcSettings settings_;
@@ -166,6 +181,9 @@ class Epc final : public Controller {
   AffineModel model_;
   bool structure_dirty_ = false;
   long laws_version_ = -1;
+  bool intermediate_requested_ = false;
+  Eigen::MatrixXd tighten_state_;  // |S| x N, or empty
+  Eigen::MatrixXd tighten_input_;  // m x N, or empty
 
   CondensedQpBuilder builder_;
   MpcStepData data_;

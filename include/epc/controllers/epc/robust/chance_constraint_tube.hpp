@@ -1,0 +1,137 @@
+#pragma once
+/// @file
+/// The chance-constrained tube of Robust EPC (Ch. 5, Sect. 5.1.2-5.1.3).
+///
+/// Ancillary gains (5.16). The unconstrained MPC that drives the state to the predicted mean has
+/// the time-varying feedback law @f$ u_k = S_k (x_k - \mu_k) @f$ of the finite-horizon LQR with the
+/// MPC's weights (the same optimum as (5.16), whose first block row is the gain on
+/// @f$ \bar x_0 @f$): with @f$ P_N = Q_N @f$,
+/// @f[ S_k = -(R_k + B^T P_{k+1} B)^{-1} B^T P_{k+1} A, \qquad
+///     P_k = Q_k + A^T P_{k+1} (A + B S_k) . @f]
+///
+/// Belief propagation (5.3) with the ancillary gain in the prediction (Sect. 5.1.2) and the
+/// maximum-likelihood measurement of Platt et al.: from @f$ \Sigma_0 @f$, the estimator's
+/// covariance now,
+/// @f[ P_k = (A + B S_k)\Sigma_k (A + B S_k)^T + W, \quad L_k = C P_k C^T + V, \quad
+///     \Sigma_{k+1} = P_k - P_k C^T L_k^{-1} C P_k , @f]
+/// with the measurement matrix C and covariance V the estimator reports now (the future sensor is
+/// assumed to behave as the present one). Without a sensor (C empty) @f$ \Sigma_{k+1} = P_k @f$.
+///
+/// Tightening (5.7)-(5.8): with @f$ \chi^2 = \chi^2_d(\alpha) @f$, the @f$ 1-\alpha @f$ quantile
+/// of the chi-square distribution with d degrees of freedom (d = n in the thesis),
+/// @f[ \delta^x_{k+1} = \sqrt{\chi^2\,\mathrm{diag}(\Sigma_{k+1})}, \qquad
+///     \delta^u_k = \sqrt{\chi^2\,\mathrm{diag}(S_k \Sigma_k S_k^T)} , @f]
+/// the half-widths of the bounding box of the @f$ 1-\alpha @f$ ellipsoid. The box constraints of
+/// (5.9) move inwards by them: @f$ x^{lo} + \delta \le x \le x^{hi} - \delta @f$ (for a box,
+/// tightening by the bounding box equals tightening by the ellipsoid's suprema, Sect. 5.1.2; the
+/// sign of (5.9) is written for the upper rows). A delta larger than half the interval would
+/// empty it: it is capped there (the tightened interval shrinks to its midpoint) and counted as
+/// saturated.
+///
+/// Two baselines share the interface (Sect. 5.2.2):
+///  - kFixed (Fig. 5.11): constant deltas, e.g. the largest bound Robust EPC applied in a run;
+///  - kSetPropagation (Fig. 5.12): recursive Pontryagin differences with the uncertainty box
+///    @f$ E = Box(\delta_0) @f$, @f$ \delta_0 = \sqrt{\chi^2\,\mathrm{diag}(\Sigma_0)} @f$: the
+///    error @f$ e_{k+1} = (A + B S_k) e_k + w_k @f$ with @f$ e_0, w_k \in E @f$ gives
+///    @f$ \delta^x_k = \sum_{j=0}^{k} |\Phi_j|\,\delta_0 @f$, @f$ \Phi_0 = I @f$,
+///    @f$ \Phi_{j+1} = (A + B S_j)\Phi_j @f$, and @f$ \delta^u_k = |S_k|\,\delta^x_k @f$. It
+///    grows with the horizon and empties the tightened set where the belief tube does not.
+///
+/// `Update` does not allocate once the sensor's channel count has been seen.
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "epc/mpc/mpc_problem.hpp"
+
+namespace epc {
+
+/// How the tube is computed.
+enum class TubeType {
+  kBelief,          ///< belief propagation (5.3) and chance constraints (5.7)-(5.8): Robust EPC
+  kFixed,           ///< constant deltas (the fixed-bound baseline of Fig. 5.11)
+  kSetPropagation,  ///< recursive Pontryagin differences (the baseline of Fig. 5.12)
+};
+
+/// Name of a TubeType ("belief", "fixed", "set_propagation").
+const char* ToString(TubeType type);
+/// @throws std::invalid_argument naming the known types for an unknown name.
+TubeType ParseTubeType(const std::string& name);
+
+/// Tunables of the tube.
+struct TubeSettings {
+  TubeType type = TubeType::kBelief;
+  /// Chance-constraint parameter: each constraint holds with probability 1 - alpha (5.6).
+  double alpha = 0.001;
+  /// Degrees of freedom d of chi^2_d(alpha); 0 takes the state size n (as in (5.7)).
+  int chi_square_dof = 0;
+  /// Standard deviations of the process noise w_k per prediction step (n), W = diag(std^2);
+  /// empty: W = 0.
+  Eigen::VectorXd process_noise_std;
+  /// kFixed: delta of each bounded state component (|S|) and of each input (m), at every step.
+  Eigen::VectorXd fixed_state_delta;
+  Eigen::VectorXd fixed_input_delta;
+
+  /// @throws std::invalid_argument naming the first invalid field for a problem of n states,
+  ///   m inputs and nb bounded state components.
+  void Validate(int n, int m, int nb) const;
+};
+
+/// The deltas of one step (Model/Data split: the problem and settings are fixed).
+class ChanceConstraintTube {
+ public:
+  /// @throws std::invalid_argument on an invalid problem or settings.
+  ChanceConstraintTube(MpcProblem problem, TubeSettings settings);
+
+  /// New model (A, B): recomputes the ancillary gains S_0..S_{N-1} (5.16). Allocation-free.
+  /// @throws std::invalid_argument on a size mismatch.
+  void SetModel(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B);
+
+  /// The tube for the belief now: Sigma_0 (n x n; empty for a known state), the sensor's C
+  /// (channels x n; may have 0 rows) and V (channels x channels).
+  /// @throws std::invalid_argument on a size mismatch (a non-finite or indefinite Sigma_0 is
+  ///   not an error: the tube is then the widest one, every interval at its midpoint).
+  void Update(const Eigen::MatrixXd& Sigma0, const Eigen::MatrixXd& C, const Eigen::MatrixXd& V);
+
+  /// chi^2_d(alpha).
+  double chi_square() const { return chi_square_; }
+  /// S_k (m x n), k = 0..N-1: u = S_k (x - mu_k).
+  const std::vector<Eigen::MatrixXd>& gains() const { return S_; }
+  /// Sigma_0..Sigma_N of the last Update (kBelief; the others keep Sigma_0 only).
+  const std::vector<Eigen::MatrixXd>& covariances() const { return Sigma_; }
+  /// |S| x N: column k-1 tightens the bounds of x_k (capped).
+  const Eigen::MatrixXd& state_delta() const { return delta_x_; }
+  /// m x N: column k tightens the bounds of u_k (capped).
+  const Eigen::MatrixXd& input_delta() const { return delta_u_; }
+  /// |S|: the uncapped delta of the current state, delta_0 = sqrt(chi^2 diag(Sigma_0)) (5.17).
+  const Eigen::VectorXd& initial_state_delta() const { return delta_0_; }
+  /// State and input rows whose delta reached half their interval in the last Update.
+  int saturated_rows() const { return saturated_; }
+  /// The first step k (1..N) whose tightened state set is empty (a delta reached half an
+  /// interval), or 0 if none: where the set-propagation tube gives up (Fig. 5.12).
+  int first_empty_step() const { return first_empty_; }
+  const MpcProblem& problem() const { return problem_; }
+  const TubeSettings& settings() const { return settings_; }
+
+ private:
+  void Cap();
+  void Widest();
+
+  MpcProblem problem_;
+  TubeSettings settings_;
+  double chi_square_ = 0.0;
+  Eigen::MatrixXd A_, B_, W_;
+  std::vector<Eigen::MatrixXd> S_, Acl_, Sigma_;
+  Eigen::MatrixXd delta_x_, delta_u_, half_x_, half_u_;
+  Eigen::VectorXd delta_0_;
+  int saturated_ = 0;
+  int first_empty_ = 0;
+  // Workspace.
+  Eigen::MatrixXd P_, PCt_, L_, T_, Phi_, Phi_next_, Sn_, M_;
+  Eigen::VectorXd box_, sum_;
+  Eigen::LLT<Eigen::MatrixXd> llt_{Eigen::MatrixXd::Identity(1, 1)};
+};
+
+}  // namespace epc

@@ -1,0 +1,237 @@
+#include "epc/controllers/epc/robust/chance_constraint_tube.hpp"
+
+#include <algorithm>
+#include <boost/math/distributions/chi_squared.hpp>
+#include <cmath>
+#include <limits>
+
+#include "epc/core/check.hpp"
+
+namespace epc {
+
+const char* ToString(TubeType type) {
+  switch (type) {
+    case TubeType::kBelief:
+      return "belief";
+    case TubeType::kFixed:
+      return "fixed";
+    case TubeType::kSetPropagation:
+      return "set_propagation";
+  }
+  return "unknown";
+}
+
+TubeType ParseTubeType(const std::string& name) {
+  for (TubeType t : {TubeType::kBelief, TubeType::kFixed, TubeType::kSetPropagation}) {
+    if (name == ToString(t)) return t;
+  }
+  EPC_CHECK(false, "tube type must be 'belief', 'fixed' or 'set_propagation', got '" << name
+                                                                                     << "'");
+  return TubeType::kBelief;
+}
+
+void TubeSettings::Validate(int n, int m, int nb) const {
+  EPC_CHECK(std::isfinite(alpha) && alpha > 0.0 && alpha < 1.0,
+            "TubeSettings.alpha must lie in (0, 1), got " << alpha);
+  EPC_CHECK(chi_square_dof >= 0, "TubeSettings.chi_square_dof must be >= 0, got "
+                                     << chi_square_dof);
+  EPC_CHECK(process_noise_std.size() == 0 || process_noise_std.size() == n,
+            "TubeSettings.process_noise_std must be empty or have " << n << " entries, got "
+                                                                     << process_noise_std.size());
+  EPC_CHECK(process_noise_std.allFinite() && (process_noise_std.array() >= 0.0).all(),
+            "TubeSettings.process_noise_std must be finite and >= 0");
+  if (type == TubeType::kFixed) {
+    EPC_CHECK(fixed_state_delta.size() == nb,
+              "TubeSettings.fixed_state_delta must have one entry per bounded state ("
+                  << nb << "), got " << fixed_state_delta.size());
+    EPC_CHECK(fixed_input_delta.size() == m, "TubeSettings.fixed_input_delta must have "
+                                                 << m << " entries, got "
+                                                 << fixed_input_delta.size());
+    EPC_CHECK(fixed_state_delta.allFinite() && (fixed_state_delta.array() >= 0.0).all() &&
+                  fixed_input_delta.allFinite() && (fixed_input_delta.array() >= 0.0).all(),
+              "TubeSettings: the fixed deltas must be finite and >= 0");
+  }
+}
+
+ChanceConstraintTube::ChanceConstraintTube(MpcProblem problem, TubeSettings settings)
+    : problem_(std::move(problem)), settings_(std::move(settings)) {
+  problem_.Validate();
+  const int n = problem_.state_size;
+  const int m = problem_.input_size;
+  const int N = problem_.horizon;
+  const int nb = problem_.num_bounded_states();
+  settings_.Validate(n, m, nb);
+  const int dof = settings_.chi_square_dof > 0 ? settings_.chi_square_dof : n;
+  chi_square_ = boost::math::quantile(
+      boost::math::complement(boost::math::chi_squared_distribution<double>(dof), settings_.alpha));
+  W_ = Eigen::MatrixXd::Zero(n, n);
+  if (settings_.process_noise_std.size() == n) {
+    W_.diagonal() = settings_.process_noise_std.array().square().matrix();
+  }
+  S_.assign(static_cast<std::size_t>(N), Eigen::MatrixXd::Zero(m, n));
+  Acl_.assign(static_cast<std::size_t>(N), Eigen::MatrixXd::Zero(n, n));
+  Sigma_.assign(static_cast<std::size_t>(N + 1), Eigen::MatrixXd::Zero(n, n));
+  delta_x_ = Eigen::MatrixXd::Zero(nb, N);
+  delta_u_ = Eigen::MatrixXd::Zero(m, N);
+  delta_0_ = Eigen::VectorXd::Zero(nb);
+  half_x_ = 0.5 * (problem_.state_upper - problem_.state_lower);
+  half_u_ = 0.5 * (problem_.input_upper - problem_.input_lower);
+  P_ = M_ = Phi_ = Phi_next_ = Eigen::MatrixXd::Zero(n, n);
+  Sn_ = Eigen::MatrixXd::Zero(m, n);
+  box_ = sum_ = Eigen::VectorXd::Zero(n);
+  A_ = Eigen::MatrixXd::Identity(n, n);
+  B_ = Eigen::MatrixXd::Zero(n, m);
+}
+
+void ChanceConstraintTube::SetModel(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {
+  const int n = problem_.state_size;
+  const int m = problem_.input_size;
+  const int N = problem_.horizon;
+  CheckSize(A, n, n, "ChanceConstraintTube::SetModel: A");
+  CheckSize(B, n, m, "ChanceConstraintTube::SetModel: B");
+  A_ = A;
+  B_ = B;
+  // Backward Riccati recursion of the unconstrained finite-horizon problem (5.16).
+  Eigen::MatrixXd P = problem_.Q[static_cast<std::size_t>(N - 1)];
+  for (int k = N - 1; k >= 0; --k) {
+    const auto K = static_cast<std::size_t>(k);
+    const Eigen::MatrixXd BtP = B.transpose() * P;
+    const Eigen::MatrixXd G = problem_.R[K] + BtP * B;
+    S_[K] = -G.llt().solve(BtP * A);
+    Acl_[K] = A + B * S_[K];
+    if (k > 0) {
+      P = problem_.Q[K - 1] + A.transpose() * P * Acl_[K];
+      P = 0.5 * (P + P.transpose()).eval();
+    }
+  }
+}
+
+void ChanceConstraintTube::Widest() {
+  delta_x_ = half_x_.unaryExpr([](double h) { return std::isfinite(h) ? h : 0.0; });
+  delta_u_ = half_u_.unaryExpr([](double h) { return std::isfinite(h) ? h : 0.0; });
+  delta_0_ = delta_x_.col(0);
+  saturated_ = static_cast<int>(delta_x_.size() + delta_u_.size());
+  first_empty_ = problem_.num_bounded_states() > 0 ? 1 : 0;
+}
+
+void ChanceConstraintTube::Cap() {
+  saturated_ = 0;
+  first_empty_ = 0;
+  for (Eigen::Index k = 0; k < delta_x_.cols(); ++k) {
+    for (Eigen::Index s = 0; s < delta_x_.rows(); ++s) {
+      if (delta_x_(s, k) >= half_x_(s, k)) {
+        delta_x_(s, k) = half_x_(s, k);
+        ++saturated_;
+        if (first_empty_ == 0) first_empty_ = static_cast<int>(k + 1);
+      }
+    }
+    for (Eigen::Index j = 0; j < delta_u_.rows(); ++j) {
+      if (delta_u_(j, k) >= half_u_(j, k)) {
+        delta_u_(j, k) = half_u_(j, k);
+        ++saturated_;
+      }
+    }
+  }
+}
+
+void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::MatrixXd& C,
+                                  const Eigen::MatrixXd& V) {
+  const int n = problem_.state_size;
+  const int N = problem_.horizon;
+  const int nb = problem_.num_bounded_states();
+  EPC_CHECK(Sigma0.size() == 0 || (Sigma0.rows() == n && Sigma0.cols() == n),
+            "ChanceConstraintTube::Update: Sigma0 must be empty or " << n << " x " << n);
+  EPC_CHECK(C.rows() == 0 || C.cols() == n,
+            "ChanceConstraintTube::Update: C must have " << n << " columns, got " << C.cols());
+  EPC_CHECK(V.rows() == C.rows() && V.cols() == C.rows(),
+            "ChanceConstraintTube::Update: V must be " << C.rows() << " x " << C.rows()
+                                                       << ", got " << V.rows() << " x "
+                                                       << V.cols());
+  Eigen::MatrixXd& S0 = Sigma_[0];
+  if (Sigma0.size() == 0) {
+    S0.setZero();
+  } else {
+    S0 = Sigma0;
+  }
+  if (!S0.allFinite() || (S0.diagonal().array() < 0.0).any()) {
+    Widest();
+    return;
+  }
+  const double chi2 = chi_square_;
+  const auto sd = [chi2](double variance) { return std::sqrt(chi2 * std::max(0.0, variance)); };
+  for (int s = 0; s < nb; ++s) delta_0_(s) = sd(S0(problem_.bounded_states[s], problem_.bounded_states[s]));
+
+  switch (settings_.type) {
+    case TubeType::kFixed:
+      for (int k = 0; k < N; ++k) {
+        delta_x_.col(k) = settings_.fixed_state_delta;
+        delta_u_.col(k) = settings_.fixed_input_delta;
+      }
+      delta_0_ = settings_.fixed_state_delta;
+      break;
+    case TubeType::kSetPropagation: {
+      for (int i = 0; i < n; ++i) box_(i) = sd(S0(i, i));
+      Phi_.setIdentity();
+      sum_ = box_;
+      for (int k = 0; k < N; ++k) {
+        const auto K = static_cast<std::size_t>(k);
+        for (int j = 0; j < problem_.input_size; ++j) {
+          double d = 0.0;
+          for (int i = 0; i < n; ++i) d += std::abs(S_[K](j, i)) * sum_(i);
+          delta_u_(j, k) = d;
+        }
+        Phi_next_.noalias() = Acl_[K] * Phi_;
+        Phi_.swap(Phi_next_);
+        for (int i = 0; i < n; ++i) {
+          double d = 0.0;
+          for (int l = 0; l < n; ++l) d += std::abs(Phi_(i, l)) * box_(l);
+          sum_(i) += d;
+        }
+        for (int s = 0; s < nb; ++s) delta_x_(s, k) = sum_(problem_.bounded_states[s]);
+      }
+      break;
+    }
+    case TubeType::kBelief: {
+      const Eigen::Index channels = C.rows();
+      for (int k = 0; k < N; ++k) {
+        const auto K = static_cast<std::size_t>(k);
+        const Eigen::MatrixXd& Sk = Sigma_[K];
+        Sn_.noalias() = S_[K] * Sk;
+        for (int j = 0; j < problem_.input_size; ++j) {
+          delta_u_(j, k) = sd(Sn_.row(j).dot(S_[K].row(j)));
+        }
+        M_.noalias() = Acl_[K] * Sk;
+        P_.noalias() = M_ * Acl_[K].transpose();
+        P_ += W_;
+        Eigen::MatrixXd& next = Sigma_[K + 1];
+        next = P_;
+        if (channels > 0) {
+          PCt_.resize(n, channels);
+          L_.resize(channels, channels);
+          T_.resize(channels, n);
+          PCt_.noalias() = P_ * C.transpose();
+          L_.noalias() = C * PCt_;
+          L_ += V;
+          llt_.compute(L_);
+          if (llt_.info() == Eigen::Success) {
+            T_ = PCt_.transpose();
+            llt_.solveInPlace(T_);
+            next.noalias() -= PCt_ * T_;
+          }
+        }
+        // Symmetric by construction; rounding is removed so the diagonal stays meaningful.
+        for (int r = 0; r < n; ++r) {
+          for (int c = r + 1; c < n; ++c) next(r, c) = next(c, r) = 0.5 * (next(r, c) + next(c, r));
+        }
+        for (int s = 0; s < nb; ++s) {
+          const int i = problem_.bounded_states[s];
+          delta_x_(s, k) = sd(next(i, i));
+        }
+      }
+      break;
+    }
+  }
+  Cap();
+}
+
+}  // namespace epc

@@ -1,0 +1,109 @@
+#include "epc/controllers/epc/robust/robust_epc.hpp"
+
+#include <algorithm>
+
+#include "epc/core/check.hpp"
+#include "epc/core/linearize.hpp"
+
+namespace epc {
+namespace {
+
+const Epc& Checked(const std::unique_ptr<Epc>& epc) {
+  EPC_CHECK(epc != nullptr, "RobustEpc: the EPC to make robust must be given");
+  return *epc;
+}
+
+}  // namespace
+
+RobustEpc::RobustEpc(std::unique_ptr<Epc> epc, RobustEpcSettings settings)
+    : Controller(settings.online ? "robust_mpc" : "robust_epc", Checked(epc).state_size(),
+                 epc->input_size(), epc->horizon(), epc->safe_command()),
+      epc_(std::move(epc)),
+      settings_(std::move(settings)),
+      tube_(epc_->setup().problem, settings_.tube) {
+  const int n = state_size();
+  const int m = input_size();
+  const MpcProblem& p = epc_->setup().problem;
+  tube_A_ = epc_->model().A;
+  tube_B_ = epc_->model().B;
+  tube_.SetModel(tube_A_, tube_B_);
+  mu0_ = Eigen::VectorXd::Zero(n);
+  ancillary_ = Eigen::VectorXd::Zero(m);
+  max_delta_x_ = Eigen::VectorXd::Zero(p.num_bounded_states());
+  max_delta_u_ = Eigen::VectorXd::Zero(m);
+  no_rows_.resize(0, n);
+  inner_.x = Eigen::VectorXd::Zero(n);
+  inner_.reference = Eigen::MatrixXd::Zero(n, p.horizon);
+}
+
+bool RobustEpc::DoSetAffineModel(const AffineModel& model) {
+  epc_->SetModel(model);
+  return true;
+}
+
+void RobustEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
+  const MpcProblem& p = epc_->setup().problem;
+  const AffineModel& model = epc_->model();
+  if (model.A != tube_A_ || model.B != tube_B_) {
+    tube_A_ = model.A;
+    tube_B_ = model.B;
+    tube_.SetModel(tube_A_, tube_B_);
+  }
+  // Step 1: S (5.16) and the deltas (5.7)-(5.8) from the belief now.
+  const bool sensor = input.measurement_matrix.rows() > 0;
+  if (sensor) {
+    tube_.Update(input.covariance, input.measurement_matrix, input.measurement_covariance);
+  } else {
+    tube_.Update(input.covariance, no_rows_, Eigen::MatrixXd::Zero(0, 0));
+  }
+  epc_->SetTightening(tube_.state_delta(), tube_.input_delta());
+  info_ = RobustEpcStepInfo{};
+  info_.saturated_rows = tube_.saturated_rows();
+  for (Eigen::Index s = 0; s < max_delta_x_.size(); ++s) {
+    max_delta_x_(s) = std::max(max_delta_x_(s), tube_.state_delta().row(s).maxCoeff());
+  }
+  for (Eigen::Index j = 0; j < max_delta_u_.size(); ++j) {
+    max_delta_u_(j) = std::max(max_delta_u_(j), tube_.input_delta().row(j).maxCoeff());
+  }
+
+  // Step 2: mu_0 (5.18) against X_0, the step-1 box.
+  mu0_ = input.x;
+  const Eigen::VectorXd& d0 = tube_.initial_state_delta();
+  for (int s = 0; s < p.num_bounded_states(); ++s) {
+    const int i = p.bounded_states[static_cast<std::size_t>(s)];
+    const double lo = p.state_lower(s, 0), hi = p.state_upper(s, 0);
+    if (input.x(i) < lo || input.x(i) > hi) info_.outside_nominal = true;
+    double tlo = lo + d0(s), thi = hi - d0(s);
+    if (tlo > thi) tlo = thi = 0.5 * (lo + hi);
+    mu0_(i) = std::clamp(input.x(i), tlo, thi);
+  }
+  if (info_.outside_nominal) {
+    mu0_ = input.x;  // the soft-constrained intermediate QP starts from the state itself
+    ++outside_steps_;
+    epc_->RequestIntermediate();
+  }
+  if (settings_.online) epc_->RequestIntermediate();
+  info_.projected = (mu0_ - input.x).cwiseAbs().maxCoeff() > 0.0;
+  if (info_.projected) ++projected_steps_;
+
+  // Step 3: the EPC step on the robust QP about mu_0.
+  inner_.x = mu0_;
+  inner_.reference = input.reference;
+  inner_.reference_input = input.reference_input;
+  inner_.context = input.context;
+  inner_.time = input.time;
+  const ControllerOutput& o = epc_->Compute(inner_);
+
+  // Step 4: the ancillary feedback (5.4) on the deviation from the mean.
+  inner_.x = input.x - mu0_;  // workspace: the deviation x_0 - mu_0
+  ancillary_.noalias() = tube_.gains().front() * inner_.x;
+  out->u = (o.u + ancillary_).cwiseMax(p.input_lower.col(0)).cwiseMin(p.input_upper.col(0));
+  out->status = o.status;
+  if (settings_.online && o.status == ControllerStatus::kIntermediate) {
+    out->status = ControllerStatus::kOk;
+  }
+  out->controller_index = o.controller_index;
+  out->qp_iterations = o.qp_iterations;
+}
+
+}  // namespace epc
