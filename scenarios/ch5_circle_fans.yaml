@@ -1,17 +1,49 @@
 name: ch5_circle_fans
-description: "Ch. 5.2.2: three laps of a horizontal circle at 2.0 m/s through the 8-fan wind field, velocity limit 2.3 m/s; cross-track error per lap (Table 5.2)"
-waiting_for: "Robust EPC"
+description: "Ch. 5.2.2 (aggressive flight): three laps of a horizontal circle (radius 1.5 m) at 2.0 m/s through the turbulent wind field of eight fans, with a 2.3 m/s limit on the x and y velocities; Robust EPC (N = 25, 100 Hz, alpha = 0.001) on motion capture. Reports the violations (Fig. 5.16) and the cross-track error per lap and axis (Table 5.2)"
 thesis:
   chapter: 5
   table: "5.2"
+  figures: ["5.14", "5.15", "5.16", "5.17"]
   cross_track_mean_m: {lap1: [0.0287, 0.0075, 0.0161], lap2: [0.0266, 0.0061, 0.0242], lap3: [0.0110, 0.0012, 0.0022]}
   cross_track_std_m: {lap1: [0.0893, 0.0694, 0.0364], lap2: [0.1060, 0.1057, 0.0528], lap3: [0.0785, 0.0740, 0.0378]}
   max_violation_velocity_mps: 0.09
 seed: 1
-plant: {type: quadrotor, vehicle: thesis_790g}
-disturbances: [{type: fans, layout: ch5_circle}, {type: turbulence}]
+plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
+disturbances: [{type: fans, layout: ch5_circle}, {type: turbulence, sigma_mps: [0.3, 0.3, 0.15]}]
+estimator: {type: ekf, measurement: mocap}
 trajectory: {type: horizontal_circle, speed_mps: 2.0, laps: 3}
 control:
-  outer: {controller: robust_epc, rate_hz: 100, settings: {horizon: 25, alpha: 0.001}}
-  inner: {controller: lqr, rate_hz: 200}
-metrics: {velocity_limit_mps: 2.3}
+  outer:
+    controller: robust_epc
+    rate_hz: 100
+    settings:
+      horizon: 25
+      Q: [30, 30, 30, 4, 4, 4]
+      R: [0.5, 0.5, 0.5]
+      Qf: dare
+      track_reference_input: true
+      state_bounds: [{index: 3, lower: -2.3, upper: 2.3}, {index: 4, lower: -2.3, upper: 2.3}]
+      max_table_size: 100
+      intermediate_horizon: 10
+      worker: {mode: deterministic, latency_s: 0.02}
+      alpha: 0.001
+      process_noise_std: [1.4e-4, 1.4e-4, 1.4e-4, 0.028, 0.028, 0.028]
+      learner: {type: luenberger, luenberger: {gain: 0.2}, filter: {cutoff_hz: 0.5}}
+  inner:
+    controller: lqr
+    rate_hz: 200
+    settings: {horizon: 15, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100]}
+metrics: {velocity_limit_mps: 2.3, velocity_axes: [0, 1]}
+variants:
+  robust_epc: {}
+  robust_epc_lwpr:
+    control.outer.settings.learner:
+      type: lwpr
+      lwpr:
+        norm_in: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0]
+        norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
+        init_D: 1.0
+        init_alpha: 100
+        w_gen: 0.2
+      gate_threshold: 0.05
+      filter: {cutoff_hz: 0.5}

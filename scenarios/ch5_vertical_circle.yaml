@@ -1,13 +1,47 @@
 name: ch5_vertical_circle
-description: "Ch. 5.2.2: vertical circle with noise sigma 0.03 below 1 m height; Robust EPC belief propagation vs a fixed uncertainty bound"
-waiting_for: "Robust EPC"
+description: "Ch. 5.2.2: three laps of a vertical circle (y-z plane, radius 0.6 m, centre 1.2 m high, 1.5 m/s) with Gaussian position noise (sigma 0.03 m) below 1 m height, broadcast to the EKF; velocity limits 1.2 m/s on y and z. Robust EPC's belief-propagation tube vs a fixed bound (the largest bound Robust EPC applied, and half of it) and the set-propagation tube (Figs. 5.10-5.12)"
 thesis:
   chapter: 5
   figures: ["5.10", "5.11", "5.12"]
   y_error_m: {robust_epc_mean: 0.22, robust_epc_max: 0.41, fixed_bound_mean: 0.24, fixed_bound_max: 0.51}
+  setup: "the thesis gives neither the circle's size and speed nor the velocity limits; ours make the limits bind on every lap"
 seed: 1
-plant: {type: quadrotor, vehicle: thesis_790g}
-trajectory: {type: vertical_circle}
+plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
+estimator: {type: ekf, measurement: ch5_height_noise}
+trajectory: {type: vertical_circle, center: [0.0, 0.0, 1.2], speed_mps: 1.5, laps: 3}
 control:
-  outer: {controller: robust_epc, rate_hz: 100, settings: {horizon: 25, alpha: 0.001}}
-  inner: {controller: lqr, rate_hz: 200}
+  outer:
+    controller: robust_epc
+    rate_hz: 100
+    settings:
+      horizon: 25
+      Q: [30, 30, 30, 4, 4, 4]
+      R: [0.5, 0.5, 0.5]
+      Qf: dare
+      track_reference_input: true
+      state_bounds: [{index: 4, lower: -1.2, upper: 1.2}, {index: 5, lower: -1.2, upper: 1.2}]
+      max_table_size: 100
+      intermediate_horizon: 10
+      worker: {mode: deterministic, latency_s: 0.02}
+      alpha: 0.001
+      process_noise_std: [1.4e-4, 1.4e-4, 1.4e-4, 0.028, 0.028, 0.028]
+      learner: {type: luenberger, luenberger: {gain: 0.2}, filter: {cutoff_hz: 0.5}}
+  inner:
+    controller: lqr
+    rate_hz: 200
+    settings: {horizon: 15, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100]}
+metrics: {velocity_limit_mps: 1.2, velocity_axes: [1, 2]}
+variants:
+  robust_epc: {}
+  set_propagation: {control.outer.settings.tube: set_propagation}
+  # The largest bound Robust EPC applied over the run (its tube_max_delta_* metrics, seed 1:
+  # 0.450 m/s on both velocities, 2.288 N on every force), held at every step (Fig. 5.11).
+  fixed_bound_max:
+    control.outer.settings.tube: fixed
+    control.outer.settings.fixed_state_delta: [0.450, 0.450]
+    control.outer.settings.fixed_input_delta: [2.288, 2.288, 2.288]
+  # A less conservative fixed bound: half of it.
+  fixed_bound_half:
+    control.outer.settings.tube: fixed
+    control.outer.settings.fixed_state_delta: [0.225, 0.225]
+    control.outer.settings.fixed_input_delta: [1.144, 1.144, 1.144]

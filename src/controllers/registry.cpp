@@ -1,5 +1,7 @@
 #include "epc/controllers/registry.hpp"
 
+#include <Eigen/Cholesky>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -17,6 +19,27 @@
 
 namespace epc {
 namespace {
+
+/// The stabilizing solution of the discrete algebraic Riccati equation of (A, B, Q, R), by the
+/// Riccati recursion iterated to its fixed point. @throws ConfigError (at `where`) if it does
+/// not converge (an unstabilizable model).
+Eigen::MatrixXd DareCostToGo(const AffineModel& model, const Eigen::MatrixXd& Q,
+                             const Eigen::MatrixXd& R, const ConfigNode& where) {
+  const Eigen::MatrixXd& A = model.A;
+  const Eigen::MatrixXd& B = model.B;
+  Eigen::MatrixXd P = Q;
+  for (int it = 0; it < 100000; ++it) {
+    const Eigen::MatrixXd BtP = B.transpose() * P;
+    const Eigen::MatrixXd K = (R + BtP * B).llt().solve(BtP * A);
+    Eigen::MatrixXd next = Q + A.transpose() * P * (A - B * K);
+    next = 0.5 * (next + next.transpose()).eval();
+    const double change = (next - P).cwiseAbs().maxCoeff();
+    P = next;
+    if (!P.allFinite()) break;
+    if (change <= 1e-12 * std::max(1.0, P.cwiseAbs().maxCoeff())) return P;
+  }
+  where.Fail("the Riccati recursion did not converge: is (A, B) stabilizable?");
+}
 
 LinearMpcSetup MakeSetup(const ConfigNode& s, const ControlLoopSpec& spec) {
   return LinearMpcSetup{ParseMpcProblem(s, spec), spec.model, spec.x_nominal, spec.u_nominal};
@@ -273,7 +296,15 @@ MpcProblem ParseMpcProblem(const ConfigNode& s, const ControlLoopSpec& spec) {
   }
   const Eigen::MatrixXd Q = s.Child("Q").AsMatrix(n, n);
   const Eigen::MatrixXd R = s.Child("R").AsMatrix(m, m);
-  const Eigen::MatrixXd Qf = s.Has("Qf") ? s.Child("Qf").AsMatrix(n, n) : Q;
+  // `Qf: dare`: the infinite-horizon cost-to-go, so that every horizon gives the same LQR gain
+  // (Sect. 5.2.2: the N = 25 Robust EPC and its N = 10 intermediate controller share one gain).
+  const bool dare = s.Has("Qf") && s.Child("Qf").IsScalar();
+  if (dare && s.Get<std::string>("Qf") != "dare") {
+    s.Child("Qf").Fail("expected a matrix, a list of diagonal entries or 'dare'");
+  }
+  const Eigen::MatrixXd Qf = dare                ? DareCostToGo(spec.model, Q, R, s.Child("Qf"))
+                             : s.Has("Qf") ? s.Child("Qf").AsMatrix(n, n)
+                                           : Q;
   MpcProblem p = MpcProblem::Uniform(horizon, spec.dt, Q, R, Qf);
   p.state_size = n;
   p.input_size = m;

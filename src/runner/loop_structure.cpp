@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <sstream>
 
+#include "epc/controllers/epc/adaptive_epc.hpp"
 #include "structures/structures.hpp"
 
 namespace epc {
@@ -89,12 +90,20 @@ const ControllerOutput& ControlLoop::Compute() {
   index_ = o.controller_index;
   time_us_ = o.compute_time_us;
   if (o.disturbance_estimate.size() == estimate_.size()) estimate_ = o.disturbance_estimate;
+  if (tight_column_ >= 0) tight_ = static_cast<double>(RobustInside()->last_step().active_first_step);
   return o;
 }
 
 void ControlLoop::AddColumns(RunLog* log) {
   first_column_ = log->AddColumns({"status", "index", "us"}, name_ + "_");
   log->AddColumns(input_names_, name_ + "_est_");
+  if (RobustInside() != nullptr) tight_column_ = log->AddColumns({name_ + "_tight"});
+}
+
+const RobustEpc* ControlLoop::RobustInside() const {
+  const Controller* c = controller_.get();
+  if (const auto* a = dynamic_cast<const AdaptiveEpc*>(c)) c = &a->inner();
+  return dynamic_cast<const RobustEpc*>(c);
 }
 
 void ControlLoop::Log(double* row, bool ran) const {
@@ -103,6 +112,7 @@ void ControlLoop::Log(double* row, bool ran) const {
   c[1] = static_cast<double>(index_);
   c[2] = ran ? time_us_ : 0.0;
   for (Eigen::Index i = 0; i < estimate_.size(); ++i) c[3 + i] = estimate_(i);
+  if (tight_column_ >= 0) row[tight_column_] = ran ? tight_ : 0.0;
 }
 
 StructureRegistry& StructureRegistry::Instance() {

@@ -157,6 +157,13 @@ void ComputeRunMetrics(const RunLog& log, const RunMetricsSpec& s,
   const ErrorStats es = TrackingError(e);
   r[q + "_rmse_" + u] = es.rmse;
   r[q + "_max_error_" + u] = es.max;
+  // Per tracked axis (Fig. 5.11 reports the y error's mean and max).
+  for (std::size_t a = 0; a < s.tracked.size(); ++a) {
+    const auto row = e.row(static_cast<Eigen::Index>(a)).cwiseAbs();
+    if (T == 0) continue;
+    r[s.tracked[a] + "_error_abs_mean_" + u] = row.mean();
+    r[s.tracked[a] + "_error_abs_max_" + u] = row.maxCoeff();
+  }
 
   const auto lap_d = log.Column("lap");
   const std::vector<int> lap(lap_d.begin(), lap_d.end());
@@ -175,6 +182,26 @@ void ComputeRunMetrics(const RunLog& log, const RunMetricsSpec& s,
     for (const auto& [l, st] : PerLap(ct, lap)) {
       r["cross_track_mean_m_lap" + std::to_string(l + 1)] = st.mean;
       r["cross_track_std_m_lap" + std::to_string(l + 1)] = st.std;
+    }
+  }
+  // Components of the cross-track vector (the error perpendicular to the reference velocity) per
+  // lap (Table 5.2 reports its x, y and z statistics per lap).
+  if (s.tracked.size() == 3 && s.rate_references.size() == 3 && u == "m") {
+    const char* axes[3] = {"x", "y", "z"};
+    std::vector<double> comp[3];
+    for (auto& c : comp) c.resize(static_cast<std::size_t>(T));
+    for (Eigen::Index i = 0; i < T; ++i) {
+      const Eigen::Vector3d ei = e.col(i), v = rv.col(i);
+      const double speed2 = v.squaredNorm();
+      const Eigen::Vector3d perp = speed2 > 1e-12 ? Eigen::Vector3d(ei - v.dot(ei) / speed2 * v) : ei;
+      for (int a = 0; a < 3; ++a) comp[a][static_cast<std::size_t>(i)] = perp(a);
+    }
+    for (int a = 0; a < 3; ++a) {
+      for (const auto& [l, st] : PerLap(comp[a], lap)) {
+        const std::string lap_name = "_m_lap" + std::to_string(l + 1);
+        r[std::string("cross_track_") + axes[a] + "_mean" + lap_name] = st.mean;
+        r[std::string("cross_track_") + axes[a] + "_std" + lap_name] = st.std;
+      }
     }
   }
   std::vector<double> norms(static_cast<std::size_t>(T));

@@ -48,6 +48,93 @@ Epc* FindEpc(Controller* c) {
   return nullptr;
 }
 
+/// The Robust EPC inside a controller (plain or adaptive), or null.
+const RobustEpc* FindRobust(const Controller* c) {
+  if (const auto* a = dynamic_cast<const AdaptiveEpc*>(c)) c = &a->inner();
+  return dynamic_cast<const RobustEpc*>(c);
+}
+
+/// The tube of Robust EPC and its baselines: the largest deltas applied (the fixed bound of
+/// Fig. 5.11), the tube at the start of tracking (Fig. 5.12), and how often mu_0 was projected.
+void AddTubeMetrics(const RobustEpc& r, std::map<std::string, double>* m) {
+  const MpcProblem& p = r.epc().setup().problem;
+  auto& out = *m;
+  for (int s = 0; s < p.num_bounded_states(); ++s) {
+    const std::string x = "x" + std::to_string(p.bounded_states[static_cast<std::size_t>(s)]);
+    out["tube_max_delta_" + x] = r.max_state_delta()(s);
+    for (Eigen::Index k = 0; k < r.first_state_delta().cols(); ++k) {
+      out["tube_start_delta_" + x + "_k" + std::to_string(k + 1)] = r.first_state_delta()(s, k);
+    }
+  }
+  for (Eigen::Index j = 0; j < r.max_input_delta().size(); ++j) {
+    out["tube_max_delta_u" + std::to_string(j)] = r.max_input_delta()(j);
+  }
+  out["tube_start_first_empty_step"] = r.first_empty_step();
+  out["tube_chi_square"] = r.tube().chi_square();
+  // Fig. 5.12: the belief tube and the set-propagation tube at the most uncertain belief.
+  if (r.peak_covariance().size() != 0) {
+    TubeSettings ts = r.tube().settings();
+    ts.type = TubeType::kBelief;
+    ChanceConstraintTube belief(p, ts);
+    ts.type = TubeType::kSetPropagation;
+    ChanceConstraintTube set(p, ts);
+    const AffineModel& model = r.epc().model();
+    belief.SetModel(model.A, model.B);
+    set.SetModel(model.A, model.B);
+    const Eigen::MatrixXd C = r.peak_measurement_matrix().rows() > 0
+                                  ? r.peak_measurement_matrix()
+                                  : Eigen::MatrixXd(0, p.state_size);
+    const Eigen::MatrixXd V = C.rows() > 0 ? r.peak_measurement_covariance() : Eigen::MatrixXd();
+    belief.Update(r.peak_covariance(), C, V);
+    set.Update(r.peak_covariance(), C, V);
+    for (int s = 0; s < p.num_bounded_states(); ++s) {
+      const std::string x = "x" + std::to_string(p.bounded_states[static_cast<std::size_t>(s)]);
+      for (int k = 0; k < p.horizon; ++k) {
+        const std::string key = x + "_k" + std::to_string(k + 1);
+        out["tube_peak_belief_delta_" + key] = belief.state_delta()(s, k);
+        out["tube_peak_set_delta_" + key] = set.state_delta()(s, k);
+      }
+    }
+    out["tube_peak_set_first_empty_step"] = set.first_empty_step();
+    out["tube_peak_belief_first_empty_step"] = belief.first_empty_step();
+  }
+  out["tube_projected_steps"] = static_cast<double>(r.projected_steps());
+  out["tube_outside_nominal_steps"] = static_cast<double>(r.outside_nominal_steps());
+}
+
+/// The calibration of the chance constraints (beyond the thesis): over the loop's steps whose
+/// law planned x_1 on a tightened bound (the `<loop>_tight` column), how often the true state one
+/// loop period later was outside the nominal bound. (5.6) promises at most alpha.
+void AddCalibrationMetrics(const RunLog& log, const ControlLoop& loop, const RobustEpc& r,
+                           const std::vector<std::string>& state_names, double dt,
+                           std::map<std::string, double>* m) {
+  const MpcProblem& p = r.epc().setup().problem;
+  const auto tight = log.Column(loop.name() + "_tight");
+  const auto every = static_cast<std::size_t>(std::max(1L, std::lround(loop.period() / dt)));
+  long active = 0, violated = 0;
+  for (int s = 0; s < p.num_bounded_states() && s < 32; ++s) {
+    const auto index = static_cast<std::size_t>(
+        loop.state_offset() + p.bounded_states[static_cast<std::size_t>(s)]);
+    if (index >= state_names.size()) continue;
+    const auto x = log.Column(state_names[index]);
+    for (std::size_t i = 0; i + every < tight.size(); ++i) {
+      const auto bits = static_cast<std::uint64_t>(tight[i]);
+      for (int side = 0; side < 2; ++side) {
+        if ((bits >> (2 * s + side) & 1U) == 0) continue;
+        ++active;
+        const double next = x[i + every];
+        if (side == 0 ? next > p.state_upper(s, 0) : next < p.state_lower(s, 0)) ++violated;
+      }
+    }
+  }
+  auto& out = *m;
+  out["calibration_active_steps"] = static_cast<double>(active);
+  out["calibration_violations"] = static_cast<double>(violated);
+  out["calibration_violation_rate"] =
+      active > 0 ? static_cast<double>(violated) / static_cast<double>(active) : 0.0;
+  out["calibration_alpha"] = r.tube().settings().alpha;
+}
+
 /// The explicit NMPC inside a controller, or null.
 const ExplicitNmpc* FindExplicit(const Controller* c) {
   if (const auto* a = dynamic_cast<const AdaptiveEpc*>(c)) return a->explicit_nmpc();
@@ -387,6 +474,12 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     AddTiming(&r, "npe_add_element", nt.add_element);
   }
   if (db_explicit != nullptr) AddExplicitMetrics(*db_explicit, &r);
+  for (ControlLoop* l : loops) {
+    if (const RobustEpc* robust = FindRobust(&l->controller())) {
+      AddTubeMetrics(*robust, &r.metrics);
+      AddCalibrationMetrics(log, *l, *robust, plant.state_names, dt, &r.metrics);
+    }
+  }
   for (ControlLoop* l : loops) {
     AddTiming(&r, l->name() + "_controller", l->controller().compute_times_us());
     // Model adaptation cost: the whole adaptive step minus the EPC call inside it.

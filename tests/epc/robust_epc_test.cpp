@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <random>
+#include <sstream>
 
 #include "epc/controllers/epc/robust/chance_constraint_tube.hpp"
 #include "epc/controllers/epc/robust/robust_epc.hpp"
@@ -339,7 +340,9 @@ TEST(RobustEpc, AStoredLawEqualsTheRobustQpsSolution) {
   EXPECT_GT(compared, 9000);
   EXPECT_GT(inserted, 5) << "the draws must exercise several active sets";
   EXPECT_GE(max_active, 2);
-  RecordProperty("worst_difference", std::to_string(worst));
+  std::ostringstream summary;
+  summary << compared << " compared, " << inserted << " laws inserted, worst " << worst;
+  RecordProperty("summary", summary.str());
 }
 
 TEST(RobustEpc, TheInitialMeanIsTheProjectionOntoTheTightenedSet) {

@@ -37,6 +37,8 @@
 
 namespace epc {
 
+class RobustEpc;
+
 /// One controller in a structure, with its preallocated input and its log columns
 /// `<name>_status`, `<name>_index`, `<name>_us` (0 on steps it does not run) and
 /// `<name>_est_<input>` (the input-equivalent disturbance estimate of adaptive controllers).
@@ -66,9 +68,18 @@ class ControlLoop {
   /// The last output (before the first Compute: the safe command).
   const Eigen::VectorXd& command() const { return command_; }
 
+  /// Where the loop's state starts in the plant's state (its states are the contiguous block
+  /// [offset, offset + n)); set by the structure.
+  int state_offset() const { return state_offset_; }
+  void set_state_offset(int offset) { state_offset_ = offset; }
+
+  /// Adds the columns; a Robust EPC loop also gets `<name>_tight`, the tightened bounds of x_1
+  /// its law planned on (RobustEpcStepInfo::active_first_step).
   void AddColumns(RunLog* log);
   /// Writes this loop's columns; `ran` says whether Compute ran this step.
   void Log(double* row, bool ran) const;
+  /// The Robust EPC this loop runs (plain or adaptive), or null.
+  const RobustEpc* RobustInside() const;
 
  private:
   std::string name_, type_;
@@ -82,6 +93,9 @@ class ControlLoop {
   int status_ = 0, index_ = -1;
   double time_us_ = 0.0;
   int first_column_ = -1;
+  int tight_column_ = -1;
+  int state_offset_ = 0;
+  double tight_ = 0.0;
 };
 
 /// What the estimator tells the loops besides its mean: the state covariance and its sensor's

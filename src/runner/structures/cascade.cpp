@@ -29,6 +29,7 @@ class Cascade final : public LoopStructure {
         outer_("outer", c.control.Child("outer"), OuterSpec(params_), {"fx", "fy", "fz"}),
         inner_("inner", c.control.Child("inner"), InnerSpec(params_), {"tau_x", "tau_y", "tau_z"}),
         max_tilt_(c.control.Get<double>("max_tilt_rad", 0.8)) {
+    inner_.set_state_offset(6);  // [p; v] then [attitude; rates] in the 12-state plant
     const double ratio = inner_.rate_hz() / outer_.rate_hz();
     ratio_ = static_cast<int>(std::lround(ratio));
     if (ratio_ < 1 || std::abs(ratio_ * outer_.rate_hz() - inner_.rate_hz()) > 1e-9) {

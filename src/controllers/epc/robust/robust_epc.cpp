@@ -29,6 +29,7 @@ RobustEpc::RobustEpc(std::unique_ptr<Epc> epc, RobustEpcSettings settings)
   tube_.SetModel(tube_A_, tube_B_);
   mu0_ = Eigen::VectorXd::Zero(n);
   ancillary_ = Eigen::VectorXd::Zero(m);
+  x1_ = Eigen::VectorXd::Zero(n);
   max_delta_x_ = Eigen::VectorXd::Zero(p.num_bounded_states());
   max_delta_u_ = Eigen::VectorXd::Zero(m);
   no_rows_.resize(0, n);
@@ -49,6 +50,15 @@ void RobustEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
     tube_B_ = model.B;
     tube_.SetModel(tube_A_, tube_B_);
   }
+  if (input.covariance.rows() == state_size()) {
+    const double trace = input.covariance.trace();
+    if (trace > peak_trace_) {  // copies of unchanged sizes: no allocation after the first
+      peak_trace_ = trace;
+      peak_sigma_ = input.covariance;
+      peak_C_ = input.measurement_matrix;
+      peak_V_ = input.measurement_covariance;
+    }
+  }
   // Step 1: S (5.16) and the deltas (5.7)-(5.8) from the belief now.
   const bool sensor = input.measurement_matrix.rows() > 0;
   if (sensor) {
@@ -57,6 +67,10 @@ void RobustEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
     tube_.Update(input.covariance, no_rows_, Eigen::MatrixXd::Zero(0, 0));
   }
   epc_->SetTightening(tube_.state_delta(), tube_.input_delta());
+  if (first_delta_x_.size() == 0 && tube_.state_delta().size() != 0) {
+    first_delta_x_ = tube_.state_delta();  // once: the start of tracking
+    first_empty_ = tube_.first_empty_step();
+  }
   info_ = RobustEpcStepInfo{};
   info_.saturated_rows = tube_.saturated_rows();
   for (Eigen::Index s = 0; s < max_delta_x_.size(); ++s) {
@@ -93,6 +107,25 @@ void RobustEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   inner_.context = input.context;
   inner_.time = input.time;
   const ControllerOutput& o = epc_->Compute(inner_);
+
+  // Which tightened bounds of x_1 the stored law plans on.
+  if (epc_->last_step().hit && p.num_bounded_states() > 0) {
+    inner_.x = mu0_ - epc_->setup().x_nominal;  // workspace: the deviation of mu_0
+    x1_.noalias() = model.A * inner_.x;
+    x1_.noalias() += model.B * epc_->last_solution().head(input_size());
+    x1_ += model.c + epc_->setup().x_nominal;
+    for (int s = 0; s < p.num_bounded_states() && s < 32; ++s) {
+      const int i = p.bounded_states[static_cast<std::size_t>(s)];
+      const double d = tube_.state_delta()(s, 0);
+      const double tol = 1e-6 * (1.0 + std::abs(x1_(i)));
+      if (std::abs(x1_(i) - (p.state_upper(s, 0) - d)) <= tol) {
+        info_.active_first_step |= std::uint64_t{1} << (2 * s);
+      }
+      if (std::abs(x1_(i) - (p.state_lower(s, 0) + d)) <= tol) {
+        info_.active_first_step |= std::uint64_t{1} << (2 * s + 1);
+      }
+    }
+  }
 
   // Step 4: the ancillary feedback (5.4) on the deviation from the mean.
   inner_.x = input.x - mu0_;  // workspace: the deviation x_0 - mu_0

@@ -27,6 +27,7 @@
 ///
 /// A hit with fixed (A, B) does not allocate (tested).
 
+#include <cstdint>
 #include <memory>
 
 #include "epc/controllers/controller.hpp"
@@ -48,6 +49,11 @@ struct RobustEpcStepInfo {
   bool projected = false;        ///< mu_0 != x_0 (5.18)
   bool outside_nominal = false;  ///< x_0 outside X_0: the intermediate controller recovered
   int saturated_rows = 0;        ///< tightened intervals shrunk to their midpoint
+  /// Tightened bounds of x_1 on which the planned x_1 = A mu_0 + B u_0 + c~ sits (hits only):
+  /// bit 2s for the upper bound of bounded component s, bit 2s + 1 for its lower bound. The
+  /// chance constraint (5.6) says the true x_1 then leaves the nominal bound with probability
+  /// at most alpha (the calibration of Ch. 5's tube).
+  std::uint64_t active_first_step = 0;
 };
 
 class RobustEpc final : public Controller {
@@ -66,6 +72,15 @@ class RobustEpc final : public Controller {
   /// run) and to each input: the fixed bound of Fig. 5.11.
   const Eigen::VectorXd& max_state_delta() const { return max_delta_x_; }
   const Eigen::VectorXd& max_input_delta() const { return max_delta_u_; }
+  /// The state deltas (|S| x N) of the first step: the tube at the start of tracking (Fig. 5.12).
+  const Eigen::MatrixXd& first_state_delta() const { return first_delta_x_; }
+  /// The first step k whose tightened state set was empty at the start, or 0 (Fig. 5.12).
+  int first_empty_step() const { return first_empty_; }
+  /// The belief of the most uncertain step so far (largest trace of Sigma_0): its Sigma_0 and the
+  /// sensor's C, V, to compare tubes at the same belief (Fig. 5.12). Empty before the first step.
+  const Eigen::MatrixXd& peak_covariance() const { return peak_sigma_; }
+  const Eigen::MatrixXd& peak_measurement_matrix() const { return peak_C_; }
+  const Eigen::MatrixXd& peak_measurement_covariance() const { return peak_V_; }
   /// Steps so far whose state x_0 was outside X_0, and whose mu_0 was a projection.
   long outside_nominal_steps() const { return outside_steps_; }
   long projected_steps() const { return projected_steps_; }
@@ -80,7 +95,10 @@ class RobustEpc final : public Controller {
   Eigen::MatrixXd tube_A_, tube_B_;  // the model the gains belong to
   ControllerInput inner_;
   Eigen::VectorXd mu0_, ancillary_, max_delta_x_, max_delta_u_;
-  Eigen::MatrixXd no_rows_;
+  Eigen::MatrixXd no_rows_, first_delta_x_, peak_sigma_, peak_C_, peak_V_;
+  double peak_trace_ = -1.0;
+  Eigen::VectorXd x1_;
+  int first_empty_ = 0;
   RobustEpcStepInfo info_;
   long outside_steps_ = 0, projected_steps_ = 0;
 };
