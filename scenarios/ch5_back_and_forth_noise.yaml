@@ -5,6 +5,21 @@ thesis:
   figures: ["5.6", "5.7", "5.8", "5.9"]
   table_5_1: {query_ms: 1.089, intermediate_ms: 1.303, solve_qp_ms: 4.427, add_element_ms: 4.891}
   velocity_limit: "the thesis does not state the limit of Fig. 5.9; ours is 2.5 m/s, below the 2.7 m/s peak of the reference, so that it binds"
+  learner_filter: "the thesis does not give the learners' low-pass cutoff in Ch. 5; ours is 0.5 Hz for every adaptive row (L1 included). At 1 Hz, near the rate of the 2 s legs, the Luenberger estimate lags the drag at the turns and Robust EPC violates the limit outside the noise (56 steps, 0.13 m/s); at 0.5 Hz and 0.25 Hz it does not (REPORT.md shows the cutoff halved and doubled)"
+  report_metrics: [tube_max_delta_x4, tube_peak_set_first_empty_step, calibration_violation_rate, "intermediate_time_s_lap*"]
+  calibration: {row: robust_epc, key: control.outer.settings.alpha, alphas: [0.1, 0.01, 0.001], seeds: 200}
+  findings:
+    - {claim: "Robust EPC violates the velocity limit less than EPC under time-varying noise (Fig. 5.9)", thesis: "only Robust EPC satisfies the limits", metric: velocity_violation_count, lower: robust_epc, than: epc,
+       sensitivity: [{label: learner_cutoff, keys: [control.outer.settings.learner.filter.cutoff_hz]}]}
+    - {claim: "Robust EPC satisfies the velocity limit over repeat trials (Fig. 5.9)", thesis: "satisfied in every trial", metric: velocity_violation_count, row: robust_epc, at_most: 0}
+    - {claim: "L1 adaptive control violates the limit most: it enforces no constraint (Fig. 5.9)", thesis: "violates", metric: velocity_violation_count, lower: epc, than: l1_adaptive}
+    - {claim: "R-MPC (N = 10) violates the velocity limit where Robust EPC does not (Fig. 5.9)", thesis: "substantial violations", metric: velocity_violation_count, lower: robust_epc, than: robust_mpc,
+       cause: "measured: our R-MPC, the same tube and soft QP solved online at N = 10, never violates the limit (0 steps in every seed, also with Qf = Q and at N = 25). Its cost is tracking: position RMSE 0.112 m against Robust EPC's 0.088 m (0.40 m with Qf = Q). We do not simulate compute delay, which an N = 10 QP at 100 Hz incurs on the thesis's ODROID"}
+    - {claim: "The intermediate controller is used less in the last lap than in the first (Fig. 5.8)", thesis: "unused past lap 3", metric: intermediate_time_s_lap10, lower: robust_epc, than: robust_epc, than_metric: intermediate_time_s_lap1}
+    - {claim: "Robust EPC with LWPR satisfies the limit like Robust EPC with the Luenberger observer (Fig. 5.6: comparable)", thesis: "comparable", metric: velocity_violation_count, row: robust_epc_lwpr, at_most: 0,
+       cause: "measured: our LWPR destabilizes the 2.7 m/s flight, with or without the noise (position RMSE 1.29 m on clean motion capture against 0.067 m with the Luenberger observer). Its estimate reaches -80 N in z (ten times the weight) with 1,015 receptive fields; larger norm_out, wider initial fields or a stricter gate do not fix it (RMSE 0.52-1.49 m). The cause is not isolated; ISSGPR works"}
+    - {claim: "Robust EPC holds the limit on the 3.6 m/s line but for a minor violation (Fig. 5.13)", thesis: "one 0.03 m/s violation", metric: max_violation_velocity_mps, row: aggressive_3_6, at_most: 0.05}
+    - {claim: "Robust EPC with ISSGPR satisfies the limit like Robust EPC with the Luenberger observer (Fig. 5.6: comparable)", thesis: "comparable", metric: velocity_violation_count, row: robust_epc_issgpr, at_most: 0}
 seed: 1
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 estimator: {type: ekf, measurement: ch5_line_noise}
@@ -96,3 +111,10 @@ variants:
         norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
       gate_threshold: 0.05
       filter: {cutoff_hz: 0.5}
+  # Sect. 5.2.2, aggressive flight: the line flown faster each lap up to 3.6 m/s on clean motion
+  # capture (Fig. 5.13). The limit is not stated; ours, 3.3 m/s, binds on the two fastest laps.
+  aggressive_3_6:
+    estimator.measurement: mocap
+    trajectory.leg_speeds_mps: [2.0, 2.0, 2.4, 2.4, 2.8, 2.8, 3.2, 3.2, 3.6, 3.6]
+    control.outer.settings.state_bounds: [{index: 4, lower: -3.3, upper: 3.3}]
+    metrics.velocity_limit_mps: 3.3

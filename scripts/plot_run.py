@@ -175,6 +175,30 @@ def explicit_database_figures(plt, run_dir):
     save(fig, run_dir, "transitions.png")
 
 
+def tube_growth_figure(plt, summary, run_dir):
+    """Fig. 5.12: the belief-propagation and set-propagation tubes over the horizon, both from
+    the most uncertain belief of a Robust EPC run (the runner's tube_peak_* metrics)."""
+    m = summary.get("metrics", {})
+    prefix_b, prefix_s = "tube_peak_belief_delta_", "tube_peak_set_delta_"
+    states = sorted({k[len(prefix_b):].rsplit("_k", 1)[0] for k in m if k.startswith(prefix_b)})
+    if not states:
+        return
+    fig, axes = plt.subplots(1, len(states), figsize=(5 * len(states), 3.6), squeeze=False)
+    for ax, x in zip(axes[0], states):
+        steps = sorted(int(k.rsplit("_k", 1)[1]) for k in m if k.startswith(prefix_b + x + "_k"))
+        ax.plot(steps, [m[f"{prefix_b}{x}_k{k}"] for k in steps], "o-", label="belief propagation")
+        ax.plot(steps, [m[f"{prefix_s}{x}_k{k}"] for k in steps], "s-", label="set propagation")
+        ax.set_xlabel("horizon step k")
+        ax.set_ylabel(f"delta of {x} (capped at half the interval)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    empty = m.get("tube_peak_set_first_empty_step", 0)
+    fig.suptitle("Tubes at the most uncertain belief"
+                 + (f"\n(set propagation: empty from step {int(empty)})" if empty else ""),
+                 fontsize=9)
+    save(fig, run_dir, "tube_growth.png")
+
+
 def generic_figure(plt, c, run_dir):
     t = c["t"]
     names = [k for k in c if k != "t"]
@@ -204,6 +228,7 @@ def main():
         print(f"plot_run.py: {sys.argv[1]}/log.csv has no rows", file=sys.stderr)
         return 1
     explicit_database_figures(plt, sys.argv[1])
+    tube_growth_figure(plt, summary, sys.argv[1])
     if "plot" in summary:
         figures(plt, cols, summary, sys.argv[1])
     else:

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -121,15 +122,121 @@ class Progress {
   std::chrono::steady_clock::time_point start_;
 };
 
+// `thesis.calibration`: the row rerun over many seeds at each alpha (Ch. 5's chance constraints).
+struct CalibrationSpec {
+  std::string row;                  // the variant (empty: the file as written)
+  std::string key;                  // the dotted key of alpha
+  std::vector<double> alphas;
+  int seeds = 200;
+};
+
 struct Scenario {
   fs::path path;
   ScenarioInfo info;
   int chapter = 0;
   std::string thesis_dump;
   std::vector<FindingSpec> findings;
+  std::vector<std::string> report_metrics;  // `thesis.report_metrics`, `prefix*` allowed
+  bool has_calibration = false;
+  CalibrationSpec calibration;
   long seed = 0;
   std::vector<Row> rows;
 };
+
+// The metrics of the table: the common list, then the scenario's own (a trailing `*` matches
+// every metric with that prefix).
+std::vector<std::string> TableMetrics(const Scenario& sc, const RowSamples& samples) {
+  std::vector<std::string> out(std::begin(kReportedMetrics), std::end(kReportedMetrics));
+  for (const std::string& m : sc.report_metrics) {
+    if (!m.empty() && m.back() == '*') {
+      std::vector<std::string> matched;
+      const std::string prefix = m.substr(0, m.size() - 1);
+      for (const auto& [row, metrics] : samples) {
+        for (const auto& [k, v] : metrics) {
+          if (k.rfind(prefix, 0) == 0) matched.push_back(k);
+        }
+      }
+      std::sort(matched.begin(), matched.end());
+      matched.erase(std::unique(matched.begin(), matched.end()), matched.end());
+      for (const std::string& k : matched) {
+        if (std::find(out.begin(), out.end(), k) == out.end()) out.push_back(k);
+      }
+    } else if (std::find(out.begin(), out.end(), m) == out.end()) {
+      out.push_back(m);
+    }
+  }
+  return out;
+}
+
+// Runs the calibration sweep and writes its table (and calibration.csv, calibration.png).
+std::string CalibrationSection(const Scenario& sc, const ReproduceOptions& opts,
+                               Progress* progress) {
+  const CalibrationSpec& c = sc.calibration;
+  const std::string dir = opts.out + "/" + sc.info.name + "/calibration";
+  fs::create_directories(dir);
+  std::ostringstream csv, md;
+  csv << "alpha,row,active_steps,violations\n";
+  md << "\nCalibration (beyond the thesis): row " << (c.row.empty() ? sc.info.name : c.row)
+     << " over " << c.seeds << " seeds per alpha. A step counts for a tightened bound when the law "
+     << "planned the next state on it; it is violated when the true state one loop period later "
+     << "is outside the nominal bound. (5.6) promises a rate of at most alpha.\n\n"
+     << "| alpha | chi^2 | bound | active steps | violations | rate | rate / alpha |\n"
+     << "|---|---|---|---|---|---|---|\n";
+  for (double alpha : c.alphas) {
+    std::map<std::string, std::pair<double, double>> per_row;  // active, violations
+    double chi2 = 0.0;
+    for (int i = 0; i < c.seeds; ++i) {
+      RunOptions ro;
+      ro.variant = c.row;
+      ro.has_seed = true;
+      ro.seed = static_cast<unsigned long>(sc.seed + i);
+      ro.out_dir = dir + "/last_run";
+      ro.progress = false;
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "%.17g", alpha);
+      ro.overrides.push_back(c.key + "=" + buf);
+      if (opts.quick) ro.overrides.push_back("duration_s=" + std::to_string(opts.quick_duration_s));
+      progress->Begin(sc.info.name + " calibration alpha " + FormatNumber(alpha) + " seed " +
+                      std::to_string(ro.seed));
+      RunReport r;
+      try {
+        r = RunScenario(sc.path.string(), ro);
+      } catch (const std::exception& e) {
+        md << "\nCalibration run failed at alpha " << alpha << ": " << e.what() << "\n";
+        return md.str();
+      }
+      chi2 = r.metrics.count("tube_chi_square") ? r.metrics.at("tube_chi_square") : 0.0;
+      for (const auto& [k, v] : r.metrics) {
+        const std::string a = "calibration_active_steps_", b = "calibration_violations_";
+        if (k.rfind(a, 0) == 0) per_row[k.substr(a.size())].first += v;
+        if (k.rfind(b, 0) == 0) per_row[k.substr(b.size())].second += v;
+      }
+    }
+    for (const auto& [row, av] : per_row) {
+      const double rate = av.first > 0 ? av.second / av.first : 0.0;
+      csv << alpha << "," << row << "," << av.first << "," << av.second << "\n";
+      md << "| " << FormatNumber(alpha) << " | " << FormatNumber(chi2) << " | `" << row << "` | "
+         << av.first << " | " << av.second << " | " << FormatNumber(rate) << " | "
+         << FormatNumber(rate / alpha) << " |\n";
+    }
+  }
+  const std::string csv_path = dir + "/calibration.csv";
+  WriteFileAtomically(csv_path, [&](std::ostream& o) { o << csv.str(); });
+  const std::string script =
+      (fs::path(ScenarioDirectory()).parent_path() / "scripts" / "plot_calibration.py").string();
+  const std::string png = dir + "/calibration.png";
+  if (fs::exists(script) && fs::exists("/usr/bin/python3")) {
+    const std::string cmd =
+        "/usr/bin/python3 '" + script + "' '" + csv_path + "' '" + png + "' > /dev/null 2>&1";
+    if (std::system(cmd.c_str()) != 0) {
+      std::fprintf(stderr, "epc reproduce: plotting %s failed (continuing)\n", png.c_str());
+    }
+  }
+  if (fs::exists(png)) {
+    md << "\nPlot: [calibration](" << fs::relative(png, opts.out).string() << ")\n";
+  }
+  return md.str();
+}
 
 // Runs one row over `seeds` seeds; `extra` overrides go after the quick duration.
 void RunRow(const Scenario& sc, const ReproduceOptions& opts, const std::string& out_dir,
@@ -240,6 +347,27 @@ void Reproduce(const ReproduceOptions& opts) {
     if (!opts.only.empty() && sc.info.name != opts.only) continue;
     sc.thesis_dump = thesis.Dump();
     sc.findings = ParseFindings(thesis);
+    if (thesis.Has("report_metrics")) {
+      const ConfigNode r = thesis.Child("report_metrics");
+      for (std::size_t i = 0; i < r.size(); ++i) {
+        sc.report_metrics.push_back(r.Element(i).As<std::string>());
+      }
+    }
+    if (thesis.Has("calibration")) {
+      const ConfigNode c = thesis.Child("calibration");
+      sc.has_calibration = true;
+      sc.calibration.row = c.Get<std::string>("row", "");
+      sc.calibration.key = c.Get<std::string>("key");
+      sc.calibration.alphas = [&] {
+        const Eigen::VectorXd a = c.GetVector("alphas");
+        return std::vector<double>(a.data(), a.data() + a.size());
+      }();
+      sc.calibration.seeds = c.Get<int>("seeds", sc.calibration.seeds);
+      if (sc.calibration.seeds < 1) c.Child("seeds").Fail("expected at least one seed");
+      for (double a : sc.calibration.alphas) {
+        if (!(a > 0.0 && a < 1.0)) c.Child("alphas").Fail("expected values in (0, 1)");
+      }
+    }
     sc.seed = root.Get<long>("seed", 0);
     std::vector<std::string> variants = sc.info.variants;
     if (variants.empty()) variants.push_back("");
@@ -274,6 +402,9 @@ void Reproduce(const ReproduceOptions& opts) {
     }
     if (sc.info.waiting_for.empty()) {
       total_runs += static_cast<int>(sc.rows.size()) * opts.seeds;
+      if (sc.has_calibration) {
+        total_runs += static_cast<int>(sc.calibration.alphas.size()) * sc.calibration.seeds;
+      }
       if (opts.sensitivity) {
         for (const FindingSpec& fnd : sc.findings) {
           total_runs +=
@@ -315,7 +446,7 @@ void Reproduce(const ReproduceOptions& opts) {
     for (std::size_t i = 0; i < sc.rows.size(); ++i) body << "---|";
     body << "\n";
     const RowSamples samples = Samples(sc.rows);
-    for (const char* key : kReportedMetrics) {
+    for (const std::string& key : TableMetrics(sc, samples)) {
       bool any = false;
       for (const auto& [row, m] : samples) any = any || m.count(key) > 0;
       if (!any) continue;
@@ -386,13 +517,15 @@ void Reproduce(const ReproduceOptions& opts) {
       const fs::path rel = fs::relative(run.out_dir, opts.out);
       for (const char* png :
            {"position", "angle", "velocity", "angle_rate", "path", "states", "inputs",
-            "tracking_and_disturbance", "controller_usage", "database_growth", "transitions"}) {
+            "tracking_and_disturbance", "controller_usage", "database_growth", "transitions",
+            "tube_growth"}) {
         if (fs::exists(fs::path(run.out_dir) / (std::string(png) + ".png"))) {
           body << "[" << png << "](" << (rel / (std::string(png) + ".png")).string() << ") ";
         }
       }
       body << "\n";
     }
+    if (sc.has_calibration) body << CalibrationSection(sc, opts, &progress);
     body << "\n";
     // Sect. 6.3 flies this database on the Crazyflie's microcontroller: the firmware's row.
     if (sc.info.name == "ch6_crazyflie_line") {

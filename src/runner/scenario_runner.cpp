@@ -117,14 +117,20 @@ void AddCalibrationMetrics(const RunLog& log, const ControlLoop& loop, const Rob
         loop.state_offset() + p.bounded_states[static_cast<std::size_t>(s)]);
     if (index >= state_names.size()) continue;
     const auto x = log.Column(state_names[index]);
-    for (std::size_t i = 0; i + every < tight.size(); ++i) {
-      const auto bits = static_cast<std::uint64_t>(tight[i]);
-      for (int side = 0; side < 2; ++side) {
+    for (int side = 0; side < 2; ++side) {
+      long row_active = 0, row_violated = 0;
+      for (std::size_t i = 0; i + every < tight.size(); ++i) {
+        const auto bits = static_cast<std::uint64_t>(tight[i]);
         if ((bits >> (2 * s + side) & 1U) == 0) continue;
-        ++active;
+        ++row_active;
         const double next = x[i + every];
-        if (side == 0 ? next > p.state_upper(s, 0) : next < p.state_lower(s, 0)) ++violated;
+        if (side == 0 ? next > p.state_upper(s, 0) : next < p.state_lower(s, 0)) ++row_violated;
       }
+      const std::string row = "_" + state_names[index] + (side == 0 ? "_upper" : "_lower");
+      (*m)["calibration_active_steps" + row] = static_cast<double>(row_active);
+      (*m)["calibration_violations" + row] = static_cast<double>(row_violated);
+      active += row_active;
+      violated += row_violated;
     }
   }
   auto& out = *m;
