@@ -71,13 +71,14 @@ test-sanitize: deps $(SANITIZE_DIR)/CMakeCache.txt
 	  ctest --output-on-failure -j $(JOBS) -E '^install\.|NoMalloc\.'
 
 # ThreadSanitizer on the tests of the threaded background worker: only the EPC and NPE test
-# binaries are built, on a library without the folders they do not use (runner, traj, estimation).
+# binaries are built, on a library without the folders they do not use (runner, traj, estimation,
+# localization).
 TSAN_TESTS := epc_epc_tests epc_npe_tests
 $(TSAN_DIR)/CMakeCache.txt: | deps
 	cmake -S . -B $(TSAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=$(CLANG_CXX) -DCMAKE_C_COMPILER=$(CLANG_CC) \
 	  -DEPC_TSAN=ON $(LAUNCHER_FLAGS) -DCMAKE_CXX_FLAGS_RELWITHDEBINFO='-O1 -g1' \
 	  -DEPC_BUILD_BENCH=OFF -DEPC_BUILD_APPS=OFF -DEPC_BUILD_PYTHON=OFF \
-	  '-DEPC_LIBRARY_EXCLUDE=runner;traj;estimation' \
+	  '-DEPC_LIBRARY_EXCLUDE=runner;traj;estimation;localization' \
 	  $(CMAKE_FLAGS)
 
 # Left out: the allocation-counting tests and the KKT query's (single-threaded, the slowest).
