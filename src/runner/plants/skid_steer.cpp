@@ -5,16 +5,33 @@
 // plant: {type: skid_steer,
 //         true_traction_linear: 0.9, true_traction_angular: 0.85, true_velocity_gain_scale: 0.8,
 //         max_speed_mps: 1.0, max_turn_rate_radps: 2.0,            # actuator box of the commands
-//         localization: {sparse_regions: [[x0, y0, x1, y1], ...], sigma: 0.03, growth: 0.1},
-// sensors: laser (pose with the zones' extra noise, plus odometry rates), laser_pose (pose only:
-//          the rate states are then unobservable), laser_uniform (laser without the zones)
+//         localization: {sparse_regions: [[x0, y0, x1, y1], ...], sigma: 0.03, growth: 0.1,
+//                        map: room_corridor,       # or walls [[x0, y0, x1, y1], ...] in metres
+//                        beams: 1081, field_of_view_deg: 270, max_range_m: 30,
+//                        range_noise_std_m: 0.01, scan_rate_hz: 40},
 //         integrator_step_s: 0.001}
+// sensors (estimator.measurement):
+//   laser          pose with the zones' extra noise, plus odometry rates (Gaussian; the default)
+//   laser_pose     pose only (Gaussian): the rate states are then unobservable
+//   laser_uniform  laser without the zones
+//   laser_icp      the localization mechanism of App. A.3.2 (localization/laser_localization.hpp):
+//                  a simulated 270 deg laser scan of `map` from the true pose at scan_rate_hz,
+//                  scan-to-map and scan-to-scan point-to-line ICP, fused in the UKF with ICP's own
+//                  covariance (which grows along a featureless corridor). Needs estimator type
+//                  ukf. `sparse_regions`, `sigma` and `growth` are the Gaussian sensors' only;
+//                  `map` and the scanner keys are laser_icp's only (default map: room_corridor,
+//                  localization/wall_map.hpp).
 // disturbances: [{type: input_offset, value: [v, omega]}]
 #include <cmath>
 #include <limits>
 #include <memory>
 #include <numbers>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
 
+#include "epc/localization/laser_localization.hpp"
 #include "epc/sim/model_plant.hpp"
 #include "epc/traj/flat_outputs.hpp"
 #include "model_setup.hpp"
@@ -52,6 +69,74 @@ MeasurementSettings Localization(const ConfigNode& plant) {
     if (!(sigma >= 0.0) || !(growth >= 0.0)) l.Fail("sigma and growth must be >= 0");
   }
   return MeasurementSettings::LaserLocalization(sparse, sigma, growth);
+}
+
+/// The walls of `localization.map`: a shipped name or a list of [x0, y0, x1, y1].
+WallMap LocalizationMap(const ConfigNode& l) {
+  if (!l.Has("map")) return ShippedWallMap("room_corridor");
+  const ConfigNode m = l.Child("map");
+  try {
+    if (m.IsScalar()) return ShippedWallMap(m.As<std::string>());
+    if (!m.IsSequence() || m.size() == 0) {
+      m.Fail("expected a shipped map name or a list of walls [[x0, y0, x1, y1], ...]");
+    }
+    if (m.size() > WallMap::kMaxSegments) {
+      m.Fail("at most " + std::to_string(WallMap::kMaxSegments) + " walls");
+    }
+    std::vector<WallSegment> walls;
+    walls.reserve(m.size());
+    for (std::size_t i = 0; i < m.size(); ++i) {
+      const Eigen::VectorXd w = m.Element(i).AsVector(4);
+      if (!w.allFinite() || Eigen::Vector2d(w(2) - w(0), w(3) - w(1)).norm() < 1e-3) {
+        m.Element(i).Fail("expected a wall [x0, y0, x1, y1], finite, at least 1 mm long");
+      }
+      walls.push_back({Eigen::Vector2d(w(0), w(1)), Eigen::Vector2d(w(2), w(3))});
+    }
+    return WallMap(std::move(walls));
+  } catch (const ConfigError&) {
+    throw;
+  } catch (const std::invalid_argument& e) {
+    m.Fail(e.what());
+  }
+}
+
+/// The laser_icp sensor's scanner and registration settings (`localization:` keys).
+LaserLocalizationSettings IcpLocalization(const ConfigNode& plant) {
+  LaserLocalizationSettings s;
+  if (plant.Has("localization")) {
+    const ConfigNode l = plant.Child("localization");
+    LaserScannerSettings& sc = s.scanner;
+    const double beams = Ranged(l, "beams", sc.beams, 2, 100'000);
+    if (beams != std::floor(beams)) l.Child("beams").Fail("expected a whole number of beams");
+    sc.beams = static_cast<int>(beams);
+    sc.field_of_view_deg = Ranged(l, "field_of_view_deg", sc.field_of_view_deg, 1.0, 360.0);
+    sc.max_range_m = Ranged(l, "max_range_m", sc.max_range_m, 0.1, 1000.0);
+    sc.range_noise_std_m = Ranged(l, "range_noise_std_m", sc.range_noise_std_m, 0.0, 1.0);
+    sc.scan_rate_hz = Ranged(l, "scan_rate_hz", sc.scan_rate_hz, 0.1, 1000.0);
+  }
+  s.UseScannerNoise();
+  s.Validate();
+  return s;
+}
+
+/// The placeholder of laser_icp in PlantSetup::measurements: its channels are those of the
+/// estimator's update, its sigma the failed-registration values the estimator starts from. The
+/// runner hands back the chosen sensor's settings only (not its name), so make_estimator
+/// recognizes this one by its contents.
+MeasurementSettings IcpPlaceholder(const LaserLocalizationSettings& l) {
+  MeasurementSettings m;
+  m.state_size = SkidSteer::kStateSize;
+  m.measured = {0, 2, 4, 1, 3, 5};
+  m.sigma.resize(6);
+  m.sigma << l.failed_pose_std, l.failed_rate_std;
+  m.position_indices = Eigen::Vector3i(0, 2, -1);
+  return m;
+}
+
+bool IsPlaceholder(const MeasurementSettings& m, const MeasurementSettings& placeholder) {
+  return m.zones.empty() && m.measured == placeholder.measured &&
+         m.sigma.size() == placeholder.sigma.size() && m.sigma == placeholder.sigma &&
+         m.position_indices == placeholder.position_indices;
 }
 
 PlantSetup MakeSkidSteer(const PlantContext& ctx) {
@@ -128,9 +213,32 @@ PlantSetup MakeSkidSteer(const PlantContext& ctx) {
     z.channels = {0, 1, 2};  // localization degrades, not odometry
   MeasurementSettings uniform = odometry;
   uniform.zones.clear();
-  s.measurements = {{"laser", odometry}, {"laser_pose", laser}, {"laser_uniform", uniform}};
+  const LaserLocalizationSettings icp = IcpLocalization(c);
+  const MeasurementSettings icp_placeholder = IcpPlaceholder(icp);
+  s.measurements = {{"laser", odometry},
+                    {"laser_pose", laser},
+                    {"laser_uniform", uniform},
+                    {"laser_icp", icp_placeholder}};
   s.process_noise_std.resize(8);
   s.process_noise_std << 1e-4, 1e-3, 1e-4, 1e-3, 1e-4, 1e-3, 1e-2, 1e-2;
+  // laser_icp: the localization estimator on the nominal model; the other sensors: the
+  // Gaussian filters SetModelParts made.
+  auto map = std::make_shared<const WallMap>(c.Has("localization")
+                                                 ? LocalizationMap(c.Child("localization"))
+                                                 : ShippedWallMap("room_corridor"));
+  s.make_estimator =
+      [model = SkidSteer(nominal), map, icp, icp_placeholder,
+       gaussian = s.make_estimator](const EstimatorSpec& spec) -> std::unique_ptr<StateEstimator> {
+    if (!IsPlaceholder(spec.measurement, icp_placeholder)) return gaussian(spec);
+    if (spec.type != "ukf") {
+      throw std::invalid_argument(
+          "estimator: measurement 'laser_icp' runs on the UKF; set "
+          "estimator.type to 'ukf' (got '" +
+          spec.type + "')");
+    }
+    return std::make_unique<LaserLocalizationEstimator>(model, *map, icp, spec.process_noise_std,
+                                                        spec.seed);
+  };
   return s;
 }
 
