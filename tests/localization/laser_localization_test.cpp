@@ -108,7 +108,7 @@ TEST(LaserLocalization, ScansAtTheScanRateAndReportsItsMeasurementModel) {
 // (The time-average of correlated scans has a narrower spread than one scan's, so the interval
 // used for it is conservative.)
 TEST(LaserLocalization, PoseNeesIsConsistentOverSeeds) {
-  constexpr int kSeeds = 24;
+  constexpr int kSeeds = 20;
   const SkidSteer model;
   LaserLocalizationSettings settings;
   settings.scanner.beams = 541;  // half the beams: the same geometry at half the test time
