@@ -7,6 +7,13 @@ thesis:
   cross_track_mean_m: {lap1: [0.0287, 0.0075, 0.0161], lap2: [0.0266, 0.0061, 0.0242], lap3: [0.0110, 0.0012, 0.0022]}
   cross_track_std_m: {lap1: [0.0893, 0.0694, 0.0364], lap2: [0.1060, 0.1057, 0.0528], lap3: [0.0785, 0.0740, 0.0378]}
   max_violation_velocity_mps: 0.09
+  report_metrics: ["cross_track_x_*", "cross_track_y_*", "cross_track_z_*"]
+  findings:
+    - {claim: "Robust EPC holds the 2.3 m/s limit in the fan field but for a minor violation (Fig. 5.16)", thesis: "one violation of 0.09 m/s", metric: max_violation_velocity_mps, row: robust_epc, at_most: 0.09}
+    - {claim: "The x cross-track spread is smaller in lap 3 than in lap 1 (Table 5.2)", thesis: "std 0.0785 vs 0.0893 m", metric: cross_track_x_std_m_lap3, lower: robust_epc, than: robust_epc, than_metric: cross_track_x_std_m_lap1}
+    - {claim: "The z cross-track mean is smaller in lap 3 than in lap 1 (Table 5.2)", thesis: "0.0022 vs 0.0161 m", metric: cross_track_z_mean_m_lap3, lower: robust_epc, than: robust_epc, than_metric: cross_track_z_mean_m_lap1}
+    - {claim: "Robust EPC with LWPR holds the limit too", thesis: "one violation of 0.09 m/s", metric: max_violation_velocity_mps, row: robust_epc_lwpr, at_most: 0.09,
+       cause: "measured: as on the line, our LWPR destabilizes the flight at these speeds (position RMSE 0.56 m against 0.068 m with the Luenberger observer, seed 1)"}
 seed: 1
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 disturbances: [{type: fans, layout: ch5_circle}, {type: turbulence, sigma_mps: [0.3, 0.3, 0.15]}]

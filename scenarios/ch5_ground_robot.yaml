@@ -1,11 +1,71 @@
 name: ch5_ground_robot
-description: "Ch. 5.2.1: skid-steer robot (n=8, m=2, N=10, 200 Hz) on laser localization whose covariance grows in feature-sparse regions; EPC vs Robust EPC (alpha = 0.001)"
-waiting_for: "Robust EPC and the ground-robot runner"
+description: "Ch. 5.2.1: the skid-steer robot (n = 8, m = 2, N = 10 at 200 Hz) tracks a path around a furnished room and down a corridor under limits on both commands and on x-dot, y-dot, theta-dot, from a UKF on laser localization whose covariance comes from ICP (millimetres in the room, growing without bound along the corridor axis); EPC vs Robust EPC (alpha = 0.001)"
 thesis:
   chapter: 5
-  figures: ["5.4", "5.5"]
+  figures: ["5.3", "5.4", "5.5"]
   query_time_ms: {epc: 0.1305, robust_epc: 0.1767}
+  query_time_std_ms: {epc: 0.0927, robust_epc: 0.1548}
   controllers_learned: {epc: 4, robust_epc: 17}
+  setup: "the thesis's map, path and speeds are not given; ours are ground_robot_track's (a room lap, then 10 m down a corridor where ICP loses the position along it). The laser's range noise is 3 cm, the specification of the 270 deg, 1081-beam, 30 m scanner the thesis describes (Hokuyo UTM-30LX); with 1 cm, ICP odometry is so precise in the room that neither controller violates a limit (the plant's slower velocity loops bias the speed estimate high by 0.018 m/s, the safe side)"
+  report_metrics: [estimation_position_rmse_m, tube_max_delta_x1, tube_max_delta_x3, tube_max_delta_x5, calibration_violation_rate, "violation_count_*", "max_violation_*"]
+  findings:
+    - {claim: "Robust EPC learns more controllers than EPC: it meets its tightened constraints more often (Fig. 5.4)", thesis: "17 vs 4", metric: controllers_learned, lower: epc, than: robust_epc}
+    - {claim: "Robust EPC violates the x-dot limit less than EPC (Fig. 5.5)", thesis: "repeated vs one small violation", metric: violation_count_x_dot, lower: robust_epc, than: epc}
+    - {claim: "Robust EPC violates the y-dot limit less than EPC (Fig. 5.5)", thesis: "repeated vs none", metric: violation_count_y_dot, lower: robust_epc, than: epc}
+    - {claim: "Robust EPC violates the velocity limits at most slightly (Fig. 5.5)", thesis: "one small x-dot violation", metric: max_violation_x_dot, row: robust_epc, at_most: 0.05}
 seed: 1
-plant: {type: skid_steer}
-control: {controller: robust_epc, rate_hz: 200, settings: {horizon: 10, alpha: 0.001}}
+plant:
+  type: skid_steer
+  true_traction_linear: 0.9
+  true_traction_angular: 0.85
+  true_velocity_gain_scale: 0.8
+  # The room_corridor map (localization/wall_map.hpp): room x in [0, 8], y in [-4, 4] with two
+  # pillars and two boxes; a doorway at x = 8, y in [-1, 1], onto the corridor y in [-1, 1] that
+  # ends at x = 60, beyond the scanner's 30 m range from where the path ends.
+  localization: {map: room_corridor, beams: 1081, field_of_view_deg: 270, max_range_m: 30,
+                 range_noise_std_m: 0.03, scan_rate_hz: 40}
+# A lap of the room clear of its pillars and boxes, then through the doorway and 10 m down the
+# corridor, where the localization loses the position along x.
+trajectory:
+  type: waypoints
+  points: [[1.0, 0, 0], [2.5, -1.5, 0], [4.5, -1.2, 0], [4.5, 1.0, 0], [2.0, 1.0, 0], [2.0, -0.3, 0],
+           [5.0, 0, 0], [6.5, 0, 0], [8.0, 0, 0], [10.0, 0, 0], [12.0, 0, 0], [14.0, 0, 0],
+           [16.0, 0, 0], [18.0, 0, 0]]
+  # Faster than the 0.5 m/s rate limits along the straight legs: the limits bind there.
+  max_speed_mps: 0.6
+  max_acceleration_mps2: 0.3
+estimator: {type: ukf, measurement: laser_icp}
+control:
+  structure: single
+  loop:
+    controller: robust_epc
+    rate_hz: 200
+    relinearize: true   # the affine model about the current estimate (Ch. 4/5)
+    settings:
+      horizon: 10
+      # Sect. 5.2.1 gives N = 10 "at the controller update rate"; ten 5 ms steps (50 ms) cannot
+      # see a lateral error being corrected through the heading, and every controller drifts
+      # off the path (linear MPC, no estimator: position RMSE 1.58 m at 5 ms steps, 0.045 m at
+      # 50 ms steps). So the loop runs at 200 Hz with ten 50 ms prediction steps (0.5 s).
+      step_s: 0.05
+      Q: [200, 1, 200, 1, 20, 1, 0.01, 0.01]
+      R: [1, 1]
+      input_bounds: {lower: [-0.6, -1.2], upper: [0.6, 1.2]}
+      state_bounds: [{index: 1, lower: -0.5, upper: 0.5}, {index: 3, lower: -0.5, upper: 0.5},
+                     {index: 5, lower: -1.0, upper: 1.0}]
+      max_table_size: 400
+      intermediate_horizon: 5
+      worker: {mode: deterministic, latency_s: 0.01}
+      alpha: 0.001
+      # The UKF's process noise per 5 ms step, over the ten steps of a 50 ms prediction step.
+      process_noise_std: [3.2e-4, 3.2e-3, 3.2e-4, 3.2e-3, 3.2e-4, 3.2e-3, 3.2e-2, 3.2e-2]
+metrics:
+  limits: [{column: x_dot, lower: -0.5, upper: 0.5}, {column: y_dot, lower: -0.5, upper: 0.5},
+           {column: theta_dot, lower: -1.0, upper: 1.0}, {column: v_des, lower: -0.6, upper: 0.6},
+           {column: omega_des, lower: -1.2, upper: 1.2}]
+variants:
+  robust_epc: {}
+  epc:
+    control.loop.controller: epc
+    control.loop.settings.alpha: ~
+    control.loop.settings.process_noise_std: ~
