@@ -232,3 +232,42 @@ TEST(ScenarioRunner, AnUnknownSensorListsThePlantsSensors) {
 
 }  // namespace
 }  // namespace epc
+
+namespace epc {
+namespace {
+
+TEST(LoopBelief, ALoopSeesOnlyTheChannelsThatObserveItsStates) {
+  // A 12-state plant whose sensor measures the position (states 0-2) and the attitude (6-8):
+  // the translational loop [0, 6) gets the position channels, the attitude loop [6, 12) the
+  // attitude ones, each with its block of P and its rows and columns of V.
+  Eigen::MatrixXd P = Eigen::MatrixXd::Zero(12, 12);
+  for (int i = 0; i < 12; ++i) P(i, i) = i + 1;
+  P(0, 7) = P(7, 0) = 0.5;
+  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(6, 12);
+  for (int i = 0; i < 3; ++i) {
+    C(i, i) = 1.0;
+    C(3 + i, 6 + i) = 1.0;
+  }
+  Eigen::MatrixXd V = Eigen::MatrixXd::Zero(6, 6);
+  for (int i = 0; i < 6; ++i) V(i, i) = 0.1 * (i + 1);
+  V(0, 3) = V(3, 0) = 0.01;  // a cross term between the loops' channels is dropped
+  const BeliefView belief{&P, &C, &V};
+  ControllerInput outer, inner;
+  SetLoopBelief(belief, 0, 6, &outer);
+  SetLoopBelief(belief, 6, 6, &inner);
+  EXPECT_EQ(outer.covariance, P.topLeftCorner(6, 6));
+  EXPECT_EQ(inner.covariance, P.bottomRightCorner(6, 6));
+  ASSERT_EQ(outer.measurement_matrix.rows(), 3);
+  ASSERT_EQ(inner.measurement_matrix.rows(), 3);
+  EXPECT_EQ(outer.measurement_matrix, C.topLeftCorner(3, 6));
+  EXPECT_EQ(inner.measurement_matrix, C.bottomRightCorner(3, 6));
+  EXPECT_EQ(outer.measurement_covariance, V.topLeftCorner(3, 3));
+  EXPECT_EQ(inner.measurement_covariance, V.bottomRightCorner(3, 3));
+  // Without an estimator the belief is empty.
+  SetLoopBelief(BeliefView{}, 0, 6, &outer);
+  EXPECT_EQ(outer.covariance.size(), 0);
+  EXPECT_EQ(outer.measurement_matrix.size(), 0);
+}
+
+}  // namespace
+}  // namespace epc

@@ -1,0 +1,137 @@
+// robust_epc and robust_mpc from YAML (Ch. 5), and `Qf: dare` (Sect. 5.2.2's shared gain).
+
+#include <gtest/gtest.h>
+
+#include "epc/controllers/baselines/linear_mpc.hpp"
+#include "epc/controllers/epc/adaptive_epc.hpp"
+#include "epc/controllers/epc/robust/robust_epc.hpp"
+#include "epc/controllers/registry.hpp"
+#include "epc/mpc/standard_problems.hpp"
+
+namespace epc {
+namespace {
+
+ControlLoopSpec AttitudeLoop() {
+  const StandardMpc mpc = MakeStandardMpc("attitude", 15);
+  ControlLoopSpec spec;
+  spec.model_name = "quadrotor_attitude";
+  spec.dt = mpc.problem.dt;
+  spec.model = mpc.model;
+  spec.x_nominal = mpc.x_nominal;
+  spec.u_nominal = mpc.u_nominal;
+  spec.input_lower = mpc.problem.input_lower.col(0);
+  spec.input_upper = mpc.problem.input_upper.col(0);
+  return spec;
+}
+
+const char* kSettings = R"(
+robust_epc:
+  horizon: 15
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  Qf: dare
+  state_bounds: [{index: 3, lower: -2, upper: 2}]
+  max_table_size: 50
+  intermediate_horizon: 5
+  worker: {mode: deterministic, latency_s: 0.02}
+  alpha: 0.01
+  chi_square_dof: 2
+  process_noise_std: [1e-4, 1e-4, 1e-4, 1e-3, 1e-3, 1e-3]
+  learner: {type: luenberger, luenberger: {gain: 0.2}, filter: {cutoff_hz: 1.0}}
+fixed:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  state_bounds: [{index: 3, lower: -2, upper: 2}]
+  tube: fixed
+  fixed_state_delta: [0.5]
+  fixed_input_delta: [0.01, 0.01, 0.01]
+robust_mpc:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  tube: set_propagation
+robust_mpc_with_learner:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  learner: {type: luenberger}
+bad_tube:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  tube: ellipsoid
+dare_10: {horizon: 10, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100], Qf: dare}
+dare_25: {horizon: 25, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100], Qf: dare}
+not_dare: {horizon: 10, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100], Qf: riccati}
+)";
+
+TEST(RobustRegistry, BuildsRobustEpcAndItsBaselinesFromYamlAndReadsEveryKey) {
+  const ControlLoopSpec spec = AttitudeLoop();
+  const ConfigNode root = ConfigNode::LoadString(kSettings, "robust.yaml");
+  for (const char* name : {"robust_epc", "fixed", "robust_mpc"}) {
+    const ConfigNode s = root.Child(name);
+    const std::string type = std::string(name) == "fixed" ? "robust_epc" : name;
+    auto c = ControllerRegistry::Instance().Create(type, spec, s);
+    ASSERT_NE(c, nullptr) << name;
+    s.CheckAllKeysUsed();
+    ControllerInput in;
+    in.x = Eigen::VectorXd::Zero(6);
+    in.x(0) = 0.1;
+    in.covariance = 1e-8 * Eigen::MatrixXd::Identity(6, 6);  // a tube narrower than the torque box
+    in.reference = Eigen::MatrixXd::Zero(6, c->horizon());
+    const ControllerOutput& out = c->Compute(in);
+    EXPECT_TRUE(out.u.allFinite()) << name;
+    EXPECT_LT(out.u(0), 0.0) << name << " should push roll back";
+  }
+  // The learner wraps the robust controller, whose tube keeps the settings given.
+  auto c = ControllerRegistry::Instance().Create("robust_epc", spec, root.Child("robust_epc"));
+  const auto* adaptive = dynamic_cast<const AdaptiveEpc*>(c.get());
+  ASSERT_NE(adaptive, nullptr);
+  const auto* robust = dynamic_cast<const RobustEpc*>(&adaptive->inner());
+  ASSERT_NE(robust, nullptr);
+  EXPECT_DOUBLE_EQ(robust->tube().settings().alpha, 0.01);
+  EXPECT_NEAR(robust->tube().chi_square(), -2.0 * std::log(0.01), 1e-9);  // d = 2
+  auto m = ControllerRegistry::Instance().Create("robust_mpc", spec, root.Child("robust_mpc"));
+  const auto* online = dynamic_cast<const RobustEpc*>(m.get());
+  ASSERT_NE(online, nullptr);
+  EXPECT_TRUE(online->settings().online);
+  EXPECT_EQ(online->tube().settings().type, TubeType::kSetPropagation);
+  EXPECT_EQ(online->epc().settings().intermediate_horizon, 10);
+}
+
+TEST(RobustRegistry, ErrorsNameTheKey) {
+  const ControlLoopSpec spec = AttitudeLoop();
+  const ConfigNode root = ConfigNode::LoadString(kSettings, "robust.yaml");
+  const auto fails_with = [&](const char* type, const char* block, const char* text) {
+    try {
+      ControllerRegistry::Instance().Create(type, spec, root.Child(block));
+      ADD_FAILURE() << block << " was accepted";
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(text), std::string::npos) << e.what();
+    }
+  };
+  fails_with("robust_mpc", "robust_mpc_with_learner", "robust_mpc solves its QP online");
+  fails_with("robust_epc", "bad_tube", "'belief', 'fixed' or 'set_propagation', got 'ellipsoid'");
+  fails_with("robust_epc", "bad_tube", "bad_tube.tube");
+  fails_with("lqr", "not_dare", "expected a matrix, a list of diagonal entries or 'dare'");
+}
+
+TEST(RobustRegistry, DareMakesEveryHorizonGiveTheSameLqrGain) {
+  // Sect. 5.2.2: the N = 25 law and the N = 10 intermediate controller share one gain.
+  const ControlLoopSpec spec = AttitudeLoop();
+  const ConfigNode root = ConfigNode::LoadString(kSettings, "robust.yaml");
+  const Eigen::MatrixXd K10 = FirstStepLqrGain(ParseMpcProblem(root.Child("dare_10"), spec),
+                                               spec.model);
+  const Eigen::MatrixXd K25 = FirstStepLqrGain(ParseMpcProblem(root.Child("dare_25"), spec),
+                                               spec.model);
+  EXPECT_LT((K10 - K25).cwiseAbs().maxCoeff(), 1e-8 * (1.0 + K25.cwiseAbs().maxCoeff()));
+  // Without it the two horizons differ.
+  ConfigNode q = ConfigNode::LoadString(
+      "{horizon: 2, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100]}", "q.yaml");
+  const Eigen::MatrixXd K2 = FirstStepLqrGain(ParseMpcProblem(q, spec), spec.model);
+  EXPECT_GT((K2 - K25).cwiseAbs().maxCoeff(), 1e-3 * K25.cwiseAbs().maxCoeff());
+}
+
+}  // namespace
+}  // namespace epc
