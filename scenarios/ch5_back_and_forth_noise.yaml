@@ -20,7 +20,8 @@ thesis:
        cause: "measured: our LWPR destabilizes the 2.7 m/s flight, with or without the noise (position RMSE 1.29 m on clean motion capture against 0.067 m with the Luenberger observer). Its estimate reaches -80 N in z (ten times the weight) with 1,015 receptive fields; larger norm_out, wider initial fields or a stricter gate do not fix it (RMSE 0.52-1.49 m). The cause is not isolated; ISSGPR works"}
     - {claim: "Robust EPC holds the limit on the 3.6 m/s line but for a minor violation (Fig. 5.13)", thesis: "one 0.03 m/s violation", metric: max_violation_velocity_mps, row: aggressive_3_6, at_most: 0.05,
        cause: "measured (seed 1): 62 steps over 3.3 m/s in the two fastest legs, up to 0.22 m/s, all but one while the intermediate controller runs (the fastest legs are new to the database). The intermediate plan keeps its bound (an exact-penalty weight 100 times larger changes nothing); the plant's attitude loop and motors overshoot it. Without the learner: 42 steps, 0.087 m/s"}
-    - {claim: "Robust EPC with ISSGPR satisfies the limit like Robust EPC with the Luenberger observer (Fig. 5.6: comparable)", thesis: "comparable", metric: velocity_violation_count, row: robust_epc_issgpr, at_most: 0}
+    - {claim: "Robust EPC with ISSGPR satisfies the limit like Robust EPC with the Luenberger observer (Fig. 5.6: comparable)", thesis: "comparable", metric: velocity_violation_count, row: robust_epc_issgpr, at_most: 0,
+       cause: "measured: every ISSGPR violation is outside the noise region and while the intermediate controller runs, in the deceleration into a turn (0, 20, 36, 42 steps in the five seeds); ISSGPR's drag estimate lags there as the Luenberger observer's does with a 1 Hz filter"}
 seed: 1
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 estimator: {type: ekf, measurement: ch5_line_noise}

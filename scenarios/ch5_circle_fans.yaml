@@ -10,8 +10,10 @@ thesis:
   report_metrics: ["cross_track_x_*", "cross_track_y_*", "cross_track_z_*"]
   findings:
     - {claim: "Robust EPC holds the 2.3 m/s limit in the fan field but for a minor violation (Fig. 5.16)", thesis: "one violation of 0.09 m/s", metric: max_violation_velocity_mps, row: robust_epc, at_most: 0.09}
-    - {claim: "The x cross-track spread is smaller in lap 3 than in lap 1 (Table 5.2)", thesis: "std 0.0785 vs 0.0893 m", metric: cross_track_x_std_m_lap3, lower: robust_epc, than: robust_epc, than_metric: cross_track_x_std_m_lap1}
-    - {claim: "The z cross-track mean is smaller in lap 3 than in lap 1 (Table 5.2)", thesis: "0.0022 vs 0.0161 m", metric: cross_track_z_mean_m_lap3, lower: robust_epc, than: robust_epc, than_metric: cross_track_z_mean_m_lap1}
+    - {claim: "The x cross-track spread is smaller in lap 3 than in lap 1 (Table 5.2)", thesis: "std 0.0785 vs 0.0893 m", metric: cross_track_x_std_m_lap3, lower: robust_epc, than: robust_epc, than_metric: cross_track_x_std_m_lap1,
+       cause: "measured: our spread is 0.036 m in lap 1 (the thesis's 0.089 m) and falls only 3% by lap 3: the observer adapts within the first lap, and what remains is the turbulence"}
+    - {claim: "The z cross-track mean is smaller in lap 3 than in lap 1 (Table 5.2)", thesis: "0.0022 vs 0.0161 m", metric: cross_track_z_mean_m_lap3, lower: robust_epc, than: robust_epc, than_metric: cross_track_z_mean_m_lap1,
+       cause: "measured: our z cross-track mean is already 0.0012 m in lap 1 (the thesis's is 0.0161 m): the Luenberger observer has converged within the first lap, so there is nothing left to improve"}
     - {claim: "Robust EPC with LWPR holds the limit too", thesis: "one violation of 0.09 m/s", metric: max_violation_velocity_mps, row: robust_epc_lwpr, at_most: 0.09,
        cause: "measured: as on the line, our LWPR destabilizes the flight at these speeds (position RMSE 0.56 m against 0.068 m with the Luenberger observer, seed 1)"}
 seed: 1

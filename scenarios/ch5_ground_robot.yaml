@@ -6,19 +6,21 @@ thesis:
   query_time_ms: {epc: 0.1305, robust_epc: 0.1767}
   query_time_std_ms: {epc: 0.0927, robust_epc: 0.1548}
   controllers_learned: {epc: 4, robust_epc: 17}
-  setup: "the thesis's map, path and speeds are not given; ours are ground_robot_track's (a room lap, then 10 m down a corridor where ICP loses the position along it). The laser's range noise is 3 cm, the specification of the 270 deg, 1081-beam, 30 m scanner the thesis describes (Hokuyo UTM-30LX); with 1 cm, ICP odometry is so precise in the room that neither controller violates a limit (the plant's slower velocity loops bias the speed estimate high by 0.018 m/s, the safe side)"
+  setup: "the thesis's map, path and speeds are not given; ours are ground_robot_track's (a room lap, then 10 m down a corridor where ICP loses the position along it). The laser's range noise is 3 cm, the specification of the 270 deg, 1081-beam, 30 m scanner the thesis describes (Hokuyo UTM-30LX). The plant's dynamics are the model's, as in the thesis's simulation, where only the localization is uncertain: with ground_robot_track's slipping wheels and slower velocity loops (rows *_slip) the filter's speed estimate reads 0.09 m/s high in the room, the safe side, and neither controller violates a limit"
   report_metrics: [estimation_position_rmse_m, tube_max_delta_x1, tube_max_delta_x3, tube_max_delta_x5, calibration_violation_rate, "violation_count_*", "max_violation_*"]
   findings:
     - {claim: "Robust EPC learns more controllers than EPC: it meets its tightened constraints more often (Fig. 5.4)", thesis: "17 vs 4", metric: controllers_learned, lower: epc, than: robust_epc}
     - {claim: "Robust EPC violates the x-dot limit less than EPC (Fig. 5.5)", thesis: "repeated vs one small violation", metric: violation_count_x_dot, lower: robust_epc, than: epc}
-    - {claim: "Robust EPC violates the y-dot limit less than EPC (Fig. 5.5)", thesis: "repeated vs none", metric: violation_count_y_dot, lower: robust_epc, than: epc}
+    - {claim: "Robust EPC violates the y-dot limit less than EPC (Fig. 5.5)", thesis: "repeated vs none", metric: violation_count_y_dot, lower: robust_epc, than: epc,
+       cause: "measured: our path's y legs are too short for its reference to reach the y-dot limit (largest reference |y-dot| below 0.45 m/s against the 0.5 m/s limit), so no controller meets it"}
+    - {claim: "Robust EPC violates the theta-dot limit less than EPC", thesis: "", metric: violation_count_theta_dot, lower: robust_epc, than: epc}
     - {claim: "Robust EPC violates the velocity limits at most slightly (Fig. 5.5)", thesis: "one small x-dot violation", metric: max_violation_x_dot, row: robust_epc, at_most: 0.05}
 seed: 1
 plant:
   type: skid_steer
-  true_traction_linear: 0.9
-  true_traction_angular: 0.85
-  true_velocity_gain_scale: 0.8
+  true_traction_linear: 1.0
+  true_traction_angular: 1.0
+  true_velocity_gain_scale: 1.0
   # The room_corridor map (localization/wall_map.hpp): room x in [0, 8], y in [-4, 4] with two
   # pillars and two boxes; a doorway at x = 8, y in [-1, 1], onto the corridor y in [-1, 1] that
   # ends at x = 60, beyond the scanner's 30 m range from where the path ends.
@@ -69,3 +71,15 @@ variants:
     control.loop.controller: epc
     control.loop.settings.alpha: ~
     control.loop.settings.process_noise_std: ~
+  # ground_robot_track's plant: wheel slip and velocity loops slower than the model's.
+  robust_epc_slip:
+    plant.true_traction_linear: 0.9
+    plant.true_traction_angular: 0.85
+    plant.true_velocity_gain_scale: 0.8
+  epc_slip:
+    control.loop.controller: epc
+    control.loop.settings.alpha: ~
+    control.loop.settings.process_noise_std: ~
+    plant.true_traction_linear: 0.9
+    plant.true_traction_angular: 0.85
+    plant.true_velocity_gain_scale: 0.8

@@ -1,5 +1,6 @@
 #include "epc/localization/laser_localization.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <utility>
 
@@ -43,6 +44,13 @@ Eigen::Matrix2d Rotation(double theta) {
 void LaserLocalizationSettings::UseScannerNoise() {
   map_icp.range_noise_std_m = scanner.range_noise_std_m;
   odometry_icp.range_noise_std_m = scanner.range_noise_std_m;
+  // A straight wall's returns scatter about their line by the range noise: the corner test
+  // (RMS off the fitted line) must sit above it, or noisier scans keep no reference line at all
+  // and scan-to-scan odometry fails (measured with 3 cm noise: every registration, and a
+  // y-dot estimate 0.38 m/s RMS off in the room). 1.5 sigma_r, the default's ratio at 1 cm.
+  for (IcpSettings* icp : {&map_icp, &odometry_icp}) {
+    icp->normal_max_rms_m = std::max(icp->normal_max_rms_m, 1.5 * scanner.range_noise_std_m);
+  }
 }
 
 void LaserLocalizationSettings::Validate() const {

@@ -62,6 +62,7 @@ void AddTubeMetrics(const RobustEpc& r, std::map<std::string, double>* m) {
   for (int s = 0; s < p.num_bounded_states(); ++s) {
     const std::string x = "x" + std::to_string(p.bounded_states[static_cast<std::size_t>(s)]);
     out["tube_max_delta_" + x] = r.max_state_delta()(s);
+    out["tube_mean_delta_" + x] = r.mean_state_delta()(s);
     for (Eigen::Index k = 0; k < r.first_state_delta().cols(); ++k) {
       out["tube_start_delta_" + x + "_k" + std::to_string(k + 1)] = r.first_state_delta()(s, k);
     }

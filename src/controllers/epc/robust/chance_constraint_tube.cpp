@@ -196,12 +196,14 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
       for (int k = 0; k < N; ++k) {
         const auto K = static_cast<std::size_t>(k);
         const Eigen::MatrixXd& Sk = Sigma_[K];
-        Sn_.noalias() = S_[K] * Sk;
+        // The matrices are small (n <= ~12): coefficient-wise products avoid the blocked
+        // kernels' dispatch, which dominates at these sizes.
+        Sn_.noalias() = S_[K].lazyProduct(Sk);
         for (int j = 0; j < problem_.input_size; ++j) {
           delta_u_(j, k) = sd(Sn_.row(j).dot(S_[K].row(j)));
         }
-        M_.noalias() = Acl_[K] * Sk;
-        P_.noalias() = M_ * Acl_[K].transpose();
+        M_.noalias() = Acl_[K].lazyProduct(Sk);
+        P_.noalias() = M_.lazyProduct(Acl_[K].transpose());
         P_ += W_;
         Eigen::MatrixXd& next = Sigma_[K + 1];
         next = P_;
@@ -209,14 +211,14 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
           PCt_.resize(n, channels);
           L_.resize(channels, channels);
           T_.resize(channels, n);
-          PCt_.noalias() = P_ * C.transpose();
-          L_.noalias() = C * PCt_;
+          PCt_.noalias() = P_.lazyProduct(C.transpose());
+          L_.noalias() = C.lazyProduct(PCt_);
           L_ += V;
           llt_.compute(L_);
           if (llt_.info() == Eigen::Success) {
             T_ = PCt_.transpose();
             llt_.solveInPlace(T_);
-            next.noalias() -= PCt_ * T_;
+            next.noalias() -= PCt_.lazyProduct(T_);
           }
         }
         // Symmetric by construction; rounding is removed so the diagonal stays meaningful.

@@ -32,6 +32,7 @@ RobustEpc::RobustEpc(std::unique_ptr<Epc> epc, RobustEpcSettings settings)
   x1_ = Eigen::VectorXd::Zero(n);
   max_delta_x_ = Eigen::VectorXd::Zero(p.num_bounded_states());
   max_delta_u_ = Eigen::VectorXd::Zero(m);
+  sum_delta_x_ = Eigen::VectorXd::Zero(p.num_bounded_states());
   no_rows_.resize(0, n);
   inner_.x = Eigen::VectorXd::Zero(n);
   inner_.reference = Eigen::MatrixXd::Zero(n, p.horizon);
@@ -76,6 +77,8 @@ void RobustEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   for (Eigen::Index s = 0; s < max_delta_x_.size(); ++s) {
     max_delta_x_(s) = std::max(max_delta_x_(s), tube_.state_delta().row(s).maxCoeff());
   }
+  if (sum_delta_x_.size() > 0) sum_delta_x_ += tube_.state_delta().col(0);
+  ++steps_;
   for (Eigen::Index j = 0; j < max_delta_u_.size(); ++j) {
     max_delta_u_(j) = std::max(max_delta_u_(j), tube_.input_delta().row(j).maxCoeff());
   }

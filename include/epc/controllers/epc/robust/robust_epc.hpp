@@ -72,6 +72,11 @@ class RobustEpc final : public Controller {
   /// run) and to each input: the fixed bound of Fig. 5.11.
   const Eigen::VectorXd& max_state_delta() const { return max_delta_x_; }
   const Eigen::VectorXd& max_input_delta() const { return max_delta_u_; }
+  /// Mean over the steps so far of each bounded component's delta at the first step (x_1).
+  Eigen::VectorXd mean_state_delta() const {
+    return steps_ > 0 ? Eigen::VectorXd(sum_delta_x_ / static_cast<double>(steps_))
+                      : Eigen::VectorXd(sum_delta_x_);
+  }
   /// The state deltas (|S| x N) of the first step: the tube at the start of tracking (Fig. 5.12).
   const Eigen::MatrixXd& first_state_delta() const { return first_delta_x_; }
   /// The first step k whose tightened state set was empty at the start, or 0 (Fig. 5.12).
@@ -94,7 +99,8 @@ class RobustEpc final : public Controller {
   ChanceConstraintTube tube_;
   Eigen::MatrixXd tube_A_, tube_B_;  // the model the gains belong to
   ControllerInput inner_;
-  Eigen::VectorXd mu0_, ancillary_, max_delta_x_, max_delta_u_;
+  Eigen::VectorXd mu0_, ancillary_, max_delta_x_, max_delta_u_, sum_delta_x_;
+  long steps_ = 0;
   Eigen::MatrixXd no_rows_, first_delta_x_, peak_sigma_, peak_C_, peak_V_;
   double peak_trace_ = -1.0;
   Eigen::VectorXd x1_;
