@@ -4,8 +4,9 @@ Python interface to the epc C++ library (the controllers, learners and experimen
 "Safe, Efficient, and Robust Predictive Control of Constrained Nonlinear Systems"):
 
 - ``DenseQpSolver``: the dense active-set QP solver behind every controller (App. A.1).
-- ``LinearMpc``, ``Epc`` (Alg. 4.1), ``ExplicitNmpc`` (Alg. 6.2): controllers built from numpy
-  arrays or from a scenario's loop, with ``compute(x, reference) -> (u, info)``.
+- ``LinearMpc``, ``Epc`` (Alg. 4.1), ``RobustEpc`` (Alg. 5.1), ``ExplicitNmpc`` (Alg. 6.2):
+  controllers built from numpy arrays or from a scenario's loop, with
+  ``compute(x, reference) -> (u, info)``.
 - ``Lwpr``, ``Issgpr``: the perturbation learners of Sect. 2.5 / 4.1.1.
 - ``run(scenario)``: a scenario of ``scenarios/`` simulated as ``epc run`` does, with the summary as a
   dict and the log as arrays; ``list_scenarios()``.
@@ -35,6 +36,7 @@ from ._epc import (  # noqa: F401  (re-exported)
     QpResult,
     QpSettings,
     QpStatus,
+    RobustEpc,
     __version__,
     read_scenario_info,
     resolve_scenario,
@@ -58,6 +60,7 @@ __all__ = [
     "QpResult",
     "QpSettings",
     "QpStatus",
+    "RobustEpc",
     "Result",
     "list_scenarios",
     "read_scenario_info",

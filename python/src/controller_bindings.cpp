@@ -47,7 +47,9 @@ class PyController {
         type_(std::move(type)) {}
 
   py::tuple Compute(const py::handle& x, const py::handle& reference, const py::handle& covariance,
-                    const py::handle& reference_input, const py::handle& context, double time) {
+                    const py::handle& reference_input, const py::handle& context, double time,
+                    const py::handle& measurement_matrix,
+                    const py::handle& measurement_covariance) {
     const long n = controller_->state_size(), m = controller_->input_size();
     const long N = controller_->horizon();
     const VectorArg xv(x, "x", n);
@@ -63,6 +65,21 @@ class PyController {
     if (!covariance.is_none()) P.emplace(covariance, "covariance", n, n);
     if (!reference_input.is_none()) ur.emplace(reference_input, "reference_input", m, N);
     if (!context.is_none()) ctx.emplace(context, "context");
+    std::optional<MatrixArg> Cm, Vm;
+    if (measurement_matrix.is_none() != measurement_covariance.is_none()) {
+      throw py::value_error(
+          "measurement_matrix and measurement_covariance: give both or neither");
+    }
+    if (!measurement_matrix.is_none()) {
+      const py::array c = AsFloatArray(measurement_matrix, "measurement_matrix");
+      const long channels = c.ndim() == 2 ? static_cast<long>(c.shape(0)) : -1;
+      if (channels < 1) {
+        throw py::value_error("measurement_matrix: expected a (channels, " + std::to_string(n) +
+                              ") array");
+      }
+      Cm.emplace(measurement_matrix, "measurement_matrix", channels, n);
+      Vm.emplace(measurement_covariance, "measurement_covariance", channels, channels);
+    }
     ControllerOutput out;
     {
       // The GIL first, then the controller's lock: a thread waiting for the lock never holds
@@ -89,6 +106,13 @@ class PyController {
         input_.context = ctx->map();
       } else {
         input_.context.resize(0);
+      }
+      if (Cm) {
+        input_.measurement_matrix = Cm->map();
+        input_.measurement_covariance = Vm->map();
+      } else {
+        input_.measurement_matrix.resize(0, 0);
+        input_.measurement_covariance.resize(0, 0);
       }
       input_.time = time;
       out = controller_->Compute(input_);
@@ -151,6 +175,7 @@ class PyController {
   /// The EPC inside (plain or adaptive), or null.
   Epc* FindEpc() const {
     if (auto* e = dynamic_cast<Epc*>(controller_)) return e;
+    if (auto* r = dynamic_cast<RobustEpc*>(controller_)) return &r->epc();
     if (auto* a = dynamic_cast<AdaptiveEpc*>(controller_)) {
       return a->explicit_nmpc() == nullptr ? &a->epc() : nullptr;
     }
@@ -179,6 +204,16 @@ struct PyEpc : PyController {
     Epc* e = FindEpc();
     if (e == nullptr) throw std::logic_error("not an EPC controller");
     return *e;
+  }
+};
+struct PyRobustEpc : PyEpc {
+  using PyEpc::PyEpc;
+  const RobustEpc& robust() const {
+    const Controller* c = &controller();
+    if (const auto* a = dynamic_cast<const AdaptiveEpc*>(c)) c = &a->inner();
+    const auto* r = dynamic_cast<const RobustEpc*>(c);
+    if (r == nullptr) throw std::logic_error("not a Robust EPC controller");
+    return *r;
   }
 };
 struct PyExplicitNmpc : PyController {
@@ -279,7 +314,7 @@ T FromArrays(const std::string& type, const py::handle& A_obj, const py::handle&
     put("state_bounds", "state_bounds", list);
   }
   if (!database.is_none()) put("database", "database", py::str(database));
-  if (type == "epc" && !settings.contains("worker")) {
+  if ((type == "epc" || type == "robust_epc") && !settings.contains("worker")) {
     py::dict worker;
     worker["mode"] = "deterministic";
     worker["latency_s"] = 0.0;
@@ -346,12 +381,14 @@ T FromScenario(const std::string& want_type, const std::string& scenario, const 
 }
 
 constexpr const char* kComputeDoc =
-    R"doc(compute(x, reference, covariance=None, reference_input=None, context=None, time=0.0) -> (u, info)
+    R"doc(compute(x, reference, covariance=None, reference_input=None, context=None, time=0.0, measurement_matrix=None, measurement_covariance=None) -> (u, info)
 
 One control step. x: state estimate (n,). reference: (n, N) window r_1..r_N of absolute states,
 or (n,) held over the horizon. covariance: (n, n) state covariance or None. reference_input:
 (m, N) nominal inputs along the reference or None. context: what a context-conditioned learner
-reads (see the loop's context names) or None. Returns the command u (m,), always finite, and
+reads (see the loop's context names) or None. measurement_matrix (k, n) and
+measurement_covariance (k, k): the estimator's sensor C and the covariance V of its last
+measurement, which Robust EPC propagates (5.3); both or neither. Returns the command u (m,), always finite, and
 info: {"status": "ok" | "intermediate" | "fallback" | "bad_estimate", "controller_index": the
 database element used (-1: none), "time_us": wall time of the call, "qp_iterations",
 "candidates", and for adaptive controllers "disturbance_estimate" (m,)}. Raises ValueError /
@@ -420,7 +457,9 @@ gives the controller a scenario's loop runs.
 )doc")
       .def("compute", &PyController::Compute, py::arg("x"), py::arg("reference"),
            py::arg("covariance") = py::none(), py::arg("reference_input") = py::none(),
-           py::arg("context") = py::none(), py::arg("time") = 0.0, kComputeDoc)
+           py::arg("context") = py::none(), py::arg("time") = 0.0,
+           py::arg("measurement_matrix") = py::none(),
+           py::arg("measurement_covariance") = py::none(), kComputeDoc)
       .def("set_model", &PyController::SetModel, py::arg("A"), py::arg("B"),
            py::arg("c") = py::none(),
            "set_model(A, B, c=None) -> bool: successive linearization, the affine model in "
@@ -534,6 +573,43 @@ gives the controller a scenario's loop runs.
       .def_property_readonly(
           "last_solution", [](const PyEpc& e) { return ToNumpy(e.epc().last_solution()); },
           "full input sequence (deviations, m N) of the last hit");
+
+  BindKind<PyRobustEpc, PyEpc>(
+      m, "RobustEpc", "robust_epc",
+      "Robust EPC, Alg. 5.1 (Ch. 5): EPC on the chance-constrained tube MPC (5.10)-(5.11). "
+      "Each compute propagates the belief (covariance, and the sensor's measurement_matrix and "
+      "measurement_covariance when given) over the horizon with the ancillary gains (5.16), "
+      "tightens the constraints by (5.7)-(5.8), starts from mu_0 (5.18) and adds the ancillary "
+      "feedback (5.4). Settings: alpha (default 0.001), chi_square_dof (0: n), "
+      "process_noise_std (n), tube (belief | fixed | set_propagation) with fixed_state_delta and "
+      "fixed_input_delta for `fixed`, and every key of Epc.\n\nRobustEpc")
+      .def_property_readonly(
+          "tube",
+          [](const PyRobustEpc& e) {
+            const RobustEpc& r = e.robust();
+            const ChanceConstraintTube& t = r.tube();
+            py::dict d;
+            d["type"] = std::string(ToString(t.settings().type));
+            d["chi_square"] = t.chi_square();
+            d["state_delta"] = ToNumpy(t.state_delta());
+            d["input_delta"] = ToNumpy(t.input_delta());
+            d["initial_state_delta"] = ToNumpy(t.initial_state_delta());
+            py::list gains, covariances;
+            for (const auto& S : t.gains()) gains.append(ToNumpy(S));
+            for (const auto& P : t.covariances()) covariances.append(ToNumpy(P));
+            d["gains"] = gains;
+            d["covariances"] = covariances;
+            d["saturated_rows"] = t.saturated_rows();
+            d["first_empty_step"] = t.first_empty_step();
+            d["initial_mean"] = ToNumpy(r.initial_mean());
+            d["projected"] = r.last_step().projected;
+            d["outside_nominal"] = r.last_step().outside_nominal;
+            return d;
+          },
+          "the tube of the last compute: type, chi_square (chi^2_d(alpha)), state_delta "
+          "(|S|, N; column k-1 tightens x_k), input_delta (m, N), initial_state_delta, gains "
+          "S_0..S_{N-1} (m, n) with u = S_k (x - mu_k), covariances Sigma_0..Sigma_N, "
+          "saturated_rows, first_empty_step, initial_mean mu_0, projected, outside_nominal");
 
   BindKind<PyExplicitNmpc, PyController>(
       m, "ExplicitNmpc", "explicit_nmpc",

@@ -182,3 +182,69 @@ def test_docstrings():
     for f in (epc.Controller.compute, epc.Epc.save_database, epc.Epc.load_database,
               epc.Epc.from_scenario, epc.Epc.__init__):
         assert f.__doc__ and len(f.__doc__) > 40, f
+
+
+def test_robust_epc_tube_equals_an_independent_belief_propagation():
+    # (5.3), (5.7), (5.8) in numpy from the gains the controller reports: the deltas it applies
+    # must be the chi-square box of the propagated covariance.
+    p = epc.standard_problem("attitude", 10)
+    settings = {"alpha": 0.01, "process_noise_std": [1e-4] * 6, "max_table_size": 20}
+    ctrl = epc.RobustEpc(p["A"], p["B"], p["c"], p["Q"], p["R"], 10, **_arrays(p),
+                         settings=settings)
+    Sigma0 = np.diag([1e-7, 2e-7, 1e-7, 4e-6, 4e-6, 1e-6])
+    C = np.zeros((3, 6))
+    C[0, 0] = C[1, 1] = C[2, 2] = 1.0
+    V = np.diag([1e-6, 1e-6, 4e-6])
+    x = np.array(p["x_nominal"]) + np.array([0.05, -0.03, 0.0, 0.0, 0.0, 0.0])
+    u, info = ctrl.compute(x, p["target_state"], covariance=Sigma0, measurement_matrix=C,
+                           measurement_covariance=V)
+    assert np.all(np.isfinite(u))
+    tube = ctrl.tube
+    chi2 = tube["chi_square"]
+    from math import log
+    # chi^2_6(0.01) from the closed form of the even-dof survival function, by bisection.
+    def survival(q):
+        term, total = 1.0, 0.0
+        for i in range(3):
+            total += term
+            term *= 0.5 * q / (i + 1)
+        return np.exp(-0.5 * q) * total
+    lo, hi = 0.0, 100.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if survival(mid) > 0.01 else (lo, mid)
+    assert abs(chi2 - 0.5 * (lo + hi)) < 1e-9
+    A, B = np.array(p["A"]), np.array(p["B"])
+    W = np.diag([1e-8] * 6)
+    Sigma = Sigma0
+    bounded = [0, 1]  # the attitude problem bounds roll and pitch
+    for k, S in enumerate(tube["gains"]):
+        du = np.sqrt(chi2 * np.diag(S @ Sigma @ S.T))
+        want_u = np.minimum(du, 0.5 * (np.array(p["u_upper"]) - np.array(p["u_lower"])))
+        assert np.allclose(tube["input_delta"][:, k], want_u, rtol=1e-9, atol=1e-12)
+        Acl = A + B @ S
+        P = Acl @ Sigma @ Acl.T + W
+        Sigma = P - P @ C.T @ np.linalg.solve(C @ P @ C.T + V, C @ P)
+        want_x = np.sqrt(chi2 * np.diag(Sigma)[bounded])
+        assert np.allclose(tube["state_delta"][:, k], want_x, rtol=1e-8, atol=1e-12)
+    assert tube["type"] == "belief"
+    with pytest.raises(ValueError, match="both or neither"):
+        ctrl.compute(x, p["target_state"], covariance=Sigma0, measurement_matrix=C)
+    with pytest.raises(ValueError, match="measurement_covariance"):
+        ctrl.compute(x, p["target_state"], covariance=Sigma0, measurement_matrix=C,
+                     measurement_covariance=np.eye(2))
+
+
+def test_robust_epc_without_uncertainty_commands_what_epc_commands():
+    p = epc.standard_problem("attitude", 8)
+    args = (p["A"], p["B"], p["c"], p["Q"], p["R"], 8)
+    plain = epc.Epc(*args, **_arrays(p), settings={"max_table_size": 20})
+    robust = epc.RobustEpc(*args, **_arrays(p), settings={"max_table_size": 20})
+    x = np.array(p["initial_state"])
+    for _ in range(40):
+        u1, _ = plain.compute(x, p["target_state"])
+        u2, _ = robust.compute(x, p["target_state"])  # no covariance: the nominal constraints
+        assert np.allclose(u1, u2, atol=1e-12)
+        x = np.array(p["x_nominal"]) + np.array(p["A"]) @ (x - np.array(p["x_nominal"])) + \
+            np.array(p["B"]) @ (u1 - np.array(p["u_nominal"]))
+    assert robust.database_size == plain.database_size > 0
