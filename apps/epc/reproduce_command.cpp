@@ -124,8 +124,8 @@ class Progress {
 
 // `thesis.calibration`: the row rerun over many seeds at each alpha (Ch. 5's chance constraints).
 struct CalibrationSpec {
-  std::string row;                  // the variant (empty: the file as written)
-  std::string key;                  // the dotted key of alpha
+  std::string row;  // the variant (empty: the file as written)
+  std::string key;  // the dotted key of alpha
   std::vector<double> alphas;
   int seeds = 200;
 };
@@ -515,10 +515,9 @@ void Reproduce(const ReproduceOptions& opts) {
       }
       body << "\nPlots (" << r.label << "): ";
       const fs::path rel = fs::relative(run.out_dir, opts.out);
-      for (const char* png :
-           {"position", "angle", "velocity", "angle_rate", "path", "states", "inputs",
-            "tracking_and_disturbance", "controller_usage", "database_growth", "transitions",
-            "tube_growth"}) {
+      for (const char* png : {"position", "angle", "velocity", "angle_rate", "path", "states",
+                              "inputs", "tracking_and_disturbance", "controller_usage",
+                              "database_growth", "transitions", "tube_growth"}) {
         if (fs::exists(fs::path(run.out_dir) / (std::string(png) + ".png"))) {
           body << "[" << png << "](" << (rel / (std::string(png) + ".png")).string() << ") ";
         }

@@ -67,8 +67,7 @@ class PyController {
     if (!context.is_none()) ctx.emplace(context, "context");
     std::optional<MatrixArg> Cm, Vm;
     if (measurement_matrix.is_none() != measurement_covariance.is_none()) {
-      throw py::value_error(
-          "measurement_matrix and measurement_covariance: give both or neither");
+      throw py::value_error("measurement_matrix and measurement_covariance: give both or neither");
     }
     if (!measurement_matrix.is_none()) {
       const py::array c = AsFloatArray(measurement_matrix, "measurement_matrix");

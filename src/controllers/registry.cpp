@@ -1,7 +1,6 @@
 #include "epc/controllers/registry.hpp"
 
 #include <Eigen/Cholesky>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -302,7 +301,7 @@ MpcProblem ParseMpcProblem(const ConfigNode& s, const ControlLoopSpec& spec) {
   if (dare && s.Get<std::string>("Qf") != "dare") {
     s.Child("Qf").Fail("expected a matrix, a list of diagonal entries or 'dare'");
   }
-  const Eigen::MatrixXd Qf = dare                ? DareCostToGo(spec.model, Q, R, s.Child("Qf"))
+  const Eigen::MatrixXd Qf = dare          ? DareCostToGo(spec.model, Q, R, s.Child("Qf"))
                              : s.Has("Qf") ? s.Child("Qf").AsMatrix(n, n)
                                            : Q;
   MpcProblem p = MpcProblem::Uniform(horizon, spec.dt, Q, R, Qf);

@@ -90,7 +90,8 @@ const ControllerOutput& ControlLoop::Compute() {
   index_ = o.controller_index;
   time_us_ = o.compute_time_us;
   if (o.disturbance_estimate.size() == estimate_.size()) estimate_ = o.disturbance_estimate;
-  if (tight_column_ >= 0) tight_ = static_cast<double>(RobustInside()->last_step().active_first_step);
+  if (tight_column_ >= 0)
+    tight_ = static_cast<double>(RobustInside()->last_step().active_first_step);
   return o;
 }
 

@@ -193,7 +193,8 @@ void ComputeRunMetrics(const RunLog& log, const RunMetricsSpec& s,
     for (Eigen::Index i = 0; i < T; ++i) {
       const Eigen::Vector3d ei = e.col(i), v = rv.col(i);
       const double speed2 = v.squaredNorm();
-      const Eigen::Vector3d perp = speed2 > 1e-12 ? Eigen::Vector3d(ei - v.dot(ei) / speed2 * v) : ei;
+      const Eigen::Vector3d perp =
+          speed2 > 1e-12 ? Eigen::Vector3d(ei - v.dot(ei) / speed2 * v) : ei;
       for (int a = 0; a < 3; ++a) comp[a][static_cast<std::size_t>(i)] = perp(a);
     }
     for (int a = 0; a < 3; ++a) {

@@ -114,8 +114,8 @@ void AddCalibrationMetrics(const RunLog& log, const ControlLoop& loop, const Rob
   const auto every = static_cast<std::size_t>(std::max(1L, std::lround(loop.period() / dt)));
   long active = 0, violated = 0;
   for (int s = 0; s < p.num_bounded_states() && s < 32; ++s) {
-    const auto index = static_cast<std::size_t>(
-        loop.state_offset() + p.bounded_states[static_cast<std::size_t>(s)]);
+    const auto index = static_cast<std::size_t>(loop.state_offset() +
+                                                p.bounded_states[static_cast<std::size_t>(s)]);
     if (index >= state_names.size()) continue;
     const auto x = log.Column(state_names[index]);
     for (int side = 0; side < 2; ++side) {

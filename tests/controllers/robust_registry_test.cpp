@@ -121,10 +121,10 @@ TEST(RobustRegistry, DareMakesEveryHorizonGiveTheSameLqrGain) {
   // Sect. 5.2.2: the N = 25 law and the N = 10 intermediate controller share one gain.
   const ControlLoopSpec spec = AttitudeLoop();
   const ConfigNode root = ConfigNode::LoadString(kSettings, "robust.yaml");
-  const Eigen::MatrixXd K10 = FirstStepLqrGain(ParseMpcProblem(root.Child("dare_10"), spec),
-                                               spec.model);
-  const Eigen::MatrixXd K25 = FirstStepLqrGain(ParseMpcProblem(root.Child("dare_25"), spec),
-                                               spec.model);
+  const Eigen::MatrixXd K10 =
+      FirstStepLqrGain(ParseMpcProblem(root.Child("dare_10"), spec), spec.model);
+  const Eigen::MatrixXd K25 =
+      FirstStepLqrGain(ParseMpcProblem(root.Child("dare_25"), spec), spec.model);
   EXPECT_LT((K10 - K25).cwiseAbs().maxCoeff(), 1e-8 * (1.0 + K25.cwiseAbs().maxCoeff()));
   // Without it the two horizons differ.
   ConfigNode q = ConfigNode::LoadString(

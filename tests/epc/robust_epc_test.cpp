@@ -1,17 +1,18 @@
 // Robust EPC (Ch. 5): the tube (5.3), (5.7), (5.8), (5.16) against independent computations, the
 // stored laws against the robust QP (5.11), mu_0 (5.18), and allocation-free hits.
 
+#include "epc/controllers/epc/robust/robust_epc.hpp"
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
-#include <Eigen/LU>
 #include <Eigen/Core>
+#include <Eigen/LU>
 #include <cmath>
 #include <random>
 #include <sstream>
 
 #include "epc/controllers/epc/robust/chance_constraint_tube.hpp"
-#include "epc/controllers/epc/robust/robust_epc.hpp"
 #include "epc/mpc/condensed_qp.hpp"
 #include "epc/qp/dense_qp_solver.hpp"
 #include "testing/allocation_counter.hpp"
@@ -38,9 +39,9 @@ Plant DoubleIntegrator(int horizon) {
   }
   p.model.c = Eigen::VectorXd::Zero(4);
   const Eigen::Vector4d q(10.0, 1.0, 10.0, 1.0);
-  p.problem = MpcProblem::Uniform(horizon, dt, q.asDiagonal().toDenseMatrix(),
-                                  0.1 * Eigen::MatrixXd::Identity(2, 2),
-                                  q.asDiagonal().toDenseMatrix());
+  p.problem =
+      MpcProblem::Uniform(horizon, dt, q.asDiagonal().toDenseMatrix(),
+                          0.1 * Eigen::MatrixXd::Identity(2, 2), q.asDiagonal().toDenseMatrix());
   p.problem.state_size = 4;
   p.problem.input_size = 2;
   p.problem.SetStateBounds({1, 3}, Eigen::Vector2d(-1.0, -1.0), Eigen::Vector2d(1.0, 1.0));
@@ -117,10 +118,9 @@ TEST(ChanceConstraintTube, TheAncillaryGainIsTheUnconstrainedMpcsFeedbackOnTheSt
     builder.UpdateOffsets(d, &qp);
     gain.col(i) = (-llt.solve(qp.h)).head(2);
   }
-  EXPECT_LT((gain - tube.gains().front()).cwiseAbs().maxCoeff(), 1e-9)
-      << "MPC gain\n"
-      << gain << "\nS_0\n"
-      << tube.gains().front();
+  EXPECT_LT((gain - tube.gains().front()).cwiseAbs().maxCoeff(), 1e-9) << "MPC gain\n"
+                                                                       << gain << "\nS_0\n"
+                                                                       << tube.gains().front();
 }
 
 TEST(ChanceConstraintTube, BeliefPropagationEqualsTheMonteCarloCovarianceUnderTheAncillaryLaw) {
@@ -189,7 +189,8 @@ TEST(ChanceConstraintTube, TheMeasurementUpdateIsTheInformationFormPosterior) {
     const Eigen::MatrixXd Acl = p.model.A + p.model.B * tube.gains()[k];
     const Eigen::MatrixXd P = Acl * Sigma * Acl.transpose() + W;
     Sigma = (P.inverse() + C.transpose() * V.inverse() * C).inverse();
-    EXPECT_LT((Sigma - tube.covariances()[k + 1]).cwiseAbs().maxCoeff(), 1e-12 + 1e-9 * Sigma.norm())
+    EXPECT_LT((Sigma - tube.covariances()[k + 1]).cwiseAbs().maxCoeff(),
+              1e-12 + 1e-9 * Sigma.norm())
         << "step " << k + 1;
     // (5.7): the deltas of the bounded velocities.
     EXPECT_NEAR(tube.state_delta()(0, k), std::sqrt(tube.chi_square() * Sigma(1, 1)), 1e-12);
@@ -457,9 +458,7 @@ TEST(RobustEpcNoMalloc, HitStepsDoNotAllocate) {
   in.measurement_matrix = Eigen::MatrixXd::Zero(2, 4);
   in.measurement_matrix(0, 0) = in.measurement_matrix(1, 2) = 1.0;
   in.measurement_covariance = 1e-4 * Eigen::MatrixXd::Identity(2, 2);
-  const auto step = [&](const ControllerOutput& o) {
-    in.x = p.model.A * in.x + p.model.B * o.u;
-  };
+  const auto step = [&](const ControllerOutput& o) { in.x = p.model.A * in.x + p.model.B * o.u; };
   for (int pass = 0; pass < 3; ++pass) {  // learn the loop
     in.x.setZero();
     for (int k = 0; k < 150; ++k) {

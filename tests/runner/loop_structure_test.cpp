@@ -35,21 +35,22 @@ class RecordingController final : public Controller {
 };
 
 void RegisterTestControllers() {
-  ControllerRegistry::Instance().Register(
-      "test_recorder", "records one reference window", [](const ControlLoopSpec& spec, const ConfigNode& s) {
-        return std::make_unique<RecordingController>(spec, s.Get<int>("horizon"),
-                                                     s.Get<long>("record_call"));
-      });
+  ControllerRegistry::Instance().Register("test_recorder", "records one reference window",
+                                          [](const ControlLoopSpec& spec, const ConfigNode& s) {
+                                            return std::make_unique<RecordingController>(
+                                                spec, s.Get<int>("horizon"),
+                                                s.Get<long>("record_call"));
+                                          });
   // A pd built for a 3-state, 1-input model whatever loop it is put in.
-  ControllerRegistry::Instance().Register(
-      "test_wrong_size", "a 3-state controller", [](const ControlLoopSpec&, const ConfigNode&) {
-        PdSettings p;
-        p.K = Eigen::MatrixXd::Ones(1, 3);
-        p.u_nominal = Eigen::VectorXd::Zero(1);
-        p.input_lower = Eigen::VectorXd::Constant(1, -1.0);
-        p.input_upper = Eigen::VectorXd::Constant(1, 1.0);
-        return std::make_unique<PdController>(p);
-      });
+  ControllerRegistry::Instance().Register("test_wrong_size", "a 3-state controller",
+                                          [](const ControlLoopSpec&, const ConfigNode&) {
+                                            PdSettings p;
+                                            p.K = Eigen::MatrixXd::Ones(1, 3);
+                                            p.u_nominal = Eigen::VectorXd::Zero(1);
+                                            p.input_lower = Eigen::VectorXd::Constant(1, -1.0);
+                                            p.input_upper = Eigen::VectorXd::Constant(1, 1.0);
+                                            return std::make_unique<PdController>(p);
+                                          });
 }
 
 RunOptions Quiet(const std::string& name) {
@@ -182,7 +183,8 @@ TEST(LoopStructure, RelinearizedLinearMpcTracksWhatTheFixedOneCannot) {
   const std::string base =
       "plant: {type: skid_steer, true_traction_linear: 1.0, true_traction_angular: 1.0, "
       "true_velocity_gain_scale: 1.0}\n"
-      "trajectory: {type: waypoints, points: [[0, 0, 0], [1.0, 0, 0], [1.5, 1.0, 0], [0.5, 1.5, 0]], "
+      "trajectory: {type: waypoints, points: [[0, 0, 0], [1.0, 0, 0], [1.5, 1.0, 0], [0.5, 1.5, "
+      "0]], "
       "max_speed_mps: 0.4, max_acceleration_mps2: 0.4}\n"
       "control: {loop: {controller: linear_mpc, rate_hz: 50, relinearize: RELIN, settings: "
       "{horizon: 10, step_s: 0.05, Q: [50, 1, 50, 1, 5, 1, 0.01, 0.01], R: [1, 1]}}}\n";
@@ -193,7 +195,7 @@ TEST(LoopStructure, RelinearizedLinearMpcTracksWhatTheFixedOneCannot) {
     return RunScenario(path, Quiet("relinearize_" + relin)).metrics.at("position_rmse_m");
   };
   const double fixed = run("false"), relinearized = run("true");
-  EXPECT_LT(relinearized, 0.15);  // measured 0.098 m
+  EXPECT_LT(relinearized, 0.15);         // measured 0.098 m
   EXPECT_LT(relinearized, 0.2 * fixed);  // measured 1.53 m
 }
 

@@ -26,7 +26,7 @@ struct ControllerInput {
   /// estimated or when the sensor observes none of the loop's states.
   Eigen::MatrixXd measurement_matrix;
   Eigen::MatrixXd measurement_covariance;
-  Eigen::MatrixXd reference;   ///< n x N window r_1..r_N (absolute states)
+  Eigen::MatrixXd reference;  ///< n x N window r_1..r_N (absolute states)
   /// m x N nominal inputs u_r,1..u_r,N along the reference (from the trajectory by differential
   /// flatness, Sect. 6.1.1), or empty when the reference gives none. Controllers may ignore it.
   Eigen::MatrixXd reference_input;

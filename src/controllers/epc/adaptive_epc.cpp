@@ -25,10 +25,9 @@ AdaptiveEpc::AdaptiveEpc(std::unique_ptr<Epc> epc, std::unique_ptr<PerturbationE
 AdaptiveEpc::AdaptiveEpc(std::unique_ptr<RobustEpc> robust_epc,
                          std::unique_ptr<PerturbationEstimator> estimator,
                          AdaptiveEpcSettings settings)
-    : AdaptiveEpc(Checked(robust_epc).settings().online ? "robust_mpc_adaptive"
-                                                         : "robust_epc_adaptive",
-                  &robust_epc->epc(), nullptr, robust_epc->epc().setup(), std::move(estimator),
-                  settings) {
+    : AdaptiveEpc(
+          Checked(robust_epc).settings().online ? "robust_mpc_adaptive" : "robust_epc_adaptive",
+          &robust_epc->epc(), nullptr, robust_epc->epc().setup(), std::move(estimator), settings) {
   inner_ = std::move(robust_epc);
 }
 

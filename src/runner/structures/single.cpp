@@ -41,8 +41,8 @@ class SingleLoop final : public LoopStructure {
   std::vector<ControlLoop*> loops() override { return {&loop_}; }
   void AddColumns(RunLog* log) override { loop_.AddColumns(log); }
 
-  void Step(long, double t, const Eigen::VectorXd& x, const BeliefView& belief,
-            Eigen::VectorXd* u, double* row) override {
+  void Step(long, double t, const Eigen::VectorXd& x, const BeliefView& belief, Eigen::VectorXd* u,
+            double* row) override {
     ControllerInput& in = loop_.input();
     in.x = x;
     SetLoopBelief(belief, 0, static_cast<int>(x.size()), &in);

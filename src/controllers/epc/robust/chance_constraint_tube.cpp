@@ -25,19 +25,19 @@ TubeType ParseTubeType(const std::string& name) {
   for (TubeType t : {TubeType::kBelief, TubeType::kFixed, TubeType::kSetPropagation}) {
     if (name == ToString(t)) return t;
   }
-  EPC_CHECK(false, "tube type must be 'belief', 'fixed' or 'set_propagation', got '" << name
-                                                                                     << "'");
+  EPC_CHECK(false,
+            "tube type must be 'belief', 'fixed' or 'set_propagation', got '" << name << "'");
   return TubeType::kBelief;
 }
 
 void TubeSettings::Validate(int n, int m, int nb) const {
   EPC_CHECK(std::isfinite(alpha) && alpha > 0.0 && alpha < 1.0,
             "TubeSettings.alpha must lie in (0, 1), got " << alpha);
-  EPC_CHECK(chi_square_dof >= 0, "TubeSettings.chi_square_dof must be >= 0, got "
-                                     << chi_square_dof);
+  EPC_CHECK(chi_square_dof >= 0,
+            "TubeSettings.chi_square_dof must be >= 0, got " << chi_square_dof);
   EPC_CHECK(process_noise_std.size() == 0 || process_noise_std.size() == n,
             "TubeSettings.process_noise_std must be empty or have " << n << " entries, got "
-                                                                     << process_noise_std.size());
+                                                                    << process_noise_std.size());
   EPC_CHECK(process_noise_std.allFinite() && (process_noise_std.array() >= 0.0).all(),
             "TubeSettings.process_noise_std must be finite and >= 0");
   if (type == TubeType::kFixed) {
@@ -144,9 +144,8 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
   EPC_CHECK(C.rows() == 0 || C.cols() == n,
             "ChanceConstraintTube::Update: C must have " << n << " columns, got " << C.cols());
   EPC_CHECK(V.rows() == C.rows() && V.cols() == C.rows(),
-            "ChanceConstraintTube::Update: V must be " << C.rows() << " x " << C.rows()
-                                                       << ", got " << V.rows() << " x "
-                                                       << V.cols());
+            "ChanceConstraintTube::Update: V must be " << C.rows() << " x " << C.rows() << ", got "
+                                                       << V.rows() << " x " << V.cols());
   Eigen::MatrixXd& S0 = Sigma_[0];
   if (Sigma0.size() == 0) {
     S0.setZero();
@@ -159,7 +158,8 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
   }
   const double chi2 = chi_square_;
   const auto sd = [chi2](double variance) { return std::sqrt(chi2 * std::max(0.0, variance)); };
-  for (int s = 0; s < nb; ++s) delta_0_(s) = sd(S0(problem_.bounded_states[s], problem_.bounded_states[s]));
+  for (int s = 0; s < nb; ++s)
+    delta_0_(s) = sd(S0(problem_.bounded_states[s], problem_.bounded_states[s]));
 
   switch (settings_.type) {
     case TubeType::kFixed:
