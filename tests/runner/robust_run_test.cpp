@@ -1,0 +1,79 @@
+// A Robust EPC run (Ch. 5): the tube widens where the estimator's covariance does, the
+// calibration counts the law's steps on a tightened bound against the truth one period later,
+// and the set-propagation tube empties where the belief tube does not (Fig. 5.12).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+#include "epc/runner/scenario_runner.hpp"
+#include "runner/testing_scenarios.hpp"
+
+namespace epc {
+namespace {
+
+RunReport RunBackAndForth(const std::string& variant, std::vector<std::string> overrides, RunLog* log) {
+  RunOptions o;
+  o.progress = false;
+  o.variant = variant;
+  o.overrides = std::move(overrides);
+  o.out_dir = std::string(EPC_BINARY_DIR) + "/robust_run/" + (variant.empty() ? "file" : variant);
+  o.log_out = log;
+  return RunScenario(std::string(EPC_SOURCE_DIR) + "/scenarios/ch5_back_and_forth_noise.yaml", o);
+}
+
+TEST(RobustRun, TheTubeFollowsTheNoiseAndTheCalibrationCountsAgainstTheTruth) {
+  RunLog log;
+  // 6 s: the first leg, through the noise zone |y| < 0.5 m, and into the second.
+  const RunReport r = RunBackAndForth("", {"duration_s=6"}, &log);
+  const auto& m = r.metrics;
+  ASSERT_EQ(m.at("aborted"), 0.0);
+  for (const char* key :
+       {"tube_max_delta_x4", "tube_mean_delta_x4", "tube_chi_square", "calibration_active_steps",
+        "calibration_violations", "calibration_violation_rate", "tube_peak_set_first_empty_step",
+        "tube_peak_belief_first_empty_step", "tube_peak_belief_delta_x4_k1"}) {
+    ASSERT_TRUE(m.count(key)) << key;
+  }
+  // chi^2_6(0.001), and a tube wider in the noise than on average.
+  EXPECT_NEAR(m.at("tube_chi_square"), 22.4577, 1e-3);
+  EXPECT_GT(m.at("tube_max_delta_x4"), 1.2 * m.at("tube_mean_delta_x4"));
+  EXPECT_GT(m.at("tube_peak_set_first_empty_step"), 0.0);
+  EXPECT_EQ(m.at("tube_peak_belief_first_empty_step"), 0.0);
+  // The calibration from the log, independently: a set bit of outer_tight at row i, the truth
+  // vy two rows (one 100 Hz period at 200 Hz) later.
+  const auto tight = log.Column("outer_tight");
+  const auto vy = log.Column("vy");
+  long active = 0, violated = 0;
+  for (std::size_t i = 0; i + 2 < tight.size(); ++i) {
+    const auto bits = static_cast<unsigned long>(tight[i]);
+    if (bits & 1UL) {
+      ++active;
+      violated += vy[i + 2] > 2.5 ? 1 : 0;
+    }
+    if (bits & 2UL) {
+      ++active;
+      violated += vy[i + 2] < -2.5 ? 1 : 0;
+    }
+  }
+  EXPECT_GT(active, 10) << "the limit must bind in the test";
+  EXPECT_EQ(m.at("calibration_active_steps"), static_cast<double>(active));
+  EXPECT_EQ(m.at("calibration_violations"), static_cast<double>(violated));
+  EXPECT_EQ(m.at("calibration_active_steps_vy_upper") + m.at("calibration_active_steps_vy_lower"),
+            static_cast<double>(active));
+}
+
+TEST(RobustRun, TheFixedBoundAndRMpcRowsRun) {
+  const RunReport fixed =
+      RunBackAndForth("", {"duration_s=2", "control.outer.settings.tube=fixed",
+               "control.outer.settings.fixed_state_delta=[0.3]",
+               "control.outer.settings.fixed_input_delta=[0.1, 0.1, 0.1]"},
+          nullptr);
+  EXPECT_NEAR(fixed.metrics.at("tube_max_delta_x4"), 0.3, 1e-12);
+  EXPECT_NEAR(fixed.metrics.at("tube_mean_delta_x4"), 0.3, 1e-12);
+  const RunReport rmpc = RunBackAndForth("robust_mpc", {"duration_s=2"}, nullptr);
+  EXPECT_EQ(rmpc.metrics.at("aborted"), 0.0);
+  EXPECT_EQ(rmpc.metrics.at("controllers_learned"), 0.0);
+}
+
+}  // namespace
+}  // namespace epc
