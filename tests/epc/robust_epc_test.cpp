@@ -494,3 +494,40 @@ TEST(RobustEpcNoMalloc, HitStepsDoNotAllocate) {
 
 }  // namespace
 }  // namespace epc
+
+namespace epc {
+namespace {
+
+TEST(RobustEpcNoMalloc, TheTubeIsRecomputedWithoutAllocation) {
+  // A relinearized loop recomputes the gains (5.16) and the tube (5.3) every step.
+  if (!testing::AllocationCountingAvailable()) {
+    GTEST_SKIP() << "allocation counter unavailable (sanitizer or non-glibc build)";
+  }
+  const Plant p = DoubleIntegrator(10);
+  TubeSettings t;
+  t.process_noise_std = Eigen::Vector4d::Constant(1e-3);
+  ChanceConstraintTube tube(p.problem, t);
+  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(2, 4);
+  C(0, 0) = C(1, 2) = 1.0;
+  const Eigen::MatrixXd V = 1e-4 * Eigen::MatrixXd::Identity(2, 2);
+  Eigen::MatrixXd Sigma = 1e-3 * Eigen::MatrixXd::Identity(4, 4);
+  Eigen::MatrixXd A = p.model.A;
+  tube.SetModel(A, p.model.B);
+  tube.Update(Sigma, C, V);  // sizes the sensor's workspaces
+  long count = 0;
+  {
+    testing::AllocationCounter counter;
+    for (int k = 0; k < 20; ++k) {
+      A(0, 1) = 0.1 + 1e-4 * k;
+      Sigma(1, 1) = 1e-3 * (1.0 + 0.01 * k);
+      tube.SetModel(A, p.model.B);
+      tube.Update(Sigma, C, V);
+    }
+    count = counter.Stop();
+  }
+  EXPECT_EQ(count, 0);
+  EXPECT_TRUE(tube.state_delta().allFinite());
+}
+
+}  // namespace
+}  // namespace epc

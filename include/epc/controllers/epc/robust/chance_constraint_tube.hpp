@@ -85,7 +85,7 @@ class ChanceConstraintTube {
   /// @throws std::invalid_argument on an invalid problem or settings.
   ChanceConstraintTube(MpcProblem problem, TubeSettings settings);
 
-  /// New model (A, B): recomputes the ancillary gains S_0..S_{N-1} (5.16). Allocation-free.
+  /// New model (A, B): recomputes the ancillary gains S_0..S_{N-1} (5.16). Does not allocate.
   /// @throws std::invalid_argument on a size mismatch.
   void SetModel(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B);
 
@@ -132,6 +132,8 @@ class ChanceConstraintTube {
   Eigen::MatrixXd P_, PCt_, L_, T_, Phi_, Phi_next_, Sn_, M_;
   Eigen::VectorXd box_, sum_;
   Eigen::LLT<Eigen::MatrixXd> llt_{Eigen::MatrixXd::Identity(1, 1)};
+  Eigen::MatrixXd riccati_P_, riccati_BtP_, riccati_G_;
+  Eigen::LLT<Eigen::MatrixXd> gain_llt_{Eigen::MatrixXd::Identity(1, 1)};
 };
 
 }  // namespace epc
