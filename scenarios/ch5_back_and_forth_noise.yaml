@@ -7,7 +7,10 @@ thesis:
   velocity_limit: "the thesis does not state the limit of Fig. 5.9; ours is 2.5 m/s, below the 2.7 m/s peak of the reference, so that it binds"
   learner_filter: "the thesis does not give the learners' low-pass cutoff in Ch. 5; ours is 0.5 Hz for every adaptive row (L1 included). At 1 Hz, near the rate of the 2 s legs, the Luenberger estimate lags the drag at the turns and Robust EPC violates the limit outside the noise (56 steps, 0.13 m/s); at 0.5 Hz and 0.25 Hz it does not (REPORT.md shows the cutoff halved and doubled)"
   report_metrics: [tube_max_delta_x4, tube_peak_set_first_empty_step, calibration_violation_rate, "intermediate_time_s_lap*"]
-  calibration: {row: robust_epc, key: control.outer.settings.alpha, alphas: [0.1, 0.01, 0.001], seeds: 200}
+  # robust_epc_per_bound tightens each bound by its own one-dimensional quantile (chi^2 with one
+  # degree of freedom) instead of the box of the n-dimensional ellipsoid (5.7): how close to
+  # alpha can the tube get?
+  calibration: {rows: [robust_epc, robust_epc_per_bound], key: control.outer.settings.alpha, alphas: [0.1, 0.01, 0.001], seeds: 200}
   findings:
     - {claim: "Robust EPC violates the velocity limit less than EPC under time-varying noise (Fig. 5.9)", thesis: "only Robust EPC satisfies the limits", metric: velocity_violation_count, lower: robust_epc, than: epc,
        sensitivity: [{label: learner_cutoff, keys: [control.outer.settings.learner.filter.cutoff_hz]}]}
@@ -113,6 +116,8 @@ variants:
         norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
       gate_threshold: 0.05
       filter: {cutoff_hz: 0.5}
+  # Beyond the thesis: each bound tightened by its own 1 - alpha two-sided quantile.
+  robust_epc_per_bound: {control.outer.settings.chi_square_dof: 1}
   # Sect. 5.2.2, aggressive flight: the line flown faster each lap up to 3.6 m/s on clean motion
   # capture (Fig. 5.13). The limit is not stated; ours, 3.3 m/s, binds on the two fastest laps.
   aggressive_3_6:

@@ -3,7 +3,8 @@
 
 Usage: plot_calibration.py CALIBRATION.csv OUT.png
 
-The CSV has one line per (alpha, constraint row): alpha, row, active steps, violations. For each
+The CSV has one line per (alpha, row and bound): alpha, row (`variant:bound`), active steps,
+violations. For each
 row the empirical per-step violation rate (violations over steps whose law planned the next state
 on the tightened bound) is drawn against alpha with a 95% Wilson interval; the diagonal is a
 calibrated tube, points below it a conservative one.

@@ -124,8 +124,8 @@ class Progress {
 
 // `thesis.calibration`: the row rerun over many seeds at each alpha (Ch. 5's chance constraints).
 struct CalibrationSpec {
-  std::string row;  // the variant (empty: the file as written)
-  std::string key;  // the dotted key of alpha
+  std::vector<std::string> rows;  // the variants (empty name: the file as written)
+  std::string key;                // the dotted key of alpha
   std::vector<double> alphas;
   int seeds = 200;
 };
@@ -176,48 +176,53 @@ std::string CalibrationSection(const Scenario& sc, const ReproduceOptions& opts,
   fs::create_directories(dir);
   std::ostringstream csv, md;
   csv << "alpha,row,active_steps,violations\n";
-  md << "\nCalibration (beyond the thesis): row " << (c.row.empty() ? sc.info.name : c.row)
-     << " over " << c.seeds << " seeds per alpha. A step counts for a tightened bound when the law "
-     << "planned the next state on it; it is violated when the true state one loop period later "
-     << "is outside the nominal bound. (5.6) promises a rate of at most alpha.\n\n"
-     << "| alpha | chi^2 | bound | active steps | violations | rate | rate / alpha |\n"
-     << "|---|---|---|---|---|---|---|\n";
-  for (double alpha : c.alphas) {
-    std::map<std::string, std::pair<double, double>> per_row;  // active, violations
-    double chi2 = 0.0;
-    for (int i = 0; i < c.seeds; ++i) {
-      RunOptions ro;
-      ro.variant = c.row;
-      ro.has_seed = true;
-      ro.seed = static_cast<unsigned long>(sc.seed + i);
-      ro.out_dir = dir + "/last_run";
-      ro.progress = false;
-      char buf[64];
-      std::snprintf(buf, sizeof buf, "%.17g", alpha);
-      ro.overrides.push_back(c.key + "=" + buf);
-      if (opts.quick) ro.overrides.push_back("duration_s=" + std::to_string(opts.quick_duration_s));
-      progress->Begin(sc.info.name + " calibration alpha " + FormatNumber(alpha) + " seed " +
-                      std::to_string(ro.seed));
-      RunReport r;
-      try {
-        r = RunScenario(sc.path.string(), ro);
-      } catch (const std::exception& e) {
-        md << "\nCalibration run failed at alpha " << alpha << ": " << e.what() << "\n";
-        return md.str();
+  md << "\nCalibration (beyond the thesis): over " << c.seeds << " seeds per row and alpha. A "
+     << "step counts for a tightened bound when the law planned the next state on it; it is "
+     << "violated when the true state one loop period later is outside the nominal bound. (5.6) "
+     << "promises a rate of at most alpha.\n\n"
+     << "| row | alpha | chi^2 | bound | active steps | violations | rate | rate / alpha |\n"
+     << "|---|---|---|---|---|---|---|---|\n";
+  for (const std::string& variant : c.rows) {
+    const std::string row_name = variant.empty() ? sc.info.name : variant;
+    for (double alpha : c.alphas) {
+      std::map<std::string, std::pair<double, double>> per_row;  // active, violations
+      double chi2 = 0.0;
+      for (int i = 0; i < c.seeds; ++i) {
+        RunOptions ro;
+        ro.variant = variant;
+        ro.has_seed = true;
+        ro.seed = static_cast<unsigned long>(sc.seed + i);
+        ro.out_dir = dir + "/last_run";
+        ro.progress = false;
+        char buf[64];
+        std::snprintf(buf, sizeof buf, "%.17g", alpha);
+        ro.overrides.push_back(c.key + "=" + buf);
+        if (opts.quick)
+          ro.overrides.push_back("duration_s=" + std::to_string(opts.quick_duration_s));
+        progress->Begin(sc.info.name + "/" + row_name + " calibration alpha " +
+                        FormatNumber(alpha) + " seed " + std::to_string(ro.seed));
+        RunReport r;
+        try {
+          r = RunScenario(sc.path.string(), ro);
+        } catch (const std::exception& e) {
+          md << "\nCalibration run failed at alpha " << alpha << ": " << e.what() << "\n";
+          return md.str();
+        }
+        chi2 = r.metrics.count("tube_chi_square") ? r.metrics.at("tube_chi_square") : 0.0;
+        for (const auto& [k, v] : r.metrics) {
+          const std::string a = "calibration_active_steps_", b = "calibration_violations_";
+          if (k.rfind(a, 0) == 0) per_row[k.substr(a.size())].first += v;
+          if (k.rfind(b, 0) == 0) per_row[k.substr(b.size())].second += v;
+        }
       }
-      chi2 = r.metrics.count("tube_chi_square") ? r.metrics.at("tube_chi_square") : 0.0;
-      for (const auto& [k, v] : r.metrics) {
-        const std::string a = "calibration_active_steps_", b = "calibration_violations_";
-        if (k.rfind(a, 0) == 0) per_row[k.substr(a.size())].first += v;
-        if (k.rfind(b, 0) == 0) per_row[k.substr(b.size())].second += v;
+      for (const auto& [bound, av] : per_row) {
+        const double rate = av.first > 0 ? av.second / av.first : 0.0;
+        csv << alpha << "," << row_name << ":" << bound << "," << av.first << "," << av.second
+            << "\n";
+        md << "| " << row_name << " | " << FormatNumber(alpha) << " | " << FormatNumber(chi2)
+           << " | `" << bound << "` | " << av.first << " | " << av.second << " | "
+           << FormatNumber(rate) << " | " << FormatNumber(rate / alpha) << " |\n";
       }
-    }
-    for (const auto& [row, av] : per_row) {
-      const double rate = av.first > 0 ? av.second / av.first : 0.0;
-      csv << alpha << "," << row << "," << av.first << "," << av.second << "\n";
-      md << "| " << FormatNumber(alpha) << " | " << FormatNumber(chi2) << " | `" << row << "` | "
-         << av.first << " | " << av.second << " | " << FormatNumber(rate) << " | "
-         << FormatNumber(rate / alpha) << " |\n";
     }
   }
   const std::string csv_path = dir + "/calibration.csv";
@@ -356,7 +361,14 @@ void Reproduce(const ReproduceOptions& opts) {
     if (thesis.Has("calibration")) {
       const ConfigNode c = thesis.Child("calibration");
       sc.has_calibration = true;
-      sc.calibration.row = c.Get<std::string>("row", "");
+      if (c.Has("rows")) {
+        const ConfigNode r = c.Child("rows");
+        for (std::size_t i = 0; i < r.size(); ++i) {
+          sc.calibration.rows.push_back(r.Element(i).As<std::string>());
+        }
+      } else {
+        sc.calibration.rows.push_back(c.Get<std::string>("row", ""));
+      }
       sc.calibration.key = c.Get<std::string>("key");
       sc.calibration.alphas = [&] {
         const Eigen::VectorXd a = c.GetVector("alphas");
@@ -403,7 +415,8 @@ void Reproduce(const ReproduceOptions& opts) {
     if (sc.info.waiting_for.empty()) {
       total_runs += static_cast<int>(sc.rows.size()) * opts.seeds;
       if (sc.has_calibration) {
-        total_runs += static_cast<int>(sc.calibration.alphas.size()) * sc.calibration.seeds;
+        total_runs += static_cast<int>(sc.calibration.alphas.size() * sc.calibration.rows.size()) *
+                      sc.calibration.seeds;
       }
       if (opts.sensitivity) {
         for (const FindingSpec& fnd : sc.findings) {
