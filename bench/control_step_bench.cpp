@@ -1,0 +1,118 @@
+// The whole control step as a user's loop runs it (Controller::Compute: the seam's checks and
+// timing, the per-step QP data, the query or the solve, the command), for EPC and for the online
+// MPC it replaces, on the same closed-loop state sequence, so that their ratio comes from one run.
+//
+// The sequence is RecordClosedLoopQps's (the standard problem regulated from its initial state
+// with the plant equal to the model, state bounds active). Rows, each over at least 100,000
+// replayed steps:
+//  - epc_hit: EPC after one learning pass over the sequence (deterministic worker, no latency);
+//    only the steps that hit are timed;
+//  - epc_intermediate: EPC with an empty database that does not learn: every step is a miss
+//    with no candidate, so it times the miss path (setup + the intermediate soft QP, N~ = 5);
+//  - linear_mpc: the soft-constrained online MPC (the same QP as EPC's full problem), warm-started
+//    from the previous step's active set.
+// Counters: `<row>_median_us`, `_p99_us`, `_max_us`, and `epc_over_mpc`, the ratio of the
+// medians of epc_hit and linear_mpc.
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <chrono>
+#include <string>
+#include <vector>
+
+#include "epc/controllers/baselines/linear_mpc.hpp"
+#include "epc/controllers/epc/epc.hpp"
+#include "epc/core/statistics.hpp"
+#include "epc/mpc/closed_loop_qps.hpp"
+#include "epc/mpc/standard_problems.hpp"
+
+namespace epc {
+namespace {
+
+constexpr long kMinSamples = 100000;
+
+// Replays `states` through `c` until `samples` holds kMinSamples timings of the steps `keep`
+// accepts. Returns the steps replayed.
+template <class Keep>
+long Replay(Controller* c, const std::vector<Eigen::VectorXd>& states, ControllerInput* in,
+            Keep keep, std::vector<double>* samples) {
+  samples->clear();
+  samples->reserve(kMinSamples + states.size());
+  double t = 0.0;
+  long steps = 0;
+  for (int pass = 0; static_cast<long>(samples->size()) < kMinSamples && pass < 1000; ++pass) {
+    for (const Eigen::VectorXd& x : states) {
+      in->x = x;
+      in->time = (t += 0.01);
+      const auto t0 = std::chrono::steady_clock::now();
+      c->Compute(*in);
+      const double us =
+          std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+      if (keep()) samples->push_back(us);
+      ++steps;
+    }
+  }
+  return steps;
+}
+
+void Report(benchmark::State& state, const std::string& row, const std::vector<double>& us) {
+  const SampleSummary s = Summarize(us);
+  state.counters[row + "_median_us"] = s.median;
+  state.counters[row + "_p99_us"] = s.p99;
+  state.counters[row + "_max_us"] = s.max;
+}
+
+void BM_ControlStep(benchmark::State& state, const std::string& problem) {
+  const int N = 15;
+  const StandardMpc mpc = MakeStandardMpc(problem, N, true);
+  const QpSequence seq = RecordClosedLoopQps(mpc, 300);
+  std::vector<Eigen::VectorXd> states;
+  for (const RecordedQp& q : seq.steps) states.push_back(q.x);
+  ControllerInput in;
+  in.reference = mpc.target_state.replicate(1, N);
+
+  const EpcSetup setup{mpc.name, mpc.problem, mpc.model, mpc.x_nominal, mpc.u_nominal};
+  EpcSettings learning;
+  learning.worker.mode = WorkerMode::kDeterministic;
+  learning.worker.latency_s = 0.0;
+  learning.max_table_size = 200;
+  Epc epc(setup, learning);
+  EpcSettings frozen = learning;
+  frozen.learn = false;
+  Epc empty(setup, frozen);
+  LinearMpc online(LinearMpcSetup{mpc.problem, mpc.model, mpc.x_nominal, mpc.u_nominal});
+
+  std::vector<double> hit, miss, solve;
+  long epc_steps = 0;
+  for (auto _ : state) {
+    // Learning pass: each miss's active set is stored before the next step.
+    for (const Eigen::VectorXd& x : states) {
+      in.x = x;
+      in.time += 0.01;
+      epc.Compute(in);
+      epc.WaitForWorker();
+    }
+    epc_steps = Replay(
+        &epc, states, &in, [&] { return epc.last_step().hit; }, &hit);
+    Replay(
+        &empty, states, &in, [] { return true; }, &miss);
+    Replay(
+        &online, states, &in, [] { return true; }, &solve);
+  }
+  Report(state, "epc_hit", hit);
+  Report(state, "epc_intermediate", miss);
+  Report(state, "linear_mpc", solve);
+  state.counters["epc_over_mpc"] = Summarize(hit).median / Summarize(solve).median;
+  state.counters["hit_fraction"] =
+      static_cast<double>(hit.size()) / static_cast<double>(std::max(1L, epc_steps));
+  state.counters["database"] = static_cast<double>(epc.database().size());
+}
+BENCHMARK_CAPTURE(BM_ControlStep, crazyflie_hover, std::string("crazyflie-hover"))
+    ->Iterations(1)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ControlStep, attitude, std::string("attitude"))
+    ->Iterations(1)
+    ->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace epc
