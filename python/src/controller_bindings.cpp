@@ -208,9 +208,7 @@ struct PyEpc : PyController {
 struct PyRobustEpc : PyEpc {
   using PyEpc::PyEpc;
   const RobustEpc& robust() const {
-    const Controller* c = &controller();
-    if (const auto* a = dynamic_cast<const AdaptiveEpc*>(c)) c = &a->inner();
-    const auto* r = dynamic_cast<const RobustEpc*>(c);
+    const RobustEpc* r = FindRobustEpc(controller());
     if (r == nullptr) throw std::logic_error("not a Robust EPC controller");
     return *r;
   }

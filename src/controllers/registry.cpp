@@ -1,6 +1,5 @@
 #include "epc/controllers/registry.hpp"
 
-#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -14,6 +13,7 @@
 #include "epc/controllers/epc/epc.hpp"
 #include "epc/controllers/npe/npe.hpp"
 #include "epc/learning/learner_config.hpp"
+#include "epc/mpc/riccati.hpp"
 #include "explicit/explicit_factory.hpp"
 
 namespace epc {
@@ -24,17 +24,12 @@ namespace {
 /// not converge (an unstabilizable model).
 Eigen::MatrixXd DareCostToGo(const AffineModel& model, const Eigen::MatrixXd& Q,
                              const Eigen::MatrixXd& R, const ConfigNode& where) {
-  const Eigen::MatrixXd& A = model.A;
-  const Eigen::MatrixXd& B = model.B;
-  Eigen::MatrixXd P = Q;
+  Eigen::MatrixXd P = Q, previous, K;
+  RiccatiWorkspace ws;
   for (int it = 0; it < 100000; ++it) {
-    const Eigen::MatrixXd BtP = B.transpose() * P;
-    const Eigen::MatrixXd K = (R + BtP * B).llt().solve(BtP * A);
-    Eigen::MatrixXd next = Q + A.transpose() * P * (A - B * K);
-    next = 0.5 * (next + next.transpose()).eval();
-    const double change = (next - P).cwiseAbs().maxCoeff();
-    P = next;
-    if (!P.allFinite()) break;
+    previous = P;
+    if (!RiccatiStep(model.A, model.B, Q, R, &P, &K, &ws) || !P.allFinite()) break;
+    const double change = (P - previous).cwiseAbs().maxCoeff();
     if (change <= 1e-12 * std::max(1.0, P.cwiseAbs().maxCoeff())) return P;
   }
   where.Fail("the Riccati recursion did not converge: is (A, B) stabilizable?");

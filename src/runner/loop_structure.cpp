@@ -1,6 +1,7 @@
 #include "epc/runner/loop_structure.hpp"
 
 #include <algorithm>
+#include <cstdint>
 #include <sstream>
 
 #include "epc/controllers/epc/adaptive_epc.hpp"
@@ -23,22 +24,26 @@ void SetLoopBelief(const BeliefView& belief, int first, int size, ControllerInpu
   }
   const Eigen::MatrixXd& C = *belief.measurement_matrix;
   const Eigen::MatrixXd& V = *belief.measurement_covariance;
-  // A channel belongs to the loop when it observes the loop's block and nothing outside it.
-  const auto ours = [&](Eigen::Index i) {
-    const double inside = C.row(i).segment(first, size).cwiseAbs().sum();
-    return inside > 0.0 && C.row(i).cwiseAbs().sum() == inside;
-  };
+  // A channel belongs to the loop when it observes the loop's block and nothing outside it;
+  // decided once per channel (sensors here have at most 12; the first 64 are considered).
+  std::uint64_t ours = 0;
   int channels = 0;
-  for (Eigen::Index i = 0; i < C.rows(); ++i) channels += ours(i) ? 1 : 0;
+  const Eigen::Index rows = std::min<Eigen::Index>(C.rows(), 64);
+  for (Eigen::Index i = 0; i < rows; ++i) {
+    const double inside = C.row(i).segment(first, size).cwiseAbs().sum();
+    if (inside > 0.0 && C.row(i).cwiseAbs().sum() == inside) {
+      ours |= std::uint64_t{1} << i;
+      ++channels;
+    }
+  }
+  const auto mine = [ours](Eigen::Index i) { return (ours >> i & 1U) != 0; };
   in->measurement_matrix.resize(channels, size);
   in->measurement_covariance.resize(channels, channels);
-  int a = 0;
-  for (Eigen::Index i = 0; i < C.rows(); ++i) {
-    if (!ours(i)) continue;
+  for (Eigen::Index i = 0, a = 0; i < rows; ++i) {
+    if (!mine(i)) continue;
     in->measurement_matrix.row(a) = C.row(i).segment(first, size);
-    int b = 0;
-    for (Eigen::Index j = 0; j < C.rows(); ++j) {
-      if (ours(j)) in->measurement_covariance(a, b++) = V(i, j);
+    for (Eigen::Index j = 0, b = 0; j < rows; ++j) {
+      if (mine(j)) in->measurement_covariance(a, b++) = V(i, j);
     }
     ++a;
   }
@@ -81,6 +86,7 @@ ControlLoop::ControlLoop(std::string name, const ConfigNode& block,
   input_.reference_input = spec_.u_nominal.replicate(1, controller_->horizon());
   command_ = controller_->safe_command();
   estimate_ = Eigen::VectorXd::Zero(m);
+  robust_ = FindRobustEpc(*controller_);
 }
 
 const ControllerOutput& ControlLoop::Compute() {
@@ -90,21 +96,14 @@ const ControllerOutput& ControlLoop::Compute() {
   index_ = o.controller_index;
   time_us_ = o.compute_time_us;
   if (o.disturbance_estimate.size() == estimate_.size()) estimate_ = o.disturbance_estimate;
-  if (tight_column_ >= 0)
-    tight_ = static_cast<double>(RobustInside()->last_step().active_first_step);
+  if (robust_ != nullptr) tight_ = static_cast<double>(robust_->last_step().active_first_step);
   return o;
 }
 
 void ControlLoop::AddColumns(RunLog* log) {
   first_column_ = log->AddColumns({"status", "index", "us"}, name_ + "_");
   log->AddColumns(input_names_, name_ + "_est_");
-  if (RobustInside() != nullptr) tight_column_ = log->AddColumns({name_ + "_tight"});
-}
-
-const RobustEpc* ControlLoop::RobustInside() const {
-  const Controller* c = controller_.get();
-  if (const auto* a = dynamic_cast<const AdaptiveEpc*>(c)) c = &a->inner();
-  return dynamic_cast<const RobustEpc*>(c);
+  if (robust_ != nullptr) tight_column_ = log->AddColumns({name_ + "_tight"});
 }
 
 void ControlLoop::Log(double* row, bool ran) const {

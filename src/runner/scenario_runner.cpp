@@ -48,12 +48,6 @@ Epc* FindEpc(Controller* c) {
   return nullptr;
 }
 
-/// The Robust EPC inside a controller (plain or adaptive), or null.
-const RobustEpc* FindRobust(const Controller* c) {
-  if (const auto* a = dynamic_cast<const AdaptiveEpc*>(c)) c = &a->inner();
-  return dynamic_cast<const RobustEpc*>(c);
-}
-
 /// The tube of Robust EPC and its baselines: the largest deltas applied (the fixed bound of
 /// Fig. 5.11), the tube at the start of tracking (Fig. 5.12), and how often mu_0 was projected.
 void AddTubeMetrics(const RobustEpc& r, std::map<std::string, double>* m) {
@@ -482,7 +476,7 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
   }
   if (db_explicit != nullptr) AddExplicitMetrics(*db_explicit, &r);
   for (ControlLoop* l : loops) {
-    if (const RobustEpc* robust = FindRobust(&l->controller())) {
+    if (const RobustEpc* robust = l->robust()) {
       AddTubeMetrics(*robust, &r.metrics);
       AddCalibrationMetrics(log, *l, *robust, plant.state_names, dt, &r.metrics);
     }

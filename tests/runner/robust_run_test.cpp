@@ -12,7 +12,8 @@
 namespace epc {
 namespace {
 
-RunReport RunBackAndForth(const std::string& variant, std::vector<std::string> overrides, RunLog* log) {
+RunReport RunBackAndForth(const std::string& variant, std::vector<std::string> overrides,
+                          RunLog* log) {
   RunOptions o;
   o.progress = false;
   o.variant = variant;
@@ -64,10 +65,11 @@ TEST(RobustRun, TheTubeFollowsTheNoiseAndTheCalibrationCountsAgainstTheTruth) {
 
 TEST(RobustRun, TheFixedBoundAndRMpcRowsRun) {
   const RunReport fixed =
-      RunBackAndForth("", {"duration_s=2", "control.outer.settings.tube=fixed",
-               "control.outer.settings.fixed_state_delta=[0.3]",
-               "control.outer.settings.fixed_input_delta=[0.1, 0.1, 0.1]"},
-          nullptr);
+      RunBackAndForth("",
+                      {"duration_s=2", "control.outer.settings.tube=fixed",
+                       "control.outer.settings.fixed_state_delta=[0.3]",
+                       "control.outer.settings.fixed_input_delta=[0.1, 0.1, 0.1]"},
+                      nullptr);
   EXPECT_NEAR(fixed.metrics.at("tube_max_delta_x4"), 0.3, 1e-12);
   EXPECT_NEAR(fixed.metrics.at("tube_mean_delta_x4"), 0.3, 1e-12);
   const RunReport rmpc = RunBackAndForth("robust_mpc", {"duration_s=2"}, nullptr);

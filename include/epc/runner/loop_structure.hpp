@@ -79,7 +79,7 @@ class ControlLoop {
   /// Writes this loop's columns; `ran` says whether Compute ran this step.
   void Log(double* row, bool ran) const;
   /// The Robust EPC this loop runs (plain or adaptive), or null.
-  const RobustEpc* RobustInside() const;
+  const RobustEpc* robust() const { return robust_; }
 
  private:
   std::string name_, type_;
@@ -93,6 +93,7 @@ class ControlLoop {
   int status_ = 0, index_ = -1;
   double time_us_ = 0.0;
   int first_column_ = -1;
+  const RobustEpc* robust_ = nullptr;  // found once at construction
   int tight_column_ = -1;
   int state_offset_ = 0;
   double tight_ = 0.0;

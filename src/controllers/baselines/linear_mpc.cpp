@@ -3,6 +3,7 @@
 #include <numeric>
 
 #include "epc/core/check.hpp"
+#include "epc/mpc/riccati.hpp"
 
 namespace epc {
 namespace {
@@ -138,24 +139,15 @@ void LinearMpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
 
 Eigen::MatrixXd FirstStepLqrGain(const MpcProblem& problem, const AffineModel& model) {
   problem.Validate();
-  const int n = problem.state_size, m = problem.input_size, N = problem.horizon;
+  const int n = problem.state_size, m = problem.input_size;
   CheckSize(model.A, n, n, "FirstStepLqrGain: A");
   CheckSize(model.B, n, m, "FirstStepLqrGain: B");
-  // Step k's cost: Q_k on x_k (Q[k-1]), R_k on u_k. P_N = Q_N.
-  Eigen::MatrixXd P = problem.Q[static_cast<std::size_t>(N - 1)];
-  Eigen::MatrixXd K(m, n);
-  for (int k = N - 1; k >= 0; --k) {
-    const Eigen::MatrixXd S =
-        problem.R[static_cast<std::size_t>(k)] + model.B.transpose() * P * model.B;
-    const Eigen::LLT<Eigen::MatrixXd> llt(S);
-    EPC_CHECK(llt.info() == Eigen::Success,
-              "FirstStepLqrGain: R + B'PB is not positive definite at step " << k);
-    K = llt.solve(model.B.transpose() * P * model.A);
-    const Eigen::MatrixXd& Qk = problem.Q[static_cast<std::size_t>(k > 0 ? k - 1 : 0)];
-    P = Qk + model.A.transpose() * P * (model.A - model.B * K);
-    P = 0.5 * (P + P.transpose()).eval();
-  }
-  return K;
+  std::vector<Eigen::MatrixXd> gains;
+  Eigen::MatrixXd P;
+  RiccatiWorkspace ws;
+  EPC_CHECK(FiniteHorizonLqrGains(problem, model.A, model.B, &gains, &P, &ws),
+            "FirstStepLqrGain: some R_k + B'PB is not positive definite");
+  return gains.front();
 }
 
 }  // namespace epc

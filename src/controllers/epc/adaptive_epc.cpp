@@ -133,4 +133,10 @@ void AdaptiveEpc::DoCompute(const ControllerInput& input, ControllerOutput* out)
   have_previous_ = true;
 }
 
+const RobustEpc* FindRobustEpc(const Controller& c) {
+  const Controller* inner = &c;
+  if (const auto* a = dynamic_cast<const AdaptiveEpc*>(inner)) inner = &a->inner();
+  return dynamic_cast<const RobustEpc*>(inner);
+}
+
 }  // namespace epc

@@ -91,4 +91,7 @@ class AdaptiveEpc final : public Controller {
   Eigen::VectorXd dx_, du_;  // deviation workspaces of the learning step
 };
 
+/// The Robust EPC that `c` is or adapts, or null.
+const RobustEpc* FindRobustEpc(const Controller& c);
+
 }  // namespace epc

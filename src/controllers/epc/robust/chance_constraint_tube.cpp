@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "epc/core/check.hpp"
+#include "epc/mpc/riccati.hpp"
 
 namespace epc {
 
@@ -79,12 +80,7 @@ ChanceConstraintTube::ChanceConstraintTube(MpcProblem problem, TubeSettings sett
   P_ = M_ = Phi_ = Phi_next_ = Eigen::MatrixXd::Zero(n, n);
   Sn_ = Eigen::MatrixXd::Zero(m, n);
   box_ = sum_ = Eigen::VectorXd::Zero(n);
-  A_ = Eigen::MatrixXd::Identity(n, n);
-  B_ = Eigen::MatrixXd::Zero(n, m);
   riccati_P_ = Eigen::MatrixXd::Zero(n, n);
-  riccati_BtP_ = Eigen::MatrixXd::Zero(m, n);
-  riccati_G_ = Eigen::MatrixXd::Identity(m, m);
-  gain_llt_.compute(riccati_G_);
 }
 
 void ChanceConstraintTube::SetModel(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {
@@ -93,30 +89,15 @@ void ChanceConstraintTube::SetModel(const Eigen::MatrixXd& A, const Eigen::Matri
   const int N = problem_.horizon;
   CheckSize(A, n, n, "ChanceConstraintTube::SetModel: A");
   CheckSize(B, n, m, "ChanceConstraintTube::SetModel: B");
-  A_ = A;
-  B_ = B;
-  // Backward Riccati recursion of the unconstrained finite-horizon problem (5.16), in
-  // preallocated workspaces: a relinearized loop calls this every step.
-  Eigen::MatrixXd& P = riccati_P_;
-  P = problem_.Q[static_cast<std::size_t>(N - 1)];
-  for (int k = N - 1; k >= 0; --k) {
+  // S_k = -K_k of the unconstrained finite-horizon problem (5.16); allocation-free after the
+  // first call (a relinearized loop calls this every step).
+  EPC_CHECK(FiniteHorizonLqrGains(problem_, A, B, &S_, &riccati_P_, &riccati_),
+            "ChanceConstraintTube::SetModel: some R_k + B'PB is not positive definite");
+  for (int k = 0; k < N; ++k) {
     const auto K = static_cast<std::size_t>(k);
-    riccati_BtP_.noalias() = B.transpose() * P;
-    riccati_G_ = problem_.R[K];
-    riccati_G_.noalias() += riccati_BtP_ * B;
-    gain_llt_.compute(riccati_G_);
-    S_[K].noalias() = -riccati_BtP_ * A;
-    gain_llt_.solveInPlace(S_[K]);
+    S_[K] = -S_[K];
     Acl_[K] = A;
     Acl_[K].noalias() += B * S_[K];
-    if (k > 0) {
-      M_.noalias() = P * Acl_[K];
-      P = problem_.Q[K - 1];
-      P.noalias() += A.transpose() * M_;
-      for (int r = 0; r < n; ++r) {
-        for (int c = r + 1; c < n; ++c) P(r, c) = P(c, r) = 0.5 * (P(r, c) + P(c, r));
-      }
-    }
   }
 }
 

@@ -30,10 +30,12 @@ RobustEpc::RobustEpc(std::unique_ptr<Epc> epc, RobustEpcSettings settings)
   mu0_ = Eigen::VectorXd::Zero(n);
   ancillary_ = Eigen::VectorXd::Zero(m);
   x1_ = Eigen::VectorXd::Zero(n);
+  dx_ = Eigen::VectorXd::Zero(n);
   max_delta_x_ = Eigen::VectorXd::Zero(p.num_bounded_states());
   max_delta_u_ = Eigen::VectorXd::Zero(m);
   sum_delta_x_ = Eigen::VectorXd::Zero(p.num_bounded_states());
   no_rows_.resize(0, n);
+  no_channels_.resize(0, 0);
   inner_.x = Eigen::VectorXd::Zero(n);
   inner_.reference = Eigen::MatrixXd::Zero(n, p.horizon);
 }
@@ -65,7 +67,7 @@ void RobustEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   if (sensor) {
     tube_.Update(input.covariance, input.measurement_matrix, input.measurement_covariance);
   } else {
-    tube_.Update(input.covariance, no_rows_, Eigen::MatrixXd::Zero(0, 0));
+    tube_.Update(input.covariance, no_rows_, no_channels_);
   }
   epc_->SetTightening(tube_.state_delta(), tube_.input_delta());
   if (first_delta_x_.size() == 0 && tube_.state_delta().size() != 0) {
@@ -113,8 +115,8 @@ void RobustEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
 
   // Which tightened bounds of x_1 the stored law plans on.
   if (epc_->last_step().hit && p.num_bounded_states() > 0) {
-    inner_.x = mu0_ - epc_->setup().x_nominal;  // workspace: the deviation of mu_0
-    x1_.noalias() = model.A * inner_.x;
+    dx_ = mu0_ - epc_->setup().x_nominal;
+    x1_.noalias() = model.A * dx_;
     x1_.noalias() += model.B * epc_->last_solution().head(input_size());
     x1_ += model.c + epc_->setup().x_nominal;
     for (int s = 0; s < p.num_bounded_states() && s < 32; ++s) {
@@ -131,8 +133,8 @@ void RobustEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   }
 
   // Step 4: the ancillary feedback (5.4) on the deviation from the mean.
-  inner_.x = input.x - mu0_;  // workspace: the deviation x_0 - mu_0
-  ancillary_.noalias() = tube_.gains().front() * inner_.x;
+  dx_ = input.x - mu0_;
+  ancillary_.noalias() = tube_.gains().front() * dx_;
   out->u = (o.u + ancillary_).cwiseMax(p.input_lower.col(0)).cwiseMin(p.input_upper.col(0));
   out->status = o.status;
   if (settings_.online && o.status == ControllerStatus::kIntermediate) {

@@ -45,6 +45,7 @@
 #include <vector>
 
 #include "epc/mpc/mpc_problem.hpp"
+#include "epc/mpc/riccati.hpp"
 
 namespace epc {
 
@@ -122,7 +123,7 @@ class ChanceConstraintTube {
   MpcProblem problem_;
   TubeSettings settings_;
   double chi_square_ = 0.0;
-  Eigen::MatrixXd A_, B_, W_;
+  Eigen::MatrixXd W_;
   std::vector<Eigen::MatrixXd> S_, Acl_, Sigma_;
   Eigen::MatrixXd delta_x_, delta_u_, half_x_, half_u_;
   Eigen::VectorXd delta_0_;
@@ -132,8 +133,8 @@ class ChanceConstraintTube {
   Eigen::MatrixXd P_, PCt_, L_, T_, Phi_, Phi_next_, Sn_, M_;
   Eigen::VectorXd box_, sum_;
   Eigen::LLT<Eigen::MatrixXd> llt_{Eigen::MatrixXd::Identity(1, 1)};
-  Eigen::MatrixXd riccati_P_, riccati_BtP_, riccati_G_;
-  Eigen::LLT<Eigen::MatrixXd> gain_llt_{Eigen::MatrixXd::Identity(1, 1)};
+  Eigen::MatrixXd riccati_P_;
+  RiccatiWorkspace riccati_;
 };
 
 }  // namespace epc

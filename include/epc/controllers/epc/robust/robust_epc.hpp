@@ -101,9 +101,9 @@ class RobustEpc final : public Controller {
   ControllerInput inner_;
   Eigen::VectorXd mu0_, ancillary_, max_delta_x_, max_delta_u_, sum_delta_x_;
   long steps_ = 0;
-  Eigen::MatrixXd no_rows_, first_delta_x_, peak_sigma_, peak_C_, peak_V_;
+  Eigen::MatrixXd no_rows_, no_channels_, first_delta_x_, peak_sigma_, peak_C_, peak_V_;
   double peak_trace_ = -1.0;
-  Eigen::VectorXd x1_;
+  Eigen::VectorXd x1_, dx_;  // workspaces: the planned x_1 and a state deviation
   int first_empty_ = 0;
   RobustEpcStepInfo info_;
   long outside_steps_ = 0, projected_steps_ = 0;
