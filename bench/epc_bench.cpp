@@ -1,10 +1,12 @@
 // EPC query time (Alg. 4.1 lines 6-13) on the attitude (n=6, m=3) and Crazyflie hover (n=12, m=4)
 // problems, N = 15, with databases of 10, 50 and 200 elements: a hit found at position 1, 3 or 10
-// of the walk, and a full miss. Two paths:
-//  - fixed (A, B): per step only the offsets change (CondensedQpBuilder::UpdateOffsets +
-//    KktQuery::SetOffsets), candidates use their precomputed laws;
-//  - changing (A, B): per step the QP is rebuilt and H refactorized (Build + SetStructure +
-//    SetOffsets), candidates are evaluated on the setup path.
+// of the walk, and a full miss. Three per-step setups (arg `setup`):
+//  - 0, fixed (A, B), condensed offsets: CondensedQpBuilder::UpdateOffsets +
+//    KktQuery::SetOffsets; candidates use their precomputed laws;
+//  - 1, changing (A, B): per step the QP is rebuilt and H refactorized (Build + SetStructure +
+//    SetOffsets), candidates are evaluated on the setup path;
+//  - 2, fixed (A, B), UnconstrainedOptimumMap (what Epc uses on set-point steps):
+//    Evaluate + KktQuery::SetConstraintValues; precomputed laws.
 // Every timed sample is one step (per-step work + the walk); counters give median / p99 / max in
 // microseconds. BM_EpcStepSetup times the per-step work alone, so that the per-candidate cost is
 // (query - setup) / candidates, reported as `candidate_us` (from the medians).
@@ -29,6 +31,7 @@
 #include "epc/core/statistics.hpp"
 #include "epc/mpc/condensed_qp.hpp"
 #include "epc/mpc/standard_problems.hpp"
+#include "epc/mpc/unconstrained_optimum_map.hpp"
 #include "epc/qp/dense_qp_solver.hpp"
 
 namespace epc {
@@ -75,7 +78,8 @@ struct Fixture {
       : mpc(MakeStandardMpc(name, 15, true)),
         layout{mpc.problem.num_state_rows(), mpc.problem.num_variables()},
         builder(mpc.problem),
-        query(layout) {
+        query(layout),
+        map(mpc.problem) {
     model = mpc.model;
     data.model = &model;
     data.x0 = mpc.x_nominal;
@@ -101,6 +105,26 @@ struct Fixture {
       pool.push_back(std::move(s));
     }
     mean_active /= static_cast<double>(pool.size());
+    builder.Build(data, &qp);
+    query.SetStructure(qp);
+    map.Build(&builder, qp, query.factorization(), data);
+    UnconstrainedOptimumMap::Bounds(mpc.problem, mpc.x_nominal, mpc.u_nominal, &map_lower,
+                                    &map_upper);
+  }
+
+  // The per-step work of `setup` (see the file comment).
+  void StepSetup(int setup) {
+    if (setup == 1) {
+      builder.Build(data, &qp);
+      query.SetStructure(qp);
+    } else if (setup == 0) {
+      builder.UpdateOffsets(data, &qp);
+    }
+    if (setup == 2) {
+      query.SetConstraintValues(map.Evaluate(data), map_lower, map_upper);
+    } else {
+      query.SetOffsets(qp);
+    }
   }
 
   void Apply(const QuerySample& s) {
@@ -118,6 +142,8 @@ struct Fixture {
   CondensedQp qp;
   std::vector<QuerySample> pool;
   double mean_active = 0.0;
+  UnconstrainedOptimumMap map;
+  Eigen::VectorXd map_lower, map_upper;
 };
 
 Fixture& GetFixture(int problem) {
@@ -139,12 +165,13 @@ void Report(benchmark::State& state, std::vector<double>* times, const Fixture& 
   state.SetLabel(f.mpc.name);
 }
 
-// args: problem, database size, hit position (1-based; 0 = full miss), changing (A, B).
+// args: problem, database size, hit position (1-based; 0 = full miss), setup (file comment).
 void BM_EpcQuery(benchmark::State& state) {
   Fixture& f = GetFixture(static_cast<int>(state.range(0)));
   const int size = static_cast<int>(state.range(1));
   const int position = static_cast<int>(state.range(2));
-  const bool changing = state.range(3) != 0;
+  const int setup = static_cast<int>(state.range(3));
+  const bool changing = setup == 1;
   const int num_queries = 200;
   if (static_cast<int>(f.pool.size()) < size + num_queries) {
     state.SkipWithError("not enough distinct active sets");
@@ -192,13 +219,7 @@ void BM_EpcQuery(benchmark::State& state) {
       if (changing) f.model.B = models[++step % 2].B;
       KktQueryInfo info;
       const auto t0 = std::chrono::steady_clock::now();
-      if (changing) {
-        f.builder.Build(f.data, &f.qp);
-        f.query.SetStructure(f.qp);
-      } else {
-        f.builder.UpdateOffsets(f.data, &f.qp);
-      }
-      f.query.SetOffsets(f.qp);
+      f.StepSetup(setup);
       const int pos = f.query.FindFirst(&db, orders[q], true, &info);
       const auto t1 = std::chrono::steady_clock::now();
       benchmark::DoNotOptimize(pos);
@@ -213,15 +234,16 @@ void BM_EpcQuery(benchmark::State& state) {
          total);
 }
 BENCHMARK(BM_EpcQuery)
-    ->ArgsProduct({{0, 1}, {10, 50, 200}, {1, 3, 10, 0}, {0, 1}})
-    ->ArgNames({"problem", "size", "position", "changing_AB"})
+    ->ArgsProduct({{0, 1}, {10, 50, 200}, {1, 3, 10, 0}, {0, 1, 2}})
+    ->ArgNames({"problem", "size", "position", "setup"})
     ->Iterations(10)
     ->Unit(benchmark::kMillisecond);
 
-// The per-step work alone: offsets only (fixed A, B) or rebuild + refactorization (changing).
+// The per-step work alone, for each setup of the file comment.
 void BM_EpcStepSetup(benchmark::State& state) {
   Fixture& f = GetFixture(static_cast<int>(state.range(0)));
-  const bool changing = state.range(1) != 0;
+  const int setup = static_cast<int>(state.range(1));
+  const bool changing = setup == 1;
   AffineModel models[2] = {f.mpc.model, f.mpc.model};
   models[1].B *= 1.001;
   f.builder.Build(f.data, &f.qp);
@@ -233,13 +255,7 @@ void BM_EpcStepSetup(benchmark::State& state) {
       f.Apply(f.pool[q]);
       if (changing) f.model.B = models[++step % 2].B;
       const auto t0 = std::chrono::steady_clock::now();
-      if (changing) {
-        f.builder.Build(f.data, &f.qp);
-        f.query.SetStructure(f.qp);
-      } else {
-        f.builder.UpdateOffsets(f.data, &f.qp);
-      }
-      f.query.SetOffsets(f.qp);
+      f.StepSetup(setup);
       const auto t1 = std::chrono::steady_clock::now();
       times.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
     }
@@ -248,8 +264,8 @@ void BM_EpcStepSetup(benchmark::State& state) {
   Report(state, &times, f, 0.0, 0, 1);
 }
 BENCHMARK(BM_EpcStepSetup)
-    ->ArgsProduct({{0, 1}, {0, 1}})
-    ->ArgNames({"problem", "changing_AB"})
+    ->ArgsProduct({{0, 1}, {0, 1, 2}})
+    ->ArgNames({"problem", "setup"})
     ->Iterations(20)
     ->Unit(benchmark::kMillisecond);
 

@@ -166,6 +166,64 @@ TEST(EpcTest, ClosedLoopEqualsOnlineMpcWithEveryElementPresent) {
   }
 }
 
+// The per-step setup by UnconstrainedOptimumMap changes no decision: two controllers, the map on
+// and off, learn and fly the same set-point loop (with a tightening, a change of (A, B) halfway
+// and a stretch of moving reference, where the map does not apply) and command the same inputs.
+TEST(EpcTest, SetPointStepsOnTheOptimumMapDecideAsTheCondensedOffsets) {
+  const StandardMpc s = MakeStandardMpc("crazyflie-hover", 15, true);
+  const EpcSetup setup{s.name, s.problem, s.model, s.x_nominal, s.u_nominal};
+  EpcSettings on = Deterministic();
+  EpcSettings off = on;
+  off.optimum_map = false;
+  Epc with_map(setup, on), without(setup, off);
+  const Eigen::MatrixXd tight_x = Eigen::MatrixXd::Constant(5, 15, 0.02);
+  const Eigen::MatrixXd tight_u = Eigen::MatrixXd::Zero(4, 15);
+  AffineModel model = s.model;
+  Eigen::VectorXd x = s.initial_state;
+  int map_steps = 0, hits = 0, builds = 0;
+  for (int k = 0; k < 400; ++k) {
+    if (k == 200) {
+      model.B *= 1.05;  // a new (A, B): laws stale, the map rebuilt on the new structure
+      with_map.SetModel(model);
+      without.SetModel(model);
+    }
+    if (k == 300) {
+      with_map.PrecomputeLaws();
+      without.PrecomputeLaws();
+    }
+    if (k == 100) {
+      with_map.SetTightening(tight_x, tight_u);
+      without.SetTightening(tight_x, tight_u);
+    }
+    Eigen::MatrixXd r = s.target_state.replicate(1, 15);
+    if (k >= 120 && k < 160) {
+      for (int j = 0; j < 15; ++j) r(0, j) += 0.01 * (k + j - 120);  // a moving reference
+    }
+    const Eigen::VectorXd c = Eigen::VectorXd::Constant(12, 1e-4 * (k % 5));
+    with_map.SetOffset(c, Eigen::VectorXd());
+    without.SetOffset(c, Eigen::VectorXd());
+    const ControllerOutput a = with_map.Compute(Input(x, r, 0.01 * k));
+    const ControllerOutput b = without.Compute(Input(x, r, 0.01 * k));
+    ASSERT_EQ(a.status, b.status) << "step " << k;
+    ASSERT_EQ(a.controller_index, b.controller_index) << "step " << k;
+    ASSERT_TRUE(testing::MatrixNear(a.u, b.u, 1e-9)) << "step " << k;
+    EXPECT_FALSE(without.last_step().optimum_map);
+    map_steps += with_map.last_step().optimum_map;
+    builds += with_map.last_step().map_built;
+    hits += with_map.last_step().hit;
+    if (k >= 120 && k < 160) {
+      EXPECT_FALSE(with_map.last_step().optimum_map) << "step " << k;
+    }
+    with_map.WaitForWorker();
+    without.WaitForWorker();
+    x = s.model.A * (x - s.x_nominal) + s.model.B * (a.u - s.u_nominal) + s.x_nominal + c;
+  }
+  EXPECT_EQ(builds, 2) << "one map per structure";
+  EXPECT_GT(map_steps, 300);
+  EXPECT_GT(hits, 200);
+  EXPECT_EQ(with_map.database().size(), without.database().size());
+}
+
 TEST(EpcTest, IntermediateControllerRespectsInputBoundsAndIsFinite) {
   const EpcSetup setup = AttitudeSetup();
   EpcSettings settings = Deterministic();

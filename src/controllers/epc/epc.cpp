@@ -131,6 +131,7 @@ Epc::Epc(EpcSetup setup, EpcSettings settings)
       model_(setup_.model),
       builder_(setup_.problem),
       data_(StepData(setup_, setup_.problem.horizon)),
+      optimum_map_(setup_.problem),
       database_(layout_, settings_.max_table_size),
       query_(layout_, settings_.kkt),
       short_builder_(ShortProblem(setup_.problem, ShortHorizon(settings_, setup_.problem))),
@@ -142,6 +143,10 @@ Epc::Epc(EpcSetup setup, EpcSettings settings)
   EPC_CHECK(query_.SetStructure(qp_), "Epc: the condensed Hessian is not positive definite");
   query_.SetOffsets(qp_);
   laws_version_ = query_.model_version();
+  UnconstrainedOptimumMap::Bounds(setup_.problem, setup_.x_nominal, setup_.u_nominal, &map_lower_,
+                                  &map_upper_);
+  kkt_lower_ = map_lower_;
+  kkt_upper_ = map_upper_;
 
   short_builder_.Build(short_data_, &short_qp_);
   SoftConstraintSettings soft;
@@ -217,6 +222,7 @@ void Epc::SetTightening(const Eigen::MatrixXd& delta_state, const Eigen::MatrixX
   check(delta_input, p.input_size, "delta_input");
   tighten_state_ = delta_state;
   tighten_input_ = delta_input;
+  kkt_bounds_dirty_ = true;
 }
 
 void Epc::Tighten(CondensedQp* qp, int steps) const {
@@ -242,6 +248,56 @@ void Epc::ApplyStructureChange() {
   builder_.Build(data_, &qp_);
   query_.SetStructure(qp_);
   structure_dirty_ = false;
+  qp_offsets_stale_ = false;
+  steps_on_structure_ = 0;
+  optimum_map_.Invalidate();
+}
+
+void Epc::SetQueryOffsets() {
+  const long version = query_.model_version();
+  bool use_map = settings_.optimum_map && query_.structure_ok() && steps_on_structure_ >= 1;
+  if (use_map && map_version_ != version) {
+    // Built once the structure has survived a step, and only when a set-point window appears.
+    optimum_map_.Invalidate();
+    use_map = false;
+    if (UnconstrainedOptimumMap::IsSetPoint(data_)) {
+      optimum_map_.Build(&builder_, qp_, query_.factorization(), data_);
+      map_version_ = version;
+      info_.map_built = true;
+      use_map = optimum_map_.built();
+    }
+  }
+  use_map = use_map && optimum_map_.Applies(data_);
+  ++steps_on_structure_;
+  if (!use_map) {
+    builder_.UpdateOffsets(data_, &qp_);
+    qp_offsets_stale_ = false;
+    Tighten(&qp_, setup_.problem.horizon);
+    query_.SetOffsets(qp_);
+    return;
+  }
+  if (kkt_bounds_dirty_) {
+    const MpcProblem& p = setup_.problem;
+    const int nb = p.num_bounded_states();
+    const int m = p.input_size;
+    const int ns = p.num_state_rows();
+    kkt_lower_ = map_lower_;
+    kkt_upper_ = map_upper_;
+    for (int k = 0; k < p.horizon; ++k) {
+      if (tighten_state_.size() != 0) {
+        kkt_lower_.segment(k * nb, nb) += tighten_state_.col(k);
+        kkt_upper_.segment(k * nb, nb) -= tighten_state_.col(k);
+      }
+      if (tighten_input_.size() != 0) {
+        kkt_lower_.segment(ns + k * m, m) += tighten_input_.col(k);
+        kkt_upper_.segment(ns + k * m, m) -= tighten_input_.col(k);
+      }
+    }
+    kkt_bounds_dirty_ = false;
+  }
+  query_.SetConstraintValues(optimum_map_.Evaluate(data_), kkt_lower_, kkt_upper_);
+  qp_offsets_stale_ = true;
+  info_.optimum_map = true;
 }
 
 void Epc::PrecomputeLaws() {
@@ -289,6 +345,11 @@ void Epc::Absorb(double time) {
 void Epc::Submit(double time) {
   if (!settings_.learn || !worker_->idle()) return;
   WorkerJob& j = *job_;
+  if (qp_offsets_stale_) {
+    builder_.UpdateOffsets(data_, &qp_);
+    Tighten(&qp_, setup_.problem.horizon);
+    qp_offsets_stale_ = false;
+  }
   const long version = query_.model_version();
   if (j.version != version) {
     j.H = qp_.H;
@@ -350,11 +411,12 @@ void Epc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   if (structure_dirty_) {
     ApplyStructureChange();
     info_.structure_changed = true;
+    Tighten(&qp_, setup_.problem.horizon);
+    query_.SetOffsets(qp_);
+    ++steps_on_structure_;
   } else {
-    builder_.UpdateOffsets(data_, &qp_);
+    SetQueryOffsets();
   }
-  Tighten(&qp_, setup_.problem.horizon);
-  query_.SetOffsets(qp_);
 
   const bool skip_query = intermediate_requested_;
   intermediate_requested_ = false;

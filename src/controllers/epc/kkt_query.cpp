@@ -44,6 +44,36 @@ void SmallCholeskySolve(const Eigen::MatrixXd& L, int k, double* x) {
   }
 }
 
+// t = R(r0 : r0 + len, :) s for a column-major R with leading dimension ld (k columns), as one
+// pass over the columns with the block's accumulators in registers: the blocks are short (the
+// early-exit granularity), where a general matrix-vector product spends more in dispatch than in
+// arithmetic.
+template <int kLen>
+inline void RowBlockTimesFixed(const double* R, Eigen::Index ld, int k, const double* s,
+                               double* t) {
+  double acc[kLen] = {};
+  for (int j = 0; j < k; ++j) {
+    const double sj = s[j];
+    const double* col = R + j * ld;
+    for (int i = 0; i < kLen; ++i) acc[i] += col[i] * sj;
+  }
+  for (int i = 0; i < kLen; ++i) t[i] = acc[i];
+}
+
+inline void RowBlockTimes(const double* R, Eigen::Index ld, int len, int k, const double* s,
+                          double* t) {
+  if (len == 16) {
+    RowBlockTimesFixed<16>(R, ld, k, s, t);
+    return;
+  }
+  for (int i = 0; i < len; ++i) t[i] = 0.0;
+  for (int j = 0; j < k; ++j) {
+    const double sj = s[j];
+    const double* col = R + j * ld;
+    for (int i = 0; i < len; ++i) t[i] += col[i] * sj;
+  }
+}
+
 }  // namespace
 
 void KktQuerySettings::Validate() const {
@@ -199,6 +229,20 @@ void KktQuery::SetOffsets(const CondensedQp& qp) {
   hi_tol_ = hi_ + threshold_;
 }
 
+void KktQuery::SetConstraintValues(const Eigen::Ref<const Eigen::VectorXd>& y0,
+                                   const Eigen::Ref<const Eigen::VectorXd>& lower,
+                                   const Eigen::Ref<const Eigen::VectorXd>& upper) {
+  EPC_ASSERT(y0.size() == np_ && lower.size() == np_ && upper.size() == np_);
+  if (!structure_ok_) return;
+  ++offsets_on_structure_;
+  y0_ = y0;
+  u0_ = y0.tail(nv_);
+  lo_ = lower;
+  hi_ = upper;
+  lo_tol_ = lo_ - threshold_;
+  hi_tol_ = hi_ + threshold_;
+}
+
 const double* KktQuery::WColumn(int pair) {
   if (w_version_[pair] != version_) {
     auto col = W_.col(pair);
@@ -258,43 +302,60 @@ bool KktQuery::Evaluate(ExperienceElement* element, bool use_law, KktPath* path,
   const int block = settings_.check_block_rows;
   if (law) {
     // lambda_a = -Minv s, block by block, the multiplier that failed last time first.
-    const auto s = s_.head(k);
+    const double* s = s_.data();
     const double q_max = -dual_threshold_;  // lambda_i < threshold  <=>  (Minv s)_i > q_max
-    if (e.last_dual >= 0 && e.Minv.col(e.last_dual).dot(s) > q_max) return false;
+    const double* Minv = e.Minv.data();
+    if (e.last_dual >= 0 && e.Minv.col(e.last_dual).dot(s_.head(k)) > q_max) return false;
+    double* q = lam_.data();
     for (int r0 = 0; r0 < k; r0 += block) {
       const int len = std::min(block, k - r0);
-      auto q = lam_.segment(r0, len);
-      q.noalias() = e.Minv.middleRows(r0, len) * s;
-      Eigen::Index worst = 0;
-      if (q.maxCoeff(&worst) > q_max) {
-        e.last_dual = r0 + static_cast<int>(worst);
-        return false;
-      }
-    }
-    lam_.head(k) = -lam_.head(k);
-    // y_in = y0_in + R s on the inactive pairs (the active ones sit on their bounds).
-    const int ni = static_cast<int>(e.inactive.size());
-    const int* inactive = e.inactive.data();
-    if (e.last_violated >= 0) {
-      const int p = inactive[e.last_violated];
-      const double y = y0_[p] + e.R.row(e.last_violated).dot(s);
-      if (y > hi_tol_[p] || y < lo_tol_[p]) return false;
-    }
-    for (int r0 = 0; r0 < ni; r0 += block) {
-      const int len = std::min(block, ni - r0);
-      t_.segment(r0, len).noalias() = e.R.middleRows(r0, len) * s;
+      RowBlockTimes(Minv + r0, k, len, k, s, q + r0);
       for (int i = r0; i < r0 + len; ++i) {
-        const int p = inactive[i];
-        const double y = y0_[p] + t_[i];
-        if (y > hi_tol_[p] || y < lo_tol_[p]) {
-          e.last_violated = i;
+        if (q[i] > q_max) {
+          e.last_dual = i;
           return false;
         }
       }
     }
+    // y_in = y0_in + R s on the inactive pairs (the active ones sit on their bounds).
+    const int ni = static_cast<int>(e.inactive.size());
+    const int* inactive = e.inactive.data();
+    const double* R = e.R.data();
+    const Eigen::Index ld = e.R.rows();
+    const double* y0 = y0_.data();
+    const double* hi = hi_tol_.data();
+    const double* lo = lo_tol_.data();
+    if (e.last_violated >= 0) {
+      const int p = inactive[e.last_violated];
+      const double y = y0[p] + e.R.row(e.last_violated).dot(s_.head(k));
+      if (y > hi[p] || y < lo[p]) return false;
+    }
+    double* t = t_.data();
+    for (int r0 = 0; r0 < ni; r0 += block) {
+      const int len = std::min(block, ni - r0);
+      RowBlockTimes(R + r0, ld, len, k, s, t + r0);
+      bool bad = false;
+      for (int i = r0; i < r0 + len; ++i) {
+        const int p = inactive[i];
+        const double y = y0[p] + t[i];
+        bad |= (y > hi[p]) | (y < lo[p]);
+      }
+      if (bad) {
+        for (int i = r0; i < r0 + len; ++i) {
+          const int p = inactive[i];
+          const double y = y0[p] + t[i];
+          if (y > hi[p] || y < lo[p]) {
+            e.last_violated = i;
+            break;
+          }
+        }
+        return false;
+      }
+    }
+    lam_.head(k) = -lam_.head(k);
     for (int i = 0; i < ni; ++i) {
       const int p = inactive[i];
-      if (p >= ns_) u_[p - ns_] = y0_[p] + t_[i];
+      if (p >= ns_) u_[p - ns_] = y0[p] + t[i];
     }
     for (int i = 0; i < k; ++i) {
       const int p = e.pair[i];

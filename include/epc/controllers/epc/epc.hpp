@@ -21,6 +21,14 @@
 /// `PrecomputeLaws()` rebuilds the laws for the model then current. New elements learned while
 /// (A, B) stay fixed get their law computed on the worker.
 ///
+/// Per-step setup. With (A, B) fixed for a step and a set-point reference (one column over the
+/// window), the data the KKT tests share come from one precomputed linear map
+/// (UnconstrainedOptimumMap, built once the structure has survived a step and such a window
+/// appears; a growth step of about 3n + m offset updates); otherwise, and with
+/// `EpcSettings::optimum_map` off, from the condensed offsets (CondensedQpBuilder::UpdateOffsets,
+/// then H^-1 h). Both give the same decisions; the condensed offsets of the full QP are then
+/// formed only when a miss hands the QP to the worker.
+///
 /// Real-time properties. A hit step with fixed (A, B) does not allocate (tested). The control path
 /// never waits for the worker: hand-off is the lock-free one-slot protocol of BackgroundWorker,
 /// and a job is submitted only when the worker is idle (a miss while it is busy just uses the
@@ -44,6 +52,7 @@
 #include "epc/controllers/epc/kkt_query.hpp"
 #include "epc/core/linearize.hpp"
 #include "epc/mpc/condensed_qp.hpp"
+#include "epc/mpc/unconstrained_optimum_map.hpp"
 #include "epc/qp/soft_qp_solver.hpp"
 
 namespace epc {
@@ -75,6 +84,9 @@ struct EpcSettings {
   BackgroundWorkerSettings worker;
   /// Settings of the intermediate and background QP solvers.
   QpSettings qp;
+  /// Per-step setup by the precomputed UnconstrainedOptimumMap on set-point steps (see the file
+  /// comment); off: always the condensed offsets.
+  bool optimum_map = true;
 
   /// @throws std::invalid_argument naming the first invalid field.
   void Validate() const;
@@ -85,6 +97,8 @@ struct EpcStepInfo {
   KktQueryInfo query;              ///< the database walk
   bool hit = false;                ///< a stored law was applied
   bool structure_changed = false;  ///< (A, B) changed: QP rebuilt and H refactorized
+  bool optimum_map = false;        ///< the per-step setup used the UnconstrainedOptimumMap
+  bool map_built = false;          ///< the map was built this step (a growth step)
   bool submitted = false;          ///< the full QP was handed to the worker
   bool absorbed = false;           ///< a worker result was collected at the start of the step
   InsertResult inserted;           ///< what the absorbed result did to the database
@@ -149,7 +163,8 @@ class Epc final : public Controller {
   const EpcStepInfo& last_step() const { return info_; }
   /// The full input sequence (deviation coordinates, size mN) of the last hit.
   const Eigen::VectorXd& last_solution() const { return query_.solution(); }
-  /// The QP of the current step.
+  /// The full QP (4.3) as last formed in full: every step on the condensed offsets, and a step
+  /// on the UnconstrainedOptimumMap only when it missed and submitted the QP to the worker.
   const CondensedQp& qp() const { return qp_; }
   const AffineModel& model() const { return model_; }
   const EpcSetup& setup() const { return setup_; }
@@ -172,6 +187,9 @@ class Epc final : public Controller {
   void Submit(double time);
   void Intermediate(const ControllerInput& input, ControllerOutput* out);
   void ApplyStructureChange();
+  // The shared data of the KKT tests for data_: by the map when it applies (building it when
+  // due), else by the condensed offsets.
+  void SetQueryOffsets();
   // Moves the bounds of `qp` (horizon `steps`) inwards by the tightening.
   void Tighten(CondensedQp* qp, int steps) const;
 
@@ -188,6 +206,13 @@ class Epc final : public Controller {
   CondensedQpBuilder builder_;
   MpcStepData data_;
   CondensedQp qp_;
+  bool qp_offsets_stale_ = false;  // qp_'s offsets are not those of data_ (map step)
+  UnconstrainedOptimumMap optimum_map_;
+  long map_version_ = -1;                  // model version the map was built for
+  int steps_on_structure_ = 0;             // steps since the last structure change
+  Eigen::VectorXd map_lower_, map_upper_;  // the map's bounds, without tightening
+  Eigen::VectorXd kkt_lower_, kkt_upper_;  // with tightening
+  bool kkt_bounds_dirty_ = true;
   ExperienceDatabase database_;
   KktQuery query_;
 

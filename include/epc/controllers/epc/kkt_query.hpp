@@ -123,6 +123,15 @@ class KktQuery {
   /// on the same structure, u0 uses an explicit H^-1 (computed once).
   void SetOffsets(const CondensedQp& qp);
 
+  /// Per-step data given directly as the constraint values of the unconstrained optimum and
+  /// their bounds, `y0 = [S B u0 + d; u0]` against `[lower; upper]` (size n_s + n_v each), where
+  /// the same shift d is on the state rows of both sides (UnconstrainedOptimumMap passes the
+  /// predicted states and the problem's bounds, d = S c). The tests read only the differences,
+  /// so the decisions are those of SetOffsets. Does not allocate.
+  void SetConstraintValues(const Eigen::Ref<const Eigen::VectorXd>& y0,
+                           const Eigen::Ref<const Eigen::VectorXd>& lower,
+                           const Eigen::Ref<const Eigen::VectorXd>& upper);
+
   /// Tests one element. `use_law` allows the precomputed path when the element's law is current.
   /// On a hit, solution() holds its u.
   bool Evaluate(ExperienceElement* element, bool use_law, KktPath* path = nullptr,
