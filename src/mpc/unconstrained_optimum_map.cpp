@@ -15,7 +15,7 @@ UnconstrainedOptimumMap::UnconstrainedOptimumMap(const MpcProblem& problem)
   Ytheta_.setZero(np_, 2 * n_ + m_);
   theta_.setZero(2 * n_ + m_);
   theta_cached_.setZero(2 * n_ + m_);
-  bias_.setZero(np_);
+  block_products_.setZero(np_, 3);
   y_.setZero(np_);
   x_bar0_.setZero(n_);
   y_probe_.setZero(np_);
@@ -40,7 +40,7 @@ void UnconstrainedOptimumMap::Build(CondensedQpBuilder* builder, const Condensed
   EPC_CHECK(data.model != nullptr, "UnconstrainedOptimumMap::Build: data.model must be set");
   CheckSize(qp.H, np_ - nb_ * N_, np_ - nb_ * N_, "UnconstrainedOptimumMap::Build: qp.H");
   built_ = false;
-  bias_valid_ = false;
+  Invalidate();
   probe_qp_ = qp;
   AffineModel model = *data.model;
   model.c.setZero();
@@ -111,13 +111,18 @@ void UnconstrainedOptimumMap::Parameters(const MpcStepData& data) {
 const Eigen::VectorXd& UnconstrainedOptimumMap::Evaluate(const MpcStepData& data) {
   EPC_ASSERT(built_);
   Parameters(data);
-  if (!bias_valid_ || theta_ != theta_cached_) {
-    bias_.noalias() = Ytheta_ * theta_;
-    theta_cached_ = theta_;
-    bias_valid_ = true;
+  const int begin[3] = {0, n_, 2 * n_};
+  const int size[3] = {n_, n_, m_};
+  for (int b = 0; b < 3; ++b) {
+    const auto now = theta_.segment(begin[b], size[b]);
+    auto cached = theta_cached_.segment(begin[b], size[b]);
+    if (block_valid_[b] && now == cached) continue;
+    block_products_.col(b).noalias() = Ytheta_.middleCols(begin[b], size[b]) * now;
+    cached = now;
+    block_valid_[b] = true;
   }
   x_bar0_ = data.x0 - data.x_nominal;
-  y_ = bias_;
+  y_ = block_products_.col(0) + block_products_.col(1) + block_products_.col(2);
   y_.noalias() += Yx_ * x_bar0_;
   return y_;
 }

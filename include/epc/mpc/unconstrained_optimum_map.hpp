@@ -46,7 +46,10 @@ class UnconstrainedOptimumMap {
              const Eigen::LLT<Eigen::MatrixXd>& llt, const MpcStepData& data);
 
   /// Forgets the map (the model changed).
-  void Invalidate() { built_ = false; }
+  void Invalidate() {
+    built_ = false;
+    block_valid_[0] = block_valid_[1] = block_valid_[2] = false;
+  }
   bool built() const { return built_; }
 
   /// True if `data` has one reference column repeated over the window and, if it has an input
@@ -55,8 +58,9 @@ class UnconstrainedOptimumMap {
   /// True if the map is built and IsSetPoint(data).
   bool Applies(const MpcStepData& data) const { return built_ && IsSetPoint(data); }
 
-  /// y for `data` (Applies must hold; sizes as in Build). Reuses Y_theta theta while theta is
-  /// unchanged. Does not allocate.
+  /// y for `data` (Applies must hold; sizes as in Build). The products with the three blocks of
+  /// Y_theta (c~, r, u-bar) are kept while their block is unchanged: a set-point loop pays
+  /// Y_x x0 only, an adaptive one (c~ every step) Y_x x0 and Y_c c~. Does not allocate.
   const Eigen::VectorXd& Evaluate(const MpcStepData& data);
 
   /// The bounds y is compared with: [g_x^- - S x*; u^lo - u*] and [g_x^+ - S x*; u^hi - u*],
@@ -79,9 +83,11 @@ class UnconstrainedOptimumMap {
   int n_, m_, N_, nb_, np_;
   std::vector<int> bounded_;
   bool built_ = false;
-  bool bias_valid_ = false;
   Eigen::MatrixXd Yx_, Ytheta_;
-  Eigen::VectorXd theta_, theta_cached_, bias_, y_, x_bar0_;
+  Eigen::VectorXd theta_, theta_cached_, y_, x_bar0_;
+  // Y_theta's block products [Y_c c~, Y_r r, Y_u u-bar] (n_p x 3), valid per block.
+  Eigen::MatrixXd block_products_;
+  bool block_valid_[3] = {false, false, false};
   // Build workspace.
   CondensedQp probe_qp_;
   Eigen::VectorXd y_probe_;

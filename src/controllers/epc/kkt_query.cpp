@@ -51,26 +51,34 @@ void SmallCholeskySolve(const Eigen::MatrixXd& L, int k, double* x) {
 template <int kLen>
 inline void RowBlockTimesFixed(const double* R, Eigen::Index ld, int k, const double* s,
                                double* t) {
-  double acc[kLen] = {};
-  for (int j = 0; j < k; ++j) {
-    const double sj = s[j];
-    const double* col = R + j * ld;
-    for (int i = 0; i < kLen; ++i) acc[i] += col[i] * sj;
-  }
-  for (int i = 0; i < kLen; ++i) t[i] = acc[i];
+  using Block = Eigen::Matrix<double, kLen, 1>;
+  Block acc = Block::Zero();
+  for (int j = 0; j < k; ++j) acc += Eigen::Map<const Block>(R + j * ld) * s[j];
+  Eigen::Map<Block> out(t);
+  out = acc;
 }
 
 inline void RowBlockTimes(const double* R, Eigen::Index ld, int len, int k, const double* s,
                           double* t) {
-  if (len == 16) {
-    RowBlockTimesFixed<16>(R, ld, k, s, t);
-    return;
+  // Pieces of 16, 8, 4 and 2 rows, then one.
+  int i = 0;
+  for (; i + 16 <= len; i += 16) RowBlockTimesFixed<16>(R + i, ld, k, s, t + i);
+  if (i + 8 <= len) {
+    RowBlockTimesFixed<8>(R + i, ld, k, s, t + i);
+    i += 8;
   }
-  for (int i = 0; i < len; ++i) t[i] = 0.0;
-  for (int j = 0; j < k; ++j) {
-    const double sj = s[j];
-    const double* col = R + j * ld;
-    for (int i = 0; i < len; ++i) t[i] += col[i] * sj;
+  if (i + 4 <= len) {
+    RowBlockTimesFixed<4>(R + i, ld, k, s, t + i);
+    i += 4;
+  }
+  if (i + 2 <= len) {
+    RowBlockTimesFixed<2>(R + i, ld, k, s, t + i);
+    i += 2;
+  }
+  if (i < len) {
+    double acc = 0.0;
+    for (int j = 0; j < k; ++j) acc += R[i + j * ld] * s[j];
+    t[i] = acc;
   }
 }
 
