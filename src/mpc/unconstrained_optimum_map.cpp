@@ -18,66 +18,81 @@ UnconstrainedOptimumMap::UnconstrainedOptimumMap(const MpcProblem& problem)
   block_products_.setZero(np_, 3);
   y_.setZero(np_);
   x_bar0_.setZero(n_);
-  y_probe_.setZero(np_);
+  u_probe_.setZero(np_ - nb_ * N_);
+  unit_model_.A.setZero(n_, n_);
+  unit_model_.B.setZero(n_, m_);
+  unit_model_.c.setZero(n_);
+  unit_.x0.setZero(n_);
+  unit_.x_nominal.setZero(n_);
+  unit_.u_nominal.setZero(m_);
+  unit_.reference.setZero(n_, N_);
+  unit_.u_compensation.setZero(m_);
 }
 
-void UnconstrainedOptimumMap::Probe(CondensedQpBuilder* builder,
-                                    const Eigen::LLT<Eigen::MatrixXd>& llt,
-                                    const MpcStepData& data) {
-  builder->UpdateOffsets(data, &probe_qp_);
+void UnconstrainedOptimumMap::Start(const MpcStepData& data) {
+  EPC_CHECK(data.model != nullptr, "UnconstrainedOptimumMap::Start: data.model must be set");
+  CheckSize(data.model->A, n_, n_, "UnconstrainedOptimumMap::Start: data.model->A");
+  CheckSize(data.model->B, n_, m_, "UnconstrainedOptimumMap::Start: data.model->B");
+  CheckSize(data.x_nominal, n_, 1, "UnconstrainedOptimumMap::Start: data.x_nominal");
+  CheckSize(data.u_nominal, m_, 1, "UnconstrainedOptimumMap::Start: data.u_nominal");
+  Invalidate();
+  unit_model_.A = data.model->A;
+  unit_model_.B = data.model->B;
+  unit_model_.c.setZero(n_);
+  unit_.model = &unit_model_;
+  unit_.x_nominal = data.x_nominal;
+  unit_.u_nominal = data.u_nominal;
+  unit_.x0 = data.x_nominal;
+  unit_.reference.resize(n_, N_);
+  unit_.reference.colwise() = data.x_nominal;
+  unit_.u_compensation.setZero(m_);
+  unit_.input_reference.resize(0, 0);
+  // UpdateOffsets checks only the row counts of H and Bcal: zero columns, no storage.
+  probe_qp_.H.resize(m_ * N_, 0);
+  probe_qp_.Bcal.resize(n_ * N_, 0);
+  next_column_ = 0;
+}
+
+bool UnconstrainedOptimumMap::Continue(CondensedQpBuilder* builder, const CondensedQp& qp,
+                                       const Eigen::LLT<Eigen::MatrixXd>& llt, int columns) {
+  const int nv = np_ - nb_ * N_;
   const int ns = nb_ * N_;
-  const Eigen::VectorXd u0 = -llt.solve(probe_qp_.h);
-  y_probe_.head(ns).noalias() = probe_qp_.SB * u0;
-  for (int k = 0; k < N_; ++k) {
-    for (int s = 0; s < nb_; ++s) y_probe_(k * nb_ + s) += probe_qp_.c(k * n_ + bounded_[s]);
+  CheckSize(qp.SB, ns, nv, "UnconstrainedOptimumMap::Continue: qp.SB");
+  EPC_CHECK(llt.rows() == nv, "UnconstrainedOptimumMap::Continue: llt must factorize H");
+  const int total = 3 * n_ + m_;
+  for (int done = 0; done < columns && next_column_ < total; ++done, ++next_column_) {
+    // Unit parameter j: x0 = x* + e_j, then c~ = e_j, then r = x* + e_j over the window, then
+    // u-bar = e_j (the map is linear: its column is the response).
+    const int j = next_column_;
+    const int block = j < n_ ? 0 : j < 2 * n_ ? 1 : j < 3 * n_ ? 2 : 3;
+    const int i = block < 3 ? j - block * n_ : j - 3 * n_;
+    if (block == 0) unit_.x0(i) += 1.0;
+    if (block == 1) unit_model_.c(i) = 1.0;
+    if (block == 2) unit_.reference.row(i).array() += 1.0;
+    if (block == 3) unit_.u_compensation(i) = 1.0;
+    builder->UpdateOffsets(unit_, &probe_qp_);
+    u_probe_ = -probe_qp_.h;
+    llt.solveInPlace(u_probe_);
+    auto y = block == 0 ? Yx_.col(i) : Ytheta_.col(j - n_);
+    y.head(ns).noalias() = qp.SB * u_probe_;
+    for (int k = 0; k < N_; ++k) {
+      for (int s = 0; s < nb_; ++s) y(k * nb_ + s) += probe_qp_.c(k * n_ + bounded_[s]);
+    }
+    y.tail(nv) = u_probe_;
+    if (block == 0) unit_.x0(i) = unit_.x_nominal(i);
+    if (block == 1) unit_model_.c(i) = 0.0;
+    if (block == 2) unit_.reference.row(i).setConstant(unit_.x_nominal(i));
+    if (block == 3) unit_.u_compensation(i) = 0.0;
   }
-  y_probe_.tail(np_ - ns) = u0;
+  if (next_column_ == total && !built_) built_ = Yx_.allFinite() && Ytheta_.allFinite();
+  return built_;
 }
 
 void UnconstrainedOptimumMap::Build(CondensedQpBuilder* builder, const CondensedQp& qp,
                                     const Eigen::LLT<Eigen::MatrixXd>& llt,
                                     const MpcStepData& data) {
-  EPC_CHECK(data.model != nullptr, "UnconstrainedOptimumMap::Build: data.model must be set");
-  CheckSize(qp.H, np_ - nb_ * N_, np_ - nb_ * N_, "UnconstrainedOptimumMap::Build: qp.H");
-  built_ = false;
-  Invalidate();
-  probe_qp_ = qp;
-  AffineModel model = *data.model;
-  model.c.setZero();
-  MpcStepData unit;
-  unit.model = &model;
-  unit.x_nominal = data.x_nominal;
-  unit.u_nominal = data.u_nominal;
-  unit.x0 = data.x_nominal;
-  unit.reference = data.x_nominal.replicate(1, N_);
-  unit.u_compensation = Eigen::VectorXd::Zero(m_);
-  // Columns of Y_x: x0 = x* + e_j.
-  for (int j = 0; j < n_; ++j) {
-    unit.x0(j) += 1.0;
-    Probe(builder, llt, unit);
-    Yx_.col(j) = y_probe_;
-    unit.x0(j) = data.x_nominal(j);
-  }
-  // Columns of Y_theta: c~ = e_j, then r = x* + e_j over the whole window, then u-bar = e_j.
-  for (int j = 0; j < n_; ++j) {
-    model.c(j) = 1.0;
-    Probe(builder, llt, unit);
-    Ytheta_.col(j) = y_probe_;
-    model.c(j) = 0.0;
-  }
-  for (int j = 0; j < n_; ++j) {
-    unit.reference.row(j).array() += 1.0;
-    Probe(builder, llt, unit);
-    Ytheta_.col(n_ + j) = y_probe_;
-    unit.reference.row(j).setConstant(data.x_nominal(j));
-  }
-  for (int j = 0; j < m_; ++j) {
-    unit.u_compensation(j) = 1.0;
-    Probe(builder, llt, unit);
-    Ytheta_.col(2 * n_ + j) = y_probe_;
-    unit.u_compensation(j) = 0.0;
-  }
-  built_ = Yx_.allFinite() && Ytheta_.allFinite();
+  Start(data);
+  Continue(builder, qp, llt, 3 * n_ + m_);
 }
 
 bool UnconstrainedOptimumMap::IsSetPoint(const MpcStepData& data) {

@@ -24,7 +24,7 @@
 ///
 /// Build probes the builder's own offsets with unit parameters (the map is linear, so each
 /// column is exact up to rounding), which keeps the map consistent with the builder by
-/// construction. `Evaluate` does not allocate.
+/// construction; Start/Continue spread it over control steps. `Evaluate` does not allocate.
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
@@ -40,10 +40,21 @@ class UnconstrainedOptimumMap {
   explicit UnconstrainedOptimumMap(const MpcProblem& problem);
 
   /// Builds the map for the (A, B) of `data.model`: `qp` comes from `builder->Build` with that
-  /// model and `llt` factorizes its H. Growth call: allocates; about 3n + m offset updates.
-  /// @throws std::invalid_argument on size mismatches (as CondensedQpBuilder).
+  /// model and `llt` factorizes its H. Start + Continue over every column.
+  /// @throws std::invalid_argument on size mismatches.
   void Build(CondensedQpBuilder* builder, const CondensedQp& qp,
              const Eigen::LLT<Eigen::MatrixXd>& llt, const MpcStepData& data);
+
+  /// Starts a build for the (A, B), x* and u* of `data` (forgets the current map). Does not
+  /// allocate after the first call.
+  /// @throws std::invalid_argument on size mismatches.
+  void Start(const MpcStepData& data);
+  /// Computes up to `columns` more of the 3n + m columns (one offset update, one solve with H and
+  /// one product with SB each), so that a control loop can spread the build over steps;
+  /// arguments as in Build, for the model given to Start. Does not allocate.
+  /// @returns true once every column is done (then built()).
+  bool Continue(CondensedQpBuilder* builder, const CondensedQp& qp,
+                const Eigen::LLT<Eigen::MatrixXd>& llt, int columns);
 
   /// Forgets the map (the model changed).
   void Invalidate() {
@@ -76,9 +87,6 @@ class UnconstrainedOptimumMap {
  private:
   // theta of `data` into theta_ (input target as the builder forms it).
   void Parameters(const MpcStepData& data);
-  // y of the general path for `data` (probing), into y_probe_.
-  void Probe(CondensedQpBuilder* builder, const Eigen::LLT<Eigen::MatrixXd>& llt,
-             const MpcStepData& data);
 
   int n_, m_, N_, nb_, np_;
   std::vector<int> bounded_;
@@ -88,9 +96,12 @@ class UnconstrainedOptimumMap {
   // Y_theta's block products [Y_c c~, Y_r r, Y_u u-bar] (n_p x 3), valid per block.
   Eigen::MatrixXd block_products_;
   bool block_valid_[3] = {false, false, false};
-  // Build workspace.
+  // Build workspace: the unit data of the next column.
+  int next_column_ = 0;
+  AffineModel unit_model_;
+  MpcStepData unit_;
   CondensedQp probe_qp_;
-  Eigen::VectorXd y_probe_;
+  Eigen::VectorXd u_probe_;
 };
 
 }  // namespace epc

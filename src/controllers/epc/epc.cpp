@@ -56,6 +56,10 @@ struct Epc::WorkerJob {
 
 namespace {
 
+// Columns of the UnconstrainedOptimumMap computed per step while it is being built (each about
+// one offset update and one solve with H; the Crazyflie at N = 15 builds in 10 steps).
+constexpr int kMapColumnsPerStep = 4;
+
 MpcProblem ShortProblem(const MpcProblem& p, int horizon) {
   MpcProblem s = p;
   s.horizon = horizon;
@@ -256,15 +260,18 @@ void Epc::ApplyStructureChange() {
 void Epc::SetQueryOffsets() {
   const long version = query_.model_version();
   bool use_map = settings_.optimum_map && query_.structure_ok() && steps_on_structure_ >= 1;
-  if (use_map && map_version_ != version) {
-    // Built once the structure has survived a step, and only when a set-point window appears.
-    optimum_map_.Invalidate();
+  if (use_map && !optimum_map_.built()) {
+    // Built once the structure has survived a step and a set-point window appears, a few
+    // columns per step, so that no step pays the whole build.
     use_map = false;
-    if (UnconstrainedOptimumMap::IsSetPoint(data_)) {
-      optimum_map_.Build(&builder_, qp_, query_.factorization(), data_);
+    if (map_version_ != version && UnconstrainedOptimumMap::IsSetPoint(data_)) {
+      optimum_map_.Start(data_);
       map_version_ = version;
+    }
+    if (map_version_ == version &&
+        optimum_map_.Continue(&builder_, qp_, query_.factorization(), kMapColumnsPerStep)) {
       info_.map_built = true;
-      use_map = optimum_map_.built();
+      use_map = true;
     }
   }
   use_map = use_map && optimum_map_.Applies(data_);

@@ -24,7 +24,8 @@
 /// Per-step setup. With (A, B) fixed for a step and a set-point reference (one column over the
 /// window), the data the KKT tests share come from one precomputed linear map
 /// (UnconstrainedOptimumMap, built once the structure has survived a step and such a window
-/// appears; a growth step of about 3n + m offset updates); otherwise, and with
+/// appears, four of its 3n + m columns per step so that no step pays the whole build); until
+/// then, otherwise, and with
 /// `EpcSettings::optimum_map` off, from the condensed offsets (CondensedQpBuilder::UpdateOffsets,
 /// then H^-1 h). Both give the same decisions; the condensed offsets of the full QP are then
 /// formed only when a miss hands the QP to the worker.
@@ -98,7 +99,7 @@ struct EpcStepInfo {
   bool hit = false;                ///< a stored law was applied
   bool structure_changed = false;  ///< (A, B) changed: QP rebuilt and H refactorized
   bool optimum_map = false;        ///< the per-step setup used the UnconstrainedOptimumMap
-  bool map_built = false;          ///< the map was built this step (a growth step)
+  bool map_built = false;          ///< the map's build completed this step
   bool submitted = false;          ///< the full QP was handed to the worker
   bool absorbed = false;           ///< a worker result was collected at the start of the step
   InsertResult inserted;           ///< what the absorbed result did to the database
