@@ -179,5 +179,30 @@ TEST(UnconstrainedOptimumMap, AppliesOnlyToSetPointWindows) {
   EXPECT_FALSE(map.Applies(data));
 }
 
+TEST(UnconstrainedOptimumMap, AStepwiseBuildEqualsTheWholeBuild) {
+  const StandardMpc s = MakeStandardMpc("crazyflie-hover", 8, true);
+  MpcStepData data;
+  data.model = &s.model;
+  data.x_nominal = s.x_nominal;
+  data.u_nominal = s.u_nominal;
+  data.x0 = s.initial_state;
+  data.reference = s.target_state.replicate(1, 8);
+  CondensedQpBuilder builder(s.problem);
+  CondensedQp qp;
+  builder.Build(data, &qp);
+  const Eigen::LLT<Eigen::MatrixXd> llt(qp.H);
+  UnconstrainedOptimumMap whole(s.problem), stepwise(s.problem);
+  whole.Build(&builder, qp, llt, data);
+  stepwise.Start(data);
+  int calls = 1;
+  while (!stepwise.Continue(&builder, qp, llt, 3)) {
+    ++calls;
+    EXPECT_FALSE(stepwise.built());
+  }
+  EXPECT_EQ(calls, (3 * 12 + 4 + 2) / 3) << "3 columns per call, 40 columns";
+  EXPECT_TRUE(stepwise.state_map() == whole.state_map());
+  EXPECT_TRUE(stepwise.parameter_map() == whole.parameter_map());
+}
+
 }  // namespace
 }  // namespace epc
