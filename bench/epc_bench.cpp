@@ -117,12 +117,16 @@ struct Fixture {
     if (setup == 1) {
       builder.Build(data, &qp);
       query.SetStructure(qp);
+      map_bounds_set = false;
     } else if (setup == 0) {
       builder.UpdateOffsets(data, &qp);
     }
     if (setup == 2) {
-      query.SetConstraintValues(map.Evaluate(data), map_lower, map_upper);
+      if (!map_bounds_set) query.SetConstraintBounds(map_lower, map_upper);
+      map_bounds_set = true;
+      query.SetConstraintValues(map.Evaluate(data));
     } else {
+      map_bounds_set = false;
       query.SetOffsets(qp);
     }
   }
@@ -144,6 +148,7 @@ struct Fixture {
   double mean_active = 0.0;
   UnconstrainedOptimumMap map;
   Eigen::VectorXd map_lower, map_upper;
+  bool map_bounds_set = false;  // the query holds map_lower / map_upper (Epc keeps them too)
 };
 
 Fixture& GetFixture(int problem) {
@@ -184,6 +189,7 @@ void BM_EpcQuery(benchmark::State& state) {
   for (int i = 0; i < size; ++i) slots.push_back(db.Insert(f.pool[i].rows, 0.0).slot);
   f.builder.Build(f.data, &f.qp);
   f.query.SetStructure(f.qp);
+  f.map_bounds_set = false;
   for (int slot : slots) f.query.ComputeLaw(&db.mutable_element(slot));
   std::vector<std::vector<int>> orders;
   std::vector<const QuerySample*> queries;
@@ -248,6 +254,7 @@ void BM_EpcStepSetup(benchmark::State& state) {
   models[1].B *= 1.001;
   f.builder.Build(f.data, &f.qp);
   f.query.SetStructure(f.qp);
+  f.map_bounds_set = false;
   std::vector<double> times;
   int step = 0;
   for (auto _ : state) {

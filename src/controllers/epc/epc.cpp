@@ -254,6 +254,7 @@ void Epc::ApplyStructureChange() {
   structure_dirty_ = false;
   qp_offsets_stale_ = false;
   steps_on_structure_ = 0;
+  query_has_map_bounds_ = false;  // the tolerances of the bounds depend on SB
   optimum_map_.Invalidate();
 }
 
@@ -281,6 +282,7 @@ void Epc::SetQueryOffsets() {
     qp_offsets_stale_ = false;
     Tighten(&qp_, setup_.problem.horizon);
     query_.SetOffsets(qp_);
+    query_has_map_bounds_ = false;
     return;
   }
   if (kkt_bounds_dirty_) {
@@ -301,8 +303,13 @@ void Epc::SetQueryOffsets() {
       }
     }
     kkt_bounds_dirty_ = false;
+    query_has_map_bounds_ = false;
   }
-  query_.SetConstraintValues(optimum_map_.Evaluate(data_), kkt_lower_, kkt_upper_);
+  if (!query_has_map_bounds_) {
+    query_.SetConstraintBounds(kkt_lower_, kkt_upper_);
+    query_has_map_bounds_ = true;
+  }
+  query_.SetConstraintValues(optimum_map_.Evaluate(data_));
   qp_offsets_stale_ = true;
   info_.optimum_map = true;
 }

@@ -237,14 +237,17 @@ void KktQuery::SetOffsets(const CondensedQp& qp) {
   hi_tol_ = hi_ + threshold_;
 }
 
-void KktQuery::SetConstraintValues(const Eigen::Ref<const Eigen::VectorXd>& y0,
-                                   const Eigen::Ref<const Eigen::VectorXd>& lower,
-                                   const Eigen::Ref<const Eigen::VectorXd>& upper) {
-  EPC_ASSERT(y0.size() == np_ && lower.size() == np_ && upper.size() == np_);
+void KktQuery::SetConstraintValues(const Eigen::Ref<const Eigen::VectorXd>& y0) {
+  EPC_ASSERT(y0.size() == np_);
   if (!structure_ok_) return;
   ++offsets_on_structure_;
   y0_ = y0;
   u0_ = y0.tail(nv_);
+}
+
+void KktQuery::SetConstraintBounds(const Eigen::Ref<const Eigen::VectorXd>& lower,
+                                   const Eigen::Ref<const Eigen::VectorXd>& upper) {
+  EPC_ASSERT(lower.size() == np_ && upper.size() == np_);
   lo_ = lower;
   hi_ = upper;
   lo_tol_ = lo_ - threshold_;
@@ -309,11 +312,24 @@ bool KktQuery::Evaluate(ExperienceElement* element, bool use_law, KktPath* path,
   }
   const int block = settings_.check_block_rows;
   if (law) {
-    // lambda_a = -Minv s, block by block, the multiplier that failed last time first.
+    // What rejected the element last time first (one row each), then lambda_a = -Minv s block by
+    // block, then y_in = y0_in + R s on the inactive pairs (the active ones sit on their bounds).
     const double* s = s_.data();
     const double q_max = -dual_threshold_;  // lambda_i < threshold  <=>  (Minv s)_i > q_max
     const double* Minv = e.Minv.data();
+    const int ni = static_cast<int>(e.inactive.size());
+    const int* inactive = e.inactive.data();
+    const double* R = e.R.data();
+    const Eigen::Index ld = e.R.rows();
+    const double* y0 = y0_.data();
+    const double* hi = hi_tol_.data();
+    const double* lo = lo_tol_.data();
     if (e.last_dual >= 0 && e.Minv.col(e.last_dual).dot(s_.head(k)) > q_max) return false;
+    if (e.last_violated >= 0) {
+      const int p = inactive[e.last_violated];
+      const double y = y0[p] + e.R.row(e.last_violated).dot(s_.head(k));
+      if (y > hi[p] || y < lo[p]) return false;
+    }
     double* q = lam_.data();
     for (int r0 = 0; r0 < k; r0 += block) {
       const int len = std::min(block, k - r0);
@@ -326,18 +342,6 @@ bool KktQuery::Evaluate(ExperienceElement* element, bool use_law, KktPath* path,
       }
     }
     // y_in = y0_in + R s on the inactive pairs (the active ones sit on their bounds).
-    const int ni = static_cast<int>(e.inactive.size());
-    const int* inactive = e.inactive.data();
-    const double* R = e.R.data();
-    const Eigen::Index ld = e.R.rows();
-    const double* y0 = y0_.data();
-    const double* hi = hi_tol_.data();
-    const double* lo = lo_tol_.data();
-    if (e.last_violated >= 0) {
-      const int p = inactive[e.last_violated];
-      const double y = y0[p] + e.R.row(e.last_violated).dot(s_.head(k));
-      if (y > hi[p] || y < lo[p]) return false;
-    }
     double* t = t_.data();
     for (int r0 = 0; r0 < ni; r0 += block) {
       const int len = std::min(block, ni - r0);

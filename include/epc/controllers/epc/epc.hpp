@@ -214,6 +214,7 @@ class Epc final : public Controller {
   Eigen::VectorXd map_lower_, map_upper_;  // the map's bounds, without tightening
   Eigen::VectorXd kkt_lower_, kkt_upper_;  // with tightening
   bool kkt_bounds_dirty_ = true;
+  bool query_has_map_bounds_ = false;  // query_ holds kkt_lower_/kkt_upper_ for this structure
   ExperienceDatabase database_;
   KktQuery query_;
 

@@ -123,13 +123,17 @@ class KktQuery {
   /// on the same structure, u0 uses an explicit H^-1 (computed once).
   void SetOffsets(const CondensedQp& qp);
 
-  /// Per-step data given directly as the constraint values of the unconstrained optimum and
-  /// their bounds, `y0 = [S B u0 + d; u0]` against `[lower; upper]` (size n_s + n_v each), where
-  /// the same shift d is on the state rows of both sides (UnconstrainedOptimumMap passes the
-  /// predicted states and the problem's bounds, d = S c). The tests read only the differences,
-  /// so the decisions are those of SetOffsets. Does not allocate.
-  void SetConstraintValues(const Eigen::Ref<const Eigen::VectorXd>& y0,
-                           const Eigen::Ref<const Eigen::VectorXd>& lower,
+  /// Per-step data given directly as the constraint values of the unconstrained optimum,
+  /// `y0 = [S B u0 + d; u0]` (size n_s + n_v), compared with the bounds of the last
+  /// SetConstraintBounds, where the same shift d is on the state rows of both (the
+  /// UnconstrainedOptimumMap passes the predicted states and the problem's bounds, d = S c). The
+  /// tests read only the differences, so the decisions are those of SetOffsets. Does not
+  /// allocate.
+  void SetConstraintValues(const Eigen::Ref<const Eigen::VectorXd>& y0);
+  /// The bounds `[lower; upper]` (size n_s + n_v each) that SetConstraintValues' y0 are compared
+  /// with, kept until the next SetConstraintBounds or SetOffsets (which sets its own). Does not
+  /// allocate.
+  void SetConstraintBounds(const Eigen::Ref<const Eigen::VectorXd>& lower,
                            const Eigen::Ref<const Eigen::VectorXd>& upper);
 
   /// Tests one element. `use_law` allows the precomputed path when the element's law is current.
