@@ -1,6 +1,7 @@
 #include "epc/mpc/unconstrained_optimum_map.hpp"
 
 #include "epc/core/check.hpp"
+#include "epc/core/column_kernels.hpp"
 
 namespace epc {
 
@@ -132,13 +133,14 @@ const Eigen::VectorXd& UnconstrainedOptimumMap::Evaluate(const MpcStepData& data
     const auto now = theta_.segment(begin[b], size[b]);
     auto cached = theta_cached_.segment(begin[b], size[b]);
     if (block_valid_[b] && now == cached) continue;
-    block_products_.col(b).noalias() = Ytheta_.middleCols(begin[b], size[b]) * now;
+    ColumnsTimes(Ytheta_.col(begin[b]).data(), np_, np_, size[b], now.data(),
+                 block_products_.col(b).data());
     cached = now;
     block_valid_[b] = true;
   }
   x_bar0_ = data.x0 - data.x_nominal;
   y_ = block_products_.col(0) + block_products_.col(1) + block_products_.col(2);
-  y_.noalias() += Yx_ * x_bar0_;
+  ColumnsTimesAdd(Yx_.data(), np_, np_, n_, x_bar0_.data(), y_.data());
   return y_;
 }
 

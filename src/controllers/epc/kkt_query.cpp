@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "epc/core/check.hpp"
+#include "epc/core/column_kernels.hpp"
 
 namespace epc {
 namespace {
@@ -44,42 +45,10 @@ void SmallCholeskySolve(const Eigen::MatrixXd& L, int k, double* x) {
   }
 }
 
-// t = R(r0 : r0 + len, :) s for a column-major R with leading dimension ld (k columns), as one
-// pass over the columns with the block's accumulators in registers: the blocks are short (the
-// early-exit granularity), where a general matrix-vector product spends more in dispatch than in
-// arithmetic.
-template <int kLen>
-inline void RowBlockTimesFixed(const double* R, Eigen::Index ld, int k, const double* s,
-                               double* t) {
-  using Block = Eigen::Matrix<double, kLen, 1>;
-  Block acc = Block::Zero();
-  for (int j = 0; j < k; ++j) acc += Eigen::Map<const Block>(R + j * ld) * s[j];
-  Eigen::Map<Block> out(t);
-  out = acc;
-}
-
+// t = R(r0 : r0 + len, :) s for a column-major R with leading dimension ld (k columns).
 inline void RowBlockTimes(const double* R, Eigen::Index ld, int len, int k, const double* s,
                           double* t) {
-  // Pieces of 16, 8, 4 and 2 rows, then one.
-  int i = 0;
-  for (; i + 16 <= len; i += 16) RowBlockTimesFixed<16>(R + i, ld, k, s, t + i);
-  if (i + 8 <= len) {
-    RowBlockTimesFixed<8>(R + i, ld, k, s, t + i);
-    i += 8;
-  }
-  if (i + 4 <= len) {
-    RowBlockTimesFixed<4>(R + i, ld, k, s, t + i);
-    i += 4;
-  }
-  if (i + 2 <= len) {
-    RowBlockTimesFixed<2>(R + i, ld, k, s, t + i);
-    i += 2;
-  }
-  if (i < len) {
-    double acc = 0.0;
-    for (int j = 0; j < k; ++j) acc += R[i + j * ld] * s[j];
-    t[i] = acc;
-  }
+  ColumnsTimes(R, ld, len, k, s, t);
 }
 
 }  // namespace
