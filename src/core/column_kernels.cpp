@@ -45,6 +45,53 @@ void Portable(const double* A, Eigen::Index ld, int rows, int cols, const double
 }
 
 #if EPC_HAVE_FMA_KERNEL
+// The last 1..15 rows in one pass over the columns: kVectors accumulators of 4 rows, the last one
+// masked to the rows that exist (masked-out lanes are neither read nor written).
+template <int kVectors>
+__attribute__((target("avx2,fma"))) inline void FmaTailVectors(const double* A, Eigen::Index ld,
+                                                               int rows, int cols, const double* x,
+                                                               double* y, bool add) {
+  const int last = rows - 4 * (kVectors - 1);  // 1..4 rows in the last vector
+  const __m256i mask = _mm256_setr_epi64x(last > 0 ? -1 : 0, last > 1 ? -1 : 0, last > 2 ? -1 : 0,
+                                          last > 3 ? -1 : 0);
+  __m256d acc[kVectors];
+  for (int v = 0; v < kVectors; ++v) {
+    const bool tail = v == kVectors - 1;
+    acc[v] = !add   ? _mm256_setzero_pd()
+             : tail ? _mm256_maskload_pd(y + 4 * v, mask)
+                    : _mm256_loadu_pd(y + 4 * v);
+  }
+  const double* c = A;
+  for (int j = 0; j < cols; ++j, c += ld) {
+    const __m256d xj = _mm256_broadcast_sd(x + j);
+    for (int v = 0; v < kVectors - 1; ++v) {
+      acc[v] = _mm256_fmadd_pd(_mm256_loadu_pd(c + 4 * v), xj, acc[v]);
+    }
+    acc[kVectors - 1] =
+        _mm256_fmadd_pd(_mm256_maskload_pd(c + 4 * (kVectors - 1), mask), xj, acc[kVectors - 1]);
+  }
+  for (int v = 0; v < kVectors - 1; ++v) _mm256_storeu_pd(y + 4 * v, acc[v]);
+  _mm256_maskstore_pd(y + 4 * (kVectors - 1), mask, acc[kVectors - 1]);
+}
+
+__attribute__((target("avx2,fma"))) void FmaTail(const double* A, Eigen::Index ld, int rows,
+                                                 int cols, const double* x, double* y, bool add) {
+  switch ((rows + 3) / 4) {
+    case 1:
+      FmaTailVectors<1>(A, ld, rows, cols, x, y, add);
+      break;
+    case 2:
+      FmaTailVectors<2>(A, ld, rows, cols, x, y, add);
+      break;
+    case 3:
+      FmaTailVectors<3>(A, ld, rows, cols, x, y, add);
+      break;
+    default:
+      FmaTailVectors<4>(A, ld, rows, cols, x, y, add);
+      break;
+  }
+}
+
 __attribute__((target("avx2,fma"))) void Fma(const double* A, Eigen::Index ld, int rows, int cols,
                                              const double* x, double* y, bool add) {
   int i = 0;
@@ -66,21 +113,7 @@ __attribute__((target("avx2,fma"))) void Fma(const double* A, Eigen::Index ld, i
     _mm256_storeu_pd(y + i + 8, a2);
     _mm256_storeu_pd(y + i + 12, a3);
   }
-  for (; i + 4 <= rows; i += 4) {
-    __m256d a0 = add ? _mm256_loadu_pd(y + i) : _mm256_setzero_pd();
-    const double* c = A + i;
-    for (int j = 0; j < cols; ++j, c += ld) {
-      a0 = _mm256_fmadd_pd(_mm256_loadu_pd(c), _mm256_broadcast_sd(x + j), a0);
-    }
-    _mm256_storeu_pd(y + i, a0);
-  }
-  for (; i < rows; ++i) {
-    __m128d acc = _mm_set_sd(add ? y[i] : 0.0);
-    for (int j = 0; j < cols; ++j) {
-      acc = _mm_fmadd_sd(_mm_set_sd(A[i + j * ld]), _mm_set_sd(x[j]), acc);
-    }
-    y[i] = _mm_cvtsd_f64(acc);
-  }
+  if (i < rows) FmaTail(A + i, ld, rows - i, cols, x, y + i, add);
 }
 
 bool DetectFma() {

@@ -1,6 +1,7 @@
 #include "epc/mpc/condensed_qp.hpp"
 
 #include "epc/core/check.hpp"
+#include "epc/core/column_kernels.hpp"
 
 namespace epc {
 
@@ -35,6 +36,8 @@ CondensedQpBuilder::CondensedQpBuilder(MpcProblem problem) : problem_(std::move(
   x_bar0_.resize(n);
   u_p_.resize(m);
   u_target_.resize(m);
+  At_.resize(n, n);
+  Bt_.resize(m, n);
 }
 
 void CondensedQpBuilder::CheckStepData(const MpcStepData& data) const {
@@ -122,14 +125,19 @@ void CondensedQpBuilder::UpdateOffsets(const MpcStepData& data, CondensedQp* out
             "CondensedQpBuilder::UpdateOffsets needs a CondensedQp from Build first");
   const Eigen::MatrixXd& A = data.model->A;
   const Eigen::VectorXd& ct = data.model->c;
+  // The products below are 12 x 12-sized: the column kernel, with the transposes copied once
+  // (a general matrix-vector product costs several times the arithmetic at these sizes).
+  At_ = A.transpose();
+  Bt_ = data.model->B.transpose();
 
   // Free response c_1 = A x0bar + c~, c_{k+1} = A c_k + c~.
   x_bar0_ = data.x0 - data.x_nominal;
   out->c.resize(n * N);
-  out->c.head(n).noalias() = A * x_bar0_;
+  ColumnsTimes(A.data(), n, n, n, x_bar0_.data(), out->c.data());
   out->c.head(n) += ct;
   for (int k = 1; k < N; ++k) {
-    out->c.segment(k * n, n).noalias() = A * out->c.segment((k - 1) * n, n);
+    double* ck = out->c.data() + k * n;
+    ColumnsTimes(A.data(), n, n, n, ck - n, ck);
     out->c.segment(k * n, n) += ct;
   }
   // e = c - rbar, rbar_k = r_k - x*.
@@ -143,18 +151,19 @@ void CondensedQpBuilder::UpdateOffsets(const MpcStepData& data, CondensedQp* out
     u_p_.setZero();
   }
   out->h.resize(m * N);
-  v_.noalias() = problem_.Q[N - 1] * e_.segment((N - 1) * n, n);
+  ColumnsTimes(problem_.Q[N - 1].data(), n, n, n, e_.data() + (N - 1) * n, v_.data());
   for (int j = N - 1; j >= 0; --j) {
-    out->h.segment(j * m, m).noalias() = data.model->B.transpose() * v_;
+    double* hj = out->h.data() + j * m;
+    ColumnsTimes(Bt_.data(), m, m, n, v_.data(), hj);
     if (data.input_reference.size() != 0) {
-      u_target_ = u_p_ + data.input_reference.col(j) - data.u_nominal;
-      out->h.segment(j * m, m).noalias() -= problem_.R[j] * u_target_;
+      u_target_ = -(u_p_ + data.input_reference.col(j) - data.u_nominal);
     } else {
-      out->h.segment(j * m, m).noalias() -= problem_.R[j] * u_p_;
+      u_target_ = -u_p_;
     }
+    ColumnsTimesAdd(problem_.R[j].data(), m, m, m, u_target_.data(), hj);
     if (j > 0) {
-      v_next_.noalias() = A.transpose() * v_;
-      v_next_.noalias() += problem_.Q[j - 1] * e_.segment((j - 1) * n, n);
+      ColumnsTimes(At_.data(), n, n, n, v_.data(), v_next_.data());
+      ColumnsTimesAdd(problem_.Q[j - 1].data(), n, n, n, e_.data() + (j - 1) * n, v_next_.data());
       v_.swap(v_next_);
     }
   }

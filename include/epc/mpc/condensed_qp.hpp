@@ -104,6 +104,7 @@ class CondensedQpBuilder {
   std::vector<Eigen::MatrixXd> M_;    // M_1..M_N
   Eigen::MatrixXd BtM_;               // m x n
   Eigen::VectorXd e_, v_, v_next_, x_bar0_, u_p_, u_target_;
+  Eigen::MatrixXd At_, Bt_;  // A', B' (column-major, for the column kernel)
 };
 
 }  // namespace epc

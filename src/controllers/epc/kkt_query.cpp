@@ -191,12 +191,14 @@ void KktQuery::SetOffsets(const CondensedQp& qp) {
     hinv_valid_ = true;
   }
   if (hinv_valid_) {
-    u0_.noalias() = -Hinv_ * qp.h;
+    u0_ = -qp.h;
+    ColumnsTimes(Hinv_.data(), nv_, nv_, nv_, u0_.data(), w_.data());
+    u0_ = w_;
   } else {
     u0_ = -qp.h;
     llt_.solveInPlace(u0_);
   }
-  y0_.head(ns_).noalias() = SB_ * u0_;
+  ColumnsTimes(SB_.data(), ns_, ns_, nv_, u0_.data(), y0_.data());
   y0_.tail(nv_) = u0_;
   lo_.head(ns_) = qp.state_lower;
   lo_.tail(nv_) = qp.input_lower;
