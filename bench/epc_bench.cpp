@@ -7,9 +7,10 @@
 //    SetOffsets), candidates are evaluated on the setup path;
 //  - 2, fixed (A, B), UnconstrainedOptimumMap (what Epc uses on set-point steps):
 //    Evaluate + KktQuery::SetConstraintValues; precomputed laws.
-// Every timed sample is one step (per-step work + the walk); counters give median / p99 / max in
-// microseconds. BM_EpcStepSetup times the per-step work alone, so that the per-candidate cost is
-// (query - setup) / candidates, reported as `candidate_us` (from the medians).
+// Every timed sample is one step (per-step work + the walk), 100,000 per row (2,000 with changing
+// (A, B)); counters give median / p99 / max in microseconds. BM_EpcStepSetup times the per-step
+// work alone, so that the per-candidate cost is (query - setup) / candidates, reported as
+// `candidate_us` (from the medians).
 //
 // The databases hold active sets of the QPs at random states; each timed query is a state whose
 // optimal active set is stored, placed at the requested position of the walk order (the
@@ -240,7 +241,13 @@ void BM_EpcQuery(benchmark::State& state) {
          total);
 }
 BENCHMARK(BM_EpcQuery)
-    ->ArgsProduct({{0, 1}, {10, 50, 200}, {1, 3, 10, 0}, {0, 1, 2}})
+    ->ArgsProduct({{0, 1}, {10, 50, 200}, {1, 3, 10, 0}, {0, 2}})
+    ->ArgNames({"problem", "size", "position", "setup"})
+    ->Iterations(500)
+    ->Unit(benchmark::kMillisecond);
+// Changing (A, B) costs a refactorization per step: 2,000 steps per row.
+BENCHMARK(BM_EpcQuery)
+    ->ArgsProduct({{0, 1}, {10, 50, 200}, {1, 3, 10, 0}, {1}})
     ->ArgNames({"problem", "size", "position", "setup"})
     ->Iterations(10)
     ->Unit(benchmark::kMillisecond);
