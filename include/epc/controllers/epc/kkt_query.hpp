@@ -25,7 +25,8 @@
 /// Sharing work. Everything that does not depend on the element is computed once per step: the
 /// two-sided constraint values of the unconstrained optimum @f$ y_0 = G u_0 @f$,
 /// @f$ G = [\mathcal{S}\mathcal{B};\, I] @f$ (`SetOffsets`; @f$ \Gamma = [G; -G] @f$, so every
-/// check is one value per pair of rows against @f$ [lo, hi] @f$), and, per model version
+/// check is one value per pair of rows against @f$ [lo, hi] @f$; or given directly by
+/// `SetConstraintValues`, e.g. from the UnconstrainedOptimumMap), and, per model version
 /// (`SetStructure`, i.e. per (A, B)), the factor L and, lazily, the columns
 /// @f$ W_p = L^{-1} G_p^T @f$ that some candidate needs.
 ///
@@ -43,8 +44,9 @@
 ///    law (4.6) with its KKT certificate (4.7), kept in factored form: a hit costs
 ///    @f$ (n_s + n_v)|a| @f$ multiply-adds instead of @f$ (n_s + n_v)\dim\theta @f$, and a miss
 ///    usually stops in the first block of multipliers.
-/// Both paths first re-check what rejected the element last time, then the rest in blocks of
-/// `check_block_rows`, and stop at the first violation.
+/// Both paths first re-check what rejected the element last time (on the precomputed path both
+/// the multiplier and the row, before any block), then the rest in blocks of `check_block_rows`,
+/// and stop at the first violation. The blocks' products are ColumnsTimes (column_kernels.hpp).
 ///
 /// Linearly dependent active sets (a pivot of the Cholesky of the Gram matrix @f$ M_{aa} @f$
 /// whose relative size gives a sine below `dependency_tolerance`) are rejected: such an element
