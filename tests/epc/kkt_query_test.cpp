@@ -11,6 +11,7 @@
 #include "epc/controllers/epc/experience_database.hpp"
 #include "epc/mpc/condensed_qp.hpp"
 #include "epc/mpc/standard_problems.hpp"
+#include "epc/mpc/unconstrained_optimum_map.hpp"
 #include "epc/qp/dense_qp_solver.hpp"
 #include "testing/matchers.hpp"
 
@@ -226,6 +227,58 @@ TEST_F(KktQueryTest, HitsEqualFullQpSolutionAndPathsAgree) {
   EXPECT_GT(hits, 2000);
   EXPECT_GT(hits_with_state_rows, 200);
   EXPECT_LT(infeasible, 5000);
+}
+
+// The per-step data from the UnconstrainedOptimumMap (set-point windows) give the decisions and
+// solutions of the condensed offsets on 10,000 random states, offsets and set points.
+TEST_F(KktQueryTest, OptimumMapGivesTheDecisionsOfTheCondensedOffsets) {
+  const auto set_point = [](Sample s) {
+    s.reference = s.reference.col(s.reference.cols() - 1).replicate(1, s.reference.cols());
+    return s;
+  };
+  ExperienceDatabase db(layout_, 2000);
+  KktQuery query(layout_);
+  ASSERT_TRUE(query.SetStructure(qp_));
+  UnconstrainedOptimumMap map(mpc_.problem);
+  map.Build(&builder_, qp_, query.factorization(), data_);
+  Eigen::VectorXd lower, upper;
+  UnconstrainedOptimumMap::Bounds(mpc_.problem, mpc_.x_nominal, mpc_.u_nominal, &lower, &upper);
+  Sampler sampler(mpc_, 23);
+  std::vector<Sample> stored;
+  std::vector<int> rows;
+  for (int i = 0; i < 400; ++i) {
+    const Sample s = set_point(sampler.Draw());
+    Sampler::Apply(s, &data_, &model_);
+    builder_.UpdateOffsets(data_, &qp_);
+    const QpResult& r = Solve();
+    if (r.status != QpStatus::kSolved) continue;
+    stored.push_back(s);
+    ToOneSidedRows(r.active_set, layout_, &rows);
+    const InsertResult ins = db.Insert(rows, static_cast<double>(i));
+    if (!ins.merged && ins.slot >= 0) query.ComputeLaw(&db.mutable_element(ins.slot));
+  }
+  ASSERT_GT(db.size(), 50);
+  const std::vector<int> order(db.order().begin(), db.order().end());
+  int hits = 0;
+  for (int i = 0; i < 10000; ++i) {
+    const Sample s =
+        set_point(i % 2 ? sampler.Draw() : sampler.Perturb(stored[i / 2 % stored.size()]));
+    Sampler::Apply(s, &data_, &model_);
+    ASSERT_TRUE(map.Applies(data_));
+    builder_.UpdateOffsets(data_, &qp_);
+    query.SetOffsets(qp_);
+    const int pos = query.FindFirst(&db, order, true, nullptr);
+    const Eigen::VectorXd u_offsets = query.solution();
+    const Eigen::VectorXd u0_offsets = query.unconstrained();
+    query.SetConstraintBounds(lower, upper);
+    query.SetConstraintValues(map.Evaluate(data_));
+    EXPECT_TRUE(testing::MatrixNear(query.unconstrained(), u0_offsets, 1e-9)) << "sample " << i;
+    ASSERT_EQ(query.FindFirst(&db, order, true, nullptr), pos) << "sample " << i;
+    if (pos < 0) continue;
+    ++hits;
+    EXPECT_TRUE(testing::MatrixNear(query.solution(), u_offsets, 1e-9)) << "sample " << i;
+  }
+  EXPECT_GT(hits, 2000);
 }
 
 TEST_F(KktQueryTest, DependentActiveSetIsRejected) {
