@@ -2,11 +2,16 @@
 // when the first element hits, a miss (every element rejected, intermediate LinearMpc applied),
 // the background NLP and the local QP + law of Alg. 3.2, and a Table 3.1-like closed loop
 // (QuadrotorPlant, repeated 1.5 m altitude steps, deterministic worker) whose per-component
-// medians are reported as counters (microseconds).
+// medians are reported as counters (microseconds); and the query against a table of 36 elements
+// (Table 3.1's count) hitting at the first position, hitting deeper and missing, with the median,
+// p99 and max of the query's own timer over 100,000 queries.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
+#include <random>
+#include <vector>
 
 #include "epc/controllers/npe/npe.hpp"
 #include "epc/core/statistics.hpp"
@@ -138,6 +143,163 @@ void BM_NpeClosedLoopTable31(benchmark::State& state) {
   state.counters["elements"] = added;
 }
 BENCHMARK(BM_NpeClosedLoopTable31)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+// ---- The query against a table of 36 elements (Table 3.1's count).
+
+constexpr int kTableSize = 36;
+constexpr int kQueries = 100000;
+
+struct QueryInstance {
+  Eigen::VectorXd x;
+  Eigen::MatrixXd reference;
+};
+
+// A state about hover and a constant target near it, drawn with spread `scale`.
+QueryInstance RandomInstance(std::mt19937* rng, double scale) {
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  QueryInstance q;
+  q.x = Eigen::VectorXd::Zero(12);
+  for (int i = 0; i < 3; ++i) q.x(i) = 0.5 * scale * unit(*rng);
+  for (int i = 3; i < 6; ++i) q.x(i) = 0.4 * scale * unit(*rng);
+  for (int i = 6; i < 9; ++i) q.x(i) = 0.15 * scale * unit(*rng);
+  for (int i = 9; i < 12; ++i) q.x(i) = 0.4 * scale * unit(*rng);
+  q.reference = Eigen::MatrixXd::Zero(12, kN);
+  for (int i = 0; i < 3; ++i) q.reference.row(i).setConstant(0.5 * unit(*rng));
+  return q;
+}
+
+// The (x, r) of each element's creation; latency 0.05 s of the deterministic worker.
+struct Table36 {
+  std::unique_ptr<Npe<Quadrotor>> npe;
+  std::vector<QueryInstance> own;  // own[i]: an instance whose query hit the i-th added element
+  double time = 0.0;
+};
+
+// Fills the table with kTableSize elements learned at distinct random states: each miss submits
+// Alg. 3.2, whose element is collected 0.05 s later at the same (x, r), where it then hits.
+Table36 MakeTable36() {
+  Table36 t;
+  const QuadrotorParameters params = QuadrotorParameters::Thesis790g();
+  const Quadrotor model(params);
+  NpeSettings settings;
+  settings.worker.mode = WorkerMode::kDeterministic;
+  settings.worker.latency_s = 0.05;
+  settings.table_capacity = kTableSize;
+  settings.reserve_steps = kQueries + 20000;
+  t.npe = std::make_unique<Npe<Quadrotor>>(model, MakeQuadrotorNlpProblem(params, kN, kModelStep),
+                                           model.HoverInput(), Eigen::VectorXd::Zero(12),
+                                           model.HoverInput(), settings);
+  std::mt19937 rng(7);
+  ControllerInput in;
+  for (int attempt = 0; attempt < 2000 && t.npe->table().size() < kTableSize; ++attempt) {
+    const QueryInstance q = RandomInstance(&rng, 1.0);
+    in.x = q.x;
+    in.reference = q.reference;
+    in.time = t.time;
+    if (t.npe->Compute(in).status != ControllerStatus::kIntermediate) continue;
+    const long before = t.npe->info().elements_added;
+    t.time += 0.05;
+    in.time = t.time;
+    const ControllerOutput& out = t.npe->Compute(in);
+    if (t.npe->info().elements_added == before) continue;
+    if (out.status == ControllerStatus::kOk && out.controller_index == t.npe->table().at(0).id) {
+      t.own.push_back(q);
+    }
+  }
+  return t;
+}
+
+// Runs one query per benchmark iteration over `instances` (cycled), from the queries' own timer:
+// median / p99 / max in microseconds, the mean hit position and the (3.11) evaluations per query.
+void RunQueries(benchmark::State& state, Table36* t, const std::vector<QueryInstance>& instances,
+                ControllerStatus expected) {
+  Npe<Quadrotor>& npe = *t->npe;
+  if (npe.table().size() != kTableSize || instances.empty()) {
+    state.SkipWithError("table or instances not built");
+    return;
+  }
+  ControllerInput in;
+  in.time = t->time;
+  std::vector<long> order(kTableSize);
+  const std::size_t first_sample = npe.timing().query.size();
+  const long tests_before = npe.info().nonlinear_tests;
+  double position_sum = 0.0;
+  long count = 0;
+  for (auto _ : state) {
+    const QueryInstance& q = instances[static_cast<std::size_t>(count) % instances.size()];
+    in.x = q.x;
+    in.reference = q.reference;
+    for (int p = 0; p < kTableSize; ++p) order[p] = npe.table().at(p).id;
+    const ControllerOutput& out = npe.Compute(in);
+    if (out.status != expected) {
+      state.SkipWithError("unexpected status");
+      return;
+    }
+    if (expected == ControllerStatus::kOk) {
+      position_sum += static_cast<double>(
+          std::find(order.begin(), order.end(), out.controller_index) - order.begin());
+    }
+    benchmark::DoNotOptimize(out.u.data());
+    ++count;
+  }
+  const std::vector<double>& all = npe.timing().query;
+  const SampleSummary s = Summarize(
+      std::vector<double>(all.begin() + static_cast<std::ptrdiff_t>(first_sample), all.end()));
+  state.counters["query_med_us"] = s.median;
+  state.counters["query_p99_us"] = s.p99;
+  state.counters["query_max_us"] = s.max;
+  state.counters["samples"] = static_cast<double>(s.count);
+  state.counters["table_size"] = npe.table().size();
+  state.counters["mean_position"] = count > 0 ? position_sum / count : 0.0;
+  state.counters["nonlinear_tests_per_query"] =
+      count > 0 ? static_cast<double>(npe.info().nonlinear_tests - tests_before) / count : 0.0;
+}
+
+// Small perturbations (1 mm, 1 mrad scale) of one instance: the element found first moves to the
+// front on its first hit and is then found at position 0.
+void BM_NpeQuery36HitFirst(benchmark::State& state) {
+  Table36 t = MakeTable36();
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0.0, 1e-3);
+  std::vector<QueryInstance> instances;
+  for (int i = 0; i < 64 && !t.own.empty(); ++i) {
+    QueryInstance q = t.own.front();
+    for (int c = 0; c < 12; ++c) q.x(c) += noise(rng);
+    instances.push_back(q);
+  }
+  RunQueries(state, &t, instances, ControllerStatus::kOk);
+}
+BENCHMARK(BM_NpeQuery36HitFirst)->Unit(benchmark::kMicrosecond)->Iterations(kQueries);
+
+// The creation states of all elements, cycled in creation order: each query's element was used
+// least recently, so the hit lies deep in the importance order (mean_position says how deep).
+void BM_NpeQuery36HitDeeper(benchmark::State& state) {
+  Table36 t = MakeTable36();
+  RunQueries(state, &t, t.own, ControllerStatus::kOk);
+}
+BENCHMARK(BM_NpeQuery36HitDeeper)->Unit(benchmark::kMicrosecond)->Iterations(kQueries);
+
+// Near misses: the creation states perturbed until no element accepts. Every element is checked,
+// several of them up to the nonlinear test (3.11); the intermediate controller is not timed here.
+void BM_NpeQuery36Miss(benchmark::State& state) {
+  Table36 t = MakeTable36();
+  std::mt19937 rng(13);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  std::vector<QueryInstance> instances;
+  ControllerInput in;
+  in.time = t.time;
+  for (int attempt = 0; attempt < 20000 && instances.size() < 64 && !t.own.empty(); ++attempt) {
+    QueryInstance q = t.own[static_cast<std::size_t>(attempt) % t.own.size()];
+    const double scale = 0.02 * (1 + attempt % 8);
+    for (int c = 0; c < 12; ++c) q.x(c) += scale * unit(rng);
+    in.x = q.x;
+    in.reference = q.reference;
+    // The time stays fixed, so the job submitted by the first miss is never collected.
+    if (t.npe->Compute(in).status == ControllerStatus::kIntermediate) instances.push_back(q);
+  }
+  RunQueries(state, &t, instances, ControllerStatus::kIntermediate);
+}
+BENCHMARK(BM_NpeQuery36Miss)->Unit(benchmark::kMicrosecond)->Iterations(kQueries);
 
 }  // namespace
 }  // namespace epc

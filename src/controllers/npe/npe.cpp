@@ -217,6 +217,7 @@ typename Npe<Model>::Check Npe<Model>::CheckElement(int position, const Eigen::V
   if (!c.dual_ok) return c;
   c.primal_ok = e.LocalPrimalOk(x0, *u, settings_.primal_tolerance);
   if (!c.primal_ok) return c;
+  ++info_.nonlinear_tests;
   e.SignedMultipliers(lambda_a, &lam_state_, &lam_input_);
   query_solver_.Linearize(x0, *u, &lin_);
   c.nonlinear = query_solver_.KktAt(lin_, reference, input_reference_, lam_state_, lam_input_);

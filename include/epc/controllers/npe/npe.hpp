@@ -86,6 +86,7 @@ struct NpeInfo {
   long elements_added = 0;  ///< successful Alg. 3.2 runs
   long jobs_failed = 0;     ///< NLP or local QP failed (or the job threw)
   long evictions = 0;       ///< elements removed to make room
+  long nonlinear_tests = 0;  ///< evaluations of (3.11) by the query (elements passing (3.4), (3.5))
   NlpStatus last_nlp_status = NlpStatus::kBadInput;  ///< of the last collected job
 };
 
