@@ -56,6 +56,12 @@ Eigen::VectorXd SafeCommand(const MpcProblem& p, const Eigen::VectorXd& u_hover,
   return u_hover.cwiseMax(p.input_lower.col(0)).cwiseMin(p.input_upper.col(0));
 }
 
+// `v` if it has `size` finite entries, else zeros (the constructor then throws naming the field).
+Eigen::VectorXd ProbeOr(const Eigen::VectorXd& v, int size) {
+  if (v.size() == size && v.allFinite()) return v;
+  return Eigen::VectorXd::Zero(size);
+}
+
 }  // namespace
 
 void NpeSettings::Validate() const {
@@ -85,6 +91,8 @@ Npe<Model>::Npe(Model model, MpcProblem problem, Eigen::VectorXd input_reference
       layout_{problem_.num_state_rows(), problem_.num_variables()},
       query_solver_(model_, problem_, settings_.nlp),
       builder_(problem_),
+      nonlinear_test_(model_, problem_, settings_.nlp.integrator_substeps,
+                      ProbeOr(x_hover, Model::kStateSize), ProbeOr(u_hover, Model::kInputSize)),
       table_(std::max(1, settings_.table_capacity)),
       worker_(settings_.worker) {
   settings_.Validate();
@@ -118,6 +126,8 @@ Npe<Model>::Npe(Model model, MpcProblem problem, Eigen::VectorXd input_reference
   lambda_a_.resize(problem_.num_variables());  // an active set has at most mN rows
   lam_state_.resize(problem_.num_state_rows());
   lam_input_.resize(problem_.num_variables());
+  ubar_.resize(problem_.num_variables());
+  slack_.resize(problem_.num_state_rows());
   short_input_.reference.resize(n, settings_.intermediate_horizon);
   job_.x0.resize(n);
   job_.reference.resize(n, N);
@@ -217,7 +227,6 @@ typename Npe<Model>::Check Npe<Model>::CheckElement(int position, const Eigen::V
   if (!c.dual_ok) return c;
   c.primal_ok = e.LocalPrimalOk(x0, *u, settings_.primal_tolerance);
   if (!c.primal_ok) return c;
-  ++info_.nonlinear_tests;
   e.SignedMultipliers(lambda_a, &lam_state_, &lam_input_);
   query_solver_.Linearize(x0, *u, &lin_);
   c.nonlinear = query_solver_.KktAt(lin_, reference, input_reference_, lam_state_, lam_input_);
@@ -227,14 +236,36 @@ typename Npe<Model>::Check Npe<Model>::CheckElement(int position, const Eigen::V
 }
 
 template <DynamicsModel Model>
+bool Npe<Model>::Accepts(int position, const Eigen::VectorXd& x0,
+                         const Eigen::MatrixXd& reference) {
+  const NpeElement& e = table_.at(position);
+  xbar0_ = x0 - e.x_nominal;
+  const auto lambda_a = lambda_a_.head(e.size());
+  e.EvaluateMultipliers(xbar0_, r_stacked_, lambda_a);
+  if (!e.LocalDualOk(lambda_a, settings_.dual_tolerance)) return false;  // (3.4)
+  e.EvaluateInputs(xbar0_, r_stacked_, u_);
+  if (!e.LocalPrimalOkAt(xbar0_, u_, settings_.primal_tolerance, ubar_, slack_)) return false;
+  ++info_.nonlinear_tests;
+  e.SignedMultipliers(lambda_a, &lam_state_, &lam_input_);
+  using Outcome = typename NpeNonlinearTest<Model>::Outcome;
+  const Outcome outcome = nonlinear_test_.Accepts(x0, reference, input_reference_, u_, lam_state_,
+                                                  lam_input_, settings_.epsilon, settings_.delta);
+  if (outcome != Outcome::kTapeFull) return outcome == Outcome::kAccepted;
+  query_solver_.Linearize(x0, u_, &lin_);
+  const NlpKktResiduals kkt =
+      query_solver_.KktAt(lin_, reference, input_reference_, lam_state_, lam_input_);
+  return kkt.stationarity <= settings_.epsilon && kkt.complementarity <= settings_.delta;
+}
+
+template <DynamicsModel Model>
 void Npe<Model>::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   const int m = Model::kInputSize;
   Collect(input.time);
   // Alg. 3.1 lines 7-15.
   auto t0 = Clock::now();
+  r_stacked_ = Eigen::Map<const Eigen::VectorXd>(input.reference.data(), input.reference.size());
   for (int pos = 0; pos < table_.size(); ++pos) {
-    const Check c = CheckElement(pos, input.x, input.reference, &u_);
-    if (!c.accepted) continue;
+    if (!Accepts(pos, input.x, input.reference)) continue;
     const long id = table_.at(pos).id;
     table_.Touch(pos, input.time);
     out->u = u_.head(m).cwiseMax(problem_.input_lower.col(0)).cwiseMin(problem_.input_upper.col(0));

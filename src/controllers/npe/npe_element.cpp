@@ -20,9 +20,21 @@ void NpeElement::EvaluateDeviation(const Eigen::VectorXd& xbar0,
                                    const Eigen::VectorXd& reference_stacked,
                                    Eigen::Ref<Eigen::VectorXd> u,
                                    Eigen::Ref<Eigen::VectorXd> lambda_a) const {
+  EvaluateInputs(xbar0, reference_stacked, u);
+  EvaluateMultipliers(xbar0, reference_stacked, lambda_a);
+}
+
+void NpeElement::EvaluateInputs(const Eigen::VectorXd& xbar0,
+                                const Eigen::VectorXd& reference_stacked,
+                                Eigen::Ref<Eigen::VectorXd> u) const {
   u.noalias() = K1 * xbar0;
   u.noalias() += K2 * reference_stacked;
   u += k_ff;
+}
+
+void NpeElement::EvaluateMultipliers(const Eigen::VectorXd& xbar0,
+                                     const Eigen::VectorXd& reference_stacked,
+                                     Eigen::Ref<Eigen::VectorXd> lambda_a) const {
   lambda_a.noalias() = L1 * xbar0;
   lambda_a.noalias() += L2 * reference_stacked;
   lambda_a += l_ff;
@@ -43,6 +55,23 @@ bool NpeElement::LocalPrimalOk(const Eigen::VectorXd& x0, const Eigen::VectorXd&
   for (Eigen::Index j = 0; j < u.size(); ++j) {
     const double ubar = u(j) - u_nominal(j);
     if (ubar > input_upper(j) + tolerance || ubar < input_lower(j) - tolerance) return false;
+  }
+  return true;
+}
+
+bool NpeElement::LocalPrimalOkAt(const Eigen::VectorXd& xbar0, const Eigen::VectorXd& u,
+                                 double tolerance, Eigen::Ref<Eigen::VectorXd> ubar,
+                                 Eigen::Ref<Eigen::VectorXd> slack) const {
+  ubar = u - u_nominal;
+  for (Eigen::Index j = 0; j < ubar.size(); ++j) {
+    if (ubar(j) > input_upper(j) + tolerance || ubar(j) < input_lower(j) - tolerance) return false;
+  }
+  slack.noalias() = SB * ubar;
+  slack.noalias() += SAcal * xbar0;
+  for (Eigen::Index p = 0; p < slack.size(); ++p) {
+    if (slack(p) > state_upper(p) + tolerance || slack(p) < state_lower(p) - tolerance) {
+      return false;
+    }
   }
   return true;
 }

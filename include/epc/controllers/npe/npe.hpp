@@ -20,6 +20,13 @@
 ///     nonlinear constraint of row i on its active side (SqpSolver::KktAt). The nonlinear primal
 ///     residual (bound violation of the simulated states) is computed and reported in
 ///     Check::nonlinear but, as in the thesis, not part of the acceptance test.
+///
+/// The query reaches the same decisions as CheckElement (the reference path, kept for tests and
+/// diagnostics) at a fraction of its cost: r is stacked once per query; per element, (3.4) is
+/// tested on lambda_a before u is formed, the input rows of (3.5) before the state rows; and
+/// (3.11) is evaluated by NpeNonlinearTest (npe_nonlinear_test.hpp): one recorded simulation and
+/// one reverse sweep for grad_u L instead of the full Jacobians (A_k, B_k) of every step, with
+/// early exits that cannot change the decision.
 /// The first accepted element is applied (its first input) and its importance set to the current
 /// time (status kOk). If none is accepted (a miss), the intermediate controller, a LinearMpc
 /// (3.12)-(3.13) about hover with horizon @f$ \tilde N < N @f$, soft state and hard input bounds,
@@ -48,6 +55,7 @@
 #include "epc/controllers/baselines/linear_mpc.hpp"
 #include "epc/controllers/controller.hpp"
 #include "epc/controllers/npe/npe_element.hpp"
+#include "epc/controllers/npe/npe_nonlinear_test.hpp"
 #include "epc/core/statistics.hpp"
 #include "epc/nlp/sqp_solver.hpp"
 
@@ -80,12 +88,12 @@ struct NpeTiming {
 
 /// Counters of what NPE did.
 struct NpeInfo {
-  long hits = 0;            ///< steps served by a table element
-  long misses = 0;          ///< steps served by the intermediate controller
-  long jobs_submitted = 0;  ///< Alg. 3.2 runs started
-  long elements_added = 0;  ///< successful Alg. 3.2 runs
-  long jobs_failed = 0;     ///< NLP or local QP failed (or the job threw)
-  long evictions = 0;       ///< elements removed to make room
+  long hits = 0;             ///< steps served by a table element
+  long misses = 0;           ///< steps served by the intermediate controller
+  long jobs_submitted = 0;   ///< Alg. 3.2 runs started
+  long elements_added = 0;   ///< successful Alg. 3.2 runs
+  long jobs_failed = 0;      ///< NLP or local QP failed (or the job threw)
+  long evictions = 0;        ///< elements removed to make room
   long nonlinear_tests = 0;  ///< evaluations of (3.11) by the query (elements passing (3.4), (3.5))
   NlpStatus last_nlp_status = NlpStatus::kBadInput;  ///< of the last collected job
 };
@@ -125,7 +133,9 @@ class Npe final : public Controller {
     NlpKktResiduals nonlinear;  ///< (3.11) residuals (only computed when dual_ok && primal_ok)
     bool accepted = false;
   };
-  /// Evaluates the element at `position` for (x0, r) as the query does; writes u (stacked).
+  /// Evaluates the element at `position` for (x0, r) by the reference path (every residual of
+  /// (3.11) through SqpSolver::KktAt on the full linearization); writes u (stacked). The query
+  /// accepts exactly the elements this accepts, by a faster path (file comment).
   Check CheckElement(int position, const Eigen::VectorXd& x0, const Eigen::MatrixXd& reference,
                      Eigen::VectorXd* u);
 
@@ -138,6 +148,9 @@ class Npe final : public Controller {
   void DoCompute(const ControllerInput& input, ControllerOutput* out) override;
   void Collect(double now);
   void RunJob();  // Alg. 3.2, on the worker
+  // The query's test of the element at `position` (same decision as CheckElement); writes u_.
+  // r_stacked_ must hold the stacked reference.
+  bool Accepts(int position, const Eigen::VectorXd& x0, const Eigen::MatrixXd& reference);
 
   Model model_;
   MpcProblem problem_;
@@ -146,13 +159,14 @@ class Npe final : public Controller {
   Eigen::MatrixXd input_reference_;  // m x N
   SqpSolver<Model> query_solver_;    // control thread: KKT (3.11) only
   TrajectoryQpBuilder builder_;
+  NpeNonlinearTest<Model> nonlinear_test_;  // control thread: the query's (3.11)
   std::unique_ptr<LinearMpc> intermediate_;
   NpeTable table_;
   NpeTiming timing_;
   NpeInfo info_;
   long next_id_ = 0;
   // Query workspace.
-  Eigen::VectorXd r_stacked_, xbar0_, u_, lambda_a_, lam_state_, lam_input_;
+  Eigen::VectorXd r_stacked_, xbar0_, u_, lambda_a_, lam_state_, lam_input_, ubar_, slack_;
   TrajectoryLinearization lin_;
   ControllerInput short_input_;
   // Job storage (owned by the job between TrySubmit and TryCollect).

@@ -61,10 +61,22 @@ struct NpeElement {
   /// lambda_a: |a|); does not allocate.
   void EvaluateDeviation(const Eigen::VectorXd& xbar0, const Eigen::VectorXd& reference_stacked,
                          Eigen::Ref<Eigen::VectorXd> u, Eigen::Ref<Eigen::VectorXd> lambda_a) const;
+  /// The input half of EvaluateDeviation: u = K1 xbar0 + K2 r + k_ff (3.10), into u (mN).
+  void EvaluateInputs(const Eigen::VectorXd& xbar0, const Eigen::VectorXd& reference_stacked,
+                      Eigen::Ref<Eigen::VectorXd> u) const;
+  /// The multiplier half of EvaluateDeviation: lambda_a = L1 xbar0 + L2 r + l_ff (3.10), into
+  /// lambda_a (|a|), so that (3.4) can be tested before u is formed.
+  void EvaluateMultipliers(const Eigen::VectorXd& xbar0, const Eigen::VectorXd& reference_stacked,
+                           Eigen::Ref<Eigen::VectorXd> lambda_a) const;
   /// (3.4) for the local QP: every lambda_a >= -tolerance.
   bool LocalDualOk(const Eigen::Ref<const Eigen::VectorXd>& lambda_a, double tolerance) const;
   /// (3.5) for the local QP: Gamma ubar <= gamma(xbar0) + tolerance, with ubar = u - u_NL.
   bool LocalPrimalOk(const Eigen::VectorXd& x0, const Eigen::VectorXd& u, double tolerance) const;
+  /// The same test (3.5) as LocalPrimalOk for the query: the input rows first (they need ubar
+  /// only), then the state rows as one product S B ubar + S Acal xbar0 into `slack` (|S|N).
+  /// `ubar` (mN) and `slack` are workspaces; does not allocate.
+  bool LocalPrimalOkAt(const Eigen::VectorXd& xbar0, const Eigen::VectorXd& u, double tolerance,
+                       Eigen::Ref<Eigen::VectorXd> ubar, Eigen::Ref<Eigen::VectorXd> slack) const;
   /// Signed multipliers of the NLP layout (sqp_solver.hpp) from lambda_a: state rows (|S|N) and
   /// inputs (mN), positive for an upper bound.
   void SignedMultipliers(const Eigen::Ref<const Eigen::VectorXd>& lambda_a, Eigen::VectorXd* state,
