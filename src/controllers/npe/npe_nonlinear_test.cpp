@@ -31,32 +31,32 @@ NpeNonlinearTest<Model>::NpeNonlinearTest(Model model, MpcProblem problem, int s
                                           const Eigen::VectorXd& x_probe,
                                           const Eigen::VectorXd& u_probe)
     : model_(std::move(model)), problem_(std::move(problem)), substeps_(substeps) {
+  using npe_internal::Var;
   constexpr int n = Model::kStateSize, m = Model::kInputSize;
   EPC_CHECK(problem_.state_size == n && problem_.input_size == m,
             "NpeNonlinearTest: problem sizes ("
                 << problem_.state_size << ", " << problem_.input_size
                 << ") differ from the model's (" << n << ", " << m << ")");
+  EPC_CHECK(substeps_ >= 1, "NpeNonlinearTest: substeps must be >= 1, got " << substeps_);
   CheckSize(x_probe, n, 1, "NpeNonlinearTest x_probe");
   CheckSize(u_probe, m, 1, "NpeNonlinearTest u_probe");
   const int N = problem_.horizon;
-  // One step at the probe on a generous tape gives the nodes per step.
-  tape_.nodes.resize(1 << 16);
-  StateOf<Model, npe_internal::Var> x;
-  InputOf<Model, npe_internal::Var> u;
-  for (int c = 0; c < n; ++c) x(c) = npe_internal::Var(x_probe(c));
-  for (int c = 0; c < m; ++c) {
-    u(c) = npe_internal::Var(u_probe(c), tape_.Push(-1, 0.0, -1, 0.0), &tape_);
-  }
-  x = DiscreteStep<Model, npe_internal::Var>(model_, x, u, problem_.dt, substeps_);
-  // The first step starts from constants; later steps from recorded states: allow twice as many.
-  const int per_step = std::max(tape_.size, 1);
-  tape_.nodes.assign(static_cast<std::size_t>(2 * per_step * N + 1024), {});
-  tape_.size = 0;
-  tape_.full = false;
-  adjoint_.assign(tape_.nodes.size(), 0.0);
+  const int segments = 4 * N * substeps_;
+  // One evaluation of f at the probe on a generous tape gives the nodes per evaluation.
+  tape_.Reset(1 << 16);
+  StateOf<Model, Var> z;
+  InputOf<Model, Var> uv;
+  for (int c = 0; c < m; ++c) uv(c) = Var(u_probe(c), tape_.Leaf(), &tape_);
+  for (int c = 0; c < n; ++c) z(c) = Var(x_probe(c), tape_.Leaf(), &tape_);
+  const StateOf<Model, Var> k = model_.template Derivative<Var>(z, uv);
+  (void)k;
+  // Twice the probe's count per evaluation, for models whose operation count depends on the data.
+  tape_.Reset(2 * tape_.size * segments + m * N + 1024);
+  adjoint_.assign(tape_.nodes.size() + npe_internal::Tape::kSinks, 0.0);  // + the sinks
   x_.resize(n, N + 1);
-  x_node_.resize(n, N + 1);
-  u_node_.resize(m, N);
+  out_node_.resize(n, segments);
+  segment_start_.resize(segments);
+  segment_end_.resize(segments);
   step_start_.resize(N);
 }
 
@@ -65,40 +65,57 @@ bool NpeNonlinearTest<Model>::Record(const Eigen::VectorXd& x0, const Eigen::Vec
                                      const Eigen::VectorXd& state_multipliers, double delta,
                                      double* complementarity, double* primal, bool* finite) {
   using npe_internal::Var;
+  using State = StateOf<Model>;
   constexpr int n = Model::kStateSize, m = Model::kInputSize;
   const int N = problem_.horizon;
   const int nb = problem_.num_bounded_states();
-  tape_.size = 0;
-  tape_.full = false;
+  const double h = problem_.dt / substeps_;
+  tape_.Clear();
   *finite = true;
   x_.col(0) = x0;
-  x_node_.col(0).setConstant(-1);
   if (!x0.allFinite()) {
     *finite = false;
     return false;
   }
-  StateOf<Model, Var> xk;
-  InputOf<Model, Var> uk;
-  for (int c = 0; c < n; ++c) xk(c) = Var(x0(c));
+  State x = x0;
+  State kv[4];
+  StateOf<Model, Var> z;
+  InputOf<Model, Var> uv;
+  int segment = 0;
   for (int k = 0; k < N; ++k) {
     step_start_(k) = tape_.size;
-    for (int c = 0; c < m; ++c) {
-      uk(c) = Var(u(k * m + c), tape_.Push(-1, 0.0, -1, 0.0), &tape_);
-      u_node_(c, k) = uk(c).i;
+    for (int c = 0; c < m; ++c) uv(c) = Var(u(k * m + c), tape_.Leaf(), &tape_);
+    for (int sub = 0; sub < substeps_; ++sub) {
+      // Rk4Step's stages, each evaluation of f recorded from fresh leaves z.
+      for (int stage = 0; stage < 4; ++stage, ++segment) {
+        State zv;
+        if (stage == 0) {
+          zv = x;
+        } else if (stage < 3) {
+          zv = x + (0.5 * h) * kv[stage - 1];
+        } else {
+          zv = x + h * kv[2];
+        }
+        segment_start_(segment) = tape_.size;
+        for (int c = 0; c < n; ++c) z(c) = Var(zv(c), tape_.Leaf(), &tape_);
+        const StateOf<Model, Var> f = model_.template Derivative<Var>(z, uv);
+        segment_end_(segment) = tape_.size;
+        for (int c = 0; c < n; ++c) {
+          kv[stage](c) = f(c).v;
+          out_node_(c, segment) = f(c).t != nullptr ? f(c).i : -1;
+        }
+      }
+      if (tape_.full) return false;
+      x = x + (h / 6.0) * (kv[0] + 2.0 * kv[1] + 2.0 * kv[2] + kv[3]);
     }
-    xk = DiscreteStep<Model, Var>(model_, xk, uk, problem_.dt, substeps_);
-    if (tape_.full) return false;
-    for (int c = 0; c < n; ++c) {
-      x_(c, k + 1) = xk(c).v;
-      x_node_(c, k + 1) = xk(c).i;
-    }
-    if (!x_.col(k + 1).allFinite()) {
+    x_.col(k + 1) = x;
+    if (!x.allFinite()) {
       *finite = false;
       return false;
     }
     for (int s = 0; s < nb; ++s) {
-      Bound(x_(problem_.bounded_states[s], k + 1), problem_.state_lower(s, k),
-            problem_.state_upper(s, k), state_multipliers(k * nb + s), primal, complementarity);
+      Bound(x(problem_.bounded_states[s]), problem_.state_lower(s, k), problem_.state_upper(s, k),
+            state_multipliers(k * nb + s), primal, complementarity);
     }
     if (*complementarity > delta) return false;
   }
@@ -111,49 +128,74 @@ double NpeNonlinearTest<Model>::Sweep(const Eigen::MatrixXd& reference,
                                       const Eigen::VectorXd& u,
                                       const Eigen::VectorXd& state_multipliers,
                                       const Eigen::VectorXd& input_multipliers, double epsilon) {
+  using State = StateOf<Model>;
   constexpr int n = Model::kStateSize, m = Model::kInputSize;
   const int N = problem_.horizon;
   const int nb = problem_.num_bounded_states();
+  const double h = problem_.dt / substeps_;
   double* adj = adjoint_.data();
-  std::fill(adj, adj + tape_.size, 0.0);
-  // Seeds: d L / d x_k = Q_k e_k + S' lambda_k.
-  for (int k = 1; k <= N; ++k) {
-    const Eigen::MatrixXd& Q = problem_.Q[static_cast<std::size_t>(k - 1)];
-    for (int c = 0; c < n; ++c) {
-      const double e = x_(c, k) - reference(c, k - 1);
-      if (e == 0.0) continue;
-      for (int r = 0; r < n; ++r) {
-        const int node = x_node_(r, k);
-        if (node >= 0) adj[node] += Q(r, c) * e;
-      }
-    }
-    for (int s = 0; s < nb; ++s) {
-      const int node = x_node_(problem_.bounded_states[s], k);
-      if (node >= 0) adj[node] += state_multipliers((k - 1) * nb + s);
-    }
-  }
   const npe_internal::Tape::Node* nodes = tape_.nodes.data();
-  double stationarity = 0.0;
-  int i = tape_.size - 1;
-  for (int k = N - 1; k >= 0; --k) {
-    for (; i >= step_start_(k); --i) {
+  // Adjoint of the outputs of segment `s` -> adjoint of its leaves z (the u leaves accumulate).
+  auto sweep_segment = [&](int s, const State& out_bar, State* z_bar) {
+    const int begin = segment_start_(s), end = segment_end_(s);
+    std::fill(adj + begin, adj + end, 0.0);
+    for (int c = 0; c < n; ++c) {
+      const int node = out_node_(c, s);
+      if (node >= 0) adj[node] += out_bar(c);
+    }
+    for (int i = end - 1; i >= begin + n; --i) {  // the n leaves z have no parents
       const double a = adj[i];
-      if (a == 0.0) continue;
-      const npe_internal::Tape::Node& node = nodes[i];
-      if (node.a >= 0) adj[node.a] += node.da * a;
-      if (node.b >= 0) adj[node.b] += node.db * a;
+      const npe_internal::Tape::Node& nd = nodes[i];
+      adj[nd.a] += nd.da * a;
+      adj[nd.b] += nd.db * a;
+    }
+    for (int c = 0; c < n; ++c) (*z_bar)(c) = adj[begin + c];
+  };
+  // p_k = Q_k e_k + S' lambda_k (+ A_k' p_{k+1} from the sweep).
+  State p = State::Zero();
+  auto add_seeds = [&](int k) {
+    const State e = x_.col(k) - reference.col(k - 1);
+    p.noalias() += Eigen::Map<const Eigen::Matrix<double, n, n>>(
+                       problem_.Q[static_cast<std::size_t>(k - 1)].data()) *
+                   e;
+    for (int s = 0; s < nb; ++s)
+      p(problem_.bounded_states[s]) += state_multipliers((k - 1) * nb + s);
+  };
+  add_seeds(N);
+  double stationarity = 0.0;
+  for (int k = N - 1; k >= 0; --k) {
+    std::fill(adj + step_start_(k), adj + step_start_(k) + m, 0.0);
+    for (int sub = substeps_ - 1; sub >= 0; --sub) {
+      const int s0 = (k * substeps_ + sub) * 4;
+      State k_bar[4];
+      k_bar[0] = (h / 6.0) * p;
+      k_bar[1] = (h / 3.0) * p;
+      k_bar[2] = k_bar[1];
+      k_bar[3] = k_bar[0];
+      State z_bar;
+      sweep_segment(s0 + 3, k_bar[3], &z_bar);
+      p += z_bar;
+      k_bar[2] += h * z_bar;
+      sweep_segment(s0 + 2, k_bar[2], &z_bar);
+      p += z_bar;
+      k_bar[1] += (0.5 * h) * z_bar;
+      sweep_segment(s0 + 1, k_bar[1], &z_bar);
+      p += z_bar;
+      k_bar[0] += (0.5 * h) * z_bar;
+      sweep_segment(s0, k_bar[0], &z_bar);
+      p += z_bar;
     }
     // grad_{u_k} L = B_k' p_{k+1} + R_k (u_k - uref_k) + mu_k.
-    const Eigen::MatrixXd& R = problem_.R[static_cast<std::size_t>(k)];
     Eigen::Matrix<double, m, 1> g;
-    for (int c = 0; c < m; ++c) g(c) = adj[u_node_(c, k)];
-    for (int c = 0; c < m; ++c) {
-      const double du = u(k * m + c) - input_reference(c, k);
-      if (du != 0.0) g += R.col(c) * du;
-    }
+    for (int c = 0; c < m; ++c) g(c) = adj[step_start_(k) + c];
+    const Eigen::Matrix<double, m, 1> du = u.template segment<m>(k * m) - input_reference.col(k);
+    g.noalias() += Eigen::Map<const Eigen::Matrix<double, m, m>>(
+                       problem_.R[static_cast<std::size_t>(k)].data()) *
+                   du;
     g += input_multipliers.template segment<m>(k * m);
     stationarity = std::max(stationarity, g.cwiseAbs().maxCoeff());
     if (stationarity > epsilon) return stationarity;
+    if (k >= 1) add_seeds(k);
   }
   return stationarity;
 }

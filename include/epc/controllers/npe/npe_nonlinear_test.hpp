@@ -18,10 +18,15 @@
 /// @f$ p_k = Q_k e_k + S^T\lambda_k + A_k^T p_{k+1} @f$,
 /// @f$ \nabla_{u_k}\mathcal{L} = B_k^T p_{k+1} + R_k (u_k - u^{ref}_k) + \mu_k @f$ on the full
 /// Jacobians @f$ A_k, B_k @f$ of every step (forward-mode AutoDiff, n + m directions). Only the
-/// products @f$ p^T [A_k\; B_k] @f$ are needed, which is what one reverse sweep gives: the
-/// simulation is recorded once on a preallocated tape (values and local partial derivatives of each
-/// elementary operation of the model and of RK4) and swept backwards from the seeds
-/// @f$ \bar x_k = Q_k e_k + S^T \lambda_k @f$. Same mathematics, different rounding.
+/// products @f$ p_{k+1}^T [A_k\; B_k] @f$ are needed, which is what a reverse sweep gives: the
+/// simulation is recorded once on a preallocated tape (the values and local partial derivatives
+/// of each elementary operation of the four model evaluations @f$ k_i = f(z_i, u_k) @f$ of every
+/// RK4 step) and swept backwards: through the RK4 combination
+/// @f$ x_{k+1} = x_k + \tfrac{h}{6}(k_1 + 2k_2 + 2k_3 + k_4) @f$, @f$ z_2 = x_k + \tfrac h2 k_1
+/// @f$,
+/// @f$ z_3 = x_k + \tfrac h2 k_2 @f$, @f$ z_4 = x_k + h k_3 @f$ as vectors, and through each
+/// @f$ f @f$ on its recorded operations, giving @f$ A_k^T p_{k+1} @f$ and @f$ B_k^T p_{k+1} @f$
+/// for the recursion above. Same mathematics, different rounding.
 ///
 /// `Accepts` returns the decision with early exits that cannot change it: the complementarity of
 /// the input rows needs u only, that of the state rows is checked as each step is simulated, and
@@ -42,8 +47,10 @@
 namespace epc {
 namespace npe_internal {
 
-/// The recorded operations: node i has up to two parents (index < 0: none) and the partial
-/// derivatives of its value with respect to them.
+/// The recorded operations of one model evaluation: node i has two parents (the sink slot when it
+/// has fewer) and the partial derivatives of its value with respect to them. Leaves (the
+/// independent variables) have no parents. sin and cos of the same node share one evaluation and
+/// are recorded once (the model evaluates them repeatedly).
 struct Tape {
   struct Node {
     int a, b;
@@ -52,13 +59,48 @@ struct Tape {
   std::vector<Node> nodes;  // size = capacity, never resized after construction
   int size = 0;
   bool full = false;
+  int sink = 0;  // == capacity: the first of the adjoint slots that absorb missing parents
+  static constexpr int kSinks = 8;
+  // sin/cos of recent arguments: node of the argument, values and the nodes of sin and cos.
+  struct Trig {
+    int arg = -1;
+    double s = 0.0, c = 0.0;
+    int sin_node = -1, cos_node = -1;
+  };
+  static constexpr int kTrigSlots = 4;
+  Trig trig[kTrigSlots];
+  int next_trig = 0;
+
+  void Reset(int capacity) {
+    nodes.assign(static_cast<std::size_t>(capacity), {});
+    sink = capacity;
+    Clear();
+  }
+  void Clear() {
+    size = 0;
+    full = false;
+    for (Trig& t : trig) t = Trig{};
+  }
   int Push(int a, double da, int b, double db) {
-    if (size >= static_cast<int>(nodes.size())) {
+    if (size >= sink) {
       full = true;
       return -1;
     }
-    nodes[static_cast<std::size_t>(size)] = {a, b, da, db};
+    // Missing parents point at one of kSinks slots in turn, so that the sweep's writes to them
+    // do not form one chain of dependent memory updates.
+    const int spare = sink + (size & (kSinks - 1));
+    nodes[static_cast<std::size_t>(size)] = {a < 0 ? spare : a, b < 0 ? spare : b, da, db};
     return size++;
+  }
+  int Leaf() { return Push(-1, 0.0, -1, 0.0); }
+  Trig& TrigOf(int arg, double value) {
+    for (Trig& t : trig) {
+      if (t.arg == arg) return t;
+    }
+    Trig& t = trig[next_trig];
+    next_trig = (next_trig + 1) % kTrigSlots;
+    t = Trig{arg, std::sin(value), std::cos(value), -1, -1};
+    return t;
   }
 };
 
@@ -93,8 +135,18 @@ struct Var {
   }
   friend Var operator-(const Var& x) { return Unary(x, -x.v, -1.0); }
   friend Var operator+(const Var& x) { return x; }
-  friend Var sin(const Var& x) { return Unary(x, std::sin(x.v), std::cos(x.v)); }
-  friend Var cos(const Var& x) { return Unary(x, std::cos(x.v), -std::sin(x.v)); }
+  friend Var sin(const Var& x) {
+    if (x.t == nullptr || x.i < 0) return Unary(x, std::sin(x.v), std::cos(x.v));
+    Tape::Trig& c = x.t->TrigOf(x.i, x.v);
+    if (c.sin_node < 0) c.sin_node = x.t->Push(x.i, c.c, -1, 0.0);
+    return Var(c.s, c.sin_node, x.t);
+  }
+  friend Var cos(const Var& x) {
+    if (x.t == nullptr || x.i < 0) return Unary(x, std::cos(x.v), -std::sin(x.v));
+    Tape::Trig& c = x.t->TrigOf(x.i, x.v);
+    if (c.cos_node < 0) c.cos_node = x.t->Push(x.i, -c.s, -1, 0.0);
+    return Var(c.c, c.cos_node, x.t);
+  }
   friend Var tan(const Var& x) {
     const double t = std::tan(x.v);
     return Unary(x, t, 1.0 + t * t);
@@ -173,7 +225,8 @@ class NpeNonlinearTest {
   int capacity() const { return static_cast<int>(tape_.nodes.size()); }
 
  private:
-  // Records the simulation from x0 along u; fills x_ and the node indices. With a finite delta,
+  // Records the simulation from x0 along u (RK4 as Rk4Step, the evaluations of f on the tape);
+  // fills x_ and the node indices. With a finite delta,
   // stops (returning false) at the first step whose state rows' complementarity exceeds delta or
   // whose state is not finite; `complementarity` and `primal` accumulate over the steps recorded.
   bool Record(const Eigen::VectorXd& x0, const Eigen::VectorXd& u,
@@ -190,10 +243,10 @@ class NpeNonlinearTest {
   int substeps_;
   npe_internal::Tape tape_;
   std::vector<double> adjoint_;
-  Eigen::MatrixXd x_;           // n x (N+1) simulated states
-  Eigen::MatrixXi x_node_;      // n x (N+1) their nodes (-1: constant)
-  Eigen::MatrixXi u_node_;      // m x N the inputs' nodes
-  Eigen::VectorXi step_start_;  // N: first node of step k
+  Eigen::MatrixXd x_;                            // n x (N+1) simulated states
+  Eigen::MatrixXi out_node_;                     // n x (4 N substeps): nodes of the k_i
+  Eigen::VectorXi segment_start_, segment_end_;  // 4 N substeps: nodes of one evaluation of f
+  Eigen::VectorXi step_start_;                   // N: first node of step k (its m input leaves)
 };
 
 extern template class NpeNonlinearTest<Quadrotor>;
