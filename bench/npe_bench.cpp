@@ -301,5 +301,84 @@ void BM_NpeQuery36Miss(benchmark::State& state) {
 }
 BENCHMARK(BM_NpeQuery36Miss)->Unit(benchmark::kMicrosecond)->Iterations(kQueries);
 
+// The Table 3.1 loop with more places to go: the QuadrotorPlant flies between sixteen waypoints
+// (2.5 s each) until the table holds 36 elements (capacity 36), then 100,000 more control steps
+// (1000 s) are timed: hits at whatever position the closed loop produces, misses with new
+// elements and evictions as they come.
+void BM_NpeClosedLoop36(benchmark::State& state) {
+  const QuadrotorParameters params = QuadrotorParameters::Thesis790g();
+  const Quadrotor model(params);
+  NpeSettings settings;
+  settings.worker.mode = WorkerMode::kDeterministic;
+  settings.worker.latency_s = 0.1;
+  settings.table_capacity = kTableSize;
+  settings.reserve_steps = 3 * kQueries;
+  // Sixteen waypoints within 0.8 m laterally and 0.3-1.8 m in altitude (a fixed draw).
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> lateral(-0.8, 0.8), altitude(0.3, 1.8);
+  double waypoints[16][3];
+  for (auto& w : waypoints) {
+    w[0] = lateral(rng);
+    w[1] = lateral(rng);
+    w[2] = altitude(rng);
+  }
+  auto window = [&](double t) {
+    Eigen::MatrixXd r = Eigen::MatrixXd::Zero(12, kN);
+    for (int k = 0; k < kN; ++k) {
+      const int w = static_cast<int>(std::floor((t + (k + 1) * kModelStep) / 2.5)) % 16;
+      for (int c = 0; c < 3; ++c) r(c, k) = waypoints[w][c];
+    }
+    return r;
+  };
+  SampleSummary query;
+  long hits = 0, misses = 0, tests = 0, added = 0;
+  int size = 0;
+  for (auto _ : state) {
+    Npe<Quadrotor> npe(model, MakeQuadrotorNlpProblem(params, kN, kModelStep), model.HoverInput(),
+                       Eigen::VectorXd::Zero(12), model.HoverInput(), settings);
+    QuadrotorPlant plant(QuadrotorPlantSettings::Thesis790g());
+    plant.Reset(Eigen::VectorXd::Zero(12), 0.0);
+    ControllerInput in;
+    long step = 0, measured = 0;
+    std::size_t first_sample = 0;
+    long hits0 = 0, misses0 = 0, tests0 = 0, added0 = 0;
+    while (measured < kQueries) {
+      in.time = step * kControlStep;
+      in.x = plant.state();
+      in.reference = window(in.time);
+      plant.Step(npe.Compute(in).u, kControlStep);
+      ++step;
+      if (measured > 0 || (npe.table().size() == kTableSize) || step > 60000) {
+        if (measured == 0) {
+          first_sample = npe.timing().query.size() - 1;  // this step's query included
+          hits0 = npe.info().hits;
+          misses0 = npe.info().misses;
+          tests0 = npe.info().nonlinear_tests;
+          added0 = npe.info().elements_added;
+        }
+        ++measured;
+      }
+    }
+    const std::vector<double>& all = npe.timing().query;
+    query = Summarize(
+        std::vector<double>(all.begin() + static_cast<std::ptrdiff_t>(first_sample), all.end()));
+    hits = npe.info().hits - hits0;
+    misses = npe.info().misses - misses0;
+    tests = npe.info().nonlinear_tests - tests0;
+    added = npe.info().elements_added - added0;
+    size = npe.table().size();
+  }
+  state.counters["query_med_us"] = query.median;
+  state.counters["query_p99_us"] = query.p99;
+  state.counters["query_max_us"] = query.max;
+  state.counters["samples"] = static_cast<double>(query.count);
+  state.counters["hits"] = static_cast<double>(hits);
+  state.counters["misses"] = static_cast<double>(misses);
+  state.counters["elements_added"] = static_cast<double>(added);
+  state.counters["table_size"] = size;
+  state.counters["nonlinear_tests_per_query"] = static_cast<double>(tests) / kQueries;
+}
+BENCHMARK(BM_NpeClosedLoop36)->Unit(benchmark::kMillisecond)->Iterations(1);
+
 }  // namespace
 }  // namespace epc

@@ -161,8 +161,16 @@ TEST(NpeFastQuery, QueryEqualsTheReferenceWalkOnRandomInstances) {
     const double spread = std::pow(10.0, -3.0 + 3.0 * (trial % 16) / 15.0);
     in.x = near.x_nominal;
     for (int c = 0; c < 12; ++c) in.x(c) += (c < 6 ? 0.4 : 0.15) * spread * unit(rng);
+    // A zero reference, positions only, or every entry nonzero (the query skips zero entries).
     in.reference = Eigen::MatrixXd::Zero(12, kN);
-    for (int c = 0; c < 3; ++c) in.reference.row(c).setConstant(0.3 * unit(rng));
+    if (trial % 4 != 0) {
+      for (int c = 0; c < 3; ++c) in.reference.row(c).setConstant(0.3 * unit(rng));
+    }
+    if (trial % 4 == 3) {
+      for (int k = 0; k < kN; ++k) {
+        for (int c = 0; c < 12; ++c) in.reference(c, k) += 0.02 * unit(rng);
+      }
+    }
     // Reference: the first element whose CheckElement accepts.
     int want_position = -1;
     for (int pos = 0; pos < npe->table().size() && want_position < 0; ++pos) {

@@ -127,6 +127,7 @@ Npe<Model>::Npe(Model model, MpcProblem problem, Eigen::VectorXd input_reference
   lam_state_.resize(problem_.num_state_rows());
   lam_input_.resize(problem_.num_variables());
   ubar_.resize(problem_.num_variables());
+  r_nonzero_.resize(static_cast<std::size_t>(n * N));
   slack_.resize(problem_.num_state_rows());
   short_input_.reference.resize(n, settings_.intermediate_horizon);
   job_.x0.resize(n);
@@ -241,9 +242,9 @@ bool Npe<Model>::Accepts(int position, const Eigen::VectorXd& x0,
   const NpeElement& e = table_.at(position);
   xbar0_ = x0 - e.x_nominal;
   const auto lambda_a = lambda_a_.head(e.size());
-  e.EvaluateMultipliers(xbar0_, r_stacked_, lambda_a);
+  e.EvaluateMultipliersSparse(xbar0_, r_stacked_, r_nonzero_.data(), r_count_, lambda_a);
   if (!e.LocalDualOk(lambda_a, settings_.dual_tolerance)) return false;  // (3.4)
-  e.EvaluateInputs(xbar0_, r_stacked_, u_);
+  e.EvaluateInputsSparse(xbar0_, r_stacked_, r_nonzero_.data(), r_count_, u_);
   if (!e.LocalPrimalOkAt(xbar0_, u_, settings_.primal_tolerance, ubar_, slack_)) return false;
   ++info_.nonlinear_tests;
   e.SignedMultipliers(lambda_a, &lam_state_, &lam_input_);
@@ -264,6 +265,10 @@ void Npe<Model>::DoCompute(const ControllerInput& input, ControllerOutput* out) 
   // Alg. 3.1 lines 7-15.
   auto t0 = Clock::now();
   r_stacked_ = Eigen::Map<const Eigen::VectorXd>(input.reference.data(), input.reference.size());
+  r_count_ = 0;
+  for (int j = 0; j < r_stacked_.size(); ++j) {
+    if (r_stacked_(j) != 0.0) r_nonzero_[static_cast<std::size_t>(r_count_++)] = j;
+  }
   for (int pos = 0; pos < table_.size(); ++pos) {
     if (!Accepts(pos, input.x, input.reference)) continue;
     const long id = table_.at(pos).id;

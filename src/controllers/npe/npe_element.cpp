@@ -40,6 +40,25 @@ void NpeElement::EvaluateMultipliers(const Eigen::VectorXd& xbar0,
   lambda_a += l_ff;
 }
 
+void NpeElement::EvaluateInputsSparse(const Eigen::VectorXd& xbar0,
+                                      const Eigen::VectorXd& reference_stacked, const int* nonzero,
+                                      int count, Eigen::Ref<Eigen::VectorXd> u) const {
+  u.noalias() = K1 * xbar0;
+  for (int i = 0; i < count; ++i) u += K2.col(nonzero[i]) * reference_stacked(nonzero[i]);
+  u += k_ff;
+}
+
+void NpeElement::EvaluateMultipliersSparse(const Eigen::VectorXd& xbar0,
+                                           const Eigen::VectorXd& reference_stacked,
+                                           const int* nonzero, int count,
+                                           Eigen::Ref<Eigen::VectorXd> lambda_a) const {
+  lambda_a.noalias() = L1 * xbar0;
+  for (int i = 0; i < count; ++i) {
+    lambda_a += L2.col(nonzero[i]) * reference_stacked(nonzero[i]);
+  }
+  lambda_a += l_ff;
+}
+
 bool NpeElement::LocalDualOk(const Eigen::Ref<const Eigen::VectorXd>& lambda_a,
                              double tolerance) const {
   return lambda_a.size() == 0 || lambda_a.minCoeff() >= -tolerance;

@@ -22,8 +22,9 @@
 ///     Check::nonlinear but, as in the thesis, not part of the acceptance test.
 ///
 /// The query reaches the same decisions as CheckElement (the reference path, kept for tests and
-/// diagnostics) at a fraction of its cost: r is stacked once per query; per element, (3.4) is
-/// tested on lambda_a before u is formed, the input rows of (3.5) before the state rows; and
+/// diagnostics) at a fraction of its cost: r is stacked and its nonzero entries found once per
+/// query (the columns of K2, L2 at zero entries are skipped by every element); per element, (3.4)
+/// is tested on lambda_a before u is formed, the input rows of (3.5) before the state rows; and
 /// (3.11) is evaluated by NpeNonlinearTest (npe_nonlinear_test.hpp): one recorded simulation and
 /// one reverse sweep for grad_u L instead of the full Jacobians (A_k, B_k) of every step, with
 /// early exits that cannot change the decision.
@@ -149,7 +150,7 @@ class Npe final : public Controller {
   void Collect(double now);
   void RunJob();  // Alg. 3.2, on the worker
   // The query's test of the element at `position` (same decision as CheckElement); writes u_.
-  // r_stacked_ must hold the stacked reference.
+  // r_stacked_ must hold the stacked reference and r_nonzero_ its first r_count_ nonzero entries.
   bool Accepts(int position, const Eigen::VectorXd& x0, const Eigen::MatrixXd& reference);
 
   Model model_;
@@ -167,6 +168,8 @@ class Npe final : public Controller {
   long next_id_ = 0;
   // Query workspace.
   Eigen::VectorXd r_stacked_, xbar0_, u_, lambda_a_, lam_state_, lam_input_, ubar_, slack_;
+  std::vector<int> r_nonzero_;  // indices of the nonzero entries of r_stacked_ (first r_count_)
+  int r_count_ = 0;
   TrajectoryLinearization lin_;
   ControllerInput short_input_;
   // Job storage (owned by the job between TrySubmit and TryCollect).

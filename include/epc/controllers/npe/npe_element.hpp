@@ -68,6 +68,14 @@ struct NpeElement {
   /// lambda_a (|a|), so that (3.4) can be tested before u is formed.
   void EvaluateMultipliers(const Eigen::VectorXd& xbar0, const Eigen::VectorXd& reference_stacked,
                            Eigen::Ref<Eigen::VectorXd> lambda_a) const;
+  /// EvaluateInputs and EvaluateMultipliers for a reference given by its nonzero entries
+  /// (`nonzero`: `count` indices into the stacked r, shared by every element of a query): the
+  /// columns of K2 and L2 at zero entries contribute nothing and are skipped. Does not allocate.
+  void EvaluateInputsSparse(const Eigen::VectorXd& xbar0, const Eigen::VectorXd& reference_stacked,
+                            const int* nonzero, int count, Eigen::Ref<Eigen::VectorXd> u) const;
+  void EvaluateMultipliersSparse(const Eigen::VectorXd& xbar0,
+                                 const Eigen::VectorXd& reference_stacked, const int* nonzero,
+                                 int count, Eigen::Ref<Eigen::VectorXd> lambda_a) const;
   /// (3.4) for the local QP: every lambda_a >= -tolerance.
   bool LocalDualOk(const Eigen::Ref<const Eigen::VectorXd>& lambda_a, double tolerance) const;
   /// (3.5) for the local QP: Gamma ubar <= gamma(xbar0) + tolerance, with ubar = u - u_NL.
