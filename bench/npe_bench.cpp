@@ -301,10 +301,10 @@ void BM_NpeQuery36Miss(benchmark::State& state) {
 }
 BENCHMARK(BM_NpeQuery36Miss)->Unit(benchmark::kMicrosecond)->Iterations(kQueries);
 
-// The Table 3.1 loop with more places to go: the QuadrotorPlant flies between sixteen waypoints
-// (2.5 s each) until the table holds 36 elements (capacity 36), then 100,000 more control steps
-// (1000 s) are timed: hits at whatever position the closed loop produces, misses with new
-// elements and evictions as they come.
+// The Table 3.1 loop at Table 3.1's table size: the QuadrotorPlant takes off to, hovers at and
+// lands from eight altitudes in turn (2.5 s per waypoint) until the table holds 36 elements
+// (capacity 36, or 600 s), then 100,000 more control steps (1000 s) are timed: hits at whatever
+// position the closed loop produces, misses with new elements and evictions as they come.
 void BM_NpeClosedLoop36(benchmark::State& state) {
   const QuadrotorParameters params = QuadrotorParameters::Thesis790g();
   const Quadrotor model(params);
@@ -313,15 +313,12 @@ void BM_NpeClosedLoop36(benchmark::State& state) {
   settings.worker.latency_s = 0.1;
   settings.table_capacity = kTableSize;
   settings.reserve_steps = 3 * kQueries;
-  // Sixteen waypoints within 0.8 m laterally and 0.3-1.8 m in altitude (a fixed draw).
+  // Table 3.1's manoeuvre, take-off, hover and landing, to sixteen altitudes (a fixed draw in
+  // [0, 2.5] m, every other one the ground).
   std::mt19937 rng(17);
-  std::uniform_real_distribution<double> lateral(-0.8, 0.8), altitude(0.3, 1.8);
-  double waypoints[16][3];
-  for (auto& w : waypoints) {
-    w[0] = lateral(rng);
-    w[1] = lateral(rng);
-    w[2] = altitude(rng);
-  }
+  std::uniform_real_distribution<double> altitude(0.3, 2.5);
+  double waypoints[16][3] = {};
+  for (int w = 1; w < 16; w += 2) waypoints[w][2] = altitude(rng);
   auto window = [&](double t) {
     Eigen::MatrixXd r = Eigen::MatrixXd::Zero(12, kN);
     for (int k = 0; k < kN; ++k) {

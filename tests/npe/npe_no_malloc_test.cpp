@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "epc/controllers/npe/npe.hpp"
+#include "epc/controllers/npe/npe_nonlinear_test.hpp"
 #include "epc/nlp/quadrotor_nlp.hpp"
 #include "testing/allocation_counter.hpp"
 
@@ -57,6 +58,45 @@ TEST(NpeNoMalloc, HitStepsDoNotAllocate) {
     allocations = counter.Stop();
   }
   EXPECT_EQ(hits, 20);
+  EXPECT_EQ(allocations, 0);
+}
+
+// The query's test (3.11): recording, sweep and both early-exit outcomes.
+TEST(NpeNoMalloc, NonlinearTestDoesNotAllocate) {
+  if (!testing::AllocationCountingAvailable()) {
+    GTEST_SKIP() << "allocation counter unavailable (sanitizer or non-glibc build)";
+  }
+  const QuadrotorParameters params = QuadrotorParameters::Thesis790g();
+  const Quadrotor model(params);
+  const MpcProblem problem = MakeQuadrotorNlpProblem(params, 10, 0.02);
+  NpeNonlinearTest<Quadrotor> test(model, problem, 1, Eigen::VectorXd::Zero(12),
+                                   model.HoverInput());
+  Eigen::VectorXd x0 = Eigen::VectorXd::Zero(12);
+  x0(3) = 0.2;
+  const Eigen::VectorXd u = model.HoverInput().replicate(10, 1);
+  const Eigen::MatrixXd r = Eigen::MatrixXd::Zero(12, 10);
+  const Eigen::MatrixXd ur = model.HoverInput().replicate(1, 10);
+  Eigen::VectorXd ls = Eigen::VectorXd::Zero(problem.num_state_rows());
+  ls(0) = 0.01;
+  const Eigen::VectorXd li = Eigen::VectorXd::Zero(40);
+  NlpKktResiduals res;
+  using Outcome = NpeNonlinearTest<Quadrotor>::Outcome;
+  Outcome loose = Outcome::kTapeFull, tight_stationarity = Outcome::kTapeFull,
+          tight_complementarity = Outcome::kTapeFull;
+  bool residuals_ok = false;
+  long allocations = 0;
+  {
+    testing::AllocationCounter counter;
+    loose = test.Accepts(x0, r, ur, u, ls, li, 1e9, 1e9);
+    tight_stationarity = test.Accepts(x0, r, ur, u, ls, li, 1e-9, 1e9);
+    tight_complementarity = test.Accepts(x0, r, ur, u, ls, li, 1e9, 1e-12);
+    residuals_ok = test.Residuals(x0, r, ur, u, ls, li, &res);
+    allocations = counter.Stop();
+  }
+  EXPECT_EQ(loose, Outcome::kAccepted);
+  EXPECT_EQ(tight_stationarity, Outcome::kRejected);
+  EXPECT_EQ(tight_complementarity, Outcome::kRejected);
+  EXPECT_TRUE(residuals_ok);
   EXPECT_EQ(allocations, 0);
 }
 
