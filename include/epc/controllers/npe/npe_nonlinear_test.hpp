@@ -21,12 +21,12 @@
 /// products @f$ p_{k+1}^T [A_k\; B_k] @f$ are needed, which is what a reverse sweep gives: the
 /// simulation is recorded once on a preallocated tape (the values and local partial derivatives
 /// of each elementary operation of the four model evaluations @f$ k_i = f(z_i, u_k) @f$ of every
-/// RK4 step) and swept backwards: through the RK4 combination
-/// @f$ x_{k+1} = x_k + \tfrac{h}{6}(k_1 + 2k_2 + 2k_3 + k_4) @f$, @f$ z_2 = x_k + \tfrac h2 k_1
-/// @f$,
-/// @f$ z_3 = x_k + \tfrac h2 k_2 @f$, @f$ z_4 = x_k + h k_3 @f$ as vectors, and through each
-/// @f$ f @f$ on its recorded operations, giving @f$ A_k^T p_{k+1} @f$ and @f$ B_k^T p_{k+1} @f$
-/// for the recursion above. Same mathematics, different rounding.
+/// RK4 step) and swept backwards, through the RK4 combination as vectors,
+/// @f[ x_{k+1} = x_k + \tfrac{h}{6}(k_1 + 2k_2 + 2k_3 + k_4), \quad z_1 = x_k, \quad
+///     z_2 = x_k + \tfrac{h}{2} k_1, \quad z_3 = x_k + \tfrac{h}{2} k_2, \quad z_4 = x_k + h k_3,
+/// @f]
+/// and through each @f$ f @f$ on its recorded operations, giving @f$ A_k^T p_{k+1} @f$ and
+/// @f$ B_k^T p_{k+1} @f$ for the recursion above. Same mathematics, different rounding.
 ///
 /// `Accepts` returns the decision with early exits that cannot change it: the complementarity of
 /// the input rows needs u only, that of the state rows is checked as each step is simulated, and
@@ -34,8 +34,9 @@
 /// @f$ \epsilon @f$. `Residuals` evaluates everything (for tests and diagnostics).
 ///
 /// Nothing allocates after construction. The tape's capacity is sized at construction from one
-/// simulation; a model whose operation count depends on the data could exceed it, and then the
-/// result is kTapeFull (the caller falls back to SqpSolver::KktAt).
+/// evaluation of f (twice its operation count for every evaluation of the horizon); a model whose
+/// operation count depends on the data could exceed it, and then the result is kTapeFull (the
+/// caller falls back to SqpSolver::KktAt).
 #include <Eigen/Core>
 #include <cmath>
 #include <vector>
