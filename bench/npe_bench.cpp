@@ -6,6 +6,7 @@
 // (Table 3.1's count) hitting at the first position, hitting deeper and missing, with the median,
 // p99 and max of the query's own timer over 100,000 queries.
 #include <benchmark/benchmark.h>
+#include <time.h>
 
 #include <algorithm>
 #include <cmath>
@@ -209,8 +210,18 @@ Table36 MakeTable36() {
   return t;
 }
 
+// Thread CPU time in microseconds: unlike the wall clock of the query timer, it does not count the
+// time the thread is preempted by other processes.
+double ThreadCpuMicroseconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return 1e6 * static_cast<double>(t.tv_sec) + 1e-3 * static_cast<double>(t.tv_nsec);
+}
+
 // Runs one query per benchmark iteration over `instances` (cycled), from the queries' own timer:
 // median / p99 / max in microseconds, the mean hit position and the (3.11) evaluations per query.
+// The cpu_* counters are the thread CPU time of the whole Compute call (a miss's includes the
+// intermediate controller), for comparison on a loaded machine.
 void RunQueries(benchmark::State& state, Table36* t, const std::vector<QueryInstance>& instances,
                 ControllerStatus expected) {
   Npe<Quadrotor>& npe = *t->npe;
@@ -225,12 +236,16 @@ void RunQueries(benchmark::State& state, Table36* t, const std::vector<QueryInst
   const long tests_before = npe.info().nonlinear_tests;
   double position_sum = 0.0;
   long count = 0;
+  std::vector<double> cpu;
+  cpu.reserve(static_cast<std::size_t>(kQueries));
   for (auto _ : state) {
     const QueryInstance& q = instances[static_cast<std::size_t>(count) % instances.size()];
     in.x = q.x;
     in.reference = q.reference;
     for (int p = 0; p < kTableSize; ++p) order[p] = npe.table().at(p).id;
+    const double cpu0 = ThreadCpuMicroseconds();
     const ControllerOutput& out = npe.Compute(in);
+    cpu.push_back(ThreadCpuMicroseconds() - cpu0);
     if (out.status != expected) {
       state.SkipWithError("unexpected status");
       return;
@@ -248,6 +263,10 @@ void RunQueries(benchmark::State& state, Table36* t, const std::vector<QueryInst
   state.counters["query_med_us"] = s.median;
   state.counters["query_p99_us"] = s.p99;
   state.counters["query_max_us"] = s.max;
+  const SampleSummary c = Summarize(cpu);
+  state.counters["cpu_med_us"] = c.median;
+  state.counters["cpu_p99_us"] = c.p99;
+  state.counters["cpu_max_us"] = c.max;
   state.counters["samples"] = static_cast<double>(s.count);
   state.counters["table_size"] = npe.table().size();
   state.counters["mean_position"] = count > 0 ? position_sum / count : 0.0;
