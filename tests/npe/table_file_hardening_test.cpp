@@ -34,8 +34,8 @@ std::unique_ptr<Npe<Quadrotor>> MakeNpe() {
   settings.worker.mode = WorkerMode::kDeterministic;
   settings.reserve_steps = 10;
   const Eigen::VectorXd u_hover = model.HoverInput();
-  return std::make_unique<Npe<Quadrotor>>(model, MakeQuadrotorNlpProblem(params, kN, 0.02), u_hover,
-                                          Eigen::VectorXd::Zero(12), u_hover, settings);
+  return std::make_unique<Npe<Quadrotor>>(model, MakeQuadrotorNlpProblem(params, kN, 0.02),
+                                          u_hover, Eigen::VectorXd::Zero(12), u_hover, settings);
 }
 
 std::string TempPath(const std::string& name) {
@@ -65,9 +65,9 @@ void Reseal(json* file) {
   (*file)["checksum"] = buf;
 }
 
-#define EXPECT_CONTAINS(haystack, needle)                                       \
-  do {                                                                          \
-    const std::string h_ = (haystack);                                          \
+#define EXPECT_CONTAINS(haystack, needle)                                          \
+  do {                                                                            \
+    const std::string h_ = (haystack);                                            \
     EXPECT_NE(h_.find(needle), std::string::npos) << "message: '" << h_ << "'"; \
   } while (0)
 
@@ -81,12 +81,13 @@ class NpeTableFileHardening : public ::testing::Test {
     const Eigen::VectorXd hover = Quadrotor(QuadrotorParameters::Thesis790g()).HoverInput();
     std::vector<double> u;
     for (int k = 0; k < kN; ++k) u.insert(u.end(), hover.data(), hover.data() + hover.size());
-    good_file_["payload"]["elements"] = json::array({{{"x_nominal", std::vector<double>(12, 0.0)},
-                                                      {"u_nominal", u},
-                                                      {"rows", json::array()},
-                                                      {"importance", 1.0},
-                                                      {"created", 0.5},
-                                                      {"hits", 3}}});
+    good_file_["payload"]["elements"] = json::array(
+        {{{"x_nominal", std::vector<double>(12, 0.0)},
+          {"u_nominal", u},
+          {"rows", json::array()},
+          {"importance", 1.0},
+          {"created", 0.5},
+          {"hits", 3}}});
     Reseal(&good_file_);
     WriteAll(good_, good_file_.dump(1));
   }
@@ -128,8 +129,7 @@ TEST_F(NpeTableFileHardening, DeeplyNestedJsonAndEndlessFilesAreRefused) {
   const int depth = 100000;
   WriteAll(bad_, R"({"format": "epc-npe-table", "version": 1, "checksum": "x", "payload": [)" +
                      std::string(depth, '[') + std::string(depth, ']') + "]}");
-  EXPECT_CONTAINS(Refusal(bad_),
-                  "NPE table file " + bad_ + " refused: nested deeper than 16 levels");
+  EXPECT_CONTAINS(Refusal(bad_), "NPE table file " + bad_ + " refused: nested deeper than 16 levels");
   EXPECT_CONTAINS(Refusal("/dev/zero"),
                   "NPE table file /dev/zero refused: larger than the limit of 64 MiB");
 }
@@ -142,9 +142,8 @@ TEST_F(NpeTableFileHardening, IntegersMustBeIntegersInRange) {
   // Before: a hit count of 1e30 was an undefined float-to-integer conversion.
   EXPECT_CONTAINS(RefusalOfEdit([](json& f) { f["payload"]["elements"][0]["hits"] = 1e30; }),
                   "payload.elements[0].hits: expected an integer, got 1e+30");
-  EXPECT_CONTAINS(
-      RefusalOfEdit([](json& f) { f["payload"]["elements"][0]["rows"] = json::array({1.7}); }),
-      "payload.elements[0].rows[0]: expected an integer, got 1.7");
+  EXPECT_CONTAINS(RefusalOfEdit([](json& f) { f["payload"]["elements"][0]["rows"] = json::array({1.7}); }),
+                  "payload.elements[0].rows[0]: expected an integer, got 1.7");
   EXPECT_CONTAINS(
       RefusalOfEdit([](json& f) { f["payload"]["elements"][0]["x_nominal"][3] = "fast"; }),
       "payload.elements[0].x_nominal[3]: expected a finite number, got \"fast\"");
