@@ -55,6 +55,7 @@ NpeNonlinearTest<Model>::NpeNonlinearTest(Model model, MpcProblem problem, int s
   adjoint_.assign(tape_.nodes.size() + npe_internal::Tape::kSinks, 0.0);  // + the sinks
   x_.resize(n, N + 1);
   out_node_.resize(n, segments);
+  out_scale_.resize(n, segments);
   segment_start_.resize(segments);
   segment_end_.resize(segments);
   step_start_.resize(N);
@@ -103,6 +104,7 @@ bool NpeNonlinearTest<Model>::Record(const Eigen::VectorXd& x0, const Eigen::Vec
         for (int c = 0; c < n; ++c) {
           kv[stage](c) = f(c).v;
           out_node_(c, segment) = f(c).t != nullptr ? f(c).i : -1;
+          out_scale_(c, segment) = f(c).s;
         }
       }
       if (tape_.full) return false;
@@ -141,7 +143,7 @@ double NpeNonlinearTest<Model>::Sweep(const Eigen::MatrixXd& reference,
     std::fill(adj + begin, adj + end, 0.0);
     for (int c = 0; c < n; ++c) {
       const int node = out_node_(c, s);
-      if (node >= 0) adj[node] += out_bar(c);
+      if (node >= 0) adj[node] += out_scale_(c, s) * out_bar(c);
     }
     for (int i = end - 1; i >= begin + n; --i) {  // the n leaves z have no parents
       const double a = adj[i];

@@ -48,10 +48,10 @@
 namespace epc {
 namespace npe_internal {
 
-/// The recorded operations of one model evaluation: node i has two parents (the sink slot when it
+/// The recorded operations of one model evaluation: node i has two parents (a sink slot when it
 /// has fewer) and the partial derivatives of its value with respect to them. Leaves (the
-/// independent variables) have no parents. sin and cos of the same node share one evaluation and
-/// are recorded once (the model evaluates them repeatedly).
+/// independent variables) have no parents. Only operations on two recorded operands become nodes;
+/// see Var for the others.
 struct Tape {
   struct Node {
     int a, b;
@@ -62,11 +62,9 @@ struct Tape {
   bool full = false;
   int sink = 0;  // == capacity: the first of the adjoint slots that absorb missing parents
   static constexpr int kSinks = 8;
-  // sin/cos of recent arguments: node of the argument, values and the nodes of sin and cos.
+  // sin and cos of recent arguments (the model evaluates them repeatedly).
   struct Trig {
-    int arg = -1;
-    double s = 0.0, c = 0.0;
-    int sin_node = -1, cos_node = -1;
+    double arg = 0.0, s = 0.0, c = 1.0;
   };
   static constexpr int kTrigSlots = 4;
   Trig trig[kTrigSlots];
@@ -94,20 +92,30 @@ struct Tape {
     return size++;
   }
   int Leaf() { return Push(-1, 0.0, -1, 0.0); }
-  Trig& TrigOf(int arg, double value) {
-    for (Trig& t : trig) {
-      if (t.arg == arg) return t;
+  const Trig& SinCos(double value) {
+    for (const Trig& t : trig) {
+      if (t.arg == value) return t;
     }
     Trig& t = trig[next_trig];
     next_trig = (next_trig + 1) % kTrigSlots;
-    t = Trig{arg, std::sin(value), std::cos(value), -1, -1};
+    t.arg = value;
+#if defined(__GLIBC__)
+    ::sincos(value, &t.s, &t.c);  // one evaluation for both, as the compiler merges them in f
+#else
+    t.s = std::sin(value);
+    t.c = std::cos(value);
+#endif
     return t;
   }
 };
 
-/// A scalar of the recorded computation: its value and its node (-1 and no tape for a constant).
+/// A scalar of the recorded computation: its value v and its derivative s times that of node i
+/// (no tape for a constant). An operation with one recorded operand (a function of one variable,
+/// or a constant combined with a variable) is recorded without a node: its result is the same node
+/// with the local derivative folded into s, by the chain rule.
 struct Var {
   double v = 0.0;
+  double s = 1.0;
   int i = -1;
   Tape* t = nullptr;
   Var() = default;
@@ -118,14 +126,20 @@ struct Var {
   Var& operator*=(const Var& o) { return *this = *this * o; }
   Var& operator/=(const Var& o) { return *this = *this / o; }
 
+  // d result / d x = d.
   friend Var Unary(const Var& x, double value, double d) {
-    if (x.t == nullptr) return Var(value);
-    return Var(value, x.t->Push(x.i, d, -1, 0.0), x.t);
+    Var r(value);
+    if (x.t == nullptr) return r;
+    r.s = x.s * d;
+    r.i = x.i;
+    r.t = x.t;
+    return r;
   }
+  // d result / d x = dx, d result / d y = dy.
   friend Var Binary(const Var& x, const Var& y, double value, double dx, double dy) {
-    Tape* t = x.t != nullptr ? x.t : y.t;
-    if (t == nullptr) return Var(value);
-    return Var(value, t->Push(x.i, dx, y.i, dy), t);
+    if (y.t == nullptr) return Unary(x, value, dx);
+    if (x.t == nullptr) return Unary(y, value, dy);
+    return Var(value, x.t->Push(x.i, dx * x.s, y.i, dy * y.s), x.t);
   }
   friend Var operator+(const Var& x, const Var& y) { return Binary(x, y, x.v + y.v, 1.0, 1.0); }
   friend Var operator-(const Var& x, const Var& y) { return Binary(x, y, x.v - y.v, 1.0, -1.0); }
@@ -137,16 +151,14 @@ struct Var {
   friend Var operator-(const Var& x) { return Unary(x, -x.v, -1.0); }
   friend Var operator+(const Var& x) { return x; }
   friend Var sin(const Var& x) {
-    if (x.t == nullptr || x.i < 0) return Unary(x, std::sin(x.v), std::cos(x.v));
-    Tape::Trig& c = x.t->TrigOf(x.i, x.v);
-    if (c.sin_node < 0) c.sin_node = x.t->Push(x.i, c.c, -1, 0.0);
-    return Var(c.s, c.sin_node, x.t);
+    if (x.t == nullptr) return Var(std::sin(x.v));
+    const Tape::Trig& c = x.t->SinCos(x.v);
+    return Unary(x, c.s, c.c);
   }
   friend Var cos(const Var& x) {
-    if (x.t == nullptr || x.i < 0) return Unary(x, std::cos(x.v), -std::sin(x.v));
-    Tape::Trig& c = x.t->TrigOf(x.i, x.v);
-    if (c.cos_node < 0) c.cos_node = x.t->Push(x.i, -c.s, -1, 0.0);
-    return Var(c.c, c.cos_node, x.t);
+    if (x.t == nullptr) return Var(std::cos(x.v));
+    const Tape::Trig& c = x.t->SinCos(x.v);
+    return Unary(x, c.c, -c.s);
   }
   friend Var tan(const Var& x) {
     const double t = std::tan(x.v);
@@ -246,6 +258,7 @@ class NpeNonlinearTest {
   std::vector<double> adjoint_;
   Eigen::MatrixXd x_;                            // n x (N+1) simulated states
   Eigen::MatrixXi out_node_;                     // n x (4 N substeps): nodes of the k_i
+  Eigen::MatrixXd out_scale_;                    // and their scales (Var::s)
   Eigen::VectorXi segment_start_, segment_end_;  // 4 N substeps: nodes of one evaluation of f
   Eigen::VectorXi step_start_;                   // N: first node of step k (its m input leaves)
 };
