@@ -346,9 +346,11 @@ void BM_NpeClosedLoop36(benchmark::State& state) {
     }
     return r;
   };
-  SampleSummary query;
-  long hits = 0, misses = 0, tests = 0, added = 0;
+  SampleSummary query, hit_query, miss_query;
+  long hits = 0, misses = 0, tests = 0, added = 0, slowest = 0, slowest_misses = 0,
+       slowest_tests = 0;
   int size = 0;
+  std::vector<long> kind;  // per timed step: (3.11) evaluations of a hit, -1 - those of a miss
   for (auto _ : state) {
     Npe<Quadrotor> npe(model, MakeQuadrotorNlpProblem(params, kN, kModelStep), model.HoverInput(),
                        Eigen::VectorXd::Zero(12), model.HoverInput(), settings);
@@ -358,13 +360,20 @@ void BM_NpeClosedLoop36(benchmark::State& state) {
     long step = 0, measured = 0;
     std::size_t first_sample = 0;
     long hits0 = 0, misses0 = 0, tests0 = 0, added0 = 0;
+    kind.clear();
+    kind.reserve(static_cast<std::size_t>(kQueries));
     while (measured < kQueries) {
       in.time = step * kControlStep;
       in.x = plant.state();
       in.reference = window(in.time);
-      plant.Step(npe.Compute(in).u, kControlStep);
+      const long tests_before = npe.info().nonlinear_tests;
+      const ControllerOutput& out = npe.Compute(in);
+      const bool hit = out.status == ControllerStatus::kOk;
+      const long step_tests = npe.info().nonlinear_tests - tests_before;
+      plant.Step(out.u, kControlStep);
       ++step;
       if (measured > 0 || (npe.table().size() == kTableSize) || step > 60000) {
+        kind.push_back(hit ? step_tests : -1 - step_tests);
         if (measured == 0) {
           first_sample = npe.timing().query.size() - 1;  // this step's query included
           hits0 = npe.info().hits;
@@ -376,8 +385,21 @@ void BM_NpeClosedLoop36(benchmark::State& state) {
       }
     }
     const std::vector<double>& all = npe.timing().query;
-    query = Summarize(
-        std::vector<double>(all.begin() + static_cast<std::ptrdiff_t>(first_sample), all.end()));
+    const std::vector<double> samples(all.begin() + static_cast<std::ptrdiff_t>(first_sample),
+                                      all.end());
+    query = Summarize(samples);
+    // Hits and misses apart, and what the slowest 1 % of the queries were.
+    std::vector<double> hit_times, miss_times;
+    for (std::size_t i = 0; i < samples.size() && i < kind.size(); ++i) {
+      (kind[i] >= 0 ? hit_times : miss_times).push_back(samples[i]);
+      if (samples[i] >= query.p99) {
+        ++slowest;
+        if (kind[i] < 0) ++slowest_misses;
+        slowest_tests += kind[i] >= 0 ? kind[i] : -1 - kind[i];
+      }
+    }
+    hit_query = Summarize(hit_times);
+    miss_query = Summarize(miss_times);
     hits = npe.info().hits - hits0;
     misses = npe.info().misses - misses0;
     tests = npe.info().nonlinear_tests - tests0;
@@ -393,6 +415,14 @@ void BM_NpeClosedLoop36(benchmark::State& state) {
   state.counters["elements_added"] = static_cast<double>(added);
   state.counters["table_size"] = size;
   state.counters["nonlinear_tests_per_query"] = static_cast<double>(tests) / kQueries;
+  state.counters["hit_med_us"] = hit_query.median;
+  state.counters["hit_p99_us"] = hit_query.p99;
+  state.counters["miss_med_us"] = miss_query.median;
+  state.counters["miss_p99_us"] = miss_query.p99;
+  state.counters["slowest1pct_miss_share"] =
+      slowest > 0 ? static_cast<double>(slowest_misses) / slowest : 0.0;
+  state.counters["slowest1pct_nonlinear_tests"] =
+      slowest > 0 ? static_cast<double>(slowest_tests) / slowest : 0.0;
 }
 BENCHMARK(BM_NpeClosedLoop36)->Unit(benchmark::kMillisecond)->Iterations(1);
 
