@@ -34,6 +34,21 @@ inline void Reflect(double* x, double* y, int size, double c, double s) {
   }
 }
 
+// Rotation (c, s) taking (a, b) to (hyp, 0), with hyp = sqrt(a^2 + b^2) computed without
+// underflow or overflow of the squares. A kept factorisation is full of rounding-level entries
+// (1e-170 and below where a fresh one has exact zeros): with a = 0 and b = 1e-169, a^2 + b^2
+// underflows to 0 and a plain sqrt gives c = 0/0.
+inline double Rotation(double a, double b, double* c, double* s) {
+  constexpr double kSmall = 1e-150;  // squares of larger magnitudes are normal numbers
+  constexpr double kLarge = 1e150;
+  const double h2 = a * a + b * b;
+  const double hyp =
+      h2 > kSmall * kSmall && h2 < kLarge * kLarge ? std::sqrt(h2) : std::hypot(a, b);
+  *c = a / hyp;
+  *s = b / hyp;
+  return hyp;
+}
+
 }  // namespace
 
 DenseQpSolver::DenseQpSolver(int n, int m, const QpSettings& settings) { Setup(n, m, settings); }
@@ -51,6 +66,7 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   J0_.setZero(n, n);
   J_.setZero(n, n);
   R_.setZero(n, n);
+  A_.setZero(m, n);
   At_.setZero(n, m);
   Az_.setZero(m);
   inv_norm_.setZero(m);
@@ -78,6 +94,8 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   q_eq_ = 0;
   factorization_valid_ = false;
   hessian_state_ = HessianState::kUnset;
+  // With no rows there is nothing to set.
+  constraints_state_ = m == 0 ? ConstraintsState::kOk : ConstraintsState::kUnset;
 }
 
 void DenseQpSolver::set_settings(const QpSettings& settings) {
@@ -117,6 +135,26 @@ bool DenseQpSolver::SetHessian(const MatrixRef& H) {
   return true;
 }
 
+bool DenseQpSolver::SetConstraints(const MatrixRef& A) {
+  EPC_CHECK(n_ > 0, "DenseQpSolver::SetConstraints: call Setup(n, m) first");
+  EPC_CHECK(A.rows() == m_ && (A.cols() == n_ || (m_ == 0 && A.cols() == 0)),
+            "DenseQpSolver::SetConstraints: A must be " << m_ << "x" << n_ << ", got " << A.rows()
+                                                        << "x" << A.cols());
+  if (m_ == 0) return true;
+  if (constraints_state_ == ConstraintsState::kOk && A == A_) return true;  // kept as is
+  constraints_state_ = ConstraintsState::kBad;
+  factorization_valid_ = false;
+  if (!A.allFinite()) return false;
+  A_ = A;
+  At_.noalias() = A.transpose();
+  for (int k = 0; k < m_; ++k) {
+    const double norm = At_.col(k).norm();
+    inv_norm_[k] = norm > 0.0 ? 1.0 / norm : 0.0;  // 0 marks a zero row
+  }
+  constraints_state_ = ConstraintsState::kOk;
+  return true;
+}
+
 const QpResult& DenseQpSolver::Solve(const MatrixRef& H, const VectorRef& h, const MatrixRef& A,
                                      const VectorRef& l, const VectorRef& u, const VectorRef& lb,
                                      const VectorRef& ub,
@@ -125,15 +163,12 @@ const QpResult& DenseQpSolver::Solve(const MatrixRef& H, const VectorRef& h, con
   return Solve(h, A, l, u, lb, ub, warm_start);
 }
 
-void DenseQpSolver::CheckSizes(const VectorRef& h, const MatrixRef& A, const VectorRef& l,
-                               const VectorRef& u, const VectorRef& lb, const VectorRef& ub) const {
+void DenseQpSolver::CheckSizes(const VectorRef& h, const VectorRef& l, const VectorRef& u,
+                               const VectorRef& lb, const VectorRef& ub) const {
   EPC_CHECK(n_ > 0, "DenseQpSolver::Solve: call Setup(n, m) first");
   EPC_CHECK(hessian_set(), "DenseQpSolver::Solve: call SetHessian(H) or pass H");
   EPC_CHECK(h.size() == n_,
             "DenseQpSolver::Solve: h must have size " << n_ << ", got " << h.size());
-  EPC_CHECK(A.rows() == m_ && (A.cols() == n_ || (m_ == 0 && A.cols() == 0)),
-            "DenseQpSolver::Solve: A must be " << m_ << "x" << n_ << ", got " << A.rows() << "x"
-                                               << A.cols());
   EPC_CHECK(l.size() == m_,
             "DenseQpSolver::Solve: l must have size " << m_ << ", got " << l.size());
   EPC_CHECK(u.size() == m_,
@@ -144,10 +179,9 @@ void DenseQpSolver::CheckSizes(const VectorRef& h, const MatrixRef& A, const Vec
                                                    << n_ << " (or 0 for none), got " << ub.size());
 }
 
-bool DenseQpSolver::Classify(const MatrixRef& A, const VectorRef& l, const VectorRef& u,
-                             const VectorRef& lb, const VectorRef& ub, int* num_equalities) {
+bool DenseQpSolver::Classify(const VectorRef& l, const VectorRef& u, const VectorRef& lb,
+                             const VectorRef& ub, int* num_equalities) {
   const double tol = settings_.primal_tolerance;
-  if (m_ > 0) At_.noalias() = A.transpose();
   for (int k = 0; k < m_ + n_; ++k) {
     double lo;
     double up;
@@ -167,15 +201,11 @@ bool DenseQpSolver::Classify(const MatrixRef& A, const VectorRef& l, const Vecto
       kind_[k] = Kind::kFree;
       continue;
     }
-    if (k < m_) {
-      const double norm = At_.col(k).norm();
-      if (norm == 0.0) {
-        // 0 must lie in [l, u].
-        if (lo > tol || up < -tol) return false;
-        kind_[k] = Kind::kFree;
-        continue;
-      }
-      inv_norm_[k] = 1.0 / norm;
+    if (k < m_ && inv_norm_[k] == 0.0) {
+      // A zero row: 0 must lie in [l, u].
+      if (lo > tol || up < -tol) return false;
+      kind_[k] = Kind::kFree;
+      continue;
     }
     kind_[k] = lo == up ? Kind::kEquality : Kind::kInequality;
     if (lo == up) ++*num_equalities;
@@ -231,9 +261,9 @@ void DenseQpSolver::AppendColumn(int k, int sign, double multiplier) {
     const double a = d_[j - 1];
     const double b = d_[j];
     if (b == 0.0) continue;
-    const double hyp = std::sqrt(a * a + b * b);
-    const double c = a / hyp;
-    const double s = b / hyp;
+    double c;
+    double s;
+    const double hyp = Rotation(a, b, &c, &s);
     d_[j - 1] = hyp;
     d_[j] = 0.0;
     ReflectColumns(j - 1, j, c, s);
@@ -261,9 +291,9 @@ void DenseQpSolver::DeleteColumn(int pos) {
     const double a = R_(i, i);
     const double b = R_(i + 1, i);
     if (b == 0.0) continue;
-    const double hyp = std::sqrt(a * a + b * b);
-    const double c = a / hyp;
-    const double s = b / hyp;
+    double c;
+    double s;
+    const double hyp = Rotation(a, b, &c, &s);
     R_(i, i) = hyp;
     R_(i + 1, i) = 0.0;
     for (int col = i + 1; col < q_; ++col) {
@@ -306,25 +336,32 @@ bool DenseQpSolver::TimeUp(double start_seconds) const {
 const QpResult& DenseQpSolver::Solve(const VectorRef& h, const MatrixRef& A, const VectorRef& l,
                                      const VectorRef& u, const VectorRef& lb, const VectorRef& ub,
                                      std::span<const ActiveConstraint> warm_start) {
-  CheckSizes(h, A, l, u, lb, ub);
+  EPC_CHECK(n_ > 0, "DenseQpSolver::Solve: call Setup(n, m) first");
+  EPC_CHECK(A.rows() == m_ && (A.cols() == n_ || (m_ == 0 && A.cols() == 0)),
+            "DenseQpSolver::Solve: A must be " << m_ << "x" << n_ << ", got " << A.rows() << "x"
+                                               << A.cols());
+  SetConstraints(A);  // a comparison only when A is the one already set
+  return Solve(h, l, u, lb, ub, warm_start);
+}
+
+const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, const VectorRef& u,
+                                     const VectorRef& lb, const VectorRef& ub,
+                                     std::span<const ActiveConstraint> warm_start) {
+  CheckSizes(h, l, u, lb, ub);
+  EPC_CHECK(constraints_state_ != ConstraintsState::kUnset,
+            "DenseQpSolver::Solve: call SetConstraints(A) or pass A");
   const double start = settings_.time_limit_s > 0.0 ? NowSeconds() : 0.0;
   result_.iterations = 0;
-  // The factorisation of the previous solve depends only on H and the normals of its active
-  // set; it could be kept when those rows of A are unchanged and only edited to the warm start.
-  // That path is switched off: on closed loops with state rows it left an inconsistent
-  // factorisation (wrong infeasibility reports, out-of-range deletions). Warm starts refactorise
-  // the given active set, which is correct and still cheap.
-  constexpr bool kReuseFactorization = false;
-  bool reuse = kReuseFactorization && factorization_valid_ && !warm_start.empty() && q_eq_ == 0;
-  for (int i = 0; reuse && i < q_; ++i) {
-    const int k = active_[i];
-    if (k < m_ && (A.row(k).transpose().array() != At_.col(k).array()).any()) reuse = false;
-  }
+  // The factorisation of the previous solve depends only on H and the normals of its active set,
+  // which SetHessian and SetConstraints keep unless H or A change; a warm start edits it to the
+  // requested active set instead of factorising that set again (the closed-loop case: the active
+  // set moves by a few constraints per step).
+  const bool reuse = factorization_valid_ && !warm_start.empty() && q_eq_ == 0;
   factorization_valid_ = false;
   if (!reuse) q_ = 0;
   q_eq_ = 0;
-  if (hessian_state_ != HessianState::kOk || !h.allFinite() || !A.allFinite() || l.hasNaN() ||
-      u.hasNaN() || lb.hasNaN() || ub.hasNaN()) {
+  if (hessian_state_ != HessianState::kOk || constraints_state_ != ConstraintsState::kOk ||
+      !h.allFinite() || l.hasNaN() || u.hasNaN() || lb.hasNaN() || ub.hasNaN()) {
     return Finish(QpStatus::kBadInput, h);
   }
   // Unconstrained optimum z0 = -H^-1 h = -J0 J0' h, J0 upper triangular.
@@ -333,7 +370,10 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const MatrixRef& A, con
   z0_ = -z0_;
   z_ = z0_;
   int num_equalities = 0;
-  if (!Classify(A, l, u, lb, ub, &num_equalities)) return Finish(QpStatus::kInfeasible, h);
+  if (!Classify(l, u, lb, ub, &num_equalities)) {
+    q_ = 0;  // no active set to report
+    return Finish(QpStatus::kInfeasible, h);
+  }
 
   auto warm_sign = [&](const ActiveConstraint& c) -> int {
     const int k = c.index;
@@ -514,6 +554,30 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const MatrixRef& A, con
       DeleteColumn(drop);
     }
   }
+}
+
+DenseQpSolver::FactorizationResidual DenseQpSolver::CheckFactorization() const {
+  FactorizationResidual res;
+  res.active = q_;
+  if (!hessian_set()) return res;
+  const Eigen::MatrixXd JtHJ = J_.transpose() * H_.selfadjointView<Eigen::Lower>() * J_;
+  res.orthogonality = (JtHJ - Eigen::MatrixXd::Identity(n_, n_)).cwiseAbs().maxCoeff();
+  Eigen::VectorXd normal(n_);
+  for (int i = 0; i < q_; ++i) {
+    const int k = active_[i];
+    normal.setZero();
+    if (k < m_) {
+      normal = At_.col(k);
+    } else {
+      normal[k - m_] = 1.0;
+    }
+    const Eigen::VectorXd d = sign_[i] * (J_.transpose() * normal);
+    for (int r = 0; r < n_; ++r) {
+      const double expected = r <= i ? R_(r, i) : 0.0;
+      res.triangular = std::max(res.triangular, std::abs(d[r] - expected));
+    }
+  }
+  return res;
 }
 
 const QpResult& DenseQpSolver::Finish(QpStatus status, const VectorRef& h) {

@@ -33,7 +33,16 @@
 /// Warm start. The constraints of a given active set (e.g. the previous control step's) are
 /// factorised first, the equality-constrained optimum on them is computed, constraints with a
 /// negative multiplier or dependent normals are removed, and the dual iteration continues from
-/// this dual-feasible point. The answer is the same as a cold start; only the work changes.
+/// this dual-feasible point. The answer is the same as a cold start; only the work changes. The
+/// factorisation (J, R) of the last solve is kept while H and A are unchanged (SetHessian and
+/// SetConstraints recognise an unchanged matrix), so a warm start only deletes the constraints
+/// that left the active set and appends those that joined it, O(n^2) each, instead of
+/// factorising the whole warm-start set again.
+///
+/// Fixed constraint rows. The checks and transformations of A (finiteness, the transposed copy,
+/// the row norms) are done by SetConstraints(A), once for all following Solve(h, l, u, lb, ub)
+/// calls; the MPC's A is fixed when its model is. Solve(h, A, ...) calls SetConstraints(A) first,
+/// which for an unchanged A is one comparison.
 ///
 /// Equalities (l == u) are factorised first and never leave W. Rows with both sides infinite and
 /// zero rows that are satisfied are ignored. Two-sided rows are handled as one row with a side.
@@ -81,7 +90,25 @@ class DenseQpSolver {
   /// @throws std::invalid_argument if H is not n x n.
   bool SetHessian(const MatrixRef& H);
 
-  /// Solves the QP with the Hessian of the last SetHessian.
+  /// Stores the constraint rows A (m x n) for the following solves: checks their finiteness and
+  /// keeps @f$ A^T @f$ and the row norms @f$ \|a_k\| @f$. Passing the matrix already set costs one
+  /// comparison and keeps the factorisation of the last solve for warm starts; a different A
+  /// discards it.
+  /// @returns false (and later solves report kBadInput) if A has a non-finite entry.
+  /// @throws std::invalid_argument if A is not m x n (0 x n or 0 x 0 when m == 0).
+  bool SetConstraints(const MatrixRef& A);
+
+  /// Solves the QP with the Hessian of the last SetHessian and the rows of the last
+  /// SetConstraints (nothing to set when m == 0); arguments and result as in
+  /// Solve(h, A, l, u, lb, ub, warm_start).
+  /// @throws std::invalid_argument on a size mismatch (naming the argument), or if no Hessian or
+  ///   (for m > 0) no constraint rows were set.
+  const QpResult& Solve(const VectorRef& h, const VectorRef& l, const VectorRef& u,
+                        const VectorRef& lb, const VectorRef& ub,
+                        std::span<const ActiveConstraint> warm_start = {});
+
+  /// SetConstraints(A) followed by Solve(h, l, u, lb, ub, warm_start): solves the QP with the
+  /// Hessian of the last SetHessian.
   /// @param h linear term, size n.
   /// @param A rows, m x n (0 x n or 0 x 0 when m == 0).
   /// @param l, u row bounds, size m; entries may be -inf / +inf.
@@ -103,15 +130,28 @@ class DenseQpSolver {
   /// The result of the last Solve.
   const QpResult& result() const { return result_; }
 
+  /// How far the kept factorisation is from exact, for tests: with @f$ N_W @f$ the normals of the
+  /// active set of the last solve (the order of QpResult::active_set, each signed as
+  /// @f$ n_i^T z \ge b_i @f$), the largest entries of @f$ J^T H J - I @f$ and of
+  /// @f$ J^T N_W - [R; 0] @f$ (Goldfarb & Idnani 1983, Sect. 3).
+  struct FactorizationResidual {
+    double orthogonality = 0.0;  ///< max |J'HJ - I|
+    double triangular = 0.0;     ///< max |J'N_W - [R; 0]|
+    int active = 0;              ///< |W|
+  };
+  /// Computes FactorizationResidual for the current factorisation (allocates; not for the
+  /// control path).
+  FactorizationResidual CheckFactorization() const;
+
  private:
   enum class Kind : signed char { kFree, kInequality, kEquality, kRedundant };
 
   bool hessian_set() const { return hessian_state_ != HessianState::kUnset; }
-  void CheckSizes(const VectorRef& h, const MatrixRef& A, const VectorRef& l, const VectorRef& u,
-                  const VectorRef& lb, const VectorRef& ub) const;
+  void CheckSizes(const VectorRef& h, const VectorRef& l, const VectorRef& u, const VectorRef& lb,
+                  const VectorRef& ub) const;
   // Reads the constraints into lo_/up_/kind_; false if a row is trivially infeasible.
-  bool Classify(const MatrixRef& A, const VectorRef& l, const VectorRef& u, const VectorRef& lb,
-                const VectorRef& ub, int* num_equalities);
+  bool Classify(const VectorRef& l, const VectorRef& u, const VectorRef& lb, const VectorRef& ub,
+                int* num_equalities);
   // a_k' x for constraint k (row of A or unit vector).
   double RowDot(int k, const Eigen::VectorXd& x) const;
   // Scaled slack n'z - b of constraint k on side `sign` (+1 lower, -1 upper) at z_.
@@ -133,6 +173,7 @@ class DenseQpSolver {
   const QpResult& Finish(QpStatus status, const VectorRef& h);
 
   enum class HessianState { kUnset, kOk, kBad };
+  enum class ConstraintsState { kUnset, kOk, kBad };
 
   QpSettings settings_;
   int n_ = 0;
@@ -140,6 +181,7 @@ class DenseQpSolver {
   int q_ = 0;     // active constraints
   int q_eq_ = 0;  // of which equalities (the first q_eq_)
   HessianState hessian_state_ = HessianState::kUnset;
+  ConstraintsState constraints_state_ = ConstraintsState::kUnset;
   // J_, R_ and active_ describe the active set of the last solve (for warm-start reuse).
   bool factorization_valid_ = false;
 
@@ -149,9 +191,11 @@ class DenseQpSolver {
   Eigen::MatrixXd J0_;  // L^-T
   Eigen::MatrixXd J_;   // L^-T Q
   Eigen::MatrixXd R_;   // upper triangular, leading q_ x q_ block used
+  Eigen::MatrixXd A_;   // A of the last SetConstraints, to recognise it when passed again
   Eigen::MatrixXd At_;  // A', so that a row of A is a contiguous column
-  Eigen::VectorXd Az_, inv_norm_;
-  Eigen::VectorXd lo_, up_;  // bounds of all m + n constraints
+  Eigen::VectorXd Az_;
+  Eigen::VectorXd inv_norm_;  // 1 / |a_k| per row of A, 0 for a zero row
+  Eigen::VectorXd lo_, up_;   // bounds of all m + n constraints
   Eigen::VectorXd z0_, z_, d_, z_step_, r_, u_, w_;
   std::vector<Kind> kind_;
   std::vector<signed char> state_;  // 0 inactive, +1 lower active, -1 upper active
