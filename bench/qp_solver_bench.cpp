@@ -1,6 +1,7 @@
 // DenseQpSolver on random condensed MPC QPs replayed along a closed loop: n = 30, 45, 60 inputs
 // stacked over N = 15 steps, input boxes (2n one-sided rows, as n two-sided simple bounds) and
-// optionally a state box (as two-sided rows). Per-solve median / p99 / max are counters.
+// optionally a state box (as two-sided rows); and on the library's own Crazyflie and attitude
+// closed loops (BM_DenseQpClosedLoopSequence). Per-solve median / p99 / max are counters.
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Eigenvalues>
@@ -12,6 +13,9 @@
 #include <tuple>
 #include <vector>
 
+#include "epc/core/statistics.hpp"
+#include "epc/mpc/closed_loop_qps.hpp"
+#include "epc/mpc/standard_problems.hpp"
 #include "epc/qp/dense_qp_solver.hpp"
 
 namespace epc {
@@ -153,6 +157,75 @@ BENCHMARK(BM_DenseQpClosedLoop)
     ->Args({60, 1, 0, 1})
     ->ArgNames({"n", "warm", "state_rows", "factorize"})
     ->Iterations(10)
+    ->Unit(benchmark::kMillisecond);
+
+// The library's own closed loops (RecordClosedLoopQps, the sequences `epc qp-export` writes):
+// Crazyflie hover N = 10/15/25 with and without state bounds, attitude N = 15; 400 steps. H and
+// A are set once (SetHessian, SetConstraints), as in an MPC whose model is fixed; each step's
+// solve is timed, warm-started from the previous step's active set (the kept factorisation) or
+// cold. Counters: median / p99 / max per solve over all steps and over the constrained steps
+// (those whose solution has an active constraint), in microseconds.
+const QpSequence& ClosedLoop(int problem, int horizon, bool state_bounds) {
+  static std::map<std::tuple<int, int, bool>, QpSequence> cache;
+  const auto key = std::make_tuple(problem, horizon, state_bounds);
+  auto it = cache.find(key);
+  if (it == cache.end()) {
+    const StandardMpc mpc =
+        MakeStandardMpc(problem == 0 ? "crazyflie-hover" : "attitude", horizon, state_bounds);
+    it = cache.emplace(key, RecordClosedLoopQps(mpc, 400)).first;
+  }
+  return it->second;
+}
+
+void BM_DenseQpClosedLoopSequence(benchmark::State& state) {
+  const QpSequence& seq = ClosedLoop(static_cast<int>(state.range(0)),
+                                     static_cast<int>(state.range(1)), state.range(2) != 0);
+  const bool warm = state.range(3) != 0;
+  const int n = static_cast<int>(seq.H.rows());
+  const int m = static_cast<int>(seq.A.rows());
+  DenseQpSolver solver(n, m);
+  solver.SetHessian(seq.H);
+  solver.SetConstraints(seq.A);
+  std::vector<ActiveConstraint> previous;
+  previous.reserve(n + m);
+  std::vector<double> all_us;
+  std::vector<double> constrained_us;
+  all_us.reserve(seq.steps.size() * 64);
+  constrained_us.reserve(seq.steps.size() * 64);
+  long failures = 0;
+  for (auto _ : state) {
+    previous.clear();
+    for (const RecordedQp& s : seq.steps) {
+      const auto start =
+          warm ? std::span<const ActiveConstraint>(previous) : std::span<const ActiveConstraint>();
+      const auto t0 = std::chrono::steady_clock::now();
+      const QpResult& r = solver.Solve(s.h, s.lower, s.upper, s.lower_bound, s.upper_bound, start);
+      const auto t1 = std::chrono::steady_clock::now();
+      const double us = std::chrono::duration<double, std::micro>(t1 - t0).count();
+      all_us.push_back(us);
+      if (!r.active_set.empty()) constrained_us.push_back(us);
+      failures += r.status != QpStatus::kSolved;
+      if (warm) previous.assign(r.active_set.begin(), r.active_set.end());
+    }
+  }
+  const SampleSummary all = Summarize(all_us);
+  const SampleSummary con = Summarize(constrained_us);
+  state.counters["median_us"] = all.median;
+  state.counters["p99_us"] = all.p99;
+  state.counters["max_us"] = all.max;
+  state.counters["con_median_us"] = con.median;
+  state.counters["con_p99_us"] = con.p99;
+  state.counters["con_max_us"] = con.max;
+  state.counters["con_steps"] = static_cast<double>(con.count) / state.iterations();
+  state.counters["failures"] = static_cast<double>(failures);
+  state.SetLabel(seq.problem);
+  state.SetItemsProcessed(static_cast<int64_t>(all_us.size()));
+}
+BENCHMARK(BM_DenseQpClosedLoopSequence)
+    ->ArgsProduct({{0}, {10, 15, 25}, {0, 1}, {0, 1}})
+    ->ArgsProduct({{1}, {15}, {1}, {0, 1}})
+    ->ArgNames({"problem", "N", "state_bounds", "warm"})
+    ->Iterations(20)
     ->Unit(benchmark::kMillisecond);
 
 // The Cholesky factorisation and L^-T alone (once per change of H); two Hessians alternate so

@@ -38,9 +38,11 @@ inline void Reflect(double* x, double* y, int size, double c, double s) {
 // underflow or overflow of the squares. A kept factorisation is full of rounding-level entries
 // (1e-170 and below where a fresh one has exact zeros): with a = 0 and b = 1e-169, a^2 + b^2
 // underflows to 0 and a plain sqrt gives c = 0/0.
+// Squares of magnitudes in [kSmall, kLarge] are normal numbers.
+constexpr double kSmall = 1e-150;
+constexpr double kLarge = 1e150;
+
 inline double Rotation(double a, double b, double* c, double* s) {
-  constexpr double kSmall = 1e-150;  // squares of larger magnitudes are normal numbers
-  constexpr double kLarge = 1e150;
   const double h2 = a * a + b * b;
   const double hyp =
       h2 > kSmall * kSmall && h2 < kLarge * kLarge ? std::sqrt(h2) : std::hypot(a, b);
@@ -79,6 +81,7 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   r_.setZero(n);
   u_.setZero(n);
   w_.setZero(n);
+  hw_.setZero(n);
   kind_.assign(nc, Kind::kFree);
   state_.assign(nc, 0);
   want_.assign(nc, 0);
@@ -93,6 +96,7 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   q_ = 0;
   q_eq_ = 0;
   factorization_valid_ = false;
+  j_is_j0_ = false;
   hessian_state_ = HessianState::kUnset;
   // With no rows there is nothing to set.
   constraints_state_ = m == 0 ? ConstraintsState::kOk : ConstraintsState::kUnset;
@@ -130,6 +134,7 @@ bool DenseQpSolver::SetHessian(const MatrixRef& H) {
   // J0 = L^-T = U^-1 with U = L' upper triangular: back substitution column by column.
   J0_.setIdentity();
   llt_.matrixU().solveInPlace(J0_);
+  j_is_j0_ = false;
   if (!J0_.allFinite()) return false;
   hessian_state_ = HessianState::kOk;
   return true;
@@ -243,35 +248,78 @@ bool DenseQpSolver::DIsDependent() const {
 }
 
 void DenseQpSolver::ResetJ() {
+  if (j_is_j0_) return;  // e.g. after a solve that activated nothing
+  j_is_j0_ = true;
   J_ = J0_;
   for (int c = 0; c < n_; ++c) col_len_[c] = c + 1;  // L^-T is upper triangular
 }
 
 void DenseQpSolver::ReflectColumns(int a, int b, double c, double s) {
   // Only the leading rows that can be nonzero in either column take part.
+  j_is_j0_ = false;
   const int len = std::max(col_len_[a], col_len_[b]);
   col_len_[a] = col_len_[b] = len;
   Reflect(J_.col(a).data(), J_.col(b).data(), len, c, s);
 }
 
-void DenseQpSolver::AppendColumn(int k, int sign, double multiplier) {
+void DenseQpSolver::AppendColumn(int k, int sign, double multiplier, const Eigen::VectorXd* J2d2) {
   EPC_ASSERT(q_ < n_);
-  // Rotate d(q+1 .. n-1) into d(q), applying the same reflections to the columns of J.
-  for (int j = n_ - 1; j > q_; --j) {
-    const double a = d_[j - 1];
-    const double b = d_[j];
-    if (b == 0.0) continue;
-    double c;
-    double s;
-    const double hyp = Rotation(a, b, &c, &s);
-    d_[j - 1] = hyp;
-    d_[j] = 0.0;
-    ReflectColumns(j - 1, j, c, s);
+  j_is_j0_ = false;
+  // One Householder reflection P = I - v v' / (alpha (alpha + |t_0|)), v = t + sigma e_0, maps the
+  // tail t = d(q .. n-1) to -sigma e_0 (sigma = sign(t_0) |t|); J_2 <- J_2 P costs one rank-1
+  // update, about a third of the work of the n - q - 1 Givens reflections of the paper, and
+  // J_2 v = J_2 t + sigma J_2 e_0 reuses the primal step J_2 t when the caller has it.
+  const int q = q_;
+  const int tail = n_ - q;
+  auto t = d_.tail(tail);
+  if (tail > 1 && t.tail(tail - 1).cwiseAbs().maxCoeff() > 0.0) {
+    // P depends only on the direction of t: a tail whose squares underflow or overflow (the
+    // rounding-level entries of a kept factorisation, see Rotation) is scaled first.
+    double scale = 1.0;
+    double alpha2 = t.squaredNorm();
+    if (!(alpha2 > kSmall * kSmall && alpha2 < kLarge * kLarge)) {
+      scale = t.cwiseAbs().maxCoeff();
+      t /= scale;
+      alpha2 = t.squaredNorm();
+      J2d2 = nullptr;  // J_2 t of the unscaled t
+    }
+    const double alpha = std::sqrt(alpha2);
+    const double t0 = t[0];
+    const double sigma = t0 >= 0.0 ? alpha : -alpha;
+    const double beta = 1.0 / (alpha * (alpha + std::abs(t0)));
+    // Columns with v_c == 0 are left alone; the others share the longest nonzero length.
+    int len = col_len_[q];
+    for (int c = 1; c < tail; ++c) {
+      if (t[c] != 0.0) len = std::max(len, col_len_[q + c]);
+    }
+    auto w = hw_.head(len);
+    if (J2d2 != nullptr) {
+      w = J2d2->head(len);
+    } else {
+      w.setZero();
+      for (int c = 0; c < tail; ++c) {
+        if (t[c] != 0.0) w.noalias() += t[c] * J_.col(q + c).head(len);
+      }
+    }
+    w.noalias() += sigma * J_.col(q).head(len);
+    t[0] += sigma;  // t is now v
+    for (int c = 0; c < tail; ++c) {
+      if (t[c] == 0.0) continue;
+      J_.col(q + c).head(len).noalias() -= (beta * t[c]) * w;
+      col_len_[q + c] = len;
+    }
+    // P t = -sigma e_0; column q is negated when sigma > 0, so that R keeps a positive diagonal.
+    if (sigma > 0.0) J_.col(q).head(len) = -J_.col(q).head(len);
+    t[0] = alpha * scale;
+    t.tail(tail - 1).setZero();
+  } else if (t[0] < 0.0) {
+    J_.col(q) = -J_.col(q);
+    t[0] = -t[0];
   }
-  R_.col(q_).head(q_ + 1) = d_.head(q_ + 1);
-  active_[q_] = k;
-  sign_[q_] = static_cast<signed char>(sign);
-  u_[q_] = multiplier;
+  R_.col(q).head(q + 1) = d_.head(q + 1);
+  active_[q] = k;
+  sign_[q] = static_cast<signed char>(sign);
+  u_[q] = multiplier;
   state_[k] = static_cast<signed char>(sign);
   ++q_;
 }
@@ -545,7 +593,7 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
       if (t2 <= t1) {
         z_.noalias() += t2 * z_step_;
         u_.head(q) -= t2 * r;
-        AppendColumn(p, p_sign, u_p + t2);
+        AppendColumn(p, p_sign, u_p + t2, &z_step_);
         break;
       }
       z_.noalias() += t1 * z_step_;

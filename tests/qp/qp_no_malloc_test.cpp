@@ -93,9 +93,13 @@ TEST(DenseQpSolverNoMalloc, ColdWarmAndFailingSolvesDoNotAllocate) {
   ASSERT_EQ(solver.result().status, QpStatus::kSolved);
   ASSERT_GT(warm.size(), 3u);
 
+  DenseQpSolver fixed_rows(n, m);  // SetConstraints once, then solves without A
+  fixed_rows.SetHessian(p.H);
+  fixed_rows.SetConstraints(p.A);
+  fixed_rows.Solve(p.h, p.l, p.u, p.lb, p.ub);
   QpStatus cold = QpStatus::kBadInput, reuse = cold, warm_status = cold, bad = cold,
            infeasible_bounds = cold, infeasible_rows = cold, equality = cold, limit = cold,
-           bad_hessian = cold;
+           bad_hessian = cold, fixed_cold = cold, fixed_warm = cold, fixed_new_rows = cold;
   long count = 0;
   {
     AllocationCounter counter;
@@ -109,6 +113,10 @@ TEST(DenseQpSolverNoMalloc, ColdWarmAndFailingSolvesDoNotAllocate) {
     equality = solver.Solve(p.h, p.A, l_eq, u_eq, p.lb, p.ub, warm).status;
     limit = limited_solver.Solve(p.h, p.A, p.l, p.u, p.lb, p.ub).status;
     bad_hessian = solver.Solve(H_negative, p.h, p.A, p.l, p.u, p.lb, p.ub).status;
+    fixed_cold = fixed_rows.Solve(h2, p.l, p.u, p.lb, p.ub).status;
+    fixed_warm = fixed_rows.Solve(p.h, p.l, p.u, p.lb, p.ub, warm).status;  // kept factorisation
+    fixed_rows.SetConstraints(A_contradict);
+    fixed_new_rows = fixed_rows.Solve(p.h, l_contradict, u_contradict, p.lb, p.ub, warm).status;
     count = counter.Stop();
   }
   EXPECT_EQ(count, 0);
@@ -121,6 +129,9 @@ TEST(DenseQpSolverNoMalloc, ColdWarmAndFailingSolvesDoNotAllocate) {
   EXPECT_EQ(equality, QpStatus::kSolved);
   EXPECT_EQ(limit, QpStatus::kIterationLimit);
   EXPECT_EQ(bad_hessian, QpStatus::kBadInput);
+  EXPECT_EQ(fixed_cold, QpStatus::kSolved);
+  EXPECT_EQ(fixed_warm, QpStatus::kSolved);
+  EXPECT_EQ(fixed_new_rows, QpStatus::kInfeasible);
 }
 
 TEST(SoftQpSolverNoMalloc, SoftSolvesDoNotAllocate) {

@@ -163,8 +163,9 @@ class DenseQpSolver {
   void ResetJ();
   // Reflection [c s; s -c] applied to columns a and b of J_.
   void ReflectColumns(int a, int b, double c, double s);
-  // Appends constraint k (d_ = J'n already computed and independent) to the factorisation.
-  void AppendColumn(int k, int sign, double multiplier);
+  // Appends constraint k (d_ = J'n already computed and independent) to the factorisation;
+  // J2d2, if given, is J_2 d_2 for this d_ (the primal step direction).
+  void AppendColumn(int k, int sign, double multiplier, const Eigen::VectorXd* J2d2 = nullptr);
   // Removes the active constraint at position pos and restores the factorisation.
   void DeleteColumn(int pos);
   // z_, u_ <- optimum and multipliers of the equality-constrained QP on the active set.
@@ -184,6 +185,7 @@ class DenseQpSolver {
   ConstraintsState constraints_state_ = ConstraintsState::kUnset;
   // J_, R_ and active_ describe the active set of the last solve (for warm-start reuse).
   bool factorization_valid_ = false;
+  bool j_is_j0_ = false;  // J_ == J0_ (nothing appended or rotated since ResetJ)
 
   Eigen::MatrixXd H_;  // copy of H, for the objective
   Eigen::LLT<Eigen::MatrixXd> llt_{Eigen::MatrixXd::Identity(
@@ -196,7 +198,7 @@ class DenseQpSolver {
   Eigen::VectorXd Az_;
   Eigen::VectorXd inv_norm_;  // 1 / |a_k| per row of A, 0 for a zero row
   Eigen::VectorXd lo_, up_;   // bounds of all m + n constraints
-  Eigen::VectorXd z0_, z_, d_, z_step_, r_, u_, w_;
+  Eigen::VectorXd z0_, z_, d_, z_step_, r_, u_, w_, hw_;
   std::vector<Kind> kind_;
   std::vector<signed char> state_;  // 0 inactive, +1 lower active, -1 upper active
   std::vector<signed char> want_;   // side requested by the warm start, scratch

@@ -1,0 +1,180 @@
+// The factorisation kept across warm starts (DenseQpSolver keeps J and R of the last solve and
+// edits them to the next warm start) against fresh factorisations and cold solves.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "epc/mpc/closed_loop_qps.hpp"
+#include "epc/mpc/standard_problems.hpp"
+#include "epc/qp/dense_qp_solver.hpp"
+#include "qp/qp_test_problems.hpp"
+
+namespace epc {
+namespace {
+
+using testing::kInf;
+using testing::QpProblem;
+
+// Largest entry of J'HJ - I and J'N_W - [R; 0], relative to the size of the factors.
+double FactorizationError(const DenseQpSolver& solver) {
+  const DenseQpSolver::FactorizationResidual r = solver.CheckFactorization();
+  return std::max(r.orthogonality, r.triangular);
+}
+
+// Replays a closed-loop MPC sequence twice: warm-started from the previous active set (the
+// kept factorisation) and cold by a second solver. Every step must give the cold answer.
+void ExpectWarmReplayMatchesCold(const std::string& problem, int horizon, int steps,
+                                 int min_constrained) {
+  SCOPED_TRACE(problem + " N=" + std::to_string(horizon));
+  const QpSequence seq = RecordClosedLoopQps(MakeStandardMpc(problem, horizon, true), steps);
+  const int n = static_cast<int>(seq.H.rows());
+  const int m = static_cast<int>(seq.A.rows());
+  DenseQpSolver warm(n, m);
+  DenseQpSolver cold(n, m);
+  ASSERT_TRUE(warm.SetHessian(seq.H));
+  ASSERT_TRUE(cold.SetHessian(seq.H));
+  ASSERT_TRUE(warm.SetConstraints(seq.A));
+  std::vector<ActiveConstraint> previous;
+  int constrained = 0;
+  for (int k = 0; k < static_cast<int>(seq.steps.size()); ++k) {
+    const RecordedQp& s = seq.steps[k];
+    const QpResult& c = cold.Solve(s.h, seq.A, s.lower, s.upper, s.lower_bound, s.upper_bound);
+    ASSERT_EQ(c.status, QpStatus::kSolved) << "step " << k;
+    const Eigen::VectorXd z_cold = c.z;
+    const QpResult& w = warm.Solve(s.h, s.lower, s.upper, s.lower_bound, s.upper_bound, previous);
+    ASSERT_EQ(w.status, QpStatus::kSolved) << "step " << k;
+    EXPECT_LE((w.z - z_cold).cwiseAbs().maxCoeff(), 1e-9) << "step " << k;
+    EXPECT_LE(FactorizationError(warm), 1e-10) << "step " << k;
+    constrained += !w.active_set.empty();
+    previous = w.active_set;
+  }
+  EXPECT_GE(constrained, min_constrained);  // the loop meets its constraints
+}
+
+// Regression: with the factorisation kept, this closed loop (Crazyflie hover, N = 15, state
+// bounds) reported step 67 and every later step infeasible: rounding-level entries of the kept
+// J (1e-169) underflowed in the rotations' sqrt(a^2 + b^2) and put NaN into J.
+TEST(DenseQpWarmStart, CrazyflieStateBoundLoopMatchesColdSolves) {
+  ExpectWarmReplayMatchesCold("crazyflie-hover", 15, 120, 50);
+}
+
+TEST(DenseQpWarmStart, OtherClosedLoopsMatchColdSolves) {
+  ExpectWarmReplayMatchesCold("crazyflie-hover", 10, 120, 20);
+  ExpectWarmReplayMatchesCold("attitude", 15, 120, 20);
+  ExpectWarmReplayMatchesCold("pendulum", 15, 120, 5);
+}
+
+// Random sequences sharing H and A (a closed loop's shape: h and the bounds drift), each solve
+// warm-started from the previous active set or from a perturbed one. After every solve the kept
+// factorisation must satisfy J'HJ = I and J'N_W = [R; 0] and the answer must be a fresh
+// solver's cold answer. 10,000 solves.
+TEST(DenseQpWarmStart, KeptFactorizationMatchesFreshOneOnRandomSequences) {
+  std::mt19937 rng(20261218);
+  std::uniform_int_distribution<int> size_n(2, 10);
+  std::uniform_int_distribution<int> size_m(0, 14);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  int solves = 0;
+  int solved = 0;
+  int infeasible = 0;
+  int with_active = 0;
+  while (solves < 10000) {
+    const int n = size_n(rng);
+    const int m = size_m(rng);
+    const bool with_bounds = uni(rng) < 0.7;
+    const QpProblem base = testing::RandomSmallQp(n, m, with_bounds, false, rng);
+    DenseQpSolver warm(n, m);
+    ASSERT_TRUE(warm.SetHessian(base.H));
+    ASSERT_TRUE(warm.SetConstraints(base.A));
+    std::vector<ActiveConstraint> previous;
+    for (int step = 0; step < 20; ++step, ++solves) {
+      QpProblem p = base;
+      p.h += 2.0 * testing::RandomMatrix(n, 1, rng);
+      const double shift = 0.3 * gauss(rng);
+      for (int i = 0; i < m; ++i) {
+        if (std::isfinite(p.l[i])) p.l[i] += shift;
+        if (std::isfinite(p.u[i])) p.u[i] += shift;
+      }
+      if (uni(rng) < 0.05 && m >= 2) {  // now and then an infeasible pair of rows
+        p.l[0] = 1e3;
+        p.u[0] = kInf;
+      }
+      std::vector<ActiveConstraint> start = previous;
+      if (!start.empty() && uni(rng) < 0.3) start.erase(start.begin());
+      if (uni(rng) < 0.3) start.push_back({static_cast<int>(uni(rng) * (n + m)), uni(rng) < 0.5});
+      DenseQpSolver cold(n, m);
+      const QpResult& c = cold.Solve(p.H, p.h, p.A, p.l, p.u, p.lb, p.ub);
+      const QpResult& w = warm.Solve(p.h, p.l, p.u, p.lb, p.ub, start);
+      ASSERT_EQ(w.status, c.status) << "n " << n << " m " << m << " step " << step;
+      ASSERT_LE(FactorizationError(warm), 1e-9) << "n " << n << " m " << m << " step " << step;
+      if (c.status == QpStatus::kSolved) {
+        ++solved;
+        const double scale = 1.0 + c.z.cwiseAbs().maxCoeff();
+        ASSERT_LE((w.z - c.z).cwiseAbs().maxCoeff(), 1e-9 * scale)
+            << "n " << n << " m " << m << " step " << step;
+        with_active += !w.active_set.empty();
+        previous = w.active_set;
+      } else {
+        ++infeasible;
+      }
+    }
+  }
+  // The sequences exercise both outcomes and non-trivial active sets.
+  EXPECT_GT(solved, 5000);
+  EXPECT_GT(infeasible, 100);
+  EXPECT_GT(with_active, 4000);
+}
+
+TEST(DenseQpWarmStart, ChangedRowsDiscardTheKeptFactorization) {
+  std::mt19937 rng(5);
+  const QpProblem p = testing::RandomMpcQp(3, 2, 6, rng);
+  QpProblem q = p;
+  q.A.row(0) *= -1.5;  // a different A of the same size
+  std::swap(q.l[0], q.u[0]);
+  q.l[0] *= -1.5;
+  q.u[0] *= -1.5;
+  DenseQpSolver solver(p.n(), p.m());
+  DenseQpSolver cold(p.n(), p.m());
+  ASSERT_TRUE(solver.SetHessian(p.H));
+  std::vector<ActiveConstraint> previous;
+  for (int k = 0; k < 6; ++k) {
+    const QpProblem& r = k % 2 == 0 ? p : q;
+    const QpResult& c = cold.Solve(r.H, r.h, r.A, r.l, r.u, r.lb, r.ub);
+    ASSERT_EQ(c.status, QpStatus::kSolved);
+    const QpResult& w = solver.Solve(r.h, r.A, r.l, r.u, r.lb, r.ub, previous);
+    ASSERT_EQ(w.status, QpStatus::kSolved);
+    EXPECT_LE((w.z - c.z).cwiseAbs().maxCoeff(), 1e-9);
+    EXPECT_LE(FactorizationError(solver), 1e-10);
+    previous = w.active_set;
+  }
+}
+
+TEST(DenseQpWarmStart, SolveWithoutRowsNeedsSetConstraints) {
+  std::mt19937 rng(6);
+  const QpProblem p = testing::RandomMpcQp(3, 1, 4, rng);
+  DenseQpSolver solver(p.n(), p.m());
+  ASSERT_TRUE(solver.SetHessian(p.H));
+  EXPECT_THROW(solver.Solve(p.h, p.l, p.u, p.lb, p.ub), std::invalid_argument);
+  EXPECT_THROW(solver.SetConstraints(Eigen::MatrixXd::Zero(p.m() + 1, p.n())),
+               std::invalid_argument);
+  Eigen::MatrixXd A_nan = p.A;
+  A_nan(0, 0) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(solver.SetConstraints(A_nan));
+  EXPECT_EQ(solver.Solve(p.h, p.l, p.u, p.lb, p.ub).status, QpStatus::kBadInput);
+  ASSERT_TRUE(solver.SetConstraints(p.A));
+  const Eigen::VectorXd z = solver.Solve(p.h, p.l, p.u, p.lb, p.ub).z;
+  EXPECT_EQ(solver.result().status, QpStatus::kSolved);
+  EXPECT_EQ(solver.Solve(p.h, p.A, p.l, p.u, p.lb, p.ub).z, z);  // same rows, same answer
+  // With no rows there is nothing to set.
+  DenseQpSolver bounds_only(p.n(), 0);
+  ASSERT_TRUE(bounds_only.SetHessian(p.H));
+  const Eigen::VectorXd none(0);
+  EXPECT_EQ(bounds_only.Solve(p.h, none, none, p.lb, p.ub).status, QpStatus::kSolved);
+}
+
+}  // namespace
+}  // namespace epc
