@@ -324,7 +324,7 @@ void DenseQpSolver::AppendColumn(int k, int sign, double multiplier, const Eigen
   ++q_;
 }
 
-void DenseQpSolver::DeleteColumn(int pos) {
+void DenseQpSolver::DeleteColumn(int pos, bool rotate_d) {
   EPC_ASSERT(pos >= q_eq_ && pos < q_);
   state_[active_[pos]] = 0;
   for (int i = pos; i < q_ - 1; ++i) {
@@ -351,6 +351,12 @@ void DenseQpSolver::DeleteColumn(int pos) {
       R_(i + 1, col) = s * t1 - c * t2;
     }
     ReflectColumns(i, i + 1, c, s);
+    if (rotate_d) {
+      const double t1 = d_[i];
+      const double t2 = d_[i + 1];
+      d_[i] = c * t1 + s * t2;
+      d_[i + 1] = s * t1 - c * t2;
+    }
   }
 }
 
@@ -541,8 +547,12 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
     }
     if (p < 0) return Finish(QpStatus::kSolved, h);
 
-    // Dual steps until p is active; u_p accumulates its multiplier.
+    // Dual steps until p is active; u_p accumulates its multiplier. A partial step changes J only
+    // by the rotations of DeleteColumn, so d = J'n_p is rotated with it (O(q) instead of a new
+    // O(n^2) product) and the primal direction J_2 d_2 gains one column (O(n)).
     double u_p = 0.0;
+    bool d_current = false;     // d_ is J'n_p for the current J
+    bool step_current = false;  // z_step_ is J_2 d_2 for the current J and q_
     for (;;) {
       if (result_.iterations >= settings_.max_iterations) {
         return Finish(QpStatus::kIterationLimit, h);
@@ -550,7 +560,11 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
       if (result_.iterations % settings_.time_check_interval == 0 && TimeUp(start)) {
         return Finish(QpStatus::kTimeLimit, h);
       }
-      ComputeD(p, p_sign);
+      if (!d_current) {
+        ComputeD(p, p_sign);
+        step_current = false;
+      }
+      d_current = false;
       const int q = q_;
       const bool dependent = q == n_ || DIsDependent();
       auto r = r_.head(q);
@@ -575,11 +589,13 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
         if (drop < 0) return Finish(QpStatus::kInfeasible, h);
         u_.head(q) -= t1 * r;
         u_p += t1;
-        DeleteColumn(drop);
+        DeleteColumn(drop, /*rotate_d=*/true);
+        d_current = true;
+        step_current = false;
         continue;
       }
       const double d2 = d_.tail(n_ - q).squaredNorm();
-      z_step_.noalias() = J_.rightCols(n_ - q) * d_.tail(n_ - q);
+      if (!step_current) z_step_.noalias() = J_.rightCols(n_ - q) * d_.tail(n_ - q);
       const double t2 = -Slack(p, p_sign) / d2;
       if (!std::isfinite(t2)) {
         // d2 underflowed: p is numerically dependent on the active set; proceed as in the
@@ -587,7 +603,9 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
         if (drop < 0) return Finish(QpStatus::kInfeasible, h);
         u_.head(q) -= t1 * r;
         u_p += t1;
-        DeleteColumn(drop);
+        DeleteColumn(drop, /*rotate_d=*/true);
+        d_current = true;
+        step_current = false;
         continue;
       }
       if (t2 <= t1) {
@@ -599,7 +617,10 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
       z_.noalias() += t1 * z_step_;
       u_.head(q) -= t1 * r;
       u_p += t1;
-      DeleteColumn(drop);
+      DeleteColumn(drop, /*rotate_d=*/true);
+      d_current = true;
+      z_step_.noalias() += d_[q_] * J_.col(q_);  // column q_ has joined J_2
+      step_current = true;
     }
   }
 }

@@ -166,8 +166,9 @@ class DenseQpSolver {
   // Appends constraint k (d_ = J'n already computed and independent) to the factorisation;
   // J2d2, if given, is J_2 d_2 for this d_ (the primal step direction).
   void AppendColumn(int k, int sign, double multiplier, const Eigen::VectorXd* J2d2 = nullptr);
-  // Removes the active constraint at position pos and restores the factorisation.
-  void DeleteColumn(int pos);
+  // Removes the active constraint at position pos and restores the factorisation; with
+  // rotate_d, d_ = J'n (for some n) follows the rotations applied to J.
+  void DeleteColumn(int pos, bool rotate_d = false);
   // z_, u_ <- optimum and multipliers of the equality-constrained QP on the active set.
   void SolveEqualityQp();
   bool TimeUp(double start_seconds) const;
