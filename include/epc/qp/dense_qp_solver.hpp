@@ -176,6 +176,12 @@ class DenseQpSolver {
 
   enum class HessianState { kUnset, kOk, kBad };
   enum class ConstraintsState { kUnset, kOk, kBad };
+  // How violations are ranked: by the row norm, or in the dual metric (see Solve).
+  enum class Weights { kNone, kRowNorm, kDual };
+  // A_ etc. from A; false if A has a non-finite entry. A comparison only for the A already set.
+  bool StoreConstraints(const MatrixRef& A);
+  // rank_weight_ <- 1 / |a_k| and 1 (kRowNorm) or 1 / sqrt(n_k' H^-1 n_k) (kDual).
+  void UpdateWeights(Weights weights);
 
   QpSettings settings_;
   int n_ = 0;
@@ -197,8 +203,11 @@ class DenseQpSolver {
   Eigen::MatrixXd A_;   // A of the last SetConstraints, to recognise it when passed again
   Eigen::MatrixXd At_;  // A', so that a row of A is a contiguous column
   Eigen::VectorXd Az_;
-  Eigen::VectorXd inv_norm_;  // 1 / |a_k| per row of A, 0 for a zero row
-  Eigen::VectorXd lo_, up_;   // bounds of all m + n constraints
+  Eigen::VectorXd inv_norm_;     // 1 / |a_k| per row of A, 0 for a zero row
+  Eigen::VectorXd rank_weight_;  // per constraint, ranks the violated ones
+  Weights weights_ = Weights::kNone;
+  bool changed_since_solve_ = true;  // H or A changed since the last Solve
+  Eigen::VectorXd lo_, up_;          // bounds of all m + n constraints
   Eigen::VectorXd z0_, z_, d_, z_step_, r_, u_, w_, hw_;
   std::vector<Kind> kind_;
   std::vector<signed char> state_;  // 0 inactive, +1 lower active, -1 upper active
