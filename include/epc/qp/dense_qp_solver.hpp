@@ -17,9 +17,15 @@
 /// written in this form) with multipliers @f$ u_W \ge 0 @f$. Each iteration picks the most violated
 /// constraint p and moves along the primal direction @f$ s = J_2 J_2^T n_p @f$ and dual direction
 /// @f$ r = R^{-1} J_1^T n_p @f$ until either p becomes active (full step) or a multiplier of W
-/// reaches zero (partial step, that constraint leaves W). The factorisation
+/// reaches zero (partial step, that constraint leaves W). "Most violated": of the constraints
+/// whose violation exceeds QpSettings::primal_tolerance times the row norm, the one with the
+/// largest violation in the dual metric, @f$ v_p / \sqrt{n_p^T H^{-1} n_p} @f$ (the normalisation
+/// of DAQP: D. Arnström, A. Bemporad, D. Axehill, "A dual active-set solver for embedded quadratic
+/// programming using recursive LDL^T updates", IEEE TAC 67(8), 2022); by the row norm until H and
+/// A have stayed unchanged from one solve to the next. The factorisation
 /// @f[ J = L^{-T} Q, \qquad L^{-1} N_W = Q \begin{bmatrix} R \\ 0 \end{bmatrix}, \qquad H = L L^T,
-/// @f] is updated by Givens rotations, so adding or dropping a constraint costs O(n^2). If p is
+/// @f] is updated by one Householder reflection of @f$ J_2 @f$ when a constraint is added and by
+/// Givens rotations when one is dropped, so either costs O(n^2). If p is
 /// linearly dependent on W and no multiplier blocks the dual step, the dual is unbounded and the
 /// problem is infeasible.
 ///
@@ -41,8 +47,9 @@
 ///
 /// Fixed constraint rows. The checks and transformations of A (finiteness, the transposed copy,
 /// the row norms) are done by SetConstraints(A), once for all following Solve(h, l, u, lb, ub)
-/// calls; the MPC's A is fixed when its model is. Solve(h, A, ...) calls SetConstraints(A) first,
-/// which for an unchanged A is one comparison.
+/// calls; the MPC's A is fixed when its model is, and SetConstraints also computes the dual-metric
+/// weights (O(m n^2)). Solve(h, A, ...) stores A as SetConstraints does, which for an unchanged A
+/// is one comparison, and computes the weights at the first solve that finds H and A unchanged.
 ///
 /// Equalities (l == u) are factorised first and never leave W. Rows with both sides infinite and
 /// zero rows that are satisfied are ignored. Two-sided rows are handled as one row with a side.
@@ -91,9 +98,10 @@ class DenseQpSolver {
   bool SetHessian(const MatrixRef& H);
 
   /// Stores the constraint rows A (m x n) for the following solves: checks their finiteness and
-  /// keeps @f$ A^T @f$ and the row norms @f$ \|a_k\| @f$. Passing the matrix already set costs one
-  /// comparison and keeps the factorisation of the last solve for warm starts; a different A
-  /// discards it.
+  /// keeps @f$ A^T @f$ and the row norms @f$ \|a_k\| @f$; with a Hessian set, also the weights
+  /// @f$ 1/\sqrt{n_k^T H^{-1} n_k} @f$ that rank violated constraints (O(m n^2)). Passing the
+  /// matrix already set costs one comparison and keeps the factorisation of the last solve for
+  /// warm starts; a different A discards it.
   /// @returns false (and later solves report kBadInput) if A has a non-finite entry.
   /// @throws std::invalid_argument if A is not m x n (0 x n or 0 x 0 when m == 0).
   bool SetConstraints(const MatrixRef& A);
@@ -107,8 +115,9 @@ class DenseQpSolver {
                         const VectorRef& lb, const VectorRef& ub,
                         std::span<const ActiveConstraint> warm_start = {});
 
-  /// SetConstraints(A) followed by Solve(h, l, u, lb, ub, warm_start): solves the QP with the
-  /// Hessian of the last SetHessian.
+  /// Stores A as SetConstraints(A) does (its weights follow at the first solve that finds H and A
+  /// unchanged, so that a caller changing A at every solve does not pay for them), then
+  /// Solve(h, l, u, lb, ub, warm_start): solves the QP with the Hessian of the last SetHessian.
   /// @param h linear term, size n.
   /// @param A rows, m x n (0 x n or 0 x 0 when m == 0).
   /// @param l, u row bounds, size m; entries may be -inf / +inf.
