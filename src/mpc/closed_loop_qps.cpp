@@ -27,14 +27,15 @@ QpSequence RecordClosedLoopQps(const StandardMpc& mpc, int steps) {
   seq.A = qp.SB;
   DenseQpSolver solver(qp.num_variables(), qp.num_state_rows());
   solver.SetHessian(qp.H);
-  solver.SetConstraints(qp.SB);  // the model is linearized once: SB is fixed along the loop
   std::vector<ActiveConstraint> warm;
   Eigen::VectorXd x = mpc.initial_state;
   for (int k = 0; k < steps; ++k) {
     data.x0 = x;
     builder.UpdateOffsets(data, &qp);
-    const QpResult& res =
-        solver.Solve(qp.h, qp.state_lower, qp.state_upper, qp.input_lower, qp.input_upper, warm);
+    // Solve(h, A, ...) as a user of the exported file would call it (python/tests/test_qp.py
+    // replays the file through the Python module and expects the same iterations).
+    const QpResult& res = solver.Solve(qp.h, qp.SB, qp.state_lower, qp.state_upper, qp.input_lower,
+                                       qp.input_upper, warm);
     RecordedQp rec{
         x,          qp.h,  qp.state_lower, qp.state_upper, qp.input_lower, qp.input_upper,
         res.status, res.z, res.active_set, res.iterations};
