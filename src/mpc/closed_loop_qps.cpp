@@ -32,6 +32,8 @@ QpSequence RecordClosedLoopQps(const StandardMpc& mpc, int steps) {
   for (int k = 0; k < steps; ++k) {
     data.x0 = x;
     builder.UpdateOffsets(data, &qp);
+    // Solve(h, A, ...) as a user of the exported file would call it (python/tests/test_qp.py
+    // replays the file through the Python module and expects the same iterations).
     const QpResult& res = solver.Solve(qp.h, qp.SB, qp.state_lower, qp.state_upper, qp.input_lower,
                                        qp.input_upper, warm);
     RecordedQp rec{

@@ -34,6 +34,23 @@ inline void Reflect(double* x, double* y, int size, double c, double s) {
   }
 }
 
+// Rotation (c, s) taking (a, b) to (hyp, 0), with hyp = sqrt(a^2 + b^2) computed without
+// underflow or overflow of the squares. A kept factorisation is full of rounding-level entries
+// (1e-170 and below where a fresh one has exact zeros): with a = 0 and b = 1e-169, a^2 + b^2
+// underflows to 0 and a plain sqrt gives c = 0/0.
+// Squares of magnitudes in [kSmall, kLarge] are normal numbers.
+constexpr double kSmall = 1e-150;
+constexpr double kLarge = 1e150;
+
+inline double Rotation(double a, double b, double* c, double* s) {
+  const double h2 = a * a + b * b;
+  const double hyp =
+      h2 > kSmall * kSmall && h2 < kLarge * kLarge ? std::sqrt(h2) : std::hypot(a, b);
+  *c = a / hyp;
+  *s = b / hyp;
+  return hyp;
+}
+
 }  // namespace
 
 DenseQpSolver::DenseQpSolver(int n, int m, const QpSettings& settings) { Setup(n, m, settings); }
@@ -51,9 +68,13 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   J0_.setZero(n, n);
   J_.setZero(n, n);
   R_.setZero(n, n);
+  A_.setZero(m, n);
   At_.setZero(n, m);
   Az_.setZero(m);
   inv_norm_.setZero(m);
+  rank_weight_.setZero(m + n);
+  weights_ = Weights::kNone;
+  changed_since_solve_ = true;
   lo_.setZero(nc);
   up_.setZero(nc);
   z0_.setZero(n);
@@ -63,6 +84,7 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   r_.setZero(n);
   u_.setZero(n);
   w_.setZero(n);
+  hw_.setZero(n);
   kind_.assign(nc, Kind::kFree);
   state_.assign(nc, 0);
   want_.assign(nc, 0);
@@ -77,7 +99,10 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   q_ = 0;
   q_eq_ = 0;
   factorization_valid_ = false;
+  j_is_j0_ = false;
   hessian_state_ = HessianState::kUnset;
+  // With no rows there is nothing to set.
+  constraints_state_ = m == 0 ? ConstraintsState::kOk : ConstraintsState::kUnset;
 }
 
 void DenseQpSolver::set_settings(const QpSettings& settings) {
@@ -93,6 +118,8 @@ bool DenseQpSolver::SetHessian(const MatrixRef& H) {
   if (hessian_state_ == HessianState::kOk && H == H_) return true;  // factor still valid
   hessian_state_ = HessianState::kBad;
   factorization_valid_ = false;
+  weights_ = Weights::kNone;
+  changed_since_solve_ = true;
   if (!H.allFinite()) return false;
   const double scale = H.cwiseAbs().maxCoeff();
   if (!(scale > 0.0)) return false;
@@ -112,8 +139,56 @@ bool DenseQpSolver::SetHessian(const MatrixRef& H) {
   // J0 = L^-T = U^-1 with U = L' upper triangular: back substitution column by column.
   J0_.setIdentity();
   llt_.matrixU().solveInPlace(J0_);
+  j_is_j0_ = false;
   if (!J0_.allFinite()) return false;
   hessian_state_ = HessianState::kOk;
+  return true;
+}
+
+bool DenseQpSolver::SetConstraints(const MatrixRef& A) {
+  EPC_CHECK(n_ > 0, "DenseQpSolver::SetConstraints: call Setup(n, m) first");
+  EPC_CHECK(A.rows() == m_ && (A.cols() == n_ || (m_ == 0 && A.cols() == 0)),
+            "DenseQpSolver::SetConstraints: A must be " << m_ << "x" << n_ << ", got " << A.rows()
+                                                        << "x" << A.cols());
+  const bool ok = StoreConstraints(A);
+  // Rows set explicitly are meant to stay: the dual weights are worth their O(m n^2) now.
+  if (ok && hessian_state_ == HessianState::kOk && weights_ != Weights::kDual) {
+    UpdateWeights(Weights::kDual);
+  }
+  return ok;
+}
+
+void DenseQpSolver::UpdateWeights(Weights weights) {
+  if (weights == Weights::kDual) {
+    // 1 / sqrt(n_k' H^-1 n_k) = 1 / |J0' n_k|, J0 = L^-T upper triangular.
+    for (int k = 0; k < m_; ++k) {
+      hw_.noalias() = J0_.triangularView<Eigen::Upper>().transpose() * At_.col(k);
+      const double norm = hw_.norm();
+      rank_weight_[k] = norm > 0.0 ? 1.0 / norm : 0.0;
+    }
+    for (int j = 0; j < n_; ++j) rank_weight_[m_ + j] = 1.0 / J0_.row(j).tail(n_ - j).norm();
+  } else {
+    rank_weight_.head(m_) = inv_norm_;
+    rank_weight_.tail(n_).setOnes();
+  }
+  weights_ = weights;
+}
+
+bool DenseQpSolver::StoreConstraints(const MatrixRef& A) {
+  if (m_ == 0) return true;
+  if (constraints_state_ == ConstraintsState::kOk && A == A_) return true;  // kept as is
+  constraints_state_ = ConstraintsState::kBad;
+  factorization_valid_ = false;
+  weights_ = Weights::kNone;
+  changed_since_solve_ = true;
+  if (!A.allFinite()) return false;
+  A_ = A;
+  At_.noalias() = A.transpose();
+  for (int k = 0; k < m_; ++k) {
+    const double norm = At_.col(k).norm();
+    inv_norm_[k] = norm > 0.0 ? 1.0 / norm : 0.0;  // 0 marks a zero row
+  }
+  constraints_state_ = ConstraintsState::kOk;
   return true;
 }
 
@@ -125,15 +200,12 @@ const QpResult& DenseQpSolver::Solve(const MatrixRef& H, const VectorRef& h, con
   return Solve(h, A, l, u, lb, ub, warm_start);
 }
 
-void DenseQpSolver::CheckSizes(const VectorRef& h, const MatrixRef& A, const VectorRef& l,
-                               const VectorRef& u, const VectorRef& lb, const VectorRef& ub) const {
+void DenseQpSolver::CheckSizes(const VectorRef& h, const VectorRef& l, const VectorRef& u,
+                               const VectorRef& lb, const VectorRef& ub) const {
   EPC_CHECK(n_ > 0, "DenseQpSolver::Solve: call Setup(n, m) first");
   EPC_CHECK(hessian_set(), "DenseQpSolver::Solve: call SetHessian(H) or pass H");
   EPC_CHECK(h.size() == n_,
             "DenseQpSolver::Solve: h must have size " << n_ << ", got " << h.size());
-  EPC_CHECK(A.rows() == m_ && (A.cols() == n_ || (m_ == 0 && A.cols() == 0)),
-            "DenseQpSolver::Solve: A must be " << m_ << "x" << n_ << ", got " << A.rows() << "x"
-                                               << A.cols());
   EPC_CHECK(l.size() == m_,
             "DenseQpSolver::Solve: l must have size " << m_ << ", got " << l.size());
   EPC_CHECK(u.size() == m_,
@@ -144,10 +216,9 @@ void DenseQpSolver::CheckSizes(const VectorRef& h, const MatrixRef& A, const Vec
                                                    << n_ << " (or 0 for none), got " << ub.size());
 }
 
-bool DenseQpSolver::Classify(const MatrixRef& A, const VectorRef& l, const VectorRef& u,
-                             const VectorRef& lb, const VectorRef& ub, int* num_equalities) {
+bool DenseQpSolver::Classify(const VectorRef& l, const VectorRef& u, const VectorRef& lb,
+                             const VectorRef& ub, int* num_equalities) {
   const double tol = settings_.primal_tolerance;
-  if (m_ > 0) At_.noalias() = A.transpose();
   for (int k = 0; k < m_ + n_; ++k) {
     double lo;
     double up;
@@ -167,15 +238,11 @@ bool DenseQpSolver::Classify(const MatrixRef& A, const VectorRef& l, const Vecto
       kind_[k] = Kind::kFree;
       continue;
     }
-    if (k < m_) {
-      const double norm = At_.col(k).norm();
-      if (norm == 0.0) {
-        // 0 must lie in [l, u].
-        if (lo > tol || up < -tol) return false;
-        kind_[k] = Kind::kFree;
-        continue;
-      }
-      inv_norm_[k] = 1.0 / norm;
+    if (k < m_ && inv_norm_[k] == 0.0) {
+      // A zero row: 0 must lie in [l, u].
+      if (lo > tol || up < -tol) return false;
+      kind_[k] = Kind::kFree;
+      continue;
     }
     kind_[k] = lo == up ? Kind::kEquality : Kind::kInequality;
     if (lo == up) ++*num_equalities;
@@ -213,40 +280,83 @@ bool DenseQpSolver::DIsDependent() const {
 }
 
 void DenseQpSolver::ResetJ() {
+  if (j_is_j0_) return;  // e.g. after a solve that activated nothing
+  j_is_j0_ = true;
   J_ = J0_;
   for (int c = 0; c < n_; ++c) col_len_[c] = c + 1;  // L^-T is upper triangular
 }
 
 void DenseQpSolver::ReflectColumns(int a, int b, double c, double s) {
   // Only the leading rows that can be nonzero in either column take part.
+  j_is_j0_ = false;
   const int len = std::max(col_len_[a], col_len_[b]);
   col_len_[a] = col_len_[b] = len;
   Reflect(J_.col(a).data(), J_.col(b).data(), len, c, s);
 }
 
-void DenseQpSolver::AppendColumn(int k, int sign, double multiplier) {
+void DenseQpSolver::AppendColumn(int k, int sign, double multiplier, const Eigen::VectorXd* J2d2) {
   EPC_ASSERT(q_ < n_);
-  // Rotate d(q+1 .. n-1) into d(q), applying the same reflections to the columns of J.
-  for (int j = n_ - 1; j > q_; --j) {
-    const double a = d_[j - 1];
-    const double b = d_[j];
-    if (b == 0.0) continue;
-    const double hyp = std::sqrt(a * a + b * b);
-    const double c = a / hyp;
-    const double s = b / hyp;
-    d_[j - 1] = hyp;
-    d_[j] = 0.0;
-    ReflectColumns(j - 1, j, c, s);
+  j_is_j0_ = false;
+  // One Householder reflection P = I - v v' / (alpha (alpha + |t_0|)), v = t + sigma e_0, maps the
+  // tail t = d(q .. n-1) to -sigma e_0 (sigma = sign(t_0) |t|); J_2 <- J_2 P costs one rank-1
+  // update, about a third of the work of the n - q - 1 Givens reflections of the paper, and
+  // J_2 v = J_2 t + sigma J_2 e_0 reuses the primal step J_2 t when the caller has it.
+  const int q = q_;
+  const int tail = n_ - q;
+  auto t = d_.tail(tail);
+  if (tail > 1 && t.tail(tail - 1).cwiseAbs().maxCoeff() > 0.0) {
+    // P depends only on the direction of t: a tail whose squares underflow or overflow (the
+    // rounding-level entries of a kept factorisation, see Rotation) is scaled first.
+    double scale = 1.0;
+    double alpha2 = t.squaredNorm();
+    if (!(alpha2 > kSmall * kSmall && alpha2 < kLarge * kLarge)) {
+      scale = t.cwiseAbs().maxCoeff();
+      t /= scale;
+      alpha2 = t.squaredNorm();
+      J2d2 = nullptr;  // J_2 t of the unscaled t
+    }
+    const double alpha = std::sqrt(alpha2);
+    const double t0 = t[0];
+    const double sigma = t0 >= 0.0 ? alpha : -alpha;
+    const double beta = 1.0 / (alpha * (alpha + std::abs(t0)));
+    // Columns with v_c == 0 are left alone; the others share the longest nonzero length.
+    int len = col_len_[q];
+    for (int c = 1; c < tail; ++c) {
+      if (t[c] != 0.0) len = std::max(len, col_len_[q + c]);
+    }
+    auto w = hw_.head(len);
+    if (J2d2 != nullptr) {
+      w = J2d2->head(len);
+    } else {
+      w.setZero();
+      for (int c = 0; c < tail; ++c) {
+        if (t[c] != 0.0) w.noalias() += t[c] * J_.col(q + c).head(len);
+      }
+    }
+    w.noalias() += sigma * J_.col(q).head(len);
+    t[0] += sigma;  // t is now v
+    for (int c = 0; c < tail; ++c) {
+      if (t[c] == 0.0) continue;
+      J_.col(q + c).head(len).noalias() -= (beta * t[c]) * w;
+      col_len_[q + c] = len;
+    }
+    // P t = -sigma e_0; column q is negated when sigma > 0, so that R keeps a positive diagonal.
+    if (sigma > 0.0) J_.col(q).head(len) = -J_.col(q).head(len);
+    t[0] = alpha * scale;
+    t.tail(tail - 1).setZero();
+  } else if (t[0] < 0.0) {
+    J_.col(q) = -J_.col(q);
+    t[0] = -t[0];
   }
-  R_.col(q_).head(q_ + 1) = d_.head(q_ + 1);
-  active_[q_] = k;
-  sign_[q_] = static_cast<signed char>(sign);
-  u_[q_] = multiplier;
+  R_.col(q).head(q + 1) = d_.head(q + 1);
+  active_[q] = k;
+  sign_[q] = static_cast<signed char>(sign);
+  u_[q] = multiplier;
   state_[k] = static_cast<signed char>(sign);
   ++q_;
 }
 
-void DenseQpSolver::DeleteColumn(int pos) {
+void DenseQpSolver::DeleteColumn(int pos, bool rotate_d) {
   EPC_ASSERT(pos >= q_eq_ && pos < q_);
   state_[active_[pos]] = 0;
   for (int i = pos; i < q_ - 1; ++i) {
@@ -261,9 +371,9 @@ void DenseQpSolver::DeleteColumn(int pos) {
     const double a = R_(i, i);
     const double b = R_(i + 1, i);
     if (b == 0.0) continue;
-    const double hyp = std::sqrt(a * a + b * b);
-    const double c = a / hyp;
-    const double s = b / hyp;
+    double c;
+    double s;
+    const double hyp = Rotation(a, b, &c, &s);
     R_(i, i) = hyp;
     R_(i + 1, i) = 0.0;
     for (int col = i + 1; col < q_; ++col) {
@@ -273,6 +383,12 @@ void DenseQpSolver::DeleteColumn(int pos) {
       R_(i + 1, col) = s * t1 - c * t2;
     }
     ReflectColumns(i, i + 1, c, s);
+    if (rotate_d) {
+      const double t1 = d_[i];
+      const double t2 = d_[i + 1];
+      d_[i] = c * t1 + s * t2;
+      d_[i + 1] = s * t1 - c * t2;
+    }
   }
 }
 
@@ -306,34 +422,54 @@ bool DenseQpSolver::TimeUp(double start_seconds) const {
 const QpResult& DenseQpSolver::Solve(const VectorRef& h, const MatrixRef& A, const VectorRef& l,
                                      const VectorRef& u, const VectorRef& lb, const VectorRef& ub,
                                      std::span<const ActiveConstraint> warm_start) {
-  CheckSizes(h, A, l, u, lb, ub);
+  EPC_CHECK(n_ > 0, "DenseQpSolver::Solve: call Setup(n, m) first");
+  EPC_CHECK(A.rows() == m_ && (A.cols() == n_ || (m_ == 0 && A.cols() == 0)),
+            "DenseQpSolver::Solve: A must be " << m_ << "x" << n_ << ", got " << A.rows() << "x"
+                                               << A.cols());
+  StoreConstraints(A);  // a comparison only when A is the one already set
+  return Solve(h, l, u, lb, ub, warm_start);
+}
+
+const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, const VectorRef& u,
+                                     const VectorRef& lb, const VectorRef& ub,
+                                     std::span<const ActiveConstraint> warm_start) {
+  CheckSizes(h, l, u, lb, ub);
+  EPC_CHECK(constraints_state_ != ConstraintsState::kUnset,
+            "DenseQpSolver::Solve: call SetConstraints(A) or pass A");
   const double start = settings_.time_limit_s > 0.0 ? NowSeconds() : 0.0;
   result_.iterations = 0;
-  // The factorisation of the previous solve depends only on H and the normals of its active
-  // set; it could be kept when those rows of A are unchanged and only edited to the warm start.
-  // That path is switched off: on closed loops with state rows it left an inconsistent
-  // factorisation (wrong infeasibility reports, out-of-range deletions). Warm starts refactorise
-  // the given active set, which is correct and still cheap.
-  constexpr bool kReuseFactorization = false;
-  bool reuse = kReuseFactorization && factorization_valid_ && !warm_start.empty() && q_eq_ == 0;
-  for (int i = 0; reuse && i < q_; ++i) {
-    const int k = active_[i];
-    if (k < m_ && (A.row(k).transpose().array() != At_.col(k).array()).any()) reuse = false;
-  }
+  // The factorisation of the previous solve depends only on H and the normals of its active set,
+  // which SetHessian and SetConstraints keep unless H or A change; a warm start edits it to the
+  // requested active set instead of factorising that set again (the closed-loop case: the active
+  // set moves by a few constraints per step).
+  const bool reuse = factorization_valid_ && !warm_start.empty() && q_eq_ == 0;
   factorization_valid_ = false;
   if (!reuse) q_ = 0;
   q_eq_ = 0;
-  if (hessian_state_ != HessianState::kOk || !h.allFinite() || !A.allFinite() || l.hasNaN() ||
-      u.hasNaN() || lb.hasNaN() || ub.hasNaN()) {
+  if (hessian_state_ != HessianState::kOk || constraints_state_ != ConstraintsState::kOk ||
+      !h.allFinite() || l.hasNaN() || u.hasNaN() || lb.hasNaN() || ub.hasNaN()) {
     return Finish(QpStatus::kBadInput, h);
   }
+  // The dual weights once H and A have been seen unchanged from one solve to the next (a caller
+  // that changes A at every solve does not pay O(m n^2) per solve); the row norms until then.
+  if (weights_ != Weights::kDual) {
+    if (!changed_since_solve_) {
+      UpdateWeights(Weights::kDual);
+    } else if (weights_ == Weights::kNone) {
+      UpdateWeights(Weights::kRowNorm);
+    }
+  }
+  changed_since_solve_ = false;
   // Unconstrained optimum z0 = -H^-1 h = -J0 J0' h, J0 upper triangular.
   w_.noalias() = J0_.triangularView<Eigen::Upper>().transpose() * h;
   z0_.noalias() = J0_.triangularView<Eigen::Upper>() * w_;
   z0_ = -z0_;
   z_ = z0_;
   int num_equalities = 0;
-  if (!Classify(A, l, u, lb, ub, &num_equalities)) return Finish(QpStatus::kInfeasible, h);
+  if (!Classify(l, u, lb, ub, &num_equalities)) {
+    q_ = 0;  // no active set to report
+    return Finish(QpStatus::kInfeasible, h);
+  }
 
   auto warm_sign = [&](const ActiveConstraint& c) -> int {
     const int k = c.index;
@@ -417,23 +553,32 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const MatrixRef& A, con
 
   const double primal_tol = settings_.primal_tolerance;
   for (;;) {
-    // Most violated constraint, violations scaled by the row norm.
+    // A constraint is violated when its violation scaled by the row norm exceeds the tolerance;
+    // of these, p has the largest violation in the dual metric, v_k / sqrt(n_k' H^-1 n_k) (the
+    // distance to the constraint in the norm of H, DAQP's normalisation), which in closed-loop
+    // MPC needs a third fewer dual steps than the row norm.
     int p = -1;
     int p_sign = 0;
-    double worst = primal_tol;
+    double best = 0.0;
     if (m_ > 0) Az_.noalias() = At_.transpose() * z_;
     for (int k = 0; k < m_; ++k) {
       if (kind_[k] != Kind::kInequality || state_[k] != 0) continue;
-      const double lower_violation = (lo_[k] - Az_[k]) * inv_norm_[k];
-      const double upper_violation = (Az_[k] - up_[k]) * inv_norm_[k];
-      if (lower_violation > worst) {
-        worst = lower_violation;
-        p = k;
-        p_sign = +1;
-      } else if (upper_violation > worst) {
-        worst = upper_violation;
-        p = k;
-        p_sign = -1;
+      const double lower_violation = lo_[k] - Az_[k];
+      const double upper_violation = Az_[k] - up_[k];
+      if (lower_violation * inv_norm_[k] > primal_tol) {
+        const double score = lower_violation * rank_weight_[k];
+        if (score > best) {
+          best = score;
+          p = k;
+          p_sign = +1;
+        }
+      } else if (upper_violation * inv_norm_[k] > primal_tol) {
+        const double score = upper_violation * rank_weight_[k];
+        if (score > best) {
+          best = score;
+          p = k;
+          p_sign = -1;
+        }
       }
     }
     for (int j = 0; j < n_; ++j) {
@@ -441,20 +586,30 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const MatrixRef& A, con
       if (kind_[k] != Kind::kInequality || state_[k] != 0) continue;
       const double lower_violation = lo_[k] - z_[j];
       const double upper_violation = z_[j] - up_[k];
-      if (lower_violation > worst) {
-        worst = lower_violation;
-        p = k;
-        p_sign = +1;
-      } else if (upper_violation > worst) {
-        worst = upper_violation;
-        p = k;
-        p_sign = -1;
+      if (lower_violation > primal_tol) {
+        const double score = lower_violation * rank_weight_[k];
+        if (score > best) {
+          best = score;
+          p = k;
+          p_sign = +1;
+        }
+      } else if (upper_violation > primal_tol) {
+        const double score = upper_violation * rank_weight_[k];
+        if (score > best) {
+          best = score;
+          p = k;
+          p_sign = -1;
+        }
       }
     }
     if (p < 0) return Finish(QpStatus::kSolved, h);
 
-    // Dual steps until p is active; u_p accumulates its multiplier.
+    // Dual steps until p is active; u_p accumulates its multiplier. A partial step changes J only
+    // by the rotations of DeleteColumn, so d = J'n_p is rotated with it (O(q) instead of a new
+    // O(n^2) product) and the primal direction J_2 d_2 gains one column (O(n)).
     double u_p = 0.0;
+    bool d_current = false;     // d_ is J'n_p for the current J
+    bool step_current = false;  // z_step_ is J_2 d_2 for the current J and q_
     for (;;) {
       if (result_.iterations >= settings_.max_iterations) {
         return Finish(QpStatus::kIterationLimit, h);
@@ -462,7 +617,11 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const MatrixRef& A, con
       if (result_.iterations % settings_.time_check_interval == 0 && TimeUp(start)) {
         return Finish(QpStatus::kTimeLimit, h);
       }
-      ComputeD(p, p_sign);
+      if (!d_current) {
+        ComputeD(p, p_sign);
+        step_current = false;
+      }
+      d_current = false;
       const int q = q_;
       const bool dependent = q == n_ || DIsDependent();
       auto r = r_.head(q);
@@ -487,11 +646,13 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const MatrixRef& A, con
         if (drop < 0) return Finish(QpStatus::kInfeasible, h);
         u_.head(q) -= t1 * r;
         u_p += t1;
-        DeleteColumn(drop);
+        DeleteColumn(drop, /*rotate_d=*/true);
+        d_current = true;
+        step_current = false;
         continue;
       }
       const double d2 = d_.tail(n_ - q).squaredNorm();
-      z_step_.noalias() = J_.rightCols(n_ - q) * d_.tail(n_ - q);
+      if (!step_current) z_step_.noalias() = J_.rightCols(n_ - q) * d_.tail(n_ - q);
       const double t2 = -Slack(p, p_sign) / d2;
       if (!std::isfinite(t2)) {
         // d2 underflowed: p is numerically dependent on the active set; proceed as in the
@@ -499,21 +660,50 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const MatrixRef& A, con
         if (drop < 0) return Finish(QpStatus::kInfeasible, h);
         u_.head(q) -= t1 * r;
         u_p += t1;
-        DeleteColumn(drop);
+        DeleteColumn(drop, /*rotate_d=*/true);
+        d_current = true;
+        step_current = false;
         continue;
       }
       if (t2 <= t1) {
         z_.noalias() += t2 * z_step_;
         u_.head(q) -= t2 * r;
-        AppendColumn(p, p_sign, u_p + t2);
+        AppendColumn(p, p_sign, u_p + t2, &z_step_);
         break;
       }
       z_.noalias() += t1 * z_step_;
       u_.head(q) -= t1 * r;
       u_p += t1;
-      DeleteColumn(drop);
+      DeleteColumn(drop, /*rotate_d=*/true);
+      d_current = true;
+      z_step_.noalias() += d_[q_] * J_.col(q_);  // column q_ has joined J_2
+      step_current = true;
     }
   }
+}
+
+DenseQpSolver::FactorizationResidual DenseQpSolver::CheckFactorization() const {
+  FactorizationResidual res;
+  res.active = q_;
+  if (!hessian_set()) return res;
+  const Eigen::MatrixXd JtHJ = J_.transpose() * H_.selfadjointView<Eigen::Lower>() * J_;
+  res.orthogonality = (JtHJ - Eigen::MatrixXd::Identity(n_, n_)).cwiseAbs().maxCoeff();
+  Eigen::VectorXd normal(n_);
+  for (int i = 0; i < q_; ++i) {
+    const int k = active_[i];
+    normal.setZero();
+    if (k < m_) {
+      normal = At_.col(k);
+    } else {
+      normal[k - m_] = 1.0;
+    }
+    const Eigen::VectorXd d = sign_[i] * (J_.transpose() * normal);
+    for (int r = 0; r < n_; ++r) {
+      const double expected = r <= i ? R_(r, i) : 0.0;
+      res.triangular = std::max(res.triangular, std::abs(d[r] - expected));
+    }
+  }
+  return res;
 }
 
 const QpResult& DenseQpSolver::Finish(QpStatus status, const VectorRef& h) {

@@ -17,9 +17,15 @@
 /// written in this form) with multipliers @f$ u_W \ge 0 @f$. Each iteration picks the most violated
 /// constraint p and moves along the primal direction @f$ s = J_2 J_2^T n_p @f$ and dual direction
 /// @f$ r = R^{-1} J_1^T n_p @f$ until either p becomes active (full step) or a multiplier of W
-/// reaches zero (partial step, that constraint leaves W). The factorisation
+/// reaches zero (partial step, that constraint leaves W). "Most violated": of the constraints
+/// whose violation exceeds QpSettings::primal_tolerance times the row norm, the one with the
+/// largest violation in the dual metric, @f$ v_p / \sqrt{n_p^T H^{-1} n_p} @f$ (the normalisation
+/// of DAQP: D. Arnström, A. Bemporad, D. Axehill, "A dual active-set solver for embedded quadratic
+/// programming using recursive LDL^T updates", IEEE TAC 67(8), 2022); by the row norm until H and
+/// A have stayed unchanged from one solve to the next. The factorisation
 /// @f[ J = L^{-T} Q, \qquad L^{-1} N_W = Q \begin{bmatrix} R \\ 0 \end{bmatrix}, \qquad H = L L^T,
-/// @f] is updated by Givens rotations, so adding or dropping a constraint costs O(n^2). If p is
+/// @f] is updated by one Householder reflection of @f$ J_2 @f$ when a constraint is added and by
+/// Givens rotations when one is dropped, so either costs O(n^2). If p is
 /// linearly dependent on W and no multiplier blocks the dual step, the dual is unbounded and the
 /// problem is infeasible.
 ///
@@ -33,7 +39,17 @@
 /// Warm start. The constraints of a given active set (e.g. the previous control step's) are
 /// factorised first, the equality-constrained optimum on them is computed, constraints with a
 /// negative multiplier or dependent normals are removed, and the dual iteration continues from
-/// this dual-feasible point. The answer is the same as a cold start; only the work changes.
+/// this dual-feasible point. The answer is the same as a cold start; only the work changes. The
+/// factorisation (J, R) of the last solve is kept while H and A are unchanged (SetHessian and
+/// SetConstraints recognise an unchanged matrix), so a warm start only deletes the constraints
+/// that left the active set and appends those that joined it, O(n^2) each, instead of
+/// factorising the whole warm-start set again.
+///
+/// Fixed constraint rows. The checks and transformations of A (finiteness, the transposed copy,
+/// the row norms) are done by SetConstraints(A), once for all following Solve(h, l, u, lb, ub)
+/// calls; the MPC's A is fixed when its model is, and SetConstraints also computes the dual-metric
+/// weights (O(m n^2)). Solve(h, A, ...) stores A as SetConstraints does, which for an unchanged A
+/// is one comparison, and computes the weights at the first solve that finds H and A unchanged.
 ///
 /// Equalities (l == u) are factorised first and never leave W. Rows with both sides infinite and
 /// zero rows that are satisfied are ignored. Two-sided rows are handled as one row with a side.
@@ -81,7 +97,27 @@ class DenseQpSolver {
   /// @throws std::invalid_argument if H is not n x n.
   bool SetHessian(const MatrixRef& H);
 
-  /// Solves the QP with the Hessian of the last SetHessian.
+  /// Stores the constraint rows A (m x n) for the following solves: checks their finiteness and
+  /// keeps @f$ A^T @f$ and the row norms @f$ \|a_k\| @f$; with a Hessian set, also the weights
+  /// @f$ 1/\sqrt{n_k^T H^{-1} n_k} @f$ that rank violated constraints (O(m n^2)). Passing the
+  /// matrix already set costs one comparison and keeps the factorisation of the last solve for
+  /// warm starts; a different A discards it.
+  /// @returns false (and later solves report kBadInput) if A has a non-finite entry.
+  /// @throws std::invalid_argument if A is not m x n (0 x n or 0 x 0 when m == 0).
+  bool SetConstraints(const MatrixRef& A);
+
+  /// Solves the QP with the Hessian of the last SetHessian and the rows of the last
+  /// SetConstraints (nothing to set when m == 0); arguments and result as in
+  /// Solve(h, A, l, u, lb, ub, warm_start).
+  /// @throws std::invalid_argument on a size mismatch (naming the argument), or if no Hessian or
+  ///   (for m > 0) no constraint rows were set.
+  const QpResult& Solve(const VectorRef& h, const VectorRef& l, const VectorRef& u,
+                        const VectorRef& lb, const VectorRef& ub,
+                        std::span<const ActiveConstraint> warm_start = {});
+
+  /// Stores A as SetConstraints(A) does (its weights follow at the first solve that finds H and A
+  /// unchanged, so that a caller changing A at every solve does not pay for them), then
+  /// Solve(h, l, u, lb, ub, warm_start): solves the QP with the Hessian of the last SetHessian.
   /// @param h linear term, size n.
   /// @param A rows, m x n (0 x n or 0 x 0 when m == 0).
   /// @param l, u row bounds, size m; entries may be -inf / +inf.
@@ -103,15 +139,28 @@ class DenseQpSolver {
   /// The result of the last Solve.
   const QpResult& result() const { return result_; }
 
+  /// How far the kept factorisation is from exact, for tests: with @f$ N_W @f$ the normals of the
+  /// active set of the last solve (the order of QpResult::active_set, each signed as
+  /// @f$ n_i^T z \ge b_i @f$), the largest entries of @f$ J^T H J - I @f$ and of
+  /// @f$ J^T N_W - [R; 0] @f$ (Goldfarb & Idnani 1983, Sect. 3).
+  struct FactorizationResidual {
+    double orthogonality = 0.0;  ///< max |J'HJ - I|
+    double triangular = 0.0;     ///< max |J'N_W - [R; 0]|
+    int active = 0;              ///< |W|
+  };
+  /// Computes FactorizationResidual for the current factorisation (allocates; not for the
+  /// control path).
+  FactorizationResidual CheckFactorization() const;
+
  private:
   enum class Kind : signed char { kFree, kInequality, kEquality, kRedundant };
 
   bool hessian_set() const { return hessian_state_ != HessianState::kUnset; }
-  void CheckSizes(const VectorRef& h, const MatrixRef& A, const VectorRef& l, const VectorRef& u,
-                  const VectorRef& lb, const VectorRef& ub) const;
+  void CheckSizes(const VectorRef& h, const VectorRef& l, const VectorRef& u, const VectorRef& lb,
+                  const VectorRef& ub) const;
   // Reads the constraints into lo_/up_/kind_; false if a row is trivially infeasible.
-  bool Classify(const MatrixRef& A, const VectorRef& l, const VectorRef& u, const VectorRef& lb,
-                const VectorRef& ub, int* num_equalities);
+  bool Classify(const VectorRef& l, const VectorRef& u, const VectorRef& lb, const VectorRef& ub,
+                int* num_equalities);
   // a_k' x for constraint k (row of A or unit vector).
   double RowDot(int k, const Eigen::VectorXd& x) const;
   // Scaled slack n'z - b of constraint k on side `sign` (+1 lower, -1 upper) at z_.
@@ -123,16 +172,25 @@ class DenseQpSolver {
   void ResetJ();
   // Reflection [c s; s -c] applied to columns a and b of J_.
   void ReflectColumns(int a, int b, double c, double s);
-  // Appends constraint k (d_ = J'n already computed and independent) to the factorisation.
-  void AppendColumn(int k, int sign, double multiplier);
-  // Removes the active constraint at position pos and restores the factorisation.
-  void DeleteColumn(int pos);
+  // Appends constraint k (d_ = J'n already computed and independent) to the factorisation;
+  // J2d2, if given, is J_2 d_2 for this d_ (the primal step direction).
+  void AppendColumn(int k, int sign, double multiplier, const Eigen::VectorXd* J2d2 = nullptr);
+  // Removes the active constraint at position pos and restores the factorisation; with
+  // rotate_d, d_ = J'n (for some n) follows the rotations applied to J.
+  void DeleteColumn(int pos, bool rotate_d = false);
   // z_, u_ <- optimum and multipliers of the equality-constrained QP on the active set.
   void SolveEqualityQp();
   bool TimeUp(double start_seconds) const;
   const QpResult& Finish(QpStatus status, const VectorRef& h);
 
   enum class HessianState { kUnset, kOk, kBad };
+  enum class ConstraintsState { kUnset, kOk, kBad };
+  // How violations are ranked: by the row norm, or in the dual metric (see Solve).
+  enum class Weights { kNone, kRowNorm, kDual };
+  // A_ etc. from A; false if A has a non-finite entry. A comparison only for the A already set.
+  bool StoreConstraints(const MatrixRef& A);
+  // rank_weight_ <- 1 / |a_k| and 1 (kRowNorm) or 1 / sqrt(n_k' H^-1 n_k) (kDual).
+  void UpdateWeights(Weights weights);
 
   QpSettings settings_;
   int n_ = 0;
@@ -140,8 +198,10 @@ class DenseQpSolver {
   int q_ = 0;     // active constraints
   int q_eq_ = 0;  // of which equalities (the first q_eq_)
   HessianState hessian_state_ = HessianState::kUnset;
+  ConstraintsState constraints_state_ = ConstraintsState::kUnset;
   // J_, R_ and active_ describe the active set of the last solve (for warm-start reuse).
   bool factorization_valid_ = false;
+  bool j_is_j0_ = false;  // J_ == J0_ (nothing appended or rotated since ResetJ)
 
   Eigen::MatrixXd H_;  // copy of H, for the objective
   Eigen::LLT<Eigen::MatrixXd> llt_{Eigen::MatrixXd::Identity(
@@ -149,10 +209,15 @@ class DenseQpSolver {
   Eigen::MatrixXd J0_;  // L^-T
   Eigen::MatrixXd J_;   // L^-T Q
   Eigen::MatrixXd R_;   // upper triangular, leading q_ x q_ block used
+  Eigen::MatrixXd A_;   // A of the last SetConstraints, to recognise it when passed again
   Eigen::MatrixXd At_;  // A', so that a row of A is a contiguous column
-  Eigen::VectorXd Az_, inv_norm_;
-  Eigen::VectorXd lo_, up_;  // bounds of all m + n constraints
-  Eigen::VectorXd z0_, z_, d_, z_step_, r_, u_, w_;
+  Eigen::VectorXd Az_;
+  Eigen::VectorXd inv_norm_;     // 1 / |a_k| per row of A, 0 for a zero row
+  Eigen::VectorXd rank_weight_;  // per constraint, ranks the violated ones
+  Weights weights_ = Weights::kNone;
+  bool changed_since_solve_ = true;  // H or A changed since the last Solve
+  Eigen::VectorXd lo_, up_;          // bounds of all m + n constraints
+  Eigen::VectorXd z0_, z_, d_, z_step_, r_, u_, w_, hw_;
   std::vector<Kind> kind_;
   std::vector<signed char> state_;  // 0 inactive, +1 lower active, -1 upper active
   std::vector<signed char> want_;   // side requested by the warm start, scratch
