@@ -32,7 +32,9 @@ struct Epc::WorkerJob {
   void Run() {
     law_ok = false;
     if (solver_version != version) {
-      if (!solver.SetHessian(H)) {
+      // H and the rows SB are fixed per model version: checked and transformed once, and the
+      // solver's pivot rule is then the same for every solve of the version.
+      if (!solver.SetHessian(H) || !solver.SetConstraints(SB)) {
         status = QpStatus::kBadInput;
         return;
       }
@@ -43,7 +45,7 @@ struct Epc::WorkerJob {
     // the worker (degenerate QPs have several optimal active sets), so a run continued from a
     // saved database learns exactly what the uninterrupted run learns.
     const auto t0 = std::chrono::steady_clock::now();
-    const QpResult& r = solver.Solve(h, SB, state_lower, state_upper, input_lower, input_upper);
+    const QpResult& r = solver.Solve(h, state_lower, state_upper, input_lower, input_upper);
     solve_time_us =
         std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
     status = r.status;
