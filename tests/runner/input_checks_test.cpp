@@ -38,10 +38,14 @@ RunOptions Quiet(const std::string& name, std::vector<std::string> overrides) {
 }
 
 /// Runs `yaml` with `overrides` and returns the ConfigError's message ("" if none was thrown).
+/// The scenario file and output folder are named after the running test: ctest runs the tests
+/// of this file in parallel processes, which must not share a file.
 std::string ErrorOf(const std::string& yaml, std::vector<std::string> overrides) {
-  const std::string path = testing::WriteScenario("input_check", yaml);
+  const std::string name =
+      std::string("input_check_") + ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  const std::string path = testing::WriteScenario(name, yaml);
   try {
-    RunScenario(path, Quiet("input_check", std::move(overrides)));
+    RunScenario(path, Quiet(name, std::move(overrides)));
   } catch (const ConfigError& e) {
     return e.what();
   }
