@@ -18,7 +18,10 @@ RunReport RunBackAndForth(const std::string& variant, std::vector<std::string> o
   o.progress = false;
   o.variant = variant;
   o.overrides = std::move(overrides);
-  o.out_dir = std::string(EPC_BINARY_DIR) + "/robust_run/" + (variant.empty() ? "file" : variant);
+  // One folder per test and variant: ctest runs the tests in parallel processes.
+  o.out_dir = std::string(EPC_BINARY_DIR) + "/robust_run/" +
+              ::testing::UnitTest::GetInstance()->current_test_info()->name() + "_" +
+              (variant.empty() ? "file" : variant);
   o.log_out = log;
   return RunScenario(std::string(EPC_SOURCE_DIR) + "/scenarios/ch5_back_and_forth_noise.yaml", o);
 }
