@@ -228,26 +228,37 @@ void Epc::SetTightening(const Eigen::MatrixXd& delta_state, const Eigen::MatrixX
   check(delta_input, p.input_size, "delta_input");
   tighten_state_ = delta_state;
   tighten_input_ = delta_input;
-  kkt_bounds_dirty_ = true;
+  query_has_map_bounds_ = false;
 }
 
 void Epc::Tighten(CondensedQp* qp, int steps) const {
+  TightenBounds(steps, qp->state_lower, qp->state_upper, qp->input_lower, qp->input_upper);
+}
+
+void Epc::TightenBounds(int steps, Eigen::Ref<Eigen::VectorXd> state_lower,
+                        Eigen::Ref<Eigen::VectorXd> state_upper,
+                        Eigen::Ref<Eigen::VectorXd> input_lower,
+                        Eigen::Ref<Eigen::VectorXd> input_upper) const {
   const int nb = setup_.problem.num_bounded_states();
   const int m = setup_.problem.input_size;
   if (tighten_state_.size() != 0) {
     for (int k = 0; k < steps; ++k) {
-      for (int s = 0; s < nb; ++s) {
-        qp->state_lower(k * nb + s) += tighten_state_(s, k);
-        qp->state_upper(k * nb + s) -= tighten_state_(s, k);
-      }
+      state_lower.segment(k * nb, nb) += tighten_state_.col(k);
+      state_upper.segment(k * nb, nb) -= tighten_state_.col(k);
     }
   }
   if (tighten_input_.size() != 0) {
     for (int k = 0; k < steps; ++k) {
-      qp->input_lower.segment(k * m, m) += tighten_input_.col(k);
-      qp->input_upper.segment(k * m, m) -= tighten_input_.col(k);
+      input_lower.segment(k * m, m) += tighten_input_.col(k);
+      input_upper.segment(k * m, m) -= tighten_input_.col(k);
     }
   }
+}
+
+void Epc::FormFullOffsets() {
+  builder_.UpdateOffsets(data_, &qp_);
+  Tighten(&qp_, setup_.problem.horizon);
+  qp_offsets_stale_ = false;
 }
 
 void Epc::ApplyStructureChange() {
@@ -280,34 +291,19 @@ void Epc::SetQueryOffsets() {
   use_map = use_map && optimum_map_.Applies(data_);
   ++steps_on_structure_;
   if (!use_map) {
-    builder_.UpdateOffsets(data_, &qp_);
-    qp_offsets_stale_ = false;
-    Tighten(&qp_, setup_.problem.horizon);
+    FormFullOffsets();
     query_.SetOffsets(qp_);
     query_has_map_bounds_ = false;
     return;
   }
-  if (kkt_bounds_dirty_) {
-    const MpcProblem& p = setup_.problem;
-    const int nb = p.num_bounded_states();
-    const int m = p.input_size;
-    const int ns = p.num_state_rows();
+  if (!query_has_map_bounds_) {
+    // The problem's bounds in the map's coordinates, tightened like the full QP's.
+    const int ns = setup_.problem.num_state_rows();
+    const int nv = setup_.problem.num_variables();
     kkt_lower_ = map_lower_;
     kkt_upper_ = map_upper_;
-    for (int k = 0; k < p.horizon; ++k) {
-      if (tighten_state_.size() != 0) {
-        kkt_lower_.segment(k * nb, nb) += tighten_state_.col(k);
-        kkt_upper_.segment(k * nb, nb) -= tighten_state_.col(k);
-      }
-      if (tighten_input_.size() != 0) {
-        kkt_lower_.segment(ns + k * m, m) += tighten_input_.col(k);
-        kkt_upper_.segment(ns + k * m, m) -= tighten_input_.col(k);
-      }
-    }
-    kkt_bounds_dirty_ = false;
-    query_has_map_bounds_ = false;
-  }
-  if (!query_has_map_bounds_) {
+    TightenBounds(setup_.problem.horizon, kkt_lower_.head(ns), kkt_upper_.head(ns),
+                  kkt_lower_.tail(nv), kkt_upper_.tail(nv));
     query_.SetConstraintBounds(kkt_lower_, kkt_upper_);
     query_has_map_bounds_ = true;
   }
@@ -361,11 +357,7 @@ void Epc::Absorb(double time) {
 void Epc::Submit(double time) {
   if (!settings_.learn || !worker_->idle()) return;
   WorkerJob& j = *job_;
-  if (qp_offsets_stale_) {
-    builder_.UpdateOffsets(data_, &qp_);
-    Tighten(&qp_, setup_.problem.horizon);
-    qp_offsets_stale_ = false;
-  }
+  if (qp_offsets_stale_) FormFullOffsets();
   const long version = query_.model_version();
   if (j.version != version) {
     j.H = qp_.H;

@@ -45,12 +45,6 @@ void SmallCholeskySolve(const Eigen::MatrixXd& L, int k, double* x) {
   }
 }
 
-// t = R(r0 : r0 + len, :) s for a column-major R with leading dimension ld (k columns).
-inline void RowBlockTimes(const double* R, Eigen::Index ld, int len, int k, const double* s,
-                          double* t) {
-  ColumnsTimes(R, ld, len, k, s, t);
-}
-
 }  // namespace
 
 void KktQuerySettings::Validate() const {
@@ -304,7 +298,7 @@ bool KktQuery::Evaluate(ExperienceElement* element, bool use_law, KktPath* path,
     double* q = lam_.data();
     for (int r0 = 0; r0 < k; r0 += block) {
       const int len = std::min(block, k - r0);
-      RowBlockTimes(Minv + r0, k, len, k, s, q + r0);
+      ColumnsTimes(Minv + r0, k, len, k, s, q + r0);
       for (int i = r0; i < r0 + len; ++i) {
         if (q[i] > q_max) {
           e.last_dual = i;
@@ -316,7 +310,7 @@ bool KktQuery::Evaluate(ExperienceElement* element, bool use_law, KktPath* path,
     double* t = t_.data();
     for (int r0 = 0; r0 < ni; r0 += block) {
       const int len = std::min(block, ni - r0);
-      RowBlockTimes(R + r0, ld, len, k, s, t + r0);
+      ColumnsTimes(R + r0, ld, len, k, s, t + r0);
       bool bad = false;
       for (int i = r0; i < r0 + len; ++i) {
         const int p = inactive[i];

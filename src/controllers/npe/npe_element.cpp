@@ -16,47 +16,43 @@ void NpeElement::Evaluate(const Eigen::VectorXd& x0, const Eigen::VectorXd& refe
   EvaluateDeviation(xbar0, reference_stacked, *u, *lambda_a);
 }
 
+namespace {
+
+// out = M1 xbar0 + M2 r + ff (3.10); with `nonzero` (`count` indices into the stacked r), only
+// the columns of M2 at r's nonzero entries, the others contributing nothing.
+void AffineLaw(const Eigen::MatrixXd& M1, const Eigen::MatrixXd& M2, const Eigen::VectorXd& ff,
+               const Eigen::VectorXd& xbar0, const Eigen::VectorXd& r, const int* nonzero,
+               int count, Eigen::Ref<Eigen::VectorXd> out) {
+  out.noalias() = M1 * xbar0;
+  if (nonzero == nullptr) {
+    out.noalias() += M2 * r;
+  } else {
+    for (int i = 0; i < count; ++i) out += M2.col(nonzero[i]) * r(nonzero[i]);
+  }
+  out += ff;
+}
+
+}  // namespace
+
 void NpeElement::EvaluateDeviation(const Eigen::VectorXd& xbar0,
                                    const Eigen::VectorXd& reference_stacked,
                                    Eigen::Ref<Eigen::VectorXd> u,
                                    Eigen::Ref<Eigen::VectorXd> lambda_a) const {
-  EvaluateInputs(xbar0, reference_stacked, u);
-  EvaluateMultipliers(xbar0, reference_stacked, lambda_a);
-}
-
-void NpeElement::EvaluateInputs(const Eigen::VectorXd& xbar0,
-                                const Eigen::VectorXd& reference_stacked,
-                                Eigen::Ref<Eigen::VectorXd> u) const {
-  u.noalias() = K1 * xbar0;
-  u.noalias() += K2 * reference_stacked;
-  u += k_ff;
-}
-
-void NpeElement::EvaluateMultipliers(const Eigen::VectorXd& xbar0,
-                                     const Eigen::VectorXd& reference_stacked,
-                                     Eigen::Ref<Eigen::VectorXd> lambda_a) const {
-  lambda_a.noalias() = L1 * xbar0;
-  lambda_a.noalias() += L2 * reference_stacked;
-  lambda_a += l_ff;
+  AffineLaw(K1, K2, k_ff, xbar0, reference_stacked, nullptr, 0, u);
+  AffineLaw(L1, L2, l_ff, xbar0, reference_stacked, nullptr, 0, lambda_a);
 }
 
 void NpeElement::EvaluateInputsSparse(const Eigen::VectorXd& xbar0,
                                       const Eigen::VectorXd& reference_stacked, const int* nonzero,
                                       int count, Eigen::Ref<Eigen::VectorXd> u) const {
-  u.noalias() = K1 * xbar0;
-  for (int i = 0; i < count; ++i) u += K2.col(nonzero[i]) * reference_stacked(nonzero[i]);
-  u += k_ff;
+  AffineLaw(K1, K2, k_ff, xbar0, reference_stacked, nonzero, count, u);
 }
 
 void NpeElement::EvaluateMultipliersSparse(const Eigen::VectorXd& xbar0,
                                            const Eigen::VectorXd& reference_stacked,
                                            const int* nonzero, int count,
                                            Eigen::Ref<Eigen::VectorXd> lambda_a) const {
-  lambda_a.noalias() = L1 * xbar0;
-  for (int i = 0; i < count; ++i) {
-    lambda_a += L2.col(nonzero[i]) * reference_stacked(nonzero[i]);
-  }
-  lambda_a += l_ff;
+  AffineLaw(L1, L2, l_ff, xbar0, reference_stacked, nonzero, count, lambda_a);
 }
 
 bool NpeElement::LocalDualOk(const Eigen::Ref<const Eigen::VectorXd>& lambda_a,

@@ -193,6 +193,13 @@ class Epc final : public Controller {
   void SetQueryOffsets();
   // Moves the bounds of `qp` (horizon `steps`) inwards by the tightening.
   void Tighten(CondensedQp* qp, int steps) const;
+  // The same on bounds stacked step-major as CondensedQp's (|S| per step, m per step).
+  void TightenBounds(int steps, Eigen::Ref<Eigen::VectorXd> state_lower,
+                     Eigen::Ref<Eigen::VectorXd> state_upper,
+                     Eigen::Ref<Eigen::VectorXd> input_lower,
+                     Eigen::Ref<Eigen::VectorXd> input_upper) const;
+  // qp_'s offsets for data_ (UpdateOffsets, then the tightening).
+  void FormFullOffsets();
 
   EpcSetup setup_;
   EpcSettings settings_;
@@ -213,8 +220,8 @@ class Epc final : public Controller {
   int steps_on_structure_ = 0;             // steps since the last structure change
   Eigen::VectorXd map_lower_, map_upper_;  // the map's bounds, without tightening
   Eigen::VectorXd kkt_lower_, kkt_upper_;  // with tightening
-  bool kkt_bounds_dirty_ = true;
-  bool query_has_map_bounds_ = false;  // query_ holds kkt_lower_/kkt_upper_ for this structure
+  // query_ holds kkt_lower_/kkt_upper_ for the current structure and tightening.
+  bool query_has_map_bounds_ = false;
   ExperienceDatabase database_;
   KktQuery query_;
 

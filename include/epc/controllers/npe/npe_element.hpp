@@ -61,16 +61,11 @@ struct NpeElement {
   /// lambda_a: |a|); does not allocate.
   void EvaluateDeviation(const Eigen::VectorXd& xbar0, const Eigen::VectorXd& reference_stacked,
                          Eigen::Ref<Eigen::VectorXd> u, Eigen::Ref<Eigen::VectorXd> lambda_a) const;
-  /// The input half of EvaluateDeviation: u = K1 xbar0 + K2 r + k_ff (3.10), into u (mN).
-  void EvaluateInputs(const Eigen::VectorXd& xbar0, const Eigen::VectorXd& reference_stacked,
-                      Eigen::Ref<Eigen::VectorXd> u) const;
-  /// The multiplier half of EvaluateDeviation: lambda_a = L1 xbar0 + L2 r + l_ff (3.10), into
-  /// lambda_a (|a|), so that (3.4) can be tested before u is formed.
-  void EvaluateMultipliers(const Eigen::VectorXd& xbar0, const Eigen::VectorXd& reference_stacked,
-                           Eigen::Ref<Eigen::VectorXd> lambda_a) const;
-  /// EvaluateInputs and EvaluateMultipliers for a reference given by its nonzero entries
-  /// (`nonzero`: `count` indices into the stacked r, shared by every element of a query): the
-  /// columns of K2 and L2 at zero entries contribute nothing and are skipped. Does not allocate.
+  /// The two halves of EvaluateDeviation, u = K1 xbar0 + K2 r + k_ff and lambda_a = L1 xbar0 +
+  /// L2 r + l_ff (3.10), apart (so that (3.4) can be tested before u is formed), for a reference
+  /// given by its nonzero entries (`nonzero`: `count` indices into the stacked r, shared by every
+  /// element of a query): the columns of K2 and L2 at zero entries are skipped. Does not
+  /// allocate.
   void EvaluateInputsSparse(const Eigen::VectorXd& xbar0, const Eigen::VectorXd& reference_stacked,
                             const int* nonzero, int count, Eigen::Ref<Eigen::VectorXd> u) const;
   void EvaluateMultipliersSparse(const Eigen::VectorXd& xbar0,
