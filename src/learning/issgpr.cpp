@@ -85,15 +85,21 @@ inline void SinCos(double a, double* s, double* c) {
 #endif
 }
 
-// One Givens rotation of a row tail of [R V] with the update vector's tail (distinct arrays).
+// One Givens rotation (c^2 + s^2 = 1) of a row tail of [R V] with the update vector's tail
+// (distinct arrays). Orthogonal: row_j^2 + x_j^2 is kept, so no entry outgrows its column.
 EPC_ISSGPR_CLONES void RotateTail(double* __restrict row, double* __restrict x, int len, double c,
-                                  double s, double inv_c) {
+                                  double s) {
   for (int j = 0; j < len; ++j) {
-    const double rj = (row[j] + s * x[j]) * inv_c;
-    x[j] = c * x[j] - s * rj;
-    row[j] = rj;
+    const double rj = row[j];
+    const double xj = x[j];
+    row[j] = c * rj + s * xj;
+    x[j] = c * xj - s * rj;
   }
 }
+
+// Largest sum of squares a column of [R V] (or b's bound) may reach: its entries then stay
+// below 1e150, so no square, product or sum of the rotations overflows.
+constexpr double kMaxColumnSquare = 1e300;
 
 // v <- R^{-T} v for the upper-triangular m x m block of the row-major [R V] (row stride
 // `stride`): column-oriented forward substitution, one contiguous row tail per step.
@@ -161,6 +167,9 @@ Issgpr::Issgpr(Issgpr&& other)
       RV_(std::move(other.RV_)),
       b_(std::move(other.b_)),
       num_samples_(other.num_samples_),
+      num_samples_refused_(other.num_samples_refused_),
+      column_squares_(std::move(other.column_squares_)),
+      b_bound_(other.b_bound_),
       w_(std::move(other.w_)),
       weights_valid_(other.weights_valid_),
       ws_(std::move(other.ws_)) {}
@@ -172,6 +181,8 @@ void Issgpr::Reset() {
   w_.setZero();
   weights_valid_ = true;
   num_samples_ = 0;
+  num_samples_refused_ = 0;
+  RecomputeBounds();
 }
 
 void Issgpr::Features(const Eigen::Ref<const Eigen::VectorXd>& z,
@@ -196,15 +207,24 @@ void Issgpr::DoUpdate(const Eigen::Ref<const Eigen::VectorXd>& z,
   const int n_out = num_outputs();
   Features(z, ws.phi);
   ws.x.head(m) = ws.phi;
-  for (int o = 0; o < n_out; ++o) {
-    const double y = p(o) / norm_out_(o);
-    b_.col(o) += y * ws.phi;
-    ws.x(m + o) = y;
+  for (int o = 0; o < n_out; ++o) ws.x(m + o) = p(o) / norm_out_(o);
+  // The rotations below are orthogonal, so column j of [R V] ends with at most its sum of
+  // squares plus x_j^2 (exactly that, for R: diag(A) grows by phi^2). A sample that could take
+  // a column beyond kMaxColumnSquare is refused before anything changes; the model stays finite.
+  const double phi_max = ws.phi.cwiseAbs().maxCoeff();
+  const double y_max = ws.x.tail(n_out).cwiseAbs().maxCoeff();
+  const double b_bound = b_bound_ + y_max * phi_max;
+  if (!((column_squares_ + ws.x.cwiseAbs2()).maxCoeff() <= kMaxColumnSquare) ||
+      !(b_bound <= kMaxColumnSquare)) {
+    ++num_samples_refused_;
+    return;
   }
+  column_squares_ += ws.x.cwiseAbs2();
+  b_bound_ = b_bound;
+  for (int o = 0; o < n_out; ++o) b_.col(o) += ws.x(m + o) * ws.phi;
   // Givens rotations of [R V; phi^T y^T] onto [R' V'; 0 *], row by row: R'^T R' = R^T R +
   // phi phi^T and R'^T V' = R^T V + phi y^T = b', so V' = R'^{-T} b' without a solve. Each row k
-  // is one contiguous sweep over its tail of R and its V entries; the rotation is written with
-  // c = r / r_kk, s = x_k / r_kk and the reciprocal of c, so the sweep does not divide.
+  // is one contiguous sweep over its tail of R and its V entries.
   const int cols = m + n_out;
   double* const x = ws.x.data();
   for (int k = 0; k < m; ++k) {
@@ -212,15 +232,17 @@ void Issgpr::DoUpdate(const Eigen::Ref<const Eigen::VectorXd>& z,
     const double rkk = row[k];
     const double xk = x[k];
     const double r = std::sqrt(rkk * rkk + xk * xk);
-    const double inv_rkk = 1.0 / rkk;
-    const double c = r * inv_rkk;
-    const double s = xk * inv_rkk;
-    const double inv_c = rkk / r;
+    const double inv_r = 1.0 / r;
     row[k] = r;
-    RotateTail(row + k + 1, x + k + 1, cols - k - 1, c, s, inv_c);
+    RotateTail(row + k + 1, x + k + 1, cols - k - 1, rkk * inv_r, xk * inv_r);
   }
   weights_valid_ = false;
   ++num_samples_;
+}
+
+void Issgpr::RecomputeBounds() {
+  column_squares_ = RV_.colwise().squaredNorm().transpose();
+  b_bound_ = b_.cwiseAbs().maxCoeff();
 }
 
 void Issgpr::SolveWeights() const {
@@ -514,6 +536,12 @@ Issgpr Issgpr::FromJson(const std::string& text) {
       (R.diagonal().array() <= 0.0).any()) {
     throw std::runtime_error(ctx + ": R is not an upper-triangular factor");
   }
+  // R^T R = sigma_n^2 I + Phi^T Phi, so no pivot of R is below sigma_n (the updates never lower
+  // one); a smaller pivot is a damaged file, and would make V = R^{-T} b overflow.
+  if (s.noise_std > 0.0 && (R.diagonal().array() < s.noise_std * (1.0 - 1e-9)).any()) {
+    throw std::runtime_error(ctx +
+                             ": R has a pivot below noise_std = " + std::to_string(s.noise_std));
+  }
   Eigen::MatrixXd b = MatrixFromJson(Field(payload, "b", ctx), "b", m, n_out);
   const std::int64_t num_samples = IntegerField(payload, "num_samples", ctx, 0, INT64_MAX);
   std::optional<Issgpr> model;
@@ -534,7 +562,11 @@ Issgpr Issgpr::FromJson(const std::string& text) {
     model->RV_.leftCols(m).triangularView<Eigen::Upper>().transpose().solveInPlace(
         model->RV_.rightCols(n_out));
   }
+  if (!model->RV_.rightCols(n_out).allFinite()) {
+    throw std::runtime_error(ctx + ": V = R^{-T} b is not finite");
+  }
   model->b_ = std::move(b);
+  model->RecomputeBounds();
   model->num_samples_ = num_samples;
   model->weights_valid_ = false;
   return std::move(*model);

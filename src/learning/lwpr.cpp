@@ -207,6 +207,8 @@ Lwpr::Lwpr(Lwpr&& other)
       q_max_predict_(other.q_max_predict_),
       outputs_(std::move(other.outputs_)),
       num_samples_(other.num_samples_),
+      num_samples_refused_(other.num_samples_refused_),
+      num_fields_dropped_(other.num_fields_dropped_),
       ws_(std::move(other.ws_)) {}
 
 int Lwpr::num_receptive_fields(int output) const {
@@ -329,6 +331,27 @@ double Distance(const double* c, const double* m, int n, bool diag, double q_max
   }
 }
 
+// True when a[0..n) holds no infinity or NaN: 0 * v is 0 for every finite v and NaN otherwise
+// (not folded away without -ffast-math). Four partial sums, so that the pass vectorizes without
+// reassociating.
+bool AllFinite(const double* a, Eigen::Index n) {
+  double acc0 = 0.0, acc1 = 0.0, acc2 = 0.0, acc3 = 0.0;
+  Eigen::Index i = 0;
+  for (; i + 4 <= n; i += 4) {
+    acc0 += a[i] * 0.0;
+    acc1 += a[i + 1] * 0.0;
+    acc2 += a[i + 2] * 0.0;
+    acc3 += a[i + 3] * 0.0;
+  }
+  for (; i < n; ++i) acc0 += a[i] * 0.0;
+  return (acc0 + acc1) + (acc2 + acc3) == 0.0;
+}
+
+template <class Matrix>
+bool AllFinite(const Matrix& m, Eigen::Index cols) {
+  return AllFinite(m.data(), m.rows() * cols);
+}
+
 double Dot(const double* a, const double* b, int n) {
   double sum = 0.0;
   for (int i = 0; i < n; ++i) sum += a[i] * b[i];
@@ -353,8 +376,30 @@ void Lwpr::StoreMetric(OutputModel& om, int index) const {
 void Lwpr::DoUpdate(const Eigen::Ref<const Eigen::VectorXd>& z,
                     const Eigen::Ref<const Eigen::VectorXd>& p) {
   ws_->x = z.cwiseQuotient(norm_in_);
+  // A sample whose scaled input or output overflows cannot enter any statistic.
+  bool finite = ws_->x.allFinite();
+  for (int o = 0; finite && o < num_outputs(); ++o) finite = std::isfinite(p(o) / norm_out_(o));
+  if (!finite) {
+    ++num_samples_refused_;
+    return;
+  }
   for (int o = 0; o < num_outputs(); ++o) UpdateOutput(o, p(o) / norm_out_(o));
   ++num_samples_;
+}
+
+bool Lwpr::FieldIsFinite(const ReceptiveField& rf) const {
+  // The blocks an update writes, each contiguous: the projections in use (PLS, S column-major),
+  // the means and the metric.
+  const int R = rf.num_proj;
+  if (!std::isfinite(rf.beta0) || !std::isfinite(rf.sum_e2) || !AllFinite(rf.x0, 1) ||
+      !AllFinite(rf.PLS, 4 * R) || !AllFinite(rf.S, R)) {
+    return false;
+  }
+  if (!settings_.update_D) return true;
+  if (settings_.diag_only) return AllFinite(rf.G, 5);
+  const auto n = rf.M.cols();
+  return AllFinite(rf.M, n) && AllFinite(rf.D, n) && AllFinite(rf.alpha, n) &&
+         (!settings_.meta || (AllFinite(rf.meta_b, n) && AllFinite(rf.meta_h, n)));
 }
 
 void Lwpr::UpdateOutput(int output, double y) {
@@ -364,13 +409,28 @@ void Lwpr::UpdateOutput(int output, double y) {
   const bool diag = settings_.diag_only;
   double w1 = 0.0, w2 = 0.0;  // the two largest activations
   int i1 = -1, i2 = -1;
-  const int count = static_cast<int>(om.rfs.size());
+  int count = static_cast<int>(om.rfs.size());
   for (int i = 0; i < count; ++i) {
     const double q = Distance(om.c.data() + static_cast<std::ptrdiff_t>(i) * n,
                               om.m.data() + static_cast<std::ptrdiff_t>(i) * metric_stride_, n,
                               diag, q_max_update_, ws);
     if (q >= q_max_update_) continue;
     const double w = std::exp(-0.5 * q);
+    if (w > settings_.w_cutoff) {
+      ReceptiveField& rf = om.rfs[i];
+      const bool metric_changed = UpdateField(rf, y, w);
+      if (!FieldIsFinite(rf)) {
+        // The sample overflowed this field's statistics: the field is dropped (and counted),
+        // and the last field, not yet visited, takes its index.
+        RemoveField(om, i);
+        ++num_fields_dropped_;
+        --count;
+        --i;
+        continue;
+      }
+      if (metric_changed) StoreMetric(om, i);
+      om.trusted[i] = rf.trustworthy;
+    }
     if (w > w1) {
       w2 = w1;
       i2 = i1;
@@ -379,11 +439,6 @@ void Lwpr::UpdateOutput(int output, double y) {
     } else if (w > w2) {
       w2 = w;
       i2 = i;
-    }
-    if (w > settings_.w_cutoff) {
-      ReceptiveField& rf = om.rfs[i];
-      if (UpdateField(rf, y, w)) StoreMetric(om, i);
-      om.trusted[i] = rf.trustworthy;
     }
   }
   if (w1 <= settings_.w_gen) {

@@ -6,12 +6,14 @@
 #include <unistd.h>
 
 #include <cinttypes>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "epc/learning/issgpr.hpp"
 #include "epc/learning/lwpr.hpp"
@@ -171,6 +173,85 @@ TEST(LearnerModelFiles, WrittenModelsStillLoad) {
   EXPECT_EQ(issgpr_loaded.num_samples(), 1);
   EXPECT_EQ(issgpr_loaded.Predict(Eigen::Vector2d(0.1, 0.2)).mean(0),
             issgpr.Predict(Eigen::Vector2d(0.1, 0.2)).mean(0));
+}
+
+// Entries of a matrix as the file stores them (column-major).
+std::vector<double> Data(const json& matrix) { return matrix["data"].get<std::vector<double>>(); }
+
+TEST(LearnerModelFiles, IssgprPivotBelowTheNoiseIsRefused) {
+  // A pivot of R below sigma_n cannot come from sigma_n^2 I + Phi^T Phi; 3.7e-320 made
+  // V = R^{-T} b infinite (a fuzz finding).
+  const Issgpr issgpr = SmallIssgpr();
+  EXPECT_CONTAINS(RefusalOfEdit(issgpr,
+                                [](json& f) {
+                                  f["payload"]["R"]["data"][7] = 3.678e-320;  // R(1, 1)
+                                  f["payload"].erase("V");
+                                }),
+                  "pivot below noise_std");
+}
+
+TEST(LearnerModelFiles, IssgprSampleThatCouldOverflowIsRefusedUntouched) {
+  // R(1, 4) = 1e299 is finite, but the rotations of a sample could carry it past the largest
+  // double (column 4's sum of squares is beyond 1e300): the sample is refused before anything
+  // changes, and the model still predicts, learns and saves.
+  Issgpr small = SmallIssgpr();
+  EXPECT_EQ(small.num_samples_refused(), 0);
+  json file = json::parse(small.ToJson());
+  file["payload"]["R"]["data"][4 * 6 + 1] = 1e299;
+  Issgpr model = Issgpr::FromJson(Sealed(file));
+  const json before = json::parse(model.ToJson())["payload"];
+  model.Update(Eigen::Vector2d(-0.3, 0.4), Eigen::VectorXd::Constant(1, 0.5));
+  EXPECT_EQ(model.num_samples_refused(), 1);
+  EXPECT_EQ(model.num_samples(), 1);
+  const json after = json::parse(model.ToJson())["payload"];
+  for (const char* name : {"R", "V", "b"}) EXPECT_EQ(Data(before[name]), Data(after[name])) << name;
+  const Issgpr reloaded = Issgpr::FromJson(model.ToJson());
+  EXPECT_EQ(reloaded.num_samples(), 1);
+}
+
+TEST(LearnerModelFiles, SamplesThatOverflowTheScalingAreRefused) {
+  IssgprSettings is;
+  is.num_frequencies = 3;
+  is.norm_out = Eigen::VectorXd::Constant(1, 1e-300);
+  Issgpr issgpr(2, 1, is);
+  issgpr.Update(Eigen::Vector2d(0.1, 0.2), Eigen::VectorXd::Constant(1, 1e10));
+  EXPECT_EQ(issgpr.num_samples(), 0);
+  EXPECT_EQ(issgpr.num_samples_refused(), 1);
+  EXPECT_TRUE(issgpr.Predict(Eigen::Vector2d(0.1, 0.2)).mean.allFinite());
+  LwprSettings ls;
+  ls.norm_out = Eigen::VectorXd::Constant(1, 1e-300);
+  Lwpr lwpr(2, 1, ls);
+  lwpr.Update(Eigen::Vector2d(0.1, 0.2), Eigen::VectorXd::Constant(1, 1e10));
+  EXPECT_EQ(lwpr.num_samples(), 0);
+  EXPECT_EQ(lwpr.num_samples_refused(), 1);
+  EXPECT_EQ(lwpr.num_receptive_fields(), 0);
+}
+
+TEST(LearnerModelFiles, LwprFieldThatOverflowsIsDroppedAndTheModelStaysFinite) {
+  Lwpr trained = TrainedLwpr();
+  EXPECT_EQ(trained.num_fields_dropped(), 0);
+  EXPECT_EQ(trained.num_samples_refused(), 0);
+  // Field 0's loadings and their sums near the largest double, over a tiny a_ss: its next update
+  // divides them by a_ss and overflows (a fuzz finding: the update wrote infinities into P).
+  json file = json::parse(trained.ToJson());
+  json& field = file["payload"]["outputs"][0][0];
+  for (const char* name : {"P", "SXs"}) {
+    for (json& v : field[name]["data"]) v = 1.7e308;
+  }
+  for (json& v : field["a_ss"]["data"]) v = 1e-3;
+  const std::vector<double> c = Data(field["c"]);
+  Lwpr model = Lwpr::FromJson(Sealed(file));
+  const int fields = model.num_receptive_fields();
+  const Eigen::Vector2d z(c[0], c[1]);  // the field's centre (norm_in is 1): it is updated
+  model.Update(z, Eigen::VectorXd::Constant(1, 0.1));
+  EXPECT_EQ(model.num_fields_dropped(), 1);
+  EXPECT_EQ(model.num_samples(), trained.num_samples() + 1);
+  EXPECT_GE(model.num_receptive_fields(), fields - 1);
+  const Lwpr reloaded = Lwpr::FromJson(model.ToJson());
+  EXPECT_EQ(reloaded.num_receptive_fields(), model.num_receptive_fields());
+  const LearnerPrediction p = reloaded.Predict(z);
+  EXPECT_FALSE(std::isnan(p.mean(0)));
+  EXPECT_FALSE(std::isnan(p.stddev(0)));
 }
 
 }  // namespace

@@ -73,7 +73,13 @@ class Issgpr final : public PerturbationLearner {
 
   const IssgprSettings& settings() const { return settings_; }
   int num_features() const { return 2 * settings_.num_frequencies; }
+  /// Number of samples incorporated by Update().
   std::int64_t num_samples() const { return num_samples_; }
+  /// Samples Update() refused because incorporating them could have overflowed the factor or
+  /// the statistics (a column of [R V] or of b with a sum of squares beyond 1e300); the model is
+  /// left as it was before such a sample.
+  /// Counted since construction, loading or Reset() (not saved).
+  std::int64_t num_samples_refused() const { return num_samples_refused_; }
 
   /// The frequency matrix Omega (D x num_inputs).
   const Eigen::MatrixXd& frequencies() const { return omega_; }
@@ -103,6 +109,8 @@ class Issgpr final : public PerturbationLearner {
   void DoPredict(const Eigen::Ref<const Eigen::VectorXd>& z, Eigen::Ref<Eigen::VectorXd> mean,
                  Eigen::Ref<Eigen::VectorXd> stddev) const override;
   void SolveWeights() const;
+  // column_squares_ and b_bound_ from RV_ and b_ (after a reset or a load).
+  void RecomputeBounds();
 
   IssgprSettings settings_;
   Eigen::VectorXd norm_out_;
@@ -113,6 +121,11 @@ class Issgpr final : public PerturbationLearner {
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RV_;
   Eigen::MatrixXd b_;  // Phi^T Y (m x num_outputs)
   std::int64_t num_samples_ = 0;
+  std::int64_t num_samples_refused_ = 0;
+  // Sums of squares of the columns of [R V] (an upper bound for V's) and a bound on |b|: a sample
+  // that would take either past 1e300 is refused (DoUpdate).
+  Eigen::VectorXd column_squares_;
+  double b_bound_ = 0.0;
   mutable Eigen::MatrixXd w_;
   mutable bool weights_valid_ = true;
   std::unique_ptr<Workspace> ws_;

@@ -160,6 +160,11 @@ class Lwpr final : public PerturbationLearner {
   LwprReceptiveFieldInfo receptive_field(int output, int index) const;
   /// Number of samples incorporated by Update().
   std::int64_t num_samples() const { return num_samples_; }
+  /// Samples Update() refused because z ./ norm_in or p ./ norm_out overflowed (not saved).
+  std::int64_t num_samples_refused() const { return num_samples_refused_; }
+  /// Receptive fields removed because a sample overflowed their statistics (entries no longer
+  /// finite); the model keeps only finite fields, so it always predicts and saves. Not saved.
+  std::int64_t num_fields_dropped() const { return num_fields_dropped_; }
 
   /// Prediction and its Jacobian dp/dz (num_outputs x num_inputs) at z; not allocating. Where
   /// the standard deviation is infinite the Jacobian row is zero.
@@ -193,6 +198,7 @@ class Lwpr final : public PerturbationLearner {
   double LocalPrediction(const ReceptiveField& rf, int R_used, double* leverage) const;
   int UsedProjections(const ReceptiveField& rf) const;
   void UpdateOutput(int output, double y);
+  bool FieldIsFinite(const ReceptiveField& rf) const;
   bool UpdateField(ReceptiveField& rf, double y, double w);
   bool UpdateDistanceMetric(ReceptiveField& rf, double w, double e_cv, double e, int R_used);
   void MaybeAddProjection(ReceptiveField& rf);
@@ -214,6 +220,8 @@ class Lwpr final : public PerturbationLearner {
   double q_max_predict_ = 0.0;
   std::vector<OutputModel> outputs_;
   std::int64_t num_samples_ = 0;
+  std::int64_t num_samples_refused_ = 0;
+  std::int64_t num_fields_dropped_ = 0;
   std::unique_ptr<Workspace> ws_;  // scratch vectors, mutable through the pointer
 };
 
