@@ -22,11 +22,13 @@
 namespace epc {
 
 struct Issgpr::Workspace {
-  Workspace(int n_freq, int m, int n_out) : oz(n_freq), phi(m), x(m + n_out), v(m) {}
-  Eigen::VectorXd oz;   // Omega z
-  Eigen::VectorXd phi;  // features
-  Eigen::VectorXd x;    // rank-1 update row [phi; y]
-  Eigen::VectorXd v;    // R^{-T} phi
+  Workspace(int n_freq, int m, int n_out)
+      : oz(n_freq), phi(m), x(m + n_out), v(m), column_squares(m + n_out) {}
+  Eigen::VectorXd oz;              // Omega z
+  Eigen::VectorXd phi;             // features
+  Eigen::VectorXd x;               // rank-1 update row [phi; y]
+  Eigen::VectorXd v;               // R^{-T} phi
+  Eigen::VectorXd column_squares;  // the model's column_squares_ after the update being made
 };
 
 namespace {
@@ -211,15 +213,15 @@ void Issgpr::DoUpdate(const Eigen::Ref<const Eigen::VectorXd>& z,
   // The rotations below are orthogonal, so column j of [R V] ends with at most its sum of
   // squares plus x_j^2 (exactly that, for R: diag(A) grows by phi^2). A sample that could take
   // a column beyond kMaxColumnSquare is refused before anything changes; the model stays finite.
-  const double phi_max = ws.phi.cwiseAbs().maxCoeff();
-  const double y_max = ws.x.tail(n_out).cwiseAbs().maxCoeff();
-  const double b_bound = b_bound_ + y_max * phi_max;
-  if (!((column_squares_ + ws.x.cwiseAbs2()).maxCoeff() <= kMaxColumnSquare) ||
-      !(b_bound <= kMaxColumnSquare)) {
+  // |phi_j| <= sigma_f / sqrt(D), so |b| grows by at most that times max |y|.
+  const double phi_max = settings_.signal_std / std::sqrt(static_cast<double>(m / 2));
+  const double b_bound = b_bound_ + ws.x.tail(n_out).cwiseAbs().maxCoeff() * phi_max;
+  ws.column_squares = column_squares_ + ws.x.cwiseAbs2();
+  if (!(ws.column_squares.maxCoeff() <= kMaxColumnSquare) || !(b_bound <= kMaxColumnSquare)) {
     ++num_samples_refused_;
     return;
   }
-  column_squares_ += ws.x.cwiseAbs2();
+  column_squares_.swap(ws.column_squares);
   b_bound_ = b_bound;
   for (int o = 0; o < n_out; ++o) b_.col(o) += ws.x(m + o) * ws.phi;
   // Givens rotations of [R V; phi^T y^T] onto [R' V'; 0 *], row by row: R'^T R' = R^T R +

@@ -82,6 +82,7 @@ void SoftQpSolver::Setup(int n, int m, const SoftConstraintSettings& soft,
   result_.mu.setZero(n);
   result_.active_set.reserve(na);
   hessian_set_ = false;
+  rows_set_ = false;
 }
 
 bool SoftQpSolver::SetHessian(const MatrixRef& H) {
@@ -104,36 +105,51 @@ const SoftQpResult& SoftQpSolver::Solve(const MatrixRef& H, const VectorRef& h, 
   return Solve(h, A, l, u, lb, ub, warm_start);
 }
 
-const SoftQpResult& SoftQpSolver::Solve(const VectorRef& h, const MatrixRef& A, const VectorRef& l,
-                                        const VectorRef& u, const VectorRef& lb,
-                                        const VectorRef& ub,
-                                        std::span<const ActiveConstraint> warm_start) {
-  EPC_CHECK(n_ > 0, "SoftQpSolver::Solve: call Setup first");
-  EPC_CHECK(hessian_set_, "SoftQpSolver::Solve: call SetHessian(H) or pass H");
-  EPC_CHECK(h.size() == n_, "SoftQpSolver::Solve: h must have size " << n_ << ", got " << h.size());
+void SoftQpSolver::CheckA(const MatrixRef& A, const char* where) const {
   EPC_CHECK(A.rows() == m_ && (A.cols() == n_ || (m_ == 0 && A.cols() == 0)),
-            "SoftQpSolver::Solve: A must be " << m_ << "x" << n_ << ", got " << A.rows() << "x"
-                                              << A.cols());
-  EPC_CHECK(l.size() == m_, "SoftQpSolver::Solve: l must have size " << m_ << ", got " << l.size());
-  EPC_CHECK(u.size() == m_, "SoftQpSolver::Solve: u must have size " << m_ << ", got " << u.size());
-  EPC_CHECK(lb.size() == n_ || lb.size() == 0, "SoftQpSolver::Solve: lb must have size "
-                                                   << n_ << " (or 0 for none), got " << lb.size());
-  EPC_CHECK(ub.size() == n_ || ub.size() == 0, "SoftQpSolver::Solve: ub must have size "
-                                                   << n_ << " (or 0 for none), got " << ub.size());
+            "SoftQpSolver::" << where << ": A must be " << m_ << "x" << n_ << ", got " << A.rows()
+                             << "x" << A.cols());
+}
+
+// The rows of the augmented problem that depend only on A: A itself, +epsilon on each soft row
+// (its lower side) and a copy of the soft row with -epsilon (its upper side).
+void SoftQpSolver::FillRows(const MatrixRef& A) {
+  if (m_ > 0) A_aug_.topLeftCorner(m_, n_) = A;
+  for (int s = 0; s < num_slacks(); ++s) {
+    const int row = rows_[s];
+    A_aug_(row, n_ + s) = 1.0;
+    A_aug_.row(m_ + s).head(n_) = A.row(row);
+    A_aug_(m_ + s, n_ + s) = -1.0;
+  }
+  rows_set_ = true;
+}
+
+void SoftQpSolver::FillVectors(const VectorRef& h, const VectorRef& l, const VectorRef& u,
+                               const VectorRef& lb, const VectorRef& ub, const char* where) {
+  EPC_CHECK(n_ > 0, "SoftQpSolver::" << where << ": call Setup first");
+  EPC_CHECK(hessian_set_, "SoftQpSolver::" << where << ": call SetHessian(H) or pass H");
+  EPC_CHECK(h.size() == n_,
+            "SoftQpSolver::" << where << ": h must have size " << n_ << ", got " << h.size());
+  EPC_CHECK(l.size() == m_,
+            "SoftQpSolver::" << where << ": l must have size " << m_ << ", got " << l.size());
+  EPC_CHECK(u.size() == m_,
+            "SoftQpSolver::" << where << ": u must have size " << m_ << ", got " << u.size());
+  EPC_CHECK(lb.size() == n_ || lb.size() == 0, "SoftQpSolver::" << where << ": lb must have size "
+                                                                << n_ << " (or 0 for none), got "
+                                                                << lb.size());
+  EPC_CHECK(ub.size() == n_ || ub.size() == 0, "SoftQpSolver::" << where << ": ub must have size "
+                                                                << n_ << " (or 0 for none), got "
+                                                                << ub.size());
   const int ns = num_slacks();
   h_aug_.head(n_) = h;
   h_aug_.tail(ns) = linear_weights_;
   if (m_ > 0) {
-    A_aug_.topLeftCorner(m_, n_) = A;
     l_aug_.head(m_) = l;
     u_aug_.head(m_) = u;
   }
   for (int s = 0; s < ns; ++s) {
     const int row = rows_[s];
-    A_aug_(row, n_ + s) = 1.0;
     u_aug_[row] = kInf;
-    A_aug_.row(m_ + s).head(n_) = A.row(row);
-    A_aug_(m_ + s, n_ + s) = -1.0;
     l_aug_[m_ + s] = -kInf;
     u_aug_[m_ + s] = u[row];
   }
@@ -149,9 +165,36 @@ const SoftQpResult& SoftQpSolver::Solve(const VectorRef& h, const MatrixRef& A, 
   }
   lb_aug_.tail(ns).setZero();
   ub_aug_.tail(ns).setConstant(kInf);
+}
 
-  const QpResult& inner =
-      solver_.Solve(h_aug_, A_aug_, l_aug_, u_aug_, lb_aug_, ub_aug_, warm_start);
+bool SoftQpSolver::SetConstraints(const MatrixRef& A) {
+  EPC_CHECK(n_ > 0, "SoftQpSolver::SetConstraints: call Setup first");
+  CheckA(A, "SetConstraints");
+  FillRows(A);
+  return solver_.SetConstraints(A_aug_);
+}
+
+const SoftQpResult& SoftQpSolver::Solve(const VectorRef& h, const VectorRef& l, const VectorRef& u,
+                                        const VectorRef& lb, const VectorRef& ub,
+                                        std::span<const ActiveConstraint> warm_start) {
+  FillVectors(h, l, u, lb, ub, "Solve");
+  EPC_CHECK(rows_set_ || m_ == 0,
+            "SoftQpSolver::Solve: call SetConstraints(A) or pass A (m = " << m_ << ")");
+  return Unpack(solver_.Solve(h_aug_, l_aug_, u_aug_, lb_aug_, ub_aug_, warm_start));
+}
+
+const SoftQpResult& SoftQpSolver::Solve(const VectorRef& h, const MatrixRef& A, const VectorRef& l,
+                                        const VectorRef& u, const VectorRef& lb,
+                                        const VectorRef& ub,
+                                        std::span<const ActiveConstraint> warm_start) {
+  FillVectors(h, l, u, lb, ub, "Solve");
+  CheckA(A, "Solve");
+  FillRows(A);
+  return Unpack(solver_.Solve(h_aug_, A_aug_, l_aug_, u_aug_, lb_aug_, ub_aug_, warm_start));
+}
+
+const SoftQpResult& SoftQpSolver::Unpack(const QpResult& inner) {
+  const int ns = num_slacks();
   SoftQpResult& res = result_;
   res.status = inner.status;
   res.z = inner.z.head(n_);

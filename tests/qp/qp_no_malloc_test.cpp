@@ -149,19 +149,24 @@ TEST(SoftQpSolverNoMalloc, SoftSolvesDoNotAllocate) {
   ASSERT_EQ(solver.result().status, QpStatus::kSolved);
   warm.reserve(p.n() + p.m());
   const Eigen::VectorXd h2 = p.h * 1.1;
-  QpStatus cold = QpStatus::kBadInput, reuse = cold, warm_status = cold;
+  QpStatus cold = QpStatus::kBadInput, reuse = cold, warm_status = cold, fixed = cold;
+  bool rows_ok = false;
   long count = 0;
   {
     AllocationCounter counter;
     cold = solver.Solve(p.H, p.h, p.A, p.l, p.u, p.lb, p.ub).status;
     reuse = solver.Solve(h2, p.A, p.l, p.u, p.lb, p.ub).status;
     warm_status = solver.Solve(p.h, p.A, p.l, p.u, p.lb, p.ub, warm).status;
+    rows_ok = solver.SetConstraints(p.A);
+    fixed = solver.Solve(h2, p.l, p.u, p.lb, p.ub, warm).status;
     count = counter.Stop();
   }
   EXPECT_EQ(count, 0);
   EXPECT_EQ(cold, QpStatus::kSolved);
   EXPECT_EQ(reuse, QpStatus::kSolved);
   EXPECT_EQ(warm_status, QpStatus::kSolved);
+  EXPECT_TRUE(rows_ok);
+  EXPECT_EQ(fixed, QpStatus::kSolved);
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -224,6 +225,64 @@ TEST(SoftQpSolver, HardInfeasibilityIsStillReported) {
   const SoftQpResult& res = SolveSoft(softened, p);
   ASSERT_EQ(res.status, QpStatus::kSolved);
   EXPECT_NEAR(res.z[0] + res.slack[0], 1.0, 1e-12);
+}
+
+TEST(SoftQpSolver, FixedRowsSolveAsPassingA) {
+  // SetConstraints once, then solves without A, along a closed-loop-like sequence (h and the
+  // bounds change, A does not): the same status and solution as passing A at every solve.
+  std::mt19937 rng(31);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    QpProblem p = testing::RandomMpcQp(3, 2, 8, rng);
+    SoftConstraintSettings soft;
+    for (int i = 0; i < p.m(); i += 1 + trial % 3) soft.rows.push_back(i);
+    soft.linear_weight = trial % 2 == 0 ? 0.0 : 1.0;
+    SoftQpSolver with_a(p.n(), p.m(), soft), fixed(p.n(), p.m(), soft);
+    ASSERT_TRUE(with_a.SetHessian(p.H));
+    ASSERT_TRUE(fixed.SetHessian(p.H));
+    ASSERT_TRUE(fixed.SetConstraints(p.A));
+    std::vector<ActiveConstraint> warm_a, warm_fixed;
+    for (int step = 0; step < 15; ++step) {
+      const Eigen::VectorXd h =
+          p.h + 0.5 * Eigen::VectorXd::NullaryExpr(p.n(), [&] { return normal(rng); });
+      Eigen::VectorXd l = p.l, u = p.u;
+      if (step % 4 == 3) l[0] = u[0] + 1.0;  // a violated soft or hard row now and then
+      const SoftQpResult& a = with_a.Solve(h, p.A, l, u, p.lb, p.ub, warm_a);
+      const SoftQpResult& f = fixed.Solve(h, l, u, p.lb, p.ub, warm_fixed);
+      ASSERT_EQ(a.status, f.status) << "trial " << trial << " step " << step;
+      if (a.status != QpStatus::kSolved) {
+        warm_a.clear();
+        warm_fixed.clear();
+        continue;
+      }
+      const double scale = 1.0 + a.z.cwiseAbs().maxCoeff();
+      EXPECT_LE((a.z - f.z).cwiseAbs().maxCoeff(), 1e-9 * scale);
+      EXPECT_LE((a.slack - f.slack).cwiseAbs().maxCoeff(), 1e-9 * scale);
+      EXPECT_NEAR(a.objective, f.objective, 1e-9 * (1.0 + std::abs(a.objective)));
+      warm_a = a.active_set;
+      warm_fixed = f.active_set;
+    }
+  }
+}
+
+TEST(SoftQpSolver, SolveWithoutRowsNeedsSetConstraints) {
+  SoftConstraintSettings soft;
+  soft.rows = {0};
+  SoftQpSolver solver(2, 1, soft);
+  ASSERT_TRUE(solver.SetHessian(Eigen::MatrixXd::Identity(2, 2)));
+  const Eigen::VectorXd h = Eigen::VectorXd::Zero(2), b = Eigen::VectorXd::Zero(1), none;
+  EXPECT_THROW_WITH(solver.Solve(h, b, b, none, none), "call SetConstraints(A) or pass A");
+  EXPECT_THROW_WITH(solver.SetConstraints(Eigen::MatrixXd::Zero(2, 2)), "A must be 1x2, got 2x2");
+  Eigen::MatrixXd A(1, 2);
+  A << 1.0, std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(solver.SetConstraints(A));
+  EXPECT_EQ(solver.Solve(h, b, b, none, none).status, QpStatus::kBadInput);
+  A(0, 1) = 1.0;
+  ASSERT_TRUE(solver.SetConstraints(A));
+  const SoftQpResult& res = solver.Solve(h, Eigen::VectorXd::Constant(1, 1.0),
+                                         Eigen::VectorXd::Constant(1, kInf), none, none);
+  ASSERT_EQ(res.status, QpStatus::kSolved);
+  EXPECT_NEAR(res.z.sum() + res.slack[0], 1.0, 1e-9);
 }
 
 }  // namespace

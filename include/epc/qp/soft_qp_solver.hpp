@@ -91,8 +91,25 @@ class SoftQpSolver {
   /// @throws std::invalid_argument if H is not n x n.
   bool SetHessian(const MatrixRef& H);
 
+  /// Builds the augmented rows from A (m x n) once and hands them to DenseQpSolver::
+  /// SetConstraints, for all following Solve(h, l, u, lb, ub) calls: the MPC's rows are fixed
+  /// while its model is, so a step then copies and compares no matrix.
+  /// @returns false (and later solves report kBadInput) if A has a non-finite entry.
+  /// @throws std::invalid_argument if A is not m x n (0 x n or 0 x 0 when m == 0).
+  bool SetConstraints(const MatrixRef& A);
+
+  /// Solves with the Hessian of the last SetHessian and the rows of the last SetConstraints (or
+  /// of the last Solve that passed A); other arguments as in the form with A.
+  /// @throws std::invalid_argument on a size mismatch naming the argument, or if no rows were
+  ///   set (m > 0).
+  const SoftQpResult& Solve(const VectorRef& h, const VectorRef& l, const VectorRef& u,
+                            const VectorRef& lb, const VectorRef& ub,
+                            std::span<const ActiveConstraint> warm_start = {});
+
   /// Solves with the Hessian of the last SetHessian. Arguments as in DenseQpSolver::Solve (on the
   /// original, not augmented, problem); `warm_start` is a previous SoftQpResult::active_set.
+  /// Builds the augmented rows from A at every call (SetConstraints and the form without A
+  /// avoid that when A is fixed).
   /// @throws std::invalid_argument on a size mismatch naming the argument.
   const SoftQpResult& Solve(const VectorRef& h, const MatrixRef& A, const VectorRef& l,
                             const VectorRef& u, const VectorRef& lb, const VectorRef& ub,
@@ -106,9 +123,16 @@ class SoftQpSolver {
   const SoftQpResult& result() const { return result_; }
 
  private:
+  void CheckA(const MatrixRef& A, const char* where) const;
+  void FillRows(const MatrixRef& A);
+  void FillVectors(const VectorRef& h, const VectorRef& l, const VectorRef& u, const VectorRef& lb,
+                   const VectorRef& ub, const char* where);
+  const SoftQpResult& Unpack(const QpResult& inner);
+
   int n_ = 0;
   int m_ = 0;
   bool hessian_set_ = false;
+  bool rows_set_ = false;
   std::vector<int> rows_;
   Eigen::VectorXd quadratic_weights_, linear_weights_;
   DenseQpSolver solver_;

@@ -93,6 +93,7 @@ LinearMpc::LinearMpc(LinearMpcSetup setup, LinearMpcSettings settings)
   soft.linear_weight = settings_.slack_linear_weight;
   solver_.Setup(qp_.num_variables(), qp_.num_state_rows(), soft, settings_.qp);
   EPC_CHECK(solver_.SetHessian(qp_.H), "LinearMpc: condensed Hessian is not positive definite");
+  EPC_CHECK(solver_.SetConstraints(qp_.SB), "LinearMpc: the condensed state rows are not finite");
   warm_.reserve(static_cast<std::size_t>(2 * (qp_.num_variables() + qp_.num_state_rows())));
 }
 
@@ -109,7 +110,8 @@ bool LinearMpc::DoSetInputCompensation(const Eigen::VectorXd& u_p) {
 bool LinearMpc::DoSetAffineModel(const AffineModel& model) {
   setup_.model = model;
   builder_.Build(data_, &qp_);
-  hessian_ok_ = solver_.SetHessian(qp_.H);
+  // The rows S B are fixed while the model is: handed over once, not at every step.
+  hessian_ok_ = solver_.SetHessian(qp_.H) && solver_.SetConstraints(qp_.SB);
   return true;
 }
 
@@ -124,8 +126,8 @@ void LinearMpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   data_.reference = input.reference;
   SetInputReference(setup_.problem, input.reference_input, &data_);
   builder_.UpdateOffsets(data_, &qp_);
-  const SoftQpResult& r = solver_.Solve(qp_.h, qp_.SB, qp_.state_lower, qp_.state_upper,
-                                        qp_.input_lower, qp_.input_upper, warm_);
+  const SoftQpResult& r = solver_.Solve(qp_.h, qp_.state_lower, qp_.state_upper, qp_.input_lower,
+                                        qp_.input_upper, warm_);
   out->qp_iterations = r.iterations;
   if (r.status != QpStatus::kSolved) {
     out->u = safe_command();

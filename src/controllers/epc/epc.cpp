@@ -163,6 +163,8 @@ Epc::Epc(EpcSetup setup, EpcSettings settings)
   soft_.Setup(short_qp_.num_variables(), short_qp_.num_state_rows(), soft, settings_.qp);
   EPC_CHECK(soft_.SetHessian(short_qp_.H),
             "Epc: the intermediate condensed Hessian is not positive definite");
+  EPC_CHECK(soft_.SetConstraints(short_qp_.SB),
+            "Epc: the intermediate condensed state rows are not finite");
   short_version_ = query_.model_version();
   short_warm_.reserve(static_cast<std::size_t>(2 * short_qp_.num_one_sided_rows()));
 
@@ -381,16 +383,17 @@ void Epc::Intermediate(const ControllerInput& input, ControllerOutput* out) {
   SetInputReference(short_builder_.problem(), input.reference_input, &short_data_);
   if (short_version_ != query_.model_version()) {
     short_builder_.Build(short_data_, &short_qp_);
+    // H and the rows S B change only with the model; a failure shows as the solve's status.
     soft_.SetHessian(short_qp_.H);
+    soft_.SetConstraints(short_qp_.SB);
     short_version_ = query_.model_version();
     short_warm_.clear();
   } else {
     short_builder_.UpdateOffsets(short_data_, &short_qp_);
   }
   Tighten(&short_qp_, Ns);
-  const SoftQpResult& r =
-      soft_.Solve(short_qp_.h, short_qp_.SB, short_qp_.state_lower, short_qp_.state_upper,
-                  short_qp_.input_lower, short_qp_.input_upper, short_warm_);
+  const SoftQpResult& r = soft_.Solve(short_qp_.h, short_qp_.state_lower, short_qp_.state_upper,
+                                      short_qp_.input_lower, short_qp_.input_upper, short_warm_);
   info_.intermediate_status = r.status;
   info_.intermediate_iterations = r.iterations;
   out->qp_iterations = r.iterations;

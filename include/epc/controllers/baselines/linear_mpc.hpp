@@ -79,7 +79,8 @@ class LinearMpc final : public Controller {
 
   LinearMpcSetup setup_;
   LinearMpcSettings settings_;
-  bool hessian_ok_ = true;  // false after a model whose condensed Hessian is not PD
+  bool hessian_ok_ =
+      true;  // false after a model whose condensed Hessian is not PD (or rows not finite)
   CondensedQpBuilder builder_;
   MpcStepData data_;
   CondensedQp qp_;
