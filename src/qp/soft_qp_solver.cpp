@@ -125,21 +125,16 @@ void SoftQpSolver::FillRows(const MatrixRef& A) {
 }
 
 void SoftQpSolver::FillVectors(const VectorRef& h, const VectorRef& l, const VectorRef& u,
-                               const VectorRef& lb, const VectorRef& ub, const char* where) {
-  EPC_CHECK(n_ > 0, "SoftQpSolver::" << where << ": call Setup first");
-  EPC_CHECK(hessian_set_, "SoftQpSolver::" << where << ": call SetHessian(H) or pass H");
-  EPC_CHECK(h.size() == n_,
-            "SoftQpSolver::" << where << ": h must have size " << n_ << ", got " << h.size());
-  EPC_CHECK(l.size() == m_,
-            "SoftQpSolver::" << where << ": l must have size " << m_ << ", got " << l.size());
-  EPC_CHECK(u.size() == m_,
-            "SoftQpSolver::" << where << ": u must have size " << m_ << ", got " << u.size());
-  EPC_CHECK(lb.size() == n_ || lb.size() == 0, "SoftQpSolver::" << where << ": lb must have size "
-                                                                << n_ << " (or 0 for none), got "
-                                                                << lb.size());
-  EPC_CHECK(ub.size() == n_ || ub.size() == 0, "SoftQpSolver::" << where << ": ub must have size "
-                                                                << n_ << " (or 0 for none), got "
-                                                                << ub.size());
+                               const VectorRef& lb, const VectorRef& ub) {
+  EPC_CHECK(n_ > 0, "SoftQpSolver::Solve: call Setup first");
+  EPC_CHECK(hessian_set_, "SoftQpSolver::Solve: call SetHessian(H) or pass H");
+  EPC_CHECK(h.size() == n_, "SoftQpSolver::Solve: h must have size " << n_ << ", got " << h.size());
+  EPC_CHECK(l.size() == m_, "SoftQpSolver::Solve: l must have size " << m_ << ", got " << l.size());
+  EPC_CHECK(u.size() == m_, "SoftQpSolver::Solve: u must have size " << m_ << ", got " << u.size());
+  EPC_CHECK(lb.size() == n_ || lb.size() == 0, "SoftQpSolver::Solve: lb must have size "
+                                                   << n_ << " (or 0 for none), got " << lb.size());
+  EPC_CHECK(ub.size() == n_ || ub.size() == 0, "SoftQpSolver::Solve: ub must have size "
+                                                   << n_ << " (or 0 for none), got " << ub.size());
   const int ns = num_slacks();
   h_aug_.head(n_) = h;
   h_aug_.tail(ns) = linear_weights_;
@@ -177,7 +172,7 @@ bool SoftQpSolver::SetConstraints(const MatrixRef& A) {
 const SoftQpResult& SoftQpSolver::Solve(const VectorRef& h, const VectorRef& l, const VectorRef& u,
                                         const VectorRef& lb, const VectorRef& ub,
                                         std::span<const ActiveConstraint> warm_start) {
-  FillVectors(h, l, u, lb, ub, "Solve");
+  FillVectors(h, l, u, lb, ub);
   EPC_CHECK(rows_set_ || m_ == 0,
             "SoftQpSolver::Solve: call SetConstraints(A) or pass A (m = " << m_ << ")");
   return Unpack(solver_.Solve(h_aug_, l_aug_, u_aug_, lb_aug_, ub_aug_, warm_start));
@@ -187,7 +182,7 @@ const SoftQpResult& SoftQpSolver::Solve(const VectorRef& h, const MatrixRef& A, 
                                         const VectorRef& u, const VectorRef& lb,
                                         const VectorRef& ub,
                                         std::span<const ActiveConstraint> warm_start) {
-  FillVectors(h, l, u, lb, ub, "Solve");
+  FillVectors(h, l, u, lb, ub);
   CheckA(A, "Solve");
   FillRows(A);
   return Unpack(solver_.Solve(h_aug_, A_aug_, l_aug_, u_aug_, lb_aug_, ub_aug_, warm_start));

@@ -126,7 +126,7 @@ class SoftQpSolver {
   void CheckA(const MatrixRef& A, const char* where) const;
   void FillRows(const MatrixRef& A);
   void FillVectors(const VectorRef& h, const VectorRef& l, const VectorRef& u, const VectorRef& lb,
-                   const VectorRef& ub, const char* where);
+                   const VectorRef& ub);
   const SoftQpResult& Unpack(const QpResult& inner);
 
   int n_ = 0;
