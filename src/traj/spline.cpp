@@ -3,6 +3,7 @@
 #include <Eigen/SparseCore>
 #include <Eigen/SparseLU>
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "epc/core/check.hpp"
@@ -20,6 +21,19 @@ double MonomialDerivative(int k, int r, double tau) {
   for (int j = 0; j < r; ++j) f *= (k - j);
   return f * (k == r ? 1.0 : std::pow(tau, k - r));
 }
+
+// k!/(k-r)! (0 for k < r): the factor of tau^(k-r) in d^r/dtau^r tau^k, exact in double.
+constexpr auto kFalling = [] {
+  std::array<std::array<double, kCoefficients>, 5> f{};
+  for (int r = 0; r < 5; ++r) {
+    for (int k = r; k < kCoefficients; ++k) {
+      double v = 1.0;
+      for (int j = 0; j < r; ++j) v *= (k - j);
+      f[r][k] = v;
+    }
+  }
+  return f;
+}();
 
 }  // namespace
 
@@ -121,7 +135,7 @@ void MinimumSnapSpline::DoEvaluate(double t, FlatState* out) const {
   double scale = 1.0;
   for (int r = 0; r <= 4; ++r) {
     Eigen::Matrix<double, 1, 4> acc = Eigen::Matrix<double, 1, 4>::Zero();
-    for (int k = kDegree; k >= r; --k) acc = acc * tau + MonomialDerivative(k, r, 1.0) * c.row(k);
+    for (int k = kDegree; k >= r; --k) acc = acc * tau + kFalling[r][k] * c.row(k);
     d.row(r) = acc / scale;
     scale *= T;
   }
@@ -136,12 +150,24 @@ void MinimumSnapSpline::DoEvaluate(double t, FlatState* out) const {
 }
 
 Eigen::Vector2d MinimumSnapSpline::SegmentPeaks(int i, int samples) const {
+  // Only the velocity and acceleration rows of DoEvaluate, with its sample times, segment lookup
+  // and operations, so the peaks are those of Evaluate bit for bit (FitWithBounds spends most of
+  // its time here: 64 samples per segment and pass).
   Eigen::Vector2d peaks = Eigen::Vector2d::Zero();
   for (int s = 0; s <= samples; ++s) {
-    FlatState f;
-    DoEvaluate(knots_[i] + segment_times_(i) * s / samples, &f);
-    peaks(0) = std::max(peaks(0), f.velocity.norm());
-    peaks(1) = std::max(peaks(1), f.acceleration.norm());
+    const double t = knots_[i] + segment_times_(i) * s / samples;
+    const auto it = std::upper_bound(knots_.begin() + 1, knots_.end() - 1, t);
+    const int j = static_cast<int>(it - knots_.begin()) - 1;
+    const double T = segment_times_(j), tau = (t - knots_[j]) / T;
+    const Coefficients& c = coefficients_[j];
+    Eigen::Matrix<double, 1, 4> v = Eigen::Matrix<double, 1, 4>::Zero();
+    Eigen::Matrix<double, 1, 4> a = Eigen::Matrix<double, 1, 4>::Zero();
+    for (int k = kDegree; k >= 1; --k) v = v * tau + kFalling[1][k] * c.row(k);
+    for (int k = kDegree; k >= 2; --k) a = a * tau + kFalling[2][k] * c.row(k);
+    const Eigen::Vector3d velocity = (v / T).head<3>().transpose();
+    const Eigen::Vector3d acceleration = (a / (T * T)).head<3>().transpose();
+    peaks(0) = std::max(peaks(0), velocity.norm());
+    peaks(1) = std::max(peaks(1), acceleration.norm());
   }
   return peaks;
 }
@@ -177,9 +203,9 @@ MinimumSnapSpline MinimumSnapSpline::FitWithBounds(const Eigen::Matrix3Xd& waypo
   // scale factors change by at most kMaxStep between neighbours (raising, never
   // lowering, to meet the cap), and neighbouring times themselves differ by at most
   // kMaxTimeRatio; together they keep the per-segment update from feeding back on itself.
-  constexpr double kTarget = 0.95;         // aim inside the band [0.85, 1]
-  constexpr double kMaxTimeRatio = 1.5;    // T_i / T_{i+1} in [1/1.5, 1.5] once reallocated
-  const double kMaxStep = std::log(1.1);   // |log s_i - log s_{i+1}| <= kMaxStep
+  constexpr double kTarget = 0.95;          // aim inside the band [0.85, 1]
+  constexpr double kMaxTimeRatio = 1.5;     // T_i / T_{i+1} in [1/1.5, 1.5] once reallocated
+  const double kMaxStep = std::log(1.1);    // |log s_i - log s_{i+1}| <= kMaxStep
   const double kMaxUpdate = std::log(2.0);  // per pass
   Eigen::VectorXd log_s = Eigen::VectorXd::Zero(M);
   Eigen::VectorXd T = T0;

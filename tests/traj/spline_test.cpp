@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <limits>
 #include <stdexcept>
@@ -48,6 +49,26 @@ TEST(MinimumSnapSpline, IsContinuousToSnapAndConsistent) {
   for (int i = 1; i < s.segment_count(); ++i) knots.push_back(s.knot_time(i));
   testing::ExpectContinuousToSnap(s, knots, 1e-6);
   testing::ExpectDerivativesConsistent(s, 200, 1e-4);
+}
+
+TEST(MinimumSnapSpline, SegmentPeaksAreThoseOfEvaluateBitForBit) {
+  // SegmentPeaks evaluates only velocity and acceleration; FitWithBounds' time allocation depends
+  // on its values, so they must equal Evaluate's exactly (the last sample lies on the next knot).
+  const MinimumSnapSpline s(SomeWaypoints(), Eigen::VectorXd::LinSpaced(5, 0.0, 1.0),
+                            Eigen::Vector4d(1.0, 1.5, 0.8, 2.0));
+  for (int samples : {1, 7, 64}) {
+    for (int i = 0; i < s.segment_count(); ++i) {
+      Eigen::Vector2d expected = Eigen::Vector2d::Zero();
+      for (int k = 0; k <= samples; ++k) {
+        const FlatState f = s.Evaluate(s.knot_time(i) + s.segment_times()(i) * k / samples);
+        expected(0) = std::max(expected(0), f.velocity.norm());
+        expected(1) = std::max(expected(1), f.acceleration.norm());
+      }
+      const Eigen::Vector2d peaks = s.SegmentPeaks(i, samples);
+      EXPECT_EQ(peaks(0), expected(0)) << "segment " << i << ", " << samples << " samples";
+      EXPECT_EQ(peaks(1), expected(1)) << "segment " << i << ", " << samples << " samples";
+    }
+  }
 }
 
 TEST(MinimumSnapSpline, TimeAllocationRespectsSpeedAndAccelerationBounds) {
