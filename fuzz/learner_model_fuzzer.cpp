@@ -1,8 +1,9 @@
 // libFuzzer target: the learners' model readers (Lwpr::FromJson, Issgpr::FromJson; Load reads a
 // file through the same code after a size check). The seeds in fuzz/corpus/learner_model/ are
-// models written by ToJson (see seed_writer.cpp). A refusal is std::runtime_error; anything else
-// escaping, a crash, or a model that loaded but cannot predict, learn, or be written and read
-// again, is a finding.
+// models written by ToJson (see seed_writer.cpp) and, as regression_*.json, inputs of earlier
+// findings (a pivot of 3.7e-320, a loading near the largest double). A refusal is
+// std::runtime_error; anything else escaping, a crash, or a model that loaded but cannot predict,
+// learn, or be written and read again, is a finding.
 #include <cstddef>
 #include <cstdint>
 #include <nlohmann/json.hpp>
