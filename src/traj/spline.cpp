@@ -35,6 +35,15 @@ constexpr auto kFalling = [] {
   return f;
 }();
 
+// d^r/dtau^r of one segment's polynomials (coefficient rows k = 0..7; columns x, y, z, yaw) at
+// tau, by Horner: sum_k k!/(k-r)! c_k tau^(k-r).
+inline Eigen::Matrix<double, 1, 4> TauDerivative(const Eigen::Matrix<double, 8, 4>& c, int r,
+                                                 double tau) {
+  Eigen::Matrix<double, 1, 4> acc = Eigen::Matrix<double, 1, 4>::Zero();
+  for (int k = kDegree; k >= r; --k) acc = acc * tau + kFalling[r][k] * c.row(k);
+  return acc;
+}
+
 }  // namespace
 
 void MinimumSnapSpline::BoundSettings::Validate() const {
@@ -124,19 +133,24 @@ void MinimumSnapSpline::Solve(const Eigen::Matrix3Xd& waypoints, const Eigen::Ve
   }
 }
 
-void MinimumSnapSpline::DoEvaluate(double t, FlatState* out) const {
-  // Segment: the last knot <= t (the final segment includes its end).
+int MinimumSnapSpline::SegmentAt(double t, double* tau) const {
+  // The last knot <= t (the final segment includes its end).
   const auto it = std::upper_bound(knots_.begin() + 1, knots_.end() - 1, t);
   const int i = static_cast<int>(it - knots_.begin()) - 1;
-  const double T = segment_times_(i), tau = (t - knots_[i]) / T;
+  *tau = (t - knots_[i]) / segment_times_(i);
+  return i;
+}
+
+void MinimumSnapSpline::DoEvaluate(double t, FlatState* out) const {
+  double tau = 0.0;
+  const int i = SegmentAt(t, &tau);
+  const double T = segment_times_(i);
   const Coefficients& c = coefficients_[i];
-  // Horner for each derivative order r: sum_k k!/(k-r)! c_k tau^(k-r) / T^r.
+  // Derivative order r in t: d^r/dtau^r / T^r.
   Eigen::Matrix<double, 5, 4> d = Eigen::Matrix<double, 5, 4>::Zero();
   double scale = 1.0;
   for (int r = 0; r <= 4; ++r) {
-    Eigen::Matrix<double, 1, 4> acc = Eigen::Matrix<double, 1, 4>::Zero();
-    for (int k = kDegree; k >= r; --k) acc = acc * tau + kFalling[r][k] * c.row(k);
-    d.row(r) = acc / scale;
+    d.row(r) = TauDerivative(c, r, tau) / scale;
     scale *= T;
   }
   out->position = d.block<1, 3>(0, 0).transpose();
@@ -150,22 +164,18 @@ void MinimumSnapSpline::DoEvaluate(double t, FlatState* out) const {
 }
 
 Eigen::Vector2d MinimumSnapSpline::SegmentPeaks(int i, int samples) const {
-  // Only the velocity and acceleration rows of DoEvaluate, with its sample times, segment lookup
-  // and operations, so the peaks are those of Evaluate bit for bit (FitWithBounds spends most of
+  // Only the velocity and acceleration rows of DoEvaluate, at the same sample times and with the
+  // same operations, so the peaks are those of Evaluate bit for bit (FitWithBounds spends most of
   // its time here: 64 samples per segment and pass).
   Eigen::Vector2d peaks = Eigen::Vector2d::Zero();
   for (int s = 0; s <= samples; ++s) {
-    const double t = knots_[i] + segment_times_(i) * s / samples;
-    const auto it = std::upper_bound(knots_.begin() + 1, knots_.end() - 1, t);
-    const int j = static_cast<int>(it - knots_.begin()) - 1;
-    const double T = segment_times_(j), tau = (t - knots_[j]) / T;
-    const Coefficients& c = coefficients_[j];
-    Eigen::Matrix<double, 1, 4> v = Eigen::Matrix<double, 1, 4>::Zero();
-    Eigen::Matrix<double, 1, 4> a = Eigen::Matrix<double, 1, 4>::Zero();
-    for (int k = kDegree; k >= 1; --k) v = v * tau + kFalling[1][k] * c.row(k);
-    for (int k = kDegree; k >= 2; --k) a = a * tau + kFalling[2][k] * c.row(k);
-    const Eigen::Vector3d velocity = (v / T).head<3>().transpose();
-    const Eigen::Vector3d acceleration = (a / (T * T)).head<3>().transpose();
+    double tau = 0.0;
+    const int j = SegmentAt(knots_[i] + segment_times_(i) * s / samples, &tau);
+    const double T = segment_times_(j);
+    const Eigen::Vector3d velocity =
+        (TauDerivative(coefficients_[j], 1, tau) / T).head<3>().transpose();
+    const Eigen::Vector3d acceleration =
+        (TauDerivative(coefficients_[j], 2, tau) / (T * T)).head<3>().transpose();
     peaks(0) = std::max(peaks(0), velocity.norm());
     peaks(1) = std::max(peaks(1), acceleration.norm());
   }

@@ -66,6 +66,8 @@ class MinimumSnapSpline final : public Trajectory {
  private:
   using Coefficients = Eigen::Matrix<double, 8, 4>;  // columns: x, y, z, yaw
   void Solve(const Eigen::Matrix3Xd& waypoints, const Eigen::VectorXd& yaws);
+  // Segment holding t and the normalized time tau in [0, 1] within it.
+  int SegmentAt(double t, double* tau) const;
   void DoEvaluate(double t, FlatState* out) const override;
   double DoDuration() const override { return knots_.back(); }
 

@@ -79,8 +79,8 @@ class LinearMpc final : public Controller {
 
   LinearMpcSetup setup_;
   LinearMpcSettings settings_;
-  bool hessian_ok_ =
-      true;  // false after a model whose condensed Hessian is not PD (or rows not finite)
+  // False after a model whose condensed Hessian is not PD or whose rows are not finite.
+  bool hessian_ok_ = true;
   CondensedQpBuilder builder_;
   MpcStepData data_;
   CondensedQp qp_;
