@@ -5,9 +5,11 @@
 // plots of the first seed.
 #include <algorithm>
 #include <chrono>
+#include <cstddef>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <iterator>
 #include <map>
 #include <sstream>
 #include <string>
@@ -435,7 +437,7 @@ void Reproduce(const ReproduceOptions& opts) {
   std::ostringstream findings_md, body;
   findings_md << "| scenario | finding | thesis | ours (mean ± std over seeds) | verdict |\n"
               << "|---|---|---|---|---|\n";
-  int verdicts[4] = {0, 0, 0, 0};  // reproduced, partly, not reproduced, not run
+  int verdicts[std::size(kFindingVerdicts)] = {};  // counted in kFindingVerdicts's order
   for (Scenario& sc : scenarios) {
     body << "## " << sc.info.name << " (Ch. " << sc.chapter << ")\n\n"
          << sc.info.description << "\n\n"
@@ -486,11 +488,10 @@ void Reproduce(const ReproduceOptions& opts) {
     if (!sc.findings.empty()) body << "\nFindings:\n\n";
     for (const FindingSpec& f : sc.findings) {
       const FindingResult res = EvaluateFinding(f, samples);
-      const int idx = res.verdict == "reproduced" ? 0
-                      : res.verdict == "partly"   ? 1
-                      : res.verdict == "not run"  ? 3
-                                                  : 2;
-      ++verdicts[idx];
+      const auto idx =
+          std::find(std::begin(kFindingVerdicts), std::end(kFindingVerdicts), res.verdict) -
+          std::begin(kFindingVerdicts);
+      if (idx < static_cast<std::ptrdiff_t>(std::size(kFindingVerdicts))) ++verdicts[idx];
       std::string ours = res.ours;
       if (res.verdict != "reproduced" && !f.cause.empty()) ours += "; cause: " + f.cause;
       findings_md << "| " << sc.info.name << " | " << MarkdownCell(f.claim) << " | "
@@ -559,14 +560,22 @@ void Reproduce(const ReproduceOptions& opts) {
      << (opts.only.empty() ? "" : " --scenario " + opts.only) << " --seeds " << opts.seeds
      << "` in " << Progress::Clock(progress.Seconds()) << " (min:s).\n\n"
      << "## Findings\n\n"
-     << "Verdict rules (runner/findings.hpp): a comparison is **reproduced** when the difference "
-        "of the means exceeds twice its standard error and, where the thesis gives a reduction, "
-        "reaches half of it; **partly** when it goes the thesis's way otherwise; a bound is "
-        "reproduced when every seed holds it. "
-     << verdicts[0] << " reproduced, " << verdicts[1] << " partly, " << verdicts[2]
-     << " not reproduced, " << verdicts[3] << " not run.\n\n"
-     << findings_md.str() << "\n"
-     << body.str();
+     << "Verdict rules (runner/findings.hpp): seeds are independent trials only where they give "
+        "different runs (seeds whose simulated metrics all agree are one run), and each finding "
+        "states its seeds and distinct runs. A comparison is **reproduced** when Welch's test "
+        "finds the difference of the means significant (it exceeds the one-sided 97.5% Student-t "
+        "quantile, for the Welch-Satterthwaite degrees of freedom, times its standard error: a "
+        "two-sided 95% interval excludes zero) and, where the thesis gives a reduction, the "
+        "difference reaches half of it; **partly** when it goes the thesis's way otherwise; a "
+        "bound is reproduced when every seed holds it. Where every row checked has a single "
+        "distinct run the verdict is **single run**, with the direction or whether the bound "
+        "holds: one deterministic run is not a statistical reproduction. A metric taken before "
+        "a saturation is reported with its companion metric (how often or how much the "
+        "saturation acted). ";
+  for (std::size_t i = 0; i < std::size(kFindingVerdicts); ++i) {
+    md << (i == 0 ? "" : ", ") << verdicts[i] << " " << kFindingVerdicts[i];
+  }
+  md << ".\n\n" << findings_md.str() << "\n" << body.str();
   const std::string report = opts.out + "/REPORT.md";
   WriteFileAtomically(report, [&](std::ostream& o) { o << md.str(); });
   std::printf("wrote %s\n", report.c_str());

@@ -1,8 +1,13 @@
 #include "epc/runner/findings.hpp"
 
 #include <algorithm>
+#include <boost/math/distributions/normal.hpp>
+#include <boost/math/distributions/students_t.hpp>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <limits>
+#include <stdexcept>
 
 namespace epc {
 namespace {
@@ -22,6 +27,67 @@ const std::vector<double>* Find(const RowSamples& samples, const std::string& ro
   const auto m = r->second.find(metric);
   if (m == r->second.end() || m->second.empty()) return nullptr;
   return &m->second;
+}
+
+// A total order on runs' metric tuples in which NaN (an unmeasured figure) equals NaN.
+bool RunLess(const std::vector<double>& a, const std::vector<double>& b) {
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const bool na = std::isnan(a[i]), nb = std::isnan(b[i]);
+    if (na || nb) {
+      if (na != nb) return nb;  // numbers before NaN
+      continue;
+    }
+    if (a[i] != b[i]) return a[i] < b[i];
+  }
+  return false;
+}
+
+// The number of distinct runs among the `n` seeds of a row: seeds are one trial when every
+// simulated metric of the row with one value per seed agrees.
+int DistinctRuns(const std::map<std::string, std::vector<double>>& row, std::size_t n) {
+  std::vector<std::vector<double>> runs(n);
+  for (const auto& [key, values] : row) {
+    if (values.size() != n || IsWallClockMetric(key)) continue;
+    for (std::size_t i = 0; i < n; ++i) runs[i].push_back(values[i]);
+  }
+  std::sort(runs.begin(), runs.end(), RunLess);
+  int distinct = 0;
+  for (std::size_t i = 0; i < n; ++i) distinct += (i == 0 || RunLess(runs[i - 1], runs[i])) ? 1 : 0;
+  return distinct;
+}
+
+std::string SeedsText(int n) { return std::to_string(n) + (n == 1 ? " seed" : " seeds"); }
+
+// "5 seeds, 5 distinct" (one row) or "5 seeds, 5 and 1 distinct" (two).
+std::string TrialsText(int seeds, int trials, int than_seeds = -1, int than_trials = -1) {
+  std::string s = std::to_string(than_seeds < 0 ? seeds : std::min(seeds, than_seeds));
+  if (than_seeds >= 0 && than_seeds != seeds) {
+    s = std::to_string(seeds) + " and " + std::to_string(than_seeds);
+  }
+  s += (s == "1" ? " seed, " : " seeds, ") + std::to_string(trials);
+  if (than_trials >= 0 && than_trials != trials) s += " and " + std::to_string(than_trials);
+  return s + " distinct";
+}
+
+// "; clamp_steps: 3 ± 1" or "...: 3 ± 1 vs 0 ± 0" for the checked rows.
+std::string ClampText(const FindingSpec& spec, const RowSamples& samples) {
+  if (spec.clamp_metric.empty()) return "";
+  std::string s = "; " + spec.clamp_metric + ": ";
+  const std::vector<std::string> rows = spec.Rows();
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    if (i > 0 && rows[i] == rows[0]) break;  // a metric compared with another of the same row
+    if (i > 0) s += " vs ";
+    const std::vector<double>* v = Find(samples, rows[i], spec.clamp_metric);
+    s += v == nullptr ? "no samples" : FormatMeanStd(ComputeSeedStats(*v));
+  }
+  return s;
+}
+
+bool IsMetricName(const std::string& s) {
+  if (s.empty() || std::isdigit(static_cast<unsigned char>(s[0]))) return false;
+  return std::all_of(s.begin(), s.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+  });
 }
 
 std::vector<std::string> StringList(const ConfigNode& n) {
@@ -54,6 +120,30 @@ SeedStats ComputeSeedStats(const std::vector<double>& values) {
   return s;
 }
 
+double StudentTQuantile(double p, double dof) {
+  if (!(p > 0.0 && p < 1.0)) throw std::invalid_argument("StudentTQuantile: p must be in (0, 1)");
+  if (!(dof > 0.0)) throw std::invalid_argument("StudentTQuantile: dof must be > 0");
+  if (std::isinf(dof)) return boost::math::quantile(boost::math::normal_distribution<double>(), p);
+  return boost::math::quantile(boost::math::students_t_distribution<double>(dof), p);
+}
+
+double WelchDegreesOfFreedom(const SeedStats& a, const SeedStats& b) {
+  double var = 0.0, den = 0.0;
+  for (const SeedStats* s : {&a, &b}) {
+    if (s->std <= 0.0 || s->count < 2) continue;
+    const double v = s->std * s->std / s->count;
+    var += v;
+    den += v * v / (s->count - 1);
+  }
+  return den > 0.0 ? var * var / den : 0.0;
+}
+
+bool IsWallClockMetric(const std::string& key) {
+  const std::string us = "_us";
+  return key == "explicit_build_s" ||
+         (key.size() >= us.size() && key.compare(key.size() - us.size(), us.size(), us) == 0);
+}
+
 std::vector<FindingSpec> ParseFindings(const ConfigNode& thesis) {
   std::vector<FindingSpec> out;
   if (!thesis.IsMap() || !thesis.Has("findings")) return out;
@@ -67,6 +157,15 @@ std::vector<FindingSpec> ParseFindings(const ConfigNode& thesis) {
     f.thesis = e.Get<std::string>("thesis", "");
     f.metric = e.Get<std::string>("metric");
     f.cause = e.Get<std::string>("cause", "");
+    if (e.Has("clamp_metric")) {
+      const ConfigNode c = e.Child("clamp_metric");
+      if (!c.IsScalar()) c.Fail("expected the name of a metric");
+      f.clamp_metric = c.As<std::string>();
+      if (!IsMetricName(f.clamp_metric)) {
+        c.Fail("expected the name of a metric, got '" + f.clamp_metric + "'");
+      }
+      if (f.clamp_metric == f.metric) c.Fail("expected a metric other than `metric`");
+    }
     const int kinds = static_cast<int>(e.Has("lower")) + static_cast<int>(e.Has("at_most")) +
                       static_cast<int>(e.Has("at_least"));
     if (kinds != 1) e.Fail("a finding needs exactly one of lower/than, at_most, at_least");
@@ -111,14 +210,24 @@ FindingResult EvaluateFinding(const FindingSpec& spec, const RowSamples& samples
     return r;
   }
   const SeedStats sa = ComputeSeedStats(*a);
+  r.seeds = sa.count;
+  r.trials = DistinctRuns(samples.at(spec.row), a->size());
   if (spec.kind != FindingSpec::Kind::kLower) {
     const bool at_most = spec.kind == FindingSpec::Kind::kAtMost;
     auto ok = [&](double v) { return at_most ? v <= spec.bound : v >= spec.bound; };
-    int held = 0;
-    for (double v : *a) held += ok(v) ? 1 : 0;
-    r.verdict = held == sa.count ? "reproduced" : ok(sa.mean) ? "partly" : "not reproduced";
-    r.ours = FormatMeanStd(sa) + " (bound " + Format(spec.bound) + " held in " +
-             std::to_string(held) + " of " + std::to_string(sa.count) + " seeds)";
+    const std::string bound = "bound " + Format(spec.bound);
+    if (r.trials == 1) {
+      r.verdict = "single run";
+      r.ours = Format(sa.mean) + " (" + bound + (ok(sa.mean) ? " held" : " not held") + "; " +
+               SeedsText(r.seeds) + ", 1 distinct run)";
+    } else {
+      int held = 0;
+      for (double v : *a) held += ok(v) ? 1 : 0;
+      r.verdict = held == r.seeds ? "reproduced" : ok(sa.mean) ? "partly" : "not reproduced";
+      r.ours = FormatMeanStd(sa) + " (" + bound + " held in " + std::to_string(held) + " of " +
+               TrialsText(r.seeds, r.trials) + ")";
+    }
+    r.ours += ClampText(spec, samples);
     return r;
   }
   const std::string& than_metric = spec.than_metric.empty() ? spec.metric : spec.than_metric;
@@ -129,17 +238,35 @@ FindingResult EvaluateFinding(const FindingSpec& spec, const RowSamples& samples
     return r;
   }
   const SeedStats sb = ComputeSeedStats(*b);
+  r.than_seeds = sb.count;
+  r.than_trials = DistinctRuns(samples.at(spec.than), b->size());
   const double d = sb.mean - sa.mean;
-  const double se = std::sqrt(sa.std * sa.std / sa.count + sb.std * sb.std / sb.count);
   const double rel = sb.mean != 0.0 ? d / std::abs(sb.mean) : 0.0;
   r.relative_change = -rel;
-  const bool significant = d > 0.0 && d > 2.0 * se;
-  const bool large_enough = spec.thesis_reduction < 0.0 || rel >= 0.5 * spec.thesis_reduction;
-  r.verdict = d <= 0.0 ? "not reproduced" : significant && large_enough ? "reproduced" : "partly";
   char pct[32];
   std::snprintf(pct, sizeof pct, "%+.1f%%", -100.0 * rel);
+  if (r.trials == 1 && r.than_trials == 1) {
+    r.verdict = "single run";
+    r.ours =
+        Format(sa.mean) + " vs " + Format(sb.mean) + " (" + pct + ", " +
+        (d > 0.0 ? "lower" : "not lower") + "; " +
+        (r.seeds == r.than_seeds ? SeedsText(r.seeds)
+                                 : std::to_string(r.seeds) + " and " + SeedsText(r.than_seeds)) +
+        ", 1 distinct run)" + ClampText(spec, samples);
+    return r;
+  }
+  const double se = std::sqrt(sa.std * sa.std / sa.count + sb.std * sb.std / sb.count);
+  bool significant = d > 0.0;
+  if (se > 0.0) {
+    r.welch_dof = WelchDegreesOfFreedom(sa, sb);
+    r.t_critical = StudentTQuantile(0.975, r.welch_dof);
+    significant = significant && d > r.t_critical * se;
+  }
+  const bool large_enough = spec.thesis_reduction < 0.0 || rel >= 0.5 * spec.thesis_reduction;
+  r.verdict = d <= 0.0 ? "not reproduced" : significant && large_enough ? "reproduced" : "partly";
   r.ours = FormatMeanStd(sa) + " vs " + FormatMeanStd(sb) + " (" + pct + ", " +
-           std::to_string(std::min(sa.count, sb.count)) + " seeds)";
+           TrialsText(r.seeds, r.trials, r.than_seeds, r.than_trials) + ")" +
+           ClampText(spec, samples);
   return r;
 }
 

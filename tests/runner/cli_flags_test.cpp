@@ -179,8 +179,12 @@ TEST(CliFlags, ReproduceGivesEachFindingAVerdictOverSeeds) {
   std::ifstream report(dir / "out" / "REPORT.md");
   const std::string md((std::istreambuf_iterator<char>(report)), std::istreambuf_iterator<char>());
   EXPECT_NE(md.find("| pendulum_swing | never aborts |"), std::string::npos) << md;
-  EXPECT_NE(md.find("held in 2 of 2 seeds) | **reproduced** |"), std::string::npos) << md;
-  EXPECT_NE(md.find("held in 0 of 2 seeds) | **not reproduced** |"), std::string::npos) << md;
+  // The random trajectory differs per seed: two distinct runs, though `aborted` is 0 in both.
+  EXPECT_NE(md.find("held in 2 of 2 seeds, 2 distinct) | **reproduced** |"), std::string::npos)
+      << md;
+  EXPECT_NE(md.find("held in 0 of 2 seeds, 2 distinct) | **not reproduced** |"), std::string::npos)
+      << md;
+  EXPECT_NE(md.find(" single run, 0 not run.\n"), std::string::npos) << md;
   EXPECT_NE(md.find("| epc against linear mpc |"), std::string::npos) << md;
   EXPECT_NE(md.find(" ± "), std::string::npos) << md;
   EXPECT_TRUE(fs::exists(dir / "out" / "pendulum_swing" / "epc" / "seed_2" / "summary.json"));

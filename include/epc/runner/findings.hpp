@@ -23,15 +23,39 @@
 ///       metric: velocity_violation_count
 ///       row: npe                                # checked row (default: the file as written)
 ///       at_most: 0                              # or at_least:
+///       clamp_metric: ...                       # optional: `metric` is the figure before a
+///                                               # saturation; this companion metric says how
+///                                               # often/how much the saturation acted
 /// @endcode
 ///
+/// Independent trials. The seeds of a row are trials only where they give different runs: two
+/// seeds are one trial when every simulated metric of the row (each metric with one value per
+/// seed; wall-clock measurements, IsWallClockMetric, aside) is the same. A deterministic
+/// scenario thus has 1 distinct run however many seeds it has, while a count that is 0 in five
+/// different noisy runs has 5 (with only the checked metric known, distinct values are counted).
+/// `ours` states both counts, e.g. "(5 seeds, 5 distinct)". The statistics below are over the
+/// seeds (a row's seeds give either one run or, in practice, all different runs).
+///
 /// Verdicts (EvaluateFinding), from the per-seed values of the metric:
-///  - `lower`/`than`: with d = mean(than) - mean(lower) and the standard error of the difference
-///    se = sqrt(s_l^2/n_l + s_t^2/n_t), **reproduced** when d > 2 se and d > 0 and, if the thesis
+///  - `lower`/`than`, both rows with a single distinct run: **single run** (the seeds were not
+///    trials); `ours` gives the direction ("lower" or "not lower") and the relative change.
+///  - `lower`/`than` otherwise: Welch's test. With d = mean(than) - mean(lower), the standard
+///    error se = sqrt(s_l^2/n_l + s_t^2/n_t) (n: seeds) and the Welch-Satterthwaite
+///    degrees of freedom nu = se^4 / sum_i (s_i^2/n_i)^2 / (n_i - 1) (a row without spread, e.g.
+///    a single distinct run against a varying row, adds nothing: nu comes from the varying row),
+///    **reproduced** when d > t_{0.975, nu} se (one-sided 97.5%, i.e. a two-sided 95% interval
+///    of the difference excludes 0; this replaces the former fixed d > 2 se) and, if the thesis
 ///    gives a reduction, d / |mean(than)| >= half of it; **partly** when d > 0 otherwise;
-///    **not reproduced** when d <= 0.
-///  - `at_most`/`at_least`: **reproduced** when every seed satisfies the bound, **partly** when the
-///    mean does, **not reproduced** otherwise.
+///    **not reproduced** when d <= 0. Where neither row spreads (se = 0, e.g. a count that is 0
+///    in five different runs against one that is 3 in each), every trial differs by d: d > 0 is
+///    significant.
+///  - `at_most`/`at_least` on a row with a single distinct run: **single run**; `ours` says
+///    whether the single value holds the bound.
+///  - `at_most`/`at_least` otherwise: **reproduced** when every seed satisfies the bound,
+///    **partly** when the mean does, **not reproduced** otherwise.
+///  - `clamp_metric`: the verdict is that of `metric` (the figure before the saturation, which
+///    the clamp cannot make hold); `ours` adds the companion metric of each checked row, e.g.
+///    "; clamp_steps: 3 ± 1", or says it has no samples (the verdict is unchanged).
 /// A row or metric without samples gives **not run**.
 
 #include <map>
@@ -63,6 +87,9 @@ struct FindingSpec {
   double thesis_reduction = -1.0;  ///< kLower: 1 - lower/than in the thesis; < 0 when not given
   std::vector<FindingSensitivity> sensitivity;
   std::string cause;  ///< the measured cause, for a verdict other than reproduced
+  /// The companion metric of a pre-saturation `metric` (how often/how much the clamp acted);
+  /// empty when the metric is not a pre-clamp figure.
+  std::string clamp_metric;
 
   /// The rows whose runs the finding reads.
   std::vector<std::string> Rows() const;
@@ -77,10 +104,22 @@ using RowSamples = std::map<std::string, std::map<std::string, std::vector<doubl
 
 /// The verdict and the figures behind it.
 struct FindingResult {
-  std::string verdict;  ///< "reproduced", "partly", "not reproduced" or "not run"
-  std::string ours;     ///< our figure, e.g. "0.031 ± 0.002 vs 0.042 ± 0.003 (-26.2%, 5 seeds)"
+  /// "reproduced", "partly", "not reproduced", "single run" or "not run"
+  std::string verdict;
+  /// our figure, e.g. "0.031 ± 0.002 vs 0.042 ± 0.003 (-26.2%, 5 seeds, 5 distinct)"
+  std::string ours;
   double relative_change = 0.0;  ///< kLower: mean(lower)/mean(than) - 1
+  int seeds = 0;                 ///< values of the checked row (kLower: the lower row)
+  int trials = 0;                ///< its independent trials (distinct runs)
+  int than_seeds = 0;            ///< kLower: values of the `than` row
+  int than_trials = 0;           ///< kLower: its independent trials
+  double welch_dof = 0.0;  ///< kLower, statistical verdicts with se > 0: Welch's degrees of freedom
+  double t_critical = 0.0;  ///< ... and t_{0.975, welch_dof}, the multiple of se d must exceed
 };
+
+/// The verdicts EvaluateFinding gives, in the order REPORT.md counts them.
+inline constexpr const char* kFindingVerdicts[] = {"reproduced", "partly", "not reproduced",
+                                                   "single run", "not run"};
 
 /// Evaluates `spec` on `samples` (rules in the file comment).
 FindingResult EvaluateFinding(const FindingSpec& spec, const RowSamples& samples);
@@ -93,5 +132,18 @@ struct SeedStats {
   int count = 0;
 };
 SeedStats ComputeSeedStats(const std::vector<double>& values);
+
+/// The p-quantile of Student's t distribution with `dof` (> 0, may be fractional) degrees of
+/// freedom, e.g. StudentTQuantile(0.975, 4) = 2.776; the normal quantile for infinite `dof`.
+/// @throws std::invalid_argument for p outside (0, 1) or dof <= 0 (or NaN).
+double StudentTQuantile(double p, double dof);
+
+/// Welch-Satterthwaite degrees of freedom of the difference of two means (sample standard
+/// deviations s, sizes n); a sample without spread adds nothing. 0 when neither spreads.
+double WelchDegreesOfFreedom(const SeedStats& a, const SeedStats& b);
+
+/// True for metrics that measure wall-clock time (`*_us`, `explicit_build_s`): they differ
+/// between otherwise identical runs and do not tell trials apart.
+bool IsWallClockMetric(const std::string& key);
 
 }  // namespace epc
