@@ -94,9 +94,13 @@ variants:
       cutoff_hz: 0.5
       observer_gain: 0.2
       nominal: {type: lqr, settings: {horizon: 25, Q: [30, 30, 30, 4, 4, 4], R: [0.5, 0.5, 0.5], Qf: dare, track_reference_input: true}}
+  # The learners query at the reference (learner.query, learning/learner_config.hpp): the
+  # estimate's error enters both [x_k; u_k] and the sample p, and a learner fitted on it learns
+  # that error's reversion (the *_state_query rows keep the thesis's z = [x_k; u_k]).
   robust_epc_lwpr:
-    control.outer.settings.learner:
+    control.outer.settings.learner: &lwpr_learner
       type: lwpr
+      query: reference
       lwpr:
         norm_in: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0]
         norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
@@ -106,8 +110,9 @@ variants:
       gate_threshold: 0.05
       filter: {cutoff_hz: 0.5}
   robust_epc_issgpr:
-    control.outer.settings.learner:
+    control.outer.settings.learner: &issgpr_learner
       type: issgpr
+      query: reference
       issgpr:
         num_frequencies: 100
         length_scales: [1.0, 1.0, 2.0, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0]
@@ -116,6 +121,12 @@ variants:
         norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
       gate_threshold: 0.05
       filter: {cutoff_hz: 0.5}
+  robust_epc_lwpr_state_query:
+    control.outer.settings.learner: *lwpr_learner
+    control.outer.settings.learner.query: state
+  robust_epc_issgpr_state_query:
+    control.outer.settings.learner: *issgpr_learner
+    control.outer.settings.learner.query: state
   # Beyond the thesis: each bound tightened by its own 1 - alpha two-sided quantile.
   robust_epc_per_bound: {control.outer.settings.chi_square_dof: 1}
   # Sect. 5.2.2, aggressive flight: the line flown faster each lap up to 3.6 m/s on clean motion

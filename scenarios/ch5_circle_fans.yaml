@@ -45,9 +45,12 @@ control:
 metrics: {velocity_limit_mps: 2.3, velocity_axes: [0, 1]}
 variants:
   robust_epc: {}
+  # As on the line (ch5_back_and_forth_noise): the learner queries at the reference; the
+  # *_state_query row keeps the thesis's z = [x_k; u_k].
   robust_epc_lwpr:
-    control.outer.settings.learner:
+    control.outer.settings.learner: &lwpr_learner
       type: lwpr
+      query: reference
       lwpr:
         norm_in: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0]
         norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
@@ -56,3 +59,6 @@ variants:
         w_gen: 0.2
       gate_threshold: 0.05
       filter: {cutoff_hz: 0.5}
+  robust_epc_lwpr_state_query:
+    control.outer.settings.learner: *lwpr_learner
+    control.outer.settings.learner.query: state

@@ -277,6 +277,7 @@ std::unique_ptr<PerturbationEstimator> ParseLearnerBlock(const ControlLoopSpec& 
       ParseLearnerConfig(learner, static_cast<int>(spec.x_nominal.size()),
                          static_cast<int>(spec.u_nominal.size()), spec.dt, context_size);
   adaptive->compensate = learning.compensate;
+  adaptive->query = learning.query;
   adaptive->context_size = context_size;
   return MakePerturbationEstimator(learning);
 }

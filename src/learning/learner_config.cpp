@@ -41,6 +41,13 @@ void ParseLuenberger(const ConfigNode& n, int num_outputs, LuenbergerSettings* s
 
 }  // namespace
 
+LearnerQuery ParseLearnerQuery(const ConfigNode& node) {
+  const std::string q = node.As<std::string>();
+  if (q == "state") return LearnerQuery::kState;
+  if (q == "reference") return LearnerQuery::kReference;
+  node.Fail("expected 'state' or 'reference', got '" + q + "'");
+}
+
 LearnerConfig ParseLearnerConfig(const ConfigNode& node, int state_size, int input_size, double dt,
                                  int context_size) {
   LearnerConfig c;
@@ -67,6 +74,7 @@ LearnerConfig ParseLearnerConfig(const ConfigNode& node, int state_size, int inp
   }
   c.estimator.learn = node.Get<bool>("learn", c.estimator.learn);
   c.compensate = node.Get<bool>("compensate", c.compensate);
+  if (node.Has("query")) c.query = ParseLearnerQuery(node.Child("query"));
   try {
     c.learner.Validate();
     c.estimator.Validate(state_size);

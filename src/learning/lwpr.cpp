@@ -839,6 +839,10 @@ void Lwpr::DoPredict(const Eigen::Ref<const Eigen::VectorXd>& z, Eigen::Ref<Eige
   PredictImpl(z, mean, stddev);
 }
 
+bool Lwpr::HasNoiseEstimate(const ReceptiveField& rf, int r) {
+  return rf.sum_wcv(r) > 0.0;
+}
+
 double Lwpr::LocalPrediction(const ReceptiveField& rf, int R_used, double* leverage) const {
   Workspace& ws = *ws_;
   const int n = num_inputs();
@@ -893,6 +897,7 @@ void Lwpr::PredictWithJacobian(const Eigen::Ref<const Eigen::VectorXd>& z,
       const double w = std::exp(-0.5 * q);
       const ReceptiveField& rf = om.rfs[i];
       const int R_used = UsedProjections(rf);
+      if (!HasNoiseEstimate(rf, R_used - 1)) continue;
       double leverage;
       const double yk = LocalPrediction(rf, R_used, &leverage);
       // Slope of the local model: t = sum_r prod_{q<r}(I - u_q rho_q^T) u_r beta_r (Horner).
@@ -942,11 +947,12 @@ void Lwpr::PredictImpl(const Eigen::Ref<const Eigen::VectorXd>& z, Eigen::Ref<Ei
       double leverage;
       const double yk = LocalPrediction(rf, R_used, &leverage);
       const int r = R_used - 1;
-      const double noise = rf.sum_wcv(r) > 0.0 ? rf.sum_ecv2(r) / rf.sum_wcv(r) : 0.0;
+      if (!HasNoiseEstimate(rf, r)) continue;
+      const double noise = rf.sum_ecv2(r) / rf.sum_wcv(r);
       sum_w += w;
       sum_wy += w * yk;
       sum_wyy += w * yk * yk;
-      sum_wv += w * noise * (1.0 + leverage);
+      sum_wv += w * noise * (1.0 + w * leverage);
     }
     if (sum_w <= 0.0) {
       mean(o) = 0.0;
@@ -954,7 +960,9 @@ void Lwpr::PredictImpl(const Eigen::Ref<const Eigen::VectorXd>& z, Eigen::Ref<Ei
       continue;
     }
     const double yhat = sum_wy / sum_w;
-    const double var = std::max(0.0, (sum_wv + sum_wyy - sum_w * yhat * yhat) / sum_w);
+    // The library's bound: divided by W outside the square root, so it grows as the query
+    // leaves the fields (W -> 0) instead of staying at the fields' own noise level.
+    const double var = std::max(0.0, sum_wv + sum_wyy - sum_w * yhat * yhat) / (sum_w * sum_w);
     mean(o) = yhat * norm_out_(o);
     stddev(o) = std::sqrt(var) * norm_out_(o);
   }

@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <memory>
+#include <utility>
+#include <vector>
 
 #include "epc/core/integrators.hpp"
 #include "epc/learning/learner_factory.hpp"
@@ -135,6 +137,101 @@ TEST(AdaptiveEpc, AContextWidensTheQueryAndMustBeGiven) {
   EXPECT_TRUE(epc.Compute(in).u.allFinite());
   in.context = Eigen::Vector3d(-1.0, 0.0, 1.0);
   EXPECT_NE(epc.Compute(in).status, ControllerStatus::kFallback);
+}
+
+// Records every sample; predicts zero with full confidence.
+class RecordingLearner final : public PerturbationLearner {
+ public:
+  using Samples = std::vector<std::pair<Eigen::VectorXd, Eigen::VectorXd>>;
+  RecordingLearner(int num_inputs, int num_outputs, Samples* samples)
+      : PerturbationLearner("recording", num_inputs, num_outputs), samples_(samples) {}
+
+ private:
+  void DoUpdate(const Eigen::Ref<const Eigen::VectorXd>& z,
+                const Eigen::Ref<const Eigen::VectorXd>& p) override {
+    samples_->emplace_back(z, p);
+  }
+  void DoPredict(const Eigen::Ref<const Eigen::VectorXd>& /*z*/, Eigen::Ref<Eigen::VectorXd> mean,
+                 Eigen::Ref<Eigen::VectorXd> stddev) const override {
+    mean.setZero();
+    stddev.setZero();
+  }
+  Samples* samples_;
+};
+
+// The nominal one-step prediction x* + A (x - x*) + B (u - u*) + c of a standard problem.
+Eigen::VectorXd NominalNext(const StandardMpc& s, const Eigen::VectorXd& x,
+                            const Eigen::VectorXd& u) {
+  return s.x_nominal + s.model.A * (x - s.x_nominal) + s.model.B * (u - s.u_nominal) + s.model.c;
+}
+
+// Sect. 4.1.1's sample of step k: p = x_{k+1} - x_{k+1}^nom at z = [x_k; u_k], with u_k the command
+// the plant received over step k (ControllerInput::applied_input of step k + 1, else the
+// controller's own command of step k), learned when x_{k+1} arrives.
+TEST(AdaptiveEpc, TheSampleOfStepKUsesXkPlusOneAndTheInputAppliedAtK) {
+  const StandardMpc s = MakeStandardMpc("attitude", 5, false);
+  RecordingLearner::Samples samples;
+  AdaptiveEpc epc(MakeAttitudeEpc(s),
+                  std::make_unique<PerturbationEstimator>(
+                      std::make_unique<RecordingLearner>(9, 6, &samples)));
+  ControllerInput in;
+  in.reference = s.x_nominal.replicate(1, s.problem.horizon);
+  Eigen::VectorXd x0(6), x1(6), x2(6);
+  x0 << 0.05, -0.02, 0.01, 0.1, 0.0, -0.1;
+  x1 << 0.04, -0.01, 0.01, 0.05, 0.02, -0.05;
+  x2 << 0.03, 0.0, 0.0, 0.02, 0.01, -0.02;
+  in.x = x0;
+  const Eigen::VectorXd u0 = epc.Compute(in).u;
+  EXPECT_TRUE(samples.empty());  // nothing to learn before x_1
+  // The plant received a saturated u_0: the sample of step 0 uses it, not the command.
+  const Eigen::Vector3d applied(0.01, -0.02, 0.0);
+  ASSERT_GT((applied - u0).norm(), 1e-3);
+  in.x = x1;
+  in.applied_input = applied;
+  const Eigen::VectorXd u1 = epc.Compute(in).u;
+  ASSERT_EQ(samples.size(), 1u);
+  EXPECT_TRUE(samples[0].first.isApprox((Eigen::VectorXd(9) << x0, applied).finished(), 1e-15));
+  EXPECT_TRUE(samples[0].second.isApprox(x1 - NominalNext(s, x0, applied), 1e-12));
+  // Without applied_input, the controller's own command of step 1.
+  in.x = x2;
+  in.applied_input.resize(0);
+  epc.Compute(in);
+  ASSERT_EQ(samples.size(), 2u);
+  EXPECT_TRUE(samples[1].first.isApprox((Eigen::VectorXd(9) << x1, u1).finished(), 1e-15));
+  EXPECT_TRUE(samples[1].second.isApprox(x2 - NominalNext(s, x1, u1), 1e-12));
+  // A wrongly sized applied input is the caller's error: the safe command, no sample.
+  in.applied_input = Eigen::VectorXd::Zero(2);
+  EXPECT_EQ(epc.Compute(in).status, ControllerStatus::kFallback);
+  EXPECT_EQ(samples.size(), 2u);
+}
+
+// LearnerQuery::kReference: the sample of step k is learned at the query of step k, the reference
+// window's first column and its nominal input, with the same target p.
+TEST(AdaptiveEpc, TheReferenceQueryLearnsAtTheStepsReference) {
+  const StandardMpc s = MakeStandardMpc("attitude", 5, false);
+  RecordingLearner::Samples samples;
+  AdaptiveEpcSettings a;
+  a.query = LearnerQuery::kReference;
+  AdaptiveEpc epc(MakeAttitudeEpc(s),
+                  std::make_unique<PerturbationEstimator>(
+                      std::make_unique<RecordingLearner>(9, 6, &samples)),
+                  a);
+  ControllerInput in;
+  Eigen::VectorXd r0 = s.x_nominal, x0 = s.x_nominal, x1 = s.x_nominal;
+  r0(0) = 0.1;
+  x0(0) = 0.08;
+  x1(0) = 0.09;
+  in.reference = r0.replicate(1, s.problem.horizon);
+  in.reference_input = Eigen::Vector3d(0.001, 0.0, -0.002).replicate(1, s.problem.horizon);
+  in.x = x0;
+  const Eigen::VectorXd u0 = epc.Compute(in).u;
+  const Eigen::VectorXd z0 = (Eigen::VectorXd(9) << r0, in.reference_input.col(0)).finished();
+  in.x = x1;
+  in.reference.col(0)(0) = 0.2;  // the next step's reference must not enter step 0's sample
+  epc.Compute(in);
+  ASSERT_EQ(samples.size(), 1u);
+  EXPECT_TRUE(samples[0].first.isApprox(z0, 1e-15));
+  EXPECT_TRUE(samples[0].second.isApprox(x1 - NominalNext(s, x0, u0), 1e-12));
 }
 
 }  // namespace

@@ -372,6 +372,15 @@ TEST(Lwpr, FieldIsTrustworthyAfterMoreThanTwoNUpdates) {
   }
   ASSERT_EQ(model.num_receptive_fields(), 1);
   EXPECT_TRUE(model.receptive_field(0, 0).trustworthy);
+  // It predicts once its leave-one-out statistics have begun (n_1 (1 - lambda_1) > 0.1, about
+  // 100 updates at lambda = 0.999): until then its noise estimate would be 0 and its bound with it.
+  int k = 6;
+  while (std::isinf(model.Predict(Eigen::Vector2d(0.0, 0.0)).stddev(0)) && k < 300) {
+    const double a = 0.3 * ++k;
+    model.Update(Eigen::Vector2d(1.1 * std::cos(a), 1.1 * std::sin(a)), y);
+  }
+  EXPECT_GT(k, 90);
+  EXPECT_LT(k, 120);
   EXPECT_NEAR(model.Predict(Eigen::Vector2d(0.0, 0.0)).mean(0), 0.5, 1e-9);
 }
 

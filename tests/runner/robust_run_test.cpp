@@ -3,6 +3,7 @@
 // and the set-propagation tube empties where the belief tube does not (Fig. 5.12).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -78,6 +79,24 @@ TEST(RobustRun, TheFixedBoundAndRMpcRowsRun) {
   const RunReport rmpc = RunBackAndForth("robust_mpc", {"duration_s=2"}, nullptr);
   EXPECT_EQ(rmpc.metrics.at("aborted"), 0.0);
   EXPECT_EQ(rmpc.metrics.at("controllers_learned"), 0.0);
+}
+
+// Robust EPC with LWPR at the line's 2.7 m/s on the EKF's estimate (Fig. 5.6: comparable to the
+// Luenberger observer). Learning at z = [x_k; u_k] of the estimate, LWPR fitted the estimate
+// error's reversion and the flight diverged within the first two legs (position RMSE 1.7 m over
+// the first 5 s, an estimate of tens of newtons); at the reference query it tracks.
+TEST(RobustRun, LwprFliesTheLineAtSpeedOnTheEstimate) {
+  RunLog log;
+  const RunReport r = RunBackAndForth("robust_epc_lwpr", {"duration_s=15"}, &log);
+  const auto& m = r.metrics;
+  ASSERT_EQ(m.at("aborted"), 0.0);
+  EXPECT_LT(m.at("position_rmse_m"), 0.3);
+  double peak = 0.0;
+  for (const char* c : {"outer_est_fx", "outer_est_fy", "outer_est_fz"}) {
+    for (double f : log.Column(c)) peak = std::max(peak, std::abs(f));
+  }
+  // The drag at 2.7 m/s is about 1 N (the Luenberger observer's estimate peaks at 1.3 N).
+  EXPECT_LT(peak, 10.0);
 }
 
 }  // namespace

@@ -34,6 +34,11 @@ struct ControllerInput {
   /// vehicle's position for an attitude loop, where a disturbance is defined by position), or
   /// empty. What it holds is the loop's ControlLoopSpec::context_names.
   Eigen::VectorXd context;
+  /// The command the plant actually received from this loop over the previous step, after any
+  /// saturation downstream of the controller (e.g. the cascade's thrust and tilt limits), size m;
+  /// empty when it is the controller's own last command. Model learners build their sample
+  /// p = x_k - x_k^nom from it (Sect. 4.1.1).
+  Eigen::VectorXd applied_input;
   double time = 0.0;  ///< s
 };
 

@@ -18,6 +18,7 @@
 ///   luenberger: {gain: 0.2}    # or gain_diagonal: [...]
 ///   context: true              # z = [x; u; context] with the loop's context (read by the
 ///                              # controller registry; norm_in / length_scales then cover it)
+///   query: state               # state | reference: what z is built from (LearnerQuery)
 /// @endcode
 
 #include <memory>
@@ -28,12 +29,35 @@
 
 namespace epc {
 
+/// What the learner's query z = [x; u] is built from, in the samples it learns and in the
+/// predictions it makes.
+enum class LearnerQuery {
+  /// z = [x_k; u_k], the state estimate and the command applied over the step (Sect. 4.1.1).
+  kState,
+  /// z = [r_k; u_r,k], the reference state and nominal input the loop tracks at the step (its
+  /// window's first column; u* when the reference carries no input). The target p is unchanged.
+  /// Why: the sample p = x_{k+1} - A x_k - B u_k - c of an estimated state carries the estimate's
+  /// error e_k with the opposite sign of the query's x_k, and u_k = -K x_k + ... carries it too,
+  /// so a learner fitted on z = [x; u] learns the error's reversion as a dependence on x and u.
+  /// On the Ch. 5 line (EKF on motion capture, velocity error 0.021 m/s, white per step), a
+  /// linear fit of p_vx on [x_k; u_k] has R^2 0.34 in the lateral axis where the true perturbation
+  /// is nil (coefficient 1.08 per m/s), and LWPR fitted on it diverges (the -80 N estimate). The
+  /// reference is exogenous: none of the estimate's error reaches it (an instrumental variable,
+  /// as in closed-loop identification), and the learned map remains a function of where the
+  /// vehicle is (position, velocity), which is what a learned model has over an observer.
+  kReference,
+};
+
+/// Parses `query:` ("state" or "reference"). @throws ConfigError naming the key otherwise.
+LearnerQuery ParseLearnerQuery(const ConfigNode& node);
+
 /// A parsed learning block.
 struct LearnerConfig {
   PerturbationLearnerSettings learner;
   PerturbationEstimatorSettings estimator;
   /// Subtract the compensating input u_p = -B^+ p_hat in the cost of (4.2).
   bool compensate = true;
+  LearnerQuery query = LearnerQuery::kState;
 };
 
 /// Parses `node` (the `learner:` block) for a loop with `state_size` states, `input_size`

@@ -62,12 +62,24 @@
 ///    at 0.036.
 ///
 /// Inputs and outputs are scaled by norm_in / norm_out before learning. Predictive standard
-/// deviation per output (paper Sect. 3.4, in the form used here):
-/// @f[ \sigma^2 = \frac{1}{W}\sum_j w_j\Big(\sigma_j^2\big(1 + \sum_r s_r^2/a_{ss,r}\big)
+/// deviation per output (paper Sect. 3.4, in the C library's form, lwpr_aux_predict_conf_one):
+/// @f[ \sigma^2 = \frac{1}{W^2}\sum_j w_j\Big(\sigma_j^2\big(1 + w_j\sum_r s_r^2/a_{ss,r}\big)
 ///     + (\Psi_j - p)^2\Big),\qquad \sigma_j^2 = E_{cv,j} / W_j , @f]
 /// the local noise (mean leave-one-out error), the local parameter uncertainty and the spread of
-/// the local predictions. Where no trustworthy RF is activated above w_cutoff the mean is 0 and
-/// the standard deviation +infinity.
+/// the local predictions. Divided by W^2, the bound grows as the query leaves the fields (a
+/// single field at activation w gives sigma_j / sqrt(w)), which is what the uncertainty gate of
+/// Sect. 4.1.1 needs to hold the estimate in a new region. (An earlier form divided by W, a
+/// weighted mean of the fields' noise that stays at their noise level however far the query is;
+/// on the Ch. 5 line with the EKF's estimate it let predictions of 1-2 m/s per 10 ms step pass a
+/// 0.05 gate.)
+///
+/// A field predicts once it is trustworthy **and** its leave-one-out statistics have begun
+/// (n_1 (1 - lambda_1) > 0.1, about 100 updates at lambda = 0.999; the library starts them there
+/// too). This deviates from the library, which lets a trustworthy field predict from 2n updates
+/// with a noise estimate of exactly 0: a lone young field then reports a standard deviation of
+/// 0, and on the Ch. 5 line such fields passed the gate with predictions of up to 2.2 m/s per
+/// step (measured; REPORT.md, ch5_back_and_forth_noise). Where no field predicts above w_cutoff
+/// the mean is 0 and the standard deviation +infinity.
 ///
 /// Update() allocates only when a receptive field is created; Predict() never allocates.
 
@@ -196,6 +208,9 @@ class Lwpr final : public PerturbationLearner {
   void PredictImpl(const Eigen::Ref<const Eigen::VectorXd>& z, Eigen::Ref<Eigen::VectorXd> mean,
                    Eigen::Ref<Eigen::VectorXd> stddev) const;
   double LocalPrediction(const ReceptiveField& rf, int R_used, double* leverage) const;
+  /// Whether projection r of `rf` has begun its leave-one-out statistics (the local noise
+  /// sigma_j^2 of the predictive bound); a field predicts only then.
+  static bool HasNoiseEstimate(const ReceptiveField& rf, int r);
   int UsedProjections(const ReceptiveField& rf) const;
   void UpdateOutput(int output, double y);
   bool FieldIsFinite(const ReceptiveField& rf) const;

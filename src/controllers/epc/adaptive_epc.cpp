@@ -74,6 +74,7 @@ AdaptiveEpc::AdaptiveEpc(const char* name, Epc* epc, ExplicitNmpc* explicit_nmpc
   du_ = Eigen::VectorXd::Zero(m);
   u_prev_ = safe_command();
   z_ = Eigen::VectorXd::Zero(n + m + c);
+  z_prev_ = z_;
   context_prev_ = Eigen::VectorXd::Zero(c);
   x_next_nominal_ = Eigen::VectorXd::Zero(n);
   p_hat_ = Eigen::VectorXd::Zero(n);
@@ -81,7 +82,8 @@ AdaptiveEpc::AdaptiveEpc(const char* name, Epc* epc, ExplicitNmpc* explicit_nmpc
   u_p_ = Eigen::VectorXd::Zero(m);
 }
 
-void AdaptiveEpc::Stack(const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+void AdaptiveEpc::Stack(const Eigen::Ref<const Eigen::VectorXd>& x,
+                        const Eigen::Ref<const Eigen::VectorXd>& u,
                         const Eigen::VectorXd& context) {
   const Eigen::Index n = x.size(), m = u.size();
   z_.head(n) = x;
@@ -89,29 +91,55 @@ void AdaptiveEpc::Stack(const Eigen::VectorXd& x, const Eigen::VectorXd& u,
   if (settings_.context_size > 0) z_.tail(settings_.context_size) = context;
 }
 
+void AdaptiveEpc::LearnPreviousStep(const Eigen::VectorXd& x) {
+  const EpcSetup& setup = *setup_;
+  const AffineModel& nominal = setup.model;
+  // Deviations into workspaces first: a product with an expression operand would allocate.
+  dx_ = x_prev_ - setup.x_nominal;
+  du_ = u_prev_ - setup.u_nominal;
+  x_next_nominal_.noalias() = nominal.A * dx_;
+  x_next_nominal_.noalias() += nominal.B * du_;
+  x_next_nominal_ += setup.x_nominal + nominal.c;
+  if (settings_.query == LearnerQuery::kReference) {
+    z_ = z_prev_;
+  } else {
+    Stack(x_prev_, u_prev_, context_prev_);
+  }
+  estimator_->Observe(z_, x, x_next_nominal_);
+}
+
+void AdaptiveEpc::StackPredictionQuery(const ControllerInput& input) {
+  if (settings_.query == LearnerQuery::kReference) {
+    if (input.reference_input.cols() > 0) {
+      Stack(input.reference.col(0), input.reference_input.col(0), input.context);
+    } else {
+      Stack(input.reference.col(0), setup_->u_nominal, input.context);
+    }
+    z_prev_ = z_;
+  } else {
+    Stack(input.x, u_prev_, input.context);
+  }
+}
+
 void AdaptiveEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   // A missing context is an error of the caller; Compute turns the throw into the safe command.
   EPC_CHECK(input.context.size() == settings_.context_size || settings_.context_size == 0,
             "AdaptiveEpc: ControllerInput.context must have "
                 << settings_.context_size << " entries, got " << input.context.size());
-  const EpcSetup& setup = *setup_;
-  const AffineModel& nominal = setup.model;
-  if (have_previous_) {
-    // Step 1: learn p = x_k - x_k^nom at z = [x_{k-1}; u_{k-1}] (Sect. 4.1.1).
-    // Deviations into workspaces first: a product with an expression operand would allocate.
-    dx_ = x_prev_ - setup.x_nominal;
-    du_ = u_prev_ - setup.u_nominal;
-    x_next_nominal_.noalias() = nominal.A * dx_;
-    x_next_nominal_.noalias() += nominal.B * du_;
-    x_next_nominal_ += setup.x_nominal + nominal.c;
-    Stack(x_prev_, u_prev_, context_prev_);
-    estimator_->Observe(z_, input.x, x_next_nominal_);
-  }
-  // Step 2: p_hat at z = [x_k; u_{k-1}], gated and filtered.
-  Stack(input.x, u_prev_, input.context);
+  EPC_CHECK(input.applied_input.size() == 0 ||
+                (input.applied_input.size() == input_size() && input.applied_input.allFinite()),
+            "AdaptiveEpc: ControllerInput.applied_input must be empty or " << input_size()
+                                                                           << " finite entries");
+  EPC_CHECK(settings_.query != LearnerQuery::kReference || input.reference_input.cols() == 0 ||
+                input.reference_input.rows() == input_size(),
+            "AdaptiveEpc: ControllerInput.reference_input must have " << input_size() << " rows");
+  // The command the plant received over the last step replaces this controller's own.
+  if (input.applied_input.size() > 0) u_prev_ = input.applied_input;
+  if (have_previous_) LearnPreviousStep(input.x);  // step 1
+  StackPredictionQuery(input);                     // step 2
   p_hat_ = estimator_->Estimate(z_);
   // Step 3: the adapted model (4.1) and the compensating input of (4.2).
-  c_tilde_ = nominal.c + p_hat_;
+  c_tilde_ = setup_->model.c + p_hat_;
   disturbance_.noalias() = b_pinv_ * p_hat_;
   if (settings_.compensate) u_p_ = -disturbance_;
   if (epc_ != nullptr) {

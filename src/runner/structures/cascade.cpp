@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "../plants/model_setup.hpp"
+#include "epc/models/rotations.hpp"
 #include "epc/traj/flat_outputs.hpp"
 #include "structures.hpp"
 
@@ -77,6 +78,10 @@ class Cascade final : public LoopStructure {
         in.reference_input.col(j) =
             params_.mass * (fr.acceleration + Eigen::Vector3d(0.0, 0.0, params_.gravity));
       }
+      // The force the last setpoint gave the plant (thrust and tilt clamped): what the outer
+      // loop's command became, for a learner's sample (Sect. 4.1.1).
+      const Eigen::Vector3d& a = setpoint_.attitude;
+      in.applied_input = setpoint_.thrust * RotationZyx(a(0), a(1), a(2)).col(2);
       const Eigen::Vector3d force = outer_.Compute().u;
       setpoint_ = ForceToAttitude(force, trajectory_.Evaluate(t).yaw, params_, max_tilt_);
     }

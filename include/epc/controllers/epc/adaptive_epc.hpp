@@ -7,10 +7,15 @@
 ///
 /// Each step, before the EPC query:
 ///  1. the sample of the last step is learned: p = x_k - (x* + A(x_{k-1} - x*) + B(u_{k-1} - u*)
-///     + c) at z = [x_{k-1}; u_{k-1}], with u_{k-1} the command this controller returned;
-///  2. p_hat is predicted at z = [x_k; u_{k-1}] (the command about to be replaced is the best
-///     guess of the next one), gated by the learner's confidence and low-pass filtered
-///     (PerturbationEstimator);
+///     + c), with u_{k-1} the command the plant received over that step
+///     (ControllerInput::applied_input, after any saturation downstream; this controller's own
+///     command when the loop gives none), at the query z_{k-1} of that step;
+///  2. p_hat is predicted at the query z_k, gated by the learner's confidence and low-pass
+///     filtered (PerturbationEstimator). The query (LearnerQuery) is
+///     - kState (Sect. 4.1.1): z_k = [x_k; u_{k-1}] when predicting (the command about to be
+///       replaced is the best guess of the next one) and [x_{k-1}; u_{k-1}] in the sample;
+///     - kReference: z_k = [r_k; u_r,k], the reference window's first column and its nominal
+///       input, in the prediction and in the sample alike (learner_config.hpp says why);
 ///  3. Epc::SetOffset(c + p_hat, u_p) with the compensating input u_p = -B^+ p_hat, the input
 ///     that cancels p_hat in the least-squares sense, which (4.2) does not penalize.
 /// (A, B) never change, so every stored law stays precomputed and a hit stays cheap.
@@ -26,6 +31,7 @@
 #include "epc/controllers/epc/epc.hpp"
 #include "epc/controllers/epc/robust/robust_epc.hpp"
 #include "epc/controllers/explicit/explicit_nmpc.hpp"
+#include "epc/learning/learner_config.hpp"
 #include "epc/learning/perturbation_estimator.hpp"
 
 namespace epc {
@@ -38,6 +44,8 @@ struct AdaptiveEpcSettings {
   /// determines a disturbance may lie outside the loop's state (a torque region defined by
   /// position, for an attitude loop). 0: z = [x; u] as in Sect. 4.1.1.
   int context_size = 0;
+  /// What the learner's query is built from (learner_config.hpp).
+  LearnerQuery query = LearnerQuery::kState;
 };
 
 /// Epc whose offset c~ and compensating input u_p follow a learned perturbation model.
@@ -85,9 +93,15 @@ class AdaptiveEpc final : public Controller {
   Eigen::MatrixXd b_pinv_;       // B^+ (m x n)
   Eigen::VectorXd disturbance_;  // B^+ p_hat, the input-equivalent disturbance
   bool have_previous_ = false;
-  void Stack(const Eigen::VectorXd& x, const Eigen::VectorXd& u, const Eigen::VectorXd& context);
+  void Stack(const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Ref<const Eigen::VectorXd>& u,
+             const Eigen::VectorXd& context);
+  /// Step 1: learns the sample of the previous step from the state x_k it led to.
+  void LearnPreviousStep(const Eigen::VectorXd& x);
+  /// Step 2's query z_k into z_.
+  void StackPredictionQuery(const ControllerInput& input);
 
   Eigen::VectorXd x_prev_, u_prev_, context_prev_, z_, x_next_nominal_, p_hat_, c_tilde_, u_p_;
+  Eigen::VectorXd z_prev_;  // the reference query of the previous step (kReference)
   Eigen::VectorXd dx_, du_;  // deviation workspaces of the learning step
 };
 
