@@ -105,7 +105,11 @@ struct Lwpr::Workspace {
 
 namespace {
 
-constexpr double kMinOneMinusLeverage = 1e-4;
+// Leverage h of a sample above which its leave-one-out terms are left out of the memory traces
+// H_r, R_r (the traces only forget, by lambda_r): the library's factor 1 / (1 - h) would exceed
+// 10 there, and h >= 1 (impossible in an exact leave-one-out fit) makes it infinite or flips
+// its sign. Never reached on the library-checked streams of the tests (largest h 0.30).
+constexpr double kMaxTraceLeverage = 0.9;
 constexpr double kMaxRelativeMetricStep = 0.1;
 constexpr double kMaxMetaStep = 0.1;
 constexpr double kMaxLogAlpha = 10.0;
@@ -263,10 +267,12 @@ LwprReceptiveFieldInfo Lwpr::receptive_field(int output, int index) const {
             rf.sum_w(0),
             rf.n_data(0),
             rf.lambda(0),
-            rf.trustworthy};
+            rf.trustworthy,
+            rf.x0,
+            rf.beta0};
   }
-  return {rf.c,        rf.D,         rf.alpha,     rf.num_proj,
-          rf.sum_w(0), rf.n_data(0), rf.lambda(0), rf.trustworthy};
+  return {rf.c,         rf.D,         rf.alpha,       rf.num_proj, rf.sum_w(0),
+          rf.n_data(0), rf.lambda(0), rf.trustworthy, rf.x0,       rf.beta0};
 }
 
 namespace {
@@ -530,8 +536,10 @@ void Lwpr::CreateField(int output, double y, int nearest) {
     rf.meta_b = (rf.alpha.array() + 1e-10).log();
     rf.meta_h = Eigen::MatrixXd::Zero(n, n);
   }
-  rf.x0 = ws_->x;
-  rf.beta0 = y;
+  // As the library: the input mean starts at 0 (not at the centre) and beta_0 at y, or at the
+  // template's beta_0. Both carry the weight 1e-10 of sum_w, so the first update replaces them.
+  rf.x0 = Eigen::VectorXd::Zero(n);
+  rf.beta0 = nearest >= 0 ? om.rfs[nearest].beta0 : y;
   rf.PLS.resize(n, 4 * n);
   rf.S = Eigen::MatrixXd::Zero(ReceptiveField::kNumStats, n);
   for (int r = 0; r < n; ++r) InitProjection(rf, r);
@@ -762,8 +770,16 @@ bool Lwpr::UpdateDistanceMetric(ReceptiveField& rf, double w, double e_cv, doubl
     }
   }
 
-  // Memory traces of paper Table 2, after the gradient that used them.
-  const double one_minus_h = std::max(1.0 - h, kMinOneMinusLeverage);
+  // Memory traces of paper Table 2, after the gradient that used them. A sample of leverage
+  // h >= kMaxTraceLeverage adds nothing to them (see there): they only forget.
+  if (!(h < kMaxTraceLeverage)) {
+    for (int r = 0; r < R_ok; ++r) {
+      rf.H(r) *= rf.lambda(r);
+      rf.Rt(r) *= rf.lambda(r);
+    }
+    return changed;
+  }
+  const double one_minus_h = 1.0 - h;
   for (int r = 0; r < R_ok; ++r) {
     const double s = ws.s(r);
     rf.H(r) = rf.lambda(r) * rf.H(r) + (w / one_minus_h) * s * e_cv * damp;

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cinttypes>
 #include <cmath>
 #include <cstdio>
@@ -387,6 +388,101 @@ TEST(Lwpr, PrunesOverlappingFields) {
   ASSERT_EQ(model.num_receptive_fields(), 2);
   model.Update(Eigen::VectorXd::Constant(1, 0.125), Eigen::VectorXd::Constant(1, 0.0));
   EXPECT_EQ(model.num_receptive_fields(), 1);
+}
+
+TEST(Lwpr, NewFieldStartsFromTheLibrarysStatistics) {
+  // The library's lwpr_aux_init_rf: a new field's storage is zeroed, so its input mean x_0
+  // starts at 0, not at its centre; beta_0 is the creating sample's y, or, for a field made
+  // from a template (the most activated field, trustworthy and activated in
+  // (0.1 w_gen, w_gen]), the template's beta_0, copied with its metric and learning rates.
+  LwprSettings s;
+  s.init_D = 1.0;
+  s.update_D = false;  // the template's metric stays init_D: activations known in advance
+  Lwpr model(2, 1, s);
+  const Eigen::Vector2d c(0.3, -0.2);
+  model.Update(c, Eigen::VectorXd::Constant(1, 0.7));
+  ASSERT_EQ(model.num_receptive_fields(), 1);
+  LwprReceptiveFieldInfo first = model.receptive_field(0, 0);
+  EXPECT_EQ(first.center, c);
+  EXPECT_EQ(first.mean, Eigen::Vector2d::Zero());  // formerly the centre
+  EXPECT_EQ(first.beta0, 0.7);
+  EXPECT_FALSE(first.trustworthy);
+  // The first update replaces the initial means: they carry the weight sum_w = 1e-10.
+  const Eigen::Vector2d z1(0.5, -0.1);
+  model.Update(z1, Eigen::VectorXd::Constant(1, 0.9));
+  first = model.receptive_field(0, 0);
+  EXPECT_TRUE(testing::MatrixNear(first.mean, z1, 1e-9, 0.0));
+  EXPECT_NEAR(first.beta0, 0.9, 1e-9);
+  // Made trustworthy (n_1 > 2n) by samples around c with outputs 0.9 and 1.1.
+  for (int k = 0; k < 10; ++k) {
+    const double a = 0.6 * k;
+    model.Update(c + 0.3 * Eigen::Vector2d(std::cos(a), std::sin(a)),
+                 Eigen::VectorXd::Constant(1, k % 2 == 0 ? 0.9 : 1.1));
+  }
+  ASSERT_EQ(model.num_receptive_fields(), 1);
+  ASSERT_TRUE(model.receptive_field(0, 0).trustworthy);
+  // A sample 2.4 away activates it with w = exp(-0.5 * 2.4^2) = 0.056, in (0.01, 0.1]: it
+  // updates the template (above w_cutoff), then the new field copies the template's state.
+  const Eigen::Vector2d far = c + Eigen::Vector2d(2.4, 0.0);
+  model.Update(far, Eigen::VectorXd::Constant(1, -3.0));
+  ASSERT_EQ(model.num_receptive_fields(), 2);
+  const LwprReceptiveFieldInfo t = model.receptive_field(0, 0);
+  const LwprReceptiveFieldInfo made = model.receptive_field(0, 1);
+  EXPECT_EQ(made.center, far);
+  EXPECT_EQ(made.mean, Eigen::Vector2d::Zero());
+  EXPECT_EQ(made.beta0, t.beta0);  // formerly y = -3
+  EXPECT_NE(made.beta0, -3.0);
+  EXPECT_EQ(made.D, t.D);
+  EXPECT_EQ(made.alpha, t.alpha);
+  EXPECT_EQ(made.num_projections, t.num_projections);
+  EXPECT_FALSE(made.trustworthy);
+}
+
+TEST(Lwpr, LeverageNearOneLeavesTheMetricBounded) {
+  // A field sees 300 samples exactly at its centre with outputs of tiny variance (so its
+  // input mean is its centre and its score statistics a_ss,r only hold their initial 1e-10),
+  // then samples around it. The first of those carries nearly all of a_ss,r: its leverage h
+  // reaches 1 and beyond (up to 2.4 on this stream). The former clamp 1 - h >= 1e-4 then
+  // added it to the metric's memory traces 1e4-fold, and the traces' next gradients narrowed
+  // the field's D 2199-fold (maximum of diag D over the stream); the library's own division
+  // by 1 - h narrows it 1.09-fold here, and leaving samples of h >= 0.9 out of the traces
+  // 2.57-fold (the curvature along x2 makes some narrowing the cost's optimum; the stream is
+  // chaotic enough that whether the one sample of h in [0.95, 0.99) enters decides between
+  // the two).
+  LwprSettings s;
+  s.init_D = 1.0;
+  s.init_alpha = 250.0;
+  Lwpr model(2, 1, s);
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> tiny(0.0, 1e-6);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const Eigen::Vector2d c(0.0, 0.0);
+  for (int k = 0; k <= 300; ++k) model.Update(c, Eigen::VectorXd::Constant(1, 1.0 + tiny(rng)));
+  ASSERT_EQ(model.num_receptive_fields(), 1);
+  ASSERT_TRUE(model.receptive_field(0, 0).trustworthy);
+  const double D0 = model.receptive_field(0, 0).D.diagonal().maxCoeff();
+  double max_D = 0.0;
+  bool finite = true;
+  for (int k = 0; k < 5000; ++k) {
+    const Eigen::Vector2d x(0.5 * u(rng), 0.5 * u(rng));
+    const double y = 1.0 + 0.5 * x(0) - x(1) * x(1) + 0.01 * u(rng);
+    model.Update(x, Eigen::VectorXd::Constant(1, y));
+    for (int i = 0; i < model.num_receptive_fields(); ++i) {
+      max_D = std::max(max_D, model.receptive_field(0, i).D.diagonal().maxCoeff());
+    }
+    finite = finite && std::isfinite(model.Predict(Eigen::Vector2d(0.1, 0.1)).mean(0));
+  }
+  std::printf("[ LWPR h -> 1 ] diag D grew at most %.3f-fold, %d receptive fields\n", max_D / D0,
+              model.num_receptive_fields());
+  EXPECT_TRUE(finite);
+  EXPECT_LE(max_D, 4.0 * D0);
+  // The field keeps covering the samples' square; its linear model misses the curvature
+  // -x2^2 by about its mean -1/12 over the square.
+  for (const Eigen::Vector2d& q : {Eigen::Vector2d(0.2, -0.1), Eigen::Vector2d(-0.3, 0.3)}) {
+    const LearnerPrediction p = model.Predict(q);
+    ASSERT_TRUE(std::isfinite(p.stddev(0)));
+    EXPECT_NEAR(p.mean(0), 1.0 + 0.5 * q(0) - q(1) * q(1), 0.12);
+  }
 }
 
 // Seals a model file as the writer does: FNV-1a 64 of payload.dump() in 16 hex digits.

@@ -38,23 +38,42 @@
 ///        h_i = w_i \sum_{r} s_{r,i}^2 / a_{ss,r},\qquad
 ///        \mathbf{M} \leftarrow \mathbf{M} - \kappa\,\boldsymbol{\alpha} \odot
 ///        \partial J/\partial\mathbf{M}, @f]
-///    with the memory traces H_r, R_r, E of paper Table 2, the scores s_r of the updated
-///    projections, and the damping kappa = min(1, (sum w e^2 / sum w e_cv^2)^4), which slows a
-///    field down while its fit error is far below its leave-one-out error. Adaptation starts
-///    once n_1 (1 - lambda_1) > 0.1 (about 0.1 / (1 - init_lambda) updates), when the traces
-///    mean something. An entry whose widening step kappa alpha_kl dJ/dM_kl (> 0, M_kl shrinks)
-///    would exceed a tenth of max |M| halves its alpha_kl instead; narrowing steps are not
-///    limited, since only a widening step can drive M through zero. Optionally alpha is
-///    meta-learned by incremental delta-bar-delta (meta, meta_rate) with the library's limits
+///    with the memory traces H_r, R_r, E of paper Table 2
+///    @f[ H_r \leftarrow \lambda_r H_r + \frac{w\,s_r e_{cv}}{1-h}\,\kappa,\qquad
+///        R_r \leftarrow \lambda_r R_r + \frac{w^2 s_r^2 e_{cv}^2}{1-h}\,\kappa , @f]
+///    the scores s_r of the updated projections, and the damping kappa = min(1, (sum w e^2 / sum w
+///    e_cv^2)^4), which slows a field down while its fit error is far below its leave-one-out
+///    error. Adaptation starts once n_1 (1 - lambda_1) > 0.1 (about 0.1 / (1 - init_lambda)
+///    updates), when the traces mean something. Deviation from the library, which divides by 1 - h
+///    unguarded: a sample of leverage h >= 0.9 adds nothing to H_r and R_r (they only forget by
+///    lambda_r). In an exact leave-one-out fit 0 <= h < 1, but the incremental h (scores of the
+///    updated projections over a_ss,r, summed over projections) exceeds 1 when one sample dominates
+///    a field's statistics, e.g. the first one off a point the field has seen only: then 1/(1-h) is
+///    infinite or flips the sign of the sample's terms, and near 1 it amplifies them without bound.
+///    (The former clamp 1 - h >= 1e-4 amplified every such sample 1e4-fold: a field fed 300 samples
+///    at its centre, then samples around a curved function, narrowed its D 2199-fold, where the
+///    library's division narrows it 1.09-fold and this rule 2.57-fold; see the test
+///    LeverageNearOneLeavesTheMetricBounded.) Below 0.9 the factor is the library's and at most 10;
+///    on the tests' library-checked streams (2-D cross diagonal, full and meta, 10-D, 9x6
+///    trajectory) h never exceeds 0.30, so the rule never acts there. An entry whose widening step
+///    kappa alpha_kl dJ/dM_kl (> 0, M_kl shrinks) would exceed a tenth of max |M| halves its
+///    alpha_kl instead; narrowing steps are not limited, since only a widening step can drive M
+///    through zero. Optionally alpha is meta-learned by incremental delta-bar-delta (meta,
+///    meta_rate) with the library's limits
 ///    (|step of log alpha| <= 0.1, |log alpha| <= 10);
 ///  - a field is trustworthy, i.e. predicts, after more than 2n updates (n_1 > 2n; the paper's
 ///    and the library's count of samples, not of summed activation);
-///  - a new RF is created at z when no RF is activated above w_gen. It copies the metric (and
-///    number of projections) of the most activated RF if that one is trustworthy and activated
-///    above 0.1 w_gen, else starts from init_D; it is not trained on the sample that created
-///    it. At most max_receptive_fields RFs per output are kept: a sample that would create one
-///    beyond the cap is counted (num_fields_refused(), receptive_field_cap_reached()) so the
-///    caller can report it;
+///  - a new RF is created at z when no RF is activated above w_gen. It copies the metric,
+///    learning rates, number of projections and beta_0 of the most activated RF (the template)
+///    if that one is trustworthy and activated above 0.1 w_gen, else starts from init_D,
+///    init_alpha and beta_0 = y; its input mean x_0 starts at 0, not at its centre (the
+///    library's lwpr_aux_init_rf: the field's storage is zeroed and only beta_0 is set). Both
+///    means carry the weight sum_w = 1e-10 against the first update's w > w_cutoff, so that
+///    update all but replaces them: on the tests' streams the former start (x_0 = centre,
+///    beta_0 = y) gave the same field counts and nMSE within 1e-8 relative. The field is not
+///    trained on the sample that created it. At most max_receptive_fields RFs per output are kept:
+///    a sample that would create one beyond the cap is counted (num_fields_refused(),
+///    receptive_field_cap_reached()) so the caller can report it;
 ///  - of two RFs both activated above w_prune the narrower one (larger trace of D) is removed,
 ///    as the paper describes; the C library removes the wider one (smaller trace). The default
 ///    w_prune = 1 never prunes. With pruning on, this rule keeps wide fields: on the 2-D cross
@@ -134,6 +153,8 @@ struct LwprReceptiveFieldInfo {
   double num_updates = 0.0;  ///< forgetting-weighted number of updates n_1
   double lambda = 0.0;       ///< forgetting factor of the first projection
   bool trustworthy = false;
+  Eigen::VectorXd mean;  ///< weighted input mean x_0, normalized input units
+  double beta0 = 0.0;    ///< weighted output mean beta_0, normalized output units
 };
 
 class Lwpr final : public PerturbationLearner {
