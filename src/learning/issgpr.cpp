@@ -291,15 +291,24 @@ std::string ToString(IssgprFitStatus status) {
 }
 
 void IssgprFitSettings::Validate() const {
-  EPC_CHECK(max_evaluations >= 1,
-            "IssgprFitSettings.max_evaluations must be >= 1, got " << max_evaluations);
+  EPC_CHECK(max_evaluations >= 0,
+            "IssgprFitSettings.max_evaluations must be >= 0, got " << max_evaluations);
+  EPC_CHECK(evaluations_per_parameter >= 1,
+            "IssgprFitSettings.evaluations_per_parameter must be >= 1, got "
+                << evaluations_per_parameter);
   EPC_CHECK(xtol_rel > 0, "IssgprFitSettings.xtol_rel must be > 0, got " << xtol_rel);
+  EPC_CHECK(ftol_abs >= 0, "IssgprFitSettings.ftol_abs must be >= 0, got " << ftol_abs);
+  EPC_CHECK(min_widening_gain >= 0,
+            "IssgprFitSettings.min_widening_gain must be >= 0, got " << min_widening_gain);
   EPC_CHECK(log_range > 0, "IssgprFitSettings.log_range must be > 0, got " << log_range);
   EPC_CHECK(max_widenings >= 0,
             "IssgprFitSettings.max_widenings must be >= 0, got " << max_widenings);
 }
 
 namespace {
+
+// Largest outward step (log units) with which the fit probes a parameter on its box's edge.
+constexpr double kProbeStep = 0.5;
 
 // Log marginal likelihood for frequencies xi diag(1/l), with normalized targets Y (N x outputs).
 double LogMarginal(const Eigen::MatrixXd& Zt, const Eigen::MatrixXd& Y, const Eigen::MatrixXd& xi,
@@ -427,40 +436,65 @@ IssgprFitResult FitIssgprHyperparameters(const Eigen::Ref<const Eigen::MatrixXd>
   if (fit.fit_noise_std) names.push_back("noise_std");
   // A parameter within this distance (in log units) of its bound is taken to sit on it.
   const double at_bound_tol = std::max(1e-6, 10.0 * fit.xtol_rel * fit.log_range);
+  // Step outward from an edge that probes whether the bound limits the likelihood.
+  const double probe_step = std::min(kProbeStep, fit.log_range);
+  const int budget = fit.max_evaluations > 0
+                         ? fit.max_evaluations
+                         : fit.evaluations_per_parameter * static_cast<int>(x.size());
+  std::vector<double> lower(x.size()), upper(x.size());
+  for (std::size_t k = 0; k < x.size(); ++k) {
+    lower[k] = x[k] - fit.log_range;
+    upper[k] = x[k] + fit.log_range;
+  }
   double best = -std::numeric_limits<double>::infinity();
+  std::vector<double> grad_unused;
   for (int round = 0;; ++round) {
-    std::vector<double> lower(x.size()), upper(x.size());
-    for (std::size_t k = 0; k < x.size(); ++k) {
-      lower[k] = x[k] - fit.log_range;
-      upper[k] = x[k] + fit.log_range;
-    }
     nlopt::opt opt(nlopt::LN_BOBYQA, static_cast<unsigned>(x.size()));
     opt.set_max_objective(FitObjective, &problem);
     opt.set_lower_bounds(lower);
     opt.set_upper_bounds(upper);
-    opt.set_xtol_rel(fit.xtol_rel);
-    opt.set_maxeval(fit.max_evaluations);
+    // Absolute on the log-parameters, i.e. relative on the parameters (NLopt's relative
+    // tolerance on a log-parameter near 0, a parameter near 1, could never be met).
+    opt.set_xtol_abs(fit.xtol_rel);
+    opt.set_ftol_abs(fit.ftol_abs);
+    opt.set_maxeval(budget);
+    nlopt::result r;
     try {
-      const nlopt::result r = opt.optimize(x, best);
-      result.status = r == nlopt::MAXEVAL_REACHED ? IssgprFitStatus::kMaxEvaluations
-                                                  : IssgprFitStatus::kConverged;
+      r = opt.optimize(x, best);
     } catch (const std::exception&) {
       result.status = IssgprFitStatus::kFailed;
       best = opt.last_optimum_value();
       break;
     }
+    result.status = r == nlopt::MAXEVAL_REACHED ? IssgprFitStatus::kMaxEvaluations
+                                                : IssgprFitStatus::kConverged;
+    // Parameters on the edge, and which of them the edge limits: a step probe_step outward
+    // raises the likelihood by at least min_widening_gain. (One that does not barely moves
+    // the likelihood there, e.g. the length scale of an irrelevant input, whose optimum is
+    // infinite: widening its box cannot pay.)
     result.at_bound.clear();
+    std::vector<std::size_t> limiting;
     for (std::size_t k = 0; k < x.size(); ++k) {
-      if (x[k] - lower[k] <= at_bound_tol || upper[k] - x[k] <= at_bound_tol) {
-        result.at_bound.push_back(names[k]);
+      const bool at_lower = x[k] - lower[k] <= at_bound_tol;
+      if (!at_lower && upper[k] - x[k] > at_bound_tol) continue;
+      result.at_bound.push_back(names[k]);
+      std::vector<double> probe = x;
+      probe[k] += at_lower ? -probe_step : probe_step;
+      if (FitObjective(probe, grad_unused, &problem) - best >= fit.min_widening_gain) {
+        limiting.push_back(k);
       }
     }
-    if (result.status != IssgprFitStatus::kConverged || result.at_bound.empty()) break;
-    // Converged on the box's edge: the optimum may lie outside it. Search again in a box of
-    // the same size centred on the point found, at most max_widenings times.
+    if (limiting.empty()) break;
+    // The optimum may lie outside the box, whether the search converged or used its budget on
+    // its edge: search again with each limiting parameter's box (of the same size) centred on
+    // the value found, at most max_widenings times.
     if (round == fit.max_widenings) {
       result.status = IssgprFitStatus::kAtBound;
       break;
+    }
+    for (const std::size_t k : limiting) {
+      lower[k] = x[k] - fit.log_range;
+      upper[k] = x[k] + fit.log_range;
     }
     ++result.widenings;
   }

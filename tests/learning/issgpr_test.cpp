@@ -222,10 +222,78 @@ TEST(Issgpr, FitOnTheSearchBoxEdgeIsReportedOrWidened) {
   fit.max_widenings = 20;
   const IssgprFitResult widened = FitIssgprHyperparameters(Z, P, initial, fit);
   EXPECT_EQ(widened.status, IssgprFitStatus::kConverged) << ToString(widened.status);
-  EXPECT_TRUE(widened.at_bound.empty());
+  // A parameter may end on its box's edge without being limited by it: a step beyond the edge
+  // does not raise the likelihood by min_widening_gain.
+  for (const std::string& name : widened.at_bound) {
+    ASSERT_EQ(name.rfind("length_scales[", 0), 0u) << name;
+    const int i = name[14] - '0';
+    for (const double step : {-0.5, 0.5}) {
+      IssgprSettings beyond = widened.settings;
+      beyond.length_scales(i) *= std::exp(step);
+      EXPECT_LT(IssgprLogMarginalLikelihood(Z, P, beyond),
+                widened.log_marginal_likelihood + fit.min_widening_gain)
+          << name;
+    }
+  }
   EXPECT_GT(widened.widenings, 0);
   EXPECT_LT(widened.settings.length_scales.maxCoeff(), 1.0);
   EXPECT_GT(widened.log_marginal_likelihood, stuck.log_marginal_likelihood);
+}
+
+TEST(Issgpr, FitConvergesIn12dAndWidensToALengthScaleOutsideItsBox) {
+  // 12 inputs on [-1, 1]; y is a draw from the squared-exponential prior (500 random
+  // frequencies of their own) with length scales 0.3, 1 and 2 on the first three inputs, signal
+  // std 1, noise std 0.1; the other nine are irrelevant. Initial length scales 3 in a box of
+  // exp(+-1.5), [0.67, 13.4]: the true 0.3 lies outside it.
+  constexpr int kInputs = 12, kSamples = 300, kTrueFrequencies = 500;
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::normal_distribution<double> g(0.0, 1.0);
+  Eigen::MatrixXd Z(kInputs, kSamples), P(1, kSamples);
+  for (int k = 0; k < kSamples; ++k) {
+    for (int i = 0; i < kInputs; ++i) Z(i, k) = u(rng);
+  }
+  const double true_l[3] = {0.3, 1.0, 2.0};
+  Eigen::MatrixXd W(kTrueFrequencies, 3);
+  Eigen::VectorXd a(kTrueFrequencies), b(kTrueFrequencies);
+  for (int j = 0; j < kTrueFrequencies; ++j) {
+    for (int i = 0; i < 3; ++i) W(j, i) = g(rng) / true_l[i];
+    a(j) = g(rng);
+    b(j) = g(rng);
+  }
+  for (int k = 0; k < kSamples; ++k) {
+    const Eigen::VectorXd t = W * Z.col(k).head(3);
+    P(0, k) = (a.dot(t.array().cos().matrix()) + b.dot(t.array().sin().matrix())) /
+                  std::sqrt(static_cast<double>(kTrueFrequencies)) +
+              0.1 * g(rng);
+  }
+  IssgprSettings initial;
+  initial.num_frequencies = 30;
+  initial.length_scales = Eigen::VectorXd::Constant(kInputs, 3.0);
+  initial.signal_std = 1.0;
+  initial.noise_std = 0.3;
+  IssgprFitSettings fit;
+  fit.log_range = 1.5;
+  const IssgprFitResult r = FitIssgprHyperparameters(Z, P, initial, fit);
+  const int budget = fit.evaluations_per_parameter * (kInputs + 2);  // per search
+  std::printf(
+      "[ ISSGPR fit 12-D ] %s after %d evaluations (budget %d per search), %d widenings, "
+      "log marginal likelihood %.2f, length scales %.3f %.3f %.3f\n",
+      ToString(r.status).c_str(), r.evaluations, budget, r.widenings, r.log_marginal_likelihood,
+      r.settings.length_scales(0), r.settings.length_scales(1), r.settings.length_scales(2));
+  // A fixed 300 evaluations ran out here without widening (length scale 0 stuck at 0.67,
+  // log marginal likelihood -101).
+  EXPECT_EQ(r.status, IssgprFitStatus::kConverged) << ToString(r.status);
+  EXPECT_LT(r.evaluations, budget);  // all searches together
+  EXPECT_GE(r.widenings, 1);
+  EXPECT_LE(r.widenings, fit.max_widenings);
+  // The short length scale, below the initial box, is reached after widening.
+  EXPECT_LT(r.settings.length_scales(0), 3.0 * std::exp(-fit.log_range));
+  EXPECT_NEAR(r.settings.length_scales(0), 0.3, 0.1);
+  EXPECT_NEAR(r.settings.noise_std, 0.1, 0.04);
+  // The irrelevant inputs get far longer length scales than the relevant ones.
+  EXPECT_GT(r.settings.length_scales.tail(9).minCoeff(), 5.0 * r.settings.length_scales(2));
+  EXPECT_GT(r.log_marginal_likelihood, IssgprLogMarginalLikelihood(Z, P, initial) + 100.0);
 }
 
 TEST(Issgpr, FeaturesApproximateTheSquaredExponentialKernel) {

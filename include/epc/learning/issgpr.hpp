@@ -33,8 +33,9 @@
 /// @f[ \log p(\mathbf{y}) = -\frac{\mathbf{y}^T\mathbf{y} - \mathbf{b}^T\mathbf{A}^{-1}\mathbf{b}}
 ///     {2\sigma_n^2} - \frac12\log|\mathbf{A}| - \frac{N-m}{2}\log\sigma_n^2
 ///     - \frac{N}{2}\log 2\pi @f]
-/// over log-parameters with NLopt (bound-constrained, derivative-free), with the standard
-/// normal draws Xi held fixed.
+/// over log-parameters with NLopt (bound-constrained, derivative-free BOBYQA), with the
+/// standard normal draws Xi held fixed (see IssgprFitSettings for the budget and the widening
+/// of the search box).
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -131,23 +132,53 @@ class Issgpr final : public PerturbationLearner {
   std::unique_ptr<Workspace> ws_;
 };
 
-/// kConverged: the optimizer met xtol_rel inside the search box. kAtBound: it converged with a
-/// parameter on the box's edge even after max_widenings re-centred searches (the optimum may lie
-/// outside; IssgprFitResult::at_bound names the parameters). kMaxEvaluations: the budget of a
-/// search ran out. kFailed: the optimizer failed.
+/// kConverged: the search met its tolerance (xtol_rel or ftol_abs) with no parameter limited by
+/// its box's edge (see IssgprFitSettings::min_widening_gain). kAtBound: a parameter was still
+/// limited by the edge after max_widenings re-centred searches (the optimum may lie outside;
+/// IssgprFitResult::at_bound names the parameters on the edge). kMaxEvaluations: the budget of
+/// the last search ran out with no parameter limited by the edge. kFailed: the optimizer failed.
 enum class IssgprFitStatus { kConverged, kMaxEvaluations, kAtBound, kFailed };
 std::string ToString(IssgprFitStatus status);
 
+/// The fit searches the logarithms of the parameters with BOBYQA in a box of +-log_range around
+/// the initial values. After a search, a parameter on the box's edge is probed by one likelihood
+/// evaluation a step min(0.5, log_range) further out: if that raises the log marginal likelihood
+/// by min_widening_gain or more, the edge limits it, and the search is repeated with that
+/// parameter's box (same size) centred on the value found, whether the search converged or used
+/// its budget. A parameter on the edge that the probe does not lift barely moves the likelihood
+/// there (e.g. the length scale of an irrelevant input, whose optimum is infinite): widening
+/// cannot pay, and it stays listed in at_bound.
+///
+/// The budget scales with the number of fitted parameters (n + 2 for n inputs). A fixed 300
+/// evaluations was always exhausted in 12-D (14 parameters; BOBYQA alone spends 2 * 14 + 1 on
+/// its first model), and the search then ended without widening: on the 12-D test problem
+/// (3 relevant inputs, initial length scales 3 in a box of exp(+-1.5)) the former fit stopped
+/// at 300 evaluations with 10 length scales on the edge (log marginal likelihood -101, the
+/// shortest length scale stuck at the edge 0.67, true 0.3); now it converges in 1084
+/// evaluations over 4 searches (3 widenings; 1400 per search) at 103.7, with that length scale
+/// at 0.27 (the same problem from length scales 1 in the default box: 610 evaluations, 1
+/// widening, 104.2; formerly 300, exhausted, 96.2). Its tolerance on the log-parameters was
+/// also relative (NLopt's xtol_rel), which a log-parameter near 0 could not meet; it is
+/// absolute now, and ftol_abs ends a search in the flat directions of irrelevant inputs: given
+/// 1400 evaluations per search and 5 widenings, the former tolerances still ran out of budget
+/// (4421 evaluations) for 2.5 more nats (relevant length scales within 2%, signal std 1.58
+/// against 1.39).
 struct IssgprFitSettings {
-  /// Evaluations of the likelihood per search.
-  int max_evaluations = 300;
-  /// Relative tolerance on the log-parameters.
+  /// Evaluations of the likelihood per search; 0: evaluations_per_parameter times the number
+  /// of fitted parameters.
+  int max_evaluations = 0;
+  int evaluations_per_parameter = 100;
+  /// Relative tolerance on the parameters (absolute on their logarithms, which are searched).
   double xtol_rel = 1e-4;
+  /// A search also ends when a step changes the log marginal likelihood by less than this.
+  double ftol_abs = 1e-4;
+  /// Gain of the log marginal likelihood from the probe step outward above which a parameter on
+  /// the box's edge counts as limited by it (and its box is widened).
+  double min_widening_gain = 1e-2;
   /// Search box for each parameter, as a factor around its initial value (exp(+-log_range)).
   double log_range = 5.0;
-  /// A search that converges with a parameter on the box's edge is repeated in a box of the same
-  /// size centred on the point found, at most this many times; still on the edge: kAtBound.
-  int max_widenings = 2;
+  /// Re-centred searches at most (see above); still limited by an edge after them: kAtBound.
+  int max_widenings = 5;
   bool fit_length_scales = true;
   bool fit_signal_std = true;
   bool fit_noise_std = true;
@@ -165,7 +196,7 @@ struct IssgprFitResult {
   /// Searches repeated in a re-centred box (see IssgprFitSettings::max_widenings).
   int widenings = 0;
   /// Parameters on the edge of the last search box ("length_scales[i]", "signal_std",
-  /// "noise_std"); empty when none is.
+  /// "noise_std"), limited by it or not; empty when none is.
   std::vector<std::string> at_bound;
 };
 
