@@ -65,10 +65,12 @@ ChanceConstraintTube::ChanceConstraintTube(MpcProblem problem, TubeSettings sett
   const int dof = settings_.chi_square_dof > 0 ? settings_.chi_square_dof : n;
   chi_square_ = boost::math::quantile(
       boost::math::complement(boost::math::chi_squared_distribution<double>(dof), settings_.alpha));
-  W_ = Eigen::MatrixXd::Zero(n, n);
+  w_fixed_ = Eigen::VectorXd::Zero(n);
   if (settings_.process_noise_std.size() == n) {
-    W_.diagonal() = settings_.process_noise_std.array().square().matrix();
+    w_fixed_ = settings_.process_noise_std.array().square().matrix();
   }
+  w_learn_ = Eigen::VectorXd::Zero(n);
+  w_diag_ = w_fixed_;
   S_.assign(static_cast<std::size_t>(N), Eigen::MatrixXd::Zero(m, n));
   Acl_.assign(static_cast<std::size_t>(N), Eigen::MatrixXd::Zero(n, n));
   Sigma_.assign(static_cast<std::size_t>(N + 1), Eigen::MatrixXd::Zero(n, n));
@@ -99,6 +101,25 @@ void ChanceConstraintTube::SetModel(const Eigen::MatrixXd& A, const Eigen::Matri
     Acl_[K] = A;
     Acl_[K].noalias() += B * S_[K];
   }
+}
+
+void ChanceConstraintTube::SetLearnedProcessVariance(
+    const Eigen::Ref<const Eigen::VectorXd>& variance) {
+  const int n = problem_.state_size;
+  if (variance.size() == 0) {
+    w_learn_.setZero();
+  } else {
+    EPC_CHECK(variance.size() == n,
+              "ChanceConstraintTube::SetLearnedProcessVariance: variance must be empty or have "
+                  << n << " entries, got " << variance.size());
+    for (int i = 0; i < n; ++i) {
+      EPC_CHECK(std::isfinite(variance(i)) && variance(i) >= 0.0,
+                "ChanceConstraintTube::SetLearnedProcessVariance: variance("
+                    << i << ") must be finite and >= 0, got " << variance(i));
+    }
+    w_learn_ = variance;
+  }
+  w_diag_ = w_fixed_ + w_learn_;
 }
 
 void ChanceConstraintTube::Widest() {
@@ -199,7 +220,7 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
         }
         M_.noalias() = Acl_[K].lazyProduct(Sk);
         P_.noalias() = M_.lazyProduct(Acl_[K].transpose());
-        P_ += W_;
+        P_.diagonal() += w_diag_;  // W_k = W + W_learn, both diagonal
         Eigen::MatrixXd& next = Sigma_[K + 1];
         next = P_;
         if (channels > 0) {

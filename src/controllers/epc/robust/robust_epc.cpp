@@ -1,6 +1,8 @@
 #include "epc/controllers/epc/robust/robust_epc.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <utility>
 
 #include "epc/core/check.hpp"
 #include "epc/core/linearize.hpp"
@@ -15,6 +17,18 @@ const Epc& Checked(const std::unique_ptr<Epc>& epc) {
 
 }  // namespace
 
+void RobustEpcSettings::Validate(int n) const {
+  EPC_CHECK(!std::isnan(learned_noise_max_std) && learned_noise_max_std >= 0.0,
+            "RobustEpcSettings.learned_noise_max_std must be >= 0 (+inf: no cap), got "
+                << learned_noise_max_std);
+  EPC_CHECK(learned_noise_max_stds.size() == 0 || learned_noise_max_stds.size() == n,
+            "RobustEpcSettings.learned_noise_max_stds must be empty or have "
+                << n << " entries, got " << learned_noise_max_stds.size());
+  EPC_CHECK(!learned_noise_max_stds.array().isNaN().any() &&
+                (learned_noise_max_stds.array() >= 0.0).all(),
+            "RobustEpcSettings.learned_noise_max_stds must be >= 0 (+inf: no cap)");
+}
+
 RobustEpc::RobustEpc(std::unique_ptr<Epc> epc, RobustEpcSettings settings)
     : Controller(settings.online ? "robust_mpc" : "robust_epc", Checked(epc).state_size(),
                  epc->input_size(), epc->horizon(), epc->safe_command()),
@@ -24,6 +38,13 @@ RobustEpc::RobustEpc(std::unique_ptr<Epc> epc, RobustEpcSettings settings)
   const int n = state_size();
   const int m = input_size();
   const MpcProblem& p = epc_->setup().problem;
+  settings_.Validate(n);
+  learned_cap_ = settings_.learned_noise_max_stds.size() == n
+                     ? settings_.learned_noise_max_stds
+                     : Eigen::VectorXd::Constant(n, settings_.learned_noise_max_std);
+  learned_std_ = Eigen::VectorXd::Zero(n);
+  learned_var_ = Eigen::VectorXd::Zero(n);
+  info_.learned_std = Eigen::VectorXd::Zero(n);
   tube_A_ = epc_->model().A;
   tube_B_ = epc_->model().B;
   tube_.SetModel(tube_A_, tube_B_);
@@ -38,6 +59,39 @@ RobustEpc::RobustEpc(std::unique_ptr<Epc> epc, RobustEpcSettings settings)
   no_channels_.resize(0, 0);
   inner_.x = Eigen::VectorXd::Zero(n);
   inner_.reference = Eigen::MatrixXd::Zero(n, p.horizon);
+}
+
+bool RobustEpc::SetLearnedProcessNoise(const Eigen::Ref<const Eigen::VectorXd>& stddev) {
+  if (!settings_.learned_process_noise) return false;
+  const int n = state_size();
+  EPC_CHECK(stddev.size() == 0 || stddev.size() == n,
+            "RobustEpc::SetLearnedProcessNoise: stddev must be empty or have "
+                << n << " entries, got " << stddev.size());
+  for (Eigen::Index i = 0; i < stddev.size(); ++i) {
+    EPC_CHECK(!std::isnan(stddev(i)) && stddev(i) >= 0.0,
+              "RobustEpc::SetLearnedProcessNoise: stddev("
+                  << i << ") must be >= 0 (+inf: no information), got " << stddev(i));
+  }
+  learned_capped_ = learned_ignored_ = 0;
+  if (stddev.size() == 0) {
+    learned_std_.setZero();
+  } else {
+    for (int i = 0; i < n; ++i) {
+      double s = stddev(i);
+      if (s > learned_cap_(i)) {  // +inf above a finite cap included
+        s = learned_cap_(i);
+        ++learned_capped_;
+      }
+      if (std::isinf(s)) {  // no finite cap: +inf carries no information
+        s = 0.0;
+        ++learned_ignored_;
+      }
+      learned_std_(i) = s;
+    }
+  }
+  learned_var_ = learned_std_.array().square().matrix();
+  tube_.SetLearnedProcessVariance(learned_var_);
+  return (learned_var_.array() > 0.0).any();
 }
 
 bool RobustEpc::DoSetAffineModel(const AffineModel& model) {
@@ -74,7 +128,15 @@ void RobustEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
     first_delta_x_ = tube_.state_delta();  // once: the start of tracking
     first_empty_ = tube_.first_empty_step();
   }
-  info_ = RobustEpcStepInfo{};
+  {
+    // Reset the step's info, keeping the learned_std storage (a fresh vector would allocate).
+    Eigen::VectorXd kept = std::move(info_.learned_std);
+    info_ = RobustEpcStepInfo{};
+    info_.learned_std = std::move(kept);
+  }
+  info_.learned_std = learned_std_;
+  info_.learned_noise_capped = learned_capped_;
+  info_.learned_noise_ignored = learned_ignored_;
   info_.saturated_rows = tube_.saturated_rows();
   for (Eigen::Index s = 0; s < max_delta_x_.size(); ++s) {
     max_delta_x_(s) = std::max(max_delta_x_(s), tube_.state_delta().row(s).maxCoeff());

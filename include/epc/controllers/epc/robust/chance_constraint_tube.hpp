@@ -17,6 +17,14 @@
 /// with the measurement matrix C and covariance V the estimator reports now (the future sensor is
 /// assumed to behave as the present one). Without a sensor (C empty) @f$ \Sigma_{k+1} = P_k @f$.
 ///
+/// Learned process noise (Sect. 7.2): the model learner's predictive uncertainty of the
+/// one-step perturbation enters (5.1) as a further process noise term. With the diagonal
+/// variance @f$ W_{learn} = \mathrm{diag}(\sigma_{learn}^2) @f$ set by SetLearnedProcessVariance,
+/// the propagation above uses @f$ W_k = W + W_{learn} @f$ at every step k of the horizon (the
+/// learner is queried once, at the current z = [x_0; u_{-1}]; its uncertainty at the future
+/// states is not predicted, so the current one is held, as the current sensor is). Only the
+/// belief tube uses W; the two baselines ignore both terms.
+///
 /// Tightening (5.7)-(5.8): with @f$ \chi^2 = \chi^2_d(\alpha) @f$, the @f$ 1-\alpha @f$ quantile
 /// of the chi-square distribution with d degrees of freedom (d = n in the thesis),
 /// @f[ \delta^x_{k+1} = \sqrt{\chi^2\,\mathrm{diag}(\Sigma_{k+1})}, \qquad
@@ -96,6 +104,16 @@ class ChanceConstraintTube {
   ///   not an error: the tube is then the widest one, every interval at its midpoint).
   void Update(const Eigen::MatrixXd& Sigma0, const Eigen::MatrixXd& C, const Eigen::MatrixXd& V);
 
+  /// The diagonal of W_learn (n, variances per prediction step, finite and >= 0) added to W in
+  /// the next Updates' propagation (kBelief), until replaced; empty clears it. Does not
+  /// allocate. @throws std::invalid_argument naming `variance` on a wrong size or an entry that
+  ///   is not finite or negative.
+  void SetLearnedProcessVariance(const Eigen::Ref<const Eigen::VectorXd>& variance);
+  /// diag(W_learn) in use (n; zero when none).
+  const Eigen::VectorXd& learned_process_variance() const { return w_learn_; }
+  /// diag(W + W_learn): the process noise variance of every prediction step (n).
+  const Eigen::VectorXd& process_variance() const { return w_diag_; }
+
   /// chi^2_d(alpha).
   double chi_square() const { return chi_square_; }
   /// S_k (m x n), k = 0..N-1: u = S_k (x - mu_k).
@@ -123,7 +141,7 @@ class ChanceConstraintTube {
   MpcProblem problem_;
   TubeSettings settings_;
   double chi_square_ = 0.0;
-  Eigen::MatrixXd W_;
+  Eigen::VectorXd w_fixed_, w_learn_, w_diag_;  // diag(W), diag(W_learn), their sum
   std::vector<Eigen::MatrixXd> S_, Acl_, Sigma_;
   Eigen::MatrixXd delta_x_, delta_u_, half_x_, half_u_;
   Eigen::VectorXd delta_0_;

@@ -25,9 +25,44 @@
 /// `online` turns the same mechanism into the R-MPC baseline of Sect. 5.2.2: no database, the
 /// soft-constrained robust QP of the intermediate horizon solved every step.
 ///
-/// A hit with fixed (A, B) does not allocate (tested).
+/// Learned process noise (thesis Sect. 7.2, Future Work). Model adaptation is not instantaneous:
+/// while the learner's estimate p_hat of the one-step perturbation of (4.1) is still uncertain,
+/// the adapted model (5.2), whose c~ contains p_hat, errs by the estimate's error. Modelled as a
+/// zero-mean Gaussian with the learner's predictive standard deviation sigma_learn at the current
+/// query z = [x_0; u_{-1}], that error is one more process noise term of (5.1):
+/// @f[ w_k \sim \mathcal N(0, W_k), \qquad W_k = W + W_{learn}, \qquad
+///     W_{learn} = \mathrm{diag}(\sigma_{learn}^2) , @f]
+/// with W = diag(process_noise_std^2) the fixed term of the thesis. The belief propagation (5.3)
+/// (with the ancillary gains (5.16) in P_k, Sect. 5.1.2) then widens the covariances
+/// Sigma_1..Sigma_N and the deltas (5.7)-(5.8) tighten the constraints (5.9) by the learner's
+/// uncertainty as well. Choices:
+///  - W_learn is the same at every horizon step: the learner is queried once per control step
+///    (AdaptiveEpc's z), its uncertainty at the predicted states is not, and p_hat itself is held
+///    over the horizon (c~ is constant in (5.10)); sigma_learn is per prediction step, in the
+///    units of process_noise_std (the learner fits the one-step perturbation p = x_{k+1} -
+///    x^nom_{k+1});
+///  - the elements are independent (diagonal W_learn): the learners predict each element apart;
+///  - only the tightening changes: S, H, Gamma and the stored laws (5.13), (5.15) do not depend
+///    on W, so the database stays valid and a hit stays a hit; the status and the fallbacks
+///    (saturated intervals at their midpoint, the intermediate controller) are those of a wider
+///    covariance;
+///  - an untrained learner reports +inf ("no information", e.g. LWPR away from its receptive
+///    fields): with a cap (learned_noise_max_std(s)) every entry above it, +inf included, is
+///    clamped to it (counted in RobustEpcStepInfo::learned_noise_capped); with no cap (+inf, the
+///    library default) infinite entries are ignored, i.e. add nothing (counted in
+///    learned_noise_ignored), so that an untrained learner cannot empty the tightened set.
+///    Finite entries are never ignored; a huge finite one saturates the tube as a huge
+///    covariance does. The settings reader defaults the cap to the learner's gate thresholds:
+///    an element whose std exceeds its threshold is gated upstream (p_hat holds the last value
+///    trusted at a std below the threshold), so the threshold bounds the uncertainty of the
+///    estimate actually in use.
+///  - learned_process_noise = false (the default, the thesis's fixed W) makes
+///    SetLearnedProcessNoise a no-op, so the call can be made unconditionally.
+///
+/// A hit with fixed (A, B) does not allocate (tested), also with a learned noise term.
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 
 #include "epc/controllers/controller.hpp"
@@ -42,6 +77,17 @@ struct RobustEpcSettings {
   /// R-MPC: skip the database and solve the intermediate (soft) robust QP every step; its
   /// status is then kOk.
   bool online = false;
+  /// Sect. 7.2: SetLearnedProcessNoise adds the learner's predictive variance to W (false: the
+  /// call is ignored, the fixed W of the thesis).
+  bool learned_process_noise = false;
+  /// Cap on the learned standard deviation, one for every element (+inf: no cap; then infinite
+  /// entries are ignored) ...
+  double learned_noise_max_std = std::numeric_limits<double>::infinity();
+  /// ... or one per state element (n) when non-empty.
+  Eigen::VectorXd learned_noise_max_stds;
+
+  /// @throws std::invalid_argument naming the first invalid field for n states.
+  void Validate(int n) const;
 };
 
 /// What the last Compute did besides the EPC step.
@@ -54,6 +100,13 @@ struct RobustEpcStepInfo {
   /// chance constraint (5.6) says the true x_1 then leaves the nominal bound with probability
   /// at most alpha (the calibration of Ch. 5's tube).
   std::uint64_t active_first_step = 0;
+  /// The learned standard deviations sigma_learn whose squares were added to W in this step's
+  /// propagation, after the cap / +inf rule (n; zero when none or learned_process_noise is off).
+  Eigen::VectorXd learned_std;
+  /// Entries of the learner's std clamped to the cap (+inf entries with a finite cap included).
+  int learned_noise_capped = 0;
+  /// Infinite entries ignored (added nothing) because no finite cap was given.
+  int learned_noise_ignored = 0;
 };
 
 class RobustEpc final : public Controller {
@@ -66,6 +119,22 @@ class RobustEpc final : public Controller {
   const ChanceConstraintTube& tube() const { return tube_; }
   const RobustEpcSettings& settings() const { return settings_; }
   const RobustEpcStepInfo& last_step() const { return info_; }
+  /// Whether the learned process noise is enabled (settings().learned_process_noise): the caller
+  /// that owns the learner (AdaptiveEpc) feeds SetLearnedProcessNoise when it is.
+  bool learned_process_noise() const { return settings_.learned_process_noise; }
+
+  /// Sect. 7.2: the learner's predictive standard deviation of the one-step perturbation at the
+  /// current query (n, per prediction step, the units of process_noise_std); its squares are
+  /// added to the diagonal of W at every horizon step of the following Computes' belief
+  /// propagation (W_k = W + diag(stddev^2)) until the next call. Entries above the cap are
+  /// clamped to it; without a cap +inf entries are ignored (see the file comment). Empty or all
+  /// zero: no learned term. Ignored (returns false) when settings().learned_process_noise is
+  /// off. Does not allocate; the term is validated in full before any of it is applied.
+  /// @returns whether a nonzero learned term is in use for the next Compute.
+  /// @throws std::invalid_argument naming `stddev` on a wrong size, a NaN or a negative entry.
+  bool SetLearnedProcessNoise(const Eigen::Ref<const Eigen::VectorXd>& stddev);
+  /// sigma_learn in use for the next Compute (n), after the cap / +inf rule.
+  const Eigen::VectorXd& learned_std() const { return learned_std_; }
   /// mu_0 of the last step.
   const Eigen::VectorXd& initial_mean() const { return mu0_; }
   /// Largest delta applied so far to each bounded state component (over the horizon and the
@@ -107,6 +176,8 @@ class RobustEpc final : public Controller {
   int first_empty_ = 0;
   RobustEpcStepInfo info_;
   long outside_steps_ = 0, projected_steps_ = 0;
+  Eigen::VectorXd learned_cap_, learned_std_, learned_var_;  // preallocated (n)
+  int learned_capped_ = 0, learned_ignored_ = 0;
 };
 
 }  // namespace epc
