@@ -237,16 +237,56 @@ TubeSettings ParseTube(const ControlLoopSpec& spec, const ConfigNode& s, const M
   return t;
 }
 
+/// The learner's uncertainty in the process noise (Sect. 7.2): `learned_process_noise: true`
+/// (default false, the thesis's fixed W) needs the `learner` block that feeds it, and
+/// `learned_noise_max_std` (a number, or one per state; .inf: no cap) defaults to the learner's
+/// gate thresholds (an element above its threshold is gated upstream).
+void ParseLearnedNoise(const ControlLoopSpec& spec, const ConfigNode& s,
+                       const PerturbationEstimator* estimator, RobustEpcSettings* r) {
+  const int n = static_cast<int>(spec.x_nominal.size());
+  r->learned_process_noise = s.Get<bool>("learned_process_noise", false);
+  if (r->learned_process_noise && estimator == nullptr) {
+    s.Child("learned_process_noise")
+        .Fail("the learned process noise needs a 'learner' block to feed it");
+  }
+  if (s.Has("learned_noise_max_std")) {
+    const ConfigNode cap = s.Child("learned_noise_max_std");
+    if (!r->learned_process_noise) {
+      cap.Fail("applies only with 'learned_process_noise: true'");
+    }
+    if (cap.IsScalar()) {
+      r->learned_noise_max_std = cap.As<double>();
+    } else {
+      r->learned_noise_max_stds = cap.AsVector(n);
+    }
+    try {
+      r->Validate(n);
+    } catch (const std::invalid_argument& e) {
+      cap.Fail(e.what());
+    }
+  } else if (r->learned_process_noise) {
+    const PerturbationEstimatorSettings& g = estimator->settings();
+    if (g.gate_thresholds.size() == n) {
+      r->learned_noise_max_stds = g.gate_thresholds;
+    } else {
+      r->learned_noise_max_std = g.gate_threshold;
+    }
+  }
+}
+
 std::unique_ptr<Controller> MakeRobust(const ControlLoopSpec& spec, const ConfigNode& s,
                                        bool online) {
   auto epc = MakePlainEpc(spec, s, online);
   RobustEpcSettings r;
   r.online = online;
   r.tube = ParseTube(spec, s, epc->setup().problem);
-  auto robust = std::make_unique<RobustEpc>(std::move(epc), r);
-  if (!s.Has("learner")) return robust;
+  const bool learner = s.Has("learner");
+  std::unique_ptr<PerturbationEstimator> estimator;
   AdaptiveEpcSettings a;
-  auto estimator = ParseLearnerBlock(spec, s, &a);
+  if (learner) estimator = ParseLearnerBlock(spec, s, &a);
+  ParseLearnedNoise(spec, s, estimator.get(), &r);
+  auto robust = std::make_unique<RobustEpc>(std::move(epc), r);
+  if (!learner) return robust;
   return std::make_unique<AdaptiveEpc>(std::move(robust), std::move(estimator), a);
 }
 

@@ -2,6 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+#include <stdexcept>
+#include <string>
+
 #include "controllers/attitude_loop.hpp"
 #include "epc/controllers/baselines/linear_mpc.hpp"
 #include "epc/controllers/epc/adaptive_epc.hpp"
@@ -121,6 +125,148 @@ TEST(RobustRegistry, DareMakesEveryHorizonGiveTheSameLqrGain) {
       "{horizon: 2, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100]}", "q.yaml");
   const Eigen::MatrixXd K2 = FirstStepLqrGain(ParseMpcProblem(q, spec), spec.model);
   EXPECT_GT((K2 - K25).cwiseAbs().maxCoeff(), 1e-3 * K25.cwiseAbs().maxCoeff());
+}
+
+const char* kLearnedNoise = R"(
+off:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  state_bounds: [{index: 3, lower: -2, upper: 2}]
+  learner: {type: luenberger}
+gate_default:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  state_bounds: [{index: 3, lower: -2, upper: 2}]
+  learned_process_noise: true
+  learner: {type: luenberger, gate_threshold: 0.05}
+per_element_gate:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  state_bounds: [{index: 3, lower: -2, upper: 2}]
+  learned_process_noise: true
+  learner: {type: luenberger, gate_thresholds: [1, 2, 3, 4, 5, .inf]}
+scalar_cap:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  state_bounds: [{index: 3, lower: -2, upper: 2}]
+  learned_process_noise: true
+  learned_noise_max_std: 0.02
+  learner: {type: luenberger, gate_threshold: 0.05}
+vector_cap:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  state_bounds: [{index: 3, lower: -2, upper: 2}]
+  learned_process_noise: true
+  learned_noise_max_std: [0.1, 0.1, 0.1, 0.2, 0.2, .inf]
+  learner: {type: luenberger}
+no_learner:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  state_bounds: [{index: 3, lower: -2, upper: 2}]
+  learned_process_noise: true
+cap_without_flag:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  state_bounds: [{index: 3, lower: -2, upper: 2}]
+  learned_noise_max_std: 0.02
+  learner: {type: luenberger}
+negative_cap:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  state_bounds: [{index: 3, lower: -2, upper: 2}]
+  learned_process_noise: true
+  learned_noise_max_std: -0.1
+  learner: {type: luenberger}
+short_cap:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  state_bounds: [{index: 3, lower: -2, upper: 2}]
+  learned_process_noise: true
+  learned_noise_max_std: [0.1, 0.1]
+  learner: {type: luenberger}
+not_a_bool:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  state_bounds: [{index: 3, lower: -2, upper: 2}]
+  learned_process_noise: maybe
+  learner: {type: luenberger}
+)";
+
+const RobustEpc& Robust(const Controller& c) {
+  const RobustEpc* r = FindRobustEpc(c);
+  if (r == nullptr) throw std::logic_error("not a robust EPC");
+  return *r;
+}
+
+TEST(RobustRegistry, LearnedProcessNoiseIsOffByDefaultAndItsCapDefaultsToTheGate) {
+  const ControlLoopSpec spec = AttitudeLoop();
+  const ConfigNode root = ConfigNode::LoadString(kLearnedNoise, "learned.yaml");
+  const auto make = [&](const char* block) {
+    const ConfigNode s = root.Child(block);
+    auto c = ControllerRegistry::Instance().Create("robust_epc", spec, s);
+    s.CheckAllKeysUsed();
+    return c;
+  };
+  const double inf = std::numeric_limits<double>::infinity();
+  {
+    auto c = make("off");
+    EXPECT_FALSE(Robust(*c).learned_process_noise());
+    EXPECT_EQ(Robust(*c).settings().learned_noise_max_std, inf);
+  }
+  {
+    auto c = make("gate_default");
+    EXPECT_TRUE(Robust(*c).learned_process_noise());
+    EXPECT_DOUBLE_EQ(Robust(*c).settings().learned_noise_max_std, 0.05);
+    EXPECT_EQ(Robust(*c).settings().learned_noise_max_stds.size(), 0);
+  }
+  {
+    auto c = make("per_element_gate");
+    Eigen::VectorXd gates(6);
+    gates << 1, 2, 3, 4, 5, inf;
+    EXPECT_EQ(Robust(*c).settings().learned_noise_max_stds, gates);
+  }
+  {
+    auto c = make("scalar_cap");
+    EXPECT_DOUBLE_EQ(Robust(*c).settings().learned_noise_max_std, 0.02);
+  }
+  {
+    auto c = make("vector_cap");
+    Eigen::VectorXd caps(6);
+    caps << 0.1, 0.1, 0.1, 0.2, 0.2, inf;
+    EXPECT_EQ(Robust(*c).settings().learned_noise_max_stds, caps);
+  }
+}
+
+TEST(RobustRegistry, LearnedProcessNoiseErrorsNameTheKey) {
+  const ControlLoopSpec spec = AttitudeLoop();
+  const ConfigNode root = ConfigNode::LoadString(kLearnedNoise, "learned.yaml");
+  const auto fails_with = [&](const char* block, const char* text) {
+    try {
+      ControllerRegistry::Instance().Create("robust_epc", spec, root.Child(block));
+      ADD_FAILURE() << block << " was accepted";
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(text), std::string::npos) << e.what();
+    }
+  };
+  fails_with("no_learner", "no_learner.learned_process_noise");
+  fails_with("no_learner", "needs a 'learner' block");
+  fails_with("cap_without_flag", "cap_without_flag.learned_noise_max_std");
+  fails_with("cap_without_flag", "only with 'learned_process_noise: true'");
+  fails_with("negative_cap", "negative_cap.learned_noise_max_std");
+  fails_with("negative_cap", "must be >= 0");
+  fails_with("short_cap", "short_cap.learned_noise_max_std");
+  fails_with("short_cap", "expected 6 numbers, got 2");
+  fails_with("not_a_bool", "not_a_bool.learned_process_noise");
 }
 
 }  // namespace
