@@ -42,10 +42,11 @@
 ///    units of process_noise_std (the learner fits the one-step perturbation p = x_{k+1} -
 ///    x^nom_{k+1});
 ///  - the elements are independent (diagonal W_learn): the learners predict each element apart;
-///  - only the tightening changes: S, H, Gamma and the stored laws (5.13), (5.15) do not depend
-///    on W, so the database stays valid and a hit stays a hit; the status and the fallbacks
-///    (saturated intervals at their midpoint, the intermediate controller) are those of a wider
-///    covariance;
+///  - only the tightening changes: S (5.16), H and Gamma of (5.11) do not depend on W, and the
+///    stored laws (5.13), (5.15) take the new deltas as parameters, so the database stays valid;
+///    a wider tube may select another law or miss, exactly as a wider Sigma_0 does, and the
+///    status and the fallbacks (saturated intervals at their midpoint, the intermediate
+///    controller) are those of a wider covariance;
 ///  - an untrained learner reports +inf ("no information", e.g. LWPR away from its receptive
 ///    fields): with a cap (learned_noise_max_std(s)) every entry above it, +inf included, is
 ///    clamped to it (counted in RobustEpcStepInfo::learned_noise_capped); with no cap (+inf, the
