@@ -127,6 +127,29 @@ variants:
   robust_epc_issgpr_state_query:
     control.outer.settings.learner: *issgpr_learner
     control.outer.settings.learner.query: state
+  # Beyond the thesis (Sect. 7.2): the learner's predictive standard deviation at the query as
+  # process noise of the belief (learned_process_noise; capped at the gate threshold), beside
+  # the fixed W, at the chapter's 0.5 Hz cutoff and at Ch. 4's 1 Hz.
+  robust_epc_lwpr_1hz:
+    control.outer.settings.learner: *lwpr_learner
+    control.outer.settings.learner.filter.cutoff_hz: 1.0
+  robust_epc_lwpr_learned_w:
+    control.outer.settings.learner: *lwpr_learner
+    control.outer.settings.learned_process_noise: true
+  robust_epc_lwpr_learned_w_1hz:
+    control.outer.settings.learner: *lwpr_learner
+    control.outer.settings.learner.filter.cutoff_hz: 1.0
+    control.outer.settings.learned_process_noise: true
+  robust_epc_issgpr_1hz:
+    control.outer.settings.learner: *issgpr_learner
+    control.outer.settings.learner.filter.cutoff_hz: 1.0
+  robust_epc_issgpr_learned_w:
+    control.outer.settings.learner: *issgpr_learner
+    control.outer.settings.learned_process_noise: true
+  robust_epc_issgpr_learned_w_1hz:
+    control.outer.settings.learner: *issgpr_learner
+    control.outer.settings.learner.filter.cutoff_hz: 1.0
+    control.outer.settings.learned_process_noise: true
   # Beyond the thesis: each bound tightened by its own 1 - alpha two-sided quantile.
   robust_epc_per_bound: {control.outer.settings.chi_square_dof: 1}
   # Sect. 5.2.2, aggressive flight: the line flown faster each lap up to 3.6 m/s on clean motion

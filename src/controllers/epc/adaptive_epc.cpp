@@ -28,6 +28,7 @@ AdaptiveEpc::AdaptiveEpc(std::unique_ptr<RobustEpc> robust_epc,
     : AdaptiveEpc(
           Checked(robust_epc).settings().online ? "robust_mpc_adaptive" : "robust_epc_adaptive",
           &robust_epc->epc(), nullptr, robust_epc->epc().setup(), std::move(estimator), settings) {
+  robust_ = robust_epc.get();
   inner_ = std::move(robust_epc);
 }
 
@@ -138,6 +139,9 @@ void AdaptiveEpc::DoCompute(const ControllerInput& input, ControllerOutput* out)
   if (have_previous_) LearnPreviousStep(input.x);  // step 1
   StackPredictionQuery(input);                     // step 2
   p_hat_ = estimator_->Estimate(z_);
+  // The learner's uncertainty at the query as process noise of Robust EPC's belief (Sect. 7.2);
+  // a no-op unless its settings ask for it.
+  if (robust_ != nullptr) robust_->SetLearnedProcessNoise(estimator_->raw_stddev());
   // Step 3: the adapted model (4.1) and the compensating input of (4.2).
   c_tilde_ = setup_->model.c + p_hat_;
   disturbance_.noalias() = b_pinv_ * p_hat_;

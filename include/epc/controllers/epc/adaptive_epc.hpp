@@ -16,7 +16,9 @@
 ///       replaced is the best guess of the next one) and [x_{k-1}; u_{k-1}] in the sample;
 ///     - kReference: z_k = [r_k; u_r,k], the reference window's first column and its nominal
 ///       input, in the prediction and in the sample alike (learner_config.hpp says why);
-///  3. Epc::SetOffset(c + p_hat, u_p) with the compensating input u_p = -B^+ p_hat, the input
+///  3. Robust EPC only: the learner's predictive standard deviation at z_k becomes process noise
+///     of the belief propagation (RobustEpc::SetLearnedProcessNoise, when its settings ask);
+///  4. Epc::SetOffset(c + p_hat, u_p) with the compensating input u_p = -B^+ p_hat, the input
 ///     that cancels p_hat in the least-squares sense, which (4.2) does not penalize.
 /// (A, B) never change, so every stored law stays precomputed and a hit stays cheap.
 ///
@@ -87,6 +89,7 @@ class AdaptiveEpc final : public Controller {
   std::unique_ptr<Controller> inner_;
   Epc* epc_ = nullptr;
   ExplicitNmpc* explicit_ = nullptr;
+  RobustEpc* robust_ = nullptr;  // the adapted Robust EPC, or null
   const EpcSetup* setup_ = nullptr;
   std::unique_ptr<PerturbationEstimator> estimator_;
   AdaptiveEpcSettings settings_;
