@@ -56,6 +56,13 @@ void CondensedQpBuilder::CheckStepData(const MpcStepData& data) const {
   EPC_CHECK(data.input_reference.size() == 0 || (data.input_reference.rows() == m &&
                                                  data.input_reference.cols() == problem_.horizon),
             "MpcStepData.input_reference must be empty or " << m << " x " << problem_.horizon);
+  EPC_CHECK(data.step_offsets.size() == 0 || (data.step_offsets.rows() == n &&
+                                              data.step_offsets.cols() == problem_.horizon),
+            "MpcStepData.step_offsets must be empty or " << n << " x " << problem_.horizon);
+  EPC_CHECK(
+      data.step_compensation.size() == 0 ||
+          (data.step_compensation.rows() == m && data.step_compensation.cols() == problem_.horizon),
+      "MpcStepData.step_compensation must be empty or " << m << " x " << problem_.horizon);
 }
 
 void CondensedQpBuilder::BuildPowers(const AffineModel& model) {
@@ -124,36 +131,45 @@ void CondensedQpBuilder::UpdateOffsets(const MpcStepData& data, CondensedQp* out
   EPC_CHECK(out->H.rows() == m * N && out->Bcal.rows() == n * N,
             "CondensedQpBuilder::UpdateOffsets needs a CondensedQp from Build first");
   const Eigen::MatrixXd& A = data.model->A;
-  const Eigen::VectorXd& ct = data.model->c;
+  // c~_k: column k of the step offsets, else the model's one offset at every step.
+  const bool per_step_c = data.step_offsets.size() != 0;
+  const auto ct = [&](int k) {
+    return Eigen::Map<const Eigen::VectorXd>(
+        per_step_c ? data.step_offsets.data() + static_cast<Eigen::Index>(k) * n
+                   : data.model->c.data(),
+        n);
+  };
   // The products below are 12 x 12-sized: the column kernel, with the transposes copied once
   // (a general matrix-vector product costs several times the arithmetic at these sizes).
   At_ = A.transpose();
   Bt_ = data.model->B.transpose();
 
-  // Free response c_1 = A x0bar + c~, c_{k+1} = A c_k + c~.
+  // Free response c_1 = A x0bar + c~_0, c_{k+1} = A c_k + c~_k.
   x_bar0_ = data.x0 - data.x_nominal;
   out->c.resize(n * N);
   ColumnsTimes(A.data(), n, n, n, x_bar0_.data(), out->c.data());
-  out->c.head(n) += ct;
+  out->c.head(n) += ct(0);
   for (int k = 1; k < N; ++k) {
     double* ck = out->c.data() + k * n;
     ColumnsTimes(A.data(), n, n, n, ck - n, ck);
-    out->c.segment(k * n, n) += ct;
+    out->c.segment(k * n, n) += ct(k);
   }
   // e = c - rbar, rbar_k = r_k - x*.
   for (int k = 0; k < N; ++k) {
     e_.segment(k * n, n) = out->c.segment(k * n, n) - (data.reference.col(k) - data.x_nominal);
   }
-  // h_j = B' v_{j+1} - R_j (u_p + ubar_r,j), v_N = Q_N e_N, v_k = Q_k e_k + A' v_{k+1}.
-  if (data.u_compensation.size() == m) {
+  // h_j = B' v_{j+1} - R_j (u_p,j + ubar_r,j), v_N = Q_N e_N, v_k = Q_k e_k + A' v_{k+1}.
+  const bool per_step_u = data.step_compensation.size() != 0;
+  if (!per_step_u && data.u_compensation.size() == m) {
     u_p_ = data.u_compensation;
-  } else {
+  } else if (!per_step_u) {
     u_p_.setZero();
   }
   out->h.resize(m * N);
   ColumnsTimes(problem_.Q[N - 1].data(), n, n, n, e_.data() + (N - 1) * n, v_.data());
   for (int j = N - 1; j >= 0; --j) {
     double* hj = out->h.data() + j * m;
+    if (per_step_u) u_p_ = data.step_compensation.col(j);
     ColumnsTimes(Bt_.data(), m, m, n, v_.data(), hj);
     if (data.input_reference.size() != 0) {
       u_target_ = -(u_p_ + data.input_reference.col(j) - data.u_nominal);

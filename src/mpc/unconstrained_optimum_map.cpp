@@ -96,27 +96,37 @@ void UnconstrainedOptimumMap::Build(CondensedQpBuilder* builder, const Condensed
   Continue(builder, qp, llt, 3 * n_ + m_);
 }
 
-bool UnconstrainedOptimumMap::IsSetPoint(const MpcStepData& data) {
-  const Eigen::MatrixXd& r = data.reference;
-  for (Eigen::Index k = 1; k < r.cols(); ++k) {
-    for (Eigen::Index i = 0; i < r.rows(); ++i) {
-      if (r(i, k) != r(i, 0)) return false;
-    }
-  }
-  const Eigen::MatrixXd& ur = data.input_reference;
-  for (Eigen::Index k = 1; k < ur.cols(); ++k) {
-    for (Eigen::Index i = 0; i < ur.rows(); ++i) {
-      if (ur(i, k) != ur(i, 0)) return false;
+namespace {
+
+// Every column of `M` equals its first (true for an empty matrix).
+bool ColumnsEqual(const Eigen::MatrixXd& M) {
+  for (Eigen::Index k = 1; k < M.cols(); ++k) {
+    for (Eigen::Index i = 0; i < M.rows(); ++i) {
+      if (M(i, k) != M(i, 0)) return false;
     }
   }
   return true;
 }
 
+}  // namespace
+
+bool UnconstrainedOptimumMap::IsSetPoint(const MpcStepData& data) {
+  return ColumnsEqual(data.reference) && ColumnsEqual(data.input_reference) &&
+         ColumnsEqual(data.step_offsets) && ColumnsEqual(data.step_compensation);
+}
+
 void UnconstrainedOptimumMap::Parameters(const MpcStepData& data) {
-  theta_.head(n_) = data.model->c;
+  // With step offsets, IsSetPoint holds only when their columns are equal: column 0 is c~.
+  if (data.step_offsets.size() != 0) {
+    theta_.head(n_) = data.step_offsets.col(0);
+  } else {
+    theta_.head(n_) = data.model->c;
+  }
   theta_.segment(n_, n_) = data.reference.col(0) - data.x_nominal;
   auto u_bar = theta_.tail(m_);
-  if (data.u_compensation.size() == m_) {
+  if (data.step_compensation.size() != 0) {
+    u_bar = data.step_compensation.col(0);
+  } else if (data.u_compensation.size() == m_) {
     u_bar = data.u_compensation;
   } else {
     u_bar.setZero();

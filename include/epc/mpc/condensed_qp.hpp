@@ -4,7 +4,7 @@
 ///
 /// Stacking @f$ x = [\bar x_1; ...; \bar x_N] = \mathcal{B} u + c @f$ with
 /// @f$ \mathcal{B}_{k,j} = A^{k-1-j} B @f$ (block lower-triangular, Toeplitz) and
-/// @f$ c_1 = A \bar x_0 + \tilde c,\; c_{k+1} = A c_k + \tilde c @f$, (4.2) becomes
+/// @f$ c_1 = A \bar x_0 + \tilde c_0,\; c_{k+1} = A c_k + \tilde c_k @f$, (4.2) becomes
 /// @f[ \min_u \tfrac12 u^T \mathcal{H} u + h^T u \;\; \text{s.t.}\;\; \Gamma u \le \gamma, @f]
 /// @f$ \mathcal{H} = \mathcal{B}^T \mathcal{Q} \mathcal{B} + \mathcal{R} @f$,
 /// @f$ h = \mathcal{B}^T \mathcal{Q}(c - r) - \mathcal{R} (u_{\hat p} + \bar u_r) @f$ (with
@@ -19,6 +19,18 @@
 /// @f$ \mathcal{H}_{j,l} = B^T M_{j+1} A^{j-l} B \;(j \ge l) @f$ plus @f$ R_j @f$ on the diagonal,
 /// and @f$ h_j = B^T v_{j+1} - R_j u_{\hat p} @f$ with @f$ v_N = Q_N e_N,\;
 /// v_k = Q_k e_k + A^T v_{k+1} @f$, @f$ e = c - r @f$.
+///
+/// Per-step offsets. (4.1)-(4.2) use one offset @f$ \tilde c @f$ and one compensating input
+/// @f$ u_{\hat p} @f$ at every step. A learned perturbation evaluated along the predicted
+/// trajectory gives one per step instead, @f$ \bar x_{j+1} = A\bar x_j + B\bar u_j + \tilde c_j
+/// @f$ and the input cost @f$ (\bar u_j - u_{\hat p,j})^T R_j (\bar u_j - u_{\hat p,j}) @f$
+/// (MpcStepData::step_offsets / step_compensation), j = 0..N-1. Both enter only c (through the
+/// recursion above), h and the constraint right-hand sides, affinely; @f$ \mathcal{B} @f$, H and
+/// @f$ \Gamma @f$ do not change, so an active set's parameterized law (4.5)-(4.7) holds for any
+/// offsets, with @f$ c = \Phi\bar x_0 + \sum_j \Psi_j \tilde c_j @f$ in place of
+/// @f$ c = \Phi\bar x_0 + \Psi\tilde c @f$ and @f$ \mathcal{R} u_{\hat p} @f$ taken
+/// block-wise. With every column equal, the arithmetic is exactly that of the single offset (the
+/// same operations in the same order: bit-identical results).
 
 #include <Eigen/Core>
 
@@ -68,6 +80,14 @@ struct MpcStepData {
   /// the input cost is (u_k - u_r,k - u_p)' R (u_k - u_r,k - u_p) in absolute terms: the
   /// trajectory's feedforward (Sect. 6.1.1) is not penalized. Empty: u_r,k = u*.
   Eigen::MatrixXd input_reference;
+  /// n x N offsets c~_0..c~_{N-1} of the prediction model x_{j+1} = A x_j + B u_j + c~_j (column
+  /// j is the offset of the step from x_j to x_{j+1}), or empty: `model->c` at every step (4.1).
+  /// When given, `model->c` is not read.
+  Eigen::MatrixXd step_offsets;
+  /// m x N compensating inputs u_p,0..u_p,N-1 (deviation coordinates) of the input cost
+  /// (u_j - u_p,j)' R_j (u_j - u_p,j), or empty: `u_compensation` at every step. When given,
+  /// `u_compensation` is not read.
+  Eigen::MatrixXd step_compensation;
 };
 
 /// Sets `data->input_reference` to the first `problem.horizon` columns of `reference_input` when
@@ -88,8 +108,8 @@ class CondensedQpBuilder {
   void Build(const MpcStepData& data, CondensedQp* out);
 
   /// Recomputes only the terms that depend on x0, the reference, c~ and u_p (c, h and the
-  /// constraint right-hand sides), reusing Bcal, H and SB from the last `Build` with the same
-  /// (A, B). Used when only the affine offset adapts.
+  /// constraint right-hand sides; per step when `data` has step offsets), reusing Bcal, H and SB
+  /// from the last `Build` with the same (A, B). Used when only the affine offset adapts.
   void UpdateOffsets(const MpcStepData& data, CondensedQp* out);
 
   const MpcProblem& problem() const { return problem_; }

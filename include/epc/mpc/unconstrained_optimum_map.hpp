@@ -64,7 +64,9 @@ class UnconstrainedOptimumMap {
   bool built() const { return built_; }
 
   /// True if `data` has one reference column repeated over the window and, if it has an input
-  /// reference, one input column repeated too.
+  /// reference, step offsets or step compensating inputs (MpcStepData), one column of each
+  /// repeated too: the map has one c~ and one u-bar (theta), so per-step offsets that differ
+  /// between steps take the general path (CondensedQpBuilder::UpdateOffsets).
   static bool IsSetPoint(const MpcStepData& data);
   /// True if the map is built and IsSetPoint(data).
   bool Applies(const MpcStepData& data) const { return built_ && IsSetPoint(data); }

@@ -102,6 +102,8 @@ Eigen::VectorXd ClampedNominal(const EpcSetup& s) {
   return s.u_nominal.cwiseMax(s.problem.input_lower.col(0)).cwiseMin(s.problem.input_upper.col(0));
 }
 
+// The step offsets are always held (sized once here): SetOffset fills every column with its one
+// offset, SetStepOffsets one column per step, and neither allocates.
 MpcStepData StepData(const EpcSetup& s, int horizon) {
   MpcStepData d;
   d.x0 = s.x_nominal;
@@ -109,7 +111,13 @@ MpcStepData StepData(const EpcSetup& s, int horizon) {
   d.u_nominal = s.u_nominal;
   d.reference = s.x_nominal.replicate(1, horizon);
   d.u_compensation = Eigen::VectorXd::Zero(s.problem.input_size);
+  d.step_offsets = s.model.c.replicate(1, horizon);
+  d.step_compensation = Eigen::MatrixXd::Zero(s.problem.input_size, horizon);
   return d;
+}
+
+void SetColumns(const Eigen::VectorXd& v, Eigen::MatrixXd* M) {
+  for (Eigen::Index k = 0; k < M->cols(); ++k) M->col(k) = v;
 }
 
 }  // namespace
@@ -200,6 +208,7 @@ void Epc::SetModel(const AffineModel& model) {
     structure_dirty_ = true;
   }
   model_.c = model.c;
+  SetColumns(model_.c, &data_.step_offsets);
 }
 
 void Epc::SetOffset(const Eigen::VectorXd& c_tilde, const Eigen::VectorXd& u_p) {
@@ -212,6 +221,30 @@ void Epc::SetOffset(const Eigen::VectorXd& c_tilde, const Eigen::VectorXd& u_p) 
   if (u_p.size() == m) {
     data_.u_compensation = u_p;
   } else {
+    data_.u_compensation.setZero();
+  }
+  short_data_.u_compensation = data_.u_compensation;
+  SetColumns(model_.c, &data_.step_offsets);
+  SetColumns(data_.u_compensation, &data_.step_compensation);
+}
+
+void Epc::SetStepOffsets(const Eigen::MatrixXd& c_tilde, const Eigen::MatrixXd& u_p) {
+  const int n = state_size();
+  const int m = input_size();
+  const int N = horizon();
+  CheckSize(c_tilde, n, N, "Epc::SetStepOffsets: c_tilde");
+  EPC_CHECK(u_p.size() == 0 || (u_p.rows() == m && u_p.cols() == N),
+            "Epc::SetStepOffsets: u_p must be empty or " << m << " x " << N << ", got "
+                                                         << u_p.rows() << " x " << u_p.cols());
+  EPC_CHECK(c_tilde.allFinite(), "Epc::SetStepOffsets: c_tilde must be finite");
+  EPC_CHECK(u_p.allFinite(), "Epc::SetStepOffsets: u_p must be finite");
+  data_.step_offsets = c_tilde;
+  model_.c = c_tilde.col(0);
+  if (u_p.size() != 0) {
+    data_.step_compensation = u_p;
+    data_.u_compensation = u_p.col(0);
+  } else {
+    data_.step_compensation.setZero();
     data_.u_compensation.setZero();
   }
   short_data_.u_compensation = data_.u_compensation;
@@ -380,6 +413,9 @@ void Epc::Intermediate(const ControllerInput& input, ControllerOutput* out) {
   const int Ns = settings_.intermediate_horizon;
   short_data_.x0 = input.x;
   short_data_.reference = input.reference.leftCols(Ns);
+  // The first N~ of the full horizon's step offsets (same sizes: no allocation).
+  short_data_.step_offsets = data_.step_offsets.leftCols(Ns);
+  short_data_.step_compensation = data_.step_compensation.leftCols(Ns);
   SetInputReference(short_builder_.problem(), input.reference_input, &short_data_);
   if (short_version_ != query_.model_version()) {
     short_builder_.Build(short_data_, &short_qp_);

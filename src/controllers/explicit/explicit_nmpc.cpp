@@ -89,6 +89,9 @@ ExplicitNmpc::ExplicitNmpc(EpcSetup setup, ExplicitDatabase database,
   data_.u_nominal = setup_.u_nominal;
   data_.reference = setup_.x_nominal.replicate(1, N);
   data_.u_compensation = Eigen::VectorXd::Zero(m);
+  // Held in per-step form (sized once): SetOffset fills every column, SetStepOffsets each.
+  data_.step_offsets = model_.c.replicate(1, N);
+  data_.step_compensation = Eigen::MatrixXd::Zero(m, N);
   builder_.Build(data_, &qp_);
   EPC_CHECK(query_.SetStructure(qp_),
             "ExplicitNmpc: the condensed Hessian is not positive definite");
@@ -130,6 +133,7 @@ void ExplicitNmpc::SetModel(const AffineModel& model) {
     structure_dirty_ = true;
   }
   model_.c = model.c;
+  for (int k = 0; k < horizon(); ++k) data_.step_offsets.col(k) = model_.c;
   safety_->SetAffineModel(model_);
 }
 
@@ -145,6 +149,31 @@ void ExplicitNmpc::SetOffset(const Eigen::VectorXd& c_tilde, const Eigen::Vector
   if (u_p.size() == m) {
     data_.u_compensation = u_p;
   } else {
+    data_.u_compensation.setZero();
+  }
+  for (int k = 0; k < horizon(); ++k) {
+    data_.step_offsets.col(k) = model_.c;
+    data_.step_compensation.col(k) = data_.u_compensation;
+  }
+  safety_->SetAffineModel(model_);
+  safety_->SetInputCompensation(data_.u_compensation);
+}
+
+void ExplicitNmpc::SetStepOffsets(const Eigen::MatrixXd& c_tilde, const Eigen::MatrixXd& u_p) {
+  const int n = state_size(), m = input_size(), N = horizon();
+  CheckSize(c_tilde, n, N, "ExplicitNmpc::SetStepOffsets: c_tilde");
+  EPC_CHECK(u_p.size() == 0 || (u_p.rows() == m && u_p.cols() == N),
+            "ExplicitNmpc::SetStepOffsets: u_p must be empty or "
+                << m << " x " << N << ", got " << u_p.rows() << " x " << u_p.cols());
+  EPC_CHECK(c_tilde.allFinite(), "ExplicitNmpc::SetStepOffsets: c_tilde must be finite");
+  EPC_CHECK(u_p.allFinite(), "ExplicitNmpc::SetStepOffsets: u_p must be finite");
+  data_.step_offsets = c_tilde;
+  model_.c = c_tilde.col(0);
+  if (u_p.size() != 0) {
+    data_.step_compensation = u_p;
+    data_.u_compensation = u_p.col(0);
+  } else {
+    data_.step_compensation.setZero();
     data_.u_compensation.setZero();
   }
   safety_->SetAffineModel(model_);

@@ -21,14 +21,29 @@
 /// `PrecomputeLaws()` rebuilds the laws for the model then current. New elements learned while
 /// (A, B) stay fixed get their law computed on the worker.
 ///
-/// Per-step setup. With (A, B) fixed for a step and a set-point reference (one column over the
-/// window), the data the KKT tests share come from one precomputed linear map
+/// Per-step offsets. A learned perturbation p_hat(z) evaluated along the predicted trajectory
+/// gives one offset per horizon step; `SetStepOffsets(C~, U_p)` makes the prediction model of
+/// (4.2) @f$ \bar x_{j+1} = A\bar x_j + B\bar u_j + \tilde c_j @f$ and its input cost
+/// @f$ (\bar u_j - u_{\hat p,j})^T R_j (\bar u_j - u_{\hat p,j}) @f$, j = 0..N-1. The offsets enter
+/// the condensed QP (4.3) only through c (@f$ c_{j+1} = A c_j + \tilde c_j @f$), h and
+/// @f$ \gamma @f$, affinely, exactly like the reference: H and @f$ \Gamma @f$ are unchanged, so the
+/// precomputed laws (4.5)-(4.7) and the KKT test stay valid and only their parameter vector
+/// changes (see condensed_qp.hpp). `SetOffset(c~, u_p)` is SetStepOffsets with every column equal
+/// (the controller holds the per-step form in both cases, with bit-identical arithmetic). The
+/// intermediate controller uses the first N~ columns, and a background solve the QP formed with
+/// all N, so a stored law is learned with the offsets of the step that missed.
+///
+/// Per-step setup. With (A, B) fixed for a step, a set-point reference (one column over the
+/// window) and one offset (SetOffset, or step offsets whose columns are all equal), the data the
+/// KKT tests share come from one precomputed linear map
 /// (UnconstrainedOptimumMap, built once the structure has survived a step and such a window
 /// appears, four of its 3n + m columns per step so that no step pays the whole build); until
 /// then, otherwise, and with
 /// `EpcSettings::optimum_map` off, from the condensed offsets (CondensedQpBuilder::UpdateOffsets,
 /// then H^-1 h). Both give the same decisions; the condensed offsets of the full QP are then
-/// formed only when a miss hands the QP to the worker.
+/// formed only when a miss hands the QP to the worker. The map has a single c~ and u_p, so a step
+/// whose step offsets differ between columns takes the condensed offsets (the general path: a
+/// step then costs what a moving-reference step costs).
 ///
 /// Real-time properties. A hit step with fixed (A, B) does not allocate (tested). The control path
 /// never waits for the worker: hand-off is the lock-free one-slot protocol of BackgroundWorker,
@@ -115,14 +130,33 @@ class Epc final : public Controller {
   ~Epc() override;
 
   /// New affine model. If (A, B) differ from the current ones, the next step rebuilds the QP
-  /// (setup path); otherwise only c~ is taken (as SetOffset).
+  /// (setup path); otherwise only c~ is taken (as SetOffset: every step's offset becomes c~; the
+  /// compensating inputs are kept).
   /// @throws std::invalid_argument on a size mismatch or a non-finite entry.
   void SetModel(const AffineModel& model);
 
   /// New offset c~ (size n) and compensating input u_p (size m, deviation coordinates; may be
-  /// empty for zero) of (4.2). Keeps the precomputed laws.
+  /// empty for zero) of (4.2), the same at every horizon step. Keeps the precomputed laws.
+  /// Equivalent to SetStepOffsets with every column c~ (and u_p). Does not allocate.
   /// @throws std::invalid_argument on a size mismatch or a non-finite entry.
   void SetOffset(const Eigen::VectorXd& c_tilde, const Eigen::VectorXd& u_p);
+
+  /// New offsets per horizon step, from the next Compute on (until the next SetStepOffsets,
+  /// SetOffset or SetModel): column j of `c_tilde` (n x N) is the offset of the prediction step
+  /// x_{j+1} = A x_j + B u_j + c~_j (model units of x per step, as AffineModel::c), and column j
+  /// of `u_p` (m x N, deviation coordinates, or empty for zero) centres the input cost of step j,
+  /// (u_j - u_p,j)' R_j (u_j - u_p,j), j = 0..N-1. Keeps the precomputed laws. With every column
+  /// equal it is SetOffset (same commands, bit for bit); otherwise the step takes the condensed
+  /// offsets instead of the UnconstrainedOptimumMap (file comment). `model().c` becomes column 0.
+  /// Does not allocate.
+  /// @throws std::invalid_argument naming `c_tilde` or `u_p` on a wrong size or a non-finite
+  ///   entry (the controller is then unchanged).
+  void SetStepOffsets(const Eigen::MatrixXd& c_tilde, const Eigen::MatrixXd& u_p);
+
+  /// The per-step offsets c~_0..c~_{N-1} (n x N) and compensating inputs (m x N) the next step
+  /// uses (SetOffset fills every column).
+  const Eigen::MatrixXd& step_offsets() const { return data_.step_offsets; }
+  const Eigen::MatrixXd& step_compensation() const { return data_.step_compensation; }
 
   /// Tightened constraints (5.9) of Robust EPC: from the next step on, every state bound of step
   /// k (k = 1..N) moves inwards by `delta_state(s, k-1)` for bounded component s, and every input

@@ -21,7 +21,10 @@
 /// Adaptation (Sect. 6.2.2). The laws are parameterized by (A, B, c~): `SetOffset(c~, u_p)` keeps
 /// the precomputed laws (fixed A, B: a hit is a few small products), `SetModel` with a new (A, B)
 /// (successive linearization, as for the pendulum) makes the query use the per-step setup path.
-/// The safety controller receives the same model.
+/// The safety controller receives the same model. `SetStepOffsets(C~, U_p)` gives one offset per
+/// horizon step as Epc::SetStepOffsets does (the laws stay valid: the offsets enter only h and
+/// gamma of (6.1)); the safety controller, which takes one affine model through the Controller
+/// interface, then receives the first step's offset c~_0 and u_p,0.
 ///
 /// Real-time properties: no allocation on a hit with fixed (A, B) beyond the safety controller's
 /// own; the command is clamped to the input box and never NaN (the Controller base's fallback).
@@ -108,7 +111,14 @@ class ExplicitNmpc final : public Controller {
   /// controller. @throws std::invalid_argument on a size mismatch or a non-finite entry.
   void SetModel(const AffineModel& model);
   /// New offset c~ and compensating input u_p (empty for zero); keeps the precomputed laws.
+  /// Equivalent to SetStepOffsets with every column equal.
   void SetOffset(const Eigen::VectorXd& c_tilde, const Eigen::VectorXd& u_p);
+  /// New offsets per horizon step, as Epc::SetStepOffsets: `c_tilde` n x N (column j the offset
+  /// of x_{j+1} = A x_j + B u_j + c~_j), `u_p` m x N or empty for zero; keeps the precomputed
+  /// laws. The safety controller receives column 0 of each (see the file comment).
+  /// @throws std::invalid_argument naming `c_tilde` or `u_p` on a wrong size or a non-finite
+  ///   entry (nothing is changed then).
+  void SetStepOffsets(const Eigen::MatrixXd& c_tilde, const Eigen::MatrixXd& u_p);
 
   const ExplicitDatabase& database() const { return database_; }
   const ExplicitStepInfo& last_step() const { return info_; }
