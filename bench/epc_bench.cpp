@@ -1,12 +1,16 @@
 // EPC query time (Alg. 4.1 lines 6-13) on the attitude (n=6, m=3) and Crazyflie hover (n=12, m=4)
 // problems, N = 15, with databases of 10, 50 and 200 elements: a hit found at position 1, 3 or 10
-// of the walk, and a full miss. Three per-step setups (arg `setup`):
+// of the walk, and a full miss. Four per-step setups (arg `setup`):
 //  - 0, fixed (A, B), condensed offsets: CondensedQpBuilder::UpdateOffsets +
 //    KktQuery::SetOffsets; candidates use their precomputed laws;
 //  - 1, changing (A, B): per step the QP is rebuilt and H refactorized (Build + SetStructure +
 //    SetOffsets), candidates are evaluated on the setup path;
 //  - 2, fixed (A, B), UnconstrainedOptimumMap (what Epc uses on set-point steps):
-//    Evaluate + KktQuery::SetConstraintValues; precomputed laws.
+//    Evaluate + KktQuery::SetConstraintValues; precomputed laws;
+//  - 3, fixed (A, B), per-step offsets (Epc::SetStepOffsets with differing columns, which the map
+//    does not take): as 0 with MpcStepData::step_offsets c~_j = c~ (1 + 0.005 (j - N/2)) /
+//    step_compensation, precomputed laws. Against 0: the cost of the per-step offsets in the
+//    condensed offsets; against 2: what a set-point step pays when its offsets differ per step.
 // Every timed sample is one step (per-step work + the walk), 100,000 per row (2,000 with changing
 // (A, B)); counters give median / p99 / max in microseconds. BM_EpcStepSetup times the per-step
 // work alone, so that the per-candidate cost is (query - setup) / candidates, reported as
@@ -119,7 +123,7 @@ struct Fixture {
       builder.Build(data, &qp);
       query.SetStructure(qp);
       map_bounds_set = false;
-    } else if (setup == 0) {
+    } else if (setup == 0 || setup == 3) {
       builder.UpdateOffsets(data, &qp);
     }
     if (setup == 2) {
@@ -132,10 +136,23 @@ struct Fixture {
     }
   }
 
-  void Apply(const QuerySample& s) {
+  // `per_step`: the offsets as step offsets varying along the horizon (setup 3); else one c~.
+  void Apply(const QuerySample& s, bool per_step = false) {
     data.x0 = s.x0;
     data.reference = s.reference;
     model.c = s.c;
+    const int N = mpc.problem.horizon;
+    if (!per_step) {
+      if (data.step_offsets.size() != 0) data.step_offsets.resize(0, 0);
+      if (data.step_compensation.size() != 0) data.step_compensation.resize(0, 0);
+      return;
+    }
+    data.step_offsets.resize(mpc.problem.state_size, N);
+    data.step_compensation.resize(mpc.problem.input_size, N);
+    for (int j = 0; j < N; ++j) {
+      data.step_offsets.col(j) = (1.0 + 0.005 * (j - 0.5 * N)) * s.c;
+      data.step_compensation.col(j).setConstant(1e-6 * j);
+    }
   }
 
   StandardMpc mpc;
@@ -222,7 +239,7 @@ void BM_EpcQuery(benchmark::State& state) {
   int step = 0;
   for (auto _ : state) {
     for (int q = 0; q < num_queries; ++q) {
-      f.Apply(*queries[q]);
+      f.Apply(*queries[q], setup == 3);
       if (changing) f.model.B = models[++step % 2].B;
       KktQueryInfo info;
       const auto t0 = std::chrono::steady_clock::now();
@@ -237,11 +254,12 @@ void BM_EpcQuery(benchmark::State& state) {
     }
   }
   f.model.B = f.mpc.model.B;
+  f.Apply(f.pool[0]);
   Report(state, &times, f, static_cast<double>(candidates) / static_cast<double>(total), hits,
          total);
 }
 BENCHMARK(BM_EpcQuery)
-    ->ArgsProduct({{0, 1}, {10, 50, 200}, {1, 3, 10, 0}, {0, 2}})
+    ->ArgsProduct({{0, 1}, {10, 50, 200}, {1, 3, 10, 0}, {0, 2, 3}})
     ->ArgNames({"problem", "size", "position", "setup"})
     ->Iterations(500)
     ->Unit(benchmark::kMillisecond);
@@ -266,7 +284,7 @@ void BM_EpcStepSetup(benchmark::State& state) {
   int step = 0;
   for (auto _ : state) {
     for (int q = 0; q < 200; ++q) {
-      f.Apply(f.pool[q]);
+      f.Apply(f.pool[q], setup == 3);
       if (changing) f.model.B = models[++step % 2].B;
       const auto t0 = std::chrono::steady_clock::now();
       f.StepSetup(setup);
@@ -275,10 +293,11 @@ void BM_EpcStepSetup(benchmark::State& state) {
     }
   }
   f.model.B = f.mpc.model.B;
+  f.Apply(f.pool[0]);
   Report(state, &times, f, 0.0, 0, 1);
 }
 BENCHMARK(BM_EpcStepSetup)
-    ->ArgsProduct({{0, 1}, {0, 1, 2}})
+    ->ArgsProduct({{0, 1}, {0, 1, 2, 3}})
     ->ArgNames({"problem", "setup"})
     ->Iterations(20)
     ->Unit(benchmark::kMillisecond);

@@ -182,6 +182,75 @@ TEST(ExplicitNmpc, AHitIsTheQpSolutionAlongHeldOutTrajectories) {
   EXPECT_GT(hits, steps * 95 / 100) << "coverage of a held-out trajectory";
 }
 
+// Per-step offsets (as Epc::SetStepOffsets): with equal columns the same commands as SetOffset,
+// bit for bit; with columns differing along the horizon a hit is the QP with those offsets.
+TEST(ExplicitNmpc, StepOffsetsKeepTheLawsAndEqualColumnsAreSetOffset) {
+  const PendulumLoop loop;
+  auto one = loop.Controller(SharedDatabase());
+  auto per_step = loop.Controller(SharedDatabase());
+  auto varying = loop.Controller(SharedDatabase());
+  CondensedQpBuilder builder(loop.problem);
+  DenseQpSolver solver(loop.problem.num_variables(), loop.problem.num_state_rows());
+  AffineModel model;
+  MpcStepData data;
+  data.model = &model;
+  data.x_nominal = loop.spec.x_nominal;
+  data.u_nominal = loop.spec.u_nominal;
+  CondensedQp qp;
+  ControllerInput in;
+  in.x = Eigen::Vector2d::Zero();
+  in.reference = Eigen::MatrixXd::Zero(2, 10);
+  Eigen::VectorXd u = loop.spec.u_nominal, next(2);
+  Eigen::MatrixXd C(2, 10), U(1, 10);
+  int hits = 0;
+  double worst = 0.0;
+  for (int k = 0; k < 2000; ++k) {
+    const double t = k * 0.005;
+    for (int j = 0; j < 10; ++j) {
+      const double tj = t + (j + 1) * 0.02;
+      in.reference.col(j) << 0.7 * std::sin(1.3 * tj), 0.7 * 1.3 * std::cos(1.3 * tj);
+    }
+    in.time = t;
+    loop.spec.linearize(in.x, u, 0.02, &model);
+    const Eigen::VectorXd c = model.c + Eigen::Vector2d(0.0, 1e-3 * std::sin(0.01 * k));
+    const Eigen::VectorXd u_p = Eigen::VectorXd::Constant(1, 0.01 * std::cos(0.02 * k));
+    for (int j = 0; j < 10; ++j) {
+      C.col(j) = c + Eigen::Vector2d(0.0, 2e-4 * (j - 5));
+      U(0, j) = u_p(0) * (1.0 - 0.05 * j);
+    }
+    for (auto* ctrl : {one.get(), per_step.get(), varying.get()}) ctrl->SetModel(model);
+    one->SetOffset(c, u_p);
+    per_step->SetStepOffsets(c.replicate(1, 10), u_p.replicate(1, 10));
+    varying->SetStepOffsets(C, U);
+    const ControllerOutput a = one->Compute(in);
+    const ControllerOutput b = per_step->Compute(in);
+    const ControllerOutput v = varying->Compute(in);
+    ASSERT_EQ(a.status, b.status) << "step " << k;
+    ASSERT_EQ(a.controller_index, b.controller_index) << "step " << k;
+    ASSERT_EQ(a.u, b.u) << "step " << k;
+    if (v.status == ControllerStatus::kOk) {
+      ++hits;
+      data.x0 = in.x;
+      data.reference = in.reference;
+      data.step_offsets = C;
+      data.step_compensation = U;
+      builder.Build(data, &qp);
+      const QpResult& r = solver.Solve(qp.H, qp.h, qp.SB, qp.state_lower, qp.state_upper,
+                                       qp.input_lower, qp.input_upper);
+      ASSERT_EQ(r.status, QpStatus::kSolved);
+      worst = std::max(worst, (r.z - varying->last_solution()).lpNorm<Eigen::Infinity>() /
+                                  (1.0 + r.z.lpNorm<Eigen::Infinity>()));
+    }
+    u = a.u;
+    loop.spec.simulate(in.x, u, 0.005, &next);
+    in.x = next;
+  }
+  EXPECT_GT(hits, 1500);
+  EXPECT_LT(worst, 1e-8);
+  EXPECT_THROW(varying->SetStepOffsets(Eigen::MatrixXd::Zero(2, 9), U), std::invalid_argument);
+  EXPECT_THROW(varying->SetStepOffsets(C, Eigen::MatrixXd::Zero(2, 10)), std::invalid_argument);
+}
+
 TEST(ExplicitNmpc, OrderingsChangeTheCostOfTheSearchNotTheLaw) {
   const PendulumLoop loop;
   ExplicitNmpcSettings simple, markov, simplified;
