@@ -56,8 +56,8 @@ void CondensedQpBuilder::CheckStepData(const MpcStepData& data) const {
   EPC_CHECK(data.input_reference.size() == 0 || (data.input_reference.rows() == m &&
                                                  data.input_reference.cols() == problem_.horizon),
             "MpcStepData.input_reference must be empty or " << m << " x " << problem_.horizon);
-  EPC_CHECK(data.step_offsets.size() == 0 || (data.step_offsets.rows() == n &&
-                                              data.step_offsets.cols() == problem_.horizon),
+  EPC_CHECK(data.step_offsets.size() == 0 ||
+                (data.step_offsets.rows() == n && data.step_offsets.cols() == problem_.horizon),
             "MpcStepData.step_offsets must be empty or " << n << " x " << problem_.horizon);
   EPC_CHECK(
       data.step_compensation.size() == 0 ||

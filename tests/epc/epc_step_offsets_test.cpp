@@ -121,8 +121,8 @@ Reference SolveHand(const EpcSetup& s, const CondensedQp& qp) {
   Reference ref;
   ref.result = solver.Solve(qp.H, qp.h, qp.SB, qp.state_lower, qp.state_upper, qp.input_lower,
                             qp.input_upper);
-  ToOneSidedRows(ref.result.active_set,
-                 {s.problem.num_state_rows(), s.problem.num_variables()}, &ref.rows);
+  ToOneSidedRows(ref.result.active_set, {s.problem.num_state_rows(), s.problem.num_variables()},
+                 &ref.rows);
   return ref;
 }
 
@@ -148,9 +148,9 @@ TEST(EpcStepOffsets, BuilderMatchesTheHandBuiltQp) {
   data.reference = s.target_state.replicate(1, N);
   data.reference(0, 3) += 0.1;
   data.u_compensation = Eigen::VectorXd::Constant(m, 7.0);  // not read: step_compensation wins
-  model.c = Eigen::VectorXd::Constant(n, 7.0);               // not read: step_offsets win
-  data.step_offsets = Ramp(Eigen::VectorXd::Constant(n, 1e-3), Eigen::VectorXd::LinSpaced(n, 1, 2),
-                           N, 2e-3);
+  model.c = Eigen::VectorXd::Constant(n, 7.0);              // not read: step_offsets win
+  data.step_offsets =
+      Ramp(Eigen::VectorXd::Constant(n, 1e-3), Eigen::VectorXd::LinSpaced(n, 1, 2), N, 2e-3);
   data.step_compensation =
       Ramp(Eigen::VectorXd::Constant(m, 0.01), Eigen::VectorXd::LinSpaced(m, -1, 1), N, 0.02);
   CondensedQp qp;
@@ -240,9 +240,9 @@ TEST(EpcStepOffsets, DifferingColumnsGiveTheQpWithThoseOffsets) {
   const int n = 6, m = 3, N = 15;
   const Eigen::VectorXd x = ConstrainedState();
   const Eigen::MatrixXd r = s.target_state.replicate(1, N);
-  const Eigen::MatrixXd C = Ramp(Eigen::VectorXd::Zero(n),
-                                 (Eigen::VectorXd(n) << 0, 0, 0, 2e-3, -1e-3, 5e-4).finished(),
-                                 N, 1.0);
+  const Eigen::MatrixXd C =
+      Ramp(Eigen::VectorXd::Zero(n), (Eigen::VectorXd(n) << 0, 0, 0, 2e-3, -1e-3, 5e-4).finished(),
+           N, 1.0);
   const Eigen::MatrixXd Up =
       Ramp(Eigen::VectorXd::Zero(m), Eigen::VectorXd::LinSpaced(m, 0.01, -0.02), N, 1.0);
   const Reference ref = SolveHand(setup, HandQp(setup, x, r, C, Up));

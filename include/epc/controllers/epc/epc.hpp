@@ -45,7 +45,8 @@
 /// whose step offsets differ between columns takes the condensed offsets (the general path: a
 /// step then costs what a moving-reference step costs).
 ///
-/// Real-time properties. A hit step with fixed (A, B) does not allocate (tested). The control path
+/// Real-time properties. A hit step with fixed (A, B) does not allocate (tested), SetOffset or
+/// SetStepOffsets included. The control path
 /// never waits for the worker: hand-off is the lock-free one-slot protocol of BackgroundWorker,
 /// and a job is submitted only when the worker is idle (a miss while it is busy just uses the
 /// intermediate command). Commands are clamped to the input box, so neither a hit (feasible within

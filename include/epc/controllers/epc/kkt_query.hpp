@@ -40,7 +40,8 @@
 ///    M_{aa}^{-1} @f$, so that
 ///    @f[ \lambda_a = -M_{aa}^{-1} s_a, \qquad y_{in} = y_{0,in} + R\, s_a , @f]
 ///    the active pairs sitting on their bounds. With @f$ \theta = [\bar x_0; \bar r; \tilde c;
-///    u_p] @f$ the shared map @f$ \theta \mapsto (y_0, s_a) @f$ is affine, so this is the affine
+///    u_p] @f$ (c~ and u_p possibly one per horizon step, MpcStepData::step_offsets) the shared
+///    map @f$ \theta \mapsto (y_0, s_a) @f$ is affine, so this is the affine
 ///    law (4.6) with its KKT certificate (4.7), kept in factored form: a hit costs
 ///    @f$ (n_s + n_v)|a| @f$ multiply-adds instead of @f$ (n_s + n_v)\dim\theta @f$, and a miss
 ///    usually stops in the first block of multipliers.
