@@ -78,7 +78,7 @@ variants:
       filter: {cutoff_hz: 1.0}
   epc_lwpr: {}
   epc_issgpr:
-    control.outer.settings.learner:
+    control.outer.settings.learner: &issgpr_learner
       type: issgpr
       issgpr:
         num_frequencies: 100
@@ -88,3 +88,11 @@ variants:
         norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
       gate_threshold: 0.05
       filter: {cutoff_hz: 1.0}
+  # Beyond the thesis: the learned perturbation evaluated along the reference window, one c~_j
+  # per horizon step (learner.along_horizon; AdaptiveEpc step 4), so the model leads where the
+  # wind changes along the line; the rows above keep the thesis's one c~ for the horizon.
+  epc_lwpr_along_horizon:
+    control.outer.settings.learner.along_horizon: true
+  epc_issgpr_along_horizon:
+    control.outer.settings.learner: *issgpr_learner
+    control.outer.settings.learner.along_horizon: true

@@ -127,6 +127,13 @@ variants:
   robust_epc_issgpr_state_query:
     control.outer.settings.learner: *issgpr_learner
     control.outer.settings.learner.query: state
+  # Beyond the thesis: the learned perturbation along the reference window, one c~_j per step.
+  robust_epc_lwpr_along_horizon:
+    control.outer.settings.learner: *lwpr_learner
+    control.outer.settings.learner.along_horizon: true
+  robust_epc_issgpr_along_horizon:
+    control.outer.settings.learner: *issgpr_learner
+    control.outer.settings.learner.along_horizon: true
   # Beyond the thesis (Sect. 7.2): the learner's predictive standard deviation at the query as
   # process noise of the belief (learned_process_noise; capped at the gate threshold), beside
   # the fixed W, at the chapter's 0.5 Hz cutoff and at Ch. 4's 1 Hz.

@@ -318,6 +318,7 @@ std::unique_ptr<PerturbationEstimator> ParseLearnerBlock(const ControlLoopSpec& 
                          static_cast<int>(spec.u_nominal.size()), spec.dt, context_size);
   adaptive->compensate = learning.compensate;
   adaptive->query = learning.query;
+  adaptive->along_horizon = learning.along_horizon;
   adaptive->context_size = context_size;
   return MakePerturbationEstimator(learning);
 }

@@ -75,6 +75,12 @@ LearnerConfig ParseLearnerConfig(const ConfigNode& node, int state_size, int inp
   c.estimator.learn = node.Get<bool>("learn", c.estimator.learn);
   c.compensate = node.Get<bool>("compensate", c.compensate);
   if (node.Has("query")) c.query = ParseLearnerQuery(node.Child("query"));
+  c.along_horizon = node.Get<bool>("along_horizon", c.along_horizon);
+  if (c.along_horizon && context_size > 0) {
+    node.Child("along_horizon")
+        .Fail("needs a learner without `context`: the loop gives the context of the current step "
+              "only, not along its window");
+  }
   try {
     c.learner.Validate();
     c.estimator.Validate(state_size);

@@ -3,6 +3,7 @@
 // dynamics (RK4), while the stored laws keep hitting.
 #include "epc/controllers/epc/adaptive_epc.hpp"
 
+#include <Eigen/QR>
 #include <gtest/gtest.h>
 
 #include <memory>
@@ -232,6 +233,49 @@ TEST(AdaptiveEpc, TheReferenceQueryLearnsAtTheStepsReference) {
   ASSERT_EQ(samples.size(), 1u);
   EXPECT_TRUE(samples[0].first.isApprox(z0, 1e-15));
   EXPECT_TRUE(samples[0].second.isApprox(x1 - NominalNext(s, x0, u0), 1e-12));
+}
+
+// Predicts p = (z_0, 0, ...) with full confidence: a perturbation that varies along the window.
+class FirstEntryLearner final : public PerturbationLearner {
+ public:
+  FirstEntryLearner() : PerturbationLearner("first_entry", 9, 6) {}
+
+ private:
+  void DoUpdate(const Eigen::Ref<const Eigen::VectorXd>& /*z*/,
+                const Eigen::Ref<const Eigen::VectorXd>& /*p*/) override {}
+  void DoPredict(const Eigen::Ref<const Eigen::VectorXd>& z, Eigen::Ref<Eigen::VectorXd> mean,
+                 Eigen::Ref<Eigen::VectorXd> stddev) const override {
+    mean.setZero();
+    mean(0) = z(0);
+    stddev.setZero();
+  }
+};
+
+// along_horizon: c~_j = c + p_hat + (mu(r_j, u_r,j) - mu(r_0, u_r,0)) and u_p,j = -B^+ (c~_j - c).
+TEST(AdaptiveEpc, AlongTheHorizonEachStepGetsTheLearnersChangeOverTheWindow) {
+  const StandardMpc s = MakeStandardMpc("attitude", 5, false);
+  AdaptiveEpcSettings a;
+  a.query = LearnerQuery::kReference;
+  a.along_horizon = true;
+  AdaptiveEpc epc(MakeAttitudeEpc(s),
+                  std::make_unique<PerturbationEstimator>(std::make_unique<FirstEntryLearner>()),
+                  a);
+  ControllerInput in;
+  in.x = s.x_nominal;
+  in.reference = s.x_nominal.replicate(1, s.problem.horizon);
+  for (int j = 0; j < s.problem.horizon; ++j) in.reference(0, j) = 0.01 * (j + 1);
+  ASSERT_NE(epc.Compute(in).status, ControllerStatus::kFallback);
+  const Eigen::MatrixXd& C = epc.epc().step_offsets();
+  const Eigen::MatrixXd& U = epc.epc().step_compensation();
+  const Eigen::MatrixXd B_pinv = s.model.B.completeOrthogonalDecomposition().pseudoInverse();
+  const Eigen::VectorXd& p_hat = epc.perturbation_estimate();
+  EXPECT_NEAR(p_hat(0), 0.01, 1e-15);  // the step's own estimate at r_0 (no filter)
+  for (int j = 0; j < s.problem.horizon; ++j) {
+    Eigen::VectorXd expected = s.model.c + p_hat;
+    expected(0) += 0.01 * j;
+    EXPECT_TRUE(C.col(j).isApprox(expected, 1e-12)) << "step " << j;
+    EXPECT_TRUE(U.col(j).isApprox(-B_pinv * (expected - s.model.c), 1e-12)) << "step " << j;
+  }
 }
 
 }  // namespace

@@ -19,6 +19,7 @@
 ///   context: true              # z = [x; u; context] with the loop's context (read by the
 ///                              # controller registry; norm_in / length_scales then cover it)
 ///   query: state               # state | reference: what z is built from (LearnerQuery)
+///   along_horizon: false       # a c~_j per horizon step from the reference window (AdaptiveEpc)
 /// @endcode
 
 #include <memory>
@@ -58,6 +59,8 @@ struct LearnerConfig {
   /// Subtract the compensating input u_p = -B^+ p_hat in the cost of (4.2).
   bool compensate = true;
   LearnerQuery query = LearnerQuery::kState;
+  /// Evaluate the learned perturbation along the reference window: one c~_j per horizon step.
+  bool along_horizon = false;
 };
 
 /// Parses `node` (the `learner:` block) for a loop with `state_size` states, `input_size`

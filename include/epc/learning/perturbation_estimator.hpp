@@ -82,6 +82,8 @@ class PerturbationEstimator {
   /// The learner's last raw prediction.
   const Eigen::VectorXd& raw_mean() const { return mean_; }
   const Eigen::VectorXd& raw_stddev() const { return stddev_; }
+  /// The gate's threshold per element (+infinity: never gated).
+  const Eigen::VectorXd& gate_thresholds() const { return gate_.threshold(); }
   /// Per element, whether the last Estimate() held the previous value.
   const Eigen::Array<bool, Eigen::Dynamic, 1>& gated() const { return gate_.held(); }
 

@@ -1,6 +1,7 @@
 #include "epc/controllers/epc/adaptive_epc.hpp"
 
 #include <Eigen/QR>
+#include <cmath>
 
 #include "epc/core/check.hpp"
 
@@ -81,6 +82,14 @@ AdaptiveEpc::AdaptiveEpc(const char* name, Epc* epc, ExplicitNmpc* explicit_nmpc
   p_hat_ = Eigen::VectorXd::Zero(n);
   c_tilde_ = setup_->model.c;
   u_p_ = Eigen::VectorXd::Zero(m);
+  if (settings_.along_horizon) {
+    EPC_CHECK(c == 0, "AdaptiveEpc: along_horizon needs context_size 0, got " << c);
+    const int N = horizon();
+    z_window_ = z_;
+    mu0_ = sd0_ = mu_j_ = sd_j_ = dp_ = Eigen::VectorXd::Zero(n);
+    c_steps_ = setup_->model.c.replicate(1, N);
+    u_p_steps_ = Eigen::MatrixXd::Zero(m, N);
+  }
 }
 
 void AdaptiveEpc::Stack(const Eigen::Ref<const Eigen::VectorXd>& x,
@@ -122,6 +131,38 @@ void AdaptiveEpc::StackPredictionQuery(const ControllerInput& input) {
   }
 }
 
+void AdaptiveEpc::EvaluateAlongHorizon(const ControllerInput& input) {
+  const Eigen::Index n = state_size(), m = input_size();
+  const Eigen::VectorXd& threshold = estimator_->gate_thresholds();
+  const bool has_input = input.reference_input.cols() > 0;
+  for (Eigen::Index j = 0; j < c_steps_.cols(); ++j) {
+    z_window_.head(n) = input.reference.col(j);
+    if (has_input) {
+      z_window_.segment(n, m) = input.reference_input.col(j);
+    } else {
+      z_window_.segment(n, m) = setup_->u_nominal;
+    }
+    if (j == 0) {
+      estimator_->learner().Predict(z_window_, mu0_, sd0_);
+      dp_.setZero();
+    } else {
+      estimator_->learner().Predict(z_window_, mu_j_, sd_j_);
+      // Only where the learner knows both ends: a gated element adds nothing at this step.
+      for (Eigen::Index i = 0; i < n; ++i) {
+        const bool known = sd_j_(i) <= threshold(i) && sd0_(i) <= threshold(i);
+        dp_(i) = known ? mu_j_(i) - mu0_(i) : 0.0;
+      }
+    }
+    c_steps_.col(j) = c_tilde_;
+    c_steps_.col(j) += dp_;
+    if (settings_.compensate) {
+      dp_ += p_hat_;
+      u_p_steps_.col(j).noalias() = b_pinv_ * dp_;
+      u_p_steps_.col(j) *= -1.0;
+    }
+  }
+}
+
 void AdaptiveEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   // A missing context is an error of the caller; Compute turns the throw into the safe command.
   EPC_CHECK(input.context.size() == settings_.context_size || settings_.context_size == 0,
@@ -134,6 +175,10 @@ void AdaptiveEpc::DoCompute(const ControllerInput& input, ControllerOutput* out)
   EPC_CHECK(settings_.query != LearnerQuery::kReference || input.reference_input.cols() == 0 ||
                 input.reference_input.rows() == input_size(),
             "AdaptiveEpc: ControllerInput.reference_input must have " << input_size() << " rows");
+  EPC_CHECK(!settings_.along_horizon || input.reference_input.cols() == 0 ||
+                input.reference_input.cols() == horizon(),
+            "AdaptiveEpc: along_horizon needs ControllerInput.reference_input with "
+                << horizon() << " columns, got " << input.reference_input.cols());
   // The command the plant received over the last step replaces this controller's own.
   if (input.applied_input.size() > 0) u_prev_ = input.applied_input;
   if (have_previous_) LearnPreviousStep(input.x);  // step 1
@@ -146,7 +191,14 @@ void AdaptiveEpc::DoCompute(const ControllerInput& input, ControllerOutput* out)
   c_tilde_ = setup_->model.c + p_hat_;
   disturbance_.noalias() = b_pinv_ * p_hat_;
   if (settings_.compensate) u_p_ = -disturbance_;
-  if (epc_ != nullptr) {
+  if (settings_.along_horizon) {
+    EvaluateAlongHorizon(input);
+    if (epc_ != nullptr) {
+      epc_->SetStepOffsets(c_steps_, u_p_steps_);
+    } else {
+      explicit_->SetStepOffsets(c_steps_, u_p_steps_);
+    }
+  } else if (epc_ != nullptr) {
     epc_->SetOffset(c_tilde_, u_p_);
   } else {
     explicit_->SetOffset(c_tilde_, u_p_);

@@ -20,6 +20,13 @@
 ///     of the belief propagation (RobustEpc::SetLearnedProcessNoise, when its settings ask);
 ///  4. Epc::SetOffset(c + p_hat, u_p) with the compensating input u_p = -B^+ p_hat, the input
 ///     that cancels p_hat in the least-squares sense, which (4.2) does not penalize.
+///     With `along_horizon` (beyond the thesis), one offset per horizon step instead
+///     (Epc::SetStepOffsets): c~_j = c + p_hat + (mu(zr_j) - mu(zr_0)), u_p,j = -B^+ (c~_j - c),
+///     where zr_j = [r_j; u_r,j] is the reference window's column j and mu the learner's raw mean
+///     there. The filtered, gated estimate stays the step's own; the learner adds how it expects
+///     the perturbation to change over the window (where it knows: an element whose deviation at
+///     zr_j exceeds the gate adds nothing at that step). c~ enters the QP affinely, so the stored
+///     laws stay valid.
 /// (A, B) never change, so every stored law stays precomputed and a hit stays cheap.
 ///
 /// The learner may be LWPR, ISSGPR or the Luenberger observer (EPC-Luenberger of Sect. 4.2):
@@ -48,6 +55,9 @@ struct AdaptiveEpcSettings {
   int context_size = 0;
   /// What the learner's query is built from (learner_config.hpp).
   LearnerQuery query = LearnerQuery::kState;
+  /// One c~_j per horizon step from the learner along the reference window (step 4 above).
+  /// Needs context_size == 0 (the loop gives the context of the current step only).
+  bool along_horizon = false;
 };
 
 /// Epc whose offset c~ and compensating input u_p follow a learned perturbation model.
@@ -102,9 +112,14 @@ class AdaptiveEpc final : public Controller {
   void LearnPreviousStep(const Eigen::VectorXd& x);
   /// Step 2's query z_k into z_.
   void StackPredictionQuery(const ControllerInput& input);
+  /// Step 4 with along_horizon: the offsets per step into c_steps_, u_p_steps_.
+  void EvaluateAlongHorizon(const ControllerInput& input);
 
   Eigen::VectorXd x_prev_, u_prev_, context_prev_, z_, x_next_nominal_, p_hat_, c_tilde_, u_p_;
   Eigen::VectorXd z_prev_;  // the reference query of the previous step (kReference)
+  // along_horizon: the window's queries, the learner's raw mean and deviation there, the offsets
+  Eigen::VectorXd z_window_, mu0_, sd0_, mu_j_, sd_j_, dp_;
+  Eigen::MatrixXd c_steps_, u_p_steps_;
   Eigen::VectorXd dx_, du_;  // deviation workspaces of the learning step
 };
 
