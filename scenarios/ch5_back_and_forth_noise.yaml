@@ -97,11 +97,15 @@ variants:
   # The learners query at the reference (learner.query, learning/learner_config.hpp): the
   # estimate's error enters both [x_k; u_k] and the sample p, and a learner fitted on it learns
   # that error's reversion (the *_state_query rows keep the thesis's z = [x_k; u_k]).
+  # LWPR's fields predict once their noise estimate exists (lwpr.require_noise_estimate; the
+  # library lets a field predict from 2n updates with a noise estimate of 0, which on the
+  # estimate lets young fields' predictions through the gate: the *_library_trust row).
   robust_epc_lwpr:
     control.outer.settings.learner: &lwpr_learner
       type: lwpr
       query: reference
       lwpr:
+        require_noise_estimate: true
         norm_in: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0]
         norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
         init_D: 1.0
@@ -127,6 +131,9 @@ variants:
   robust_epc_issgpr_state_query:
     control.outer.settings.learner: *issgpr_learner
     control.outer.settings.learner.query: state
+  robust_epc_lwpr_library_trust:
+    control.outer.settings.learner: *lwpr_learner
+    control.outer.settings.learner.lwpr.require_noise_estimate: false
   # Beyond the thesis: the learned perturbation along the reference window, one c~_j per step.
   robust_epc_lwpr_along_horizon:
     control.outer.settings.learner: *lwpr_learner

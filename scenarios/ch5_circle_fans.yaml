@@ -52,6 +52,7 @@ variants:
       type: lwpr
       query: reference
       lwpr:
+        require_noise_estimate: true
         norm_in: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0]
         norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
         init_D: 1.0

@@ -20,6 +20,7 @@ void ParseLwpr(const ConfigNode& n, int num_inputs, int num_outputs, LwprSetting
   s->update_D = n.Get<bool>("update_D", s->update_D);
   s->meta = n.Get<bool>("meta", s->meta);
   s->meta_rate = n.Get<double>("meta_rate", s->meta_rate);
+  s->require_noise_estimate = n.Get<bool>("require_noise_estimate", s->require_noise_estimate);
   s->max_receptive_fields = n.Get<int>("max_receptive_fields", s->max_receptive_fields);
   if (n.Has("norm_in")) s->norm_in = n.GetVector("norm_in", num_inputs);
   if (n.Has("norm_out")) s->norm_out = n.GetVector("norm_out", num_outputs);

@@ -913,7 +913,7 @@ void Lwpr::PredictWithJacobian(const Eigen::Ref<const Eigen::VectorXd>& z,
       const double w = std::exp(-0.5 * q);
       const ReceptiveField& rf = om.rfs[i];
       const int R_used = UsedProjections(rf);
-      if (!HasNoiseEstimate(rf, R_used - 1)) continue;
+      if (settings_.require_noise_estimate && !HasNoiseEstimate(rf, R_used - 1)) continue;
       double leverage;
       const double yk = LocalPrediction(rf, R_used, &leverage);
       // Slope of the local model: t = sum_r prod_{q<r}(I - u_q rho_q^T) u_r beta_r (Horner).
@@ -963,8 +963,9 @@ void Lwpr::PredictImpl(const Eigen::Ref<const Eigen::VectorXd>& z, Eigen::Ref<Ei
       double leverage;
       const double yk = LocalPrediction(rf, R_used, &leverage);
       const int r = R_used - 1;
-      if (!HasNoiseEstimate(rf, r)) continue;
-      const double noise = rf.sum_ecv2(r) / rf.sum_wcv(r);
+      const bool has_noise = HasNoiseEstimate(rf, r);
+      if (settings_.require_noise_estimate && !has_noise) continue;
+      const double noise = has_noise ? rf.sum_ecv2(r) / rf.sum_wcv(r) : 0.0;
       sum_w += w;
       sum_wy += w * yk;
       sum_wyy += w * yk * yk;
@@ -1040,6 +1041,7 @@ std::string Lwpr::ToJson() const {
                 {"update_D", s.update_D},
                 {"meta", s.meta},
                 {"meta_rate", s.meta_rate},
+                {"require_noise_estimate", s.require_noise_estimate},
                 {"max_receptive_fields", s.max_receptive_fields}};
   const bool diag = s.diag_only;
   Json outputs = Json::array();
@@ -1117,6 +1119,9 @@ Lwpr Lwpr::FromJson(const std::string& text) {
   s.update_D = BoolField(js, "update_D", sctx);
   s.meta = BoolField(js, "meta", sctx);
   s.meta_rate = NumberField(js, "meta_rate", sctx);
+  // Absent from files written before the setting existed: the library's rule.
+  s.require_noise_estimate =
+      js.contains("require_noise_estimate") && BoolField(js, "require_noise_estimate", sctx);
   s.max_receptive_fields =
       static_cast<int>(IntegerField(js, "max_receptive_fields", sctx, 1, INT_MAX));
   std::optional<Lwpr> model;

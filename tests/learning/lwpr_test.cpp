@@ -373,16 +373,51 @@ TEST(Lwpr, FieldIsTrustworthyAfterMoreThanTwoNUpdates) {
   }
   ASSERT_EQ(model.num_receptive_fields(), 1);
   EXPECT_TRUE(model.receptive_field(0, 0).trustworthy);
-  // It predicts once its leave-one-out statistics have begun (n_1 (1 - lambda_1) > 0.1, about
-  // 100 updates at lambda = 0.999): until then its noise estimate would be 0 and its bound with it.
-  int k = 6;
+  EXPECT_NEAR(model.Predict(Eigen::Vector2d(0.0, 0.0)).mean(0), 0.5, 1e-9);
+}
+
+// require_noise_estimate: a trustworthy field predicts only once its leave-one-out statistics have
+// begun (n_1 (1 - lambda_1) > 0.1, about 100 updates at lambda = 0.999); before, its noise estimate
+// and a lone field's bound would be 0.
+TEST(Lwpr, RequireNoiseEstimateWaitsForTheLeaveOneOutStatistics) {
+  LwprSettings s;
+  s.init_D = 1.0;
+  s.require_noise_estimate = true;
+  Lwpr model(2, 1, s);
+  const Eigen::Matrix<double, 1, 1> y(0.5);
+  model.Update(Eigen::Vector2d(0.0, 0.0), y);
+  int k = 0;
   while (std::isinf(model.Predict(Eigen::Vector2d(0.0, 0.0)).stddev(0)) && k < 300) {
     const double a = 0.3 * ++k;
     model.Update(Eigen::Vector2d(1.1 * std::cos(a), 1.1 * std::sin(a)), y);
   }
-  EXPECT_GT(k, 90);
+  ASSERT_EQ(model.num_receptive_fields(), 1);
+  EXPECT_GT(k, 90);  // trustworthy from the 6th update on, as in the test above
   EXPECT_LT(k, 120);
   EXPECT_NEAR(model.Predict(Eigen::Vector2d(0.0, 0.0)).mean(0), 0.5, 1e-9);
+  // The setting survives a round trip; a file without it reads as the library's rule.
+  EXPECT_TRUE(Lwpr::FromJson(model.ToJson()).settings().require_noise_estimate);
+}
+
+// The predictive bound in the library's form, sqrt(sum w sigma_j^2 (1 + w lev) + spread) / W: a
+// lone field's bound grows as 1/sqrt(w) when the query leaves it (the old weighted-mean form
+// stayed near the field's noise, about 1.2 times it at w = 0.1 here), so the gate sees a new region.
+TEST(Lwpr, ThePredictiveBoundGrowsAsTheQueryLeavesTheField) {
+  LwprSettings s;
+  s.init_D = 1.0;
+  s.update_D = false;
+  Lwpr model(1, 1, s);
+  for (int k = 0; k < 400; ++k) {
+    const double x = 0.3 * std::sin(0.7 * k);
+    model.Update(Eigen::VectorXd::Constant(1, x), Eigen::VectorXd::Constant(1, 0.1 * std::sin(37.0 * k)));
+  }
+  ASSERT_EQ(model.num_receptive_fields(), 1);
+  const double centre = model.Predict(Eigen::VectorXd::Constant(1, 0.0)).stddev(0);
+  const double far = model.Predict(Eigen::VectorXd::Constant(1, std::sqrt(2.0 * std::log(10.0))))
+                         .stddev(0);  // w = 0.1
+  ASSERT_TRUE(std::isfinite(centre) && centre > 0.0);
+  EXPECT_GT(far / centre, 2.5);
+  EXPECT_LT(far / centre, 4.0);
 }
 
 TEST(Lwpr, PrunesOverlappingFields) {

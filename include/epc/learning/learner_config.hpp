@@ -12,6 +12,7 @@
 ///   lwpr: {init_D: 25, init_alpha: 50, w_gen: 0.1, w_prune: 1.0, penalty: 1e-6,
 ///          init_lambda: 0.999, final_lambda: 0.99999, tau_lambda: 0.9999, diag_only: true,
 ///          update_D: true, meta: false, meta_rate: 250, max_receptive_fields: 1000,
+///          require_noise_estimate: false,
 ///          norm_in: [...], norm_out: [...]}
 ///   issgpr: {num_frequencies: 100, length_scales: [...], signal_std: 1, noise_std: 0.1,
 ///            norm_out: [...], seed: 1}

@@ -92,12 +92,14 @@
 /// on the Ch. 5 line with the EKF's estimate it let predictions of 1-2 m/s per 10 ms step pass a
 /// 0.05 gate.)
 ///
-/// A field predicts once it is trustworthy **and** its leave-one-out statistics have begun
-/// (n_1 (1 - lambda_1) > 0.1, about 100 updates at lambda = 0.999; the library starts them there
-/// too). This deviates from the library, which lets a trustworthy field predict from 2n updates
-/// with a noise estimate of exactly 0: a lone young field then reports a standard deviation of
-/// 0, and on the Ch. 5 line such fields passed the gate with predictions of up to 2.2 m/s per
-/// step (measured; REPORT.md, ch5_back_and_forth_noise). Where no field predicts above w_cutoff
+/// A field predicts once it is trustworthy (more than 2n updates, the library's rule). With
+/// require_noise_estimate it must also have begun its leave-one-out statistics
+/// (n_1 (1 - lambda_1) > 0.1, about 100 updates at lambda = 0.999): before that its noise
+/// estimate is exactly 0, and so is the bound of a lone young field. Measured: on the Ch. 5 line
+/// on the EKF's estimate, the library's rule lets young fields pass a 0.05 gate with predictions of
+/// up to 2.2 m/s per step (position RMSE 0.44 m against 0.12 m with the setting, seed 1); on the
+/// Ch. 4 fan line on the true state, waiting delays the learner (cross-track std 0.17 m against
+/// 0.09 m without it). Where no field predicts above w_cutoff
 /// the mean is 0 and the standard deviation +infinity.
 ///
 /// Update() allocates only when a receptive field is created; Predict() never allocates.
@@ -146,6 +148,9 @@ struct LwprSettings {
   /// Meta-learning of the learning rates (incremental delta-bar-delta) and its rate.
   bool meta = false;
   double meta_rate = 250.0;
+  /// A field predicts only once its leave-one-out statistics have begun (its noise estimate is
+  /// not 0); false: from 2n updates, the library's rule (see the file comment).
+  bool require_noise_estimate = false;
   /// Maximum number of RFs per output (a safety limit for the real-time path): new ones are not
   /// created beyond it, and every sample that would have created one is counted
   /// (Lwpr::num_fields_refused()).
