@@ -1,6 +1,7 @@
 #include "epc/controllers/controller.hpp"
 
 #include <exception>
+#include <limits>
 
 #include "epc/core/check.hpp"
 #include "epc/core/linearize.hpp"
@@ -34,6 +35,7 @@ Controller::Controller(std::string name, int state_size, int input_size, int ref
   EPC_CHECK(safe_command_.size() == input_size_ && safe_command_.allFinite(),
             name_ << ": safe command must be a finite vector of size " << input_size_);
   output_.u = safe_command_;
+  output_.u_unclamped = safe_command_;
   compute_times_us_.reserve(static_cast<std::size_t>(reserve_steps));
 }
 
@@ -53,20 +55,26 @@ const ControllerOutput& Controller::Compute(const ControllerInput& input) {
   output_.controller_index = -1;
   output_.qp_iterations = 0;
   output_.candidates = 0;
+  bool safe = true;  // the base substitutes the safe command
   if (!input.x.allFinite() || !input.reference.allFinite() || !input.reference_input.allFinite()) {
-    output_.u = safe_command_;
     output_.status = ControllerStatus::kBadEstimate;
   } else {
+    // NaN marks "not set by DoCompute" (a law that sets it writes a finite command, or its u is
+    // not finite either and the step falls back). No allocation: the size stays m.
+    output_.u_unclamped.setConstant(std::numeric_limits<double>::quiet_NaN());
     try {
       DoCompute(input, &output_);
-      if (output_.u.size() != input_size_ || !output_.u.allFinite()) {
-        output_.u = safe_command_;
-        output_.status = ControllerStatus::kFallback;
-      }
+      safe = output_.u.size() != input_size_ || !output_.u.allFinite();
     } catch (const std::exception&) {
-      output_.u = safe_command_;
-      output_.status = ControllerStatus::kFallback;
+      // safe stays true
     }
+    if (safe) output_.status = ControllerStatus::kFallback;
+  }
+  if (safe) {
+    output_.u = safe_command_;
+    output_.u_unclamped = safe_command_;
+  } else if (output_.u_unclamped.size() != input_size_ || !output_.u_unclamped.allFinite()) {
+    output_.u_unclamped = output_.u;
   }
   const double us =
       std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();

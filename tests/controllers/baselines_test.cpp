@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "epc/controllers/baselines/l1_adaptive.hpp"
@@ -179,6 +180,61 @@ TEST(Baselines, LqrHoversAndTracksTheLine) {
     return std::make_unique<FiniteHorizonLqr>(setup);
   });
   EXPECT_LT(err, 0.15);
+}
+
+// The command is clamped to the box; the law's own command, outside it, is kept beside it.
+TEST(Controller, AClampedCommandKeepsTheCommandBeforeTheClamp) {
+  PdSettings s;
+  s.K = 100.0 * Eigen::MatrixXd::Identity(2, 2);
+  s.u_nominal = Eigen::Vector2d(0.0, 0.5);
+  s.input_lower = Eigen::Vector2d(-1.0, -1.0);
+  s.input_upper = Eigen::Vector2d(1.0, 1.0);
+  PdController pd(s);
+  ControllerInput in = HoldReference(Eigen::Vector2d(0.0, 0.0), Eigen::Vector2d(0.1, -0.05), 1);
+  const ControllerOutput& out = pd.Compute(in);
+  ASSERT_EQ(out.status, ControllerStatus::kOk);
+  EXPECT_NEAR(out.u_unclamped(0), 10.0, 1e-12);  // K (r - x) = 10: above the box
+  EXPECT_NEAR(out.u_unclamped(1), -4.5, 1e-12);  // 0.5 + 100 * (-0.05): below it
+  EXPECT_EQ(out.u(0), 1.0);
+  EXPECT_EQ(out.u(1), -1.0);
+  // Inside the box no clamp acts: the two agree.
+  in.reference.col(0) = Eigen::Vector2d(0.004, 0.001);
+  const ControllerOutput& inside = pd.Compute(in);
+  EXPECT_EQ(inside.u, inside.u_unclamped);
+  EXPECT_NEAR(inside.u(0), 0.4, 1e-12);
+  // The safe command (here for a bad estimate) has nothing clamped either.
+  in.x(0) = std::numeric_limits<double>::quiet_NaN();
+  const ControllerOutput& bad = pd.Compute(in);
+  EXPECT_EQ(bad.status, ControllerStatus::kBadEstimate);
+  EXPECT_EQ(bad.u_unclamped, pd.safe_command());
+}
+
+// A controller that never clamps (the QP keeps the box) reports its command as the pre-clamp one.
+TEST(Controller, AnUnclampedLawHasTheCommandAsItsPreClampCommand) {
+  const StandardMpc mpc = MakeStandardMpc("attitude", 15, true);
+  LinearMpc controller(SetupFrom(mpc));
+  for (int k = 0; k < 3; ++k) {
+    const ControllerOutput& out =
+        controller.Compute(HoldReference(mpc.initial_state, mpc.target_state, 15));
+    ASSERT_EQ(out.status, ControllerStatus::kOk);
+    ASSERT_EQ(out.u_unclamped.size(), out.u.size());
+    EXPECT_EQ(out.u_unclamped, out.u);
+  }
+}
+
+// The finite-horizon LQR saturates its unconstrained optimum: far from the target the optimum
+// leaves the box, and u_unclamped shows by how much.
+TEST(FiniteHorizonLqr, ReportsItsUnsaturatedOptimum) {
+  const StandardMpc mpc = MakeStandardMpc("pendulum", 10, false);
+  FiniteHorizonLqr lqr(SetupFrom(mpc));
+  const Eigen::VectorXd lo = mpc.problem.input_lower.col(0), hi = mpc.problem.input_upper.col(0);
+  const ControllerOutput& out = lqr.Compute(
+      HoldReference(Eigen::Vector2d(std::numbers::pi - 1.0, 0.0), mpc.target_state, 10));
+  ASSERT_EQ(out.status, ControllerStatus::kOk);
+  EXPECT_TRUE((out.u_unclamped.array() > hi.array()).any() ||
+              (out.u_unclamped.array() < lo.array()).any())
+      << out.u_unclamped.transpose();
+  EXPECT_EQ(out.u, out.u_unclamped.cwiseMax(lo).cwiseMin(hi));
 }
 
 TEST(Controller, NonFiniteEstimateGivesTheSafeCommand) {

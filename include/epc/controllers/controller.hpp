@@ -56,6 +56,15 @@ const char* ToString(ControllerStatus status);
 /// A command and what produced it.
 struct ControllerOutput {
   Eigen::VectorXd u;  ///< command, size m (always finite)
+  /// The command before the controller's final saturation to its input box, size m: what the
+  /// law (optimizer, database element, feedback) asked for. Equal to `u` when no clamp acted,
+  /// so `u != u_unclamped` says the clamp changed the command, and a value outside the box says
+  /// the law's own command left it (the thesis's controllers enforce the limits in the
+  /// optimizer). A controller that wraps another carries the inner pre-clamp command through
+  /// its own additions (e.g. Robust EPC's ancillary feedback), so no clamp anywhere in the chain
+  /// is hidden. Controllers that never clamp leave it unset and `Compute` copies `u`; the safe
+  /// command (kFallback, kBadEstimate) has u_unclamped = u.
+  Eigen::VectorXd u_unclamped;
   ControllerStatus status = ControllerStatus::kOk;
   int controller_index = -1;  ///< database element used, -1 for none / intermediate
   int qp_iterations = 0;
@@ -109,7 +118,9 @@ class Controller {
              Eigen::VectorXd safe_command, long reserve_steps = 200000);
 
  private:
-  /// Writes `out->u` (size m, preallocated) and may set status, index and iterations.
+  /// Writes `out->u` (size m, preallocated) and may set status, index and iterations. A law that
+  /// saturates its command writes the command before the saturation to `out->u_unclamped` (size
+  /// m, preallocated); left unset, it is taken to be `out->u`.
   virtual void DoCompute(const ControllerInput& input, ControllerOutput* out) = 0;
   /// Takes a new model (sizes and finiteness checked); the default keeps the fixed one.
   virtual bool DoSetAffineModel(const AffineModel& /*model*/) { return false; }

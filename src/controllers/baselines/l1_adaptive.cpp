@@ -76,6 +76,8 @@ void L1AdaptiveAugmentation::DoCompute(const ControllerInput& input, ControllerO
   }
   const ControllerOutput& nominal = nominal_->Compute(input);
   compensation_.noalias() = B_pinv_ * sigma_filtered_;
+  // Before any saturation: the nominal law's own pre-clamp command less the compensation.
+  out->u_unclamped = nominal.u_unclamped - compensation_;
   out->u =
       (nominal.u - compensation_).cwiseMax(settings_.input_lower).cwiseMin(settings_.input_upper);
   out->status = nominal.status;

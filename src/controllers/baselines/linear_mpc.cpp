@@ -72,8 +72,8 @@ void FiniteHorizonLqr::DoCompute(const ControllerInput& input, ControllerOutput*
   z_ = -qp_.h;
   llt_.solveInPlace(z_);
   const int m = input_size();
-  out->u = (setup_.u_nominal + z_.head(m))
-               .cwiseMax(setup_.problem.input_lower.col(0))
+  out->u_unclamped = setup_.u_nominal + z_.head(m);
+  out->u = out->u_unclamped.cwiseMax(setup_.problem.input_lower.col(0))
                .cwiseMin(setup_.problem.input_upper.col(0));
 }
 

@@ -36,7 +36,8 @@ void OnlineNmpc<Model>::DoCompute(const ControllerInput& input, ControllerOutput
     out->status = ControllerStatus::kFallback;
     return;
   }
-  out->u = r.u.head(m).cwiseMax(p.input_lower.col(0)).cwiseMin(p.input_upper.col(0));
+  out->u_unclamped = r.u.head(m);
+  out->u = out->u_unclamped.cwiseMax(p.input_lower.col(0)).cwiseMin(p.input_upper.col(0));
   out->qp_iterations = r.qp_iterations;
   warm_ = SqpSolver<Model>::ShiftInputs(r.u, m);
   have_warm_ = true;

@@ -23,9 +23,9 @@ PdController::PdController(PdSettings settings)
       settings_(std::move(settings)) {}
 
 void PdController::DoCompute(const ControllerInput& input, ControllerOutput* out) {
-  out->u = settings_.u_nominal;
-  out->u.noalias() += settings_.K * (input.reference.col(0) - input.x);
-  out->u = out->u.cwiseMax(settings_.input_lower).cwiseMin(settings_.input_upper);
+  out->u_unclamped = settings_.u_nominal;
+  out->u_unclamped.noalias() += settings_.K * (input.reference.col(0) - input.x);
+  out->u = out->u_unclamped.cwiseMax(settings_.input_lower).cwiseMin(settings_.input_upper);
 }
 
 }  // namespace epc

@@ -154,6 +154,7 @@ void AdaptiveEpc::DoCompute(const ControllerInput& input, ControllerOutput* out)
 
   const ControllerOutput& inner = inner_->Compute(input);
   out->u = inner.u;
+  out->u_unclamped = inner.u_unclamped;
   out->status = inner.status;
   out->controller_index = inner.controller_index;
   out->qp_iterations = inner.qp_iterations;

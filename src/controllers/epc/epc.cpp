@@ -437,12 +437,14 @@ void Epc::Intermediate(const ControllerInput& input, ControllerOutput* out) {
   const auto hi = setup_.problem.input_upper.col(0);
   if (r.status == QpStatus::kSolved) {
     short_warm_.assign(r.active_set.begin(), r.active_set.end());
-    out->u = (setup_.u_nominal + r.z.head(m)).cwiseMax(lo).cwiseMin(hi);
+    out->u_unclamped = setup_.u_nominal + r.z.head(m);
+    out->u = out->u_unclamped.cwiseMax(lo).cwiseMin(hi);
     out->status = ControllerStatus::kIntermediate;
   } else {
     // The unconstrained full-horizon optimum, saturated: finite whenever the data are.
     short_warm_.clear();
-    out->u = (setup_.u_nominal + query_.unconstrained().head(m)).cwiseMax(lo).cwiseMin(hi);
+    out->u_unclamped = setup_.u_nominal + query_.unconstrained().head(m);
+    out->u = out->u_unclamped.cwiseMax(lo).cwiseMin(hi);
     out->status = ControllerStatus::kFallback;
   }
 }
@@ -473,8 +475,8 @@ void Epc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
     database_.Touch(pos, time);
     info_.hit = true;
     const int m = input_size();
-    out->u = (setup_.u_nominal + query_.solution().head(m))
-                 .cwiseMax(setup_.problem.input_lower.col(0))
+    out->u_unclamped = setup_.u_nominal + query_.solution().head(m);
+    out->u = out->u_unclamped.cwiseMax(setup_.problem.input_lower.col(0))
                  .cwiseMin(setup_.problem.input_upper.col(0));
     out->status = ControllerStatus::kOk;
     out->controller_index = info_.query.hit_slot;

@@ -277,7 +277,8 @@ void ExplicitNmpc::DoCompute(const ControllerInput& input, ControllerOutput* out
       auto it = std::find(recent_.begin(), recent_.end(), found);
       std::rotate(recent_.begin(), it, it + 1);
     }
-    out->u = (setup_.u_nominal + query_.solution().head(m)).cwiseMax(lo).cwiseMin(hi);
+    out->u_unclamped = setup_.u_nominal + query_.solution().head(m);
+    out->u = out->u_unclamped.cwiseMax(lo).cwiseMin(hi);
     out->status = ControllerStatus::kOk;
     out->controller_index = found;
     out->candidates = info_.candidates;
@@ -295,6 +296,7 @@ void ExplicitNmpc::DoCompute(const ControllerInput& input, ControllerOutput* out
     safety_input_.reference_input.resize(0, 0);
   }
   const ControllerOutput& s = safety_->Compute(safety_input_);
+  out->u_unclamped = s.u_unclamped;  // the safety controller's command before its saturation
   out->u = s.u.cwiseMax(lo).cwiseMin(hi);
   out->status = s.status == ControllerStatus::kOk ? ControllerStatus::kIntermediate : s.status;
   out->controller_index = -1;

@@ -273,7 +273,9 @@ void Npe<Model>::DoCompute(const ControllerInput& input, ControllerOutput* out) 
     if (!Accepts(pos, input.x, input.reference)) continue;
     const long id = table_.at(pos).id;
     table_.Touch(pos, input.time);
-    out->u = u_.head(m).cwiseMax(problem_.input_lower.col(0)).cwiseMin(problem_.input_upper.col(0));
+    out->u_unclamped = u_.head(m);
+    out->u = out->u_unclamped.cwiseMax(problem_.input_lower.col(0))
+                 .cwiseMin(problem_.input_upper.col(0));
     out->status = ControllerStatus::kOk;
     out->controller_index = static_cast<int>(id);
     ++info_.hits;
@@ -294,6 +296,7 @@ void Npe<Model>::DoCompute(const ControllerInput& input, ControllerOutput* out) 
   short_input_.time = input.time;
   const ControllerOutput& im = intermediate_->Compute(short_input_);
   out->u = im.u;
+  out->u_unclamped = im.u_unclamped;
   out->status = ControllerStatus::kIntermediate;
   out->controller_index = -1;
   out->qp_iterations = im.qp_iterations;

@@ -197,6 +197,8 @@ void RobustEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   // Step 4: the ancillary feedback (5.4) on the deviation from the mean.
   dx_ = input.x - mu0_;
   ancillary_.noalias() = tube_.gains().front() * dx_;
+  // Before any saturation: the nominal EPC's own pre-clamp command plus the feedback.
+  out->u_unclamped = o.u_unclamped + ancillary_;
   out->u = (o.u + ancillary_).cwiseMax(p.input_lower.col(0)).cwiseMin(p.input_upper.col(0));
   out->status = o.status;
   if (settings_.online && o.status == ControllerStatus::kIntermediate) {
