@@ -85,6 +85,7 @@ ControlLoop::ControlLoop(std::string name, const ConfigNode& block,
   input_.reference = spec_.x_nominal.replicate(1, controller_->horizon());
   input_.reference_input = spec_.u_nominal.replicate(1, controller_->horizon());
   command_ = controller_->safe_command();
+  raw_command_ = command_;
   estimate_ = Eigen::VectorXd::Zero(m);
   robust_ = FindRobustEpc(*controller_);
 }
@@ -92,6 +93,7 @@ ControlLoop::ControlLoop(std::string name, const ConfigNode& block,
 const ControllerOutput& ControlLoop::Compute() {
   const ControllerOutput& o = controller_->Compute(input_);
   command_ = o.u;
+  if (o.u_unclamped.size() == raw_command_.size()) raw_command_ = o.u_unclamped;
   status_ = static_cast<int>(o.status);
   index_ = o.controller_index;
   time_us_ = o.compute_time_us;
@@ -103,6 +105,7 @@ const ControllerOutput& ControlLoop::Compute() {
 void ControlLoop::AddColumns(RunLog* log) {
   first_column_ = log->AddColumns({"status", "index", "us"}, name_ + "_");
   log->AddColumns(input_names_, name_ + "_est_");
+  raw_column_ = log->AddColumns(input_names_, name_ + "_raw_");
   if (robust_ != nullptr) tight_column_ = log->AddColumns({name_ + "_tight"});
 }
 
@@ -112,6 +115,7 @@ void ControlLoop::Log(double* row, bool ran) const {
   c[1] = static_cast<double>(index_);
   c[2] = ran ? time_us_ : 0.0;
   for (Eigen::Index i = 0; i < estimate_.size(); ++i) c[3 + i] = estimate_(i);
+  for (Eigen::Index i = 0; i < raw_command_.size(); ++i) row[raw_column_ + i] = raw_command_(i);
   if (tight_column_ >= 0) row[tight_column_] = ran ? tight_ : 0.0;
 }
 

@@ -83,6 +83,23 @@ ViolationStats Violations(const std::vector<double>& values, double lower, doubl
   return s;
 }
 
+std::vector<char> ClampedSteps(const std::vector<double>& raw, const std::vector<double>& applied,
+                               double tolerance) {
+  EPC_CHECK(raw.size() == applied.size(),
+            "ClampedSteps: raw and applied commands differ in length");
+  std::vector<char> out(raw.size(), 0);
+  for (std::size_t i = 0; i < raw.size(); ++i) {
+    out[i] = std::abs(raw[i] - applied[i]) > tolerance ? 1 : 0;
+  }
+  return out;
+}
+
+double ClampFraction(const std::vector<char>& clamped) {
+  long count = 0;
+  for (char c : clamped) count += c != 0;
+  return clamped.empty() ? 0.0 : static_cast<double>(count) / static_cast<double>(clamped.size());
+}
+
 std::vector<double> RiseTimes(const std::vector<double>& t, const std::vector<double>& truth,
                               const std::vector<double>& estimate, double level) {
   EPC_CHECK(t.size() == truth.size() && t.size() == estimate.size(),

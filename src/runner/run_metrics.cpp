@@ -139,6 +139,14 @@ void AddRegionPeaks(const RunLog& log, const RunMetricsSpec& s, const std::vecto
 
 }  // namespace
 
+std::string RawCommandColumn(const RunLog& log, const RunMetricsSpec& s, const std::string& input) {
+  if (log.Has(s.primary_loop + "_raw_" + input)) return s.primary_loop + "_raw_" + input;
+  for (const std::string& loop : s.other_loops) {
+    if (log.Has(loop + "_raw_" + input)) return loop + "_raw_" + input;
+  }
+  return "";
+}
+
 void ComputeRunMetrics(const RunLog& log, const RunMetricsSpec& s,
                        std::map<std::string, double>* out) {
   auto& r = *out;
@@ -246,10 +254,22 @@ void ComputeRunMetrics(const RunLog& log, const RunMetricsSpec& s,
         T ? static_cast<double>(total.count) / static_cast<double>(T) : 0.0;
   }
   for (const ColumnLimit& l : s.limits) {
-    const ViolationStats v = Violations(log.Column(l.column), l.lower, l.upper, 1e-6);
+    const std::vector<double> applied = log.Column(l.column);
+    const ViolationStats v = Violations(applied, l.lower, l.upper, 1e-6);
     r["violation_count_" + l.column] = static_cast<double>(v.count);
     r["max_violation_" + l.column] = v.max;
     r["violation_fraction_" + l.column] = v.fraction;
+    // An input a loop commands: the same bound on its command before the controller's clamp
+    // (which the applied command cannot leave when the box is the controller's own), and how
+    // often the clamp changed the command.
+    const std::string raw_column = RawCommandColumn(log, s, l.column);
+    if (raw_column.empty()) continue;
+    const std::vector<double> raw = log.Column(raw_column);
+    const ViolationStats p = Violations(raw, l.lower, l.upper, 1e-6);
+    r["preclamp_violation_count_" + l.column] = static_cast<double>(p.count);
+    r["preclamp_max_violation_" + l.column] = p.max;
+    r["preclamp_violation_fraction_" + l.column] = p.fraction;
+    r["clamp_fraction_" + l.column] = ClampFraction(ClampedSteps(raw, applied));
   }
   // Status fractions per loop; a slower loop's columns repeat between its updates.
   const auto primary = log.Column(s.primary_loop + "_status");

@@ -96,6 +96,28 @@ TEST(LoopStructure, TheReferenceWindowIsSampledAtThePredictionStep) {
   EXPECT_GT(moved, 1e-4) << "the test needs a moving reference";
 }
 
+// A stiff PD attitude loop asks for more torque than the vehicle has: the applied torques stay in
+// the box the PD clamps to, the logged pre-clamp torques show the excess.
+TEST(LoopStructure, ThePreClampTorquesShowWhatTheClampRemoved) {
+  const std::string path = testing::WriteScenario(
+      "cascade_preclamp",
+      "plant: {type: quadrotor}\n"
+      "trajectory: {type: ellipse, speed_mps: 0.7, laps: 1}\n"
+      "control:\n"
+      "  outer: {controller: lqr, rate_hz: 100, settings: {horizon: 20, Q: [30, 30, 30, 4, 4, 4], "
+      "R: [0.5, 0.5, 0.5]}}\n"
+      "  inner: {controller: pd, rate_hz: 200, settings: {K: [[200, 0, 0, 20, 0, 0], "
+      "[0, 200, 0, 0, 20, 0], [0, 0, 200, 0, 0, 20]]}}\n");
+  RunOptions o = Quiet("cascade_preclamp");
+  o.overrides = {"duration_s=1"};
+  const RunReport r = RunScenario(path, o);
+  EXPECT_EQ(r.metrics.at("input_violation_count"), 0.0);  // cannot fail: the PD clamps
+  EXPECT_GT(r.metrics.at("preclamp_input_violation_count"), 0.0);
+  EXPECT_GT(r.metrics.at("preclamp_max_violation_torque_nm"), 0.0);
+  EXPECT_GT(r.metrics.at("clamp_fraction_torque"), 0.0);
+  EXPECT_LE(r.metrics.at("clamp_fraction_torque"), 1.0);
+}
+
 TEST(LoopStructure, TheCascadesOuterWindowIsSampledAtItsPredictionStep) {
   RegisterTestControllers();
   const std::string path = testing::WriteScenario(

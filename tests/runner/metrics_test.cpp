@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <stdexcept>
+
 #include "epc/runner/run_metrics.hpp"
 
 namespace epc {
@@ -45,6 +48,14 @@ TEST(Metrics, Violations) {
   EXPECT_EQ(Violations({1.0 + 1e-12}, -1.0, 1.0).count, 0);
 }
 
+TEST(Metrics, ClampedStepsAndTheirFraction) {
+  const std::vector<char> c = ClampedSteps({0.5, 1.3, -2.0, 1.0}, {0.5, 1.0, -1.0, 1.0 + 1e-12});
+  EXPECT_EQ(c, (std::vector<char>{0, 1, 1, 0}));
+  EXPECT_DOUBLE_EQ(ClampFraction(c), 0.5);
+  EXPECT_EQ(ClampFraction({}), 0.0);
+  EXPECT_THROW(ClampedSteps({1.0}, {}), std::invalid_argument);
+}
+
 TEST(Metrics, RiseTimeOfAFirstOrderEstimate) {
   // Truth steps to 2 at t = 1 s; the estimate is a first-order lag with tau = 0.5 s, whose 90%
   // rise time is tau ln 10.
@@ -76,6 +87,51 @@ TEST(Metrics, ControllerUsagePerLap) {
 
 namespace epc {
 namespace {
+
+// An input limit checked on the applied command and on the loop's command before its clamp: the
+// applied one stays in the box the clamp enforces, the pre-clamp one shows the excess.
+TEST(Metrics, PreClampViolationsOfAnInputLimit) {
+  RunLog log;
+  log.AddColumns({"lap", "x", "ref_x", "tau", "loop_status", "loop_raw_tau"});
+  const double raw[] = {0.5, 2.5, -1.0, -2.1, 1.999, 2.0};
+  for (double r : raw) {
+    double* row = log.BeginRow();
+    row[0] = 0;
+    row[1] = row[2] = 0.0;
+    row[3] = std::clamp(r, -2.0, 2.0);  // what the controller sent
+    row[4] = 0.0;
+    row[5] = r;
+  }
+  RunMetricsSpec spec;
+  spec.tracked = {"x"};
+  spec.references = {"ref_x"};
+  spec.quantity = "angle";
+  spec.unit = "rad";
+  spec.primary_loop = "loop";
+  spec.limits = {ColumnLimit{"tau", -2.0, 2.0}, ColumnLimit{"x", -1.0, 1.0}};
+  std::map<std::string, double> m;
+  ComputeRunMetrics(log, spec, &m);
+  EXPECT_EQ(m.at("violation_count_tau"), 0.0);  // the check that cannot fail
+  EXPECT_EQ(m.at("preclamp_violation_count_tau"), 2.0);
+  EXPECT_NEAR(m.at("preclamp_max_violation_tau"), 0.5, 1e-12);
+  EXPECT_NEAR(m.at("preclamp_violation_fraction_tau"), 2.0 / 6.0, 1e-12);
+  EXPECT_NEAR(m.at("clamp_fraction_tau"), 2.0 / 6.0, 1e-12);
+  // A state bound has no pre-clamp command.
+  EXPECT_EQ(m.count("preclamp_violation_count_x"), 0u);
+  EXPECT_EQ(m.count("clamp_fraction_x"), 0u);
+}
+
+// A slower loop's raw column serves when the primary loop does not command the input.
+TEST(Metrics, RawCommandColumnOfTheLoopThatCommandsTheInput) {
+  RunLog log;
+  log.AddColumns({"inner_raw_tau", "outer_raw_f"});
+  RunMetricsSpec spec;
+  spec.primary_loop = "inner";
+  spec.other_loops = {"outer"};
+  EXPECT_EQ(RawCommandColumn(log, spec, "tau"), "inner_raw_tau");
+  EXPECT_EQ(RawCommandColumn(log, spec, "f"), "outer_raw_f");
+  EXPECT_EQ(RawCommandColumn(log, spec, "thrust"), "");
+}
 
 // Two laps, each with one sample inside the region and one outside: the peaks are kept apart.
 TEST(Metrics, PeaksInsideAndOutsideARegion) {

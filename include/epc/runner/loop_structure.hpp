@@ -40,8 +40,10 @@ namespace epc {
 class RobustEpc;
 
 /// One controller in a structure, with its preallocated input and its log columns
-/// `<name>_status`, `<name>_index`, `<name>_us` (0 on steps it does not run) and
-/// `<name>_est_<input>` (the input-equivalent disturbance estimate of adaptive controllers).
+/// `<name>_status`, `<name>_index`, `<name>_us` (0 on steps it does not run),
+/// `<name>_est_<input>` (the input-equivalent disturbance estimate of adaptive controllers) and
+/// `<name>_raw_<input>` (the command before the controller's saturation to its input box,
+/// ControllerOutput::u_unclamped; held between the loop's updates like its command).
 class ControlLoop {
  public:
   /// Builds the controller of `block` on `spec_for(step)` (the loop's model at its prediction
@@ -67,6 +69,11 @@ class ControlLoop {
   const ControllerOutput& Compute();
   /// The last output (before the first Compute: the safe command).
   const Eigen::VectorXd& command() const { return command_; }
+  /// The last output's command before the saturation (before the first Compute: the safe
+  /// command).
+  const Eigen::VectorXd& raw_command() const { return raw_command_; }
+  /// The names of the loop's inputs (its log columns' suffixes).
+  const std::vector<std::string>& input_names() const { return input_names_; }
 
   /// Where the loop's state starts in the plant's state (its states are the contiguous block
   /// [offset, offset + n)); set by the structure.
@@ -89,10 +96,11 @@ class ControlLoop {
   std::unique_ptr<Controller> controller_;
   std::vector<std::string> input_names_;
   ControllerInput input_;
-  Eigen::VectorXd command_, estimate_;
+  Eigen::VectorXd command_, raw_command_, estimate_;
   int status_ = 0, index_ = -1;
   double time_us_ = 0.0;
   int first_column_ = -1;
+  int raw_column_ = -1;
   const RobustEpc* robust_ = nullptr;  // found once at construction
   int tight_column_ = -1;
   int state_offset_ = 0;

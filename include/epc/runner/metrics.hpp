@@ -50,6 +50,14 @@ struct ViolationStats {
 ViolationStats Violations(const std::vector<double>& values, double lower, double upper,
                           double tolerance = 1e-9);
 
+/// Steps where a saturation acted on a command: 1 where the command before the clamp `raw[i]`
+/// and the command applied `applied[i]` (same length) differ by more than `tolerance`, else 0.
+std::vector<char> ClampedSteps(const std::vector<double>& raw, const std::vector<double>& applied,
+                               double tolerance = 1e-9);
+
+/// The share of steps flagged in `clamped` (ClampedSteps); 0 for none.
+double ClampFraction(const std::vector<char>& clamped);
+
 /// Rise times of an estimate after each onset of a true signal: an onset is a jump of the true
 /// signal's magnitude from below 10% to above 90% of `level` (|level| > 0) within one sample; its
 /// rise time is the delay until the estimate first reaches 90% of the true value (the onset is

@@ -15,7 +15,12 @@
 ///    `region_<q>_error_peak_mean_<u>` and over the second half
 ///    `region_<q>_error_peak_mean_second_half_<u>` (Fig. 4.5, 4.7);
 ///  - any state or input bound (`limits:`): `violation_count_<column>`, `max_violation_<column>`,
-///    `violation_fraction_<column>`;
+///    `violation_fraction_<column>`; for an input a loop commands, the same bound on the loop's
+///    command before its controller's saturation (the `<loop>_raw_<input>` column):
+///    `preclamp_violation_count_<column>`, `preclamp_max_violation_<column>`,
+///    `preclamp_violation_fraction_<column>`, and `clamp_fraction_<column>`, the share of steps
+///    where the saturation changed the command. The applied command cannot leave a box the
+///    controller clamps to, so a claim that the limits hold is checked on the pre-clamp figures;
 ///  - per loop: `intermediate_fraction` and `fallback_fraction` of the loop that runs every step,
 ///    `<loop>_intermediate_fraction` and `<loop>_fallback_fraction` of the others;
 ///  - `laps`.
@@ -65,6 +70,11 @@ struct RunMetricsSpec {
 /// @throws ConfigError naming the key for a bad value (an axis or column that does not exist).
 RunMetricsSpec ParseRunMetricsSpec(const ConfigNode& metrics, const PlantSetup& plant,
                                    const RunLog& log);
+
+/// The log column of the command before the saturation for plant input `input`: the primary
+/// loop's `<loop>_raw_<input>` or else the first other loop's that has one; empty for none.
+std::string RawCommandColumn(const RunLog& log, const RunMetricsSpec& spec,
+                             const std::string& input);
 
 /// Adds the generic metrics of `log` to `metrics`.
 void ComputeRunMetrics(const RunLog& log, const RunMetricsSpec& spec,

@@ -10,6 +10,9 @@
 //                {type: gust, velocity_mps, time_s, duration_s, ramp_s},
 //                {type: motor_failure, time_s, rotor: 0..3, remaining: 0..1}]  # X layout
 // metrics: {torque_limit_nm: [x, y, z]}   # default: the vehicle's torque limits
+// Torque metrics: input_violation_count and max_violation_torque_nm on the applied torques;
+// preclamp_input_violation_count and preclamp_max_violation_torque_nm on the primary loop's
+// torques before its controller's clamp; clamp_fraction_torque, the share of steps it acted.
 #include <algorithm>
 #include <cmath>
 
@@ -119,7 +122,8 @@ std::unique_ptr<QuadrotorPlant> BuildPlant(const ConfigNode& plant, const Config
   return p;
 }
 
-/// Roll/pitch severity (Fig. 3.3), torque-limit violations, and the rise times of the primary
+/// Roll/pitch severity (Fig. 3.3), torque-limit violations of the applied and of the pre-clamp
+/// torques with the share of clamped steps, and the rise times of the primary
 /// loop's disturbance estimate after each entry into a torque region (Sect. 4.2.2).
 void QuadrotorMetrics(const RunLog& log, const std::string& primary, const Eigen::Vector3d& limit,
                       std::map<std::string, double>* m) {
@@ -140,6 +144,24 @@ void QuadrotorMetrics(const RunLog& log, const std::string& primary, const Eigen
   (*m)["torque_limit_nm_y"] = limit(1);
   (*m)["torque_limit_nm_z"] = limit(2);
   (*m)["max_violation_torque_nm"] = total.max;
+  // The same limits on the primary (attitude) loop's torques before its controller's clamp: the
+  // applied torques cannot leave a box the controller clamps to, its law's command can. And the
+  // share of steps where the clamp changed any torque.
+  if (log.Has(primary + "_raw_tau_x")) {
+    ViolationStats pre;
+    std::vector<char> clamped(log.rows(), 0);
+    for (int a = 0; a < 3; ++a) {
+      const std::vector<double> raw = log.Column(primary + "_raw_" + tn[a]);
+      const ViolationStats v = Violations(raw, -limit(a), limit(a), 1e-9);
+      pre.count += v.count;
+      pre.max = std::max(pre.max, v.max);
+      const std::vector<char> c = ClampedSteps(raw, log.Column(tn[a]));
+      for (std::size_t i = 0; i < c.size(); ++i) clamped[i] = clamped[i] || c[i];
+    }
+    (*m)["preclamp_input_violation_count"] = static_cast<double>(pre.count);
+    (*m)["preclamp_max_violation_torque_nm"] = pre.max;
+    (*m)["clamp_fraction_torque"] = ClampFraction(clamped);
+  }
 
   const std::string est = primary + "_est_tau_x";
   if (!log.Has(est)) return;
