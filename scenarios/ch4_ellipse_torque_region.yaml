@@ -38,7 +38,10 @@ thesis:
         - {label: observer_gain, keys: [control.inner.settings.learner.luenberger.gain]}
     - claim: "EPC holds the torque limits by switching controllers (Fig. 4.4)"
       thesis: "limits held"
-      metric: input_violation_count
+      # EPC's torques before the clamp to the box (the applied torques cannot leave it, so
+      # input_violation_count is 0 by construction), and the share of steps the clamp acted.
+      metric: preclamp_input_violation_count
+      clamp_metric: clamp_fraction_torque
       row: epc_lwpr
       at_most: 0
 seed: 1

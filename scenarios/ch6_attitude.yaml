@@ -25,7 +25,9 @@ thesis:
       lower: markov
       than: simple
       cause: "measured: the database covers 99.99% of the queries, and on those both orders try the previous controller first (the Markov order's self-loop, the simple order's most recent entry) and find the law within 1.3 candidates on average; when the controller changes, recency finds the next law slightly sooner than the tree's transition frequencies (1.22 vs 1.29 candidates per query). The thesis's simple order must have been costlier (6x its Markov query time on the pendulum)"
-    - {claim: "The torque limits hold (Fig. 6.9)", thesis: "held", metric: input_violation_count, row: markov_simplified, at_most: 0}
+    # On the database law's torques before the clamp to the box: the applied torques cannot leave
+    # it (input_violation_count is 0 by construction).
+    - {claim: "The torque limits hold (Fig. 6.9)", thesis: "held", metric: preclamp_input_violation_count, row: markov_simplified, at_most: 0, clamp_metric: clamp_fraction_torque}
     - claim: "Adaptation lowers the position error in the torque region (Table 6.5)"
       thesis: "-25%"
       metric: region_position_error_peak_mean_m

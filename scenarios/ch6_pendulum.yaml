@@ -29,7 +29,9 @@ thesis:
       thesis_reduction: 0.83
       cause: "measured: both orders evaluate about 1.1 candidates per query (see the finding above); each query is dominated by the per-step setup of the relinearized QP (about 3 us), not by the search"
     - {claim: "The safety controller is rarely needed (Table 6.2)", thesis: "15 of 119,165", metric: explicit_safety_calls, row: markov, at_most: 120}
-    - {claim: "The torque limit holds (Fig. 6.4)", thesis: "held", metric: violation_count_tau, row: markov, at_most: 0}
+    # On the database law's torque before the clamp to the box: the applied torque cannot leave it
+    # (violation_count_tau is 0 by construction).
+    - {claim: "The torque limit holds (Fig. 6.4)", thesis: "held", metric: preclamp_violation_count_tau, row: markov, at_most: 0, clamp_metric: clamp_fraction_tau}
 seed: 1
 duration_s: 600
 plant: {type: pendulum, true_mass_scale: 1.1, true_damping: 0.05, torque_max_nm: 3.0}
