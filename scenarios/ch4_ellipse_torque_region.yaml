@@ -22,7 +22,7 @@ thesis:
       lower: epc_lwpr_loose_limits
       than: l1_adaptive_loose_limits
       thesis_reduction: 0.268
-      cause: "measured: the estimators give nearly the same estimate. With the shared 1 Hz filter its lag is the filter's; the second-half rise times are 0.43 s (LWPR) and 0.36 s (Luenberger, L1), so LWPR's position-conditioned prediction does not lead the observer at region entry. The same holds on the plant without drag (0.0288 vs 0.0283 m)"
+      cause: "measured: the estimators give nearly the same estimate. With the shared 1 Hz filter its lag is the filter's; the second-half rise times are 0.43 s (LWPR) and 0.36 s (Luenberger, L1), so LWPR's position-conditioned prediction does not lead the observer at region entry. The shared filter sets most of the gap: with the cutoff raised for all three rows, LWPR's lead grows from -1.1% (1 Hz) to -4.0% (3 Hz) and -10.2% (10 Hz) against EPC-Luenberger and to -4.0% and -7.7% against L1 (3 seeds each, `epc run` with `--set control.inner.settings.learner.filter.cutoff_hz=F`, and `control.inner.settings.cutoff_hz=F` for L1). The same holds on the plant without drag (0.0288 vs 0.0283 m)"
       sensitivity:
         - {label: cutoff, keys: [control.inner.settings.learner.filter.cutoff_hz, control.inner.settings.cutoff_hz]}
         - {label: observer_gain, keys: [control.inner.settings.observer_gain]}
@@ -32,7 +32,7 @@ thesis:
       lower: epc_lwpr_loose_limits
       than: epc_luenberger_loose_limits
       thesis_reduction: 0.172
-      cause: "measured: the estimators give nearly the same estimate. With the shared 1 Hz filter its lag is the filter's; the second-half rise times are 0.43 s (LWPR) and 0.36 s (Luenberger, L1), so LWPR's position-conditioned prediction does not lead the observer at region entry. The same holds on the plant without drag (0.0288 vs 0.0283 m)"
+      cause: "measured: the estimators give nearly the same estimate. With the shared 1 Hz filter its lag is the filter's; the second-half rise times are 0.43 s (LWPR) and 0.36 s (Luenberger, L1), so LWPR's position-conditioned prediction does not lead the observer at region entry. The shared filter sets most of the gap: with the cutoff raised for all three rows, LWPR's lead grows from -1.1% (1 Hz) to -4.0% (3 Hz) and -10.2% (10 Hz) against EPC-Luenberger and to -4.0% and -7.7% against L1 (3 seeds each, `epc run` with `--set control.inner.settings.learner.filter.cutoff_hz=F`, and `control.inner.settings.cutoff_hz=F` for L1). The same holds on the plant without drag (0.0288 vs 0.0283 m)"
       sensitivity:
         - {label: cutoff, keys: [control.inner.settings.learner.filter.cutoff_hz]}
         - {label: observer_gain, keys: [control.inner.settings.learner.luenberger.gain]}

@@ -13,7 +13,7 @@ thesis:
       lower: ""
       than: ""
       than_metric: disturbance_rise_time_s_first_half_mean
-      cause: "measured: the early rise times are already short (first-half mean 0.62 s; the thesis has more than 1.5 s), near the floor of the 1 Hz filter (a 10-90% rise of 0.35 s), so experience has no early transient to remove"
+      cause: "measured: the early rise times are already short (first-half mean 0.45 ± 0.05 s over 5 seeds; the thesis has more than 1.5 s), near the floor of the 1 Hz filter (a 10-90% rise of 0.35 s), so experience has no early transient to remove"
     # On EPC's torques before the clamp to the box: the applied torques cannot leave it
     # (input_violation_count is 0 by construction).
     - {claim: "EPC holds the torque limits for the whole run (Fig. 4.11)", thesis: "held", metric: preclamp_input_violation_count, row: "", at_most: 0, clamp_metric: clamp_fraction_torque}

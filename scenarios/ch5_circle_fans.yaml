@@ -15,7 +15,7 @@ thesis:
     - {claim: "The z cross-track mean is smaller in lap 3 than in lap 1 (Table 5.2)", thesis: "0.0022 vs 0.0161 m", metric: cross_track_z_mean_m_lap3, lower: robust_epc, than: robust_epc, than_metric: cross_track_z_mean_m_lap1,
        cause: "measured: our z cross-track mean is already 0.0012 m in lap 1 (the thesis's is 0.0161 m): the Luenberger observer has converged within the first lap, so there is nothing left to improve"}
     - {claim: "Robust EPC with LWPR holds the limit too", thesis: "one violation of 0.09 m/s", metric: max_violation_velocity_mps, row: robust_epc_lwpr, at_most: 0.09,
-       cause: "measured: as on the line, our LWPR destabilizes the flight at these speeds (position RMSE 0.56 m against 0.068 m with the Luenberger observer, seed 1)"}
+       cause: "measured: at the reference query LWPR holds the limit in every seed (position RMSE 0.13 m against 0.068 m with the Luenberger observer); with the thesis query z = [x_k; u_k] of the estimate it tracks at 0.36 ± 0.31 m (robust_epc_lwpr_state_query; ch5_back_and_forth_noise says why)"}
 seed: 1
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 disturbances: [{type: fans, layout: ch5_circle}, {type: turbulence, sigma_mps: [0.3, 0.3, 0.15]}]

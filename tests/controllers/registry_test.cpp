@@ -75,5 +75,40 @@ TEST(ControllerRegistry, ErrorsNameTheProblem) {
   }
 }
 
+// The learner block's query and along_horizon: read into the adaptive controller, and a bad value
+// named as the user wrote it.
+TEST(ControllerRegistry, LearnerQueryAndAlongHorizonAreReadAndChecked) {
+  const ControlLoopSpec spec = AttitudeLoop();
+  const char* yaml = R"(
+good:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  worker: {mode: deterministic, latency_s: 0.02}
+  learner: {type: luenberger, query: reference, along_horizon: true}
+bad_query:
+  horizon: 10
+  Q: [400, 400, 100, 4, 4, 1]
+  R: [10, 10, 100]
+  learner: {type: luenberger, query: estimate}
+)";
+  const ConfigNode root = ConfigNode::LoadString(yaml, "learners.yaml");
+  auto c = ControllerRegistry::Instance().Create("epc", spec, root.Child("good"));
+  root.Child("good").CheckAllKeysUsed();
+  ControllerInput in;
+  in.x = Eigen::VectorXd::Zero(6);
+  in.reference = Eigen::MatrixXd::Zero(6, c->horizon());
+  EXPECT_NE(c->Compute(in).status, ControllerStatus::kFallback);
+  try {
+    ControllerRegistry::Instance().Create("epc", spec, root.Child("bad_query"));
+    FAIL();
+  } catch (const ConfigError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("bad_query.learner.query"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("expected 'state' or 'reference', got 'estimate'"), std::string::npos)
+        << msg;
+  }
+}
+
 }  // namespace
 }  // namespace epc
