@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "epc/core/check.hpp"
+#include "epc/mpc/step_offsets.hpp"
 #include "epc/qp/dense_qp_solver.hpp"
 
 namespace epc {
@@ -229,24 +230,8 @@ void Epc::SetOffset(const Eigen::VectorXd& c_tilde, const Eigen::VectorXd& u_p) 
 }
 
 void Epc::SetStepOffsets(const Eigen::MatrixXd& c_tilde, const Eigen::MatrixXd& u_p) {
-  const int n = state_size();
-  const int m = input_size();
-  const int N = horizon();
-  CheckSize(c_tilde, n, N, "Epc::SetStepOffsets: c_tilde");
-  EPC_CHECK(u_p.size() == 0 || (u_p.rows() == m && u_p.cols() == N),
-            "Epc::SetStepOffsets: u_p must be empty or " << m << " x " << N << ", got "
-                                                         << u_p.rows() << " x " << u_p.cols());
-  EPC_CHECK(c_tilde.allFinite(), "Epc::SetStepOffsets: c_tilde must be finite");
-  EPC_CHECK(u_p.allFinite(), "Epc::SetStepOffsets: u_p must be finite");
-  data_.step_offsets = c_tilde;
-  model_.c = c_tilde.col(0);
-  if (u_p.size() != 0) {
-    data_.step_compensation = u_p;
-    data_.u_compensation = u_p.col(0);
-  } else {
-    data_.step_compensation.setZero();
-    data_.u_compensation.setZero();
-  }
+  AssignStepOffsets("Epc::SetStepOffsets", c_tilde, u_p, state_size(), input_size(), horizon(),
+                    &data_, &model_.c);
   short_data_.u_compensation = data_.u_compensation;
 }
 

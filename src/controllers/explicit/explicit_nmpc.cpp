@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "epc/core/check.hpp"
+#include "epc/mpc/step_offsets.hpp"
 
 namespace epc {
 namespace {
@@ -160,22 +161,8 @@ void ExplicitNmpc::SetOffset(const Eigen::VectorXd& c_tilde, const Eigen::Vector
 }
 
 void ExplicitNmpc::SetStepOffsets(const Eigen::MatrixXd& c_tilde, const Eigen::MatrixXd& u_p) {
-  const int n = state_size(), m = input_size(), N = horizon();
-  CheckSize(c_tilde, n, N, "ExplicitNmpc::SetStepOffsets: c_tilde");
-  EPC_CHECK(u_p.size() == 0 || (u_p.rows() == m && u_p.cols() == N),
-            "ExplicitNmpc::SetStepOffsets: u_p must be empty or "
-                << m << " x " << N << ", got " << u_p.rows() << " x " << u_p.cols());
-  EPC_CHECK(c_tilde.allFinite(), "ExplicitNmpc::SetStepOffsets: c_tilde must be finite");
-  EPC_CHECK(u_p.allFinite(), "ExplicitNmpc::SetStepOffsets: u_p must be finite");
-  data_.step_offsets = c_tilde;
-  model_.c = c_tilde.col(0);
-  if (u_p.size() != 0) {
-    data_.step_compensation = u_p;
-    data_.u_compensation = u_p.col(0);
-  } else {
-    data_.step_compensation.setZero();
-    data_.u_compensation.setZero();
-  }
+  AssignStepOffsets("ExplicitNmpc::SetStepOffsets", c_tilde, u_p, state_size(), input_size(),
+                    horizon(), &data_, &model_.c);
   safety_->SetAffineModel(model_);
   safety_->SetInputCompensation(data_.u_compensation);
 }
