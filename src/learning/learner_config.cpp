@@ -79,8 +79,9 @@ LearnerConfig ParseLearnerConfig(const ConfigNode& node, int state_size, int inp
   c.along_horizon = node.Get<bool>("along_horizon", c.along_horizon);
   if (c.along_horizon && context_size > 0) {
     node.Child("along_horizon")
-        .Fail("needs a learner without `context`: the loop gives the context of the current step "
-              "only, not along its window");
+        .Fail(
+            "needs a learner without `context`: the loop gives the context of the current step "
+            "only, not along its window");
   }
   try {
     c.learner.Validate();

@@ -855,9 +855,7 @@ void Lwpr::DoPredict(const Eigen::Ref<const Eigen::VectorXd>& z, Eigen::Ref<Eige
   PredictImpl(z, mean, stddev);
 }
 
-bool Lwpr::HasNoiseEstimate(const ReceptiveField& rf, int r) {
-  return rf.sum_wcv(r) > 0.0;
-}
+bool Lwpr::HasNoiseEstimate(const ReceptiveField& rf, int r) { return rf.sum_wcv(r) > 0.0; }
 
 double Lwpr::LocalPrediction(const ReceptiveField& rf, int R_used, double* leverage) const {
   Workspace& ws = *ws_;

@@ -7,9 +7,9 @@ namespace epc {
 void AssignStepOffsets(const char* caller, const Eigen::MatrixXd& c_tilde,
                        const Eigen::MatrixXd& u_p, int n, int m, int N, MpcStepData* data,
                        Eigen::VectorXd* c0) {
-  EPC_CHECK(c_tilde.rows() == n && c_tilde.cols() == N,
-            caller << ": c_tilde must be " << n << "x" << N << ", got " << c_tilde.rows() << "x"
-                   << c_tilde.cols());
+  EPC_CHECK(c_tilde.rows() == n && c_tilde.cols() == N, caller << ": c_tilde must be " << n << "x"
+                                                               << N << ", got " << c_tilde.rows()
+                                                               << "x" << c_tilde.cols());
   EPC_CHECK(u_p.size() == 0 || (u_p.rows() == m && u_p.cols() == N),
             caller << ": u_p must be empty or " << m << " x " << N << ", got " << u_p.rows()
                    << " x " << u_p.cols());

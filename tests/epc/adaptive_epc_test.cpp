@@ -3,9 +3,9 @@
 // dynamics (RK4), while the stored laws keep hitting.
 #include "epc/controllers/epc/adaptive_epc.hpp"
 
-#include <Eigen/QR>
 #include <gtest/gtest.h>
 
+#include <Eigen/QR>
 #include <memory>
 #include <utility>
 #include <vector>
@@ -172,9 +172,8 @@ Eigen::VectorXd NominalNext(const StandardMpc& s, const Eigen::VectorXd& x,
 TEST(AdaptiveEpc, TheSampleOfStepKUsesXkPlusOneAndTheInputAppliedAtK) {
   const StandardMpc s = MakeStandardMpc("attitude", 5, false);
   RecordingLearner::Samples samples;
-  AdaptiveEpc epc(MakeAttitudeEpc(s),
-                  std::make_unique<PerturbationEstimator>(
-                      std::make_unique<RecordingLearner>(9, 6, &samples)));
+  AdaptiveEpc epc(MakeAttitudeEpc(s), std::make_unique<PerturbationEstimator>(
+                                          std::make_unique<RecordingLearner>(9, 6, &samples)));
   ControllerInput in;
   in.reference = s.x_nominal.replicate(1, s.problem.horizon);
   Eigen::VectorXd x0(6), x1(6), x2(6);
@@ -213,10 +212,10 @@ TEST(AdaptiveEpc, TheReferenceQueryLearnsAtTheStepsReference) {
   RecordingLearner::Samples samples;
   AdaptiveEpcSettings a;
   a.query = LearnerQuery::kReference;
-  AdaptiveEpc epc(MakeAttitudeEpc(s),
-                  std::make_unique<PerturbationEstimator>(
-                      std::make_unique<RecordingLearner>(9, 6, &samples)),
-                  a);
+  AdaptiveEpc epc(
+      MakeAttitudeEpc(s),
+      std::make_unique<PerturbationEstimator>(std::make_unique<RecordingLearner>(9, 6, &samples)),
+      a);
   ControllerInput in;
   Eigen::VectorXd r0 = s.x_nominal, x0 = s.x_nominal, x1 = s.x_nominal;
   r0(0) = 0.1;

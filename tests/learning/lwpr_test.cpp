@@ -401,7 +401,8 @@ TEST(Lwpr, RequireNoiseEstimateWaitsForTheLeaveOneOutStatistics) {
 
 // The predictive bound in the library's form, sqrt(sum w sigma_j^2 (1 + w lev) + spread) / W: a
 // lone field's bound grows as 1/sqrt(w) when the query leaves it (the old weighted-mean form
-// stayed near the field's noise, about 1.2 times it at w = 0.1 here), so the gate sees a new region.
+// stayed near the field's noise, about 1.2 times it at w = 0.1 here), so the gate sees a new
+// region.
 TEST(Lwpr, ThePredictiveBoundGrowsAsTheQueryLeavesTheField) {
   LwprSettings s;
   s.init_D = 1.0;
@@ -409,7 +410,8 @@ TEST(Lwpr, ThePredictiveBoundGrowsAsTheQueryLeavesTheField) {
   Lwpr model(1, 1, s);
   for (int k = 0; k < 400; ++k) {
     const double x = 0.3 * std::sin(0.7 * k);
-    model.Update(Eigen::VectorXd::Constant(1, x), Eigen::VectorXd::Constant(1, 0.1 * std::sin(37.0 * k)));
+    model.Update(Eigen::VectorXd::Constant(1, x),
+                 Eigen::VectorXd::Constant(1, 0.1 * std::sin(37.0 * k)));
   }
   ASSERT_EQ(model.num_receptive_fields(), 1);
   const double centre = model.Predict(Eigen::VectorXd::Constant(1, 0.0)).stddev(0);

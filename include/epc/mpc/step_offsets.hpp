@@ -1,8 +1,8 @@
 #pragma once
 /// @file
 /// The one reader of per-step offsets (Epc::SetStepOffsets, ExplicitNmpc::SetStepOffsets): the
-/// prediction model x_{j+1} = A x_j + B u_j + c~_j and the input cost (u_j - u_p,j)' R (u_j - u_p,j)
-/// of the condensed QP (condensed_qp.hpp, MpcStepData::step_offsets / step_compensation).
+/// prediction model x_{j+1} = A x_j + B u_j + c~_j and the input cost (u_j - u_p,j)' R (u_j -
+/// u_p,j) of the condensed QP (condensed_qp.hpp, MpcStepData::step_offsets / step_compensation).
 
 #include <Eigen/Core>
 

@@ -187,7 +187,7 @@ void AdaptiveEpc::DoCompute(const ControllerInput& input, ControllerOutput* out)
   // The learner's uncertainty at the query as process noise of Robust EPC's belief (Sect. 7.2);
   // a no-op unless its settings ask for it.
   if (robust_ != nullptr) robust_->SetLearnedProcessNoise(estimator_->raw_stddev());
-  // Step 3: the adapted model (4.1) and the compensating input of (4.2).
+  // Step 4: the adapted model (4.1) and the compensating input of (4.2).
   c_tilde_ = setup_->model.c + p_hat_;
   disturbance_.noalias() = b_pinv_ * p_hat_;
   if (settings_.compensate) u_p_ = -disturbance_;
