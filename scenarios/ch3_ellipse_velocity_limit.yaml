@@ -8,6 +8,9 @@ thesis:
     - {claim: "NPE holds the 1.0 m/s limit where LQR exceeds it (Fig. 3.9)", thesis: "minor violations vs 1.1 m/s", metric: max_violation_velocity_mps, lower: npe, than: lqr}
     - {claim: "NPE's violations of the velocity limit are minor (Fig. 3.9)", thesis: "minor", metric: max_violation_velocity_mps, row: npe, at_most: 0.05}
 seed: 1
+# State feedback as the thesis's vehicles had it (App. A.2, A.3.1): motion capture and the gyro
+# at their own noise levels through the state estimator, so each seed is a trial.
+estimator: {type: ekf, measurement: mocap_gyro}
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 trajectory: {type: ellipse, center: [0, 0, 1], axis1: [0.8, 0, 0], axis2: [0, 1.1, 0], speed_mps: 1.1, laps: 5}
 control:

@@ -13,6 +13,9 @@ thesis:
     - {claim: "NPE's peak error on the last 3.0 m/s leg is below linear MPC's (Fig. 3.3)", thesis: "linear MPC keeps a sustained error", metric: position_error_peak_m_lap10, lower: npe, than: linear_mpc}
 seed: 1
 # The effect Sect. 3.2.1 names: the motor time constant (no drag); npe_drag_plant adds drag.
+# State feedback as the thesis's vehicles had it (App. A.2, A.3.1): motion capture and the gyro
+# at their own noise levels through the state estimator, so each seed is a trial.
+estimator: {type: ekf, measurement: mocap_gyro}
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03, rotor_drag: [0, 0, 0], quadratic_drag: 0}
 trajectory:
   type: line

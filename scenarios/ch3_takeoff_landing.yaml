@@ -23,8 +23,12 @@ thesis:
       metric: intermediate_fraction
       row: npe_stored_table
       at_most: 0
+      cause: "measured (seeds 1-3, `epc run ... --variant npe --db-out` then `--variant npe_stored_table --db-in`): the second flight adds 3, 2 and 0 laws to the 39, 41 and 44 of the first, each at a state the first flight did not visit because the sensing noise differs (e.g. vz 1.03 m/s at 0.10 m on take-off, seed 1); the intermediate controller runs for the step before each law is stored (3, 2 and 0 steps of 20,000)"
 seed: 1
 # The effect Sect. 3.2.1 names: the motor time constant (no drag).
+# State feedback as the thesis's vehicles had it (App. A.2, A.3.1): motion capture and the gyro
+# at their own noise levels through the state estimator, so each seed is a trial.
+estimator: {type: ekf, measurement: mocap_gyro}
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03, rotor_drag: [0, 0, 0], quadratic_drag: 0}
 trajectory: {type: steps, step_height_m: 1.5, hold_time_s: 4.0, cycles: 12}
 control:

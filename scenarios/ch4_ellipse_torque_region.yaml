@@ -16,13 +16,19 @@ thesis:
       than: epc_no_adaptation
       sensitivity:
         - {label: cutoff, keys: [control.inner.settings.learner.filter.cutoff_hz]}
+    - claim: "Adaptation lowers the peak error in the region once experienced, at the thesis's query z = [x_k; u_k] (Fig. 4.5)"
+      thesis: "EPC-LWPR below EPC without adaptation"
+      metric: region_position_error_peak_mean_second_half_m
+      lower: epc_lwpr_state_query
+      than: epc_no_adaptation
+      cause: "measured (5 seeds): at z = [x_k; u_k] on the estimated state the lead falls from 22.4% to 5.4% and varies 10 times more across seeds (0.0756 ± 0.0076 m). The estimate's error enters both x_k and u_k = -K x_k and correlates with the sample p = x_{k+1} - f(x_k, u_k), the errors-in-variables effect measured in Ch. 5 (REPORT.md, #30); the reference query removes it"
     - claim: "EPC-LWPR lowers the peak error vs L1 adaptive control (Fig. 4.7)"
       thesis: "-26.8%"
       metric: region_position_error_peak_mean_second_half_m
       lower: epc_lwpr_loose_limits
       than: l1_adaptive_loose_limits
       thesis_reduction: 0.268
-      cause: "measured: the estimators give nearly the same estimate. With the shared 1 Hz filter its lag is the filter's; the second-half rise times are 0.43 s (LWPR) and 0.36 s (Luenberger, L1), so LWPR's position-conditioned prediction does not lead the observer at region entry. The shared filter sets most of the gap: with the cutoff raised for all three rows, LWPR's lead grows from -1.1% (1 Hz) to -4.0% (3 Hz) and -10.2% (10 Hz) against EPC-Luenberger and to -4.0% and -7.7% against L1 (3 seeds each, `epc run` with `--set control.inner.settings.learner.filter.cutoff_hz=F`, and `control.inner.settings.cutoff_hz=F` for L1). The same holds on the plant without drag (0.0288 vs 0.0283 m)"
+      cause: "measured (5 seeds, motion capture and gyro through the EKF): LWPR leads by 7.4% against both (0.0613 m against 0.0662 m), short of the thesis's lead. The estimators give nearly the same estimate, and the shared 1 Hz filter sets the lag of all three: the second-half rise times were 0.43 s (LWPR) and 0.36 s (Luenberger, L1), so LWPR's position-conditioned prediction does not lead the observer at region entry. Without sensing noise, raising the cutoff for all three rows grew LWPR's lead from -1.1% (1 Hz) to -4.0% (3 Hz) and -10.2% (10 Hz) against EPC-Luenberger and to -4.0% and -7.7% against L1 (3 seeds each, `--set control.inner.settings.learner.filter.cutoff_hz=F`, and `control.inner.settings.cutoff_hz=F` for L1)"
       sensitivity:
         - {label: cutoff, keys: [control.inner.settings.learner.filter.cutoff_hz, control.inner.settings.cutoff_hz]}
         - {label: observer_gain, keys: [control.inner.settings.observer_gain]}
@@ -32,7 +38,7 @@ thesis:
       lower: epc_lwpr_loose_limits
       than: epc_luenberger_loose_limits
       thesis_reduction: 0.172
-      cause: "measured: the estimators give nearly the same estimate. With the shared 1 Hz filter its lag is the filter's; the second-half rise times are 0.43 s (LWPR) and 0.36 s (Luenberger, L1), so LWPR's position-conditioned prediction does not lead the observer at region entry. The shared filter sets most of the gap: with the cutoff raised for all three rows, LWPR's lead grows from -1.1% (1 Hz) to -4.0% (3 Hz) and -10.2% (10 Hz) against EPC-Luenberger and to -4.0% and -7.7% against L1 (3 seeds each, `epc run` with `--set control.inner.settings.learner.filter.cutoff_hz=F`, and `control.inner.settings.cutoff_hz=F` for L1). The same holds on the plant without drag (0.0288 vs 0.0283 m)"
+      cause: "measured (5 seeds, motion capture and gyro through the EKF): LWPR leads by 7.4% against both (0.0613 m against 0.0662 m), short of the thesis's lead. The estimators give nearly the same estimate, and the shared 1 Hz filter sets the lag of all three: the second-half rise times were 0.43 s (LWPR) and 0.36 s (Luenberger, L1), so LWPR's position-conditioned prediction does not lead the observer at region entry. Without sensing noise, raising the cutoff for all three rows grew LWPR's lead from -1.1% (1 Hz) to -4.0% (3 Hz) and -10.2% (10 Hz) against EPC-Luenberger and to -4.0% and -7.7% against L1 (3 seeds each, `--set control.inner.settings.learner.filter.cutoff_hz=F`, and `control.inner.settings.cutoff_hz=F` for L1)"
       sensitivity:
         - {label: cutoff, keys: [control.inner.settings.learner.filter.cutoff_hz]}
         - {label: observer_gain, keys: [control.inner.settings.learner.luenberger.gain]}
@@ -45,6 +51,9 @@ thesis:
       row: epc_lwpr
       at_most: 0
 seed: 1
+# State feedback as the thesis's vehicles had it (App. A.2, A.3.1): motion capture and the gyro
+# at their own noise levels through the state estimator, so each seed is a trial.
+estimator: {type: ekf, measurement: mocap_gyro}
 plant:
   type: quadrotor
   vehicle: thesis_790g
@@ -92,6 +101,10 @@ control:
       learner:
         type: lwpr
         context: true
+        # On the estimated state the learner queries at the reference (learning/learner_config.hpp),
+        # as in Ch. 5: the estimate's error, in x_k and in u_k = -K x_k, correlates with the sample
+        # p = x_{k+1} - f(x_k, u_k). The epc_lwpr_state_query row keeps the thesis's z = [x_k; u_k].
+        query: reference
         lwpr:
           norm_in: [0.3, 0.3, 0.3, 2.0, 2.0, 2.0, 0.05, 0.05, 0.02, 1.0, 1.0, 1.0]
           norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
@@ -113,6 +126,7 @@ variants:
     control.inner.settings.learner:
       type: issgpr
       context: true
+      query: reference
       issgpr:
         num_frequencies: 100
         length_scales: [0.5, 0.5, 1.0, 3.0, 3.0, 3.0, 0.08, 0.08, 0.04, 1.0, 1.0, 1.0]
@@ -121,6 +135,8 @@ variants:
         norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
       gate_threshold: 0.05
       filter: {cutoff_hz: 1.0}
+  epc_lwpr_state_query:
+    control.inner.settings.learner.query: state
   epc_no_adaptation:
     control.inner.settings.learner: ~
   # Fig. 4.7: L1 adaptive control cannot respect input bounds, so the comparison loosens them.

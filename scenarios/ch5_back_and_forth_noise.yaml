@@ -6,7 +6,7 @@ thesis:
   table_5_1: {query_ms: 1.089, intermediate_ms: 1.303, solve_qp_ms: 4.427, add_element_ms: 4.891}
   velocity_limit: "the thesis does not state the limit of Fig. 5.9; ours is 2.5 m/s, below the 2.7 m/s peak of the reference, so that it binds"
   learner_filter: "the thesis does not give the learners' low-pass cutoff in Ch. 5; ours is 0.5 Hz for every adaptive row (L1 included). At 1 Hz, near the rate of the 2 s legs, the Luenberger estimate lags the drag at the turns and Robust EPC violates the limit outside the noise (56 steps, 0.13 m/s); at 0.5 Hz and 0.25 Hz it does not (REPORT.md shows the cutoff halved and doubled)"
-  report_metrics: [tube_max_delta_x4, tube_peak_set_first_empty_step, calibration_violation_rate, "intermediate_time_s_lap*"]
+  report_metrics: [tube_max_delta_x4, tube_peak_set_first_empty_step, calibration_violation_rate, intermediate_time_s_after_lap3, "intermediate_time_s_lap*"]
   # robust_epc_per_bound tightens each bound by its own one-dimensional quantile (chi^2 with one
   # degree of freedom) instead of the box of the n-dimensional ellipsoid (5.7): how close to
   # alpha can the tube get?
@@ -15,10 +15,16 @@ thesis:
     - {claim: "Robust EPC violates the velocity limit less than EPC under time-varying noise (Fig. 5.9)", thesis: "only Robust EPC satisfies the limits", metric: velocity_violation_count, lower: robust_epc, than: epc,
        sensitivity: [{label: learner_cutoff, keys: [control.outer.settings.learner.filter.cutoff_hz]}]}
     - {claim: "Robust EPC satisfies the velocity limit over repeat trials (Fig. 5.9)", thesis: "satisfied in every trial", metric: velocity_violation_count, row: robust_epc, at_most: 0}
+    # The cutoff decides the verdict above: the same claim at Ch. 4's 1 Hz (one value for all chapters).
+    - {claim: "Robust EPC satisfies the velocity limit over repeat trials, at Ch. 4's 1 Hz learner cutoff (Fig. 5.9)", thesis: "satisfied in every trial (cutoff not given)", metric: velocity_violation_count, row: robust_epc_1hz, at_most: 0,
+       cause: "measured (5 seeds): 56, 49, 43, 52 and 81 violation steps (up to 0.126 m/s) against 0 in every seed at 0.5 Hz. At 1 Hz, near the rate of the 2 s legs, the Luenberger estimate lags the drag at the turns; the chapter's rows use 0.5 Hz (see thesis.learner_filter)"}
     - {claim: "L1 adaptive control violates the limit most: it enforces no constraint (Fig. 5.9)", thesis: "violates", metric: velocity_violation_count, lower: epc, than: l1_adaptive}
     - {claim: "R-MPC (N = 10) violates the velocity limit where Robust EPC does not (Fig. 5.9)", thesis: "substantial violations", metric: velocity_violation_count, lower: robust_epc, than: robust_mpc,
        cause: "measured: our R-MPC, the same tube and soft QP solved online at N = 10, never violates the limit (0 steps in every seed, also with Qf = Q and at N = 25). Its cost is tracking: position RMSE 0.112 m against Robust EPC's 0.088 m (0.40 m with Qf = Q). We do not simulate compute delay, which an N = 10 QP at 100 Hz incurs on the thesis's ODROID"}
-    - {claim: "The intermediate controller is used less in the last lap than in the first (Fig. 5.8)", thesis: "unused past lap 3", metric: intermediate_time_s_lap10, lower: robust_epc, than: robust_epc, than_metric: intermediate_time_s_lap1}
+    # A lap is one pass along the line (the noise is "in the center of each lap").
+    - {claim: "The intermediate controller ceases to be used past lap 3 (Fig. 5.8)", thesis: "unused past lap 3", metric: intermediate_time_s_after_lap3, row: robust_epc, at_most: 0,
+       cause: "measured (5 seeds): 0.69-0.77 s of intermediate control in laps 4-10 (0.03-0.15 s in lap 10), because the database is still growing: seed 1 adds 3, 2, 10, 4, 8, 10, 5, 10, 5 and 6 laws in laps 1-10 (92 of its 100 slots by the end). 57% of the late intermediate steps are inside the noise region, where the belief-dependent tightening moves the velocity bound from step to step, so active sets keep appearing that the database has not stored"}
+    - {claim: "The intermediate controller is used less in the last lap than in the first (Fig. 5.8)", thesis: "only used in the first few laps", metric: intermediate_time_s_lap10, lower: robust_epc, than: robust_epc, than_metric: intermediate_time_s_lap1}
     - {claim: "Robust EPC with LWPR satisfies the limit like Robust EPC with the Luenberger observer (Fig. 5.6: comparable)", thesis: "comparable", metric: velocity_violation_count, row: robust_epc_lwpr, at_most: 0,
        cause: "measured: LWPR flies the 2.7 m/s line stably in every seed (position RMSE 0.146 ± 0.040 m against 0.088 m with the Luenberger observer); its violations (17 ± 19 steps, up to 0.03 m/s; none in 2 of 5 seeds) fall in the first legs, before the learner has experience. Its earlier divergence (RMSE 0.99 m, estimates of tens of newtons, 1,204 fields) had two causes. (1) Learning at z = [x_k; u_k] of the EKF estimate, whose error enters the sample p with the opposite sign: a linear fit of p_vx on [x_k; u_k] has R^2 0.34 in the lateral axis where the true perturbation is nil, and the same LWPR on the true state flies at 0.119 m with 109 fields; the thesis query still gives 93 ± 42 steps (robust_epc_lwpr_state_query), the reference query removes it. (2) A predictive bound that neither grew away from the fields nor covered young ones; with the library bound but its trust rule: 50 ± 33 steps (robust_epc_lwpr_library_trust). Beyond the thesis, the learner deviation as process noise removes the violations (robust_epc_lwpr_learned_w: 0 in every seed, at 0.5 and 1 Hz, RMSE 0.24 m)"}
     - {claim: "Robust EPC holds the limit on the 3.6 m/s line but for a minor violation (Fig. 5.13)", thesis: "one 0.03 m/s violation", metric: max_violation_velocity_mps, row: aggressive_3_6, at_most: 0.05,
@@ -144,6 +150,8 @@ variants:
   # Beyond the thesis (Sect. 7.2): the learner's predictive standard deviation at the query as
   # process noise of the belief (learned_process_noise; capped at the gate threshold), beside
   # the fixed W, at the chapter's 0.5 Hz cutoff and at Ch. 4's 1 Hz.
+  robust_epc_1hz:
+    control.outer.settings.learner.filter.cutoff_hz: 1.0
   robust_epc_lwpr_1hz:
     control.outer.settings.learner: *lwpr_learner
     control.outer.settings.learner.filter.cutoff_hz: 1.0

@@ -5,15 +5,18 @@ thesis:
   figures: ["5.10", "5.11", "5.12"]
   y_error_m: {robust_epc_mean: 0.22, robust_epc_max: 0.41, fixed_bound_mean: 0.24, fixed_bound_max: 0.51}
   setup: "the thesis gives neither the circle's size and speed nor the velocity limits; ours make the limits bind on every lap"
-  report_metrics: [tube_mean_delta_x4, py_error_abs_mean_m, py_error_abs_max_m, pz_error_abs_mean_m, tube_max_delta_x4, tube_max_delta_x5, tube_peak_set_first_empty_step, tube_peak_belief_first_empty_step]
+  report_metrics: [tube_mean_delta_x4, py_error_abs_mean_m, py_error_abs_max_m, pz_error_abs_mean_m, tube_max_delta_x4, tube_max_delta_x5, tube_start_set_first_empty_step, tube_start_belief_first_empty_step, tube_peak_set_first_empty_step, tube_peak_belief_first_empty_step]
   findings:
     - {claim: "Robust EPC tracks y better than the fixed bound at the largest bound it applied, which the thesis's vehicle could not fly (Fig. 5.11)", thesis: "fixed true upper bound fails to track", metric: py_error_abs_mean_m, lower: robust_epc, than: fixed_bound_max}
     - {claim: "Robust EPC's mean y error is below the less conservative fixed bound's (Fig. 5.11)", thesis: "0.22 vs 0.24 m", metric: py_error_abs_mean_m, lower: robust_epc, than: fixed_bound_half, thesis_reduction: 0.083,
        cause: "measured: Robust EPC's own tube on the velocities averages 0.267 m/s (largest 0.450; tube_mean_delta_x4). Above 1 m its bound is set by the process noise W (0.028 m/s per step) more than by the measurements, so the half bound (0.225 m/s everywhere) is on average less conservative than Robust EPC itself"}
     - {claim: "Robust EPC's largest y error is below the less conservative fixed bound's (Fig. 5.11)", thesis: "0.41 vs 0.51 m", metric: py_error_abs_max_m, lower: robust_epc, than: fixed_bound_half, thesis_reduction: 0.196,
        cause: "measured: Robust EPC's own tube on the velocities averages 0.267 m/s (largest 0.450; tube_mean_delta_x4). Above 1 m its bound is set by the process noise W (0.028 m/s per step) more than by the measurements, so the half bound (0.225 m/s everywhere) is on average less conservative than Robust EPC itself"}
-    - {claim: "Set propagation empties the tightened set within the 25-step horizon (Fig. 5.12)", thesis: "too fast to yield feasible constraints", metric: tube_peak_set_first_empty_step, row: robust_epc, at_least: 1}
-    - {claim: "Belief propagation keeps every tightened set non-empty over the horizon (Fig. 5.12)", thesis: "feasible", metric: tube_peak_belief_first_empty_step, row: robust_epc, at_most: 0}
+    - {claim: "At the start of tracking, set propagation empties the tightened set within the 25-step horizon (Fig. 5.12)", thesis: "too fast to yield feasible constraints", metric: tube_start_set_first_empty_step, row: robust_epc, at_least: 1,
+       cause: "measured (seed 1): at the start the set tube on v_y grows from 0.093 to 0.691 m/s over the 25 steps (7.5 times) while the belief tube levels off at 0.21 m/s; it leaves 0.51 m/s of the 1.2 m/s limit at step 25, so the set is not empty. The thesis's growth is shown (tube_start_set_delta_x4_k*), its emptiness only at the run's most uncertain belief (next finding)"}
+    - {claim: "At the start of tracking, belief propagation keeps every tightened set non-empty over the horizon (Fig. 5.12)", thesis: "feasible", metric: tube_start_belief_first_empty_step, row: robust_epc, at_most: 0}
+    - {claim: "At the run's most uncertain belief, set propagation empties the tightened set within the horizon (Fig. 5.12)", thesis: "too fast to yield feasible constraints", metric: tube_peak_set_first_empty_step, row: robust_epc, at_least: 1}
+    - {claim: "At the run's most uncertain belief, belief propagation keeps every tightened set non-empty (Fig. 5.12)", thesis: "feasible", metric: tube_peak_belief_first_empty_step, row: robust_epc, at_most: 0}
 seed: 1
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 estimator: {type: ekf, measurement: ch5_height_noise}

@@ -75,6 +75,14 @@ MeasurementSettings MeasurementSettings::MotionCaptureQuadrotor() {
   return s;
 }
 
+MeasurementSettings MeasurementSettings::MotionCaptureWithGyroQuadrotor() {
+  MeasurementSettings s = MotionCaptureQuadrotor();
+  s.measured = {0, 1, 2, 6, 7, 8, 9, 10, 11};
+  s.sigma.resize(9);
+  s.sigma << 1e-3, 1e-3, 1e-3, 2e-3, 2e-3, 2e-3, 5e-3, 5e-3, 5e-3;
+  return s;
+}
+
 MeasurementSettings MeasurementSettings::Chapter5LineNoise(MeasurementSettings base) {
   NoiseZone zone;
   zone.region.min()(1) = -0.5;

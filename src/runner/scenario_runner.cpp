@@ -48,6 +48,40 @@ Epc* FindEpc(Controller* c) {
   return nullptr;
 }
 
+/// Fig. 5.12 at one belief (Sigma_0 and the sensor's C, V): the belief-propagation and the
+/// set-propagation tubes of Robust EPC's problem and model, per bounded state and step, with the
+/// first step whose tightened set is empty (0: none), as `tube_<at>_{belief,set}_...`.
+void AddTubeComparison(const RobustEpc& r, const std::string& at, const Eigen::MatrixXd& sigma,
+                       const Eigen::MatrixXd& C_in, const Eigen::MatrixXd& V_in,
+                       std::map<std::string, double>* m) {
+  if (sigma.size() == 0) return;
+  const MpcProblem& p = r.epc().setup().problem;
+  TubeSettings ts = r.tube().settings();
+  ts.type = TubeType::kBelief;
+  ChanceConstraintTube belief(p, ts);
+  ts.type = TubeType::kSetPropagation;
+  ChanceConstraintTube set(p, ts);
+  const AffineModel& model = r.epc().model();
+  belief.SetModel(model.A, model.B);
+  set.SetModel(model.A, model.B);
+  const Eigen::MatrixXd C = C_in.rows() > 0 ? C_in : Eigen::MatrixXd(0, p.state_size);
+  const Eigen::MatrixXd V = C.rows() > 0 ? V_in : Eigen::MatrixXd();
+  belief.Update(sigma, C, V);
+  set.Update(sigma, C, V);
+  auto& out = *m;
+  const std::string prefix = "tube_" + at + "_";
+  for (int s = 0; s < p.num_bounded_states(); ++s) {
+    const std::string x = "x" + std::to_string(p.bounded_states[static_cast<std::size_t>(s)]);
+    for (int k = 0; k < p.horizon; ++k) {
+      const std::string key = x + "_k" + std::to_string(k + 1);
+      out[prefix + "belief_delta_" + key] = belief.state_delta()(s, k);
+      out[prefix + "set_delta_" + key] = set.state_delta()(s, k);
+    }
+  }
+  out[prefix + "set_first_empty_step"] = set.first_empty_step();
+  out[prefix + "belief_first_empty_step"] = belief.first_empty_step();
+}
+
 /// The tube of Robust EPC and its baselines: the largest deltas applied (the fixed bound of
 /// Fig. 5.11), the tube at the start of tracking (Fig. 5.12), and how often mu_0 was projected.
 void AddTubeMetrics(const RobustEpc& r, std::map<std::string, double>* m) {
@@ -66,33 +100,12 @@ void AddTubeMetrics(const RobustEpc& r, std::map<std::string, double>* m) {
   }
   out["tube_start_first_empty_step"] = r.first_empty_step();
   out["tube_chi_square"] = r.tube().chi_square();
-  // Fig. 5.12: the belief tube and the set-propagation tube at the most uncertain belief.
-  if (r.peak_covariance().size() != 0) {
-    TubeSettings ts = r.tube().settings();
-    ts.type = TubeType::kBelief;
-    ChanceConstraintTube belief(p, ts);
-    ts.type = TubeType::kSetPropagation;
-    ChanceConstraintTube set(p, ts);
-    const AffineModel& model = r.epc().model();
-    belief.SetModel(model.A, model.B);
-    set.SetModel(model.A, model.B);
-    const Eigen::MatrixXd C = r.peak_measurement_matrix().rows() > 0
-                                  ? r.peak_measurement_matrix()
-                                  : Eigen::MatrixXd(0, p.state_size);
-    const Eigen::MatrixXd V = C.rows() > 0 ? r.peak_measurement_covariance() : Eigen::MatrixXd();
-    belief.Update(r.peak_covariance(), C, V);
-    set.Update(r.peak_covariance(), C, V);
-    for (int s = 0; s < p.num_bounded_states(); ++s) {
-      const std::string x = "x" + std::to_string(p.bounded_states[static_cast<std::size_t>(s)]);
-      for (int k = 0; k < p.horizon; ++k) {
-        const std::string key = x + "_k" + std::to_string(k + 1);
-        out["tube_peak_belief_delta_" + key] = belief.state_delta()(s, k);
-        out["tube_peak_set_delta_" + key] = set.state_delta()(s, k);
-      }
-    }
-    out["tube_peak_set_first_empty_step"] = set.first_empty_step();
-    out["tube_peak_belief_first_empty_step"] = belief.first_empty_step();
-  }
+  // Fig. 5.12: the belief tube and the set-propagation tube at the start of tracking (as the
+  // thesis compares them) and at the run's most uncertain belief.
+  AddTubeComparison(r, "start", r.start_covariance(), r.start_measurement_matrix(),
+                    r.start_measurement_covariance(), m);
+  AddTubeComparison(r, "peak", r.peak_covariance(), r.peak_measurement_matrix(),
+                    r.peak_measurement_covariance(), m);
   out["tube_projected_steps"] = static_cast<double>(r.projected_steps());
   out["tube_outside_nominal_steps"] = static_cast<double>(r.outside_nominal_steps());
 }
@@ -440,8 +453,15 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     std::vector<int> index(idx.begin(), idx.end());
     // Index 0 is the intermediate controller; database elements are 1-based in the usage table.
     for (auto& i : index) i = i < 0 ? 0 : i + 1;
-    for (const auto& [l, use] : ControllerUsage(index, lap, dt)) {
+    const auto usage = ControllerUsage(index, lap, dt);
+    for (const auto& [l, use] : usage) {
       r.metrics["intermediate_time_s_lap" + std::to_string(l + 1)] = use.count(0) ? use.at(0) : 0.0;
+    }
+    // "ceases to be used past lap K" (Fig. 5.8): the intermediate time in every lap after K.
+    double after = 0.0;
+    for (auto it = usage.rbegin(); it != usage.rend(); ++it) {
+      after += it->second.count(0) ? it->second.at(0) : 0.0;  // laps it->first + 1 ...
+      r.metrics["intermediate_time_s_after_lap" + std::to_string(it->first)] = after;
     }
   };
   // EPC: database size, intermediate use per lap (Fig. 4.4), query and full-QP times (Sect. 4.2).

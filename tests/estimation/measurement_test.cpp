@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 namespace epc {
 namespace {
@@ -33,6 +34,18 @@ TEST(GaussianMeasurement, Chapter5HeightNoiseActsBelowOneMetre) {
   x(2) = 1.2;
   sensor.StandardDeviation(x, 0.0, sigma);
   EXPECT_DOUBLE_EQ(sigma(2), 1e-3);
+}
+
+TEST(GaussianMeasurement, MotionCaptureWithGyroAlsoObservesTheBodyRates) {
+  const MeasurementSettings s = MeasurementSettings::MotionCaptureWithGyroQuadrotor();
+  GaussianMeasurement sensor(s);
+  EXPECT_EQ(sensor.size(), 9);
+  EXPECT_EQ(s.measured, (std::vector<int>{0, 1, 2, 6, 7, 8, 9, 10, 11}));
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(12), sigma(9);
+  sensor.StandardDeviation(x, 0.0, sigma);
+  EXPECT_DOUBLE_EQ(sigma(0), 1e-3);  // position, as motion capture alone
+  EXPECT_DOUBLE_EQ(sigma(3), 2e-3);  // attitude
+  EXPECT_DOUBLE_EQ(sigma(6), 5e-3);  // the gyro
 }
 
 TEST(GaussianMeasurement, SampleStatisticsMatchTheReportedCovariance) {

@@ -1,6 +1,7 @@
 // A Robust EPC run (Ch. 5): the tube widens where the estimator's covariance does, the
 // calibration counts the law's steps on a tightened bound against the truth one period later,
-// and the set-propagation tube empties where the belief tube does not (Fig. 5.12).
+// and the set-propagation tube outgrows the belief tube at the start and empties where the
+// belief tube does not (Fig. 5.12).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -44,6 +45,24 @@ TEST(RobustRun, TheTubeFollowsTheNoiseAndTheCalibrationCountsAgainstTheTruth) {
   EXPECT_GT(m.at("tube_max_delta_x4"), 1.2 * m.at("tube_mean_delta_x4"));
   EXPECT_GT(m.at("tube_peak_set_first_empty_step"), 0.0);
   EXPECT_EQ(m.at("tube_peak_belief_first_empty_step"), 0.0);
+  // Fig. 5.12 at the start of tracking: the same comparison at the first step's belief. The set
+  // tube grows along the horizon faster than the belief tube, which levels off.
+  ASSERT_TRUE(m.count("tube_start_set_first_empty_step"));
+  ASSERT_TRUE(m.count("tube_start_belief_first_empty_step"));
+  const double set_growth =
+      m.at("tube_start_set_delta_x4_k25") / m.at("tube_start_set_delta_x4_k1");
+  const double belief_growth =
+      m.at("tube_start_belief_delta_x4_k25") / m.at("tube_start_belief_delta_x4_k1");
+  EXPECT_GT(set_growth, 2.0 * belief_growth);
+  // Fig. 5.8's "past lap K": the intermediate time summed over the laps after K.
+  double sum = 0.0;
+  for (int lap = 2; m.count("intermediate_time_s_lap" + std::to_string(lap)); ++lap) {
+    sum += m.at("intermediate_time_s_lap" + std::to_string(lap));
+  }
+  EXPECT_GT(m.at("intermediate_time_s_lap1"), 0.0);
+  EXPECT_NEAR(m.at("intermediate_time_s_after_lap1"), sum, 1e-12);
+  EXPECT_NEAR(m.at("intermediate_time_s_after_lap0"), sum + m.at("intermediate_time_s_lap1"),
+              1e-12);
   // The calibration from the log, independently: a set bit of outer_tight at row i, the truth
   // vy two rows (one 100 Hz period at 200 Hz) later.
   const auto tight = log.Column("outer_tight");

@@ -55,6 +55,11 @@ struct MeasurementSettings {
   static MeasurementSettings MotionCaptureTranslation();
   /// Motion capture on the full quadrotor state: position (1 mm) and attitude (2 mrad).
   static MeasurementSettings MotionCaptureQuadrotor();
+  /// Motion capture fused with the autopilot's gyroscope, as the thesis's vehicles estimate their
+  /// state (App. A.3.1: "odometry from the motion capture system ... combined with IMU data"):
+  /// MotionCaptureQuadrotor() plus the body rates at 5 mrad/s, a MEMS gyro's white noise over a
+  /// 100 Hz bandwidth (bias is not modelled).
+  static MeasurementSettings MotionCaptureWithGyroQuadrotor();
   /// Ch. 5.2.2 line experiment: adds sigma = 0.03 m on the position channels where |y| < 0.5 m.
   static MeasurementSettings Chapter5LineNoise(MeasurementSettings base);
   /// Ch. 5.2.2 vertical-circle experiment: adds sigma = 0.03 m on position below 1 m height.

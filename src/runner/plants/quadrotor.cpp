@@ -234,6 +234,7 @@ PlantSetup MakeQuadrotor(const PlantContext& ctx) {
   };
   const MeasurementSettings mocap = MeasurementSettings::MotionCaptureQuadrotor();
   s.measurements = {{"mocap", mocap},
+                    {"mocap_gyro", MeasurementSettings::MotionCaptureWithGyroQuadrotor()},
                     {"ch5_line_noise", MeasurementSettings::Chapter5LineNoise(mocap)},
                     {"ch5_height_noise", MeasurementSettings::Chapter5HeightNoise(mocap)}};
   s.process_noise_std.resize(12);

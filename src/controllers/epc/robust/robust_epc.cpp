@@ -109,6 +109,11 @@ void RobustEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   }
   if (input.covariance.rows() == state_size()) {
     const double trace = input.covariance.trace();
+    if (start_sigma_.size() == 0) {  // once: the start of tracking
+      start_sigma_ = input.covariance;
+      start_C_ = input.measurement_matrix;
+      start_V_ = input.measurement_covariance;
+    }
     if (trace > peak_trace_) {  // copies of unchanged sizes: no allocation after the first
       peak_trace_ = trace;
       peak_sigma_ = input.covariance;

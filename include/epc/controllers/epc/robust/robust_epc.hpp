@@ -156,6 +156,11 @@ class RobustEpc final : public Controller {
   const Eigen::MatrixXd& peak_covariance() const { return peak_sigma_; }
   const Eigen::MatrixXd& peak_measurement_matrix() const { return peak_C_; }
   const Eigen::MatrixXd& peak_measurement_covariance() const { return peak_V_; }
+  /// The belief of the first step: the start of trajectory tracking, where Fig. 5.12 compares
+  /// the tubes. Empty before the first step.
+  const Eigen::MatrixXd& start_covariance() const { return start_sigma_; }
+  const Eigen::MatrixXd& start_measurement_matrix() const { return start_C_; }
+  const Eigen::MatrixXd& start_measurement_covariance() const { return start_V_; }
   /// Steps so far whose state x_0 was outside X_0, and whose mu_0 was a projection.
   long outside_nominal_steps() const { return outside_steps_; }
   long projected_steps() const { return projected_steps_; }
@@ -172,6 +177,7 @@ class RobustEpc final : public Controller {
   Eigen::VectorXd mu0_, ancillary_, max_delta_x_, max_delta_u_, sum_delta_x_;
   long steps_ = 0;
   Eigen::MatrixXd no_rows_, no_channels_, first_delta_x_, peak_sigma_, peak_C_, peak_V_;
+  Eigen::MatrixXd start_sigma_, start_C_, start_V_;
   double peak_trace_ = -1.0;
   Eigen::VectorXd x1_, dx_;  // workspaces: the planned x_1 and a state deviation
   int first_empty_ = 0;
