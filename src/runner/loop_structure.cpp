@@ -59,6 +59,10 @@ ControlLoop::ControlLoop(std::string name, const ConfigNode& block,
     block.Child("rate_hz").Fail("expected a positive rate");
   }
   relinearize_ = block.Get<bool>("relinearize", false);
+  if (block.Has("compute_delay")) {
+    delay_settings_ =
+        std::make_unique<ComputeDelaySettings>(ParseComputeDelay(block.Child("compute_delay")));
+  }
   const ConfigNode settings =
       block.Has("settings") ? block.Child("settings") : ConfigNode::LoadString("{}", block.Where());
   const double step = settings.Get<double>("step_s", period());
@@ -88,10 +92,38 @@ ControlLoop::ControlLoop(std::string name, const ConfigNode& block,
   raw_command_ = command_;
   estimate_ = Eigen::VectorXd::Zero(m);
   robust_ = FindRobustEpc(*controller_);
+  held_ = command_;
+}
+
+void ControlLoop::PrepareOutput(double step_s, const Eigen::VectorXd& initial) {
+  held_ = initial;
+  if (delay_settings_ == nullptr) return;
+  delay_ = std::make_unique<ComputeDelay>(*delay_settings_, step_s, period());
+  delay_->Reset(initial);
+}
+
+bool ControlLoop::StartStep(long k, bool due) {
+  if (delay_ == nullptr) return due;
+  return delay_->Advance(k, due) && due;
+}
+
+void ControlLoop::Send(long k, const Eigen::VectorXd& payload) {
+  if (delay_ == nullptr || last_output_ == nullptr) {
+    held_ = payload;
+    return;
+  }
+  delay_->Submit(k, *last_output_, payload);
+}
+
+bool ControlLoop::ArrivesWithin(long k, double* after_s, const Eigen::VectorXd** payload) const {
+  if (delay_ == nullptr || !delay_->ArrivesWithin(k, after_s)) return false;
+  *payload = &delay_->pending();
+  return true;
 }
 
 const ControllerOutput& ControlLoop::Compute() {
   const ControllerOutput& o = controller_->Compute(input_);
+  last_output_ = &o;
   command_ = o.u;
   if (o.u_unclamped.size() == raw_command_.size()) raw_command_ = o.u_unclamped;
   status_ = static_cast<int>(o.status);
@@ -107,6 +139,7 @@ void ControlLoop::AddColumns(RunLog* log) {
   log->AddColumns(input_names_, name_ + "_est_");
   raw_column_ = log->AddColumns(input_names_, name_ + "_raw_");
   if (robust_ != nullptr) tight_column_ = log->AddColumns({name_ + "_tight"});
+  if (delay_settings_ != nullptr) delay_column_ = log->AddColumns({name_ + "_delay_ms"});
 }
 
 void ControlLoop::Log(double* row, bool ran) const {
@@ -117,6 +150,7 @@ void ControlLoop::Log(double* row, bool ran) const {
   for (Eigen::Index i = 0; i < estimate_.size(); ++i) c[3 + i] = estimate_(i);
   for (Eigen::Index i = 0; i < raw_command_.size(); ++i) row[raw_column_ + i] = raw_command_(i);
   if (tight_column_ >= 0) row[tight_column_] = ran ? tight_ : 0.0;
+  if (delay_column_ >= 0 && delay_) row[delay_column_] = ran ? 1e3 * delay_->last_delay_s() : 0.0;
 }
 
 StructureRegistry& StructureRegistry::Instance() {

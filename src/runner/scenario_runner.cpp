@@ -21,6 +21,7 @@
 #include "epc/io/atomic_file.hpp"
 #include "epc/io/config.hpp"
 #include "epc/learning/lwpr.hpp"
+#include "epc/runner/compute_delay.hpp"
 #include "epc/runner/explicit_build.hpp"
 #include "epc/runner/loop_structure.hpp"
 #include "epc/runner/metrics.hpp"
@@ -242,6 +243,55 @@ void RequireWritableDirectory(const std::string& dir) {
   }
 }
 
+/// One plant step of `dt` under the step's input `u`. A delayed command that arrives inside the
+/// step (compute delay, LoopStructure::InStepArrival) splits it: `u` until the arrival, then the
+/// new input, for the plant and the estimator's prediction alike.
+PlantStatus StepPlant(const LoopStructure& structure, long k, const Eigen::VectorXd& u, double dt,
+                      Plant* plant, StateEstimator* estimator, Eigen::VectorXd* u_after) {
+  double after = 0.0;
+  if (structure.InStepArrival(k, &after, u_after) && after > 0.0 && after < dt) {
+    const PlantStatus first = plant->Step(u, after);
+    if (estimator) estimator->Predict(u, after);
+    if (first != PlantStatus::kOk) return first;
+    const PlantStatus second = plant->Step(*u_after, dt - after);
+    if (estimator) estimator->Predict(*u_after, dt - after);
+    return second;
+  }
+  const PlantStatus ps = plant->Step(u, dt);
+  if (estimator) estimator->Predict(u, dt);
+  return ps;
+}
+
+/// Says once, before a run, which loops have a delay that is measured on this machine (the run
+/// cannot be reproduced exactly).
+void NoteHostScaledDelays(const std::vector<ControlLoop*>& loops) {
+  for (const ControlLoop* l : loops) {
+    const ComputeDelay* d = l->compute_delay();
+    if (d == nullptr || d->settings().deterministic()) continue;
+    std::fprintf(stderr,
+                 "epc: note: the %s loop's compute delay is host_scaled (this machine's step "
+                 "times x %.4g): the run is not deterministic\n",
+                 l->name().c_str(), d->settings().factor);
+  }
+}
+
+/// What each loop's compute delay did: mean and largest modelled delay, the ticks it skipped
+/// while still computing, the commands slower than its period, and whether it is deterministic.
+void AddComputeDelayMetrics(const std::vector<ControlLoop*>& loops,
+                            std::map<std::string, double>* m) {
+  for (const ControlLoop* l : loops) {
+    const ComputeDelay* d = l->compute_delay();
+    if (d == nullptr) continue;
+    const ComputeDelayStats& s = d->stats();
+    const std::string p = l->name() + "_compute_delay_";
+    (*m)[p + "mean_ms"] = s.computed > 0 ? 1e3 * s.sum_s / static_cast<double>(s.computed) : 0.0;
+    (*m)[p + "max_ms"] = 1e3 * s.max_s;
+    (*m)[p + "skipped_ticks"] = static_cast<double>(s.skipped_ticks);
+    (*m)[p + "late_steps"] = static_cast<double>(s.late);
+    (*m)[p + "deterministic"] = d->settings().deterministic() ? 1.0 : 0.0;
+  }
+}
+
 /// Fixed log columns: time, lap, true state, reference, plant input, disturbance truth, and the
 /// estimate the controllers saw (with an estimator).
 struct Columns {
@@ -341,7 +391,8 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
   if (estimator) estimator->Reset(x0, Eigen::MatrixXd::Identity(n, n) * 1e-4);
   log.Reserve(static_cast<std::size_t>(std::max(0L, steps)));
 
-  Eigen::VectorXd u = plant.u_nominal, x_ref(n), u_ref(m);
+  NoteHostScaledDelays(loops);
+  Eigen::VectorXd u = plant.u_nominal, u_after = plant.u_nominal, x_ref(n), u_ref(m);
   std::vector<double> plant_us;
   plant_us.reserve(static_cast<std::size_t>(std::max(0L, steps)));
   LapCounter laps(traj);
@@ -382,8 +433,8 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     if (plant.disturbance_values) plant.disturbance_values(row + col.disturbance);
 
     const auto tp = Clock::now();
-    const PlantStatus ps = plant.plant->Step(u, dt);
-    if (estimator) estimator->Predict(u, dt);
+    const PlantStatus ps =
+        StepPlant(*structure, k, u, dt, plant.plant.get(), estimator.get(), &u_after);
     plant_us.push_back(MicrosSince(tp));
     progress.Update(static_cast<double>(k + 1) / static_cast<double>(steps));
     if (options.keep_going &&
@@ -475,6 +526,7 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     AddTiming(&r, "npe_add_element", nt.add_element);
   }
   if (db_explicit != nullptr) AddExplicitMetrics(*db_explicit, &r);
+  AddComputeDelayMetrics(loops, &r.metrics);
   for (ControlLoop* l : loops) {
     if (const RobustEpc* robust = l->robust()) {
       AddTubeMetrics(*robust, &r.metrics);

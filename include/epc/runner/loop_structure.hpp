@@ -21,6 +21,8 @@
 /// @endcode
 /// The prediction step is the control period unless `settings.step_s` says otherwise (Sect. 3.2.1:
 /// 200 Hz control, 20 ms prediction steps); reference windows are sampled at the prediction step.
+/// An optional `compute_delay: {...}` (runner/compute_delay.hpp) makes the loop's output reach
+/// what it drives only after the time the controller took; without it the output acts at once.
 
 #include <Eigen/Core>
 #include <functional>
@@ -31,6 +33,7 @@
 #include "epc/controllers/controller.hpp"
 #include "epc/controllers/registry.hpp"
 #include "epc/io/config.hpp"
+#include "epc/runner/compute_delay.hpp"
 #include "epc/runner/plant_registry.hpp"
 #include "epc/runner/run_log.hpp"
 #include "epc/traj/trajectory.hpp"
@@ -43,7 +46,13 @@ class RobustEpc;
 /// `<name>_status`, `<name>_index`, `<name>_us` (0 on steps it does not run),
 /// `<name>_est_<input>` (the input-equivalent disturbance estimate of adaptive controllers) and
 /// `<name>_raw_<input>` (the command before the controller's saturation to its input box,
-/// ControllerOutput::u_unclamped; held between the loop's updates like its command).
+/// ControllerOutput::u_unclamped; held between the loop's updates like its command). With a
+/// compute delay it also gets `<name>_delay_ms`, the modelled time of the command computed at
+/// that step (0 on steps it does not run).
+///
+/// A structure drives a loop once per runner step: StartStep says whether the loop computes,
+/// Send hands it what the computation produced (its command, or what the structure derives from
+/// it), and held() is what is in force at this step, after the compute delay if any.
 class ControlLoop {
  public:
   /// Builds the controller of `block` on `spec_for(step)` (the loop's model at its prediction
@@ -75,6 +84,22 @@ class ControlLoop {
   /// The names of the loop's inputs (its log columns' suffixes).
   const std::vector<std::string>& input_names() const { return input_names_; }
 
+  /// Turns on the block's `compute_delay` (if it has one) on the runner's step `step_s`, with
+  /// `initial` in force until the first output arrives. Structures call it once, before the run.
+  void PrepareOutput(double step_s, const Eigen::VectorXd& initial);
+  /// At runner step k, with `due` whether the loop's rate schedules it: whether it computes now
+  /// (due, and no earlier computation still under way). Delivers outputs that have arrived.
+  bool StartStep(long k, bool due);
+  /// Hands over the output of the Compute of step k (`payload`: what the loop sends on).
+  void Send(long k, const Eigen::VectorXd& payload);
+  /// The output in force at this step.
+  const Eigen::VectorXd& held() const { return delay_ ? delay_->held() : held_; }
+  /// Whether an output arrives strictly inside step k (`after_s` into it; `*payload` then points
+  /// at it). Only with a compute delay.
+  bool ArrivesWithin(long k, double* after_s, const Eigen::VectorXd** payload) const;
+  /// The loop's compute delay, or null when it has none.
+  const ComputeDelay* compute_delay() const { return delay_.get(); }
+
   /// Where the loop's state starts in the plant's state (its states are the contiguous block
   /// [offset, offset + n)); set by the structure.
   int state_offset() const { return state_offset_; }
@@ -105,6 +130,11 @@ class ControlLoop {
   int tight_column_ = -1;
   int state_offset_ = 0;
   double tight_ = 0.0;
+  const ControllerOutput* last_output_ = nullptr;
+  std::unique_ptr<ComputeDelaySettings> delay_settings_;  // parsed at construction
+  std::unique_ptr<ComputeDelay> delay_;                   // built by PrepareOutput
+  Eigen::VectorXd held_;                                  // the output without a delay
+  int delay_column_ = -1;
 };
 
 /// What the estimator tells the loops besides its mean: the state covariance and its sensor's
@@ -133,6 +163,15 @@ class LoopStructure {
   /// and `belief` (all null when the controllers see the true state). Writes its columns.
   virtual void Step(long k, double t, const Eigen::VectorXd& x, const BeliefView& belief,
                     Eigen::VectorXd* u, double* row) = 0;
+  /// After Step(k): whether a delayed command reaches the plant strictly inside step k
+  /// (runner/compute_delay.hpp). Then `after_s` is its time into the step and `u_after` (size m)
+  /// the plant input from then on; the runner splits the plant step there.
+  virtual bool InStepArrival(long k, double* after_s, Eigen::VectorXd* u_after) const {
+    (void)k;
+    (void)after_s;
+    (void)u_after;
+    return false;
+  }
 };
 
 /// What a structure factory reads.

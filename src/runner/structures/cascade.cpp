@@ -51,6 +51,12 @@ class Cascade final : public LoopStructure {
     }
     setpoint_ = AttitudeSetpoint{params_.HoverThrust(), Eigen::Vector3d::Zero()};
     att_ref_.setZero();
+    // The outer loop sends its attitude setpoint (thrust, roll, pitch, yaw) to the inner loop,
+    // which drives the plant: the runner's step is the inner period.
+    sent_.resize(4);
+    Pack(setpoint_, &sent_);
+    outer_.PrepareOutput(inner_.period(), sent_);
+    inner_.PrepareOutput(inner_.period(), Eigen::VectorXd::Zero(3));
   }
 
   std::vector<ControlLoop*> loops() override { return {&outer_, &inner_}; }
@@ -64,8 +70,8 @@ class Cascade final : public LoopStructure {
   void Step(long k, double t, const Eigen::VectorXd& xc, const BeliefView& belief,
             Eigen::VectorXd* u, double* row) override {
     const Quadrotor::State x = xc;
-    const bool outer_due = k % ratio_ == 0;
-    if (outer_due) {
+    const bool outer_runs = outer_.StartStep(k, k % ratio_ == 0);
+    if (outer_runs) {
       ControllerInput& in = outer_.input();
       in.x = ProjectToTranslation(x);
       SetLoopBelief(belief, 0, 6, &in);
@@ -83,8 +89,39 @@ class Cascade final : public LoopStructure {
       const Eigen::Vector3d& a = setpoint_.attitude;
       in.applied_input = setpoint_.thrust * RotationZyx(a(0), a(1), a(2)).col(2);
       const Eigen::Vector3d force = outer_.Compute().u;
-      setpoint_ = ForceToAttitude(force, trajectory_.Evaluate(t).yaw, params_, max_tilt_);
+      Pack(ForceToAttitude(force, trajectory_.Evaluate(t).yaw, params_, max_tilt_), &sent_);
+      outer_.Send(k, sent_);
     }
+    Unpack(outer_.held(), &setpoint_);
+    const bool inner_runs = inner_.StartStep(k, true);
+    if (inner_runs) ComputeInner(k, t, x, belief);
+    (*u)(0) = setpoint_.thrust;
+    u->tail<3>() = inner_.held();
+    outer_.Log(row, outer_runs);
+    inner_.Log(row, inner_runs);
+    row[setpoint_column_] = setpoint_.attitude(0);
+    row[setpoint_column_ + 1] = setpoint_.attitude(1);
+  }
+
+  bool InStepArrival(long k, double* after_s, Eigen::VectorXd* u_after) const override {
+    const Eigen::VectorXd* torques = nullptr;
+    if (!inner_.ArrivesWithin(k, after_s, &torques)) return false;
+    (*u_after)(0) = setpoint_.thrust;
+    u_after->tail<3>() = *torques;
+    return true;
+  }
+
+ private:
+  static void Pack(const AttitudeSetpoint& s, Eigen::VectorXd* v) {
+    (*v)(0) = s.thrust;
+    v->tail<3>() = s.attitude;
+  }
+  static void Unpack(const Eigen::VectorXd& v, AttitudeSetpoint* s) {
+    s->thrust = v(0);
+    s->attitude = v.tail<3>();
+  }
+
+  void ComputeInner(long k, double t, const Quadrotor::State& x, const BeliefView& belief) {
     ControllerInput& in = inner_.input();
     in.x = ProjectToAttitude(x);
     in.context = x.head<3>();  // the position, for learners that condition on it
@@ -92,16 +129,9 @@ class Cascade final : public LoopStructure {
     in.time = t;
     att_ref_.head<3>() = setpoint_.attitude;
     in.reference.colwise() = att_ref_;
-    const ControllerOutput& o = inner_.Compute();
-    (*u)(0) = setpoint_.thrust;
-    u->tail<3>() = o.u;
-    outer_.Log(row, outer_due);
-    inner_.Log(row, true);
-    row[setpoint_column_] = setpoint_.attitude(0);
-    row[setpoint_column_ + 1] = setpoint_.attitude(1);
+    inner_.Send(k, inner_.Compute().u);
   }
 
- private:
   static std::function<ControlLoopSpec(double)> OuterSpec(const QuadrotorParameters& p) {
     return [p](double dt) {
       const QuadrotorTranslation model(p);
@@ -149,6 +179,7 @@ class Cascade final : public LoopStructure {
   AttitudeSetpoint setpoint_;
   Eigen::Matrix<double, 6, 1> att_ref_;
   int setpoint_column_ = -1;
+  Eigen::VectorXd sent_;  // the setpoint the outer loop sends
 };
 
 }  // namespace

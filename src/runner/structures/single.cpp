@@ -36,13 +36,30 @@ class SingleLoop final : public LoopStructure {
                   "' keeps a fixed model (successive linearization needs epc, linear_mpc or lqr)");
       }
     }
+    // The loop drives the plant directly, so the runner's step is its period.
+    loop_.PrepareOutput(loop_.period(), c.plant.u_nominal);
   }
 
   std::vector<ControlLoop*> loops() override { return {&loop_}; }
   void AddColumns(RunLog* log) override { loop_.AddColumns(log); }
 
-  void Step(long, double t, const Eigen::VectorXd& x, const BeliefView& belief, Eigen::VectorXd* u,
-            double* row) override {
+  void Step(long k, double t, const Eigen::VectorXd& x, const BeliefView& belief,
+            Eigen::VectorXd* u, double* row) override {
+    const bool runs = loop_.StartStep(k, true);
+    if (runs) Compute(t, x, belief, k);
+    *u = loop_.held();
+    loop_.Log(row, runs);
+  }
+
+  bool InStepArrival(long k, double* after_s, Eigen::VectorXd* u_after) const override {
+    const Eigen::VectorXd* arriving = nullptr;
+    if (!loop_.ArrivesWithin(k, after_s, &arriving)) return false;
+    *u_after = *arriving;
+    return true;
+  }
+
+ private:
+  void Compute(double t, const Eigen::VectorXd& x, const BeliefView& belief, long k) {
     ControllerInput& in = loop_.input();
     in.x = x;
     SetLoopBelief(belief, 0, static_cast<int>(x.size()), &in);
@@ -53,14 +70,15 @@ class SingleLoop final : public LoopStructure {
                        in.reference.col(j), in.reference_input.col(j));
     }
     if (loop_.relinearize()) {
-      plant_.linearize(x, loop_.command(), h, &model_);
+      // About the command the plant is receiving: the last one computed, or under a compute
+      // delay the one in force.
+      const Eigen::VectorXd& u_lin = loop_.compute_delay() ? loop_.held() : loop_.command();
+      plant_.linearize(x, u_lin, h, &model_);
       loop_.controller().SetAffineModel(model_);
     }
-    *u = loop_.Compute().u;
-    loop_.Log(row, true);
+    loop_.Send(k, loop_.Compute().u);
   }
 
- private:
   const PlantSetup& plant_;
   const Trajectory& trajectory_;
   ControlLoop loop_;
