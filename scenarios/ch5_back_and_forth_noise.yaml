@@ -17,7 +17,7 @@ thesis:
     - {claim: "Robust EPC satisfies the velocity limit over repeat trials (Fig. 5.9)", thesis: "satisfied in every trial", metric: velocity_violation_count, row: robust_epc, at_most: 0}
     - {claim: "L1 adaptive control violates the limit most: it enforces no constraint (Fig. 5.9)", thesis: "violates", metric: velocity_violation_count, lower: epc, than: l1_adaptive}
     - {claim: "R-MPC (N = 10) violates the velocity limit where Robust EPC does not (Fig. 5.9)", thesis: "substantial violations", metric: velocity_violation_count, lower: robust_epc, than: robust_mpc,
-       cause: "measured: our R-MPC, the same tube and soft QP solved online at N = 10, never violates the limit (0 steps in every seed, also with Qf = Q and at N = 25). Its cost is tracking: position RMSE 0.112 m against Robust EPC's 0.088 m (0.40 m with Qf = Q). We do not simulate compute delay, which an N = 10 QP at 100 Hz incurs on the thesis's ODROID"}
+       cause: "measured: our R-MPC, the same tube and soft QP solved online at N = 10, never violates the limit (0 steps in every seed, also with Qf = Q and at N = 25). Its cost is tracking: position RMSE 0.112 m against Robust EPC's 0.088 m (0.40 m with Qf = Q). With the compute delay of the thesis's ODROID (Table 5.1) it still holds the limit: see the finding below"}
     - {claim: "The intermediate controller is used less in the last lap than in the first (Fig. 5.8)", thesis: "unused past lap 3", metric: intermediate_time_s_lap10, lower: robust_epc, than: robust_epc, than_metric: intermediate_time_s_lap1}
     - {claim: "Robust EPC with LWPR satisfies the limit like Robust EPC with the Luenberger observer (Fig. 5.6: comparable)", thesis: "comparable", metric: velocity_violation_count, row: robust_epc_lwpr, at_most: 0,
        cause: "measured: LWPR flies the 2.7 m/s line stably in every seed (position RMSE 0.146 ± 0.040 m against 0.088 m with the Luenberger observer); its violations (17 ± 19 steps, up to 0.03 m/s; none in 2 of 5 seeds) fall in the first legs, before the learner has experience. Its earlier divergence (RMSE 0.99 m, estimates of tens of newtons, 1,204 fields) had two causes. (1) Learning at z = [x_k; u_k] of the EKF estimate, whose error enters the sample p with the opposite sign: a linear fit of p_vx on [x_k; u_k] has R^2 0.34 in the lateral axis where the true perturbation is nil, and the same LWPR on the true state flies at 0.119 m with 109 fields; the thesis query still gives 93 ± 42 steps (robust_epc_lwpr_state_query), the reference query removes it. (2) A predictive bound that neither grew away from the fields nor covered young ones; with the library bound but its trust rule: 50 ± 33 steps (robust_epc_lwpr_library_trust). Beyond the thesis, the learner deviation as process noise removes the violations (robust_epc_lwpr_learned_w: 0 in every seed, at 0.5 and 1 Hz, RMSE 0.24 m)"}
@@ -25,6 +25,11 @@ thesis:
        cause: "measured (seed 1): 62 steps over 3.3 m/s in the two fastest legs, up to 0.22 m/s, all but one while the intermediate controller runs (the fastest legs are new to the database). The intermediate plan keeps its bound (an exact-penalty weight 100 times larger changes nothing); the plant's attitude loop and motors overshoot it. Without the learner: 42 steps, 0.087 m/s"}
     - {claim: "Robust EPC with ISSGPR satisfies the limit like Robust EPC with the Luenberger observer (Fig. 5.6: comparable)", thesis: "comparable", metric: velocity_violation_count, row: robust_epc_issgpr, at_most: 0,
        cause: "measured: every ISSGPR violation is outside the noise region and while the intermediate controller runs, in the deceleration into a turn (0, 20, 36, 42 steps in the five seeds); ISSGPR's drag estimate lags there as the Luenberger observer's does with a 1 Hz filter"}
+    - {claim: "With Table 5.1's compute times, R-MPC (N = 10) violates the velocity limit where Robust EPC does not (Fig. 5.9)", thesis: "substantial violations", metric: velocity_violation_count, lower: robust_epc_compute_delay, than: robust_mpc_compute_delay,
+       sensitivity: [{label: compute_time, keys: [control.outer.compute_delay.times_ms.ok, control.outer.compute_delay.times_ms.intermediate]}],
+       cause: "measured: the delay is not what R-MPC lacks. At 1.303 ms (and at the N = 25 QP's 4.427 ms, robust_mpc_compute_delay_qp_n25) its setpoint reaches the 200 Hz attitude loop one tick (5 ms) late, and it still never violates the limit (0 steps in every seed; position RMSE 0.113 m against 0.112 m without the delay). Robust EPC with its own 1.089/1.303 ms gains 15 steps (up to 0.035 m/s) in one seed of five"}
+    - {claim: "Robust EPC satisfies the velocity limit with Table 5.1's compute times (Fig. 5.9, R3)", thesis: "satisfied in every trial", metric: velocity_violation_count, row: robust_epc_compute_delay, at_most: 0,
+       cause: "measured: 0 steps in four seeds; in seed 5, 15 steps up to 0.035 m/s in one 75 ms stretch of lap 4 outside the noise region (y from -0.85 to -1.03 m), while the intermediate controller is in force and the reference decelerates into the turn. The same seed without the delay has none"}
 seed: 1
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 estimator: {type: ekf, measurement: ch5_line_noise}
@@ -79,7 +84,7 @@ variants:
       learner: {type: luenberger, luenberger: {gain: 0.2}, filter: {cutoff_hz: 0.5}}
   robust_mpc:
     control.outer.controller: robust_mpc
-    control.outer.settings:
+    control.outer.settings: &robust_mpc_settings
       horizon: 10
       Q: [30, 30, 30, 4, 4, 4]
       R: [0.5, 0.5, 0.5]
@@ -173,3 +178,19 @@ variants:
     trajectory.leg_speeds_mps: [2.0, 2.0, 2.4, 2.4, 2.8, 2.8, 3.2, 3.2, 3.6, 3.6]
     control.outer.settings.state_bounds: [{index: 4, lower: -3.3, upper: 3.3}]
     metrics.velocity_limit_mps: 3.3
+  # Compute delay (runner/compute_delay.hpp) at Table 5.1's ODROID-XU4 times: the outer loop's
+  # setpoint reaches the attitude loop after the time its step took (the inner loop's next
+  # tick). Robust EPC: a query 1.089 ms, an intermediate step 1.303 ms (its full QP already
+  # runs off the loop, worker.latency_s). R-MPC solves an N = 10 soft QP each step, the
+  # intermediate controller's work: 1.303 ms; the _qp_n25 row takes Table 5.1's N = 25 QP,
+  # 4.427 ms, the figure the issue quotes.
+  robust_epc_compute_delay:
+    control.outer.compute_delay: {model: thesis_tables, times_ms: {ok: 1.089, intermediate: 1.303}}
+  robust_mpc_compute_delay:
+    control.outer.controller: robust_mpc
+    control.outer.settings: *robust_mpc_settings
+    control.outer.compute_delay: {model: thesis_tables, times_ms: {ok: 1.303}}
+  robust_mpc_compute_delay_qp_n25:
+    control.outer.controller: robust_mpc
+    control.outer.settings: *robust_mpc_settings
+    control.outer.compute_delay: {model: thesis_tables, times_ms: {ok: 4.427}}

@@ -14,7 +14,9 @@ thesis:
     no_adaptation: {roll_rad: 0.0908, pitch_rad: 0.0909, x_m: 0.0400, y_m: 0.0360}
     adaptation: {roll_rad: 0.0597, pitch_rad: 0.0585, x_m: 0.0299, y_m: 0.0271}
   database_from: {simple: markov_simplified, markov: markov_simplified,
-                  region_no_adaptation: markov_simplified, region_adaptation: markov_simplified}
+                  region_no_adaptation: markov_simplified, region_adaptation: markov_simplified,
+                  simple_compute_delay: markov_simplified, markov_compute_delay: markov_simplified,
+                  markov_simplified_compute_delay: markov_simplified}
   findings:
     - {claim: "The database stays far below the explicit-MPC bound 3^75 (Table 6.3)", thesis: "570", metric: controllers_learned, row: markov_simplified, at_most: 100000}
     - {claim: "The simplified chain completes the 600 s with nearly full coverage (Table 6.4)", thesis: "99.97%", metric: explicit_coverage, row: markov_simplified, at_least: 0.999,
@@ -35,6 +37,10 @@ thesis:
       than: region_no_adaptation
       thesis_reduction: 0.25
       cause: "measured: the 30% torque barely moves our attitude loop, so there is little for adaptation to remove. The region's peak error is 0.1444 m with no torque at all (the markov_simplified row), 0.1492 m with it and 0.1453 m with adaptation, which removes 81% of the torque's excess; seed 1's mean x error in the region is 0.0400, 0.0420 and 0.0405 m. The learner's estimate reaches 70% of the torque. The thesis's -25% means its torque raised the error by at least a third"
+    # Table 6.4's failures with the thesis's search times (runner/compute_delay.hpp).
+    - {claim: "With the thesis's search times, the full search with the simple order fails (Table 6.4)", thesis: "failed on first call", metric: aborted, row: simple_compute_delay, at_least: 1}
+    - {claim: "With the thesis's search times, the full search with the Markov order fails (Table 6.4)", thesis: "failed on first call", metric: aborted, row: markov_compute_delay, at_least: 1}
+    - {claim: "With the same search times, the simplified chain completes the 600 s (Table 6.4)", thesis: "completed, 34 safety calls", metric: aborted, row: markov_simplified_compute_delay, at_most: 0}
 seed: 1
 duration_s: 600
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
@@ -96,3 +102,18 @@ variants:
         w_gen: 0.2
       gate_threshold: 0.05
       filter: {cutoff_hz: 1.0}
+  # Compute delay (runner/compute_delay.hpp) from Table 6.4 and Sect. 6.2.2: a full search of the
+  # 570-law database took "over 100 ms", at least 0.176 ms per law evaluated; the Markov row's
+  # 1.24 ms mean loop time less 1.29 laws (our mean per query) leaves about 1.0 ms per step.
+  # The torque reaches the plant after the step's time; a search longer than 5 ms holds the
+  # previous torque and skips the loop's ticks until it ends.
+  simple_compute_delay:
+    control.inner.settings.ordering: simple
+    control.inner.settings.max_candidates: 0
+    control.inner.compute_delay: &table_6_4_delay {model: thesis_tables, times_ms: {ok: 1.0, intermediate: 1.0, per_candidate: 0.176}}
+  markov_compute_delay:
+    control.inner.settings.ordering: markov
+    control.inner.settings.max_candidates: 0
+    control.inner.compute_delay: *table_6_4_delay
+  markov_simplified_compute_delay:
+    control.inner.compute_delay: *table_6_4_delay
