@@ -37,7 +37,12 @@ thesis:
       than: region_no_adaptation
       thesis_reduction: 0.25
       cause: "measured: the 30% torque barely moves our attitude loop, so there is little for adaptation to remove. The region's peak error is 0.1444 m with no torque at all (the markov_simplified row), 0.1492 m with it and 0.1453 m with adaptation, which removes 81% of the torque's excess; seed 1's mean x error in the region is 0.0400, 0.0420 and 0.0405 m. The learner's estimate reaches 70% of the torque. The thesis's -25% means its torque raised the error by at least a third"
-    # Table 6.4's failures with the thesis's search times (runner/compute_delay.hpp).
+    # Table 6.4's failures with the thesis's search times (runner/compute_delay.hpp). Measured
+    # over seeds 1-5: both full searches crash in every seed, 1.4-2.0 s after their first search
+    # over 50 ms (230 ms for all 1,303 laws), at 3.5-428 s; the simplified chain completes every
+    # seed, its budget stops costing 12.3 ms (64 laws), with 13-40 safety calls in four seeds and
+    # coverage 0.9997-0.9999, but in seed 1 it falls from 370 s on into budget stops on every
+    # query it starts (15,557 calls, coverage 0.825) while still tracking (RMSE 0.074 m).
     - {claim: "With the thesis's search times, the full search with the simple order fails (Table 6.4)", thesis: "failed on first call", metric: aborted, row: simple_compute_delay, at_least: 1}
     - {claim: "With the thesis's search times, the full search with the Markov order fails (Table 6.4)", thesis: "failed on first call", metric: aborted, row: markov_compute_delay, at_least: 1}
     - {claim: "With the same search times, the simplified chain completes the 600 s (Table 6.4)", thesis: "completed, 34 safety calls", metric: aborted, row: markov_simplified_compute_delay, at_most: 0}
