@@ -20,7 +20,7 @@ thesis:
        cause: "measured (5 seeds): 56, 49, 43, 52 and 81 violation steps (up to 0.126 m/s) against 0 in every seed at 0.5 Hz. At 1 Hz, near the rate of the 2 s legs, the Luenberger estimate lags the drag at the turns; the chapter's rows use 0.5 Hz (see thesis.learner_filter)"}
     - {claim: "L1 adaptive control violates the limit most: it enforces no constraint (Fig. 5.9)", thesis: "violates", metric: velocity_violation_count, lower: epc, than: l1_adaptive}
     - {claim: "R-MPC (N = 10) violates the velocity limit where Robust EPC does not (Fig. 5.9)", thesis: "substantial violations", metric: velocity_violation_count, lower: robust_epc, than: robust_mpc,
-       cause: "measured: our R-MPC, the same tube and soft QP solved online at N = 10, never violates the limit (0 steps in every seed, also with Qf = Q and at N = 25). Its cost is tracking: position RMSE 0.112 m against Robust EPC's 0.088 m (0.40 m with Qf = Q). We do not simulate compute delay, which an N = 10 QP at 100 Hz incurs on the thesis's ODROID"}
+       cause: "measured: our R-MPC, the same tube and soft QP solved online at N = 10, never violates the limit (0 steps in every seed, also with Qf = Q and at N = 25). Its cost is tracking: position RMSE 0.112 m against Robust EPC's 0.088 m (0.40 m with Qf = Q). With the compute delay of the thesis's ODROID (Table 5.1) it still holds the limit: see the finding below"}
     # A lap is one pass along the line (the noise is "in the center of each lap").
     - {claim: "The intermediate controller ceases to be used past lap 3 (Fig. 5.8)", thesis: "unused past lap 3", metric: intermediate_time_s_after_lap3, row: robust_epc, at_most: 0,
        cause: "measured (5 seeds): 0.69-0.77 s of intermediate control in laps 4-10 (0.03-0.15 s in lap 10), because the database is still growing: seed 1 adds 3, 2, 10, 4, 8, 10, 5, 10, 5 and 6 laws in laps 1-10 (92 of its 100 slots by the end). 57% of the late intermediate steps are inside the noise region, where the belief-dependent tightening moves the velocity bound from step to step, so active sets keep appearing that the database has not stored"}
@@ -31,6 +31,11 @@ thesis:
        cause: "measured (seed 1): 62 steps over 3.3 m/s in the two fastest legs, up to 0.22 m/s, all but one while the intermediate controller runs (the fastest legs are new to the database). The intermediate plan keeps its bound (an exact-penalty weight 100 times larger changes nothing); the plant's attitude loop and motors overshoot it. Without the learner: 42 steps, 0.087 m/s"}
     - {claim: "Robust EPC with ISSGPR satisfies the limit like Robust EPC with the Luenberger observer (Fig. 5.6: comparable)", thesis: "comparable", metric: velocity_violation_count, row: robust_epc_issgpr, at_most: 0,
        cause: "measured: every ISSGPR violation is outside the noise region and while the intermediate controller runs, in the deceleration into a turn (0, 20, 36, 42 steps in the five seeds); ISSGPR's drag estimate lags there as the Luenberger observer's does with a 1 Hz filter"}
+    - {claim: "With Table 5.1's compute times, R-MPC (N = 10) violates the velocity limit where Robust EPC does not (Fig. 5.9)", thesis: "substantial violations", metric: velocity_violation_count, lower: robust_epc_compute_delay, than: robust_mpc_compute_delay,
+       sensitivity: [{label: compute_time, keys: [control.outer.compute_delay.times_ms.ok, control.outer.compute_delay.times_ms.intermediate]}],
+       cause: "measured: the delay is not what R-MPC lacks. At 1.303 ms (and at the N = 25 QP's 4.427 ms, robust_mpc_compute_delay_qp_n25) its setpoint reaches the 200 Hz attitude loop one tick (5 ms) late, and it still never violates the limit (0 steps in every seed; position RMSE 0.113 m against 0.112 m without the delay). Robust EPC with its own 1.089/1.303 ms gains 15 steps (up to 0.035 m/s) in one seed of five"}
+    - {claim: "Robust EPC satisfies the velocity limit with Table 5.1's compute times (Fig. 5.9, R3)", thesis: "satisfied in every trial", metric: velocity_violation_count, row: robust_epc_compute_delay, at_most: 0,
+       cause: "measured: 0 steps in four seeds; in seed 5, 15 steps up to 0.035 m/s in one 75 ms stretch of lap 4 outside the noise region (y from -0.85 to -1.03 m), while the intermediate controller is in force and the reference decelerates into the turn. The same seed without the delay has none"}
 seed: 1
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 estimator: {type: ekf, measurement: ch5_line_noise}
@@ -85,7 +90,7 @@ variants:
       learner: {type: luenberger, luenberger: {gain: 0.2}, filter: {cutoff_hz: 0.5}}
   robust_mpc:
     control.outer.controller: robust_mpc
-    control.outer.settings:
+    control.outer.settings: &robust_mpc_settings
       horizon: 10
       Q: [30, 30, 30, 4, 4, 4]
       R: [0.5, 0.5, 0.5]
@@ -181,3 +186,19 @@ variants:
     trajectory.leg_speeds_mps: [2.0, 2.0, 2.4, 2.4, 2.8, 2.8, 3.2, 3.2, 3.6, 3.6]
     control.outer.settings.state_bounds: [{index: 4, lower: -3.3, upper: 3.3}]
     metrics.velocity_limit_mps: 3.3
+  # Compute delay (runner/compute_delay.hpp) at Table 5.1's ODROID-XU4 times: the outer loop's
+  # setpoint reaches the attitude loop after the time its step took (the inner loop's next
+  # tick). Robust EPC: a query 1.089 ms, an intermediate step 1.303 ms (its full QP already
+  # runs off the loop, worker.latency_s). R-MPC solves an N = 10 soft QP each step, the
+  # intermediate controller's work: 1.303 ms; the _qp_n25 row takes Table 5.1's N = 25 QP,
+  # 4.427 ms, the figure the issue quotes.
+  robust_epc_compute_delay:
+    control.outer.compute_delay: {model: thesis_tables, times_ms: {ok: 1.089, intermediate: 1.303}}
+  robust_mpc_compute_delay:
+    control.outer.controller: robust_mpc
+    control.outer.settings: *robust_mpc_settings
+    control.outer.compute_delay: {model: thesis_tables, times_ms: {ok: 1.303}}
+  robust_mpc_compute_delay_qp_n25:
+    control.outer.controller: robust_mpc
+    control.outer.settings: *robust_mpc_settings
+    control.outer.compute_delay: {model: thesis_tables, times_ms: {ok: 4.427}}
