@@ -17,8 +17,13 @@ thesis:
     - {claim: "The database covers most queries (Table 6.6)", thesis: "97.4%", metric: explicit_coverage, row: "", at_least: 0.95}
     - {claim: "The x- and y-velocity limits hold (Sect. 6.3)", thesis: "held", metric: max_violation_velocity_mps, row: "", at_most: 0.05}
 seed: 1
+# Each trial builds its own database (Alg. 6.1's random tree) as well as flying with its own noise.
+seeded_keys: [control.outer.settings.build.seed]
 duration_s: 82.68
 plant: {type: quadrotor, vehicle: crazyflie}
+# The flight's conditions (Sect. 6.3, App. A.3.1): state feedback from motion capture and the
+# gyro through the estimator. On the true state the law never leaves its first controller.
+estimator: {type: ekf, measurement: mocap_gyro}
 trajectory: {type: line, start: [0, -1, 1], end: [0, 1, 1],
              leg_speeds_mps: [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5,
                               0.5, 0.5, 0.5, 0.5, 0.5, 0.5]}
@@ -40,6 +45,10 @@ control:
       # The budget bounds a query at 64 candidates (about 20 us here); within it a transition the
       # simplified lists dropped is still found.
       max_candidates: 64
+      # The learned offset (Sect. 6.1.1: the laws are parameterized by the learned dynamics): the
+      # Luenberger observer of EPC on the translational model. The thesis does not name the
+      # Crazyflie's learner; the lwpr_offset row flies LWPR, no_learner none.
+      learner: {type: luenberger, luenberger: {gain: 0.2}, filter: {cutoff_hz: 1.0}}
       # Alg. 6.1 over positions in a 2 m cube and speeds up to 0.7 m/s (beyond the limit, so that
       # the velocity rows bind, as on the line; ended at X the tree keeps only 5 entries).
       build: {sample_lower: [-1.0, -1.0, -1.0], sample_upper: [1.0, 1.0, 1.0], max_speed: 0.7,
@@ -54,3 +63,27 @@ control:
 quick: ["control.outer.settings.build.consecutive_covered=2000",
         "control.outer.settings.build.max_branches=60"]
 metrics: {cross_track_axis: [1, 0, 0], velocity_limit_mps: 0.5, velocity_axes: [0, 1]}
+variants:
+  no_learner:
+    control.outer.settings.learner: ~
+  # measured (seed 1): on the true state (`--set estimator=null`) this LWPR flies the line at
+  # 0.046 m RMSE; on the EKF's estimate its x-force estimate drifts to -0.03 to -0.04 N (12% of the
+  # weight) where the true x-force is nil, and the vehicle drifts 2.4 m off the line.
+  lwpr_offset:
+    control.outer.settings.learner:
+      type: lwpr
+      query: reference
+      lwpr:
+        require_noise_estimate: true
+        # Ch. 5's translational LWPR with the input scale of the 25 times smaller forces.
+        norm_in: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.08, 0.08, 0.08]
+        norm_out: [1.0e-4, 1.0e-4, 1.0e-4, 0.02, 0.02, 0.02]
+        init_D: 1.0
+        init_alpha: 100
+        w_gen: 0.2
+      gate_threshold: 0.05
+      filter: {cutoff_hz: 1.0}
+  # The trivial line of earlier: the true state, no learner (one controller for every query).
+  true_state:
+    estimator: ~
+    control.outer.settings.learner: ~

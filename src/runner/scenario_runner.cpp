@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "epc/controllers/epc/adaptive_epc.hpp"
 #include "epc/controllers/epc/epc.hpp"
@@ -179,6 +180,23 @@ void AddExplicitMetrics(const ExplicitNmpc& e, RunReport* r) {
   for (double v : e.compute_times_us()) mean_us += v;
   if (!e.compute_times_us().empty()) mean_us /= static_cast<double>(e.compute_times_us().size());
   r->metrics["explicit_loop_mean_us"] = mean_us;
+}
+
+/// Transitions between the controllers a loop applied (Fig. 6.13), from its `<loop>_index`
+/// column: `explicit_switches` changes of index and `explicit_controllers_used` distinct indices
+/// (the safety controller, index < 0, counts as one).
+void AddControllerSwitches(const RunLog& log, const std::string& loop,
+                           std::map<std::string, double>* m) {
+  const auto index = log.Column(loop + "_index");
+  long switches = 0;
+  std::set<long> used;
+  for (std::size_t i = 0; i < index.size(); ++i) {
+    const long k = index[i] < 0.0 ? -1 : std::lround(index[i]);
+    used.insert(k);
+    if (i > 0 && index[i] != index[i - 1]) ++switches;
+  }
+  (*m)["explicit_switches"] = static_cast<double>(switches);
+  (*m)["explicit_controllers_used"] = static_cast<double>(used.size());
 }
 
 /// Compute times of the steps whose status equals `status`.
@@ -545,7 +563,10 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     AddTiming(&r, "npe_local_qp", nt.local_qp);
     AddTiming(&r, "npe_add_element", nt.add_element);
   }
-  if (db_explicit != nullptr) AddExplicitMetrics(*db_explicit, &r);
+  if (db_explicit != nullptr) {
+    AddExplicitMetrics(*db_explicit, &r);
+    AddControllerSwitches(log, db_loop->name(), &r.metrics);
+  }
   AddComputeDelayMetrics(loops, &r.metrics);
   for (ControlLoop* l : loops) {
     if (const RobustEpc* robust = l->robust()) {
@@ -665,6 +686,19 @@ RunReport RunScenario(const std::string& path, const RunOptions& options) {
   if (file_seed < 0) root.Child("seed").Fail("expected a seed >= 0");
   const std::uint64_t seed =
       options.has_seed ? options.seed : static_cast<std::uint64_t>(file_seed);
+  // `seeded_keys: [dotted.key, ...]`: sub-seeds that follow the run's seed, so a trial also
+  // varies e.g. the database build (Alg. 6.1's samples) and not only the flight.
+  if (root.Has("seeded_keys")) {
+    const ConfigNode keys = root.Child("seeded_keys");
+    if (!keys.IsSequence()) keys.Fail("expected a list of dotted keys");
+    for (std::size_t i = 0; i < keys.size(); ++i) {
+      const std::string key = keys.Element(i).As<std::string>();
+      if (key.empty() || key.find('=') != std::string::npos) {
+        keys.Element(i).Fail("expected a dotted key, got '" + key + "'");
+      }
+      root.Override(key + "=" + std::to_string(seed));
+    }
+  }
   // --db-in for an explicit database replaces the one the controller would build or load.
   if (!options.db_in.empty()) {
     for (const std::string& settings : ExplicitLoopSettings(root)) {

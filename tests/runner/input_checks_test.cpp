@@ -71,6 +71,27 @@ TEST(InputChecks, VelocityAxesMustExist) {
   ExpectRefused(kPendulum, "metrics={velocity_limit_mps: 1.0}", "limits");
 }
 
+TEST(InputChecks, SeededKeysTakeTheRunsSeed) {
+  // The key receives the run's seed (--seed 10000 here), which the horizon's range refuses.
+  const std::string yaml =
+      std::string(kPendulum) + "seeded_keys: [control.loop.settings.horizon]\n";
+  const std::string name = "input_check_seeded_keys";
+  RunOptions o = Quiet(name, {"duration_s=0.5"});
+  o.has_seed = true;
+  o.seed = 10000;
+  std::string what;
+  try {
+    RunScenario(testing::WriteScenario(name, yaml), o);
+  } catch (const ConfigError& e) {
+    what = e.what();
+  }
+  EXPECT_NE(what.find("[1, 200]"), std::string::npos) << what;
+  o.seed = 12;  // a valid horizon: the run goes through
+  EXPECT_NO_THROW(RunScenario(testing::WriteScenario(name, yaml), o));
+  ExpectRefused(kPendulum, "seeded_keys=control.loop.settings.horizon", "seeded_keys");
+  ExpectRefused(kPendulum, "seeded_keys=[\"a=b\"]", "seeded_keys");
+}
+
 TEST(InputChecks, HorizonsAreBounded) {
   ExpectRefused(kPendulum, "control.loop.settings.horizon=10000", "[1, 200]");
   ExpectRefused(kPendulum, "control.loop.settings.horizon=0", "[1, 200]");
