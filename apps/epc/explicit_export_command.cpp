@@ -168,10 +168,12 @@ Blob MakeBlob(const ExplicitNmpc& nmpc, const ExportOptions& o) {
   const ExplicitNmpcSettings& settings = nmpc.settings();
   const int n = p.state_size, m = p.input_size, N = p.horizon, nb = p.num_bounded_states();
   const int K = db.size();
-  if (settings.ordering == ExplicitOrdering::kSimple) {
+  if (settings.ordering == ExplicitOrdering::kSimple ||
+      settings.ordering == ExplicitOrdering::kUsage) {
     throw std::runtime_error(
-        "explicit-export: the embedded runtime queries in Markov order (ordering: markov or "
-        "markov_simplified), the loop has ordering: simple");
+        std::string("explicit-export: the embedded runtime queries in Markov order (ordering: "
+                    "markov or markov_simplified), the loop has ordering: ") +
+        ToString(settings.ordering));
   }
   if (K < 1 || K > 65535 || n > 255 || m > 255 || 2 * (nb * N + m * N) > 256) {
     throw std::runtime_error("explicit-export: sizes beyond the runtime's layout (entries " +

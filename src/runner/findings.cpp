@@ -97,6 +97,73 @@ std::vector<std::string> StringList(const ConfigNode& n) {
   return out;
 }
 
+// `thesis_value` with its allowed relative excess and shortfall (at least one of them).
+void ParseThesisValue(const ConfigNode& e, FindingSpec* f) {
+  f->kind = FindingSpec::Kind::kThesisValue;
+  f->row = e.Get<std::string>("row", "");
+  f->thesis_value = e.Get<double>("thesis_value");
+  if (!std::isfinite(f->thesis_value) || f->thesis_value == 0.0) {
+    e.Child("thesis_value").Fail("expected a finite, nonzero figure");
+  }
+  if (!e.Has("larger_by_at_most") && !e.Has("smaller_by_at_most")) {
+    e.Fail("thesis_value needs larger_by_at_most or smaller_by_at_most (or both)");
+  }
+  for (const char* key : {"larger_by_at_most", "smaller_by_at_most"}) {
+    if (!e.Has(key)) continue;
+    const double v = e.Get<double>(key);
+    if (!(std::isfinite(v) && v >= 0.0)) {
+      e.Child(key).Fail("expected a relative difference >= 0 (e.g. 1.0 for +100%)");
+    }
+    (std::string(key) == "larger_by_at_most" ? f->larger_by_at_most : f->smaller_by_at_most) = v;
+  }
+}
+
+std::string Percent(double fraction) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.0f%%", 100.0 * fraction);
+  return buf;
+}
+
+// The thesis_value rule: every seed within the allowed relative difference of the thesis's figure.
+FindingResult EvaluateThesisValue(const FindingSpec& spec, const std::vector<double>& v,
+                                  int trials) {
+  FindingResult r;
+  const SeedStats s = ComputeSeedStats(v);
+  r.seeds = s.count;
+  r.trials = trials;
+  const double m = spec.thesis_value;
+  const auto relative = [m](double x) { return (x - m) / std::abs(m); };
+  const auto ok = [&](double x) {
+    const double d = relative(x);
+    return (spec.larger_by_at_most < 0.0 || d <= spec.larger_by_at_most) &&
+           (spec.smaller_by_at_most < 0.0 || -d <= spec.smaller_by_at_most);
+  };
+  r.relative_change = relative(s.mean);
+  const double d = r.relative_change;
+  std::string where = d > 0.0   ? "larger by " + Percent(d)
+                      : d < 0.0 ? "smaller by " + Percent(-d)
+                                : "equal";
+  std::string allowed;
+  if (spec.larger_by_at_most >= 0.0) allowed = "at most +" + Percent(spec.larger_by_at_most);
+  if (spec.smaller_by_at_most >= 0.0) {
+    allowed += (allowed.empty() ? "at most -" : ", -") + Percent(spec.smaller_by_at_most);
+  }
+  const std::string head = "ours " + (trials == 1 ? Format(s.mean) : FormatMeanStd(s)) +
+                           " vs thesis " + Format(m) + ": " + where + " (allowed: " + allowed +
+                           "; ";
+  if (trials == 1) {
+    r.verdict = "single run";
+    r.ours =
+        head + (ok(s.mean) ? "held" : "not held") + "; " + SeedsText(r.seeds) + ", 1 distinct run)";
+    return r;
+  }
+  int held = 0;
+  for (double x : v) held += ok(x) ? 1 : 0;
+  r.verdict = held == r.seeds ? "reproduced" : ok(s.mean) ? "partly" : "not reproduced";
+  r.ours = head + "held in " + std::to_string(held) + " of " + TrialsText(r.seeds, trials) + ")";
+  return r;
+}
+
 }  // namespace
 
 std::vector<std::string> FindingSpec::Rows() const {
@@ -167,9 +234,13 @@ std::vector<FindingSpec> ParseFindings(const ConfigNode& thesis) {
       if (f.clamp_metric == f.metric) c.Fail("expected a metric other than `metric`");
     }
     const int kinds = static_cast<int>(e.Has("lower")) + static_cast<int>(e.Has("at_most")) +
-                      static_cast<int>(e.Has("at_least"));
-    if (kinds != 1) e.Fail("a finding needs exactly one of lower/than, at_most, at_least");
-    if (e.Has("lower")) {
+                      static_cast<int>(e.Has("at_least")) + static_cast<int>(e.Has("thesis_value"));
+    if (kinds != 1) {
+      e.Fail("a finding needs exactly one of lower/than, at_most, at_least, thesis_value");
+    }
+    if (e.Has("thesis_value")) {
+      ParseThesisValue(e, &f);
+    } else if (e.Has("lower")) {
       f.kind = FindingSpec::Kind::kLower;
       f.row = e.Get<std::string>("lower");
       f.than = e.Get<std::string>("than");
@@ -207,6 +278,11 @@ FindingResult EvaluateFinding(const FindingSpec& spec, const RowSamples& samples
   if (a == nullptr) {
     r.verdict = "not run";
     r.ours = "no samples of " + spec.metric;
+    return r;
+  }
+  if (spec.kind == FindingSpec::Kind::kThesisValue) {
+    r = EvaluateThesisValue(spec, *a, DistinctRuns(samples.at(spec.row), a->size()));
+    r.ours += ClampText(spec, samples);
     return r;
   }
   const SeedStats sa = ComputeSeedStats(*a);

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "epc/controllers/baselines/linear_mpc.hpp"
@@ -334,6 +335,94 @@ TEST(ExplicitNmpc, TheBudgetBoundsTheSearchAndHandsOverToTheSafetyController) {
     EXPECT_GT(safety, 0);
     EXPECT_EQ(c->totals().safety_calls, safety);
   }
+}
+
+// States all over the box with a jumping reference: the previous controller's successors
+// rarely fit (step k of a deterministic sequence).
+void ScatteredQuery(const PendulumLoop& loop, int k, ControllerInput* in, AffineModel* model) {
+  in->x = Eigen::Vector2d(0.8 * std::sin(0.37 * k), 1.2 * std::cos(0.91 * k));
+  in->reference = Eigen::MatrixXd::Zero(2, 10);
+  in->reference.row(0).setConstant(0.6 * std::cos(0.23 * k));
+  in->time = k * 0.005;
+  loop.spec.linearize(in->x, loop.spec.u_nominal, 0.02, model);
+}
+
+// The baseline of Sect. 6.1.4 (controller utility): every query walks the build's usage order
+// from its start, so a hit costs its rank there, also when it is the previous controller.
+TEST(ExplicitNmpc, TheUsageOrderTriesEntriesByImportanceNotThePreviousFirst) {
+  const PendulumLoop loop;
+  ExplicitNmpcSettings usage, simple;
+  usage.ordering = ExplicitOrdering::kUsage;
+  simple.ordering = ExplicitOrdering::kSimple;
+  auto c = loop.Controller(SharedDatabase(), usage);
+  auto recent = loop.Controller(SharedDatabase(), simple);
+  const std::vector<int> order = SharedDatabase().usage_order();
+  std::vector<int> rank(order.size());
+  for (std::size_t i = 0; i < order.size(); ++i) rank[order[i]] = static_cast<int>(i);
+  EXPECT_EQ(c->Footprint().successor_bytes, 0);
+  ControllerInput in;
+  AffineModel model;
+  int repeats_beyond_first = 0;
+  for (int k = 0; k < 600; ++k) {
+    ScatteredQuery(loop, k / 3, &in, &model);  // each query three times in a row
+    c->SetModel(model);
+    recent->SetModel(model);
+    const ControllerOutput& o = c->Compute(in);
+    const ControllerOutput& r = recent->Compute(in);
+    if (o.status != ControllerStatus::kOk) {
+      EXPECT_EQ(c->last_step().candidates, SharedDatabase().size());  // the whole order, no hit
+      continue;
+    }
+    const int hit = c->last_step().hit;
+    EXPECT_EQ(c->last_step().candidates, rank[hit] + 1) << "step " << k;
+    if (hit == c->last_step().previous && rank[hit] > 0) {
+      ++repeats_beyond_first;
+      // The recency order finds the same repeated law first.
+      ASSERT_EQ(r.status, ControllerStatus::kOk);
+      EXPECT_EQ(recent->last_step().candidates, 1) << "step " << k;
+    }
+  }
+  EXPECT_GT(repeats_beyond_first, 50);
+}
+
+// Alg. 6.2 on the simplified chain as Sect. 6.2.2 defines it: only Omega_{j*} (the successors
+// covering rho), then the safety controller, even where another stored law fits.
+TEST(ExplicitNmpc, TheSimplifiedChainWithoutBudgetGoesToSafetyOutsideTheKeptSuccessors) {
+  const PendulumLoop loop;
+  ExplicitNmpcSettings chain, full;
+  chain.ordering = ExplicitOrdering::kMarkovSimplified;
+  chain.max_candidates = 0;
+  full.ordering = ExplicitOrdering::kUsage;  // any full search: does some stored law fit?
+  auto c = loop.Controller(SharedDatabase(), chain);
+  auto any = loop.Controller(SharedDatabase(), full);
+  ControllerInput in;
+  AffineModel model;
+  int stored_law_skipped = 0;
+  for (int k = 0; k < 400; ++k) {
+    ScatteredQuery(loop, k, &in, &model);
+    c->SetModel(model);
+    any->SetModel(model);
+    const ControllerOutput& o = c->Compute(in);
+    const bool fits = any->Compute(in).status == ControllerStatus::kOk;
+    const int j = c->last_step().previous;
+    if (j < 0 || c->successors(j).empty()) continue;
+    const std::vector<int>& kept = c->successors(j);
+    ASSERT_EQ(kept, SharedDatabase().SuccessorsCovering(j, chain.rho));
+    if (o.status == ControllerStatus::kOk) {
+      EXPECT_NE(std::find(kept.begin(), kept.end(), c->last_step().hit), kept.end());
+      continue;
+    }
+    EXPECT_EQ(o.controller_index, -1);
+    EXPECT_EQ(c->last_step().candidates, static_cast<int>(kept.size()));
+    EXPECT_FALSE(c->last_step().budget_ended);
+    EXPECT_TRUE(o.u.allFinite());
+    if (fits) {
+      ++stored_law_skipped;
+      const int law = any->last_step().hit;
+      EXPECT_EQ(std::find(kept.begin(), kept.end(), law), kept.end()) << "step " << k;
+    }
+  }
+  EXPECT_GT(stored_law_skipped, 0);
 }
 
 TEST(ExplicitNmpc, ADatabaseOfAnotherProblemIsRefusedNamingTheDifference) {

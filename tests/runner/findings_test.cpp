@@ -241,6 +241,56 @@ TEST(Findings, AMetricMayBeComparedWithAnotherOfTheSameRow) {
   EXPECT_EQ(EvaluateFinding(f, s).verdict, "not run");
 }
 
+FindingSpec ThesisValue(double m, double larger, double smaller) {
+  FindingSpec f;
+  f.claim = "as small as the thesis's database";
+  f.metric = "size";
+  f.kind = FindingSpec::Kind::kThesisValue;
+  f.row = "markov";
+  f.thesis_value = m;
+  f.larger_by_at_most = larger;
+  f.smaller_by_at_most = smaller;
+  return f;
+}
+
+// The thesis_value rule: ours against the thesis's own figure, within a stated relative margin.
+TEST(Findings, AFigureFarAboveTheThesissIsNotReproduced) {
+  RowSamples s;
+  s["markov"]["size"] = {628, 628, 628, 628, 628};
+  s["markov"]["rmse"] = {0.1, 0.2, 0.3, 0.4, 0.5};  // five different runs
+  FindingResult r = EvaluateFinding(ThesisValue(268, 1.0, -1.0), s);
+  EXPECT_EQ(r.verdict, "not reproduced");
+  EXPECT_NEAR(r.relative_change, 628.0 / 268.0 - 1.0, 1e-12);
+  EXPECT_EQ(r.ours,
+            "ours 628 ± 0 vs thesis 268: larger by 134% (allowed: at most +100%; held in 0 of 5 "
+            "seeds, 5 distinct)");
+  // Within twice the thesis's figure on every seed, then on the mean only.
+  s["markov"]["size"] = {500, 510, 520, 530, 536};
+  EXPECT_EQ(EvaluateFinding(ThesisValue(268, 1.0, -1.0), s).verdict, "reproduced");
+  s["markov"]["size"] = {500, 510, 520, 530, 600};
+  EXPECT_EQ(EvaluateFinding(ThesisValue(268, 1.0, -1.0), s).verdict, "partly");
+  // Smaller is free unless a shortfall is bounded too.
+  s["markov"]["size"] = {50, 50, 50, 50, 50};
+  r = EvaluateFinding(ThesisValue(268, 1.0, -1.0), s);
+  EXPECT_EQ(r.verdict, "reproduced");
+  EXPECT_NE(r.ours.find("smaller by 81%"), std::string::npos) << r.ours;
+  r = EvaluateFinding(ThesisValue(268, 1.0, 0.5), s);
+  EXPECT_EQ(r.verdict, "not reproduced");
+  EXPECT_NE(r.ours.find("(allowed: at most +100%, -50%;"), std::string::npos) << r.ours;
+  EXPECT_EQ(EvaluateFinding(ThesisValue(268, -1.0, 0.9), s).verdict, "reproduced");
+}
+
+TEST(Findings, AThesisValueOnIdenticalRunsIsASingleRun) {
+  RowSamples s;
+  s["markov"]["size"] = {628, 628, 628};
+  FindingResult r = EvaluateFinding(ThesisValue(268, 1.0, -1.0), s);
+  EXPECT_EQ(r.verdict, "single run");
+  EXPECT_EQ(r.ours,
+            "ours 628 vs thesis 268: larger by 134% (allowed: at most +100%; not held; 3 seeds, 1 "
+            "distinct run)");
+  EXPECT_EQ(EvaluateFinding(ThesisValue(268, 1.0, -1.0), RowSamples{}).verdict, "not run");
+}
+
 TEST(Findings, MissingSamplesAreNotRun) {
   RowSamples s;
   s["a"]["err"] = {1.0};
@@ -255,10 +305,16 @@ findings:
   - {claim: "x", metric: m, lower: a, than: b, thesis_reduction: 0.2, thesis: "-20%",
      sensitivity: [{label: cutoff, keys: [control.loop.settings.cutoff_hz]}]}
   - {claim: "y", metric: n, row: c, at_most: 0, clamp_metric: n_clamp_steps}
+  - {claim: "z", metric: n, row: c, thesis_value: 268, larger_by_at_most: 1.0}
 )",
                                                "t.yaml");
   const std::vector<FindingSpec> f = ParseFindings(ok);
-  ASSERT_EQ(f.size(), 2u);
+  ASSERT_EQ(f.size(), 3u);
+  EXPECT_EQ(f[2].kind, FindingSpec::Kind::kThesisValue);
+  EXPECT_DOUBLE_EQ(f[2].thesis_value, 268.0);
+  EXPECT_DOUBLE_EQ(f[2].larger_by_at_most, 1.0);
+  EXPECT_LT(f[2].smaller_by_at_most, 0.0);
+  EXPECT_EQ(f[2].Rows(), (std::vector<std::string>{"c"}));
   EXPECT_EQ(f[0].kind, FindingSpec::Kind::kLower);
   EXPECT_EQ(f[0].Rows(), (std::vector<std::string>{"a", "b"}));
   EXPECT_DOUBLE_EQ(f[0].thesis_reduction, 0.2);
@@ -273,9 +329,22 @@ findings:
         "findings: [{claim: x, metric: m, lower: a, than: b, at_most: 1}]",
         "findings: [{claim: x, metric: m, lower: a}]",
         "findings: [{claim: x, metric: m, lower: a, than: b, thesis_reduction: 2}]",
-        "findings: 5"}) {
+        "findings: [{claim: x, metric: m, row: c, thesis_value: 268}]",
+        "findings: [{claim: x, metric: m, row: c, thesis_value: 0, larger_by_at_most: 1}]",
+        "findings: [{claim: x, metric: m, row: c, thesis_value: 2, larger_by_at_most: -1}]",
+        "findings: [{claim: x, metric: m, row: c, thesis_value: 2, at_most: 3}]", "findings: 5"}) {
     SCOPED_TRACE(bad);
     EXPECT_THROW(ParseFindings(ConfigNode::LoadString(bad, "t.yaml")), ConfigError);
+  }
+  // A negative margin, with the key named as written.
+  try {
+    ParseFindings(ConfigNode::LoadString(
+        "findings: [{claim: x, metric: m, row: c, thesis_value: 2, smaller_by_at_most: -0.5}]",
+        "t.yaml"));
+    ADD_FAILURE() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("findings[0].smaller_by_at_most"), std::string::npos)
+        << e.what();
   }
   // A clamp_metric that is not a metric's name, with the key named as written.
   for (const char* bad :

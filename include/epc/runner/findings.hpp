@@ -26,6 +26,14 @@
 ///       clamp_metric: ...                       # optional: `metric` is the figure before a
 ///                                               # saturation; this companion metric says how
 ///                                               # often/how much the saturation acted
+///     - claim: "The database is as small as the thesis's (Table 6.1)"
+///       metric: controllers_learned
+///       row: markov
+///       thesis_value: 268                       # the thesis's own figure, as a number
+///       larger_by_at_most: 1.0                  # ours may exceed it by 100% (twice) at most
+///       smaller_by_at_most: 0.5                 # ... and fall short of it by 50% at most
+///                                               # (at least one of the two; the other side is
+///                                               # then free)
 /// @endcode
 ///
 /// Independent trials. The seeds of a row are trials only where they give different runs: two
@@ -53,6 +61,12 @@
 ///    whether the single value holds the bound.
 ///  - `at_most`/`at_least` otherwise: **reproduced** when every seed satisfies the bound,
 ///    **partly** when the mean does, **not reproduced** otherwise.
+///  - `thesis_value` (compared with the thesis's own figure M): per seed the relative
+///    difference (v - M) / |M| must lie in [-smaller_by_at_most, +larger_by_at_most] (a side not
+///    given is unbounded). **reproduced** when every seed's does, **partly** when the mean's
+///    does, **not reproduced** otherwise; a single distinct run gives **single run**. `ours`
+///    says where ours lies, e.g. "ours 628 ± 0 vs thesis 268: larger by 134% (allowed: at most
+///    +100%; held in 0 of 5 seeds, 5 distinct)".
 ///  - `clamp_metric`: the verdict is that of `metric` (the figure before the saturation, which
 ///    the clamp cannot make hold); `ours` adds the companion metric of each checked row, e.g.
 ///    "; clamp_steps: 3 ± 1", or says it has no samples (the verdict is unchanged).
@@ -75,7 +89,7 @@ struct FindingSensitivity {
 
 /// One thesis finding.
 struct FindingSpec {
-  enum class Kind { kLower, kAtMost, kAtLeast };
+  enum class Kind { kLower, kAtMost, kAtLeast, kThesisValue };
   std::string claim;
   std::string thesis;  ///< the thesis's figure, as text (may be empty)
   std::string metric;
@@ -85,6 +99,11 @@ struct FindingSpec {
   std::string than_metric;         ///< kLower: the metric of `than` (empty: `metric`)
   double bound = 0.0;              ///< kAtMost / kAtLeast
   double thesis_reduction = -1.0;  ///< kLower: 1 - lower/than in the thesis; < 0 when not given
+  double thesis_value = 0.0;       ///< kThesisValue: the thesis's figure M (nonzero)
+  /// kThesisValue: the largest relative excess (v - M)/|M| allowed; < 0 when unbounded.
+  double larger_by_at_most = -1.0;
+  /// kThesisValue: the largest relative shortfall (M - v)/|M| allowed; < 0 when unbounded.
+  double smaller_by_at_most = -1.0;
   std::vector<FindingSensitivity> sensitivity;
   std::string cause;  ///< the measured cause, for a verdict other than reproduced
   /// The companion metric of a pre-saturation `metric` (how often/how much the clamp acted);
@@ -108,11 +127,12 @@ struct FindingResult {
   std::string verdict;
   /// our figure, e.g. "0.031 ± 0.002 vs 0.042 ± 0.003 (-26.2%, 5 seeds, 5 distinct)"
   std::string ours;
-  double relative_change = 0.0;  ///< kLower: mean(lower)/mean(than) - 1
-  int seeds = 0;                 ///< values of the checked row (kLower: the lower row)
-  int trials = 0;                ///< its independent trials (distinct runs)
-  int than_seeds = 0;            ///< kLower: values of the `than` row
-  int than_trials = 0;           ///< kLower: its independent trials
+  /// kLower: mean(lower)/mean(than) - 1; kThesisValue: mean/M - 1 (M < 0: (mean - M)/|M|)
+  double relative_change = 0.0;
+  int seeds = 0;           ///< values of the checked row (kLower: the lower row)
+  int trials = 0;          ///< its independent trials (distinct runs)
+  int than_seeds = 0;      ///< kLower: values of the `than` row
+  int than_trials = 0;     ///< kLower: its independent trials
   double welch_dof = 0.0;  ///< kLower, statistical verdicts with se > 0: Welch's degrees of freedom
   double t_critical = 0.0;  ///< ... and t_{0.975, welch_dof}, the multiple of se d must exceed
 };

@@ -3,7 +3,7 @@
 // controller: explicit_nmpc
 // settings:
 //   horizon, Q, R, step_s, input_bounds, state_bounds, track_reference_input   # the QP (6.1)
-//   ordering: markov_simplified      # simple | markov | markov_simplified (Alg. 6.2)
+//   ordering: markov_simplified      # simple | markov | markov_simplified (Alg. 6.2) | usage
 //   rho: 0.99                        # successor share kept by markov_simplified
 //   max_candidates: 0                # per-step budget (0: none)
 //   max_query_us: 0                  # per-step budget in microseconds (0: none)

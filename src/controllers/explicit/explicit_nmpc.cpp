@@ -32,17 +32,19 @@ const char* ToString(ExplicitOrdering o) {
       return "markov";
     case ExplicitOrdering::kMarkovSimplified:
       return "markov_simplified";
+    case ExplicitOrdering::kUsage:
+      return "usage";
   }
   return "?";
 }
 
 ExplicitOrdering ParseExplicitOrdering(const std::string& name) {
   for (ExplicitOrdering o : {ExplicitOrdering::kSimple, ExplicitOrdering::kMarkov,
-                             ExplicitOrdering::kMarkovSimplified}) {
+                             ExplicitOrdering::kMarkovSimplified, ExplicitOrdering::kUsage}) {
     if (name == ToString(o)) return o;
   }
-  EPC_CHECK(false,
-            "unknown ordering '" << name << "' (expected simple, markov or markov_simplified)");
+  EPC_CHECK(false, "unknown ordering '"
+                       << name << "' (expected simple, markov, markov_simplified or usage)");
   return ExplicitOrdering::kMarkovSimplified;
 }
 
@@ -176,10 +178,12 @@ ExplicitFootprint ExplicitNmpc::Footprint() const {
   for (int i = 0; i < f.entries; ++i) {
     const ExperienceElement& e = elements_[i];
     f.active_set_bytes += 1 + row_bytes * static_cast<long>(e.rows.size());
-    const long k =
-        settings_.ordering == ExplicitOrdering::kSimple ? 0 : static_cast<long>(omega_[i].size());
+    // The simple and usage orders keep no successor lists.
+    const bool chain = settings_.ordering == ExplicitOrdering::kMarkov ||
+                       settings_.ordering == ExplicitOrdering::kMarkovSimplified;
+    const long k = chain ? static_cast<long>(omega_[i].size()) : 0;
     successors += k;
-    f.successor_bytes += settings_.ordering == ExplicitOrdering::kSimple ? 0 : 1 + index_bytes * k;
+    f.successor_bytes += chain ? 1 + index_bytes * k : 0;
     f.law_cache_bytes += static_cast<long>(sizeof(float)) * (e.Minv.size() + e.R.size());
   }
   f.successors_mean = f.entries > 0 ? static_cast<double>(successors) / f.entries : 0.0;
@@ -235,6 +239,8 @@ void ExplicitNmpc::DoCompute(const ControllerInput& input, ControllerOutput* out
   };
   if (o == ExplicitOrdering::kSimple) {
     walk(recent_);
+  } else if (o == ExplicitOrdering::kUsage) {
+    walk(usage_order_);
   } else {
     const bool has_successors = previous_ >= 0 && !omega_[previous_].empty();
     if (has_successors) walk(omega_[previous_]);

@@ -12,7 +12,12 @@
 ///    (Sect. 6.1.3), then the other entries by usage only while a budget is configured and
 ///    lasts (so a transition the simplified list dropped is still found when time allows);
 ///    with no previous controller, or one without recorded successors, every entry by usage;
-///  - `simple`: EPC's importance order (most recently used first, Sect. 3.1.2), no Markov chain.
+///  - `simple`: EPC's importance order (most recently used first, Sect. 3.1.2), no Markov chain;
+///    the previous controller is thus always tried first, as the Markov order's self-loop is;
+///  - `usage`: the order "based on measures of controller utility" Sect. 6.1.4 compares with:
+///    every entry by its importance score from the build (how often Alg. 6.1 entered it,
+///    ExplicitDatabase::usage_order), fixed during the flight; no previous-first rule, so the
+///    previous controller costs its rank in that order.
 /// A per-step budget (`max_candidates`, `max_query_us`; 0 = none) ends the search early; when it
 /// ends without a hit the **safety controller** computes the command (a short-horizon
 /// soft-constrained MPC by default, or any controller the registry builds; Sect. 6.1.4). The
@@ -42,9 +47,9 @@
 namespace epc {
 
 /// The candidate order of Alg. 6.2.
-enum class ExplicitOrdering { kSimple, kMarkov, kMarkovSimplified };
+enum class ExplicitOrdering { kSimple, kMarkov, kMarkovSimplified, kUsage };
 
-/// "simple", "markov" or "markov_simplified".
+/// "simple", "markov", "markov_simplified" or "usage".
 const char* ToString(ExplicitOrdering ordering);
 /// @throws std::invalid_argument listing the names for an unknown one.
 ExplicitOrdering ParseExplicitOrdering(const std::string& name);
