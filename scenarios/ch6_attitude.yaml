@@ -14,9 +14,32 @@ thesis:
     no_adaptation: {roll_rad: 0.0908, pitch_rad: 0.0909, x_m: 0.0400, y_m: 0.0360}
     adaptation: {roll_rad: 0.0597, pitch_rad: 0.0585, x_m: 0.0299, y_m: 0.0271}
   database_from: {simple: markov_simplified, markov: markov_simplified,
-                  region_no_adaptation: markov_simplified, region_adaptation: markov_simplified}
+                  region_no_adaptation: markov_simplified, region_adaptation: markov_simplified,
+                  markov_simplified_no_fallback: markov_simplified, usage: markov_simplified}
   findings:
-    - {claim: "The database stays far below the explicit-MPC bound 3^75 (Table 6.3)", thesis: "570", metric: controllers_learned, row: markov_simplified, at_most: 100000}
+    # Tables 6.3-6.4 against the thesis's own figures, one rule for every such figure: ours within
+    # a factor of two (larger_by_at_most: 1.0; where smaller is not better, as for the tree's
+    # size, also smaller_by_at_most: 0.5).
+    - {claim: "The database is about as small as the thesis's (Table 6.3)", thesis: "570", metric: controllers_learned, row: markov_simplified, thesis_value: 570, larger_by_at_most: 1.0,
+       cause: "measured: the tree reaches M = 50,000 covered steps in a row only at branch 16,757; at the thesis's 3000 branches it held 459 controllers (fewer than the thesis's 570) and the later 844 are rare laws: 951 of the 1303 were entered at most 10 times in the build's 2.75 million steps, and a 600 s flight (seed 1) uses 40 of them"}
+    - {claim: "The tree has about as many branches as the thesis's (Table 6.3)", thesis: "3000", metric: explicit_build_branches, row: markov_simplified, thesis_value: 3000, larger_by_at_most: 1.0, smaller_by_at_most: 0.5,
+       cause: "measured: the termination at M = 50,000 covered steps in a row comes 5.6x later than the thesis's (see the database finding); 5515 of the 16,757 branches end early where their setpoint leaves the roll/pitch limits, so a branch averages 164 steps against the thesis's 201 (602,060 / 3000)"}
+    - {claim: "The tree simulates about as many steps as the thesis's (Table 6.3)", thesis: "602,060", metric: explicit_build_steps, row: markov_simplified, thesis_value: 602060, larger_by_at_most: 1.0, smaller_by_at_most: 0.5,
+       cause: "measured: 16,757 branches of 164 steps on average (see the branch finding above)"}
+    # The simplified chain at the thesis's setting (no search past Omega_{j*}) beside the chosen
+    # 64-candidate fallback.
+    - {claim: "The simplified chain without fallback covers nearly every query (Table 6.4)", thesis: "99.97%", metric: explicit_coverage, row: markov_simplified_no_fallback, at_least: 0.999,
+       cause: "measured: the simplified lists keep 1.39 successors per controller (rho = 0.99); without the fallback a query whose law the list dropped goes to the safety controller and j* stays, so the flight stays with the safety controller until a kept successor fits again: 314 ± 246 calls per 600 s (569, 591, 120, 96 and 194 over seeds 1-5), against 65 ± 57 with the chosen 64-candidate fallback (99.95%) and 16 ± 12 for the full Markov search (99.987%)"}
+    - {claim: "The simplified chain needs the safety controller as rarely as in the thesis (Table 6.4)", thesis: "34", metric: explicit_safety_calls, row: markov_simplified, thesis_value: 34, larger_by_at_most: 1.0}
+    - {claim: "The simplified chain without fallback needs the safety controller as rarely as in the thesis (Table 6.4)", thesis: "34", metric: explicit_safety_calls, row: markov_simplified_no_fallback, thesis_value: 34, larger_by_at_most: 1.0,
+       cause: "measured: see the coverage finding at the same setting above"}
+    # Against the order by controller utility without the previous-first rule (Sect. 6.1.4).
+    - claim: "The Markov order evaluates fewer candidates than the usage order (Table 6.4)"
+      thesis: "1.24 vs 1.49 ms"
+      metric: explicit_candidates_mean
+      lower: markov
+      than: usage
+      cause: "measured: one law, the usage order's first, serves 99% of seed 1's queries (the flight stays near hover), so the usage order starts with the right law about as often as the Markov order's self-loop: 1.317 vs 1.286 candidates per query over 5 seeds (-2.3%, within the seeds' spread); on the pendulum, whose flight moves through more laws, the same comparison gives -74.7%"
     - {claim: "The simplified chain completes the 600 s with nearly full coverage (Table 6.4)", thesis: "99.97%", metric: explicit_coverage, row: markov_simplified, at_least: 0.999,
        cause: "measured: every safety call of the simplified chain is a budget stop (65 per 600 s on average, 64 candidates each): its lists keep 1.39 successors per controller, and a transition they dropped is not always found within the budget. The full Markov search covers 99.987% (16 calls), above the thesis's figure"}
     - claim: "The Markov order evaluates fewer candidates than the simple order (Table 6.4)"
@@ -79,6 +102,13 @@ variants:
     control.inner.settings.max_candidates: 0
   markov:
     control.inner.settings.ordering: markov
+    control.inner.settings.max_candidates: 0
+  # The simplified chain as Sect. 6.1.3 defines it: Omega_{j*} only, then the safety controller.
+  markov_simplified_no_fallback:
+    control.inner.settings.max_candidates: 0
+  # Sect. 6.1.4's baseline: every entry by its usage in the build, no previous-first rule.
+  usage:
+    control.inner.settings.ordering: usage
     control.inner.settings.max_candidates: 0
   # Table 6.5: a torque of 30% of the roll/pitch torque limit in a region of the flight volume.
   region_no_adaptation:
