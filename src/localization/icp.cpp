@@ -33,6 +33,9 @@ using SampleTree =
 
 Eigen::Vector2d Perp(const Eigen::Vector2d& v) { return {-v.y(), v.x()}; }
 
+// Scatter (m^2) a noise-free straight wall may show in the corner test: rounding, 1 mm RMS.
+constexpr double kStraightFloor2 = 1e-6;
+
 }  // namespace
 
 const char* ToString(IcpStatus status) {
@@ -63,6 +66,8 @@ void IcpSettings::Validate() const {
             "IcpSettings.min_correspondences must be >= 3, got " << min_correspondences);
   EPC_CHECK(std::isfinite(degeneracy_ratio) && degeneracy_ratio > 0.0 && degeneracy_ratio < 1.0,
             "IcpSettings.degeneracy_ratio must be in (0, 1), got " << degeneracy_ratio);
+  EPC_CHECK(std::isfinite(tilt_information_factor) && tilt_information_factor >= 0.0,
+            "IcpSettings.tilt_information_factor must be >= 0, got " << tilt_information_factor);
   EPC_CHECK(std::isfinite(unobserved_std_m) && unobserved_std_m > 0.0,
             "IcpSettings.unobserved_std_m must be > 0, got " << unobserved_std_m);
   EPC_CHECK(std::isfinite(range_noise_std_m) && range_noise_std_m >= 0.0,
@@ -85,7 +90,8 @@ struct PointToLineIcp::Impl {
   std::vector<Eigen::Vector2d> line_point, line_normal;
   std::vector<Eigen::Vector2d> line_direction;  // map walls: unit a -> b; scans: zero
   std::vector<double> line_length;              // map walls: |b - a|; scans: zero
-  std::vector<double> line_variance;  // variance of the line's offset along its normal, m^2
+  std::vector<double> line_variance;       // variance of the line's offset along its normal, m^2
+  std::vector<double> line_tilt_variance;  // variance of the line's normal angle, rad^2
   SampleTree tree{2, cloud,
                   nanoflann::KDTreeSingleIndexAdaptorParams(
                       10, nanoflann::KDTreeSingleIndexAdaptorFlags::SkipInitialBuildIndex)};
@@ -98,6 +104,7 @@ struct PointToLineIcp::Impl {
     line_direction.clear();
     line_length.clear();
     line_variance.clear();
+    line_tilt_variance.clear();
   }
 };
 
@@ -122,6 +129,7 @@ void PointToLineIcp::SetReference(const WallMap& map) {
     m.line_direction.push_back((w.b - w.a) / w.length());
     m.line_length.push_back(w.length());
     m.line_variance.push_back(0.0);
+    m.line_tilt_variance.push_back(0.0);
     const int pieces =
         std::max(1, static_cast<int>(std::ceil(w.length() / settings_.map_sample_spacing_m)));
     for (int k = 0; k <= pieces; ++k) {
@@ -163,9 +171,17 @@ void PointToLineIcp::SetReference(const LaserScan& scan) {
     const Eigen::Matrix2d cov = outer / count - centroid * centroid.transpose();
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
     if (eig.info() != Eigen::Success || !(eig.eigenvalues()(0) >= -1e-12)) continue;
-    if (std::sqrt(std::max(0.0, eig.eigenvalues()(0))) > settings_.normal_max_rms_m) continue;
     const Eigen::Vector2d normal = eig.eigenvectors().col(0).normalized();
     const double incidence = normal.dot(centroid.normalized());
+    // The corner test: a straight wall scatters about its line by the range noise's component
+    // along the normal, sigma_r (n' b); more (beyond a 3-sigma chi-square margin, or the
+    // absolute cap) is a bend. A fixed cap alone keeps corners seen at grazing incidence, whose
+    // lines are biased and bias the registration (measured: 1.8 mm per scan in the room).
+    const double scatter2 = std::max(0.0, eig.eigenvalues()(0));
+    const double margin = 1.0 + 3.0 * std::sqrt(2.0 / std::max(1, count - 2));
+    const double expected2 = sigma2 * incidence * incidence * margin + kStraightFloor2;
+    const double cap = settings_.normal_max_rms_m;
+    if (scatter2 > std::min(cap * cap, expected2)) continue;
     m.line_of_sample.push_back(static_cast<std::uint32_t>(m.line_point.size()));
     m.cloud.points.push_back(q);
     m.line_point.push_back(centroid);
@@ -175,6 +191,10 @@ void PointToLineIcp::SetReference(const LaserScan& scan) {
     // The line's offset averages `count` returns, but neighbouring lines share them: summed over
     // the correspondences, the reference's noise acts as that of one return per line.
     m.line_variance.push_back(sigma2 * incidence * incidence);
+    // The fitted normal's angle: each return's noise along the normal, sigma_r (n' b), levers it
+    // by its offset along the line, so var(phi) = sigma_r^2 (n' b)^2 / (count * spread^2).
+    const double spread2 = std::max(eig.eigenvalues()(1), 1e-12);
+    m.line_tilt_variance.push_back(sigma2 * incidence * incidence / (count * spread2));
   }
   m.tree.buildIndex();
 }
@@ -225,6 +245,7 @@ IcpResult PointToLineIcp::Align(const LaserScan& reading, const Eigen::Vector3d&
     Eigen::Matrix2d R;
     R << c, -sn, sn, c;
     Eigen::Matrix3d H = Eigen::Matrix3d::Zero(), N = Eigen::Matrix3d::Zero();
+    Eigen::Matrix3d H_tilt = Eigen::Matrix3d::Zero();  // the information normal errors fake
     Eigen::Vector3d g = Eigen::Vector3d::Zero();
     double sum_e2 = 0.0, sum_r2 = 0.0;
     int count = 0;
@@ -244,6 +265,13 @@ IcpResult PointToLineIcp::Align(const LaserScan& reading, const Eigen::Vector3d&
       const double var = sigma2 * along * along + m.line_variance[line];
       H.noalias() += grad * grad.transpose();
       N.noalias() += var * grad * grad.transpose();
+      if (m.line_tilt_variance[line] > 0.0) {
+        // A normal tilted by phi adds phi [n_perp; n_perp' R' p] to the gradient.
+        const Eigen::Vector2d n_perp = Perp(n);
+        Eigen::Vector3d grad_tilt;
+        grad_tilt << n_perp.x(), n_perp.y(), n_perp.dot(Perp(rp));
+        H_tilt.noalias() += m.line_tilt_variance[line] * grad_tilt * grad_tilt.transpose();
+      }
       g += e * grad;
       sum_e2 += e * e;
       sum_r2 += r2;
@@ -260,6 +288,7 @@ IcpResult PointToLineIcp::Align(const LaserScan& reading, const Eigen::Vector3d&
     const double L = std::max(0.1, std::sqrt(sum_r2 / count));
     const Eigen::Vector3d d_inv(1.0, 1.0, 1.0 / L);
     const Eigen::Matrix3d Hn = d_inv.asDiagonal() * H * d_inv.asDiagonal();
+    const Eigen::Matrix3d Hn_tilt = d_inv.asDiagonal() * H_tilt * d_inv.asDiagonal();
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(Hn);
     const Eigen::Vector3d lambda = eig.eigenvalues();
     const Eigen::Matrix3d& V = eig.eigenvectors();
@@ -267,7 +296,9 @@ IcpResult PointToLineIcp::Align(const LaserScan& reading, const Eigen::Vector3d&
     Eigen::Matrix3d Hn_pinv = Eigen::Matrix3d::Zero(), null_proj = Eigen::Matrix3d::Zero();
     bool degenerate = false;
     for (int k = 0; k < 3; ++k) {
-      if (lambda_max > 0.0 && lambda(k) > s.degeneracy_ratio * lambda_max) {
+      const double faked = V.col(k).dot(Hn_tilt * V.col(k));
+      if (lambda_max > 0.0 && lambda(k) > s.degeneracy_ratio * lambda_max &&
+          lambda(k) > s.tilt_information_factor * faked) {
         Hn_pinv.noalias() += V.col(k) * V.col(k).transpose() / lambda(k);
       } else {
         null_proj.noalias() += V.col(k) * V.col(k).transpose();

@@ -75,7 +75,11 @@ struct IcpSettings {
   double translation_tolerance_m = 1e-5;       ///< convergence: |delta t| below
   double rotation_tolerance_rad = 1e-5;        ///< and |delta theta| below
   int min_correspondences = 20;
-  double degeneracy_ratio = 1e-3;   ///< lambda / lambda_max of scaled H below: unobservable
+  double degeneracy_ratio = 1e-3;  ///< lambda / lambda_max of scaled H below: unobservable
+  /// A direction whose information is below this multiple of what the scan reference's normal
+  /// errors alone put into H along it is unobservable (0: the test is off; map references fake
+  /// nothing).
+  double tilt_information_factor = 10.0;
   double unobserved_std_m = 10.0;   ///< std along an unobservable direction (L theta for rotation)
   double range_noise_std_m = 0.01;  ///< sigma_r of the scans (the covariance's noise model)
   double map_sample_spacing_m = 0.02;  ///< map reference: sampling of the walls
