@@ -10,6 +10,7 @@
 #include <Eigen/Geometry>
 #include <boost/math/distributions/chi_squared.hpp>
 #include <cmath>
+#include <cstdio>
 #include <vector>
 
 #include "testing/allocation_counter.hpp"
@@ -163,6 +164,60 @@ TEST_F(IcpTest, ScanToScanCovarianceRoughlyMatchesTheEmpiricalSpread) {
   }
   EXPECT_GT(nees, 0.5 * 3.0);
   EXPECT_LT(nees, 2.5 * 3.0);
+}
+
+// Scan-to-scan odometry with the 3 cm range noise of ch5_ground_robot's scanner, over seeded
+// pairs of scans. In the room its covariance is consistent: the mean NEES lies in the two-sided
+// 99.9% chi-square band. In the corridor the side walls' noise-fitted normals fake information
+// along the axis (before this was counted, 11 mm reported against 82 mm measured): every pair is
+// degenerate, and the error is not larger than the covariance says (NEES below the band's top).
+TEST(ScanToScanConsistency, NeesInItsChiSquareBandInTheRoomAndCorridor) {
+  constexpr int kPairs = 120;
+  const WallMap map = ShippedWallMap("room_corridor");
+  LaserScannerSettings noisy;
+  noisy.range_noise_std_m = 0.03;
+  IcpSettings icp_settings;
+  icp_settings.range_noise_std_m = noisy.range_noise_std_m;
+  icp_settings.max_correspondence_distance_m = 0.1;  // the localization's odometry gate
+  icp_settings.normal_max_rms_m = 1.5 * noisy.range_noise_std_m;
+  const boost::math::chi_squared chi2(3 * kPairs);
+  const double low = boost::math::quantile(chi2, 0.0005) / kPairs;
+  const double high = boost::math::quantile(chi2, 0.9995) / kPairs;
+  const Eigen::Vector3d step(0.015, 0.0, 0.0);  // 0.6 m/s over a 40 Hz scan period
+  struct Place {
+    const char* name;
+    Eigen::Vector3d pose;
+    bool corridor;
+  };
+  for (const Place& place :
+       {Place{"room", {3.0, 0.0, 0.0}, false}, Place{"room, turned", {4.5, -1.2, 1.2}, false},
+        Place{"corridor", {12.0, 0.0, 0.0}, true}}) {
+    LaserScanner scanner(noisy);
+    LaserScan a = scanner.MakeScan(), b = scanner.MakeScan();
+    PointToLineIcp odometry(icp_settings);
+    double nees = 0.0;
+    int degenerate = 0;
+    for (int k = 0; k < kPairs; ++k) {
+      scanner.Reset(100 + static_cast<std::uint64_t>(k));
+      scanner.Scan(map, place.pose, &a);
+      scanner.Scan(map, Compose(place.pose, step), &b);
+      odometry.SetReference(a);
+      const IcpResult r = odometry.Align(b, step + Eigen::Vector3d(0.004, -0.003, 0.002));
+      ASSERT_TRUE(r.status == IcpStatus::kConverged || r.status == IcpStatus::kDegenerate)
+          << place.name << ": " << ToString(r.status);
+      degenerate += r.status == IcpStatus::kDegenerate ? 1 : 0;
+      nees += Nees(r.pose - step, r.covariance) / kPairs;
+    }
+    EXPECT_LT(nees, high) << place.name;
+    if (place.corridor) {
+      EXPECT_EQ(degenerate, kPairs) << place.name;
+    } else {
+      EXPECT_GT(nees, low) << place.name;
+      EXPECT_EQ(degenerate, 0) << place.name;
+    }
+    std::printf("%s: mean NEES %.2f (band %.2f-%.2f), %d of %d degenerate\n", place.name, nees, low,
+                high, degenerate, kPairs);
+  }
 }
 
 TEST_F(IcpTest, DegenerateInputsGiveFiniteResults) {
