@@ -6,7 +6,7 @@ thesis:
   query_time_ms: {epc: 0.1305, robust_epc: 0.1767}
   query_time_std_ms: {epc: 0.0927, robust_epc: 0.1548}
   controllers_learned: {epc: 4, robust_epc: 17}
-  setup: "the thesis's map, path and speeds are not given; ours are ground_robot_track's (a room lap, then 10 m down a corridor where ICP loses the position along it). The laser's range noise is 3 cm, the specification of the 270 deg, 1081-beam, 30 m scanner the thesis describes (Hokuyo UTM-30LX). The plant's dynamics are the model's, as in the thesis's simulation, where only the localization is uncertain: with ground_robot_track's slipping wheels and slower velocity loops (rows *_slip) the filter's speed estimate reads 0.09 m/s high in the room, the safe side, and neither controller violates a limit"
+  setup: "the thesis's map, path and speeds are not given; ours are ground_robot_track's (a room lap, then 10 m down a corridor where ICP loses the position along it). The laser's range noise is 3 cm, the specification of the 270 deg, 1081-beam, 30 m scanner the thesis describes (Hokuyo UTM-30LX). The plant's dynamics are the model's, as in the thesis's simulation, where only the localization is uncertain: with ground_robot_track's slipping wheels and slower velocity loops (rows *_slip) the filter, whose model has neither, is inconsistent (NEES 176-204 of 6 in the room, 5 seeds) and in the corridor, where nothing measures the speed along it, both controllers fall 5 m behind (abort 5 of 5 at 58-60 s; so they did before the corridor's degeneracy was detected), with no limit violated"
   report_metrics: [estimation_position_rmse_m, tube_max_delta_x1, tube_max_delta_x3, tube_max_delta_x5, calibration_violation_rate, "violation_count_*", "max_violation_*"]
   findings:
     - {claim: "Robust EPC learns more controllers than EPC: it meets its tightened constraints more often (Fig. 5.4)", thesis: "17 vs 4", metric: controllers_learned, lower: epc, than: robust_epc}
@@ -14,7 +14,8 @@ thesis:
     - {claim: "Robust EPC violates the y-dot limit less than EPC (Fig. 5.5)", thesis: "repeated vs none", metric: violation_count_y_dot, lower: robust_epc, than: epc,
        cause: "measured: our path's y legs are too short for its reference to reach the y-dot limit (largest reference |y-dot| below 0.45 m/s against the 0.5 m/s limit), so no controller meets it"}
     - {claim: "Robust EPC violates the theta-dot limit less than EPC", thesis: "", metric: violation_count_theta_dot, lower: robust_epc, than: epc}
-    - {claim: "Robust EPC violates the velocity limits at most slightly (Fig. 5.5)", thesis: "one small x-dot violation", metric: max_violation_x_dot, row: robust_epc, at_most: 0.05}
+    - {claim: "Robust EPC violates the velocity limits at most slightly (Fig. 5.5)", thesis: "one small x-dot violation", metric: max_violation_x_dot, row: robust_epc, at_most: 0.05,
+       cause: "measured (5 seeds): Robust EPC does not finish the path (aborts at 64-65 s of 72, 5 m behind; EPC finishes, position RMSE 0.10-0.15 m), so its zero violations come from a stalled robot. Beyond x = 9 m the corridor hides motion along its axis from both registrations (scan-to-map and scan-to-scan ICP degenerate there), so x-dot, a state the model (A.2) does not restore, is unobserved: the filter's x-dot standard deviation grows from 0.027 to 0.071 m/s over 15 s (error 0.08 m/s, consistent, NEES 4.6-7.0 of 6 in the corridor) and Robust EPC's tube tightens the 0.5 m/s x-dot limit by up to 0.46 m/s, so it slows to a stop. The thesis's corridor is not given; ours leaves the velocity unobservable"}
 seed: 1
 plant:
   type: skid_steer
