@@ -29,8 +29,14 @@
 /// **Degeneracy.** H is compared in scaled coordinates @f$ (t, L\theta) @f$, L the RMS range of
 /// the matched points: its eigenvectors whose eigenvalue is below `degeneracy_ratio` times the
 /// largest are unobservable (a corridor of parallel smooth walls: any shift along its axis fits
-/// equally well). The step @f$ H^{+} @f$ (pseudo-inverse) leaves the pose unchanged along them,
-/// the covariance gets `unobserved_std_m`^2 along them, and the status is kDegenerate.
+/// equally well). Against a scan, a fitted normal is tilted by its returns' noise, variance
+/// @f$ \sigma_\phi^2 = \sigma_r^2 (n^T b)^2 / (m\,\lambda_1) @f$ (m returns spread
+/// @f$ \lambda_1 @f$ along the line), which adds @f$ \phi [n_\perp;\ n_\perp^T R' p] @f$ to the
+/// gradient: a direction is also unobservable when its information is below
+/// `tilt_information_factor` times @f$ \sum_k \sigma_{\phi,k}^2 (g_{\perp,k}^T v)^2 @f$, what
+/// those tilts alone would fake (a noisy corridor's axis: ratio 2-5; the room: above 100). The step
+/// @f$ H^{+} @f$ (pseudo-inverse) leaves the pose unchanged along them, the covariance gets
+/// `unobserved_std_m`^2 along them, and the status is kDegenerate.
 ///
 /// **Covariance** (Censi 2007 with correspondences fixed at the solution). Each residual is
 /// perturbed by the range noise of its reading point, @f$ \partial e_k / \partial r_i =
