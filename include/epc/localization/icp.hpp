@@ -29,8 +29,14 @@
 /// **Degeneracy.** H is compared in scaled coordinates @f$ (t, L\theta) @f$, L the RMS range of
 /// the matched points: its eigenvectors whose eigenvalue is below `degeneracy_ratio` times the
 /// largest are unobservable (a corridor of parallel smooth walls: any shift along its axis fits
-/// equally well). The step @f$ H^{+} @f$ (pseudo-inverse) leaves the pose unchanged along them,
-/// the covariance gets `unobserved_std_m`^2 along them, and the status is kDegenerate.
+/// equally well). Against a scan, a fitted normal is tilted by its returns' noise, variance
+/// @f$ \sigma_\phi^2 = \sigma_r^2 (n^T b)^2 / (m\,\lambda_1) @f$ (m returns spread
+/// @f$ \lambda_1 @f$ along the line), which adds @f$ \phi [n_\perp;\ n_\perp^T R' p] @f$ to the
+/// gradient: a direction is also unobservable when its information is below
+/// `tilt_information_factor` times @f$ \sum_k \sigma_{\phi,k}^2 (g_{\perp,k}^T v)^2 @f$, what
+/// those tilts alone would fake (a noisy corridor's axis: ratio 2-5; the room: above 100). The step
+/// @f$ H^{+} @f$ (pseudo-inverse) leaves the pose unchanged along them, the covariance gets
+/// `unobserved_std_m`^2 along them, and the status is kDegenerate.
 ///
 /// **Covariance** (Censi 2007 with correspondences fixed at the solution). Each residual is
 /// perturbed by the range noise of its reading point, @f$ \partial e_k / \partial r_i =
@@ -75,7 +81,11 @@ struct IcpSettings {
   double translation_tolerance_m = 1e-5;       ///< convergence: |delta t| below
   double rotation_tolerance_rad = 1e-5;        ///< and |delta theta| below
   int min_correspondences = 20;
-  double degeneracy_ratio = 1e-3;   ///< lambda / lambda_max of scaled H below: unobservable
+  double degeneracy_ratio = 1e-3;  ///< lambda / lambda_max of scaled H below: unobservable
+  /// A direction whose information is below this multiple of what the scan reference's normal
+  /// errors alone put into H along it is unobservable (0: the test is off; map references fake
+  /// nothing).
+  double tilt_information_factor = 10.0;
   double unobserved_std_m = 10.0;   ///< std along an unobservable direction (L theta for rotation)
   double range_noise_std_m = 0.01;  ///< sigma_r of the scans (the covariance's noise model)
   double map_sample_spacing_m = 0.02;  ///< map reference: sampling of the walls
