@@ -10,12 +10,19 @@ thesis:
   coverage: 0.97443
   queries: 8268
   safety_calls: 217
+  report_metrics: [explicit_switches, explicit_controllers_used, explicit_safety_calls, explicit_coverage, position_rmse_m]
   findings:
-    - {claim: "The database is small (Table 6.6)", thesis: "191 entries", metric: controllers_learned, row: "", at_most: 1000}
-    - {claim: "Active sets and successor lists fit in a few kilobytes (Table 6.6)", thesis: "3.9 KB", metric: explicit_database_bytes, row: "", at_most: 8000}
-    - {claim: "Few successors per controller after simplification (Sect. 6.3)", thesis: "9 on average", metric: explicit_successors_mean, row: "", at_most: 20}
-    - {claim: "The database covers most queries (Table 6.6)", thesis: "97.4%", metric: explicit_coverage, row: "", at_least: 0.95}
-    - {claim: "The x- and y-velocity limits hold (Sect. 6.3)", thesis: "held", metric: max_violation_velocity_mps, row: "", at_most: 0.05}
+    # Table 6.6 and Sect. 6.3 against the thesis's own figures, with Ch. 6's one rule for every
+    # such figure: ours at most twice the thesis's (larger_by_at_most: 1.0).
+    - {claim: "The database is about as small as the thesis's (Sect. 6.3)", thesis: "191 entries", metric: controllers_learned, row: learned_offset, thesis_value: 191, larger_by_at_most: 1.0,
+       cause: "measured: the size follows the build's reference speeds, which the thesis does not give. Sampled up to 0.7 m/s (beyond the 0.5 m/s limits, so that they bind) the tree ends with 406 ± 24 controllers; with the references kept inside the limits (build.references_in_state_bounds: true) it ends with 5, and the line then needs 73 safety calls at 99.1% coverage (seed 1)"}
+    - {claim: "Active sets and successor lists take about the thesis's memory (Sect. 6.3)", thesis: "3.9 KB", metric: explicit_database_bytes, row: learned_offset, thesis_value: 3900, larger_by_at_most: 1.0}
+    - {claim: "Few successors per controller after simplification (Sect. 6.3)", thesis: "9 on average", metric: explicit_successors_mean, row: learned_offset, thesis_value: 9, larger_by_at_most: 1.0}
+    - {claim: "The database covers most queries (Table 6.6)", thesis: "97.443%", metric: explicit_coverage, row: learned_offset, at_least: 0.95}
+    - {claim: "The safety controller is needed about as rarely as in the thesis (Table 6.6)", thesis: "217 calls", metric: explicit_safety_calls, row: learned_offset, thesis_value: 217, larger_by_at_most: 1.0}
+    - {claim: "The flight switches between controllers of the database (Fig. 6.13)", thesis: "a set of transitions", metric: explicit_switches, row: learned_offset, at_least: 1}
+    - {claim: "The x- and y-velocity limits hold (Sect. 6.3)", thesis: "held", metric: max_violation_velocity_mps, row: learned_offset, at_most: 0.05}
+    - {claim: "The line is flown stably (Sect. 6.3, R1)", thesis: "stable", metric: aborted, row: learned_offset, at_most: 0}
 seed: 1
 # Each trial builds its own database (Alg. 6.1's random tree) as well as flying with its own noise.
 seeded_keys: [control.outer.settings.build.seed]
@@ -64,6 +71,7 @@ quick: ["control.outer.settings.build.consecutive_covered=2000",
         "control.outer.settings.build.max_branches=60"]
 metrics: {cross_track_axis: [1, 0, 0], velocity_limit_mps: 0.5, velocity_axes: [0, 1]}
 variants:
+  learned_offset: {}
   no_learner:
     control.outer.settings.learner: ~
   # measured (seed 1): on the true state (`--set estimator=null`) this LWPR flies the line at
