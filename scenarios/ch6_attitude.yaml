@@ -70,6 +70,8 @@ thesis:
     - {claim: "With the thesis's search times, the full search with the Markov order fails (Table 6.4)", thesis: "failed on first call", metric: aborted, row: markov_compute_delay, at_least: 1}
     - {claim: "With the same search times, the simplified chain completes the 600 s (Table 6.4)", thesis: "completed, 34 safety calls", metric: aborted, row: markov_simplified_compute_delay, at_most: 0}
 seed: 1
+# Each trial builds its own database (Alg. 6.1's random tree) as well as flying its own trajectory.
+seeded_keys: [control.inner.settings.build.seed]
 duration_s: 600
 plant: {type: quadrotor, vehicle: thesis_790g, motor_time_constant_s: 0.03}
 trajectory: {type: random, duration_s: 600, max_speed_mps: 1.7, max_acceleration_mps2: 5.1}

@@ -63,6 +63,8 @@ thesis:
     - {claim: "The angular-rate limit holds with the plant equal to the model (Fig. 6.4)", thesis: "held", metric: max_violation_omega, row: markov_plant_as_model, at_most: 0,
        cause: "measured: without the mass and friction mismatch the EKF's estimate error remains: seed 1's peak excess is 0.0111 rad/s, 0.0029 with the true state as well (see the finding above)"}
 seed: 1
+# Each trial builds its own database (Alg. 6.1's random tree) as well as flying its own trajectory.
+seeded_keys: [control.loop.settings.build.seed]
 duration_s: 600
 plant: {type: pendulum, true_mass_scale: 1.1, true_damping: 0.05, torque_max_nm: 3.0}
 trajectory: {type: random, duration_s: 600, max_speed_mps: 1.2, max_acceleration_mps2: 4.0,
