@@ -76,7 +76,9 @@ variants:
     control.outer.settings.learner: ~
   # measured (seed 1): on the true state (`--set estimator=null`) this LWPR flies the line at
   # 0.046 m RMSE; on the EKF's estimate its x-force estimate drifts to -0.03 to -0.04 N (12% of the
-  # weight) where the true x-force is nil, and the vehicle drifts 2.4 m off the line.
+  # weight) where the true x-force is nil, and the vehicle drifts 2.4 m off the line: the
+  # commanded x-force stays within 0.01 N of 0, the law's position feedback and its compensation
+  # of the believed force balancing 1-2 m off the line for 30 s (t = 39-69 s).
   lwpr_offset:
     control.outer.settings.learner:
       type: lwpr
