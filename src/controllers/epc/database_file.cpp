@@ -94,6 +94,13 @@ void Epc::LoadDatabase(const std::string& path) {
     e.last_hit = it->last_hit;
     if (laws_current()) query_.ComputeLaw(&e);
   }
+  // The shifted candidate's source is the most important element at its importance (the last
+  // hit or insertion), so that a loaded database continues as the saved one would.
+  has_shift_source_ = false;
+  if (database_.size() > 0) {
+    const ExperienceElement& front = database_.element(database_.order()[0]);
+    SetShiftSource(front.rows, front.importance);
+  }
 }
 
 }  // namespace epc

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "epc/controllers/epc/shifted_active_set.hpp"
 #include "epc/core/check.hpp"
 #include "epc/mpc/step_offsets.hpp"
 #include "epc/qp/dense_qp_solver.hpp"
@@ -17,6 +18,7 @@ struct Epc::WorkerJob {
   double dependency_tolerance = 1e-6;
   // Input.
   long version = -1;  // model version of H and SB
+  double time = 0.0;  // the control step whose QP this is
   Eigen::MatrixXd H, SB;
   Eigen::VectorXd h, state_lower, state_upper, input_lower, input_upper;
   // Workspace.
@@ -190,6 +192,12 @@ Epc::Epc(EpcSetup setup, EpcSettings settings)
   j.input_upper = qp_.input_upper;
   j.llt.compute(Eigen::MatrixXd::Identity(layout_.num_variables, layout_.num_variables));
   qp_solve_times_us_.reserve(65536);
+  const auto nv = static_cast<std::size_t>(layout_.num_variables);
+  shift_source_.reserve(nv);
+  shift_rows_.reserve(2 * nv);
+  shift_candidate_.rows.reserve(2 * nv);
+  shift_candidate_.pair.reserve(2 * nv);
+  shift_candidate_.sign.resize(static_cast<Eigen::Index>(nv));
   worker_ = std::make_unique<BackgroundWorker>(settings_.worker);
 }
 
@@ -360,6 +368,7 @@ void Epc::Absorb(double time) {
   }
   const bool same_model = j.version == query_.model_version() && !structure_dirty_;
   if (same_model && !j.law_ok) return;  // dependent rows: could never hit
+  if (!has_shift_source_ || j.time > shift_source_time_) SetShiftSource(j.element.rows, j.time);
   info_.inserted = database_.Insert(j.element.rows, time);
   const InsertResult& r = info_.inserted;
   if (r.slot < 0 || r.merged) return;
@@ -384,6 +393,7 @@ void Epc::Submit(double time) {
     j.SB = qp_.SB;
     j.version = version;
   }
+  j.time = time;
   j.h = qp_.h;
   j.state_lower = qp_.state_lower;
   j.state_upper = qp_.state_upper;
@@ -459,16 +469,65 @@ void Epc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   if (pos >= 0) {
     database_.Touch(pos, time);
     info_.hit = true;
-    const int m = input_size();
-    out->u_unclamped = setup_.u_nominal + query_.solution().head(m);
-    out->u = out->u_unclamped.cwiseMax(setup_.problem.input_lower.col(0))
-                 .cwiseMin(setup_.problem.input_upper.col(0));
-    out->status = ControllerStatus::kOk;
-    out->controller_index = info_.query.hit_slot;
+    SetShiftSource(database_.element(info_.query.hit_slot).rows, time);
+    ApplySolution(out, info_.query.hit_slot);
+    return;
+  }
+  if (!skip_query && TryShiftedCandidate(time, out)) {
     return;
   }
   Intermediate(input, out);
   Submit(time);
+}
+
+void Epc::ApplySolution(ControllerOutput* out, int slot) const {
+  const int m = input_size();
+  out->u_unclamped = setup_.u_nominal + query_.solution().head(m);
+  out->u = out->u_unclamped.cwiseMax(setup_.problem.input_lower.col(0))
+               .cwiseMin(setup_.problem.input_upper.col(0));
+  out->status = ControllerStatus::kOk;
+  out->controller_index = slot;
+}
+
+void Epc::SetShiftSource(std::span<const int> rows, double time) {
+  shift_source_.assign(rows.begin(), rows.end());
+  shift_source_time_ = time;
+  has_shift_source_ = true;
+}
+
+bool Epc::TryShiftedCandidate(double time, ControllerOutput* out) {
+  if (!settings_.shifted_candidate || !has_shift_source_) return false;
+  const MpcProblem& p = setup_.problem;
+  // Control steps since the source was optimal (times are multiples of dt up to rounding).
+  const double age = std::round((time - shift_source_time_) / p.dt);
+  if (age < 1 || age > p.horizon) return false;
+  const HorizonRows horizon{p.horizon, p.num_bounded_states(), p.input_size};
+  if (!ShiftActiveSet(shift_source_, layout_, horizon, static_cast<int>(age), &shift_rows_)) {
+    return false;
+  }
+  if (database_.Find(shift_rows_) >= 0) return false;  // stored: the walk has just rejected it
+  // The candidate's rows, pairs and signs in reserved storage (no allocation until it is stored).
+  ExperienceElement& c = shift_candidate_;
+  c.rows.assign(shift_rows_.begin(), shift_rows_.end());
+  c.pair.resize(c.rows.size());
+  for (std::size_t i = 0; i < c.rows.size(); ++i) {
+    c.pair[i] = layout_.PairOf(c.rows[i]);
+    c.sign[static_cast<Eigen::Index>(i)] = layout_.IsUpper(c.rows[i]) ? 1.0 : -1.0;
+  }
+  c.law_version = -1;
+  c.last_violated = c.last_dual = c.last_violated_pair = -1;
+  if (!query_.Evaluate(&c, false)) return false;
+  // Optimal now: store it (a growth event, as Absorb's) and apply the solution just found.
+  info_.inserted = database_.Insert(shift_rows_, time);
+  const int slot = info_.inserted.slot;
+  if (slot < 0) return false;
+  if (laws_current()) query_.ComputeLaw(&database_.mutable_element(slot));
+  database_.Touch(0, time);  // the new element is at the front: count its hit
+  SetShiftSource(shift_rows_, time);
+  info_.hit = true;
+  info_.shifted = true;
+  ApplySolution(out, slot);
+  return true;
 }
 
 }  // namespace epc

@@ -45,6 +45,18 @@
 /// whose step offsets differ between columns takes the condensed offsets (the general path: a
 /// step then costs what a moving-reference step costs).
 ///
+/// Shifted candidates. Tracking a moving reference, a bound that binds over a run of horizon
+/// steps moves the run one step earlier every control step, so each step may lie in a critical
+/// region of its own, visited for one step; a background result, computed for the step that
+/// missed, then arrives after the region has been left. With `shifted_candidate` on, a miss first
+/// tests the shift (ShiftActiveSet) of the last active set known optimal - the last hit, or the
+/// last background result, by the control steps (of dt) since the step it was optimal at - with
+/// the KKT test on the per-step setup path. If it passes it is applied (it is the optimum of (4.3))
+/// and stored as a new element (law computed, importance now), and it becomes the set the next
+/// miss shifts. A loaded database starts from its most important element at its importance. This
+/// extends Alg. 4.1 (whose elements come only from the worker's QPs); the command is the same
+/// optimum, found without waiting for the worker.
+///
 /// Real-time properties. A hit step with fixed (A, B) does not allocate (tested), SetOffset or
 /// SetStepOffsets included. The control path
 /// never waits for the worker: hand-off is the lock-free one-slot protocol of BackgroundWorker,
@@ -97,6 +109,10 @@ struct EpcSettings {
   double slack_linear_weight = 1e2;
   /// Solve missed QPs in the background and store their active sets.
   bool learn = true;
+  /// On a miss, test the receding-horizon shift of the last optimal active set
+  /// (shifted_active_set.hpp) before the intermediate controller; a hit is stored (see the file
+  /// comment). Off: Alg. 4.1 as printed, the database grows only by background solves.
+  bool shifted_candidate = true;
   /// Where and when background solves run.
   BackgroundWorkerSettings worker;
   /// Settings of the intermediate and background QP solvers.
@@ -119,6 +135,9 @@ struct EpcStepInfo {
   bool submitted = false;          ///< the full QP was handed to the worker
   bool absorbed = false;           ///< a worker result was collected at the start of the step
   InsertResult inserted;           ///< what the absorbed result did to the database
+  /// The hit was the shifted active set (not stored before this step; `inserted` says where it
+  /// went).
+  bool shifted = false;
   QpStatus intermediate_status = QpStatus::kSolved;  ///< on a miss
   int intermediate_iterations = 0;
 };
@@ -221,6 +240,12 @@ class Epc final : public Controller {
   }
   void Absorb(double time);
   void Submit(double time);
+  // On a miss: the shifted candidate (file comment); true if it hit and produced `out`.
+  bool TryShiftedCandidate(double time, ControllerOutput* out);
+  // The hit's output from the query's solution.
+  void ApplySolution(ControllerOutput* out, int slot) const;
+  // Records `rows` as the last active set known optimal, at `time`.
+  void SetShiftSource(std::span<const int> rows, double time);
   void Intermediate(const ControllerInput& input, ControllerOutput* out);
   void ApplyStructureChange();
   // The shared data of the KKT tests for data_: by the map when it applies (building it when
@@ -267,6 +292,13 @@ class Epc final : public Controller {
   SoftQpSolver soft_;
   std::vector<ActiveConstraint> short_warm_;
   long short_version_ = -1;
+
+  // Shifted candidates: the last set known optimal, the time it was optimal at, and workspace
+  // (reserved once: a miss does not allocate for them until a hit is stored).
+  std::vector<int> shift_source_, shift_rows_;
+  double shift_source_time_ = 0.0;
+  bool has_shift_source_ = false;
+  ExperienceElement shift_candidate_;
 
   EpcStepInfo info_;
   std::vector<double> qp_solve_times_us_;  // reserved once: Absorb does not allocate
