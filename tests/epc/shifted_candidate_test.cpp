@@ -174,6 +174,7 @@ TEST(EpcShiftedCandidate, ANonOptimalShiftIsRejected) {
   ASSERT_FALSE(now.rows.empty());
   EpcSettings settings;
   settings.learn = false;
+  settings.shifted_candidate = true;
   settings.worker.mode = WorkerMode::kDeterministic;
   Epc epc(setup, settings);
   epc.InsertActiveSet(now.rows, 0.0);

@@ -111,8 +111,9 @@ struct EpcSettings {
   bool learn = true;
   /// On a miss, test the receding-horizon shift of the last optimal active set
   /// (shifted_active_set.hpp) before the intermediate controller; a hit is stored (see the file
-  /// comment). Off: Alg. 4.1 as printed, the database grows only by background solves.
-  bool shifted_candidate = true;
+  /// comment). Off (the default): Alg. 4.1 as printed, the database grows only by background
+  /// solves.
+  bool shifted_candidate = false;
   /// Where and when background solves run.
   BackgroundWorkerSettings worker;
   /// Settings of the intermediate and background QP solvers.
