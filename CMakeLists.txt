@@ -19,6 +19,17 @@ option(EPC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer"
 option(EPC_TSAN "Build with ThreadSanitizer" OFF)
 option(EPC_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (clang)" OFF)
 option(EPC_BUILD_PYTHON "Build the Python module epc (python/, pybind11)" ON)
+# The ROS 1 nodes (ros/): on when Debian's roscpp is installed; off in the sanitizer builds, whose
+# instrumented nodes cannot hold the loop's real-time rate (the bridge and its tests stay in).
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(ROSCPP QUIET IMPORTED_TARGET roscpp)
+endif()
+if(ROSCPP_FOUND AND NOT EPC_SANITIZE AND NOT EPC_TSAN)
+  option(EPC_BUILD_ROS "Build the ROS 1 nodes (ros/, Debian's roscpp)" ON)
+else()
+  option(EPC_BUILD_ROS "Build the ROS 1 nodes (ros/, Debian's roscpp)" OFF)
+endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(EpcWarnings)
@@ -157,6 +168,9 @@ if(EPC_BUILD_TESTS)
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/tests/install/run_install_test.cmake)
   set_tests_properties(install.ConsumerProjectBuilds PROPERTIES TIMEOUT 600)
 endif()
+
+# ---- ROS 1 bridge and nodes (ros/) ----
+add_subdirectory(ros)
 
 # ---- Python module (python/) ----
 if(EPC_BUILD_PYTHON)

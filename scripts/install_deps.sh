@@ -10,6 +10,13 @@ packages=(
   python3 python3-matplotlib
   pybind11-dev python3-pybind11 python3-numpy python3-pytest
 )
+# ROS 1 (Debian's own build, roscpp 1.15): the nodes under ros/ and their closed-loop test against a
+# real roscore (ros-core brings roscore, roslaunch, rosbag and rospy).
+ros_packages=(
+  ros-core libroscpp-dev librosbag-dev python3-rospy python3-rosbag
+  libstd-msgs-dev libgeometry-msgs-dev libnav-msgs-dev libdiagnostic-msgs-dev
+)
+packages+=("${ros_packages[@]}")
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -28,6 +28,7 @@
 #include "epc/runner/metrics.hpp"
 #include "epc/runner/plant_registry.hpp"
 #include "epc/runner/run_metrics.hpp"
+#include "epc/runner/scenario_setup.hpp"
 #include "epc/runner/scenario_trajectory.hpp"
 #include "run_output.hpp"
 
@@ -214,38 +215,6 @@ void AddTiming(RunReport* r, const std::string& name, const std::vector<double>&
   if (!us.empty()) r->timing_us[name] = Summarize(us);
 }
 
-/// The estimator of the `estimator:` block (null without one: controllers see the truth).
-std::unique_ptr<StateEstimator> BuildEstimator(const ConfigNode& root, const PlantSetup& plant,
-                                               std::uint64_t seed) {
-  if (!root.Has("estimator")) return nullptr;
-  const ConfigNode cfg = root.Child("estimator");
-  EstimatorSpec spec;
-  spec.type = cfg.Get<std::string>("type");
-  if (!IsKnownEstimatorType(spec.type)) {
-    cfg.Child("type").Fail("expected 'ekf' or 'ukf', got '" + spec.type + "'");
-  }
-  const std::string name = cfg.Get<std::string>("measurement", plant.measurements.front().first);
-  std::string known;
-  const MeasurementSettings* found = nullptr;
-  for (const auto& [n, m] : plant.measurements) {
-    known += (known.empty() ? "" : ", ") + n;
-    if (n == name) found = &m;
-  }
-  if (found == nullptr) {
-    cfg.Child("measurement")
-        .Fail("the " + plant.type + " plant has no sensor '" + name + "' (known: " + known + ")");
-  }
-  spec.measurement = *found;
-  spec.process_noise_std = cfg.Has("process_noise_std")
-                               ? cfg.GetVector("process_noise_std", plant.state_size())
-                               : plant.process_noise_std;
-  if (!(spec.process_noise_std.array() >= 0.0).all() || !spec.process_noise_std.allFinite()) {
-    cfg.Child("process_noise_std").Fail("expected finite standard deviations >= 0");
-  }
-  spec.seed = seed ^ 0x5e115e11ULL;
-  return plant.make_estimator(spec);
-}
-
 /// Intervals [begin, end) without measurements (`estimator.dropouts`): the filter only predicts.
 std::vector<std::pair<double, double>> SensorDropouts(const ConfigNode& root) {
   std::vector<std::pair<double, double>> out;
@@ -377,7 +346,7 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
       db_epc->LoadDatabase(options.db_in);
     }
   }
-  std::unique_ptr<StateEstimator> estimator = BuildEstimator(root, plant, seed);
+  std::unique_ptr<StateEstimator> estimator = BuildScenarioEstimator(root, plant, seed);
   const std::vector<std::pair<double, double>> dropouts = SensorDropouts(root);
 
   RunLog log;
@@ -681,24 +650,7 @@ RunReport RunScenario(const std::string& path, const RunOptions& options) {
     throw std::runtime_error(path + ": scenario '" + name + "' is waiting for " +
                              root.Get<std::string>("waiting_for") + " (not runnable yet)");
   }
-  // The file's seed is read (and checked) even when --seed replaces it.
-  const long file_seed = root.Get<long>("seed", 0);
-  if (file_seed < 0) root.Child("seed").Fail("expected a seed >= 0");
-  const std::uint64_t seed =
-      options.has_seed ? options.seed : static_cast<std::uint64_t>(file_seed);
-  // `seeded_keys: [dotted.key, ...]`: sub-seeds that follow the run's seed, so a trial also
-  // varies e.g. the database build (Alg. 6.1's samples) and not only the flight.
-  if (root.Has("seeded_keys")) {
-    const ConfigNode keys = root.Child("seeded_keys");
-    if (!keys.IsSequence()) keys.Fail("expected a list of dotted keys");
-    for (std::size_t i = 0; i < keys.size(); ++i) {
-      const std::string key = keys.Element(i).As<std::string>();
-      if (key.empty() || key.find('=') != std::string::npos) {
-        keys.Element(i).Fail("expected a dotted key, got '" + key + "'");
-      }
-      root.Override(key + "=" + std::to_string(seed));
-    }
-  }
+  const std::uint64_t seed = ResolveScenarioSeed(&root, options.has_seed, options.seed);
   // --db-in for an explicit database replaces the one the controller would build or load.
   if (!options.db_in.empty()) {
     for (const std::string& settings : ExplicitLoopSettings(root)) {
