@@ -15,6 +15,7 @@ packages=(
 ros_packages=(
   ros-core libroscpp-dev librosbag-dev python3-rospy python3-rosbag
   libstd-msgs-dev libgeometry-msgs-dev libnav-msgs-dev libdiagnostic-msgs-dev
+  python3-nav-msgs python3-geometry-msgs python3-diagnostic-msgs
 )
 packages+=("${ros_packages[@]}")
 missing=()

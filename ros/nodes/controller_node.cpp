@@ -1,0 +1,207 @@
+// epc_controller_node: a scenario's loop structure and controllers (the controller registry,
+// chosen by name in the scenario's `control:` block) on the received estimate and reference,
+// at the fastest loop's rate from a timer, under the flight-mode supervisor
+// (state_machine/flight_mode.hpp). App. A.1's controller plug-ins and state machine.
+//
+// Topics: subscribes `odometry` (nav_msgs/Odometry, vehicle/quadrotor_messages.hpp) and
+// `reference` (messages/reference_window.hpp); publishes `command`
+// (geometry_msgs/WrenchStamped) every tick and `controller_diagnostics`
+// (diagnostic_msgs/DiagnosticArray: mode, status, controller index, query time, tick period,
+// estimate age).
+// Parameters: ~scenario, ~variant, ~seed, ~overrides (node_parameters.hpp); ~loop (the loop
+// whose status and index are reported, default the fastest); ~stale_after_s (0.05);
+// ~hold_for_s (1.0); ~land_thrust_scale (0.9: the landing command's share of hover thrust).
+//
+// The background worker: launch files set the loops' `worker.mode=thread`, so database updates
+// run off the timer; the tick itself never waits for them.
+#include <diagnostic_msgs/DiagnosticArray.h>
+#include <geometry_msgs/WrenchStamped.h>
+#include <nav_msgs/Odometry.h>
+#include <ros/ros.h>
+#include <std_msgs/Float64MultiArray.h>
+
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <string>
+
+#include "../messages/reference_window.hpp"
+#include "../state_machine/flight_mode.hpp"
+#include "../vehicle/quadrotor_messages.hpp"
+#include "epc_ros/bridge.hpp"
+#include "node_parameters.hpp"
+
+namespace epc_ros {
+namespace {
+
+bool Finite(const std::vector<double>& v) {
+  for (double d : v) {
+    if (!std::isfinite(d)) return false;
+  }
+  return true;
+}
+
+FlightModeSettings ReadModeSettings(const ros::NodeHandle& pnh) {
+  FlightModeSettings s;
+  s.stale_after_s = ReadTime(pnh, "stale_after_s", s.stale_after_s, true);
+  s.hold_for_s = ReadTime(pnh, "hold_for_s", s.hold_for_s, false);
+  return s;
+}
+
+std::string ReadLoop(const ros::NodeHandle& pnh) {
+  std::string loop;
+  if (pnh.hasParam("loop") && !pnh.getParam("loop", loop)) {
+    throw std::invalid_argument("~loop: expected a loop name");
+  }
+  return loop;
+}
+
+class ControllerNode {
+ public:
+  ControllerNode(ros::NodeHandle& nh, const ros::NodeHandle& pnh)
+      : bridge_(ReadScenarioSelection(pnh), ReadLoop(pnh)), modes_(ReadModeSettings(pnh)) {
+    if (bridge_.plant_type() != "quadrotor") {
+      throw std::invalid_argument("the controller node commands a quadrotor's wrench; plant '" +
+                                  bridge_.plant_type() + "' has no ROS vehicle adapter yet");
+    }
+    land_scale_ = ReadTime(pnh, "land_thrust_scale", 0.9, false);
+    command_pub_ = nh.advertise<geometry_msgs::WrenchStamped>("command", 10);
+    diagnostics_pub_ = nh.advertise<diagnostic_msgs::DiagnosticArray>("controller_diagnostics", 10);
+    const ros::TransportHints hints = ros::TransportHints().tcpNoDelay();
+    odometry_sub_ = nh.subscribe("odometry", 1, &ControllerNode::OnOdometry, this, hints);
+    reference_sub_ = nh.subscribe("reference", 1, &ControllerNode::OnReference, this, hints);
+    timer_ = nh.createTimer(ros::Duration(bridge_.period_s()), &ControllerNode::Tick, this);
+    ROS_INFO("epc_controller_node: %s, loops at %.4g s, reference horizon %.3g s",
+             bridge_.scenario_name().c_str(), bridge_.period_s(), bridge_.reference_horizon_s());
+  }
+
+ private:
+  void OnOdometry(const nav_msgs::Odometry& o) {
+    OdometryToQuadrotorState(o, &x_, &covariance_);
+    estimate_stamp_s_ = o.header.stamp.toSec();
+    has_estimate_ = true;
+  }
+
+  void OnReference(const std_msgs::Float64MultiArray& m) {
+    double stamp = 0.0;
+    if (UnpackReferenceWindow(m, &stamp, &reference_)) {
+      reference_stamp_s_ = stamp;
+      has_reference_ = true;
+    } else if (!reported_bad_reference_) {
+      ROS_ERROR("epc_controller_node: malformed reference window on '%s' (ignored)",
+                reference_sub_.getTopic().c_str());
+      reported_bad_reference_ = true;
+    }
+  }
+
+  void Tick(const ros::TimerEvent& event) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const double now = ros::Time::now().toSec();
+    FlightObservation o;
+    o.now_s = now;
+    o.has_estimate = has_estimate_;
+    o.estimate_stamp_s = estimate_stamp_s_;
+    o.estimate_finite = Finite(x_) && Finite(covariance_);
+    o.has_reference = has_reference_;
+    const FlightMode before = modes_.mode();
+    const FlightMode mode = modes_.Update(o);
+    if (mode != before) {
+      ROS_WARN("epc_controller_node: %s -> %s: %s", ToString(before), ToString(mode),
+               modes_.reason().c_str());
+    }
+    ControllerCommand c;
+    std::string status;
+    if (mode == FlightMode::kTrack) {
+      // The trajectory's time now, from the window's clock stamp.
+      const double tau = reference_.front().t + (now - reference_stamp_s_);
+      c = bridge_.Step(tau, x_, covariance_, reference_);
+      status = ToString(c.status);
+      if (c.status == CommandStatus::kError && !reported_error_) {
+        ROS_ERROR("epc_controller_node: the controller failed: %s", c.message.c_str());
+        reported_error_ = true;
+      }
+    } else {
+      c.u = bridge_.safe_command();
+      if (mode == FlightMode::kLand) c.u[0] *= land_scale_;
+      status = Why(mode, o);
+    }
+    command_.header.stamp = ros::Time(now);
+    QuadrotorCommandToWrench(c.u, &command_);
+    command_pub_.publish(command_);
+    const double tick_us =
+        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+    Publish(event, mode, status, c, now, tick_us);
+  }
+
+  // Why the controller did not run this tick.
+  static std::string Why(FlightMode mode, const FlightObservation& o) {
+    if (!o.has_estimate) return "no_estimate";
+    if (!o.estimate_finite) return "bad_estimate";
+    if (mode != FlightMode::kIdle) return "stale_estimate";
+    return o.has_reference ? "stale_estimate" : "no_reference";
+  }
+
+  void Publish(const ros::TimerEvent& event, FlightMode mode, const std::string& status,
+               const ControllerCommand& c, double now, double tick_us) {
+    diagnostic_msgs::DiagnosticArray array;
+    array.header.stamp = ros::Time(now);
+    array.status.resize(1);
+    diagnostic_msgs::DiagnosticStatus& d = array.status[0];
+    d.name = "epc_controller_node";
+    d.hardware_id = bridge_.scenario_name();
+    d.level = mode == FlightMode::kTrack &&
+                      (c.status == CommandStatus::kOk || c.status == CommandStatus::kIntermediate)
+                  ? diagnostic_msgs::DiagnosticStatus::OK
+              : mode == FlightMode::kLand || c.status == CommandStatus::kError
+                  ? diagnostic_msgs::DiagnosticStatus::ERROR
+                  : diagnostic_msgs::DiagnosticStatus::WARN;
+    d.message = std::string(ToString(mode)) + ": " + status +
+                (modes_.reason().empty() ? "" : " (" + modes_.reason() + ")");
+    const double period_us =
+        event.last_real.isZero() ? 0.0 : (event.current_real - event.last_real).toSec() * 1e6;
+    const auto value = [&d](const std::string& key, const std::string& v) {
+      diagnostic_msgs::KeyValue kv;
+      kv.key = key;
+      kv.value = v;
+      d.values.push_back(kv);
+    };
+    value("mode", ToString(mode));
+    value("status", status);
+    value("controller_index", std::to_string(c.controller_index));
+    value("query_us", std::to_string(c.compute_us));
+    value("tick_us", std::to_string(tick_us));
+    value("period_us", std::to_string(period_us));
+    value("estimate_age_us",
+          std::to_string(has_estimate_ ? (now - estimate_stamp_s_) * 1e6 + tick_us : 0.0));
+    diagnostics_pub_.publish(array);
+  }
+
+  ControllerBridge bridge_;
+  FlightModeMachine modes_;
+  double land_scale_ = 0.9;
+  std::vector<double> x_, covariance_;
+  std::vector<FlatSample> reference_;
+  double estimate_stamp_s_ = 0.0, reference_stamp_s_ = 0.0;
+  bool has_estimate_ = false, has_reference_ = false;
+  bool reported_bad_reference_ = false, reported_error_ = false;
+  geometry_msgs::WrenchStamped command_;
+  ros::Publisher command_pub_, diagnostics_pub_;
+  ros::Subscriber odometry_sub_, reference_sub_;
+  ros::Timer timer_;
+};
+
+}  // namespace
+}  // namespace epc_ros
+
+int main(int argc, char** argv) {
+  ros::init(argc, argv, "epc_controller_node");
+  ros::NodeHandle nh, pnh("~");
+  try {
+    epc_ros::ControllerNode node(nh, pnh);
+    ros::spin();
+  } catch (const std::exception& e) {
+    ROS_FATAL("epc_controller_node: %s", e.what());
+    return 1;
+  }
+  return 0;
+}
