@@ -24,6 +24,7 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(EpcWarnings)
 include(EpcSanitizers)
 include(GNUInstallDirs)
+include(EpcInstallLayout)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
@@ -85,8 +86,12 @@ if(EPC_BUILD_APPS)
     target_include_directories(epc_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/embedded/include)
     set_target_properties(epc_cli PROPERTIES OUTPUT_NAME epc)
     target_link_libraries(epc_cli PRIVATE epc yaml-cpp nlohmann_json::nlohmann_json)
-    target_compile_definitions(epc_cli PRIVATE
-                               EPC_SCENARIO_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenarios")
+    # Where the tool finds the scenarios: beside itself when installed, else in the source tree
+    # (on this one file, so the other objects do not depend on the checkout's path).
+    epc_relative_install_path(EPC_DATA_DIR_FROM_BINDIR ${CMAKE_INSTALL_BINDIR} ${EPC_INSTALL_DATADIR})
+    set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/apps/epc/scenario_directory.cpp
+      PROPERTIES COMPILE_DEFINITIONS
+      "EPC_DATA_DIR_FROM_BINDIR=\"${EPC_DATA_DIR_FROM_BINDIR}\";EPC_SOURCE_SCENARIO_DIR=\"${CMAKE_CURRENT_SOURCE_DIR}/scenarios\"")
     epc_set_warnings(epc_cli)
   endif()
 endif()
@@ -181,7 +186,10 @@ if(EPC_BUILD_FUZZ)
   add_subdirectory(fuzz)
 endif()
 
-# ---- install (find_package(epc) -> epc::epc) ----
+# ---- install (find_package(epc) -> epc::epc; the tool, the module and share/epc) ----
+# `make install` builds this target only: what the install rules below (and python/'s) install.
+add_custom_target(epc_installed)
+add_dependencies(epc_installed epc)
 include(CMakePackageConfigHelpers)
 install(TARGETS epc EXPORT epcTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
@@ -196,4 +204,16 @@ install(FILES ${CMAKE_BINARY_DIR}/epcConfig.cmake ${CMAKE_BINARY_DIR}/epcConfigV
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/epc)
 if(TARGET epc_cli)
   install(TARGETS epc_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  add_dependencies(epc_installed epc_cli)
 endif()
+if(TARGET epc_python)
+  add_dependencies(epc_installed python)
+endif()
+# What the installed tool and module read at run time (cmake/EpcInstallLayout.cmake): the
+# scenarios, the plotting scripts `epc reproduce` calls, and the microcontroller runtime with its
+# replay script (`epc explicit-export` writes databases for it).
+install(DIRECTORY scenarios DESTINATION ${EPC_INSTALL_DATADIR} FILES_MATCHING PATTERN "*.yaml")
+install(PROGRAMS scripts/plot_run.py scripts/plot_calibration.py
+        DESTINATION ${EPC_INSTALL_DATADIR}/scripts)
+install(DIRECTORY embedded DESTINATION ${EPC_INSTALL_DATADIR} USE_SOURCE_PERMISSIONS)
+install(FILES LICENSE CITATION.cff DESTINATION ${CMAKE_INSTALL_DOCDIR})

@@ -105,7 +105,10 @@ fuzz: deps $(SANITIZE_DIR)/CMakeCache.txt
 bench: build
 	$(RELEASE_DIR)/bin/epc_bench --benchmark_out=$(RELEASE_DIR)/bench.json --benchmark_out_format=json
 
-install: build
+# Builds only what is installed (the library, the epc tool, the Python module; not the tests),
+# then installs it with share/epc (scenarios, plotting scripts, the microcontroller runtime).
+install: deps $(RELEASE_DIR)/CMakeCache.txt
+	cmake --build $(RELEASE_DIR) -j $(JOBS) --target epc_installed
 	cmake --install $(RELEASE_DIR) $(if $(PREFIX),--prefix $(PREFIX),)
 
 format:

@@ -22,9 +22,7 @@ file(GLOB EPC_PYTHON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*
 # NO_EXTRAS: no link-time optimization (a slow link for calls that are not the hot path).
 pybind11_add_module(epc_python MODULE NO_EXTRAS ${EPC_PYTHON_SOURCES})
 target_link_libraries(epc_python PRIVATE epc yaml-cpp)
-target_compile_definitions(epc_python PRIVATE
-                           EPC_SCENARIO_DIR="${CMAKE_SOURCE_DIR}/scenarios"
-                           EPC_VERSION="${PROJECT_VERSION}")
+target_compile_definitions(epc_python PRIVATE EPC_VERSION="${PROJECT_VERSION}")
 set_target_properties(epc_python PROPERTIES OUTPUT_NAME _epc
                                             LIBRARY_OUTPUT_DIRECTORY ${EPC_PYTHON_PACKAGE_DIR})
 epc_set_warnings(epc_python)
@@ -53,6 +51,14 @@ set(EPC_PYTHON_INSTALL_DIR "${EPC_PYTHON_SITE_DEFAULT}" CACHE STRING
     "Where `make install` puts the Python package (relative: below the install prefix)")
 install(TARGETS epc_python LIBRARY DESTINATION ${EPC_PYTHON_INSTALL_DIR}/epc)
 install(FILES ${EPC_PYTHON_FILES} DESTINATION ${EPC_PYTHON_INSTALL_DIR}/epc)
+# Where the module finds the scenarios (src/scenario_directory.cpp): in its wheel's data/, in
+# share/epc relative to the installed package, or in the source tree (the build tree's module);
+# on this one file, so the other objects do not depend on the checkout's path.
+epc_relative_install_path(EPC_DATA_DIR_FROM_MODULE ${EPC_PYTHON_INSTALL_DIR}/epc
+                          ${EPC_INSTALL_DATADIR})
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/scenario_directory.cpp
+  PROPERTIES COMPILE_DEFINITIONS
+  "EPC_DATA_DIR_FROM_MODULE=\"${EPC_DATA_DIR_FROM_MODULE}\";EPC_SOURCE_SCENARIO_DIR=\"${CMAKE_SOURCE_DIR}/scenarios\"")
 
 # pytest, with Debian's interpreter; numpy or pytest missing is a failure, not a skip.
 # (The tests compare with the epc tool's results, so they need it.)

@@ -31,7 +31,9 @@ inline constexpr int kExitAborted = 3;
 /// @throws std::runtime_error if neither exists.
 std::string ResolveScenario(const std::string& name_or_path);
 
-/// The scenario directory: $EPC_SCENARIO_DIR, ./scenarios, or the source tree's.
+/// The scenario directory: $EPC_SCENARIO_DIR, ./scenarios, the install's share/epc/scenarios
+/// (found from this executable's path), or the source tree's (a tool run from its build tree).
+/// scripts/ and embedded/ lie beside it.
 std::string ScenarioDirectory();
 
 }  // namespace epc::app

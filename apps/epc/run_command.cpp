@@ -14,12 +14,6 @@ namespace fs = std::filesystem;
 
 }  // namespace
 
-std::string ScenarioDirectory() {
-  if (const char* env = std::getenv("EPC_SCENARIO_DIR")) return env;
-  if (fs::is_directory("scenarios")) return "scenarios";
-  return EPC_SCENARIO_DIR;
-}
-
 std::string ResolveScenario(const std::string& name_or_path) {
   if (fs::is_regular_file(name_or_path)) return name_or_path;
   const fs::path candidate = fs::path(ScenarioDirectory()) / (name_or_path + ".yaml");

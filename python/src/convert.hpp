@@ -72,9 +72,12 @@ ConfigNode ToConfig(const py::handle& value, const std::string& source);
 /// `key=value` overrides from a mapping {dotted key: value} or a list of "key=value" strings.
 std::vector<std::string> ToOverrides(const py::handle& value);
 
-/// A scenario file from a name ("pendulum_swing", looked up in the scenario folder:
-/// $EPC_SCENARIO_DIR or the source tree's scenarios/) or a path. @throws ConfigError naming both
-/// places tried.
+/// The scenario folder: $EPC_SCENARIO_DIR, the scenarios/ installed with the module (the wheel's
+/// epc/data/, or share/epc of `make install`), or the source tree's (the build tree's module).
+std::string ScenarioDirectory();
+
+/// A scenario file from a name ("pendulum_swing", looked up in ScenarioDirectory()) or a path.
+/// @throws ConfigError naming both places tried.
 std::string ResolveScenario(const std::string& name_or_path);
 
 /// The overrides a run applies: the scenario's `quick:` list when `quick`, then `overrides`.

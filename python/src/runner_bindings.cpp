@@ -22,11 +22,6 @@ namespace {
 // cancellation.
 std::atomic<double> last_run_fraction{0.0};
 
-std::string ScenarioDirectory() {
-  if (const char* env = std::getenv("EPC_SCENARIO_DIR")) return env;
-  return EPC_SCENARIO_DIR;
-}
-
 py::dict InfoDict(const ScenarioInfo& s) {
   py::dict d;
   d["name"] = s.name;
@@ -139,7 +134,7 @@ void BindRunner(py::module_& m) {
       "The fraction of the last run's steps done when it ended (for tests of Ctrl-C).");
   m.def("scenario_dir", &ScenarioDirectory,
         "scenario_dir() -> str: where scenario names are looked up ($EPC_SCENARIO_DIR, else the "
-        "source tree's scenarios/).");
+        "scenarios/ installed with the module, else the source tree's).");
   m.def("resolve_scenario", &ResolveScenario, py::arg("scenario"),
         "resolve_scenario(name_or_path) -> str: the scenario file a name stands for. Raises "
         "epc.ConfigError if there is none.");
