@@ -88,7 +88,8 @@ if(EPC_BUILD_APPS)
     target_link_libraries(epc_cli PRIVATE epc yaml-cpp nlohmann_json::nlohmann_json)
     # Where the tool finds the scenarios: beside itself when installed, else in the source tree
     # (on this one file, so the other objects do not depend on the checkout's path).
-    epc_relative_install_path(EPC_DATA_DIR_FROM_BINDIR ${CMAKE_INSTALL_BINDIR} ${EPC_INSTALL_DATADIR})
+    epc_relative_install_path(EPC_DATA_DIR_FROM_BINDIR ${CMAKE_INSTALL_BINDIR}
+                              ${EPC_INSTALL_DATADIR})
     set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/apps/epc/scenario_directory.cpp
       PROPERTIES COMPILE_DEFINITIONS
       "EPC_DATA_DIR_FROM_BINDIR=\"${EPC_DATA_DIR_FROM_BINDIR}\";EPC_SOURCE_SCENARIO_DIR=\"${CMAKE_CURRENT_SOURCE_DIR}/scenarios\"")
@@ -154,18 +155,16 @@ if(EPC_BUILD_TESTS)
                            PROPERTIES FIXTURES_REQUIRED epc_embedded_db TIMEOUT 600)
     endforeach()
   endif()
-  # A separate CMake project built against the installed package (find_package(epc)).
-  add_test(NAME install.ConsumerProjectBuilds
-           COMMAND ${CMAKE_COMMAND} -DEPC_BINARY_DIR=${CMAKE_BINARY_DIR}
-                   -DEPC_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}
-                   -DWORK_DIR=${CMAKE_BINARY_DIR}/install_test
-                   -P ${CMAKE_CURRENT_SOURCE_DIR}/tests/install/run_install_test.cmake)
-  set_tests_properties(install.ConsumerProjectBuilds PROPERTIES TIMEOUT 600)
 endif()
 
 # ---- Python module (python/) ----
 if(EPC_BUILD_PYTHON)
   add_subdirectory(python)
+endif()
+
+# ---- install tests (tests/install/: the install, the C++ example, pip) ----
+if(EPC_BUILD_TESTS)
+  add_subdirectory(tests/install)
 endif()
 
 # ---- benchmarks ----

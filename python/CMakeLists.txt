@@ -13,6 +13,14 @@ set(PYBIND11_FINDPYTHON ON)
 find_package(Python 3 REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 2.6 CONFIG QUIET)
 if(NOT pybind11_FOUND)
+  # The interpreter's own pybind11 (pip's, for a wheel built where pybind11-dev is absent).
+  execute_process(COMMAND ${EPC_PYTHON} -c "import pybind11; print(pybind11.get_cmake_dir())"
+                  OUTPUT_VARIABLE EPC_PYBIND11_DIR OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+  if(EPC_PYBIND11_DIR)
+    find_package(pybind11 2.6 CONFIG QUIET PATHS ${EPC_PYBIND11_DIR} NO_DEFAULT_PATH)
+  endif()
+endif()
+if(NOT pybind11_FOUND)
   message(FATAL_ERROR "pybind11 not found: install Debian's pybind11-dev python3-pybind11 "
                       "(make deps), or configure with -DEPC_BUILD_PYTHON=OFF")
 endif()

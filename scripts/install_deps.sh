@@ -9,6 +9,7 @@ packages=(
   gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
   python3 python3-matplotlib
   pybind11-dev python3-pybind11 python3-numpy python3-pytest
+  python3-dev python3-venv python3-setuptools python3-wheel python3-build
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -1,6 +1,0 @@
-cmake_minimum_required(VERSION 3.22)
-project(epc_consumer LANGUAGES CXX)
-set(CMAKE_CXX_STANDARD 20)
-find_package(epc REQUIRED)
-add_executable(consumer main.cpp)
-target_link_libraries(consumer PRIVATE epc::epc)
