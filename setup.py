@@ -49,9 +49,9 @@ class CMakeBuild(build_ext):
         if ccache:
             configure += [f"-DCMAKE_CXX_COMPILER_LAUNCHER={ccache}",
                           f"-DCMAKE_C_COMPILER_LAUNCHER={ccache}"]
-            # Paths relative to the source folder, as the Makefile sets them: cache hits across
-            # build folders and clones.
-            env.setdefault("CCACHE_BASEDIR", str(SOURCE))
+            # Paths relative to this source folder (an sdist's unpacked copy too), as the
+            # Makefile sets them: cache hits across build folders and clones.
+            env["CCACHE_BASEDIR"] = str(SOURCE)
             env.setdefault("CCACHE_NOHASHDIR", "1")
         jobs = env.get("CMAKE_BUILD_PARALLEL_LEVEL") or str(os.cpu_count() or 1)
         subprocess.run(configure, check=True, env=env)

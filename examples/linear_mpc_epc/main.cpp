@@ -34,10 +34,7 @@ int main() {
                          Eigen::VectorXd::Constant(1, 1.0));
 
   // The model is affine about a nominal point (x*, u*): here the origin, with no offset c.
-  epc::AffineModel model;
-  model.A = A;
-  model.B = B;
-  model.c = Eigen::VectorXd::Zero(2);
+  const epc::AffineModel model{A, B, Eigen::VectorXd::Zero(2)};
   const Eigen::VectorXd x_nominal = Eigen::VectorXd::Zero(2);
   const Eigen::VectorXd u_nominal = Eigen::VectorXd::Zero(1);  // also the safe command
 
