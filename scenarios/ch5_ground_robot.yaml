@@ -37,7 +37,15 @@ trajectory:
   # Faster than the 0.5 m/s rate limits along the straight legs: the limits bind there.
   max_speed_mps: 0.6
   max_acceleration_mps2: 0.3
-estimator: {type: ukf, measurement: laser_icp}
+# The filter's process noise enters as the plant's does (estimation/ukf.hpp): a velocity-loop
+# disturbance on the commands, so the rates move with the wheels. The wheel-speed noise the plant
+# gives the filter (1e-2 rad/s per 5 ms step on each wheel: 7.1e-4 m/s on v, 2.8e-3 rad/s on omega)
+# is, through the first-order loops (1 - exp(-6 * 0.005) = 0.0296), a command noise of 0.024 m/s
+# and 0.096 rad/s. The pose keeps its own noise; a diagonal noise on the rates random-walked
+# x-dot - v cos(theta), which (A.2) never restores, when the corridor hides x-dot.
+estimator: {type: ukf, measurement: laser_icp,
+            process_noise_std: [1.0e-4, 0, 1.0e-4, 0, 1.0e-4, 0, 0, 0],
+            input_noise_std: [0.024, 0.096]}
 control:
   structure: single
   loop:

@@ -66,7 +66,8 @@ void LaserLocalizationSettings::Validate() const {
 LaserLocalizationEstimator::LaserLocalizationEstimator(const SkidSteer& model, WallMap map,
                                                        LaserLocalizationSettings settings,
                                                        const Eigen::VectorXd& process_noise_std,
-                                                       std::uint64_t seed)
+                                                       std::uint64_t seed,
+                                                       const Eigen::VectorXd& input_noise_std)
     : settings_((settings.Validate(), std::move(settings))),
       map_(std::move(map)),
       scanner_(settings_.scanner),
@@ -80,6 +81,13 @@ LaserLocalizationEstimator::LaserLocalizationEstimator(const SkidSteer& model, W
       V_(Eigen::MatrixXd::Zero(kChannels, kChannels)),
       covariance_(filter_.covariance()) {
   EPC_CHECK(!map_.empty(), "LaserLocalizationEstimator: the map has no walls");
+  if (input_noise_std.size() != 0) {
+    EPC_CHECK(input_noise_std.size() == SkidSteer::kInputSize && input_noise_std.allFinite() &&
+                  (input_noise_std.array() >= 0.0).all(),
+              "LaserLocalizationEstimator: input_noise_std must have " << SkidSteer::kInputSize
+                                                                       << " finite entries >= 0");
+    filter_.SetInputNoise(input_noise_std.array().square().matrix().asDiagonal());
+  }
   map_icp_.SetReference(map_);
   scanner_.Reset(seed);
   FailedPose();

@@ -242,6 +242,12 @@ std::unique_ptr<StateEstimator> BuildEstimator(const ConfigNode& root, const Pla
   if (!(spec.process_noise_std.array() >= 0.0).all() || !spec.process_noise_std.allFinite()) {
     cfg.Child("process_noise_std").Fail("expected finite standard deviations >= 0");
   }
+  if (cfg.Has("input_noise_std")) {
+    spec.input_noise_std = cfg.GetVector("input_noise_std", plant.input_size());
+    if (!(spec.input_noise_std.array() >= 0.0).all() || !spec.input_noise_std.allFinite()) {
+      cfg.Child("input_noise_std").Fail("expected finite standard deviations >= 0");
+    }
+  }
   spec.seed = seed ^ 0x5e115e11ULL;
   return plant.make_estimator(spec);
 }

@@ -340,6 +340,7 @@ long AllocationsOfPredictAndUpdate() {
   const Eigen::MatrixXd H = Eigen::MatrixXd::Identity(m, n);
   Ukf ukf(model, H, Ukf::Matrix::Identity() * 1e-4, 2);
   ukf.Reset(x, Ukf::Matrix::Identity() * 1e-3);
+  ukf.SetInputNoise(Ukf::InputMatrix::Identity() * 1e-4);  // its Predict allocates nothing too
   const Eigen::VectorXd y = H * x + Eigen::VectorXd::Constant(m, 0.01);
   const Eigen::MatrixXd R = Eigen::MatrixXd::Identity(m, m) * 1e-4;
   const Eigen::MatrixXd bad_R = -R;

@@ -19,6 +19,17 @@
 /// core/integrators.hpp; additive process noise Q):
 /// @f[ \chi_i^- = F(\chi_i, u), \qquad \hat x^- = \sum_{i=0}^{2n} W^m_i \chi_i^-, \qquad
 ///     P^- = \sum_{i=0}^{2n} W^c_i (\chi_i^- - \hat x^-)(\chi_i^- - \hat x^-)^T + Q. @f]
+/// Input noise (optional, `SetInputNoise`): a disturbance @f$ w \sim \mathcal N(0, \Sigma_u) @f$ on
+/// the input, held over the step, enters where the input does. With @f$ \Sigma_u = L_u L_u^T @f$
+/// (column @f$ L_{u,j} @f$), its covariance per step is, to second order in @f$ L_u @f$ (exactly
+/// for a model affine in u, such as the skid-steer robot of eq. (A.2)),
+/// @f[ Q_u = \sum_{j=1}^{m} g_j g_j^T, \qquad
+///     g_j = \tfrac12\bigl(F(\hat x, u + L_{u,j}) - F(\hat x, u - L_{u,j})\bigr), @f]
+/// added to @f$ P^- @f$ with Q. Unlike a diagonal Q on every state, it respects the model's
+/// structure: in (A.2) the rates @f$ \dot x, \dot y, \dot\theta @f$ duplicate the wheel speeds,
+/// the invariant @f$ \dot x - v\cos\theta @f$ is never restored, and any noise that moves a rate
+/// without its wheels random-walks that invariant, so an unmeasured rate's variance grows without
+/// bound. A velocity-loop disturbance moves both together, and the loop's gain restores it.
 /// (The mean is accumulated as @f$ \chi_0^- + \sum_{i \ge 1} W^m_i (\chi_i^- - \chi_0^-) @f$, which
 /// is the same sum with less cancellation when the weights are large.)
 /// If the Cholesky factorization of P fails (P indefinite or singular by rounding, or a zero
@@ -92,6 +103,7 @@ class UnscentedKalmanFilter {
   using Matrix = Eigen::Matrix<double, kN, kN>;
   using SigmaPoints = Eigen::Matrix<double, kN, kSigmaPoints>;
   using Weights = Eigen::Matrix<double, kSigmaPoints, 1>;
+  using InputMatrix = Eigen::Matrix<double, Model::kInputSize, Model::kInputSize>;
 
   /// @param H measurement matrix (m x n); @param Q process-noise covariance per predict step;
   /// @param substeps RK4 substeps of the prediction; @param settings unscented-transform scaling.
@@ -153,6 +165,7 @@ class UnscentedKalmanFilter {
     EPC_CHECK(dt > 0.0 && std::isfinite(dt),
               "UnscentedKalmanFilter::Predict: dt must be positive and finite, got " << dt);
     const UkfStatus status = FactorCovariance();
+    prior_mean_ = mean_;
     sigma_.col(0) = mean_;
     for (int i = 0; i < kN; ++i) {
       sigma_.col(1 + i) = mean_ + gamma_ * L_.col(i);
@@ -169,8 +182,26 @@ class UnscentedKalmanFilter {
     weighted_ = deviations_ * wc_.asDiagonal();
     P_.noalias() = weighted_ * deviations_.transpose();
     P_ += Q_;
+    if (has_input_noise_) AddInputNoise(u, dt);
     P_ = 0.5 * (P_ + P_.transpose()).eval();
     return status;
+  }
+
+  /// Sets the input-noise covariance @f$ \Sigma_u @f$ (m x m, per predict step; zero: none).
+  /// @throws std::invalid_argument for a matrix that is not finite, symmetric and PSD.
+  void SetInputNoise(const InputMatrix& input_covariance) {
+    EPC_CHECK(input_covariance.allFinite() &&
+                  (input_covariance - input_covariance.transpose()).cwiseAbs().maxCoeff() <=
+                      1e-12 * (1 + input_covariance.norm()),
+              "UnscentedKalmanFilter::SetInputNoise: the covariance must be finite and symmetric");
+    const Eigen::SelfAdjointEigenSolver<InputMatrix> eig(input_covariance);
+    EPC_CHECK(eig.eigenvalues().minCoeff() >= -1e-12 * (1 + input_covariance.norm()),
+              "UnscentedKalmanFilter::SetInputNoise: the covariance must be positive semidefinite");
+    // A symmetric square root (an LLT fails on a singular PSD matrix): Q_u = G G^T for any
+    // factor with L_u L_u^T = Sigma_u.
+    L_u_ = eig.eigenvectors() * eig.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal() *
+           eig.eigenvectors().transpose();
+    has_input_noise_ = !input_covariance.isZero(0.0);
   }
 
   /// Corrects the belief with measurement y (size m) of covariance R (m x m).
@@ -244,6 +275,17 @@ class UnscentedKalmanFilter {
     return UkfStatus::kCovarianceNotPositiveDefinite;
   }
 
+  /// P_ += Q_u: the input noise pushed through the step at the prior mean (the header's g_j).
+  void AddInputNoise(const Input& u, double dt) {
+    for (int j = 0; j < Model::kInputSize; ++j) {
+      const Input u_plus = u + L_u_.col(j), u_minus = u - L_u_.col(j);
+      g_ = DiscreteStep<Model, double>(model_, prior_mean_, u_plus, dt, substeps_);
+      g_ -= DiscreteStep<Model, double>(model_, prior_mean_, u_minus, dt, substeps_);
+      g_ *= 0.5;
+      P_.noalias() += g_ * g_.transpose();
+    }
+  }
+
   Model model_;
   Eigen::MatrixXd H_;
   Matrix Q_;
@@ -251,7 +293,9 @@ class UnscentedKalmanFilter {
   UkfSettings settings_;
   double gamma_ = 1.0;
   Weights wm_, wc_;
-  State mean_, point_;
+  State mean_, point_, prior_mean_, g_;
+  InputMatrix L_u_ = InputMatrix::Zero();
+  bool has_input_noise_ = false;
   Matrix P_, L_, AP_, IKH_;
   SigmaPoints sigma_, deviations_, weighted_;
   long covariance_repairs_ = 0;

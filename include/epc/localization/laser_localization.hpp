@@ -93,10 +93,13 @@ class LaserLocalizationEstimator final : public StateEstimator {
   /// @param map the walls the scanner sees and the localization registers against
   /// @param process_noise_std UKF process noise, per predict step (8)
   /// @param seed the scanner's noise stream
+  /// @param input_noise_std UKF input noise on [v_des, omega_des], per predict step (2; empty:
+  /// none), the velocity-loop disturbance (estimation/ukf.hpp)
   /// @throws std::invalid_argument for invalid settings, an empty map or wrong sizes.
   LaserLocalizationEstimator(const SkidSteer& model, WallMap map,
                              LaserLocalizationSettings settings,
-                             const Eigen::VectorXd& process_noise_std, std::uint64_t seed);
+                             const Eigen::VectorXd& process_noise_std, std::uint64_t seed,
+                             const Eigen::VectorXd& input_noise_std = {});
 
   void Reset(const Eigen::VectorXd& mean, const Eigen::MatrixXd& covariance) override;
   /// Scans and updates when a scan period has passed since the last scan (or none was taken).

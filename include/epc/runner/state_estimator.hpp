@@ -10,6 +10,8 @@
 /// @code
 /// estimator: {type: ekf | ukf, measurement: NAME,      # NAME: one the plant offers
 ///             process_noise_std: [n values],           # per control step; default: the plant's
+///             input_noise_std: [m values],             # noise on the inputs, per control step
+///                                                      # (laser_icp only; estimation/ukf.hpp)
 ///             dropouts: [{begin_s: 5, end_s: 6}]}      # no measurements: the filter predicts
 /// @endcode
 
@@ -51,6 +53,7 @@ struct EstimatorSpec {
   std::string type = "ekf";           ///< "ekf" or "ukf"
   MeasurementSettings measurement;    ///< the sensor (its seed is replaced by `seed`)
   Eigen::VectorXd process_noise_std;  ///< size n, per predict step
+  Eigen::VectorXd input_noise_std;    ///< size m or empty (none), per predict step
   std::uint64_t seed = 0;
 };
 
@@ -119,6 +122,9 @@ std::unique_ptr<StateEstimator> MakeModelEstimator(const Model& model, const Est
   EPC_CHECK(spec.measurement.state_size == Model::kStateSize,
             "estimator: the measurement model is for "
                 << spec.measurement.state_size << " states, the model has " << Model::kStateSize);
+  EPC_CHECK(spec.input_noise_std.size() == 0,
+            "estimator.input_noise_std: this sensor's filter takes no input noise (the skid-steer "
+            "robot's laser_icp does)");
   if (spec.type == "ekf") {
     return std::make_unique<internal::FilterEstimator<Model, ExtendedKalmanFilter<Model>>>(model,
                                                                                            spec);

@@ -237,7 +237,7 @@ PlantSetup MakeSkidSteer(const PlantContext& ctx) {
           spec.type + "')");
     }
     return std::make_unique<LaserLocalizationEstimator>(model, *map, icp, spec.process_noise_std,
-                                                        spec.seed);
+                                                        spec.seed, spec.input_noise_std);
   };
   return s;
 }
