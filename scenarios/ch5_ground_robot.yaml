@@ -10,12 +10,13 @@ thesis:
   report_metrics: [estimation_position_rmse_m, tube_max_delta_x1, tube_max_delta_x3, tube_max_delta_x5, calibration_violation_rate, "violation_count_*", "max_violation_*"]
   findings:
     - {claim: "Robust EPC learns more controllers than EPC: it meets its tightened constraints more often (Fig. 5.4)", thesis: "17 vs 4", metric: controllers_learned, lower: epc, than: robust_epc}
-    - {claim: "Robust EPC violates the x-dot limit less than EPC (Fig. 5.5)", thesis: "repeated vs one small violation", metric: violation_count_x_dot, lower: robust_epc, than: epc}
+    - {claim: "Robust EPC violates the x-dot limit less than EPC (Fig. 5.5)", thesis: "repeated vs one small violation", metric: violation_count_x_dot, lower: robust_epc, than: epc,
+       cause: "measured (5 seeds): with the filter's noise on the commands (estimation/ukf.hpp) EPC no longer violates the x-dot limit (0 in 5 of 5 seeds; 82.8 +- 123.7 with the former diagonal noise, whose x-dot estimate wandered in the corridor), and Robust EPC has 0 too, stalled in the corridor (see the last finding)"}
     - {claim: "Robust EPC violates the y-dot limit less than EPC (Fig. 5.5)", thesis: "repeated vs none", metric: violation_count_y_dot, lower: robust_epc, than: epc,
        cause: "measured: our path's y legs are too short for its reference to reach the y-dot limit (largest reference |y-dot| below 0.45 m/s against the 0.5 m/s limit), so no controller meets it"}
     - {claim: "Robust EPC violates the theta-dot limit less than EPC", thesis: "", metric: violation_count_theta_dot, lower: robust_epc, than: epc}
     - {claim: "Robust EPC violates the velocity limits at most slightly (Fig. 5.5)", thesis: "one small x-dot violation", metric: max_violation_x_dot, row: robust_epc, at_most: 0.05,
-       cause: "measured (5 seeds): Robust EPC does not finish the path (aborts at 64-65 s of 72, 5 m behind; EPC finishes, position RMSE 0.10-0.15 m), so its zero violations come from a stalled robot. Beyond x = 9 m the corridor hides motion along its axis from both registrations (scan-to-map and scan-to-scan ICP degenerate there), so x-dot, a state the model (A.2) does not restore, is unobserved: the filter's x-dot standard deviation grows from 0.027 to 0.071 m/s over 15 s (error 0.08 m/s, consistent, NEES 4.6-7.0 of 6 in the corridor) and Robust EPC's tube tightens the 0.5 m/s x-dot limit by up to 0.46 m/s, so it slows to a stop. The thesis's corridor is not given; ours leaves the velocity unobservable"}
+       cause: "measured (5 seeds): Robust EPC does not finish the path (it stops at x = 13.8 m of 18, position RMSE 1.24-1.26 m; EPC finishes, RMSE 0.050-0.051 m), so its zero violations come from a stalled robot. The filter is no longer the cause: with its noise on the commands (estimation/ukf.hpp) the unmeasured x-dot keeps a bounded variance down the corridor, and the x-dot tightening stays at 0.20 m/s (tube_max_delta_x1, was 0.46). What stops the robot is the command's tightening: beyond x ~ 9 m the position along the corridor is unobserved (both registrations degenerate there), its variance grows, and the ancillary gain (5.16) on it maps that into a v_des margin that reaches the full half-width of [-0.6, 0.6] (tube_max_delta_u0 0.600 in 5 of 5 seeds), emptying the command interval to 0. The thesis's corridor is not given; ours leaves the position along it unobservable"}
 seed: 1
 plant:
   type: skid_steer
@@ -37,7 +38,15 @@ trajectory:
   # Faster than the 0.5 m/s rate limits along the straight legs: the limits bind there.
   max_speed_mps: 0.6
   max_acceleration_mps2: 0.3
-estimator: {type: ukf, measurement: laser_icp}
+# The filter's process noise enters as the plant's does (estimation/ukf.hpp): a velocity-loop
+# disturbance on the commands, so the rates move with the wheels. The wheel-speed noise the plant
+# gives the filter (1e-2 rad/s per 5 ms step on each wheel: 7.1e-4 m/s on v, 2.8e-3 rad/s on omega)
+# is, through the first-order loops (1 - exp(-6 * 0.005) = 0.0296), a command noise of 0.024 m/s
+# and 0.096 rad/s. The pose keeps its own noise; a diagonal noise on the rates random-walked
+# x-dot - v cos(theta), which (A.2) never restores, when the corridor hides x-dot.
+estimator: {type: ukf, measurement: laser_icp,
+            process_noise_std: [1.0e-4, 0, 1.0e-4, 0, 1.0e-4, 0, 0, 0],
+            input_noise_std: [0.024, 0.096]}
 control:
   structure: single
   loop:
