@@ -29,6 +29,7 @@
 #include "../state_machine/flight_mode.hpp"
 #include "../vehicle/quadrotor_messages.hpp"
 #include "epc_ros/bridge.hpp"
+#include "node_main.hpp"
 #include "node_parameters.hpp"
 
 namespace epc_ros {
@@ -194,14 +195,5 @@ class ControllerNode {
 }  // namespace epc_ros
 
 int main(int argc, char** argv) {
-  ros::init(argc, argv, "epc_controller_node");
-  ros::NodeHandle nh, pnh("~");
-  try {
-    epc_ros::ControllerNode node(nh, pnh);
-    ros::spin();
-  } catch (const std::exception& e) {
-    ROS_FATAL("epc_controller_node: %s", e.what());
-    return 1;
-  }
-  return 0;
+  return epc_ros::RunNode<epc_ros::ControllerNode>(argc, argv, "epc_controller_node");
 }

@@ -16,6 +16,7 @@
 
 #include "../vehicle/quadrotor_messages.hpp"
 #include "epc_ros/bridge.hpp"
+#include "node_main.hpp"
 #include "node_parameters.hpp"
 
 namespace epc_ros {
@@ -73,14 +74,5 @@ class SimNode {
 }  // namespace epc_ros
 
 int main(int argc, char** argv) {
-  ros::init(argc, argv, "epc_sim_node");
-  ros::NodeHandle nh, pnh("~");
-  try {
-    epc_ros::SimNode node(nh, pnh);
-    ros::spin();
-  } catch (const std::exception& e) {
-    ROS_FATAL("epc_sim_node: %s", e.what());
-    return 1;
-  }
-  return 0;
+  return epc_ros::RunNode<epc_ros::SimNode>(argc, argv, "epc_sim_node");
 }

@@ -15,6 +15,7 @@
 
 #include "../messages/reference_window.hpp"
 #include "epc_ros/bridge.hpp"
+#include "node_main.hpp"
 #include "node_parameters.hpp"
 
 namespace epc_ros {
@@ -62,14 +63,5 @@ class TrajectoryNode {
 }  // namespace epc_ros
 
 int main(int argc, char** argv) {
-  ros::init(argc, argv, "epc_trajectory_node");
-  ros::NodeHandle nh, pnh("~");
-  try {
-    epc_ros::TrajectoryNode node(nh, pnh);
-    ros::spin();
-  } catch (const std::exception& e) {
-    ROS_FATAL("epc_trajectory_node: %s", e.what());
-    return 1;
-  }
-  return 0;
+  return epc_ros::RunNode<epc_ros::TrajectoryNode>(argc, argv, "epc_trajectory_node");
 }

@@ -38,11 +38,10 @@ const char* kPendulumTrajectory =
     "trajectory: {type: random, duration_s: 4, max_speed_mps: 1.0, max_acceleration_mps2: 2.0, "
     "box_min: [-0.5, 0, 0], box_max: [0.5, 0, 0]}\n";
 
-RunLog RunYaml(const std::string& name, const std::string& control,
+/// Runs the scenario text `yaml` (written under `name`) and returns its log.
+RunLog RunText(const std::string& name, const std::string& yaml,
                std::vector<std::string> overrides = {}) {
-  const std::string path = testing::WriteScenario(
-      name, std::string("seed: 3\nduration_s: 0.5\nplant: {type: pendulum}\n") +
-                kPendulumTrajectory + control);
+  const std::string path = testing::WriteScenario(name, yaml);
   RunOptions o;
   o.progress = false;
   o.out_dir = std::string(EPC_BINARY_DIR) + "/runner_tests/out_" + name;
@@ -51,6 +50,29 @@ RunLog RunYaml(const std::string& name, const std::string& control,
   o.log_out = &log;
   RunScenario(path, o);
   return log;
+}
+
+RunLog RunYaml(const std::string& name, const std::string& control,
+               std::vector<std::string> overrides = {}) {
+  return RunText(name,
+                 std::string("seed: 3\nduration_s: 0.5\nplant: {type: pendulum}\n") +
+                     kPendulumTrajectory + control,
+                 std::move(overrides));
+}
+
+/// The quadrotor cascade of LQR loops, `outer` and `inner` inserted after each loop's rate.
+std::string CascadeYaml(const std::string& duration_s, const std::string& outer,
+                        const std::string& inner) {
+  return "seed: 2\nduration_s: " + duration_s +
+         "\nplant: {type: quadrotor}\n"
+         "trajectory: {type: ellipse, axis1: [0.3, 0, 0], axis2: [0, 0.3, 0], speed_mps: 0.5, "
+         "laps: 2}\n"
+         "control:\n"
+         "  outer: {controller: lqr, rate_hz: 100" +
+         outer +
+         ", settings: {horizon: 20, Q: [30, 30, 30, 4, 4, 4], R: [0.5, 0.5, 0.5]}}\n"
+         "  inner: {controller: lqr, rate_hz: 200" +
+         inner + ", settings: {horizon: 15, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100]}}\n";
 }
 
 std::string EchoLoop(const std::string& delay) {
@@ -170,24 +192,8 @@ TEST(ComputeDelay, OffOrZeroChangesNothing) {
   ExpectSameSimulation(off, zero_run);
 
   const auto quad = [](const std::string& insert) {
-    const std::string path = testing::WriteScenario(
-        "delay_cascade" + std::string(insert.empty() ? "_off" : "_zero"),
-        "seed: 2\nduration_s: 2\nplant: {type: quadrotor}\n"
-        "trajectory: {type: ellipse, axis1: [0.3, 0, 0], axis2: [0, 0.3, 0], speed_mps: 0.5, "
-        "laps: 2}\n"
-        "control:\n"
-        "  outer: {controller: lqr, rate_hz: 100" +
-            insert +
-            ", settings: {horizon: 20, Q: [30, 30, 30, 4, 4, 4], R: [0.5, 0.5, 0.5]}}\n"
-            "  inner: {controller: lqr, rate_hz: 200" +
-            insert + ", settings: {horizon: 15, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100]}}\n");
-    RunOptions o;
-    o.progress = false;
-    o.out_dir = std::string(EPC_BINARY_DIR) + "/runner_tests/out_delay_cascade";
-    RunLog log;
-    o.log_out = &log;
-    RunScenario(path, o);
-    return log;
+    return RunText("delay_cascade" + std::string(insert.empty() ? "_off" : "_zero"),
+                   CascadeYaml("2", insert, insert));
   };
   ExpectSameSimulation(quad(""), quad(zero));
 }
@@ -196,24 +202,8 @@ TEST(ComputeDelay, AnOuterLoopsDelayReachesTheInnerLoopAtItsNextTick) {
   // 3 ms on the 100 Hz outer loop of a cascade: its setpoint is read by the 200 Hz inner loop
   // one tick (5 ms) after it was computed.
   const auto run = [](const std::string& insert) {
-    const std::string path = testing::WriteScenario(
-        "delay_outer" + std::string(insert.empty() ? "_off" : "_on"),
-        "seed: 2\nduration_s: 1\nplant: {type: quadrotor}\n"
-        "trajectory: {type: ellipse, axis1: [0.3, 0, 0], axis2: [0, 0.3, 0], speed_mps: 0.5, "
-        "laps: 2}\n"
-        "control:\n"
-        "  outer: {controller: lqr, rate_hz: 100" +
-            insert +
-            ", settings: {horizon: 20, Q: [30, 30, 30, 4, 4, 4], R: [0.5, 0.5, 0.5]}}\n"
-            "  inner: {controller: lqr, rate_hz: 200, settings: {horizon: 15, Q: [400, 400, "
-            "100, 4, 4, 1], R: [10, 10, 100]}}\n");
-    RunOptions o;
-    o.progress = false;
-    o.out_dir = std::string(EPC_BINARY_DIR) + "/runner_tests/out_delay_outer";
-    RunLog log;
-    o.log_out = &log;
-    RunScenario(path, o);
-    return log;
+    return RunText("delay_outer" + std::string(insert.empty() ? "_off" : "_on"),
+                   CascadeYaml("1", insert, ""));
   };
   const RunLog on = run(", compute_delay: {model: thesis_tables, times_ms: {ok: 3}}");
   const auto roll = on.Column("roll_setpoint");
