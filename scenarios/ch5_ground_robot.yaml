@@ -7,7 +7,7 @@ thesis:
   query_time_std_ms: {epc: 0.0927, robust_epc: 0.1548}
   controllers_learned: {epc: 4, robust_epc: 17}
   setup: "the thesis's map, path and speeds are not given; ours are ground_robot_track's (a room lap, then 10 m down a corridor where ICP loses the position along it). The laser's range noise is 3 cm, the specification of the 270 deg, 1081-beam, 30 m scanner the thesis describes (Hokuyo UTM-30LX). The plant's dynamics are the model's, as in the thesis's simulation, where only the localization is uncertain: with ground_robot_track's slipping wheels and slower velocity loops (rows *_slip) the filter, whose model has neither, is inconsistent (NEES 176-204 of 6 in the room, 5 seeds) and in the corridor, where nothing measures the speed along it, both controllers fall 5 m behind (abort 5 of 5 at 58-60 s; so they did before the corridor's degeneracy was detected), with no limit violated"
-  report_metrics: [estimation_position_rmse_m, tube_max_delta_x1, tube_max_delta_x3, tube_max_delta_x5, calibration_violation_rate, "violation_count_*", "max_violation_*"]
+  report_metrics: [position_final_error_m, tube_input_emptied_steps, tube_max_delta_u0, estimation_position_rmse_m, tube_max_delta_x1, tube_max_delta_x3, tube_max_delta_x5, calibration_violation_rate, "violation_count_*", "max_violation_*"]
   findings:
     - {claim: "Robust EPC learns more controllers than EPC: it meets its tightened constraints more often (Fig. 5.4)", thesis: "17 vs 4", metric: controllers_learned, lower: epc, than: robust_epc}
     - {claim: "Robust EPC violates the x-dot limit less than EPC (Fig. 5.5)", thesis: "repeated vs one small violation", metric: violation_count_x_dot, lower: robust_epc, than: epc,
@@ -16,7 +16,13 @@ thesis:
        cause: "measured: our path's y legs are too short for its reference to reach the y-dot limit (largest reference |y-dot| below 0.45 m/s against the 0.5 m/s limit), so no controller meets it"}
     - {claim: "Robust EPC violates the theta-dot limit less than EPC", thesis: "", metric: violation_count_theta_dot, lower: robust_epc, than: epc}
     - {claim: "Robust EPC violates the velocity limits at most slightly (Fig. 5.5)", thesis: "one small x-dot violation", metric: max_violation_x_dot, row: robust_epc, at_most: 0.05,
-       cause: "measured (5 seeds): Robust EPC does not finish the path (it stops at x = 13.8 m of 18, position RMSE 1.24-1.26 m; EPC finishes, RMSE 0.050-0.051 m), so its zero violations come from a stalled robot. The filter is no longer the cause: with its noise on the commands (estimation/ukf.hpp) the unmeasured x-dot keeps a bounded variance down the corridor, and the x-dot tightening stays at 0.20 m/s (tube_max_delta_x1, was 0.46). What stops the robot is the command's tightening: beyond x ~ 9 m the position along the corridor is unobserved (both registrations degenerate there), its variance grows, and the ancillary gain (5.16) on it maps that into a v_des margin that reaches the full half-width of [-0.6, 0.6] (tube_max_delta_u0 0.600 in 5 of 5 seeds), emptying the command interval to 0. The thesis's corridor is not given; ours leaves the position along it unobservable"}
+       cause: "holds, but on a robot that stalls in the corridor (next findings): its zero violations are those of a standing robot"}
+    - {claim: "Both controllers track the path stably (R1): EPC reaches its end", thesis: "stable tracking", metric: position_final_error_m, row: epc, at_most: 0.5}
+    - {claim: "Both controllers track the path stably (R1): Robust EPC reaches its end, with the thesis's input tightening (5.8)", thesis: "stable tracking", metric: position_final_error_m, row: robust_epc, at_most: 0.5,
+       cause: "measured (5 seeds): Robust EPC with (5.8) stops at x = 13.8 m of 18. Beyond x ~ 9 m the position along the corridor is unobserved (both registrations degenerate there), its variance in Sigma grows without bound, and (5.8) maps it through the ancillary gain (5.16) into a v_des margin that reaches the full half-width of [-0.6, 0.6] (tube_max_delta_u0 0.600; tube_input_emptied_steps > 0), pinning the speed command to 0. The ancillary law acts on the estimate, which no measurement moves along that axis: the row robust_epc_estimate_margin tightens the command by the covariance of the estimate's deviation from the mean instead (tube.input_margin: estimate, chance_constraint_tube.hpp) and finishes the path. The thesis's corridor is not given; ours leaves the position along it unobservable"}
+    - {claim: "Robust EPC reaches the path's end when its command margin covers only what the estimate can do (beyond the thesis: input_margin estimate)", thesis: "stable tracking", metric: position_final_error_m, row: robust_epc_estimate_margin, at_most: 0.5}
+    - {claim: "Robust EPC with the estimate's input margin violates the velocity limits at most slightly (Fig. 5.5)", thesis: "one small x-dot violation", metric: max_violation_x_dot, row: robust_epc_estimate_margin, at_most: 0.05}
+    - {claim: "Robust EPC with the estimate's input margin violates the x-dot limit less than EPC (Fig. 5.5)", thesis: "repeated vs one small violation", metric: violation_count_x_dot, lower: robust_epc_estimate_margin, than: epc}
 seed: 1
 plant:
   type: skid_steer
@@ -77,6 +83,10 @@ metrics:
            {column: omega_des, lower: -1.2, upper: 1.2}]
 variants:
   robust_epc: {}
+  # Beyond the thesis: the command's margin from the covariance of the estimate's deviation from
+  # the mean (what the ancillary law (5.4) can add), not from Sigma (5.8); the state tube is (5.7).
+  robust_epc_estimate_margin:
+    control.loop.settings.input_margin: estimate
   epc:
     control.loop.controller: epc
     control.loop.settings.alpha: ~

@@ -80,6 +80,9 @@ class PyController {
       Vm.emplace(measurement_covariance, "measurement_covariance", channels, channels);
     }
     ControllerOutput out;
+    const RobustEpc* robust = FindRobustEpc(*controller_);
+    int emptied = 0;
+    Eigen::VectorXd input_delta;
     {
       // The GIL first, then the controller's lock: a thread waiting for the lock never holds
       // the GIL that the thread inside needs to return.
@@ -115,6 +118,10 @@ class PyController {
       }
       input_.time = time;
       out = controller_->Compute(input_);
+      if (robust != nullptr) {  // read under the lock: another thread may compute next
+        emptied = robust->last_step().emptied_inputs;
+        input_delta = robust->tube().input_delta().col(0);
+      }
     }
     py::dict info;
     info["status"] = std::string(ToString(out.status));
@@ -124,6 +131,20 @@ class PyController {
     info["candidates"] = out.candidates;
     if (out.disturbance_estimate.size() > 0) {
       info["disturbance_estimate"] = ToNumpy(out.disturbance_estimate);
+    }
+    if (robust != nullptr) {
+      info["tube_input_delta"] = ToNumpy(input_delta);
+      info["tube_emptied_inputs"] = emptied;
+      if (emptied > 0 && !warned_emptied_) {  // once per controller: a robust law doing nothing
+        warned_emptied_ = true;
+        if (PyErr_WarnEx(PyExc_RuntimeWarning,
+                         "the robust tube consumed a whole input interval (info "
+                         "\"tube_emptied_inputs\"): the command is pinned to the box's "
+                         "midpoint; the covariance is too large for the input box",
+                         1) != 0) {
+          throw py::error_already_set();
+        }
+      }
     }
     return py::make_tuple(ToNumpy(out.u), info);
   }
@@ -192,6 +213,7 @@ class PyController {
   std::string type_;
   ControllerInput input_;
   std::mutex mutex_;
+  bool warned_emptied_ = false;  // the robust tube's RuntimeWarning is given once
 };
 
 struct PyLinearMpc : PyController {
@@ -388,7 +410,10 @@ measurement_covariance (k, k): the estimator's sensor C and the covariance V of 
 measurement, which Robust EPC propagates (5.3); both or neither. Returns the command u (m,), always finite, and
 info: {"status": "ok" | "intermediate" | "fallback" | "bad_estimate", "controller_index": the
 database element used (-1: none), "time_us": wall time of the call, "qp_iterations",
-"candidates", and for adaptive controllers "disturbance_estimate" (m,)}. Raises ValueError /
+"candidates", for adaptive controllers "disturbance_estimate" (m,), and for Robust EPC
+"tube_input_delta" (m,), the tightening of the current command (5.8), and
+"tube_emptied_inputs", the inputs whose whole interval it consumed (a RuntimeWarning says so
+once)}. Raises ValueError /
 TypeError naming a wrongly shaped or typed argument. The GIL is released while it computes.)doc";
 
 constexpr const char* kArraysDoc =
@@ -579,7 +604,9 @@ gives the controller a scenario's loop runs.
       "tightens the constraints by (5.7)-(5.8), starts from mu_0 (5.18) and adds the ancillary "
       "feedback (5.4). Settings: alpha (default 0.001), chi_square_dof (0: n), "
       "process_noise_std (n), tube (belief | fixed | set_propagation) with fixed_state_delta and "
-      "fixed_input_delta for `fixed`, and every key of Epc.\n\nRobustEpc")
+      "fixed_input_delta for `fixed`, input_margin (belief: (5.8), the default | estimate: the "
+      "estimate's deviation from the mean, which no unobserved direction grows), and every key "
+      "of Epc.\n\nRobustEpc")
       .def_property_readonly(
           "tube",
           [](const PyRobustEpc& e) {

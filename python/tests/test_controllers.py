@@ -235,6 +235,30 @@ def test_robust_epc_tube_equals_an_independent_belief_propagation():
                      measurement_covariance=np.eye(2))
 
 
+def test_a_robust_epc_whose_tube_takes_the_whole_input_box_says_so():
+    # A double integrator, |u| <= 1, |v| <= 1, an uncertain position: (5.8) consumes the input
+    # interval and the command is 0 at every step; info and one RuntimeWarning say so.
+    dt = 0.1
+    A = np.array([[1.0, dt], [0.0, 1.0]])
+    B = np.array([[0.5 * dt * dt], [dt]])
+    kw = dict(dt=dt, u_lower=[-1.0], u_upper=[1.0], state_bounds=[(1, -1.0, 1.0)])
+    ctrl = epc.RobustEpc(A, B, np.zeros(2), [10.0, 1.0], [0.1], 8, **kw,
+                         settings={"process_noise_std": [1e-3, 1e-3]})
+    cov = np.diag([1e-2, 1e-6])
+    with pytest.warns(RuntimeWarning, match="tube_emptied_inputs"):
+        u, info = ctrl.compute(np.zeros(2), np.array([1.0, 0.0]), covariance=cov)
+    assert abs(u[0]) < 1e-9
+    assert info["tube_emptied_inputs"] == 1
+    assert info["tube_input_delta"][0] == pytest.approx(1.0)
+    # The estimate's margin (no sensor: E_0 is Sigma_0 on the bounded velocity only) leaves room.
+    roomy = epc.RobustEpc(A, B, np.zeros(2), [10.0, 1.0], [0.1], 8, **kw,
+                          settings={"process_noise_std": [1e-3, 1e-3],
+                                    "input_margin": "estimate"})
+    u, info = roomy.compute(np.zeros(2), np.array([1.0, 0.0]), covariance=cov)
+    assert info["tube_emptied_inputs"] == 0
+    assert u[0] > 0.1
+
+
 def test_robust_epc_without_uncertainty_commands_what_epc_commands():
     p = epc.standard_problem("attitude", 8)
     args = (p["A"], p["B"], p["c"], p["Q"], p["R"], 8)

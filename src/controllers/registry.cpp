@@ -225,6 +225,16 @@ TubeSettings ParseTube(const ControlLoopSpec& spec, const ConfigNode& s, const M
   }
   t.alpha = s.Get<double>("alpha", t.alpha);
   t.chi_square_dof = s.Get<int>("chi_square_dof", t.chi_square_dof);
+  if (s.Has("input_margin")) {
+    const ConfigNode margin = s.Child("input_margin");
+    if (t.type != TubeType::kBelief)
+      margin.Fail("applies only to the belief tube ('tube: belief')");
+    try {
+      t.input_margin = ParseInputMargin(margin.As<std::string>());
+    } catch (const std::invalid_argument& e) {
+      margin.Fail(e.what());
+    }
+  }
   if (s.Has("process_noise_std")) t.process_noise_std = s.GetVector("process_noise_std", n);
   if (t.type == TubeType::kFixed) {
     t.fixed_state_delta = s.GetVector("fixed_state_delta", p.num_bounded_states());

@@ -165,6 +165,9 @@ void ComputeRunMetrics(const RunLog& log, const RunMetricsSpec& s,
   const ErrorStats es = TrackingError(e);
   r[q + "_rmse_" + u] = es.rmse;
   r[q + "_max_error_" + u] = es.max;
+  // At the last step: a controller that stalls behind the reference ends far from the path's
+  // end even when its limits hold (the ground robot's corridor, Sect. 5.2.1).
+  if (T > 0) r[q + "_final_error_" + u] = e.col(T - 1).norm();
   // Per tracked axis (Fig. 5.11 reports the y error's mean and max).
   for (std::size_t a = 0; a < s.tracked.size(); ++a) {
     const auto row = e.row(static_cast<Eigen::Index>(a)).cwiseAbs();

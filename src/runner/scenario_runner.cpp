@@ -111,6 +111,7 @@ void AddTubeMetrics(const RobustEpc& r, std::map<std::string, double>* m) {
                     r.peak_measurement_covariance(), m);
   out["tube_projected_steps"] = static_cast<double>(r.projected_steps());
   out["tube_outside_nominal_steps"] = static_cast<double>(r.outside_nominal_steps());
+  out["tube_input_emptied_steps"] = static_cast<double>(r.input_emptied_steps());
 }
 
 /// The calibration of the chance constraints (beyond the thesis): over the loop's steps whose
@@ -541,6 +542,14 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     if (const RobustEpc* robust = l->robust()) {
       AddTubeMetrics(*robust, &r.metrics);
       AddCalibrationMetrics(log, *l, *robust, plant.state_names, dt, &r.metrics);
+      if (robust->input_emptied_steps() > 0) {  // never silently: the tube left no command
+        std::fprintf(stderr,
+                     "epc: warning: the %s loop's robust tube consumed a whole input interval "
+                     "in %ld of its steps (tube_input_emptied_steps): the optimizer's command was "
+                     "pinned to the box's midpoint there; the belief covariance is too large for "
+                     "the input box (see tube.input_margin)\n",
+                     l->name().c_str(), robust->input_emptied_steps());
+      }
     }
   }
   for (ControlLoop* l : loops) {

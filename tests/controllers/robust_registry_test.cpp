@@ -30,6 +30,7 @@ robust_epc:
   worker: {mode: deterministic, latency_s: 0.02}
   alpha: 0.01
   chi_square_dof: 2
+  input_margin: estimate
   process_noise_std: [1e-4, 1e-4, 1e-4, 1e-3, 1e-3, 1e-3]
   learner: {type: luenberger, luenberger: {gain: 0.2}, filter: {cutoff_hz: 1.0}}
 fixed:
@@ -55,6 +56,9 @@ bad_tube:
   Q: [400, 400, 100, 4, 4, 1]
   R: [10, 10, 100]
   tube: ellipsoid
+bad_margin: {horizon: 10, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100], input_margin: tube}
+margin_of_fixed: {horizon: 10, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100], tube: fixed,
+                  fixed_state_delta: [], fixed_input_delta: [0, 0, 0], input_margin: estimate}
 dare_10: {horizon: 10, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100], Qf: dare}
 dare_25: {horizon: 25, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100], Qf: dare}
 not_dare: {horizon: 10, Q: [400, 400, 100, 4, 4, 1], R: [10, 10, 100], Qf: riccati}
@@ -85,6 +89,7 @@ TEST(RobustRegistry, BuildsRobustEpcAndItsBaselinesFromYamlAndReadsEveryKey) {
   const auto* robust = dynamic_cast<const RobustEpc*>(&adaptive->inner());
   ASSERT_NE(robust, nullptr);
   EXPECT_DOUBLE_EQ(robust->tube().settings().alpha, 0.01);
+  EXPECT_EQ(robust->tube().settings().input_margin, InputMargin::kEstimate);
   EXPECT_NEAR(robust->tube().chi_square(), -2.0 * std::log(0.01), 1e-9);  // d = 2
   auto m = ControllerRegistry::Instance().Create("robust_mpc", spec, root.Child("robust_mpc"));
   const auto* online = dynamic_cast<const RobustEpc*>(m.get());
@@ -108,6 +113,9 @@ TEST(RobustRegistry, ErrorsNameTheKey) {
   fails_with("robust_mpc", "robust_mpc_with_learner", "robust_mpc solves its QP online");
   fails_with("robust_epc", "bad_tube", "'belief', 'fixed' or 'set_propagation', got 'ellipsoid'");
   fails_with("robust_epc", "bad_tube", "bad_tube.tube");
+  fails_with("robust_epc", "bad_margin", "bad_margin.input_margin");
+  fails_with("robust_epc", "bad_margin", "'belief' or 'estimate', got 'tube'");
+  fails_with("robust_epc", "margin_of_fixed", "margin_of_fixed.input_margin");
   fails_with("lqr", "not_dare", "expected a matrix, a list of diagonal entries or 'dare'");
 }
 

@@ -254,6 +254,82 @@ TEST(ChanceConstraintTube, ANonFiniteCovarianceGivesTheWidestTube) {
   EXPECT_DOUBLE_EQ(tube.input_delta().maxCoeff(), 2.0);
 }
 
+TEST(ChanceConstraintTube, TheEstimateMarginIsTheCovarianceTheInnovationsGiveTheEstimate) {
+  // InputMargin::kEstimate: E_0 = Sigma_0 on the bounded states, E_{k+1} = Acl E_k Acl' + K L K'
+  // with the Kalman gain K = P C' L^-1 (written here in the gain form, the implementation uses
+  // P C' L^-1 C P), and delta_u_k = sqrt(chi^2 diag(S_k E_k S_k')). The state deltas are (5.7)'s.
+  const int N = 6;
+  const Plant p = DoubleIntegrator(N);
+  TubeSettings t;
+  t.process_noise_std = Eigen::Vector4d(0.01, 0.05, 0.02, 0.03);
+  TubeSettings te = t;
+  te.input_margin = InputMargin::kEstimate;
+  ChanceConstraintTube belief(p.problem, t), estimate(p.problem, te);
+  belief.SetModel(p.model.A, p.model.B);
+  estimate.SetModel(p.model.A, p.model.B);
+  std::mt19937 rng(11);
+  const Eigen::MatrixXd Sigma0 = RandomCovariance(rng, 4, 0.004);
+  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(2, 4);
+  C(0, 0) = C(1, 2) = 1.0;
+  const Eigen::MatrixXd V = Eigen::Vector2d(0.02 * 0.02, 0.05 * 0.05).asDiagonal();
+  belief.Update(Sigma0, C, V);
+  estimate.Update(Sigma0, C, V);
+  EXPECT_EQ((belief.state_delta() - estimate.state_delta()).cwiseAbs().maxCoeff(), 0.0);
+
+  const Eigen::MatrixXd W = t.process_noise_std.array().square().matrix().asDiagonal();
+  Eigen::MatrixXd E = Eigen::MatrixXd::Zero(4, 4);
+  for (int a : {1, 3}) {
+    for (int b : {1, 3}) E(a, b) = Sigma0(a, b);
+  }
+  Eigen::MatrixXd Sigma = Sigma0;
+  for (int k = 0; k < N; ++k) {
+    const Eigen::MatrixXd& S = estimate.gains()[k];
+    const Eigen::MatrixXd SES = S * E * S.transpose();
+    for (int j = 0; j < 2; ++j) {
+      EXPECT_NEAR(estimate.input_delta()(j, k), std::sqrt(estimate.chi_square() * SES(j, j)), 1e-12)
+          << "step " << k << ", input " << j;
+    }
+    const Eigen::MatrixXd Acl = p.model.A + p.model.B * S;
+    const Eigen::MatrixXd P = Acl * Sigma * Acl.transpose() + W;
+    const Eigen::MatrixXd L = C * P * C.transpose() + V;
+    const Eigen::MatrixXd K = P * C.transpose() * L.inverse();
+    Sigma = P - K * L * K.transpose();
+    E = Acl * E * Acl.transpose() + K * L * K.transpose();
+  }
+  // The estimate's deviation never exceeds the belief's covariance here: a smaller margin.
+  EXPECT_LE(estimate.input_delta().maxCoeff(), belief.input_delta().maxCoeff());
+}
+
+TEST(ChanceConstraintTube, AnUnobservedDirectionConsumesTheInputOnlyUnderTheBeliefMargin) {
+  // The ground robot's corridor (Sect. 5.2.1) in small: the x position is unmeasured and very
+  // uncertain. (5.8) spends the whole input interval on a feedback the estimate cannot produce
+  // (and says so); the estimate margin spends only what the y measurements add.
+  const int N = 8;
+  const Plant p = DoubleIntegrator(N);
+  TubeSettings t;
+  t.process_noise_std = Eigen::Vector4d::Constant(1e-3);
+  TubeSettings te = t;
+  te.input_margin = InputMargin::kEstimate;
+  ChanceConstraintTube belief(p.problem, t), estimate(p.problem, te);
+  belief.SetModel(p.model.A, p.model.B);
+  estimate.SetModel(p.model.A, p.model.B);
+  Eigen::MatrixXd Sigma0 = Eigen::Vector4d(4.0, 1e-4, 1e-4, 1e-4).asDiagonal();
+  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(1, 4);
+  C(0, 2) = 1.0;  // only y is measured
+  const Eigen::MatrixXd V = Eigen::MatrixXd::Constant(1, 1, 1e-4);
+  belief.Update(Sigma0, C, V);
+  estimate.Update(Sigma0, C, V);
+  EXPECT_DOUBLE_EQ(belief.input_delta()(0, 0), 2.0) << "half of [-2, 2]: the midpoint";
+  EXPECT_EQ(belief.emptied_first_inputs(), 1);
+  EXPECT_LT(estimate.input_delta().row(0).maxCoeff(), 0.2);
+  EXPECT_EQ(estimate.emptied_first_inputs(), 0);
+  // Growing the unobserved variance a thousandfold changes nothing in the estimate margin.
+  const Eigen::MatrixXd before = estimate.input_delta();
+  Sigma0(0, 0) *= 1000.0;
+  estimate.Update(Sigma0, C, V);
+  EXPECT_LT((estimate.input_delta() - before).cwiseAbs().maxCoeff(), 1e-12);
+}
+
 std::unique_ptr<RobustEpc> MakeRobust(const Plant& p, bool learn, double process_std = 1e-3) {
   EpcSetup setup;
   setup.model_name = "double_integrator";
@@ -417,6 +493,35 @@ TEST(RobustEpc, TheTubeTightensTheCommandsAwayFromTheLimits) {
   EXPECT_LT(peak[2], peak[1] - 1e-3);
 }
 
+TEST(RobustEpc, ATubeThatConsumesTheInputBoxSaysSo) {
+  // A double integrator with |u| <= 1, |v| <= 1 and covariance 1e-3 I: (5.8) takes the whole
+  // input interval and the command is the box's midpoint at every step. That is reported per
+  // step and counted, not returned silently as an ordinary command.
+  const int N = 8;
+  Plant p = DoubleIntegrator(N);
+  p.problem.SetInputBounds(Eigen::Vector2d(-1.0, -1.0), Eigen::Vector2d(1.0, 1.0));
+  auto robust = MakeRobust(p, true);
+  ControllerInput in;
+  in.x = Eigen::Vector4d(0.0, 0.0, 0.0, 0.0);
+  in.reference = Eigen::Vector4d(2.0, 0.0, 1.0, 0.0).replicate(1, N);
+  in.covariance = 1e-3 * Eigen::MatrixXd::Identity(4, 4);
+  for (int k = 0; k < 4; ++k) {
+    in.time = k;
+    const ControllerOutput& out = robust->Compute(in);
+    robust->epc().WaitForWorker();
+    EXPECT_LT(out.u.cwiseAbs().maxCoeff(), 1e-9) << "step " << k;
+    EXPECT_EQ(robust->last_step().emptied_inputs, 2) << "step " << k;
+  }
+  EXPECT_EQ(robust->input_emptied_steps(), 4);
+  // A narrow belief leaves the command its room and reports nothing.
+  auto narrow = MakeRobust(p, true);
+  in.covariance = 1e-7 * Eigen::MatrixXd::Identity(4, 4);
+  const ControllerOutput& out = narrow->Compute(in);
+  EXPECT_GT(out.u.cwiseAbs().maxCoeff(), 0.1);
+  EXPECT_EQ(narrow->last_step().emptied_inputs, 0);
+  EXPECT_EQ(narrow->input_emptied_steps(), 0);
+}
+
 TEST(RobustEpc, RobustMpcSolvesTheSoftQpEveryStep) {
   const Plant p = DoubleIntegrator(6);
   EpcSetup setup{"double_integrator", p.problem, p.model, Eigen::VectorXd::Zero(4),
@@ -504,29 +609,33 @@ TEST(RobustEpcNoMalloc, TheTubeIsRecomputedWithoutAllocation) {
     GTEST_SKIP() << "allocation counter unavailable (sanitizer or non-glibc build)";
   }
   const Plant p = DoubleIntegrator(10);
-  TubeSettings t;
-  t.process_noise_std = Eigen::Vector4d::Constant(1e-3);
-  ChanceConstraintTube tube(p.problem, t);
-  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(2, 4);
-  C(0, 0) = C(1, 2) = 1.0;
-  const Eigen::MatrixXd V = 1e-4 * Eigen::MatrixXd::Identity(2, 2);
-  Eigen::MatrixXd Sigma = 1e-3 * Eigen::MatrixXd::Identity(4, 4);
-  Eigen::MatrixXd A = p.model.A;
-  tube.SetModel(A, p.model.B);
-  tube.Update(Sigma, C, V);  // sizes the sensor's workspaces
-  long count = 0;
-  {
-    testing::AllocationCounter counter;
-    for (int k = 0; k < 20; ++k) {
-      A(0, 1) = 0.1 + 1e-4 * k;
-      Sigma(1, 1) = 1e-3 * (1.0 + 0.01 * k);
-      tube.SetModel(A, p.model.B);
-      tube.Update(Sigma, C, V);
+  for (InputMargin margin : {InputMargin::kBelief, InputMargin::kEstimate}) {
+    TubeSettings t;
+    t.process_noise_std = Eigen::Vector4d::Constant(1e-3);
+    t.input_margin = margin;
+    ChanceConstraintTube tube(p.problem, t);
+    Eigen::MatrixXd C = Eigen::MatrixXd::Zero(2, 4);
+    C(0, 0) = C(1, 2) = 1.0;
+    const Eigen::MatrixXd V = 1e-4 * Eigen::MatrixXd::Identity(2, 2);
+    Eigen::MatrixXd Sigma = 1e-3 * Eigen::MatrixXd::Identity(4, 4);
+    Eigen::MatrixXd A = p.model.A;
+    tube.SetModel(A, p.model.B);
+    tube.Update(Sigma, C, V);  // sizes the sensor's workspaces
+    long count = 0;
+    {
+      testing::AllocationCounter counter;
+      for (int k = 0; k < 20; ++k) {
+        A(0, 1) = 0.1 + 1e-4 * k;
+        Sigma(1, 1) = 1e-3 * (1.0 + 0.01 * k);
+        tube.SetModel(A, p.model.B);
+        tube.Update(Sigma, C, V);
+      }
+      count = counter.Stop();
     }
-    count = counter.Stop();
+    EXPECT_EQ(count, 0) << ToString(margin);
+    EXPECT_TRUE(tube.state_delta().allFinite());
+    EXPECT_TRUE(tube.input_delta().allFinite());
   }
-  EXPECT_EQ(count, 0);
-  EXPECT_TRUE(tube.state_delta().allFinite());
 }
 
 }  // namespace

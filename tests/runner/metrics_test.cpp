@@ -121,6 +121,31 @@ TEST(Metrics, PreClampViolationsOfAnInputLimit) {
   EXPECT_EQ(m.count("clamp_fraction_x"), 0u);
 }
 
+// The final error is the distance to the reference at the last step: a run that stalls behind
+// the reference ends far from it even when its RMSE is modest.
+TEST(Metrics, TheFinalErrorIsTheDistanceAtTheLastStep) {
+  RunLog log;
+  log.AddColumns({"lap", "x", "y", "ref_x", "ref_y", "loop_status"});
+  const double rows[][4] = {{0.0, 0.0, 0.0, 0.0}, {1.0, 0.0, 1.5, 0.0}, {1.0, 1.0, 4.0, 5.0}};
+  for (const auto& r : rows) {
+    double* row = log.BeginRow();
+    row[0] = 0;
+    row[1] = r[0];
+    row[2] = r[1];
+    row[3] = r[2];
+    row[4] = r[3];
+    row[5] = 0.0;
+  }
+  RunMetricsSpec spec;
+  spec.tracked = {"x", "y"};
+  spec.references = {"ref_x", "ref_y"};
+  spec.primary_loop = "loop";
+  std::map<std::string, double> m;
+  ComputeRunMetrics(log, spec, &m);
+  EXPECT_NEAR(m.at("position_final_error_m"), 5.0, 1e-12);  // |(1, 1) - (4, 5)|
+  EXPECT_NEAR(m.at("position_max_error_m"), 5.0, 1e-12);
+}
+
 // A slower loop's raw column serves when the primary loop does not command the input.
 TEST(Metrics, RawCommandColumnOfTheLoopThatCommandsTheInput) {
   RunLog log;

@@ -3,7 +3,8 @@
 /// The plant-generic metrics of a finished run, computed from its log by column name
 /// (runner/metrics.hpp holds the pure functions). Names carry the tracked quantity and its unit,
 /// e.g. `position_rmse_m` for the quadrotor and the robot, `angle_rmse_rad` for the pendulum:
-///  - tracking: `<q>_rmse_<u>`, `<q>_max_error_<u>`, per lap `<q>_error_mean_<u>_lapK` and
+///  - tracking: `<q>_rmse_<u>`, `<q>_max_error_<u>`, `<q>_final_error_<u>` (at the last step:
+///    whether the path was finished), per lap `<q>_error_mean_<u>_lapK` and
 ///    `<q>_error_peak_<u>_lapK`, `<q>_error_peak_mean_second_half_<u>` (after experience,
 ///    Fig. 4.7);
 ///  - cross-track (2-3 tracked positions, Table 4.1): `cross_track_{mean,std}_m` overall, per lap

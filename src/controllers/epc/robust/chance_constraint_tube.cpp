@@ -22,6 +22,24 @@ const char* ToString(TubeType type) {
   return "unknown";
 }
 
+const char* ToString(InputMargin margin) {
+  switch (margin) {
+    case InputMargin::kBelief:
+      return "belief";
+    case InputMargin::kEstimate:
+      return "estimate";
+  }
+  return "unknown";
+}
+
+InputMargin ParseInputMargin(const std::string& name) {
+  for (InputMargin m : {InputMargin::kBelief, InputMargin::kEstimate}) {
+    if (name == ToString(m)) return m;
+  }
+  EPC_CHECK(false, "input margin must be 'belief' or 'estimate', got '" << name << "'");
+  return InputMargin::kBelief;
+}
+
 TubeType ParseTubeType(const std::string& name) {
   for (TubeType t : {TubeType::kBelief, TubeType::kFixed, TubeType::kSetPropagation}) {
     if (name == ToString(t)) return t;
@@ -79,7 +97,7 @@ ChanceConstraintTube::ChanceConstraintTube(MpcProblem problem, TubeSettings sett
   delta_0_ = Eigen::VectorXd::Zero(nb);
   half_x_ = 0.5 * (problem_.state_upper - problem_.state_lower);
   half_u_ = 0.5 * (problem_.input_upper - problem_.input_lower);
-  P_ = M_ = Phi_ = Phi_next_ = Eigen::MatrixXd::Zero(n, n);
+  P_ = M_ = Phi_ = Phi_next_ = E_ = gain_ = Eigen::MatrixXd::Zero(n, n);
   Sn_ = Eigen::MatrixXd::Zero(m, n);
   box_ = sum_ = Eigen::VectorXd::Zero(n);
   riccati_P_ = Eigen::MatrixXd::Zero(n, n);
@@ -128,11 +146,13 @@ void ChanceConstraintTube::Widest() {
   delta_0_ = delta_x_.col(0);
   saturated_ = static_cast<int>(delta_x_.size() + delta_u_.size());
   first_empty_ = problem_.num_bounded_states() > 0 ? 1 : 0;
+  emptied_first_inputs_ = static_cast<int>(delta_u_.rows());
 }
 
 void ChanceConstraintTube::Cap() {
   saturated_ = 0;
   first_empty_ = 0;
+  emptied_first_inputs_ = 0;
   for (Eigen::Index k = 0; k < delta_x_.cols(); ++k) {
     for (Eigen::Index s = 0; s < delta_x_.rows(); ++s) {
       if (delta_x_(s, k) >= half_x_(s, k)) {
@@ -145,6 +165,7 @@ void ChanceConstraintTube::Cap() {
       if (delta_u_(j, k) >= half_u_(j, k)) {
         delta_u_(j, k) = half_u_(j, k);
         ++saturated_;
+        if (k == 0) ++emptied_first_inputs_;
       }
     }
   }
@@ -209,12 +230,20 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
     }
     case TubeType::kBelief: {
       const Eigen::Index channels = C.rows();
+      const bool estimate = settings_.input_margin == InputMargin::kEstimate;
+      if (estimate) {  // E_0: Sigma_0 on the bounded states, where (5.18) may move mu_0
+        E_.setZero();
+        for (int a : problem_.bounded_states) {
+          for (int b : problem_.bounded_states) E_(a, b) = S0(a, b);
+        }
+      }
       for (int k = 0; k < N; ++k) {
         const auto K = static_cast<std::size_t>(k);
         const Eigen::MatrixXd& Sk = Sigma_[K];
+        const Eigen::MatrixXd& margin = estimate ? E_ : Sk;
         // The matrices are small (n <= ~12): coefficient-wise products avoid the blocked
         // kernels' dispatch, which dominates at these sizes.
-        Sn_.noalias() = S_[K].lazyProduct(Sk);
+        Sn_.noalias() = S_[K].lazyProduct(margin);
         for (int j = 0; j < problem_.input_size; ++j) {
           delta_u_(j, k) = sd(Sn_.row(j).dot(S_[K].row(j)));
         }
@@ -223,6 +252,7 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
         P_.diagonal() += w_diag_;  // W_k = W + W_learn, both diagonal
         Eigen::MatrixXd& next = Sigma_[K + 1];
         next = P_;
+        bool informed = false;
         if (channels > 0) {
           PCt_.resize(n, channels);
           L_.resize(channels, channels);
@@ -234,8 +264,15 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
           if (llt_.info() == Eigen::Success) {
             T_ = PCt_.transpose();
             llt_.solveInPlace(T_);
-            next.noalias() -= PCt_.lazyProduct(T_);
+            gain_.noalias() = PCt_.lazyProduct(T_);  // P C' L^-1 C P: the innovations' covariance
+            next -= gain_;
+            informed = true;
           }
+        }
+        if (estimate) {  // E_{k+1} = Acl E_k Acl' + (P_k - Sigma_{k+1})
+          M_.noalias() = Acl_[K].lazyProduct(E_);
+          E_.noalias() = M_.lazyProduct(Acl_[K].transpose());
+          if (informed) E_ += gain_;
         }
         // Symmetric by construction; rounding is removed so the diagonal stays meaningful.
         for (int r = 0; r < n; ++r) {

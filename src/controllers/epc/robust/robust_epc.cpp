@@ -143,6 +143,8 @@ void RobustEpc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   info_.learned_noise_capped = learned_capped_;
   info_.learned_noise_ignored = learned_ignored_;
   info_.saturated_rows = tube_.saturated_rows();
+  info_.emptied_inputs = tube_.emptied_first_inputs();
+  if (info_.emptied_inputs > 0) ++input_emptied_steps_;
   for (Eigen::Index s = 0; s < max_delta_x_.size(); ++s) {
     max_delta_x_(s) = std::max(max_delta_x_(s), tube_.state_delta().row(s).maxCoeff());
   }

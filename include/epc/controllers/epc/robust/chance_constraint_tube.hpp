@@ -29,7 +29,22 @@
 /// of the chi-square distribution with d degrees of freedom (d = n in the thesis),
 /// @f[ \delta^x_{k+1} = \sqrt{\chi^2\,\mathrm{diag}(\Sigma_{k+1})}, \qquad
 ///     \delta^u_k = \sqrt{\chi^2\,\mathrm{diag}(S_k \Sigma_k S_k^T)} , @f]
-/// the half-widths of the bounding box of the @f$ 1-\alpha @f$ ellipsoid. The box constraints of
+/// the half-widths of the bounding box of the @f$ 1-\alpha @f$ ellipsoid.
+///
+/// Input margin of the estimate (InputMargin::kEstimate, beyond the thesis). The ancillary law
+/// (5.4) is applied to the state estimate, so what it adds to the command is
+/// @f$ S_k(\hat x_k - \mu_k) @f$: the estimate's deviation from the nominal mean, not the
+/// estimation error. With the maximum-likelihood propagation above the estimate moves only by
+/// its innovations, whose covariance is the information the sensor adds,
+/// @f$ P_k - \Sigma_{k+1} = P_k C^T L_k^{-1} C P_k @f$, so
+/// @f[ E_{k+1} = (A + B S_k) E_k (A + B S_k)^T + P_k - \Sigma_{k+1}, \qquad
+///     \delta^u_k = \sqrt{\chi^2\,\mathrm{diag}(S_k E_k S_k^T)} , @f]
+/// with @f$ E_0 @f$ the block of @f$ \Sigma_0 @f$ on the bounded states (the only components in
+/// which (5.18) moves @f$ \mu_0 @f$ away from the estimate) and zero elsewhere. In a direction
+/// no measurement sees, E stays zero while @f$ \Sigma @f$ grows without bound: (5.8) then
+/// spends the whole input interval on a feedback the estimate can never produce (the ground
+/// robot's corridor, Sect. 5.2.1), whereas E spends none. The state tightening (5.7) is the
+/// thesis's in both modes. kBelief, the thesis's (5.8), is the default. The box constraints of
 /// (5.9) move inwards by them: @f$ x^{lo} + \delta \le x \le x^{hi} - \delta @f$ (for a box,
 /// tightening by the bounding box equals tightening by the ellipsoid's suprema, Sect. 5.1.2; the
 /// sign of (5.9) is written for the upper rows). A delta larger than half the interval would
@@ -64,6 +79,17 @@ enum class TubeType {
   kSetPropagation,  ///< recursive Pontryagin differences (the baseline of Fig. 5.12)
 };
 
+/// What the input tightening of the belief tube covers (kBelief tubes only).
+enum class InputMargin {
+  kBelief,    ///< (5.8): the ancillary gain on the belief covariance Sigma_k (the thesis)
+  kEstimate,  ///< the ancillary gain on E_k, the estimate's deviation from the mean (above)
+};
+
+/// Name of an InputMargin ("belief", "estimate").
+const char* ToString(InputMargin margin);
+/// @throws std::invalid_argument naming the known margins for an unknown name.
+InputMargin ParseInputMargin(const std::string& name);
+
 /// Name of a TubeType ("belief", "fixed", "set_propagation").
 const char* ToString(TubeType type);
 /// @throws std::invalid_argument naming the known types for an unknown name.
@@ -76,6 +102,8 @@ struct TubeSettings {
   double alpha = 0.001;
   /// Degrees of freedom d of chi^2_d(alpha); 0 takes the state size n (as in (5.7)).
   int chi_square_dof = 0;
+  /// What the input deltas of the belief tube cover (InputMargin; the thesis's (5.8) default).
+  InputMargin input_margin = InputMargin::kBelief;
   /// Standard deviations of the process noise w_k per prediction step (n), W = diag(std^2);
   /// empty: W = 0.
   Eigen::VectorXd process_noise_std;
@@ -118,6 +146,9 @@ class ChanceConstraintTube {
   double chi_square() const { return chi_square_; }
   /// S_k (m x n), k = 0..N-1: u = S_k (x - mu_k).
   const std::vector<Eigen::MatrixXd>& gains() const { return S_; }
+  /// Input rows at step 0 whose tightened interval shrank to its midpoint in the last Update:
+  /// the tube left the first command no room (its optimizer's u_0 is pinned there).
+  int emptied_first_inputs() const { return emptied_first_inputs_; }
   /// Sigma_0..Sigma_N of the last Update (kBelief; the others keep Sigma_0 only).
   const std::vector<Eigen::MatrixXd>& covariances() const { return Sigma_; }
   /// |S| x N: column k-1 tightens the bounds of x_k (capped).
@@ -147,8 +178,9 @@ class ChanceConstraintTube {
   Eigen::VectorXd delta_0_;
   int saturated_ = 0;
   int first_empty_ = 0;
+  int emptied_first_inputs_ = 0;
   // Workspace.
-  Eigen::MatrixXd P_, PCt_, L_, T_, Phi_, Phi_next_, Sn_, M_;
+  Eigen::MatrixXd P_, PCt_, L_, T_, Phi_, Phi_next_, Sn_, M_, E_, gain_;
   Eigen::VectorXd box_, sum_;
   Eigen::LLT<Eigen::MatrixXd> llt_{Eigen::MatrixXd::Identity(1, 1)};
   Eigen::MatrixXd riccati_P_;

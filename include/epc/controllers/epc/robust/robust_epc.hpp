@@ -96,6 +96,10 @@ struct RobustEpcStepInfo {
   bool projected = false;        ///< mu_0 != x_0 (5.18)
   bool outside_nominal = false;  ///< x_0 outside X_0: the intermediate controller recovered
   int saturated_rows = 0;        ///< tightened intervals shrunk to their midpoint
+  /// Inputs whose interval at the current step the tube consumed (delta_u_0 reached half of
+  /// it): the optimizer's first command is pinned to the box's midpoint, whatever the state.
+  /// A robust controller that "does nothing" says so here (and the runner warns).
+  int emptied_inputs = 0;
   /// Tightened bounds of x_1 on which the planned x_1 = A mu_0 + B u_0 + c~ sits (hits only):
   /// bit 2s for the upper bound of bounded component s, bit 2s + 1 for its lower bound. The
   /// chance constraint (5.6) says the true x_1 then leaves the nominal bound with probability
@@ -164,6 +168,9 @@ class RobustEpc final : public Controller {
   /// Steps so far whose state x_0 was outside X_0, and whose mu_0 was a projection.
   long outside_nominal_steps() const { return outside_steps_; }
   long projected_steps() const { return projected_steps_; }
+  /// Steps so far in which the tube consumed the interval of at least one current input
+  /// (RobustEpcStepInfo::emptied_inputs > 0).
+  long input_emptied_steps() const { return input_emptied_steps_; }
 
  private:
   void DoCompute(const ControllerInput& input, ControllerOutput* out) override;
@@ -182,7 +189,7 @@ class RobustEpc final : public Controller {
   Eigen::VectorXd x1_, dx_;  // workspaces: the planned x_1 and a state deviation
   int first_empty_ = 0;
   RobustEpcStepInfo info_;
-  long outside_steps_ = 0, projected_steps_ = 0;
+  long outside_steps_ = 0, projected_steps_ = 0, input_emptied_steps_ = 0;
   Eigen::VectorXd learned_cap_, learned_std_, learned_var_;  // preallocated (n)
   int learned_capped_ = 0, learned_ignored_ = 0;
 };
