@@ -7,12 +7,13 @@
 // replayed steps:
 //  - epc_hit: EPC after one learning pass over the sequence (deterministic worker, no latency);
 //    only the steps that hit are timed;
+//  - epc_successors_hit: the same with `search_order: successors` (successor_order.hpp);
 //  - epc_intermediate: EPC with an empty database that does not learn: every step is a miss
 //    with no candidate, so it times the miss path (setup + the intermediate soft QP, N~ = 5);
 //  - linear_mpc: the soft-constrained online MPC (the same QP as EPC's full problem), warm-started
 //    from the previous step's active set.
-// Counters: `<row>_median_us`, `_p99_us`, `_max_us`, and `epc_over_mpc`, the ratio of the
-// medians of epc_hit and linear_mpc.
+// Counters: `<row>_median_us`, `_p99_us`, `_max_us`, `epc_over_mpc`, the ratio of the
+// medians of epc_hit and linear_mpc, and `<row>_candidates`, the elements tested per query.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -77,29 +78,50 @@ void BM_ControlStep(benchmark::State& state, const std::string& problem) {
   learning.worker.latency_s = 0.0;
   learning.max_table_size = 200;
   Epc epc(setup, learning);
+  EpcSettings by_successors = learning;
+  by_successors.search_order = SearchOrder::kSuccessors;
+  Epc successors(setup, by_successors);
   EpcSettings frozen = learning;
   frozen.learn = false;
   Epc empty(setup, frozen);
   LinearMpc online(LinearMpcSetup{mpc.problem, mpc.model, mpc.x_nominal, mpc.u_nominal});
 
-  std::vector<double> hit, miss, solve;
+  std::vector<double> hit, successor_hit, miss, solve;
   long epc_steps = 0;
+  // Elements tested per query over the timed replay of `e`.
+  const auto candidates = [](const Epc& e, long queries_before, long candidates_before) {
+    return static_cast<double>(e.candidates_evaluated() - candidates_before) /
+           static_cast<double>(std::max(1L, e.queries() - queries_before));
+  };
+  double epc_candidates = 0.0, successor_candidates = 0.0;
   for (auto _ : state) {
     // Learning pass: each miss's active set is stored before the next step.
-    for (const Eigen::VectorXd& x : states) {
-      in.x = x;
-      in.time += 0.01;
-      epc.Compute(in);
-      epc.WaitForWorker();
+    for (Epc* e : {&epc, &successors}) {
+      for (const Eigen::VectorXd& x : states) {
+        in.x = x;
+        in.time += 0.01;
+        e->Compute(in);
+        e->WaitForWorker();
+      }
     }
+    long q0 = epc.queries(), c0 = epc.candidates_evaluated();
     epc_steps = Replay(
         &epc, states, &in, [&] { return epc.last_step().hit; }, &hit);
+    epc_candidates = candidates(epc, q0, c0);
+    q0 = successors.queries();
+    c0 = successors.candidates_evaluated();
+    Replay(
+        &successors, states, &in, [&] { return successors.last_step().hit; }, &successor_hit);
+    successor_candidates = candidates(successors, q0, c0);
     Replay(
         &empty, states, &in, [] { return true; }, &miss);
     Replay(
         &online, states, &in, [] { return true; }, &solve);
   }
   Report(state, "epc_hit", hit);
+  Report(state, "epc_successors_hit", successor_hit);
+  state.counters["epc_hit_candidates"] = epc_candidates;
+  state.counters["epc_successors_hit_candidates"] = successor_candidates;
   Report(state, "epc_intermediate", miss);
   Report(state, "linear_mpc", solve);
   state.counters["epc_over_mpc"] = Summarize(hit).median / Summarize(solve).median;

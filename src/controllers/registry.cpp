@@ -186,6 +186,14 @@ std::unique_ptr<Epc> MakePlainEpc(const ControlLoopSpec& spec, const ConfigNode&
   e.slack_linear_weight = s.Get<double>("slack_linear_weight", e.slack_linear_weight);
   e.learn = s.Get<bool>("learn", e.learn);
   e.shifted_candidate = s.Get<bool>("shifted_candidate", e.shifted_candidate);
+  if (s.Has("search_order")) {
+    const ConfigNode order = s.Child("search_order");
+    try {
+      e.search_order = ParseSearchOrder(order.As<std::string>());
+    } catch (const std::invalid_argument& err) {
+      order.Fail(err.what());
+    }
+  }
   e.optimum_map = s.Get<bool>("optimum_map", e.optimum_map);
   e.kkt.primal_tolerance = s.Get<double>("primal_tolerance", e.kkt.primal_tolerance);
   e.kkt.dual_tolerance = s.Get<double>("dual_tolerance", e.kkt.dual_tolerance);

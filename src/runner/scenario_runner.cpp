@@ -508,6 +508,9 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     const bool is_primary = db_loop == &primary;
     r.metrics["controllers_learned"] = static_cast<double>(db_epc->database().size());
     r.metrics["epc_loop_is_inner"] = is_primary ? 1.0 : 0.0;
+    // The search's cost (Alg. 4.1, in either search order): elements tested per query.
+    r.metrics["epc_candidates_per_query"] = static_cast<double>(db_epc->candidates_evaluated()) /
+                                            static_cast<double>(std::max(1L, db_epc->queries()));
     usage_per_lap(db_loop->name());
     const auto status = log.Column(db_loop->name() + "_status");
     std::vector<double> loop_status;

@@ -68,7 +68,7 @@ struct ControllerOutput {
   ControllerStatus status = ControllerStatus::kOk;
   int controller_index = -1;  ///< database element used, -1 for none / intermediate
   int qp_iterations = 0;
-  /// Stored controllers evaluated by a database query this step (explicit NMPC), else 0.
+  /// Stored controllers evaluated by a database query this step (EPC, explicit NMPC), else 0.
   int candidates = 0;
   double compute_time_us = 0.0;  ///< wall time of this Compute call
   /// Adaptive controllers: the estimated disturbance as an input-equivalent (the plant behaves

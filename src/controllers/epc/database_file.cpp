@@ -86,6 +86,7 @@ void Epc::LoadDatabase(const std::string& path) {
 
   // Commit: least important first, so that the front of the order is the file's first element.
   database_.Clear();
+  successors_.Clear();
   for (auto it = loaded.rbegin(); it != loaded.rend(); ++it) {
     const InsertResult r = database_.Insert(it->rows, it->importance);
     ExperienceElement& e = database_.mutable_element(r.slot);

@@ -151,6 +151,7 @@ Epc::Epc(EpcSetup setup, EpcSettings settings)
       optimum_map_(setup_.problem),
       database_(layout_, settings_.max_table_size),
       query_(layout_, settings_.kkt),
+      successors_(settings_.max_table_size),
       short_builder_(ShortProblem(setup_.problem, ShortHorizon(settings_, setup_.problem))),
       short_data_(StepData(setup_, settings_.intermediate_horizon)),
       job_(std::make_unique<WorkerJob>()) {
@@ -464,10 +465,20 @@ void Epc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
 
   const bool skip_query = intermediate_requested_;
   intermediate_requested_ = false;
-  const int pos =
-      skip_query ? -1 : query_.FindFirst(&database_, database_.order(), true, &info_.query);
+  int pos = -1;
+  if (!skip_query) {
+    const std::span<const int> walk = settings_.search_order == SearchOrder::kSuccessors
+                                          ? successors_.Walk(database_)
+                                          : database_.order();
+    pos = query_.FindFirst(&database_, walk, true, &info_.query);
+    ++queries_;
+    candidates_total_ += info_.query.candidates;
+    out->candidates = info_.query.candidates;
+  }
   if (pos >= 0) {
-    database_.Touch(pos, time);
+    const int slot = info_.query.hit_slot;
+    database_.Touch(database_.PositionOf(slot), time);
+    successors_.Observe(database_, slot);
     info_.hit = true;
     SetShiftSource(database_.element(info_.query.hit_slot).rows, time);
     ApplySolution(out, info_.query.hit_slot);
@@ -523,6 +534,7 @@ bool Epc::TryShiftedCandidate(double time, ControllerOutput* out) {
   if (slot < 0) return false;
   if (laws_current()) query_.ComputeLaw(&database_.mutable_element(slot));
   database_.Touch(0, time);  // the new element is at the front: count its hit
+  successors_.Observe(database_, slot);
   SetShiftSource(shift_rows_, time);
   info_.hit = true;
   info_.shifted = true;

@@ -56,6 +56,7 @@ ExperienceDatabase::ExperienceDatabase(ConstraintLayout layout, int capacity)
             "ExperienceDatabase: layout needs num_variables >= 1 and num_state_rows >= 0");
   elements_.resize(static_cast<std::size_t>(capacity));
   used_.assign(static_cast<std::size_t>(capacity), 0);
+  generation_.assign(static_cast<std::size_t>(capacity), 0u);
   order_.reserve(static_cast<std::size_t>(capacity));
   Clear();
 }
@@ -65,7 +66,13 @@ void ExperienceDatabase::Clear() {
   free_.clear();
   for (int s = capacity_ - 1; s >= 0; --s) free_.push_back(s);
   std::fill(used_.begin(), used_.end(), 0);
+  for (unsigned& g : generation_) ++g;
   for (ExperienceElement& e : elements_) e = ExperienceElement{};
+}
+
+int ExperienceDatabase::PositionOf(int slot) const {
+  const auto it = std::find(order_.begin(), order_.end(), slot);
+  return it == order_.end() ? -1 : static_cast<int>(it - order_.begin());
 }
 
 int ExperienceDatabase::Find(std::span<const int> rows) const {
@@ -93,6 +100,7 @@ InsertResult ExperienceDatabase::Insert(std::span<const int> rows, double time) 
     result.evicted = order_.back();
     order_.pop_back();
     used_[result.evicted] = 0;
+    ++generation_[static_cast<std::size_t>(result.evicted)];
     free_.push_back(result.evicted);
   }
   const int slot = free_.back();
@@ -104,6 +112,7 @@ InsertResult ExperienceDatabase::Insert(std::span<const int> rows, double time) 
   e.hits = 0;
   e.last_hit = 0.0;
   used_[slot] = 1;
+  ++generation_[static_cast<std::size_t>(slot)];
   order_.insert(order_.begin(), slot);
   result.slot = slot;
   return result;

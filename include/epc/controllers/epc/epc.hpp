@@ -79,6 +79,7 @@
 #include "epc/controllers/controller.hpp"
 #include "epc/controllers/epc/experience_database.hpp"
 #include "epc/controllers/epc/kkt_query.hpp"
+#include "epc/controllers/epc/successor_order.hpp"
 #include "epc/core/linearize.hpp"
 #include "epc/mpc/condensed_qp.hpp"
 #include "epc/mpc/unconstrained_optimum_map.hpp"
@@ -114,6 +115,9 @@ struct EpcSettings {
   /// comment). Off (the default): Alg. 4.1 as printed, the database grows only by background
   /// solves.
   bool shifted_candidate = false;
+  /// The order of the database search (successor_order.hpp): kImportance is Alg. 4.1's; with
+  /// kSuccessors the previous law and its observed successors are tried first.
+  SearchOrder search_order = SearchOrder::kImportance;
   /// Where and when background solves run.
   BackgroundWorkerSettings worker;
   /// Settings of the intermediate and background QP solvers.
@@ -228,6 +232,12 @@ class Epc final : public Controller {
   /// Wall time of each solved background QP (4.3), microseconds (the first 65536; the QP time
   /// of Sect. 4.2 beside the query time).
   const std::vector<double>& qp_solve_times_us() const { return qp_solve_times_us_; }
+  /// Database searches so far (steps that queried) and the elements they evaluated: their ratio
+  /// is the mean number of candidates per query (Alg. 4.1's cost; Sect. 6.2's Table 6.2 for the
+  /// explicit database).
+  long queries() const { return queries_; }
+  long candidates_evaluated() const { return candidates_total_; }
+  const SuccessorOrder& successor_order() const { return successors_; }
   /// True while the stored laws belong to the current (A, B).
   bool laws_current() const { return !structure_dirty_ && laws_version_ == query_.model_version(); }
 
@@ -285,6 +295,8 @@ class Epc final : public Controller {
   bool query_has_map_bounds_ = false;
   ExperienceDatabase database_;
   KktQuery query_;
+  SuccessorOrder successors_;
+  long queries_ = 0, candidates_total_ = 0;
 
   // Intermediate controller (3.12)-(3.13).
   CondensedQpBuilder short_builder_;

@@ -112,6 +112,11 @@ class ExperienceDatabase {
   /// Records a hit of the element at `position` in order(): importance = last_hit = time, hits++,
   /// and moves it to the front. Does not allocate.
   void Touch(int position, double time);
+  /// Position in order() of the occupied `slot`, or -1. Does not allocate.
+  int PositionOf(int slot) const;
+  /// Incremented whenever `slot` receives a new element or loses its element (Insert, eviction,
+  /// Clear): what was learned about a slot holds while its generation is unchanged.
+  unsigned generation(int slot) const { return generation_[static_cast<std::size_t>(slot)]; }
 
   /// Removes every element.
   void Clear();
@@ -131,6 +136,7 @@ class ExperienceDatabase {
   int capacity_;
   std::vector<ExperienceElement> elements_;  // capacity_ slots
   std::vector<char> used_;
+  std::vector<unsigned> generation_;
   std::vector<int> order_;
   std::vector<int> free_;
 };
