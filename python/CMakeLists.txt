@@ -81,4 +81,13 @@ if(EPC_BUILD_TESTS AND TARGET epc_cli)
       TIMEOUT 600
       ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;EPC_CLI=$<TARGET_FILE:epc_cli>;PYTHONDONTWRITEBYTECODE=1;MPLBACKEND=Agg")
   endforeach()
+  # The stubs against the built module: a class, method or property added to the module without
+  # its stub (or removed from it) fails here (mypy's stubtest; Debian's python3-mypy).
+  add_test(NAME python.stubtest
+           COMMAND ${EPC_PYTHON} -m mypy.stubtest epc
+                   --allowlist ${CMAKE_CURRENT_SOURCE_DIR}/stubtest_allowlist.txt
+           WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+  set_tests_properties(python.stubtest PROPERTIES
+    TIMEOUT 600
+    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;MYPY_CACHE_DIR=${CMAKE_BINARY_DIR}/python/.mypy_cache")
 endif()

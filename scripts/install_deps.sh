@@ -8,7 +8,7 @@ packages=(
   clang-14 libclang-rt-14-dev
   gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
   python3 python3-matplotlib
-  pybind11-dev python3-pybind11 python3-numpy python3-pytest
+  pybind11-dev python3-pybind11 python3-numpy python3-pytest python3-mypy
   python3-dev python3-venv python3-setuptools python3-wheel python3-build
 )
 # ROS 1 (Debian's own build, roscpp 1.15): the nodes under ros/ and their closed-loop test against a

@@ -1,29 +1,39 @@
-# Type stubs of the epc package (the compiled module epc._epc and the Python layer).
-from enum import Enum
+# Type stubs of the epc package (the compiled module epc._epc and the Python layer), checked
+# against the built module by `python3 -m mypy.stubtest epc` (ctest python.stubtest).
+# The aliases are private: they exist only for the type checker.
 from os import PathLike
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any, ClassVar, Iterator, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
 
 __version__: str
 
-ArrayLike = npt.ArrayLike
-Vector = npt.NDArray[np.float64]
-Matrix = npt.NDArray[np.float64]
-Overrides = Mapping[str, Any] | Sequence[str] | None
+_ArrayLike = npt.ArrayLike
+_Vector = npt.NDArray[np.float64]
+_Matrix = npt.NDArray[np.float64]
+_Overrides = Mapping[str, Any] | Sequence[str] | None
 
 class ConfigError(ValueError):
     """A bad scenario, variant, override or settings key (message: file:line: key: problem)."""
 
 # ---- QP solver (qp/, App. A.1) ----
 
-class QpStatus(Enum):
-    solved = 0
-    infeasible = 1
-    iteration_limit = 2
-    time_limit = 3
-    bad_input = 4
+class QpStatus:
+    """The outcome of a solve (a pybind11 enum: int-convertible, with name and value)."""
+    solved: ClassVar[QpStatus]
+    infeasible: ClassVar[QpStatus]
+    iteration_limit: ClassVar[QpStatus]
+    time_limit: ClassVar[QpStatus]
+    bad_input: ClassVar[QpStatus]
+    __members__: ClassVar[dict[str, QpStatus]]
+    def __init__(self, value: int) -> None: ...
+    def __int__(self) -> int: ...
+    def __index__(self) -> int: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def value(self) -> int: ...
 
 class QpSettings:
     max_iterations: int
@@ -45,11 +55,11 @@ class QpResult:
     @property
     def status(self) -> QpStatus: ...
     @property
-    def z(self) -> Vector: ...
+    def z(self) -> _Vector: ...
     @property
-    def lam(self) -> Vector: ...
+    def lam(self) -> _Vector: ...
     @property
-    def mu(self) -> Vector: ...
+    def mu(self) -> _Vector: ...
     @property
     def active_set(self) -> list[ActiveConstraint]: ...
     @property
@@ -65,12 +75,12 @@ class DenseQpSolver:
                  **fields: Any) -> None: ...
     def setup(self, n: int, m: int = 0, settings: QpSettings | None = None,
               **fields: Any) -> None: ...
-    def set_hessian(self, H: ArrayLike) -> bool: ...
-    def solve(self, h: ArrayLike, A: ArrayLike | None = None, l: ArrayLike | None = None,
-              u: ArrayLike | None = None, lb: ArrayLike | None = None,
-              ub: ArrayLike | None = None,
+    def set_hessian(self, H: _ArrayLike) -> bool: ...
+    def solve(self, h: _ArrayLike, A: _ArrayLike | None = None, l: _ArrayLike | None = None,
+              u: _ArrayLike | None = None, lb: _ArrayLike | None = None,
+              ub: _ArrayLike | None = None,
               warm_start: QpResult | Sequence[ActiveConstraint | tuple[int, bool]] | None = None,
-              H: ArrayLike | None = None) -> QpResult: ...
+              H: _ArrayLike | None = None) -> QpResult: ...
     @property
     def num_variables(self) -> int: ...
     @property
@@ -82,13 +92,15 @@ def standard_problem(name: str = "pendulum", N: int = 15,
 # ---- controllers (controllers/) ----
 
 class Controller:
-    def compute(self, x: ArrayLike, reference: ArrayLike, covariance: ArrayLike | None = None,
-                reference_input: ArrayLike | None = None, context: ArrayLike | None = None,
-                time: float = 0.0) -> tuple[Vector, dict[str, Any]]: ...
-    def set_model(self, A: ArrayLike, B: ArrayLike, c: ArrayLike | None = None) -> bool: ...
-    def linearize(self, x: ArrayLike, u: ArrayLike,
-                  dt: float = 0.0) -> tuple[Matrix, Matrix, Vector]: ...
-    def simulate(self, x: ArrayLike, u: ArrayLike, duration: float) -> Vector: ...
+    def compute(self, x: _ArrayLike, reference: _ArrayLike, covariance: _ArrayLike | None = None,
+                reference_input: _ArrayLike | None = None, context: _ArrayLike | None = None,
+                time: float = 0.0, measurement_matrix: _ArrayLike | None = None,
+                measurement_covariance: _ArrayLike | None = None
+                ) -> tuple[_Vector, dict[str, Any]]: ...
+    def set_model(self, A: _ArrayLike, B: _ArrayLike, c: _ArrayLike | None = None) -> bool: ...
+    def linearize(self, x: _ArrayLike, u: _ArrayLike,
+                  dt: float = 0.0) -> tuple[_Matrix, _Matrix, _Vector]: ...
+    def simulate(self, x: _ArrayLike, u: _ArrayLike, duration: float) -> _Vector: ...
     @property
     def state_size(self) -> int: ...
     @property
@@ -100,40 +112,40 @@ class Controller:
     @property
     def dt(self) -> float: ...
     @property
-    def x_nominal(self) -> Vector: ...
+    def x_nominal(self) -> _Vector: ...
     @property
-    def u_nominal(self) -> Vector: ...
+    def u_nominal(self) -> _Vector: ...
     @property
-    def u_lower(self) -> Vector: ...
+    def u_lower(self) -> _Vector: ...
     @property
-    def u_upper(self) -> Vector: ...
+    def u_upper(self) -> _Vector: ...
     @property
-    def model(self) -> tuple[Matrix, Matrix, Vector]: ...
+    def model(self) -> tuple[_Matrix, _Matrix, _Vector]: ...
     @property
-    def compute_times_us(self) -> Vector: ...
+    def compute_times_us(self) -> _Vector: ...
     @property
     def status_counts(self) -> dict[str, int]: ...
 
 class _MpcKind(Controller):
-    def __init__(self, A: ArrayLike, B: ArrayLike, c: ArrayLike | None, Q: ArrayLike,
-                 R: ArrayLike, N: int, *, dt: float, u_lower: ArrayLike | None = None,
-                 u_upper: ArrayLike | None = None,
+    def __init__(self, A: _ArrayLike, B: _ArrayLike, c: _ArrayLike | None, Q: _ArrayLike,
+                 R: _ArrayLike, N: int, *, dt: float, u_lower: _ArrayLike | None = None,
+                 u_upper: _ArrayLike | None = None,
                  state_bounds: Sequence[tuple[int, float, float]] | None = None,
-                 Qf: ArrayLike | None = None, x_nominal: ArrayLike | None = None,
-                 u_nominal: ArrayLike | None = None, model_name: str = "custom",
+                 Qf: _ArrayLike | None = None, x_nominal: _ArrayLike | None = None,
+                 u_nominal: _ArrayLike | None = None, model_name: str = "custom",
                  settings: Mapping[str, Any] | None = None,
                  database: str | PathLike[str] | None = None) -> None: ...
 
 class LinearMpc(_MpcKind):
     @staticmethod
     def from_scenario(scenario: str, loop: str | None = None, variant: str | None = None,
-                      overrides: Overrides = None, quick: bool = False,
+                      overrides: _Overrides = None, quick: bool = False,
                       seed: int | None = None) -> LinearMpc: ...
 
 class Epc(_MpcKind):
     @staticmethod
     def from_scenario(scenario: str, loop: str | None = None, variant: str | None = None,
-                      overrides: Overrides = None, quick: bool = False,
+                      overrides: _Overrides = None, quick: bool = False,
                       seed: int | None = None) -> Epc: ...
     def save_database(self, path: str) -> None: ...
     def load_database(self, path: str) -> None: ...
@@ -143,12 +155,21 @@ class Epc(_MpcKind):
     @property
     def last_hit(self) -> bool: ...
     @property
-    def last_solution(self) -> Vector: ...
+    def last_solution(self) -> _Vector: ...
+
+class RobustEpc(Epc):
+    """Robust EPC (Alg. 5.1): EPC on the chance-constrained tube (5.10)-(5.11)."""
+    @staticmethod
+    def from_scenario(scenario: str, loop: str | None = None, variant: str | None = None,
+                      overrides: _Overrides = None, quick: bool = False,
+                      seed: int | None = None) -> RobustEpc: ...
+    @property
+    def tube(self) -> dict[str, Any]: ...
 
 class ExplicitNmpc(_MpcKind):
     @staticmethod
     def from_scenario(scenario: str, loop: str | None = None, variant: str | None = None,
-                      overrides: Overrides = None, quick: bool = False,
+                      overrides: _Overrides = None, quick: bool = False,
                       seed: int | None = None) -> ExplicitNmpc: ...
     def save_database(self, path: str) -> None: ...
     @property
@@ -159,10 +180,10 @@ class ExplicitNmpc(_MpcKind):
 # ---- learners (learning/, Sect. 2.5 / 4.1.1) ----
 
 class LwprSettings:
-    norm_in: Vector
-    norm_out: Vector
+    norm_in: _Vector
+    norm_out: _Vector
     init_D: float
-    init_D_matrix: Matrix
+    init_D_matrix: _Matrix
     init_alpha: float
     w_gen: float
     w_prune: float
@@ -183,8 +204,8 @@ class LwprSettings:
 class Lwpr:
     def __init__(self, num_inputs: int, num_outputs: int, settings: LwprSettings | None = None,
                  **fields: Any) -> None: ...
-    def update(self, x: ArrayLike, y: ArrayLike) -> None: ...
-    def predict(self, x: ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+    def update(self, x: _ArrayLike, y: _ArrayLike) -> None: ...
+    def predict(self, x: _ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
     def to_json(self) -> str: ...
     @staticmethod
     def from_json(text: str) -> Lwpr: ...
@@ -206,18 +227,18 @@ class Lwpr:
 
 class IssgprSettings:
     num_frequencies: int
-    length_scales: Vector
+    length_scales: _Vector
     signal_std: float
     noise_std: float
-    norm_out: Vector
+    norm_out: _Vector
     seed: int
     def __init__(self, **fields: Any) -> None: ...
 
 class Issgpr:
     def __init__(self, num_inputs: int, num_outputs: int,
                  settings: IssgprSettings | None = None, **fields: Any) -> None: ...
-    def update(self, x: ArrayLike, y: ArrayLike) -> None: ...
-    def predict(self, x: ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+    def update(self, x: _ArrayLike, y: _ArrayLike) -> None: ...
+    def predict(self, x: _ArrayLike) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
     def reset(self) -> None: ...
     def to_json(self) -> str: ...
     @staticmethod
@@ -239,15 +260,16 @@ class Issgpr:
 # ---- runner (runner/) ----
 
 class Result:
+    def __init__(self, summary: dict[str, Any], columns: list[str], data: _Matrix) -> None: ...
     summary: dict[str, Any]
     metrics: dict[str, float]
     columns: list[str]
-    data: Matrix
-    log: Any  # pandas.DataFrame when pandas is importable, else dict[str, Vector]
-    def column(self, name: str) -> Vector: ...
+    data: _Matrix
+    log: Any  # pandas.DataFrame when pandas is importable, else dict[str, _Vector]
+    def column(self, name: str) -> _Vector: ...
 
 def run(scenario: str | PathLike[str], seed: int | None = None, variant: str | None = None,
-        overrides: Overrides = None, *, quick: bool = False,
+        overrides: _Overrides = None, *, quick: bool = False,
         out_dir: str | PathLike[str] | None = None, db_in: str | None = None,
         db_out: str | None = None, progress: bool = False,
         allow_large: bool = False) -> Result: ...
