@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <random>
 #include <vector>
 
 #include "epc/controllers/epc/epc.hpp"
@@ -29,18 +31,19 @@ TEST(SuccessorOrder, WalksThePreviousElementThenItsSuccessorsByCountThenTheRestB
   const int a = InsertRow(&db, 0, 1.0), b = InsertRow(&db, 1, 2.0), c = InsertRow(&db, 2, 3.0),
             d = InsertRow(&db, 3, 4.0);
   SuccessorOrder order(6);
-  EXPECT_EQ(std::vector<int>(order.Walk(db).begin(), order.Walk(db).end()),
-            std::vector<int>(db.order().begin(), db.order().end()))
+  EXPECT_TRUE(order.Prefix(db).empty());
+  EXPECT_EQ(order.Walk(db), std::vector<int>(db.order().begin(), db.order().end()))
       << "with no previous element the walk is the importance order";
   // a -> b once, a -> c twice; the chain ends at a.
   for (int s : {a, b, a, c, a, c, a}) order.Observe(db, s);
   EXPECT_EQ(order.num_successors(db, a), 2);
-  const std::span<const int> walk = order.Walk(db);
+  const std::vector<int> walk = order.Walk(db);
   ASSERT_EQ(walk.size(), 4u);
   EXPECT_EQ(walk[0], a);
   EXPECT_EQ(walk[1], c);
   EXPECT_EQ(walk[2], b);
   EXPECT_EQ(walk[3], d);  // the rest by importance (d is the most recent insertion)
+  EXPECT_EQ(order.Prefix(db).size(), 3u);
 }
 
 TEST(SuccessorOrder, AnEvictedSuccessorLeavesTheWalkAndARefilledSlotStartsAfresh) {
@@ -58,13 +61,13 @@ TEST(SuccessorOrder, AnEvictedSuccessorLeavesTheWalkAndARefilledSlotStartsAfresh
   ASSERT_EQ(r.evicted, b);
   EXPECT_EQ(r.slot, b) << "the new element reuses the freed slot";
   EXPECT_EQ(order.num_successors(db, a), 0) << "the slot's new element is not a's successor";
-  const std::span<const int> walk = order.Walk(db);
+  const std::vector<int> walk = order.Walk(db);
   ASSERT_EQ(walk.size(), 3u);
   EXPECT_EQ(walk[0], a);
   EXPECT_EQ(walk[1], r.slot) << "then importance: the new element is the most recent";
 }
 
-TEST(SuccessorOrder, ObserveAndWalkDoNotAllocate) {
+TEST(SuccessorOrder, ObserveAndPrefixDoNotAllocate) {
   if (!testing::AllocationCountingAvailable()) {
     GTEST_SKIP() << "allocation counter unavailable (sanitizer or non-glibc build)";
   }
@@ -72,16 +75,19 @@ TEST(SuccessorOrder, ObserveAndWalkDoNotAllocate) {
   std::vector<int> slots;
   for (int r = 0; r < 8; ++r) slots.push_back(InsertRow(&db, r, r));
   SuccessorOrder order(8, 3);
-  long count = 0;
+  std::mt19937 rng(5);
+  std::vector<int> sequence(200);
+  for (int& s : sequence) s = slots[std::uniform_int_distribution<std::size_t>(0, 7)(rng)];
+  std::size_t longest = 0;
   {
     testing::AllocationCounter counter;
-    for (int k = 0; k < 200; ++k) {
-      order.Observe(db, slots[static_cast<std::size_t>((k * 7 + k / 3) % 8)]);
-      count += static_cast<long>(order.Walk(db).size());
+    for (int s : sequence) {
+      order.Observe(db, s);
+      longest = std::max(longest, order.Prefix(db).size());
     }
     EXPECT_EQ(counter.Stop(), 0);
   }
-  EXPECT_EQ(count, 200 * 8);
+  EXPECT_EQ(longest, 4u) << "the previous element and its 3 kept successors";
 }
 
 TEST(SuccessorOrder, EpcAppliesTheSameCommandsAsInImportanceOrderWithNoMoreCandidates) {

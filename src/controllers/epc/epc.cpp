@@ -467,10 +467,22 @@ void Epc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   intermediate_requested_ = false;
   int pos = -1;
   if (!skip_query) {
-    const std::span<const int> walk = settings_.search_order == SearchOrder::kSuccessors
-                                          ? successors_.Walk(database_)
-                                          : database_.order();
-    pos = query_.FindFirst(&database_, walk, true, &info_.query);
+    if (settings_.search_order == SearchOrder::kSuccessors) {
+      // The previous law and its successors first, then the rest by importance.
+      const std::span<const int> head = successors_.Prefix(database_);
+      if (!head.empty()) {
+        pos = query_.FindFirst(&database_, head, true, &info_.query);
+      }
+      if (pos < 0) {
+        const KktQueryInfo first = info_.query;
+        pos = query_.FindFirst(&database_, database_.order(), true, &info_.query, head);
+        info_.query.candidates += first.candidates;
+        info_.query.precomputed += first.precomputed;
+        info_.query.dependent += first.dependent;
+      }
+    } else {
+      pos = query_.FindFirst(&database_, database_.order(), true, &info_.query);
+    }
     ++queries_;
     candidates_total_ += info_.query.candidates;
     out->candidates = info_.query.candidates;

@@ -384,12 +384,13 @@ bool KktQuery::Evaluate(ExperienceElement* element, bool use_law, KktPath* path,
 }
 
 int KktQuery::FindFirst(ExperienceDatabase* database, std::span<const int> order, bool use_laws,
-                        KktQueryInfo* info) {
+                        KktQueryInfo* info, std::span<const int> skip) {
   KktQueryInfo local;
   KktQueryInfo& q = info ? *info : local;
   q = KktQueryInfo{};
   for (int pos = 0; pos < static_cast<int>(order.size()); ++pos) {
     const int slot = order[pos];
+    if (!skip.empty() && std::find(skip.begin(), skip.end(), slot) != skip.end()) continue;
     KktPath path = KktPath::kSetup;
     bool dependent = false;
     const bool hit = Evaluate(&database->mutable_element(slot), use_laws, &path, &dependent);

@@ -1,5 +1,6 @@
 #include "epc/controllers/epc/successor_order.hpp"
 
+#include <algorithm>
 #include <string>
 #include <utility>
 
@@ -33,8 +34,7 @@ SuccessorOrder::SuccessorOrder(int capacity, int max_successors)
   const auto c = static_cast<std::size_t>(capacity);
   table_.assign(c * static_cast<std::size_t>(k_), Entry{});
   row_gen_.assign(c, 0u);
-  mark_.assign(c, 0);
-  walk_.reserve(c);
+  prefix_.reserve(static_cast<std::size_t>(k_) + 1);
 }
 
 void SuccessorOrder::Clear() {
@@ -84,26 +84,27 @@ void SuccessorOrder::Observe(const ExperienceDatabase& database, int slot) {
   }
 }
 
-std::span<const int> SuccessorOrder::Walk(const ExperienceDatabase& database) {
-  const std::span<const int> order = database.order();
-  if (previous_ < 0 || database.generation(previous_) != previous_gen_) return order;
-  ++stamp_;
-  walk_.clear();
-  const auto add = [&](int slot) {
-    if (mark_[static_cast<std::size_t>(slot)] == stamp_) return;
-    mark_[static_cast<std::size_t>(slot)] = stamp_;
-    walk_.push_back(slot);
-  };
-  add(previous_);
+std::span<const int> SuccessorOrder::Prefix(const ExperienceDatabase& database) {
+  prefix_.clear();
+  if (previous_ < 0 || database.generation(previous_) != previous_gen_) return prefix_;
+  prefix_.push_back(previous_);
   const auto p = static_cast<std::size_t>(previous_);
   if (row_gen_[p] == previous_gen_) {
     const Entry* row = &table_[p * static_cast<std::size_t>(k_)];
     for (int i = 0; i < k_; ++i) {
-      if (Valid(database, row[i])) add(row[i].slot);
+      if (Valid(database, row[i]) && row[i].slot != previous_) prefix_.push_back(row[i].slot);
     }
   }
-  for (int slot : order) add(slot);
-  return walk_;
+  return prefix_;
+}
+
+std::vector<int> SuccessorOrder::Walk(const ExperienceDatabase& database) {
+  const std::span<const int> head = Prefix(database);
+  std::vector<int> walk(head.begin(), head.end());
+  for (int slot : database.order()) {
+    if (std::find(head.begin(), head.end(), slot) == head.end()) walk.push_back(slot);
+  }
+  return walk;
 }
 
 int SuccessorOrder::num_successors(const ExperienceDatabase& database, int slot) const {

@@ -144,10 +144,11 @@ class KktQuery {
   bool Evaluate(ExperienceElement* element, bool use_law, KktPath* path = nullptr,
                 bool* dependent = nullptr);
 
-  /// Walks `order` (slots of `database`) and stops at the first hit.
+  /// Walks `order` (slots of `database`) and stops at the first hit, passing over the slots in
+  /// `skip` (a few slots already tested, e.g. a successor prefix; checked linearly).
   /// @returns the position in `order` of the hit, or -1.
   int FindFirst(ExperienceDatabase* database, std::span<const int> order, bool use_laws,
-                KktQueryInfo* info);
+                KktQueryInfo* info, std::span<const int> skip = {});
 
   /// Builds the element's law for the current model version (growth call; may allocate).
   /// @returns false if its rows are linearly dependent (the element then has no law).

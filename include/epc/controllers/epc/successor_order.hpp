@@ -15,7 +15,7 @@
 /// Transitions are counted between consecutive hits (steps of the intermediate controller in
 /// between are skipped). Each element keeps its `max_successors` most frequent successors; an
 /// entry whose slot was refilled (ExperienceDatabase::generation) is ignored. `Observe` and
-/// `Walk` do not allocate.
+/// `Prefix` do not allocate.
 
 #include <span>
 #include <string>
@@ -48,9 +48,13 @@ class SuccessorOrder {
   /// Forgets every count and the previous element.
   void Clear();
 
-  /// The walk over `database`: the previous element, its successors by count, then the rest in
-  /// order(). The span stays valid until the next call.
-  std::span<const int> Walk(const ExperienceDatabase& database);
+  /// The head of the walk: the previous element and its valid successors by decreasing count
+  /// (at most max_successors + 1 slots; empty when there is no previous element). The walk
+  /// continues with every other element in `database.order()`. The span stays valid until the
+  /// next call.
+  std::span<const int> Prefix(const ExperienceDatabase& database);
+  /// The whole walk, the prefix then the rest of order() (tests and reports; O(size)).
+  std::vector<int> Walk(const ExperienceDatabase& database);
 
   /// Successors stored for `slot` that are still valid in `database` (tests and reports).
   int num_successors(const ExperienceDatabase& database, int slot) const;
@@ -66,9 +70,7 @@ class SuccessorOrder {
   int capacity_, k_;
   std::vector<Entry> table_;       // capacity_ rows of k_ entries, each row by decreasing count
   std::vector<unsigned> row_gen_;  // generation of the slot when its row was last written
-  std::vector<long> mark_;         // walk stamp per slot
-  long stamp_ = 0;
-  std::vector<int> walk_;
+  std::vector<int> prefix_;
   int previous_ = -1;
   unsigned previous_gen_ = 0;
 };
