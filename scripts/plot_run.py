@@ -42,11 +42,36 @@ def load(run_dir):
     return cols, summary
 
 
-def save(fig, run_dir, name):
+# "scenario [variant], seed K": the title of every figure, set by main() from summary.json.
+TITLE = ""
+# Column -> unit, from summary.json's plot.units.
+UNITS = {}
+
+
+def label(name):
+    """An axis label with its unit, e.g. "vx [m/s]"."""
+    unit = UNITS.get(name)
+    return f"{name} [{unit}]" if unit else name
+
+
+def save(fig, run_dir, name, subtitle=""):
     out = os.path.join(run_dir, name)
+    text = "\n".join(t for t in (TITLE, subtitle) if t)
+    if text:
+        fig.suptitle(text, fontsize=9)
+    fig.align_ylabels()
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     print(f"  wrote {out}")
+
+
+def draw_bounds(ax, bounds):
+    """The finite bounds of a column as red dashed lines, one legend entry for them."""
+    first = True
+    for b in bounds:
+        if abs(b) < 1e200:
+            ax.axhline(b, color="r", ls="--", lw=0.8, label="limit" if first else None)
+            first = False
 
 
 def panels(plt, c, names, bounds, run_dir, file_name, with_reference=True):
@@ -54,20 +79,22 @@ def panels(plt, c, names, bounds, run_dir, file_name, with_reference=True):
     if not names:
         return
     t = c["t"]
-    fig, axes = plt.subplots(len(names), 1, figsize=(9, 1.7 + 1.4 * len(names)), sharex=True,
+    fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.0 + 1.5 * len(names)), sharex=True,
                              squeeze=False)
     for ax, name in zip(axes[:, 0], names):
         ref = "ref_" + name
         if with_reference and ref in c:
             ax.plot(t, c[ref], "k--", lw=1, label="reference")
         ax.plot(t, c[name], lw=1, label="plant")
-        if name in bounds:
-            for b in bounds[name]:
-                if abs(b) < 1e200:
-                    ax.axhline(b, color="r", ls="--", lw=0.8)
-        ax.set_ylabel(name, fontsize=8)
+        draw_bounds(ax, bounds.get(name, []))
+        ax.set_ylabel(label(name), fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(loc="upper right", fontsize=7)
+    # One legend with every kind of line that appears (a limit may show on a lower panel only).
+    handles = {}
+    for ax in axes[:, 0]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    axes[0, 0].legend(handles.values(), handles.keys(), loc="upper right", fontsize=7)
     axes[-1, 0].set_xlabel("t [s]")
     save(fig, run_dir, file_name)
 
@@ -86,11 +113,15 @@ def figures(plt, c, summary, run_dir):
     panels(plt, c, plot["inputs"], bounds, run_dir, "inputs.png", with_reference=False)
 
     if len(tracked) >= 2:
+        # The plane of motion: the two tracked axes along which the reference moves most (a
+        # vertical circle is drawn in x-z, not as a line seen from above).
+        spread = {s: max(c["ref_" + s]) - min(c["ref_" + s]) for s in tracked}
+        a, b = sorted(sorted(tracked, key=lambda s: -spread[s])[:2], key=tracked.index)
         fig, ax = plt.subplots(figsize=(6, 6))
-        ax.plot(c["ref_" + tracked[0]], c["ref_" + tracked[1]], "k--", lw=1, label="reference")
-        ax.plot(c[tracked[0]], c[tracked[1]], lw=1, label="plant")
-        ax.set_xlabel(f"{tracked[0]} [{unit}]")
-        ax.set_ylabel(f"{tracked[1]} [{unit}]")
+        ax.plot(c["ref_" + a], c["ref_" + b], "k--", lw=1, label="reference")
+        ax.plot(c[a], c[b], lw=1, label="plant")
+        ax.set_xlabel(f"{a} [{unit}]")
+        ax.set_ylabel(f"{b} [{unit}]")
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
@@ -129,11 +160,15 @@ def figures(plt, c, summary, run_dir):
         usage = [[0.0] * n_idx for _ in range(n_laps)]
         for lap, i in zip(laps, idx):
             usage[lap][max(i, 0)] += dt
-        fig, ax = plt.subplots(figsize=(min(14, 3 + 0.3 * n_idx), 1 + 0.4 * n_laps))
-        im = ax.imshow(usage, aspect="auto", cmap="viridis", origin="lower")
+        fig, ax = plt.subplots(figsize=(min(14, 4 + 0.3 * n_idx), 2.8 + 0.35 * n_laps))
+        im = ax.imshow(usage, aspect="auto", cmap="viridis", origin="lower",
+                       extent=(-0.5, n_idx - 0.5, 0.5, n_laps + 0.5))
+        from matplotlib.ticker import MaxNLocator
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_xlabel(f"{loop} controller index (0 = intermediate)")
         ax.set_ylabel("lap")
-        fig.colorbar(im, ax=ax, label="time applied [s]")
+        fig.colorbar(im, ax=ax, label="time applied [s]", fraction=0.05, pad=0.02)
         save(fig, run_dir, "controller_usage.png")
         break
 
@@ -193,10 +228,9 @@ def tube_growth_figure(plt, summary, run_dir):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     empty = m.get("tube_peak_set_first_empty_step", 0)
-    fig.suptitle("Tubes at the most uncertain belief"
-                 + (f"\n(set propagation: empty from step {int(empty)})" if empty else ""),
-                 fontsize=9)
-    save(fig, run_dir, "tube_growth.png")
+    save(fig, run_dir, "tube_growth.png",
+         "Tubes at the most uncertain belief"
+         + (f" (set propagation: empty from step {int(empty)})" if empty else ""))
 
 
 def generic_figure(plt, c, run_dir):
@@ -213,6 +247,7 @@ def generic_figure(plt, c, run_dir):
 
 
 def main():
+    global TITLE, UNITS
     if len(sys.argv) != 2:
         print(__doc__.strip(), file=sys.stderr)
         return 2
@@ -224,6 +259,10 @@ def main():
         print("plot_run.py: python3-matplotlib is not installed; skipping plots", file=sys.stderr)
         return 0
     cols, summary = load(sys.argv[1])
+    if "scenario" in summary:
+        TITLE = (f"{summary['scenario']} [{summary.get('variant') or 'default'}], "
+                 f"seed {summary.get('seed', '?')}")
+    UNITS = summary.get("plot", {}).get("units", {})
     if not cols:
         print(f"plot_run.py: {sys.argv[1]}/log.csv has no rows", file=sys.stderr)
         return 1

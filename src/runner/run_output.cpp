@@ -51,6 +51,7 @@ void WriteSummary(const RunReport& r, const PlotInfo& plot, const std::string& p
   p["bounds"] = nlohmann::json::object();
   for (const auto& [c, b] : plot.bounds) p["bounds"][c] = {b.first, b.second};
   p["loops"] = plot.loops;
+  p["units"] = plot.units;
   j["plot"] = p;
   WriteFileAtomically(path, [&](std::ostream& o) { o << j.dump(2) << '\n'; });
 }

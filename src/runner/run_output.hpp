@@ -18,6 +18,7 @@ struct PlotInfo {
   std::string tracked_quantity, tracked_unit;
   std::map<std::string, std::pair<double, double>> bounds;  ///< column -> (lower, upper)
   std::vector<std::string> loops;                           ///< slowest first
+  std::map<std::string, std::string> units;                 ///< state/input column -> unit
 };
 
 /// Writes `path` atomically: scenario, variant, seed, git, duration_s, metrics, timing_us, plot.

@@ -585,6 +585,12 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
   plot.plant = plant.type;
   plot.states = plant.state_names;
   plot.inputs = plant.input_names;
+  for (std::size_t i = 0; i < plant.state_units.size() && i < plant.state_names.size(); ++i) {
+    plot.units[plant.state_names[i]] = plant.state_units[i];
+  }
+  for (std::size_t i = 0; i < plant.input_units.size() && i < plant.input_names.size(); ++i) {
+    plot.units[plant.input_names[i]] = plant.input_units[i];
+  }
   for (int i : plant.tracked) {
     const std::string& s = plant.state_names[static_cast<std::size_t>(i)];
     plot.tracked.emplace_back(s, "ref_" + s);

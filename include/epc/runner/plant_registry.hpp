@@ -43,6 +43,9 @@ struct PlantSetup {
   std::unique_ptr<Plant> plant;          ///< the true system
   std::vector<std::string> state_names;  ///< log column names of the n states
   std::vector<std::string> input_names;  ///< log column names of the m inputs
+  /// Units of the states and inputs ("m", "rad/s", ...; same order as the names; empty: none
+  /// given), written to summary.json for the plots' axes.
+  std::vector<std::string> state_units, input_units;
   Eigen::VectorXd input_lower;           ///< actuator box (m)
   Eigen::VectorXd input_upper;
   Eigen::VectorXd x_nominal;                 ///< operating point x* of the nominal model

@@ -41,6 +41,8 @@ PlantSetup MakePendulum(const PlantContext& ctx) {
   s.plant = std::make_unique<PendulumPlant>(Pendulum(truth), ps);
   s.state_names = {"theta", "omega"};
   s.input_names = {"tau"};
+  s.state_units = {"rad", "rad/s"};
+  s.input_units = {"N m"};
   s.input_lower = ps.input_lower;
   s.input_upper = ps.input_upper;
   s.x_nominal = Eigen::Vector2d::Zero();  // hanging at rest

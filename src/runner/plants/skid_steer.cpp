@@ -166,6 +166,8 @@ PlantSetup MakeSkidSteer(const PlantContext& ctx) {
   s.plant = std::make_unique<SkidSteerPlant>(SkidSteer(truth), ps);
   s.state_names = {"x", "x_dot", "y", "y_dot", "theta", "theta_dot", "w_left", "w_right"};
   s.input_names = {"v_des", "omega_des"};
+  s.state_units = {"m", "m/s", "m", "m/s", "rad", "rad/s", "rad/s", "rad/s"};
+  s.input_units = {"m/s", "rad/s"};
   s.input_lower = ps.input_lower;
   s.input_upper = ps.input_upper;
   s.x_nominal = SkidSteer::State::Zero();
