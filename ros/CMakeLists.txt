@@ -23,6 +23,29 @@ if(NOT EPC_BUILD_ROS)
   return()
 endif()
 
+# ---- pluginlib (Debian's pluginlib-dev: ROS 1's rospack lookup next to ament's) ----
+find_path(EPC_PLUGINLIB_INCLUDE pluginlib/class_loader.hpp PATH_SUFFIXES pluginlib)
+find_path(EPC_CLASS_LOADER_INCLUDE class_loader/class_loader.hpp PATH_SUFFIXES class_loader)
+set(EPC_PLUGINLIB_LIBS class_loader roslib ament_index_cpp rcpputils rcutils tinyxml2
+    console_bridge)
+foreach(lib ${EPC_PLUGINLIB_LIBS})
+  find_library(EPC_LIB_${lib} ${lib})
+  if(NOT EPC_LIB_${lib})
+    message(FATAL_ERROR "EPC_BUILD_ROS: lib${lib} not found (scripts/install_deps.sh installs "
+                        "pluginlib-dev and its dependencies), or configure with -DEPC_BUILD_ROS=OFF")
+  endif()
+  list(APPEND EPC_PLUGINLIB_LINK ${EPC_LIB_${lib}})
+endforeach()
+if(NOT EPC_PLUGINLIB_INCLUDE OR NOT EPC_CLASS_LOADER_INCLUDE)
+  message(FATAL_ERROR "EPC_BUILD_ROS: pluginlib/class_loader headers not found "
+                      "(pluginlib-dev, libclass-loader-dev)")
+endif()
+add_library(epc_ros_pluginlib INTERFACE)
+target_include_directories(epc_ros_pluginlib SYSTEM INTERFACE ${EPC_PLUGINLIB_INCLUDE}
+  ${EPC_CLASS_LOADER_INCLUDE} /usr/include/rcpputils /usr/include/rcutils
+  /usr/include/ament_index_cpp)
+target_link_libraries(epc_ros_pluginlib INTERFACE ${EPC_PLUGINLIB_LINK})
+
 # ---- nodes (C++17, roscpp) ----
 # A package tree in the build directory (package.xml, bin/, launch/), so roslaunch finds the
 # nodes with ROS_PACKAGE_PATH=<build>/ros.
@@ -42,6 +65,17 @@ target_link_libraries(epc_ros_messages PUBLIC PkgConfig::ROSCPP epc_ros_bridge)
 set_target_properties(epc_ros_messages PROPERTIES CXX_STANDARD 17)
 epc_set_warnings(epc_ros_messages)
 
+configure_file(plugins/controller_plugins.xml ${EPC_ROS_PACKAGE_DIR}/controller_plugins.xml
+               COPYONLY)
+
+# The controller plug-ins: the library and its registries, reached through ControllerPlugin.
+add_library(epc_ros_controllers MODULE
+            ${CMAKE_CURRENT_SOURCE_DIR}/plugins/registry_controller_plugins.cpp)
+target_link_libraries(epc_ros_controllers PRIVATE epc_ros_bridge epc_ros_pluginlib)
+set_target_properties(epc_ros_controllers PROPERTIES CXX_STANDARD 17
+                      LIBRARY_OUTPUT_DIRECTORY ${EPC_ROS_PACKAGE_DIR}/lib)
+epc_set_warnings(epc_ros_controllers)
+
 foreach(node sim trajectory controller)
   add_executable(epc_${node}_node ${CMAKE_CURRENT_SOURCE_DIR}/nodes/${node}_node.cpp)
   target_link_libraries(epc_${node}_node PRIVATE epc_ros_messages epc_ros_supervisor)
@@ -49,7 +83,26 @@ foreach(node sim trajectory controller)
                         RUNTIME_OUTPUT_DIRECTORY ${EPC_ROS_PACKAGE_DIR}/bin)
   epc_set_warnings(epc_${node}_node)
 endforeach()
-add_custom_target(epc_ros_nodes DEPENDS epc_sim_node epc_trajectory_node epc_controller_node)
+# The controller node knows the library only through the plug-in interface.
+target_link_libraries(epc_controller_node PRIVATE epc_ros_pluginlib)
+add_dependencies(epc_controller_node epc_ros_controllers)
+add_custom_target(epc_ros_nodes DEPENDS epc_sim_node epc_trajectory_node epc_controller_node
+                                        epc_ros_controllers)
+
+# ---- the plug-ins through pluginlib's ClassLoader (test/controller_plugin_test.cpp) ----
+if(EPC_BUILD_TESTS)
+  add_executable(epc_ros_plugin_tests ${CMAKE_CURRENT_SOURCE_DIR}/test/controller_plugin_test.cpp)
+  target_link_libraries(epc_ros_plugin_tests PRIVATE epc_ros_bridge epc_ros_pluginlib
+                                                     GTest::gtest GTest::gtest_main)
+  set_target_properties(epc_ros_plugin_tests PROPERTIES CXX_STANDARD 17)
+  target_compile_definitions(epc_ros_plugin_tests PRIVATE
+    EPC_SOURCE_DIR="${CMAKE_SOURCE_DIR}" EPC_ROS_PACKAGE_PATH="${CMAKE_BINARY_DIR}/ros"
+    EPC_ROS_TEST_HOME="${CMAKE_BINARY_DIR}/ros_test")
+  file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/ros_test)
+  add_dependencies(epc_ros_plugin_tests epc_ros_controllers)
+  epc_set_warnings(epc_ros_plugin_tests)
+  gtest_discover_tests(epc_ros_plugin_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endif()
 
 # ---- closed-loop test on a real roscore (test/closed_loop_test.py) ----
 # /usr/bin/python3: Debian installs rospy and rosbag for the system interpreter only.

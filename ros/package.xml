@@ -13,4 +13,9 @@
   <depend>geometry_msgs</depend>
   <depend>nav_msgs</depend>
   <depend>diagnostic_msgs</depend>
+  <depend>pluginlib</depend>
+  <export>
+    <!-- The controller plug-ins (plugins/controller_plugins.xml), for pluginlib's ClassLoader. -->
+    <epc_ros plugin="${prefix}/controller_plugins.xml"/>
+  </export>
 </package>

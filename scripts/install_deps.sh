@@ -17,6 +17,10 @@ ros_packages=(
   ros-core libroscpp-dev librosbag-dev python3-rospy python3-rosbag
   libstd-msgs-dev libgeometry-msgs-dev libnav-msgs-dev libdiagnostic-msgs-dev
   python3-nav-msgs python3-geometry-msgs python3-diagnostic-msgs
+  # the controller plug-ins (ros/plugins): pluginlib's ClassLoader and its class_loader
+  pluginlib-dev libclass-loader-dev libroslib-dev
+  # the database and waypoint services (std_srvs/Trigger)
+  libstd-srvs-dev python3-std-srvs
 )
 packages+=("${ros_packages[@]}")
 missing=()

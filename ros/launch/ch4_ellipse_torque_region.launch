@@ -6,6 +6,8 @@
 <launch>
   <arg name="scenario" default="@EPC_ROS_SCENARIO_DIR@/ch4_ellipse_torque_region.yaml"/>
   <arg name="variant" default="epc_lwpr"/>
+  <!-- The controller plug-in of the attitude loop (plugins/controller_plugins.xml). -->
+  <arg name="controller" default="epc_ros/epc"/>
   <arg name="seed" default="1"/>
   <!-- e.g. "duration_s=5" -->
   <arg name="extra_override" default="duration_s=60"/>
@@ -30,6 +32,7 @@
       <rosparam param="overrides" subst_value="true">[$(arg extra_override)]</rosparam>
     </node>
     <node pkg="epc_ros" type="epc_controller_node" name="controller" output="screen">
+      <param name="controller" value="$(arg controller)"/>
       <param name="scenario" value="$(arg scenario)"/>
       <param name="variant" value="$(arg variant)"/>
       <param name="seed" value="$(arg seed)"/>

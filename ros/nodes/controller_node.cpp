@@ -1,7 +1,7 @@
-// epc_controller_node: a scenario's loop structure and controllers (the controller registry,
-// chosen by name in the scenario's `control:` block) on the received estimate and reference,
-// at the fastest loop's rate from a timer, under the flight-mode supervisor
-// (state_machine/flight_mode.hpp). App. A.1's controller plug-ins and state machine.
+// epc_controller_node: a controller plug-in (plugins/controller_plugins.xml, loaded by name
+// through pluginlib's ClassLoader) running the scenario's loop structure on the received
+// estimate and reference, at the fastest loop's rate from a timer, under the flight-mode
+// supervisor (state_machine/flight_mode.hpp). App. A.1's controller plug-ins and state machine.
 //
 // Topics: subscribes `odometry` (nav_msgs/Odometry, vehicle/quadrotor_messages.hpp) and
 // `reference` (messages/reference_window.hpp); publishes `command`
@@ -19,16 +19,20 @@
 #include <nav_msgs/Odometry.h>
 #include <ros/ros.h>
 #include <std_msgs/Float64MultiArray.h>
+#include <std_srvs/Trigger.h>
 
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <memory>
+#include <pluginlib/class_loader.hpp>
 #include <string>
 
 #include "../messages/reference_window.hpp"
 #include "../state_machine/flight_mode.hpp"
 #include "../vehicle/quadrotor_messages.hpp"
 #include "epc_ros/bridge.hpp"
+#include "epc_ros/controller_plugin.hpp"
 #include "node_main.hpp"
 #include "node_parameters.hpp"
 
@@ -57,10 +61,45 @@ std::string ReadLoop(const ros::NodeHandle& pnh) {
   return loop;
 }
 
+using PluginLoader = pluginlib::ClassLoader<ControllerPlugin>;
+
+std::string ReadString(const ros::NodeHandle& pnh, const std::string& name, const char* what) {
+  std::string v;
+  if (pnh.hasParam(name) && !pnh.getParam(name, v)) {
+    throw std::invalid_argument("~" + name + ": expected " + what);
+  }
+  return v;
+}
+
+// The plug-in `~controller` names, initialized on the scenario. pluginlib's error for an unknown
+// name lists the declared ones.
+pluginlib::UniquePtr<ControllerPlugin> LoadController(PluginLoader& loader,
+                                                      const ros::NodeHandle& pnh) {
+  const std::string name = ReadString(pnh, "controller", "a plug-in name");
+  if (name.empty()) {
+    std::string known;
+    for (const std::string& c : loader.getDeclaredClasses()) known += " " + c;
+    throw std::invalid_argument("~controller: required, a controller plug-in (declared:" + known +
+                                ")");
+  }
+  pluginlib::UniquePtr<ControllerPlugin> plugin;
+  try {
+    plugin = loader.createUniqueInstance(name);
+  } catch (const pluginlib::PluginlibException& e) {
+    throw std::invalid_argument("~controller: cannot load plug-in '" + name + "': " + e.what());
+  }
+  plugin->Initialize(ReadScenarioSelection(pnh), ReadLoop(pnh));
+  return plugin;
+}
+
 class ControllerNode {
  public:
   ControllerNode(ros::NodeHandle& nh, const ros::NodeHandle& pnh)
-      : bridge_(ReadScenarioSelection(pnh), ReadLoop(pnh)), modes_(ReadModeSettings(pnh)) {
+      : loader_("epc_ros", kControllerPluginBase),
+        controller_(LoadController(loader_, pnh)),
+        bridge_(*controller_),
+        modes_(ReadModeSettings(pnh)),
+        pnh_(pnh) {
     if (bridge_.plant_type() != "quadrotor") {
       throw std::invalid_argument("the controller node commands a quadrotor's wrench; plant '" +
                                   bridge_.plant_type() + "' has no ROS vehicle adapter yet");
@@ -71,12 +110,43 @@ class ControllerNode {
     const ros::TransportHints hints = ros::TransportHints().tcpNoDelay();
     odometry_sub_ = nh.subscribe("odometry", 1, &ControllerNode::OnOdometry, this, hints);
     reference_sub_ = nh.subscribe("reference", 1, &ControllerNode::OnReference, this, hints);
+    save_service_ = pnh_.advertiseService("save_database", &ControllerNode::OnSave, this);
+    load_service_ = pnh_.advertiseService("load_database", &ControllerNode::OnLoad, this);
     timer_ = nh.createTimer(ros::Duration(bridge_.period_s()), &ControllerNode::Tick, this);
-    ROS_INFO("epc_controller_node: %s, loops at %.4g s, reference horizon %.3g s",
-             bridge_.scenario_name().c_str(), bridge_.period_s(), bridge_.reference_horizon_s());
+    ROS_INFO(
+        "epc_controller_node: %s, plug-in epc_ros/%s on the %s loop, loops at %.4g s, "
+        "reference horizon %.3g s",
+        bridge_.scenario_name().c_str(), controller_->controller_name().c_str(),
+        bridge_.loop().c_str(), bridge_.period_s(), bridge_.reference_horizon_s());
   }
 
  private:
+  // The database services: the callbacks run on the spinner's thread, between ticks, so the
+  // database is never read or replaced during a controller step.
+  bool OnSave(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& r) {
+    return DatabaseCall(&r, "saved to", [this](const std::string& p) { bridge_.SaveDatabase(p); });
+  }
+  bool OnLoad(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& r) {
+    return DatabaseCall(&r, "loaded from",
+                        [this](const std::string& p) { bridge_.LoadDatabase(p); });
+  }
+  template <class Action>
+  bool DatabaseCall(std_srvs::Trigger::Response* r, const char* done, Action action) {
+    try {
+      const std::string path = ReadString(pnh_, "database_path", "a file path");
+      if (path.empty()) throw std::invalid_argument("~database_path: required, a file path");
+      action(path);
+      r->success = true;
+      r->message = std::to_string(bridge_.database_size()) + " controllers " + done + " " + path;
+      ROS_INFO("epc_controller_node: %s", r->message.c_str());
+    } catch (const std::exception& e) {
+      r->success = false;
+      r->message = e.what();
+      ROS_ERROR("epc_controller_node: %s", e.what());
+    }
+    return true;
+  }
+
   void OnOdometry(const nav_msgs::Odometry& o) {
     OdometryToQuadrotorState(o, &x_, &covariance_);
     estimate_stamp_s_ = o.header.stamp.toSec();
@@ -170,6 +240,7 @@ class ControllerNode {
     value("status", status);
     value("controller_index", std::to_string(c.controller_index));
     value("query_us", std::to_string(c.compute_us));
+    value("database_size", std::to_string(bridge_.database_size()));
     value("tick_us", std::to_string(tick_us));
     value("period_us", std::to_string(period_us));
     value("estimate_age_us",
@@ -177,8 +248,12 @@ class ControllerNode {
     diagnostics_pub_.publish(array);
   }
 
-  ControllerBridge bridge_;
+  PluginLoader loader_;  // outlives the plug-in it loaded
+  pluginlib::UniquePtr<ControllerPlugin> controller_;
+  ControllerPlugin& bridge_;
   FlightModeMachine modes_;
+  ros::NodeHandle pnh_;
+  ros::ServiceServer save_service_, load_service_;
   double land_scale_ = 0.9;
   std::vector<double> x_, covariance_;
   std::vector<FlatSample> reference_;

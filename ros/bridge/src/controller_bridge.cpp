@@ -7,6 +7,9 @@
 #include <stdexcept>
 
 #include "epc/controllers/controller.hpp"
+#include "epc/controllers/epc/adaptive_epc.hpp"
+#include "epc/controllers/epc/epc.hpp"
+#include "epc/controllers/epc/robust/robust_epc.hpp"
 #include "epc/runner/loop_structure.hpp"
 #include "epc/runner/run_log.hpp"
 #include "epc/runner/scenario_trajectory.hpp"
@@ -15,26 +18,6 @@
 #include "window_trajectory.hpp"
 
 namespace epc_ros {
-
-const char* ToString(CommandStatus status) {
-  switch (status) {
-    case CommandStatus::kOk:
-      return "ok";
-    case CommandStatus::kIntermediate:
-      return "intermediate";
-    case CommandStatus::kFallback:
-      return "fallback";
-    case CommandStatus::kBadEstimate:
-      return "bad_estimate";
-    case CommandStatus::kNoReference:
-      return "no_reference";
-    case CommandStatus::kBadCommand:
-      return "bad_command";
-    case CommandStatus::kError:
-      return "error";
-  }
-  return "unknown";
-}
 
 namespace {
 
@@ -50,6 +33,30 @@ CommandStatus FromController(double status) {
       return CommandStatus::kBadEstimate;
   }
   return CommandStatus::kError;
+}
+
+// The experience database behind a loop's controller: EPC's own, or the EPC inside its robust
+// and adaptive forms; nullptr for controllers that keep none.
+epc::Epc* FindEpc(epc::Controller& c) {
+  if (auto* e = dynamic_cast<epc::Epc*>(&c)) return e;
+  if (auto* r = dynamic_cast<epc::RobustEpc*>(&c)) return &r->epc();
+  if (auto* a = dynamic_cast<epc::AdaptiveEpc*>(&c)) {
+    try {
+      return &a->epc();
+    } catch (const std::logic_error&) {
+      return nullptr;  // an adapted explicit NMPC
+    }
+  }
+  return nullptr;
+}
+
+// The scenario, with the report loop's controller replaced when one is asked for.
+internal::LoadedScenario LoadWithController(const ScenarioSelection& selection,
+                                            const std::string& report_loop,
+                                            const std::string& controller) {
+  internal::LoadedScenario s = internal::LoadScenario(selection);
+  if (!controller.empty()) internal::ReplaceLoopController(&s.root, report_loop, controller);
+  return s;
 }
 
 bool AllFinite(const std::vector<double>& v) {
@@ -75,15 +82,22 @@ struct ControllerBridge::Impl {
   std::vector<double> safe;
   double horizon_s = 0.0;
   long k = 0;
+  std::string report_name, controller_name;
+  epc::Epc* database_owner = nullptr;  // the report loop's EPC, if it keeps a database
 
-  Impl(const ScenarioSelection& selection, const std::string& report_loop)
-      : scenario(internal::LoadScenario(selection)), plant(scenario.BuildPlant()) {
+  Impl(const ScenarioSelection& selection, const std::string& report_loop,
+       const std::string& controller)
+      : scenario(LoadWithController(selection, report_loop, controller)),
+        plant(scenario.BuildPlant()) {
     const epc::ConfigNode control = scenario.root.Child("control");
     const std::string structure_name =
         control.Get<std::string>("structure", plant.default_structure);
     structure = epc::StructureRegistry::Instance().Create(
         structure_name, epc::StructureContext{control, plant, window});
     loops = structure->loops();
+    // As `epc run` does for the whole file: a key no loop read (a misspelling, or a setting of
+    // another controller than the one the loop runs) is an error naming it.
+    control.CheckAllKeysUsed();
     structure->AddColumns(&log);
     row.assign(log.cols(), 0.0);
     const epc::ControlLoop* reported = loops.back();
@@ -99,6 +113,9 @@ struct ControllerBridge::Impl {
                                     "'s " + structure_name + " structure (loops: " + known + ")");
       }
     }
+    report_name = reported->name();
+    controller_name = control.Child(report_name).Get<std::string>("controller");
+    database_owner = FindEpc(reported->controller());
     status_column = log.Index(reported->name() + "_status");
     index_column = log.Index(reported->name() + "_index");
     us_column = log.Index(reported->name() + "_us");
@@ -157,8 +174,8 @@ struct ControllerBridge::Impl {
 };
 
 ControllerBridge::ControllerBridge(const ScenarioSelection& selection,
-                                   const std::string& report_loop)
-    : impl_(std::make_unique<Impl>(selection, report_loop)) {}
+                                   const std::string& report_loop, const std::string& controller)
+    : impl_(std::make_unique<Impl>(selection, report_loop, controller)) {}
 ControllerBridge::~ControllerBridge() = default;
 
 const std::string& ControllerBridge::scenario_name() const { return impl_->scenario.name; }
@@ -178,6 +195,34 @@ std::vector<std::string> ControllerBridge::loop_names() const {
 }
 const std::vector<double>& ControllerBridge::safe_command() const { return impl_->safe; }
 long ControllerBridge::steps() const { return impl_->k; }
+const std::string& ControllerBridge::report_loop() const { return impl_->report_name; }
+const std::string& ControllerBridge::controller_name() const { return impl_->controller_name; }
+
+int ControllerBridge::database_size() const {
+  return impl_->database_owner != nullptr ? impl_->database_owner->database().size() : -1;
+}
+
+namespace {
+
+epc::Epc& DatabaseOwner(epc::Epc* owner, const std::string& loop, const std::string& controller) {
+  if (owner == nullptr) {
+    throw std::runtime_error("the " + loop + " loop's controller '" + controller +
+                             "' keeps no experience database");
+  }
+  return *owner;
+}
+
+}  // namespace
+
+void ControllerBridge::SaveDatabase(const std::string& path) const {
+  DatabaseOwner(impl_->database_owner, impl_->report_name, impl_->controller_name)
+      .SaveDatabase(path);
+}
+
+void ControllerBridge::LoadDatabase(const std::string& path) {
+  DatabaseOwner(impl_->database_owner, impl_->report_name, impl_->controller_name)
+      .LoadDatabase(path);
+}
 
 ControllerCommand ControllerBridge::Step(double t, const std::vector<double>& x,
                                          const std::vector<double>& covariance,

@@ -30,4 +30,28 @@ epc::PlantSetup LoadedScenario::BuildPlant() const {
       epc::PlantContext{root.Child("plant"), dist.get(), metrics, seed});
 }
 
+std::string ReplaceLoopController(epc::ConfigNode* root, const std::string& loop,
+                                  const std::string& controller) {
+  const epc::ConfigNode control = root->Child("control");
+  std::string chosen = loop, known;
+  double fastest = -1.0;
+  for (const std::string& key : control.Keys()) {
+    const epc::ConfigNode block = control.Child(key);
+    if (!block.IsMap() || !block.Has("controller")) continue;
+    known += (known.empty() ? "" : ", ") + key;
+    const double rate = block.Get<double>("rate_hz", 0.0);
+    if (loop.empty() && rate >= fastest) {
+      fastest = rate;
+      chosen = key;
+    }
+  }
+  if (chosen.empty() || !control.Has(chosen) || !control.Child(chosen).IsMap() ||
+      !control.Child(chosen).Has("controller")) {
+    control.Fail("no loop '" + loop + "' with a controller to replace by '" + controller +
+                 "' (loops: " + known + ")");
+  }
+  root->Override("control." + chosen + ".controller=" + controller);
+  return chosen;
+}
+
 }  // namespace epc_ros::internal

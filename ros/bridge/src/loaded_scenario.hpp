@@ -25,6 +25,12 @@ struct LoadedScenario {
 ///   std::invalid_argument for a scenario that is not runnable yet.
 LoadedScenario LoadScenario(const ScenarioSelection& selection);
 
+/// Replaces the `controller:` of the loop `loop` under `control:` (empty: the fastest by
+/// `rate_hz`) by `controller` (a registry name), as an override after the scenario's own.
+/// @returns the loop's key. @throws epc::ConfigError naming the key when no such loop exists.
+std::string ReplaceLoopController(epc::ConfigNode* root, const std::string& loop,
+                                  const std::string& controller);
+
 /// Copies an Eigen vector into a std::vector (sized once).
 template <class Vector>
 void CopyTo(const Vector& v, std::vector<double>* out) {

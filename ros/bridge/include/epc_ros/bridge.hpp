@@ -73,10 +73,13 @@ struct ControllerCommand {
 class ControllerBridge {
  public:
   /// `report_loop`: the loop whose status, index and time ControllerCommand reports (empty: the
-  /// fastest). The whole structure runs either way.
+  /// fastest). The whole structure runs either way. `controller`: a controller registry name
+  /// that replaces the report loop's `controller:` (empty: the scenario's own); the loop's
+  /// `settings:` must suit it.
   /// @throws std::invalid_argument naming the file, line and key for bad configuration (an
   ///   unknown controller lists the known ones), or an unknown loop name listing the loops.
-  ControllerBridge(const ScenarioSelection& selection, const std::string& report_loop = "");
+  ControllerBridge(const ScenarioSelection& selection, const std::string& report_loop = "",
+                   const std::string& controller = "");
   ~ControllerBridge();
   ControllerBridge(const ControllerBridge&) = delete;
   ControllerBridge& operator=(const ControllerBridge&) = delete;
@@ -102,6 +105,20 @@ class ControllerBridge {
                          const std::vector<FlatSample>& reference);
   /// Steps taken so far.
   long steps() const;
+
+  /// The report loop's name and its controller's registry name (`control.<loop>.controller`).
+  const std::string& report_loop() const;
+  const std::string& controller_name() const;
+  /// The report loop's experience database (EPC and its adaptive and robust forms; Alg. 4.1):
+  /// its element count, or -1 when the loop's controller keeps none.
+  int database_size() const;
+  /// Writes the database atomically to `path` (the versioned JSON of controllers/epc/epc.hpp).
+  /// @throws std::runtime_error when the loop keeps no database or the file cannot be written.
+  void SaveDatabase(const std::string& path) const;
+  /// Replaces the database by `path`'s. @throws std::runtime_error / std::invalid_argument
+  ///   naming the problem (no database, unreadable, another model or layout); the database is
+  ///   unchanged then.
+  void LoadDatabase(const std::string& path);
 
  private:
   struct Impl;
