@@ -4,10 +4,17 @@
 # configuration (its tests run without ROS); the nodes only with EPC_BUILD_ROS.
 
 # ---- bridge ----
+# The interface (bridge/include, C++17, no library code but the status names) and the bridge
+# proper (C++20, the library). The controller node links the interface only: it reaches the
+# library through a plug-in, and linking the bridge's archive would let it resolve C++17
+# references to the standard library's inline functions into the archive's C++20 objects.
+add_library(epc_ros_interface STATIC ${CMAKE_CURRENT_SOURCE_DIR}/bridge/interface/command_status.cpp)
+target_include_directories(epc_ros_interface PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/bridge/include)
+set_target_properties(epc_ros_interface PROPERTIES CXX_STANDARD 17 POSITION_INDEPENDENT_CODE ON)
+epc_set_warnings(epc_ros_interface)
 file(GLOB EPC_ROS_BRIDGE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bridge/src/*.cpp)
 add_library(epc_ros_bridge STATIC ${EPC_ROS_BRIDGE_SOURCES})
-target_include_directories(epc_ros_bridge PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/bridge/include)
-target_link_libraries(epc_ros_bridge PRIVATE epc yaml-cpp)
+target_link_libraries(epc_ros_bridge PUBLIC epc_ros_interface PRIVATE epc yaml-cpp)
 set_target_properties(epc_ros_bridge PROPERTIES POSITION_INDEPENDENT_CODE ON)
 epc_set_warnings(epc_ros_bridge)
 # The flight-mode supervisor: plain C++17, no ROS type (tested with the bridge).
@@ -61,7 +68,7 @@ endforeach()
 add_library(epc_ros_messages STATIC ${CMAKE_CURRENT_SOURCE_DIR}/messages/reference_window.cpp
                                     ${CMAKE_CURRENT_SOURCE_DIR}/vehicle/quadrotor_messages.cpp
                                     ${CMAKE_CURRENT_SOURCE_DIR}/nodes/node_parameters.cpp)
-target_link_libraries(epc_ros_messages PUBLIC PkgConfig::ROSCPP epc_ros_bridge)
+target_link_libraries(epc_ros_messages PUBLIC PkgConfig::ROSCPP epc_ros_interface)
 set_target_properties(epc_ros_messages PROPERTIES CXX_STANDARD 17)
 epc_set_warnings(epc_ros_messages)
 
@@ -83,7 +90,10 @@ foreach(node sim trajectory controller)
                         RUNTIME_OUTPUT_DIRECTORY ${EPC_ROS_PACKAGE_DIR}/bin)
   epc_set_warnings(epc_${node}_node)
 endforeach()
-# The controller node knows the library only through the plug-in interface.
+# The simulator and trajectory nodes run the library through the bridge; the controller node
+# knows it only through the plug-in interface.
+target_link_libraries(epc_sim_node PRIVATE epc_ros_bridge)
+target_link_libraries(epc_trajectory_node PRIVATE epc_ros_bridge)
 target_link_libraries(epc_controller_node PRIVATE epc_ros_pluginlib)
 add_dependencies(epc_controller_node epc_ros_controllers)
 add_custom_target(epc_ros_nodes DEPENDS epc_sim_node epc_trajectory_node epc_controller_node
@@ -113,4 +123,10 @@ if(EPC_BUILD_TESTS AND TARGET epc_cli)
                    --scenario ${EPC_ROS_SCENARIO_DIR}/ch4_ellipse_torque_region.yaml
                    --work ${CMAKE_BINARY_DIR}/ros_test)
   set_tests_properties(ros.ClosedLoopAgainstEpcRun PROPERTIES TIMEOUT 300)
+  add_test(NAME ros.NodeFaults
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test/node_faults_test.py
+                   --package-path ${CMAKE_BINARY_DIR}/ros
+                   --scenario ${EPC_ROS_SCENARIO_DIR}/ch4_ellipse_torque_region.yaml
+                   --work ${CMAKE_BINARY_DIR}/ros_test/faults)
+  set_tests_properties(ros.NodeFaults PROPERTIES TIMEOUT 180)
 endif()

@@ -15,11 +15,12 @@ import argparse
 import json
 import math
 import os
-import signal
-import socket
 import subprocess
 import sys
 import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from ros_harness import percentile, ros_environment, start, start_roscore, stop  # noqa: E402
 
 FLY_S = 4.0          # trajectory time flown before the fault
 START_DELAY_S = 1.0  # the trajectory node's wait after the controller subscribes
@@ -34,53 +35,6 @@ SEED = 3
 RELATIVE_TOLERANCE = 0.25
 ABSOLUTE_TOLERANCE_M = 0.002
 TOPICS = ["/epc/ground_truth", "/epc/command", "/epc/controller_diagnostics", "/epc/reference"]
-
-
-def free_port():
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def start(cmd, env, log_path):
-    log = open(log_path, "w")
-    return subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
-                            start_new_session=True)
-
-
-def stop(proc, sig=signal.SIGINT, wait_s=10.0):
-    if proc is None or proc.poll() is not None:
-        return
-    try:
-        os.killpg(proc.pid, sig)
-        proc.wait(timeout=wait_s)
-    except (subprocess.TimeoutExpired, ProcessLookupError):
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait()
-
-
-def wait_for_master(uri, timeout_s):
-    import xmlrpc.client
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        try:
-            code, _, _ = xmlrpc.client.ServerProxy(uri).getPid("/closed_loop_test")
-            if code == 1:
-                return
-        except OSError:
-            pass
-        time.sleep(0.2)
-    raise RuntimeError("roscore did not answer at %s within %.0f s" % (uri, timeout_s))
-
-
-def percentile(values, q):
-    v = sorted(values)
-    if not v:
-        return float("nan")
-    return v[min(len(v) - 1, int(round(q * (len(v) - 1))))]
 
 
 def reference_at(windows, stamp):
@@ -160,20 +114,14 @@ def main():
     args = ap.parse_args()
     os.makedirs(args.work, exist_ok=True)
     t_start = time.monotonic()
-    port = free_port()
-    env = dict(os.environ)
-    env.update({"ROS_MASTER_URI": "http://127.0.0.1:%d" % port, "ROS_IP": "127.0.0.1",
-                "ROS_HOME": args.work, "ROS_LOG_DIR": os.path.join(args.work, "log"),
-                "ROS_PACKAGE_PATH": args.package_path})
-    env.pop("ROS_HOSTNAME", None)
+    env = ros_environment(args.package_path, args.work)
     bag_path = os.path.join(args.work, "closed_loop.bag")
     for stale in (bag_path, bag_path + ".active"):
         if os.path.exists(stale):
             os.remove(stale)
     roscore = recorder = launch = None
     try:
-        roscore = start(["roscore", "-p", str(port)], env, os.path.join(args.work, "roscore.log"))
-        wait_for_master(env["ROS_MASTER_URI"], 30.0)
+        roscore = start_roscore(env, args.work)
         recorder = start(["rosbag", "record", "-O", bag_path] + TOPICS, env,
                          os.path.join(args.work, "rosbag.log"))
         time.sleep(1.0)  # the recorder subscribes before the nodes publish

@@ -1,4 +1,5 @@
-// CommandStatus's names, on their own so the controller node links them without the library.
+// CommandStatus's names: the C++17 part of the interface, linked by the controller node, which
+// reaches the library only through a plug-in (controller_plugin.hpp).
 #include "epc_ros/bridge.hpp"
 
 namespace epc_ros {
