@@ -67,6 +67,8 @@ endforeach()
 
 add_library(epc_ros_messages STATIC ${CMAKE_CURRENT_SOURCE_DIR}/messages/reference_window.cpp
                                     ${CMAKE_CURRENT_SOURCE_DIR}/vehicle/quadrotor_messages.cpp
+                                    ${CMAKE_CURRENT_SOURCE_DIR}/vehicle/skid_steer_messages.cpp
+                                    ${CMAKE_CURRENT_SOURCE_DIR}/vehicle/vehicle_links.cpp
                                     ${CMAKE_CURRENT_SOURCE_DIR}/nodes/node_parameters.cpp)
 target_link_libraries(epc_ros_messages PUBLIC PkgConfig::ROSCPP epc_ros_interface)
 set_target_properties(epc_ros_messages PROPERTIES CXX_STANDARD 17)
@@ -99,11 +101,12 @@ add_dependencies(epc_controller_node epc_ros_controllers)
 add_custom_target(epc_ros_nodes DEPENDS epc_sim_node epc_trajectory_node epc_controller_node
                                         epc_ros_controllers)
 
-# ---- the plug-ins through pluginlib's ClassLoader (test/controller_plugin_test.cpp) ----
+# ---- the plug-ins through pluginlib's ClassLoader, the vehicle messages (test/*_test.cpp) ----
 if(EPC_BUILD_TESTS)
-  add_executable(epc_ros_plugin_tests ${CMAKE_CURRENT_SOURCE_DIR}/test/controller_plugin_test.cpp)
-  target_link_libraries(epc_ros_plugin_tests PRIVATE epc_ros_bridge epc_ros_pluginlib
-                                                     GTest::gtest GTest::gtest_main)
+  add_executable(epc_ros_plugin_tests ${CMAKE_CURRENT_SOURCE_DIR}/test/controller_plugin_test.cpp
+                                      ${CMAKE_CURRENT_SOURCE_DIR}/test/skid_steer_messages_test.cpp)
+  target_link_libraries(epc_ros_plugin_tests PRIVATE epc_ros_bridge epc_ros_messages
+                                                     epc_ros_pluginlib GTest::gtest GTest::gtest_main)
   set_target_properties(epc_ros_plugin_tests PROPERTIES CXX_STANDARD 17)
   target_compile_definitions(epc_ros_plugin_tests PRIVATE
     EPC_SOURCE_DIR="${CMAKE_SOURCE_DIR}" EPC_ROS_PACKAGE_PATH="${CMAKE_BINARY_DIR}/ros"
@@ -123,6 +126,14 @@ if(EPC_BUILD_TESTS AND TARGET epc_cli)
                    --scenario ${EPC_ROS_SCENARIO_DIR}/ch4_ellipse_torque_region.yaml
                    --work ${CMAKE_BINARY_DIR}/ros_test)
   set_tests_properties(ros.ClosedLoopAgainstEpcRun PROPERTIES TIMEOUT 300)
+  # The ground robot, its worker as epc run runs it (test/closed_loop_test.py says why).
+  add_test(NAME ros.GroundRobotClosedLoopAgainstEpcRun
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test/closed_loop_test.py
+                   --package-path ${CMAKE_BINARY_DIR}/ros --epc $<TARGET_FILE:epc_cli>
+                   --scenario ${EPC_ROS_SCENARIO_DIR}/ch5_ground_robot.yaml
+                   --work ${CMAKE_BINARY_DIR}/ros_test/ground_robot --vehicle ground_robot
+                   --set control.loop.settings.worker.mode=deterministic)
+  set_tests_properties(ros.GroundRobotClosedLoopAgainstEpcRun PROPERTIES TIMEOUT 300)
   add_test(NAME ros.NodeFaults
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test/node_faults_test.py
                    --package-path ${CMAKE_BINARY_DIR}/ros

@@ -3,9 +3,10 @@
 // estimate and reference, at the fastest loop's rate from a timer, under the flight-mode
 // supervisor (state_machine/flight_mode.hpp). App. A.1's controller plug-ins and state machine.
 //
-// Topics: subscribes `odometry` (nav_msgs/Odometry, vehicle/quadrotor_messages.hpp) and
-// `reference` (messages/reference_window.hpp); publishes `command`
-// (geometry_msgs/WrenchStamped) every tick and `controller_diagnostics`
+// Topics: subscribes the vehicle's estimate (vehicle/vehicle_links.hpp: `odometry`, and for the
+// ground robot `wheel_speeds`) and `reference` (messages/reference_window.hpp); publishes
+// `command` (geometry_msgs/WrenchStamped for the quadrotor, geometry_msgs/Twist for the ground
+// robot) every tick and `controller_diagnostics`
 // (diagnostic_msgs/DiagnosticArray: mode, status, controller index, query time, tick period,
 // estimate age).
 // Parameters: ~scenario, ~variant, ~seed, ~overrides (node_parameters.hpp); ~loop (the loop
@@ -30,7 +31,7 @@
 
 #include "../messages/reference_window.hpp"
 #include "../state_machine/flight_mode.hpp"
-#include "../vehicle/quadrotor_messages.hpp"
+#include "../vehicle/vehicle_links.hpp"
 #include "epc_ros/bridge.hpp"
 #include "epc_ros/controller_plugin.hpp"
 #include "node_main.hpp"
@@ -100,15 +101,10 @@ class ControllerNode {
         bridge_(*controller_),
         modes_(ReadModeSettings(pnh)),
         pnh_(pnh) {
-    if (bridge_.plant_type() != "quadrotor") {
-      throw std::invalid_argument("the controller node commands a quadrotor's wrench; plant '" +
-                                  bridge_.plant_type() + "' has no ROS vehicle adapter yet");
-    }
+    vehicle_ = MakeControllerLink(bridge_.plant_type(), nh);
     land_scale_ = ReadTime(pnh, "land_thrust_scale", 0.9, false);
-    command_pub_ = nh.advertise<geometry_msgs::WrenchStamped>("command", 10);
     diagnostics_pub_ = nh.advertise<diagnostic_msgs::DiagnosticArray>("controller_diagnostics", 10);
     const ros::TransportHints hints = ros::TransportHints().tcpNoDelay();
-    odometry_sub_ = nh.subscribe("odometry", 1, &ControllerNode::OnOdometry, this, hints);
     reference_sub_ = nh.subscribe("reference", 1, &ControllerNode::OnReference, this, hints);
     save_service_ = pnh_.advertiseService("save_database", &ControllerNode::OnSave, this);
     load_service_ = pnh_.advertiseService("load_database", &ControllerNode::OnLoad, this);
@@ -147,12 +143,6 @@ class ControllerNode {
     return true;
   }
 
-  void OnOdometry(const nav_msgs::Odometry& o) {
-    OdometryToQuadrotorState(o, &x_, &covariance_);
-    estimate_stamp_s_ = o.header.stamp.toSec();
-    has_estimate_ = true;
-  }
-
   void OnReference(const std_msgs::Float64MultiArray& m) {
     double stamp = 0.0;
     if (UnpackReferenceWindow(m, &stamp, &reference_)) {
@@ -170,9 +160,10 @@ class ControllerNode {
     const double now = ros::Time::now().toSec();
     FlightObservation o;
     o.now_s = now;
-    o.has_estimate = has_estimate_;
-    o.estimate_stamp_s = estimate_stamp_s_;
-    o.estimate_finite = Finite(x_) && Finite(covariance_);
+    const ControllerLink& v = *vehicle_;
+    o.has_estimate = v.has_estimate();
+    o.estimate_stamp_s = v.estimate_stamp_s();
+    o.estimate_finite = Finite(v.x()) && Finite(v.covariance());
     o.has_reference = has_reference_;
     const FlightMode before = modes_.mode();
     const FlightMode mode = modes_.Update(o);
@@ -185,20 +176,18 @@ class ControllerNode {
     if (mode == FlightMode::kTrack) {
       // The trajectory's time now, from the window's clock stamp.
       const double tau = reference_.front().t + (now - reference_stamp_s_);
-      c = bridge_.Step(tau, x_, covariance_, reference_);
+      c = bridge_.Step(tau, v.x(), v.covariance(), reference_);
       status = ToString(c.status);
       if (c.status == CommandStatus::kError && !reported_error_) {
         ROS_ERROR("epc_controller_node: the controller failed: %s", c.message.c_str());
         reported_error_ = true;
       }
     } else {
-      c.u = bridge_.safe_command();
-      if (mode == FlightMode::kLand) c.u[0] *= land_scale_;
+      c.u = mode == FlightMode::kLand ? v.LandingCommand(bridge_.safe_command(), land_scale_)
+                                      : bridge_.safe_command();
       status = Why(mode, o);
     }
-    command_.header.stamp = ros::Time(now);
-    QuadrotorCommandToWrench(c.u, &command_);
-    command_pub_.publish(command_);
+    vehicle_->PublishCommand(c.u, ros::Time(now));
     const double tick_us =
         std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
     Publish(event, mode, status, c, now, tick_us);
@@ -244,7 +233,9 @@ class ControllerNode {
     value("tick_us", std::to_string(tick_us));
     value("period_us", std::to_string(period_us));
     value("estimate_age_us",
-          std::to_string(has_estimate_ ? (now - estimate_stamp_s_) * 1e6 + tick_us : 0.0));
+          std::to_string(vehicle_->has_estimate()
+                             ? (now - vehicle_->estimate_stamp_s()) * 1e6 + tick_us
+                             : 0.0));
     diagnostics_pub_.publish(array);
   }
 
@@ -255,14 +246,13 @@ class ControllerNode {
   ros::NodeHandle pnh_;
   ros::ServiceServer save_service_, load_service_;
   double land_scale_ = 0.9;
-  std::vector<double> x_, covariance_;
+  std::unique_ptr<ControllerLink> vehicle_;
   std::vector<FlatSample> reference_;
-  double estimate_stamp_s_ = 0.0, reference_stamp_s_ = 0.0;
-  bool has_estimate_ = false, has_reference_ = false;
+  double reference_stamp_s_ = 0.0;
+  bool has_reference_ = false;
   bool reported_bad_reference_ = false, reported_error_ = false;
-  geometry_msgs::WrenchStamped command_;
-  ros::Publisher command_pub_, diagnostics_pub_;
-  ros::Subscriber odometry_sub_, reference_sub_;
+  ros::Publisher diagnostics_pub_;
+  ros::Subscriber reference_sub_;
   ros::Timer timer_;
 };
 

@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Closed loop over ROS 1 topics on a real roscore, checked against `epc run`.
 
-Starts roscore on a free loopback port, launches ch4_ellipse_torque_region.launch (simulator,
-trajectory and controller nodes), records a rosbag, and checks from the bag:
+Starts roscore on a free loopback port, launches a vehicle's launch file (--vehicle: the
+quadrotor's ch4_ellipse_torque_region.launch or the ground robot's ch5_ground_robot.launch;
+simulator, trajectory and controller nodes), records a rosbag, and checks from the bag:
   1. every command is finite;
-  2. the position RMSE over the trajectory's first FLY_S seconds is close to `epc run`'s for the
+  2. the position RMSE over the trajectory's first fly_s seconds is close to `epc run`'s for the
      same scenario, seed and duration (tolerance below);
   3. fault: the simulator is stopped (the estimate stops), and the controller goes
      track -> hold -> land and says why in its diagnostics.
@@ -22,18 +23,39 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from ros_harness import percentile, ros_environment, start, start_roscore, stop  # noqa: E402
 
-FLY_S = 4.0          # trajectory time flown before the fault
 START_DELAY_S = 1.0  # the trajectory node's wait after the controller subscribes
 HOLD_FOR_S = 1.0     # hold before landing on a stale estimate
 SEED = 3
 # ROS against epc run: the topics add a transport delay (the controller's tick samples an estimate
 # up to one 5 ms period old and its command waits up to one period for the simulator's tick), and
 # the estimator's noise draws fall on other steps, so the ROS flight is another trial of the same
-# seed. Measured (4 s, epc_lwpr): epc run's RMSE over seeds 1-6 spans 0.040-0.051 m (13% about
-# its mean), and a 5 ms delay modelled in epc run (printed below) raises seed 3's from 0.0454 m
-# to 0.0551 m (21%). The tolerance, 25% of epc run's RMSE plus 2 mm, covers one of each.
-RELATIVE_TOLERANCE = 0.25
-ABSOLUTE_TOLERANCE_M = 0.002
+# seed. The tolerance covers epc run's spread over seeds plus the effect of a 5 ms delay modelled
+# in epc run (printed as epc_run_with_5ms_delay_position_rmse_m):
+VEHICLES = {
+    # Measured (4 s, epc_lwpr): epc run's RMSE over seeds 1-6 spans 0.040-0.051 m (13% about its
+    # mean), and the 5 ms delay raises seed 3's from 0.0454 m to 0.0551 m (21%). The tolerance,
+    # 25% of epc run's RMSE plus 2 mm, covers one of each.
+    "quadrotor": {"launch": "ch4_ellipse_torque_region.launch", "variant": "epc_lwpr",
+                  "delay_key": "control.inner.compute_delay", "fly_s": 4.0,
+                  "relative_tolerance": 0.25, "absolute_tolerance_m": 0.002},
+    # Measured (6 s, robust_epc, seed 3): epc run's RMSE over seeds 1-6 spans 5.36-5.60 mm (2%
+    # about its mean); the 5 ms command delay changes seed 3's from 5.37 to 5.31 mm. Over ROS the
+    # controller steps on the estimate of the simulator's previous tick, and the estimate loses
+    # its cross-covariances (pose, twist and wheels travel in separate blocks,
+    # vehicle/skid_steer_messages.hpp), which Robust EPC's tube starts from. Flown through the
+    # bridges offline (x-y RMSE): 5.30 mm as epc run, 4.87 with the one-tick-old estimate, 4.45
+    # with the blocks, 4.05 with both; the ROS flight measured 4.80 mm. The tolerance, 25% of
+    # epc run's RMSE plus 1 mm (2.3 mm), covers the largest of these (1.3 mm).
+    # The CTest runs the loop's worker as epc run does (worker.mode=deterministic, its modelled
+    # 10 ms latency): with worker.mode=thread, as the launch file runs it, Robust EPC's QPs share
+    # this 2-core machine with the other tests and builds, and the same flight measured 8.6 mm
+    # (load average 8-10): the database grows more slowly in wall time. EPC is not affected so:
+    # 2.69 mm over ROS (thread) against 2.04 mm in epc run and 2.66 offline with the one-tick-old
+    # estimate.
+    "ground_robot": {"launch": "ch5_ground_robot.launch", "variant": "robust_epc",
+                     "delay_key": "control.loop.compute_delay", "fly_s": 6.0,
+                     "relative_tolerance": 0.25, "absolute_tolerance_m": 0.001},
+}
 TOPICS = ["/epc/ground_truth", "/epc/command", "/epc/controller_diagnostics", "/epc/reference"]
 
 
@@ -58,7 +80,7 @@ def reference_at(windows, stamp):
     return tau, None
 
 
-def analyse(bag_path):
+def analyse(bag_path, fly_s):
     import rosbag
     truth, commands, diagnostics, windows = [], [], [], []
     with rosbag.Bag(bag_path) as bag:
@@ -67,9 +89,9 @@ def analyse(bag_path):
                 p = msg.pose.pose.position
                 truth.append((msg.header.stamp.to_sec(), [p.x, p.y, p.z]))
             elif topic == "/epc/command":
-                w = msg.wrench
-                commands.append([w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y,
-                                 w.torque.z])
+                w = msg.wrench if hasattr(msg, "wrench") else msg  # WrenchStamped or Twist
+                a, b = (w.force, w.torque) if hasattr(w, "force") else (w.linear, w.angular)
+                commands.append([a.x, a.y, a.z, b.x, b.y, b.z])
             elif topic == "/epc/controller_diagnostics":
                 d = msg.status[0]
                 values = {kv.key: kv.value for kv in d.values}
@@ -83,7 +105,7 @@ def analyse(bag_path):
     start_clock = started[0] if started else float("inf")
     sq, count = 0.0, 0
     for stamp, p in truth:
-        if not (start_clock <= stamp < start_clock + FLY_S):
+        if not (start_clock <= stamp < start_clock + fly_s):
             continue
         _, ref = reference_at(windows, stamp)
         if ref is None:
@@ -96,10 +118,11 @@ def analyse(bag_path):
     }
 
 
-def epc_run_rmse(epc, scenario, work, extra):
+def epc_run_rmse(epc, scenario, work, vehicle, extra):
     out = os.path.join(work, "epc_run" + ("_delayed" if extra else ""))
-    cmd = [epc, "run", scenario, "--variant", "epc_lwpr", "--seed", str(SEED), "--out", out,
-           "--set", "duration_s=%g" % FLY_S] + sum([["--set", e] for e in extra], [])
+    cmd = [epc, "run", scenario, "--variant", vehicle["variant"], "--seed", str(SEED), "--out",
+           out, "--set", "duration_s=%g" % vehicle["fly_s"]] + sum([["--set", e] for e in extra],
+                                                                  [])
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, timeout=600)
     with open(os.path.join(out, "summary.json")) as f:
         return json.load(f)["metrics"]["position_rmse_m"]
@@ -111,7 +134,18 @@ def main():
     ap.add_argument("--epc", required=True)
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--work", required=True)
+    ap.add_argument("--vehicle", choices=sorted(VEHICLES), default="quadrotor")
+    ap.add_argument("--variant", help="another row of the scenario (default: the vehicle's)")
+    ap.add_argument("--controller", help="its controller plug-in (default: the launch file's)")
+    ap.add_argument("--set", action="append", default=[],
+                    help="an override for every node (key=value), after the launch file's")
     args = ap.parse_args()
+    for name in ("package_path", "epc", "scenario", "work"):  # roslaunch runs in ROS_HOME
+        setattr(args, name, os.path.abspath(getattr(args, name)))
+    vehicle = dict(VEHICLES[args.vehicle])
+    if args.variant:
+        vehicle["variant"] = args.variant
+    fly_s = vehicle["fly_s"]
     os.makedirs(args.work, exist_ok=True)
     t_start = time.monotonic()
     env = ros_environment(args.package_path, args.work)
@@ -125,24 +159,31 @@ def main():
         recorder = start(["rosbag", "record", "-O", bag_path] + TOPICS, env,
                          os.path.join(args.work, "rosbag.log"))
         time.sleep(1.0)  # the recorder subscribes before the nodes publish
-        launch = start(["roslaunch", "--wait", "epc_ros", "ch4_ellipse_torque_region.launch",
+        launch = start(["roslaunch", "--wait", "epc_ros", vehicle["launch"],
                         "scenario:=" + args.scenario, "seed:=%d" % SEED,
-                        "extra_override:=duration_s=%g" % (FLY_S + 10.0),
+                        "variant:=" + vehicle["variant"]]
+                       + (["controller:=" + args.controller] if args.controller else []) + [
+                        "extra_override:=" + ", ".join(["duration_s=%g" % (fly_s + 10.0)]
+                                                       + args.set),
                         "start_delay_s:=%g" % START_DELAY_S, "hold_for_s:=%g" % HOLD_FOR_S],
                        env, os.path.join(args.work, "roslaunch.log"))
-        # Wait until the controller tracks, then fly FLY_S of trajectory time.
+        # Wait until the controller tracks, then fly fly_s of trajectory time.
         deadline = time.monotonic() + 120.0
         while time.monotonic() < deadline:
             if launch.poll() is not None:
                 raise RuntimeError("roslaunch exited (%d); see %s/roslaunch.log"
                                    % (launch.returncode, args.work))
-            out = subprocess.run(["rostopic", "echo", "-n", "1", "/epc/controller_diagnostics/status[0]/message"],
-                                 env=env, capture_output=True, text=True, timeout=30).stdout
+            try:
+                out = subprocess.run(["rostopic", "echo", "-n", "1",
+                                      "/epc/controller_diagnostics/status[0]/message"],
+                                     env=env, capture_output=True, text=True, timeout=10).stdout
+            except subprocess.TimeoutExpired:
+                continue
             if out.startswith("track") or "track:" in out:
                 break
         else:
             raise RuntimeError("the controller never reached track")
-        time.sleep(START_DELAY_S + FLY_S + 0.5)
+        time.sleep(START_DELAY_S + fly_s + 0.5)
         # Fault: the estimate stops.
         subprocess.run(["rosnode", "kill", "/epc/sim"], env=env, capture_output=True, timeout=30)
         time.sleep(HOLD_FOR_S + 1.0)
@@ -150,19 +191,19 @@ def main():
         stop(launch)
         stop(recorder)
         stop(roscore)
-    result = analyse(bag_path)
+    result = analyse(bag_path, fly_s)
     failures = []
     if not result["commands"]:
         failures.append("no command recorded")
     bad = [c for c in result["commands"] if not all(math.isfinite(v) for v in c)]
     if bad:
         failures.append("%d non-finite commands" % len(bad))
-    offline = epc_run_rmse(args.epc, args.scenario, args.work, [])
-    delayed = epc_run_rmse(args.epc, args.scenario, args.work, [
-        "control.inner.compute_delay={model: thesis_tables, times_ms: {ok: 5, intermediate: 5, "
+    offline = epc_run_rmse(args.epc, args.scenario, args.work, vehicle, [])
+    delayed = epc_run_rmse(args.epc, args.scenario, args.work, vehicle, [
+        vehicle["delay_key"] + "={model: thesis_tables, times_ms: {ok: 5, intermediate: 5, "
         "fallback: 5}}"])
     ros_rmse = result["rmse"]
-    tolerance = RELATIVE_TOLERANCE * offline + ABSOLUTE_TOLERANCE_M
+    tolerance = vehicle["relative_tolerance"] * offline + vehicle["absolute_tolerance_m"]
     if not (abs(ros_rmse - offline) <= tolerance):
         failures.append("ROS position RMSE %.4f m vs epc run %.4f m (tolerance %.4f m)"
                         % (ros_rmse, offline, tolerance))

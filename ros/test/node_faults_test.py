@@ -227,6 +227,8 @@ def main():
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--work", required=True)
     args = ap.parse_args()
+    for name in ("package_path", "scenario", "work"):
+        setattr(args, name, os.path.abspath(getattr(args, name)))
     os.makedirs(args.work, exist_ok=True)
     t0 = time.monotonic()
     env = ros_environment(args.package_path, args.work)
