@@ -9,6 +9,9 @@
      diagnostics say hold / bad_estimate, and tracking resumes when the estimate is finite again;
    - a stale estimate (the odometry stops) gives hold / stale_estimate, then land after
      hold_for_s with the landing command (land_thrust_scale of the hover thrust).
+3. The trajectory node's waypoint service: a call with ~waypoints replaces the reference by the
+   minimum-snap spline through them (held at the first waypoint, then moving along the first
+   leg); a call with one waypoint is refused, naming the parameter, and the reference is kept.
 Every process runs in its own process group and is stopped in `finally`.
 """
 import argparse
@@ -139,6 +142,51 @@ class Vehicle:
                     [d for d in self.diagnostics if d[0] >= t0])
 
 
+def check_waypoint_service(v, env, failures):
+    import rospy
+    from std_srvs.srv import Trigger
+    from std_msgs.msg import Float64MultiArray
+    windows = []
+    rospy.Subscriber("/epc/reference", Float64MultiArray,
+                     lambda m: windows.append((time.monotonic(), list(m.data))))
+    rospy.wait_for_service("/epc/trajectory/set_waypoints", timeout=10.0)
+    call = rospy.ServiceProxy("/epc/trajectory/set_waypoints", Trigger)
+
+    def set_params(points):
+        rospy.set_param("/epc/trajectory/waypoints", points)
+        rospy.set_param("/epc/trajectory/max_speed_mps", 1.0)
+        rospy.set_param("/epc/trajectory/max_acceleration_mps2", 1.0)
+
+    set_params([[0.5]])
+    r = call()
+    if r.success or "~waypoints" not in r.message:
+        failures.append("set_waypoints with one malformed waypoint: %s '%s'" % (r.success,
+                                                                             r.message))
+    else:
+        print("ok: set_waypoints refused [[0.5]]: " + r.message)
+    set_params([[0.0, 0.0, 1.0], [2.0, 0.0, 1.0], [2.0, 2.0, 1.5]])
+    r = call()
+    t_call = time.monotonic()
+    if not r.success:
+        failures.append("set_waypoints refused three waypoints: " + r.message)
+        return
+    time.sleep(1.0 + 1.5)  # the start delay (1 s), then 1.5 s along the first leg
+    before = [d for t, d in windows if t_call + 0.1 <= t < t_call + 0.9]
+    after = [d for t, d in windows if t >= t_call + 2.4]
+    held = before and all(abs(d[2]) < 1e-9 and abs(d[3]) < 1e-9 and abs(d[4] - 1.0) < 1e-9
+                          for d in before)
+    # Along the spline's first leg: x grows from 0 towards 2 (the spline bends towards the next
+    # waypoint, so y and z leave the straight line a little).
+    moving = after and 0.05 < after[-1][2] < 2.0 and abs(after[-1][3]) < 0.5
+    if not (held and moving):
+        failures.append("after set_waypoints the windows began at %s, then %s; expected "
+                        "[0, 0, 1] held, then x between 0.05 and 2 m"
+                        % (before[0][2:5] if before else None, after[-1][2:5] if after else None))
+    else:
+        print("ok: set_waypoints: %s; the reference held [0, 0, 1], then reached x = %.3f m"
+              % (r.message, after[-1][2]))
+
+
 def check_estimate_faults(bin_dir, scenario, env, work, failures):
     procs = []
     try:
@@ -215,6 +263,7 @@ def check_estimate_faults(bin_dir, scenario, env, work, failures):
             failures.append("land: commands %s, expected %s" % (land_cmds[:2], expected_land))
         print("ok: stale estimate -> hold for %.3f s -> land (%s), landing command %s"
               % (hold_s, landing[-1][2] if landing else "?", expected_land))
+        check_waypoint_service(v, env, failures)
         rospy.signal_shutdown("done")
     finally:
         for p in procs:
