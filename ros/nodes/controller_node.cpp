@@ -11,7 +11,9 @@
 // estimate age).
 // Parameters: ~scenario, ~variant, ~seed, ~overrides (node_parameters.hpp); ~loop (the loop
 // whose status and index are reported, default the fastest); ~stale_after_s (0.05);
-// ~hold_for_s (1.0); ~land_thrust_scale (0.9: the landing command's share of hover thrust).
+// ~hold_for_s (1.0); ~arrive_within_m (0.1); ~takeoff_speed_mps (0.5: the takeoff's climb, or
+// drive, to the reference's start); ~land_thrust_scale (0.9: the landing command's share of hover
+// thrust).
 //
 // The background worker: launch files set the loops' `worker.mode=thread`, so database updates
 // run off the timer; the tick itself never waits for them.
@@ -22,6 +24,7 @@
 #include <std_msgs/Float64MultiArray.h>
 #include <std_srvs/Trigger.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <exception>
@@ -51,6 +54,7 @@ FlightModeSettings ReadModeSettings(const ros::NodeHandle& pnh) {
   FlightModeSettings s;
   s.stale_after_s = ReadTime(pnh, "stale_after_s", s.stale_after_s, true);
   s.hold_for_s = ReadTime(pnh, "hold_for_s", s.hold_for_s, false);
+  s.arrive_within_m = ReadTime(pnh, "arrive_within_m", s.arrive_within_m, true);
   return s;
 }
 
@@ -103,6 +107,7 @@ class ControllerNode {
         pnh_(pnh) {
     vehicle_ = MakeControllerLink(bridge_.plant_type(), nh);
     land_scale_ = ReadTime(pnh, "land_thrust_scale", 0.9, false);
+    takeoff_speed_ = ReadTime(pnh, "takeoff_speed_mps", 0.5, true);
     diagnostics_pub_ = nh.advertise<diagnostic_msgs::DiagnosticArray>("controller_diagnostics", 10);
     const ros::TransportHints hints = ros::TransportHints().tcpNoDelay();
     reference_sub_ = nh.subscribe("reference", 1, &ControllerNode::OnReference, this, hints);
@@ -165,18 +170,30 @@ class ControllerNode {
     o.estimate_stamp_s = v.estimate_stamp_s();
     o.estimate_finite = Finite(v.x()) && Finite(v.covariance());
     o.has_reference = has_reference_;
+    double position[3] = {0, 0, 0};
+    if (v.has_estimate() && has_reference_) {
+      v.Position(position);
+      o.distance_to_start_m = Distance(position, reference_.front().position);
+      o.reference_moving = reference_.front().t > 0.0;
+    }
     const FlightMode before = modes_.mode();
     const FlightMode mode = modes_.Update(o);
     if (mode != before) {
       ROS_WARN("epc_controller_node: %s -> %s: %s", ToString(before), ToString(mode),
                modes_.reason().c_str());
+      if (mode == FlightMode::kTakeoff && before == FlightMode::kIdle) {
+        std::copy(position, position + 3, takeoff_from_);
+        takeoff_start_s_ = now;
+      }
     }
     ControllerCommand c;
     std::string status;
-    if (mode == FlightMode::kTrack) {
+    if (FlightModeMachine::Controlled(mode)) {
       // The trajectory's time now, from the window's clock stamp.
       const double tau = reference_.front().t + (now - reference_stamp_s_);
-      c = bridge_.Step(tau, v.x(), v.covariance(), reference_);
+      const std::vector<FlatSample>& window =
+          mode == FlightMode::kTakeoff ? TakeoffWindow(tau, now) : reference_;
+      c = bridge_.Step(tau, v.x(), v.covariance(), window);
       status = ToString(c.status);
       if (c.status == CommandStatus::kError && !reported_error_) {
         ROS_ERROR("epc_controller_node: the controller failed: %s", c.message.c_str());
@@ -191,6 +208,35 @@ class ControllerNode {
     const double tick_us =
         std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
     Publish(event, mode, status, c, now, tick_us);
+  }
+
+  // A straight line at takeoff_speed_mps from where takeoff began to the reference's first
+  // sample, sampled as the reference window is (its times, from trajectory time `tau`).
+  const std::vector<FlatSample>& TakeoffWindow(double tau, double now) {
+    const FlatSample& start = reference_.front();
+    double direction[3], length = Distance(start.position, takeoff_from_);
+    for (int i = 0; i < 3; ++i) {
+      direction[i] = length > 0.0 ? (start.position[i] - takeoff_from_[i]) / length : 0.0;
+    }
+    takeoff_window_.resize(reference_.size());
+    for (std::size_t k = 0; k < reference_.size(); ++k) {
+      FlatSample& f = takeoff_window_[k];
+      f = FlatSample();
+      f.t = tau + (reference_[k].t - start.t);
+      const double travelled = takeoff_speed_ * (now - takeoff_start_s_ + f.t - tau);
+      const bool moving = travelled < length;
+      for (int i = 0; i < 3; ++i) {
+        f.position[i] = takeoff_from_[i] + direction[i] * (moving ? travelled : length);
+        f.velocity[i] = moving ? direction[i] * takeoff_speed_ : 0.0;
+      }
+      f.yaw = start.yaw;
+    }
+    return takeoff_window_;
+  }
+
+  static double Distance(const double a[3], const double b[3]) {
+    return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+                     (a[2] - b[2]) * (a[2] - b[2]));
   }
 
   // Why the controller did not run this tick.
@@ -209,7 +255,7 @@ class ControllerNode {
     diagnostic_msgs::DiagnosticStatus& d = array.status[0];
     d.name = "epc_controller_node";
     d.hardware_id = bridge_.scenario_name();
-    d.level = mode == FlightMode::kTrack &&
+    d.level = FlightModeMachine::Controlled(mode) &&
                       (c.status == CommandStatus::kOk || c.status == CommandStatus::kIntermediate)
                   ? diagnostic_msgs::DiagnosticStatus::OK
               : mode == FlightMode::kLand || c.status == CommandStatus::kError
@@ -245,7 +291,9 @@ class ControllerNode {
   FlightModeMachine modes_;
   ros::NodeHandle pnh_;
   ros::ServiceServer save_service_, load_service_;
-  double land_scale_ = 0.9;
+  double land_scale_ = 0.9, takeoff_speed_ = 0.5;
+  double takeoff_from_[3] = {0, 0, 0}, takeoff_start_s_ = 0.0;
+  std::vector<FlatSample> takeoff_window_;
   std::unique_ptr<ControllerLink> vehicle_;
   std::vector<FlatSample> reference_;
   double reference_stamp_s_ = 0.0;

@@ -3,8 +3,10 @@
 
 1. Malformed parameters: each node, started with one bad parameter, exits with code 1 and a
    message naming the parameter as the user wrote it (or the scenario key an override names).
-2. The estimate goes bad while tracking: the test itself is the vehicle (it publishes the
-   odometry; the trajectory and controller nodes run), and checks that
+2. The test itself is the vehicle (it publishes the odometry at the reference's current start,
+   plus an offset; the trajectory and controller nodes run), and checks that
+   - 0.5 m below the start the controller takes off (mode takeoff, thrust above hover), and at
+     the start of the moving reference it tracks;
    - a NaN estimate gives the safe command (the idle command: hover thrust, no torques) and the
      diagnostics say hold / bad_estimate, and tracking resumes when the estimate is finite again;
    - a stale estimate (the odometry stops) gives hold / stale_estimate, then land after
@@ -85,7 +87,7 @@ class Vehicle:
         self.rospy = rospy
         self.lock = threading.Lock()
         self.commands, self.diagnostics, self.reference = [], [], None
-        self.position, self.mode = None, "silent"  # silent | finite | nan
+        self.offset, self.mode = [0.0, 0.0, 0.0], "silent"  # silent | finite | nan
         self.pub = rospy.Publisher("/epc/odometry", Odometry, queue_size=10, tcp_nodelay=True)
         rospy.Subscriber("/epc/command", WrenchStamped, self.on_command, tcp_nodelay=True)
         rospy.Subscriber("/epc/controller_diagnostics", DiagnosticArray, self.on_diagnostics)
@@ -106,18 +108,18 @@ class Vehicle:
                                      {kv.key: kv.value for kv in d.values}))
 
     def on_reference(self, m):
-        if self.reference is None:
-            self.reference = list(m.data[2:5])  # the first sample's position
+        self.reference = list(m.data[2:5])  # the first sample's position
 
     def run(self):
         rate = self.rospy.Rate(200)
         while not self.rospy.is_shutdown():
-            if self.mode != "silent" and self.position is not None:
+            if self.mode != "silent" and self.reference is not None:
                 o = self.Odometry()
                 o.header.stamp = self.rospy.Time.now()
                 o.header.frame_id, o.child_frame_id = "world", "base_link"
                 p = o.pose.pose
-                p.position.x, p.position.y, p.position.z = self.position
+                p.position.x, p.position.y, p.position.z = [r + d for r, d in
+                                                            zip(self.reference, self.offset)]
                 if self.mode == "nan":
                     p.position.x = float("nan")
                 p.orientation.w = 1.0
@@ -213,9 +215,20 @@ def check_estimate_faults(bin_dir, scenario, env, work, failures):
         safe = idle[-1]
         if not (safe[0] > 0 and safe[1:] == [0.0, 0.0, 0.0]):
             failures.append("the idle command %s is not hover thrust with no torques" % safe)
-        # Track from a hover at the trajectory's start.
-        v.position = v.reference
+        # Below the start: takeoff, climbing.
+        v.offset = [0.0, 0.0, -0.5]
         v.mode = "finite"
+        v.wait_for(lambda: v.last_mode() == "takeoff", 20.0, "takeoff")
+        time.sleep(0.3)
+        climbing, _ = v.since(time.monotonic() - 0.2)
+        if not climbing or not all(c[0] > safe[0] for c in climbing):
+            failures.append("takeoff: thrust %s, expected above hover %g"
+                            % ([c[0] for c in climbing[:3]], safe[0]))
+        else:
+            print("ok: 0.5 m below the start -> takeoff, thrust %.3f-%.3f N above hover %.3f N"
+                  % (min(c[0] for c in climbing), max(c[0] for c in climbing), safe[0]))
+        # At the start of the moving reference: hover, then track at once.
+        v.offset = [0.0, 0.0, 0.0]
         v.wait_for(lambda: v.last_mode() == "track", 20.0, "track")
         time.sleep(0.3)
         # NaN estimate.

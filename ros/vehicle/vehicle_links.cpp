@@ -27,6 +27,9 @@ class QuadrotorControllerLink final : public ControllerLink {
   explicit QuadrotorControllerLink(ros::NodeHandle& nh)
       : pub_(nh.advertise<geometry_msgs::WrenchStamped>("command", 10)),
         sub_(nh.subscribe("odometry", 1, &QuadrotorControllerLink::OnOdometry, this, kNoDelay)) {}
+  void Position(double p[3]) const override {
+    for (int i = 0; i < 3; ++i) p[i] = x_[static_cast<std::size_t>(i)];
+  }
   void PublishCommand(const std::vector<double>& u, const ros::Time& stamp) override {
     command_.header.stamp = stamp;
     QuadrotorCommandToWrench(u, &command_);
@@ -82,6 +85,11 @@ class SkidSteerControllerLink final : public ControllerLink {
             nh.subscribe("odometry", 1, &SkidSteerControllerLink::OnOdometry, this, kNoDelay)),
         wheel_sub_(
             nh.subscribe("wheel_speeds", 1, &SkidSteerControllerLink::OnWheels, this, kNoDelay)) {}
+  void Position(double p[3]) const override {
+    p[0] = x_[0];
+    p[1] = x_[2];
+    p[2] = 0.0;
+  }
   void PublishCommand(const std::vector<double>& u, const ros::Time&) override {
     SkidSteerCommandToTwist(u, &command_);
     pub_.publish(command_);

@@ -28,6 +28,8 @@ class ControllerLink {
   /// State (n) and covariance (n x n, row-major) in the plant's order and units.
   const std::vector<double>& x() const { return x_; }
   const std::vector<double>& covariance() const { return covariance_; }
+  /// The estimate's position in the reference's frame (m; the ground robot's z is 0).
+  virtual void Position(double p[3]) const = 0;
   virtual void PublishCommand(const std::vector<double>& u, const ros::Time& stamp) = 0;
   /// The command of the land mode: the quadrotor descends on a share `scale` of the hover
   /// thrust, the ground robot stops (its safe command).

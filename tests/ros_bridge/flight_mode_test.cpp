@@ -1,4 +1,5 @@
-// The controller node's supervisor: idle -> track -> hold -> land, and back from hold.
+// The controller node's supervisor: idle -> takeoff -> hover -> track -> hold -> land, and back
+// from hold.
 #include "flight_mode.hpp"
 
 #include <gtest/gtest.h>
@@ -15,6 +16,8 @@ FlightObservation Fresh(double now) {
   o.estimate_stamp_s = now;
   o.estimate_finite = true;
   o.has_reference = true;
+  o.distance_to_start_m = 0.0;
+  o.reference_moving = true;
   return o;
 }
 
@@ -61,6 +64,41 @@ TEST(FlightModeTest, ANonFiniteEstimateHoldsAndSaysSo) {
   o.estimate_finite = false;
   EXPECT_EQ(m.Update(o), FlightMode::kHold);
   EXPECT_EQ(m.reason(), "the estimate is not finite");
+}
+
+// A vehicle away from the start climbs to it, hovers there until the trajectory's clock starts,
+// then tracks.
+TEST(FlightModeTest, TakesOffToTheStartThenHoversUntilTheReferenceMoves) {
+  FlightModeMachine m;
+  FlightObservation o = Fresh(0.0);
+  o.distance_to_start_m = 1.0;
+  o.reference_moving = false;
+  EXPECT_EQ(m.Update(o), FlightMode::kTakeoff);
+  o = Fresh(0.5);
+  o.distance_to_start_m = 0.11;  // arrive_within_m is 0.1
+  o.reference_moving = false;
+  EXPECT_EQ(m.Update(o), FlightMode::kTakeoff);
+  o.now_s = o.estimate_stamp_s = 0.6;
+  o.distance_to_start_m = 0.09;
+  EXPECT_EQ(m.Update(o), FlightMode::kHover);
+  EXPECT_EQ(m.reason(), "at the reference's start");
+  o.now_s = o.estimate_stamp_s = 0.7;
+  EXPECT_EQ(m.Update(o), FlightMode::kHover);
+  o.reference_moving = true;
+  EXPECT_EQ(m.Update(o), FlightMode::kTrack);
+}
+
+// Hold returns to the mode it interrupted, not straight to tracking.
+TEST(FlightModeTest, HoldReturnsToTheModeItLeft) {
+  FlightModeMachine m;
+  FlightObservation o = Fresh(0.0);
+  o.reference_moving = false;
+  ASSERT_EQ(m.Update(o), FlightMode::kHover);
+  FlightObservation stale = o;
+  stale.now_s = 0.2;
+  EXPECT_EQ(m.Update(stale), FlightMode::kHold);
+  o.now_s = o.estimate_stamp_s = 0.3;
+  EXPECT_EQ(m.Update(o), FlightMode::kHover);
 }
 
 TEST(FlightModeTest, BadSettingsNameTheField) {
