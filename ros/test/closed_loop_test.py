@@ -43,9 +43,11 @@ VEHICLES = {
     # controller steps on the estimate of the simulator's previous tick, and the estimate loses
     # its cross-covariances (pose, twist and wheels travel in separate blocks,
     # vehicle/skid_steer_messages.hpp), which Robust EPC's tube starts from. Flown through the
-    # bridges offline (x-y RMSE): 5.30 mm as epc run, 4.87 with the one-tick-old estimate, 4.45
-    # with the blocks, 4.05 with both; the ROS flight measured 4.80 mm. The tolerance, 25% of
-    # epc run's RMSE plus 1 mm (2.3 mm), covers the largest of these (1.3 mm).
+    # bridges offline (x-y RMSE): 5.30 mm as epc run, 4.87 with the estimate one tick old, 4.45
+    # with the blocks, 4.05 with both, 6.22 with the estimate four ticks (20 ms) old. Three ROS
+    # flights measured 4.80, 4.91 and 7.2 mm, the last with a p99 estimate-to-command latency of
+    # 19 ms (this machine's load average 8-10). The tolerance, 25% of epc run's RMSE plus 1 mm
+    # (2.3 mm), covers these (at most 1.8 mm off); a busier machine's longer delays can exceed it.
     # The CTest runs the loop's worker as epc run does (worker.mode=deterministic, its modelled
     # 10 ms latency): with worker.mode=thread, as the launch file runs it, Robust EPC's QPs share
     # this 2-core machine with the other tests and builds, and the same flight measured 8.6 mm
