@@ -11,7 +11,10 @@
      diagnostics say hold / bad_estimate, and tracking resumes when the estimate is finite again;
    - a stale estimate (the odometry stops) gives hold / stale_estimate, then land after
      hold_for_s with the landing command (land_thrust_scale of the hover thrust).
-3. The trajectory node's waypoint service: a call with ~waypoints replaces the reference by the
+3. The controller node's database services: save writes the loop's database to ~database_path
+   (the count it reports is the diagnostics' database size), load reads it back, and a load from
+   a missing file fails naming it.
+4. The trajectory node's waypoint service: a call with ~waypoints replaces the reference by the
    minimum-snap spline through them (held at the first waypoint, then moving along the first
    leg); a call with one waypoint is refused, naming the parameter, and the reference is kept.
 Every process runs in its own process group and is stopped in `finally`.
@@ -142,6 +145,38 @@ class Vehicle:
         with self.lock:
             return ([c for t, c in self.commands if t >= t0],
                     [d for d in self.diagnostics if d[0] >= t0])
+
+
+def check_database_services(v, work, failures):
+    import rospy
+    from std_srvs.srv import Trigger
+    path = os.path.join(work, "controller_database.json")
+    if os.path.exists(path):
+        os.remove(path)
+    rospy.wait_for_service("/epc/controller/save_database", timeout=10.0)
+    save = rospy.ServiceProxy("/epc/controller/save_database", Trigger)
+    load = rospy.ServiceProxy("/epc/controller/load_database", Trigger)
+    rospy.set_param("/epc/controller/database_path", path)
+    r = save()
+    _, diags = v.since(time.monotonic() - 0.1)
+    size = diags[-1][3].get("database_size") if diags else None
+    if not (r.success and os.path.exists(path) and r.message.startswith(str(size) + " ")):
+        failures.append("save_database: %s '%s' (diagnostics database_size %s)"
+                        % (r.success, r.message, size))
+    else:
+        print("ok: save_database: " + r.message)
+    r = load()
+    if not r.success:
+        failures.append("load_database of the saved file: " + r.message)
+    else:
+        print("ok: load_database: " + r.message)
+    missing = os.path.join(work, "no_such_database.json")
+    rospy.set_param("/epc/controller/database_path", missing)
+    r = load()
+    if r.success or "no_such_database.json" not in r.message:
+        failures.append("load_database of a missing file: %s '%s'" % (r.success, r.message))
+    else:
+        print("ok: load_database refused a missing file: " + r.message)
 
 
 def check_waypoint_service(v, env, failures):
@@ -276,6 +311,7 @@ def check_estimate_faults(bin_dir, scenario, env, work, failures):
             failures.append("land: commands %s, expected %s" % (land_cmds[:2], expected_land))
         print("ok: stale estimate -> hold for %.3f s -> land (%s), landing command %s"
               % (hold_s, landing[-1][2] if landing else "?", expected_land))
+        check_database_services(v, work, failures)
         check_waypoint_service(v, env, failures)
         rospy.signal_shutdown("done")
     finally:
