@@ -186,6 +186,14 @@ std::unique_ptr<Epc> MakePlainEpc(const ControlLoopSpec& spec, const ConfigNode&
   e.slack_linear_weight = s.Get<double>("slack_linear_weight", e.slack_linear_weight);
   e.learn = s.Get<bool>("learn", e.learn);
   e.shifted_candidate = s.Get<bool>("shifted_candidate", e.shifted_candidate);
+  if (s.Has("search_order")) {
+    const ConfigNode order = s.Child("search_order");
+    try {
+      e.search_order = ParseSearchOrder(order.As<std::string>());
+    } catch (const std::invalid_argument& err) {
+      order.Fail(err.what());
+    }
+  }
   e.optimum_map = s.Get<bool>("optimum_map", e.optimum_map);
   e.kkt.primal_tolerance = s.Get<double>("primal_tolerance", e.kkt.primal_tolerance);
   e.kkt.dual_tolerance = s.Get<double>("dual_tolerance", e.kkt.dual_tolerance);
@@ -225,6 +233,16 @@ TubeSettings ParseTube(const ControlLoopSpec& spec, const ConfigNode& s, const M
   }
   t.alpha = s.Get<double>("alpha", t.alpha);
   t.chi_square_dof = s.Get<int>("chi_square_dof", t.chi_square_dof);
+  if (s.Has("input_margin")) {
+    const ConfigNode margin = s.Child("input_margin");
+    if (t.type != TubeType::kBelief)
+      margin.Fail("applies only to the belief tube ('tube: belief')");
+    try {
+      t.input_margin = ParseInputMargin(margin.As<std::string>());
+    } catch (const std::invalid_argument& e) {
+      margin.Fail(e.what());
+    }
+  }
   if (s.Has("process_noise_std")) t.process_noise_std = s.GetVector("process_noise_std", n);
   if (t.type == TubeType::kFixed) {
     t.fixed_state_delta = s.GetVector("fixed_state_delta", p.num_bounded_states());
