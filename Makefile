@@ -21,7 +21,7 @@ export CCACHE_NOHASHDIR := 1
 export CCACHE_MAXSIZE ?= 5G
 endif
 
-.PHONY: all deps build python demo test test-sanitize test-tsan fuzz bench install format clean
+.PHONY: all deps build python demo test test-sanitize test-tsan fuzz bench ros-jitter install format clean
 
 all: build
 
@@ -104,6 +104,14 @@ fuzz: deps $(SANITIZE_DIR)/CMakeCache.txt
 
 bench: build
 	$(RELEASE_DIR)/bin/epc_bench --benchmark_out=$(RELEASE_DIR)/bench.json --benchmark_out_format=json
+
+# The ROS nodes' 200 Hz loop, measured (not asserted): each vehicle's closed-loop flight over a
+# real roscore on loopback (the ros.* tests' flights), then the controller tick's period and the
+# estimate-to-command latency (median, p99) from their figures.json.
+ROS_FIGURES := $(RELEASE_DIR)/ros_test/figures.json $(RELEASE_DIR)/ros_test/ground_robot/figures.json
+ros-jitter: build
+	ctest --test-dir $(RELEASE_DIR) -R 'ros\.(ClosedLoopAgainstEpcRun|GroundRobotClosedLoopAgainstEpcRun)' --output-on-failure
+	$(PYTHON) scripts/print_ros_jitter.py $(ROS_FIGURES)
 
 # Builds only what is installed (the library, the epc tool, the Python module; not the tests),
 # then installs it with share/epc (scenarios, plotting scripts, the microcontroller runtime).
