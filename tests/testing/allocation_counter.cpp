@@ -21,6 +21,19 @@
 namespace {
 bool g_counting = false;
 long g_allocations = 0;
+// Allocations still allowed before every further one fails (< 0: no failure injected).
+long g_failing_after = -1;
+
+// True when this allocation is to fail, as it would under a memory limit.
+bool FailThisAllocation() {
+  if (g_failing_after < 0) return false;
+  if (g_failing_after == 0) {
+    errno = ENOMEM;
+    return true;
+  }
+  --g_failing_after;
+  return false;
+}
 }  // namespace
 
 #if EPC_COUNT_MALLOC
@@ -32,22 +45,27 @@ void* __libc_memalign(std::size_t alignment, std::size_t size);
 
 void* malloc(std::size_t size) {
   if (g_counting) ++g_allocations;
+  if (FailThisAllocation()) return nullptr;
   return __libc_malloc(size);
 }
 void* calloc(std::size_t count, std::size_t size) {
   if (g_counting) ++g_allocations;
+  if (FailThisAllocation()) return nullptr;
   return __libc_calloc(count, size);
 }
 void* realloc(void* ptr, std::size_t size) {
   if (g_counting) ++g_allocations;
+  if (size > 0 && FailThisAllocation()) return nullptr;  // the old block stays valid
   return __libc_realloc(ptr, size);
 }
 void* aligned_alloc(std::size_t alignment, std::size_t size) {
   if (g_counting) ++g_allocations;
+  if (FailThisAllocation()) return nullptr;
   return __libc_memalign(alignment, size);
 }
 int posix_memalign(void** ptr, std::size_t alignment, std::size_t size) {
   if (g_counting) ++g_allocations;
+  if (FailThisAllocation()) return ENOMEM;
   *ptr = __libc_memalign(alignment, size);
   return *ptr != nullptr ? 0 : ENOMEM;
 }
@@ -68,6 +86,16 @@ AllocationCounter::~AllocationCounter() { Stop(); }
 long AllocationCounter::Stop() {
   g_counting = false;
   return g_allocations;
+}
+
+AllocationFailure::AllocationFailure(long allowed) { g_failing_after = allowed < 0 ? 0 : allowed; }
+
+AllocationFailure::~AllocationFailure() { Stop(); }
+
+bool AllocationFailure::Stop() {
+  const bool reached = g_failing_after == 0;
+  g_failing_after = -1;
+  return reached;
 }
 
 }  // namespace epc::testing

@@ -1,8 +1,9 @@
 #pragma once
 // Counts every allocation of the process (the C allocator is interposed in
 // allocation_counter.cpp: Eigen, std::vector and operator new all end up there) between
-// construction and Stop(). Unavailable under AddressSanitizer (which owns malloc) and off glibc;
-// tests then skip with a message, and `make test` runs them.
+// construction and Stop(), and injects allocation failures (AllocationFailure). Unavailable under
+// AddressSanitizer (which owns malloc) and off glibc; tests then skip with a message, and `make
+// test` runs them.
 
 namespace epc::testing {
 
@@ -18,6 +19,20 @@ class AllocationCounter {
   AllocationCounter& operator=(const AllocationCounter&) = delete;
   /// Stops counting and returns the allocations seen.
   long Stop();
+};
+
+/// Lets `allowed` allocations succeed after construction and fails every later one (malloc
+/// returns null with ENOMEM, so operator new and Eigen throw std::bad_alloc), as a memory limit
+/// does; Stop() or destruction lifts the limit. Sweep `allowed` over 0, 1, ... to fail each
+/// allocation of a call in turn. Only with AllocationCountingAvailable().
+class AllocationFailure {
+ public:
+  explicit AllocationFailure(long allowed);
+  ~AllocationFailure();
+  AllocationFailure(const AllocationFailure&) = delete;
+  AllocationFailure& operator=(const AllocationFailure&) = delete;
+  /// Lifts the limit; true when it was reached (some allocation failed or would have).
+  bool Stop();
 };
 
 }  // namespace epc::testing

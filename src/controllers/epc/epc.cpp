@@ -6,6 +6,7 @@
 
 #include "epc/controllers/epc/shifted_active_set.hpp"
 #include "epc/core/check.hpp"
+#include "epc/core/failsafe_eigen.hpp"
 #include "epc/mpc/step_offsets.hpp"
 #include "epc/qp/dense_qp_solver.hpp"
 
@@ -24,8 +25,12 @@ struct Epc::WorkerJob {
   // Workspace.
   long solver_version = -1;
   DenseQpSolver solver;
-  Eigen::LLT<Eigen::MatrixXd> llt{Eigen::MatrixXd::Identity(
-      1, 1)};  // computed once: a default LLT leaves its status unset, and copying it is UB
+  // Computed at its final size (a default LLT leaves its status unset, and copying it is UB;
+  // recomputing it at another size would reallocate in place, core/failsafe_eigen.hpp).
+  Eigen::LLT<Eigen::MatrixXd> llt;
+
+  explicit WorkerJob(int num_variables)
+      : llt(Eigen::MatrixXd::Identity(num_variables, num_variables)) {}
   // Output.
   QpStatus status = QpStatus::kBadInput;
   double solve_time_us = 0.0;  // the full QP (4.3) alone
@@ -71,10 +76,11 @@ MpcProblem ShortProblem(const MpcProblem& p, int horizon) {
   s.Q.assign(p.Q.begin(), p.Q.begin() + horizon);
   s.Q.back() = p.Q.back();  // the terminal weight closes the short horizon
   s.R.assign(p.R.begin(), p.R.begin() + horizon);
-  s.state_lower = p.state_lower.leftCols(horizon);
-  s.state_upper = p.state_upper.leftCols(horizon);
-  s.input_lower = p.input_lower.leftCols(horizon);
-  s.input_upper = p.input_upper.leftCols(horizon);
+  // Failsafe: `s` is destroyed while an allocation failure unwinds (core/failsafe_eigen.hpp).
+  FailsafeAssign(&s.state_lower, p.state_lower.leftCols(horizon));
+  FailsafeAssign(&s.state_upper, p.state_upper.leftCols(horizon));
+  FailsafeAssign(&s.input_lower, p.input_lower.leftCols(horizon));
+  FailsafeAssign(&s.input_upper, p.input_upper.leftCols(horizon));
   return s;
 }
 
@@ -153,7 +159,7 @@ Epc::Epc(EpcSetup setup, EpcSettings settings)
       query_(layout_, settings_.kkt),
       short_builder_(ShortProblem(setup_.problem, ShortHorizon(settings_, setup_.problem))),
       short_data_(StepData(setup_, settings_.intermediate_horizon)),
-      job_(std::make_unique<WorkerJob>()) {
+      job_(std::make_unique<WorkerJob>(layout_.num_variables)) {
   data_.model = &model_;
   short_data_.model = &model_;
   builder_.Build(data_, &qp_);
@@ -190,7 +196,6 @@ Epc::Epc(EpcSetup setup, EpcSettings settings)
   j.state_upper = qp_.state_upper;
   j.input_lower = qp_.input_lower;
   j.input_upper = qp_.input_upper;
-  j.llt.compute(Eigen::MatrixXd::Identity(layout_.num_variables, layout_.num_variables));
   qp_solve_times_us_.reserve(65536);
   const auto nv = static_cast<std::size_t>(layout_.num_variables);
   shift_source_.reserve(nv);
@@ -374,9 +379,9 @@ void Epc::Absorb(double time) {
   if (r.slot < 0 || r.merged) return;
   ExperienceElement& e = database_.mutable_element(r.slot);
   if (same_model && laws_current()) {
-    e.Minv = j.element.Minv;
+    FailsafeAssign(&e.Minv, j.element.Minv);
     e.inactive = j.element.inactive;
-    e.R = j.element.R;
+    FailsafeAssign(&e.R, j.element.R);
     e.law_version = j.version;
   } else if (laws_current()) {
     query_.ComputeLaw(&e);

@@ -4,13 +4,14 @@
 #include <sstream>
 
 #include "epc/core/check.hpp"
+#include "epc/core/failsafe_eigen.hpp"
 
 namespace epc {
 
 void ExperienceElement::SetRows(std::span<const int> active, const ConstraintLayout& layout) {
   if (active.data() != rows.data()) rows.assign(active.begin(), active.end());
   pair.resize(rows.size());
-  sign.resize(static_cast<Eigen::Index>(rows.size()));
+  FailsafeResize(&sign, static_cast<Eigen::Index>(rows.size()));
   for (std::size_t i = 0; i < rows.size(); ++i) {
     pair[i] = layout.PairOf(rows[i]);
     sign[static_cast<Eigen::Index>(i)] = layout.IsUpper(rows[i]) ? 1.0 : -1.0;

@@ -5,6 +5,7 @@
 
 #include "epc/core/check.hpp"
 #include "epc/core/column_kernels.hpp"
+#include "epc/core/failsafe_eigen.hpp"
 
 namespace epc {
 namespace {
@@ -110,34 +111,49 @@ bool ComputeKktLaw(const Eigen::LLT<Eigen::MatrixXd>& llt, const Eigen::MatrixXd
   for (int i = 0; i < k; ++i) M.row(i) = e.sign[i] * P.row(e.pair[i]);
   Eigen::MatrixXd L = 0.5 * (M + M.transpose());
   if (!SmallCholesky(&L, k, dependency_tolerance)) return false;
-  e.Minv.setIdentity(k, k);
-  for (int j = 0; j < k; ++j) SmallCholeskySolve(L, k, e.Minv.col(j).data());
-  const Eigen::MatrixXd Mi = e.Minv;
-  e.Minv = 0.5 * (Mi + Mi.transpose());
+  // The law is built apart and swapped into the element at the end, so that a failed allocation
+  // (std::bad_alloc) leaves the element's old law intact (core/failsafe_eigen.hpp).
+  Eigen::MatrixXd Minv = Eigen::MatrixXd::Identity(k, k);
+  for (int j = 0; j < k; ++j) SmallCholeskySolve(L, k, Minv.col(j).data());
+  M = 0.5 * (Minv + Minv.transpose());  // M (k x k) is free again: no reallocation
   std::vector<char> active(static_cast<std::size_t>(np), 0);
   for (int p : e.pair) active[static_cast<std::size_t>(p)] = 1;
-  e.inactive.clear();
+  std::vector<int> inactive;
+  inactive.reserve(static_cast<std::size_t>(np));
   for (int p = 0; p < np; ++p) {
-    if (!active[static_cast<std::size_t>(p)]) e.inactive.push_back(p);
+    if (!active[static_cast<std::size_t>(p)]) inactive.push_back(p);
   }
-  const int ni = static_cast<int>(e.inactive.size());
+  const int ni = static_cast<int>(inactive.size());
   Eigen::MatrixXd P_in(ni, k);
-  for (int i = 0; i < ni; ++i) P_in.row(i) = P.row(e.inactive[i]);
-  e.R.setZero(ni, k);
-  if (k > 0 && ni > 0) e.R.noalias() = P_in * e.Minv;
+  for (int i = 0; i < ni; ++i) P_in.row(i) = P.row(inactive[i]);
+  Eigen::MatrixXd R = Eigen::MatrixXd::Zero(ni, k);
+  if (k > 0 && ni > 0) R.noalias() = P_in * M;
+  e.Minv.swap(M);
+  e.inactive.swap(inactive);
+  e.R.swap(R);
   e.last_violated = -1;
   e.last_dual = -1;
   return true;
 }
 
-KktQuery::KktQuery(ConstraintLayout layout, KktQuerySettings settings)
-    : layout_(layout), settings_((settings.Validate(), settings)) {
+namespace {
+ConstraintLayout CheckedLayout(const ConstraintLayout& layout) {
   EPC_CHECK(layout.num_variables >= 1 && layout.num_state_rows >= 0,
             "KktQuery: layout needs num_variables >= 1 and num_state_rows >= 0");
-  ns_ = layout.num_state_rows;
-  nv_ = layout.num_variables;
-  np_ = ns_ + nv_;
-  llt_.compute(Eigen::MatrixXd::Identity(nv_, nv_));
+  return layout;
+}
+}  // namespace
+
+// The factorization starts at its final size: computing it again at another size would reallocate
+// it in place, which a failed allocation turns into a dangling pointer (core/failsafe_eigen.hpp).
+// Every other member is sized once from empty, which a failure leaves empty.
+KktQuery::KktQuery(ConstraintLayout layout, KktQuerySettings settings)
+    : layout_(CheckedLayout(layout)),
+      settings_((settings.Validate(), settings)),
+      ns_(layout.num_state_rows),
+      nv_(layout.num_variables),
+      np_(ns_ + nv_),
+      llt_(Eigen::MatrixXd::Identity(nv_, nv_)) {
   Hinv_.setZero(nv_, nv_);
   SB_.setZero(ns_, nv_);
   threshold_.setZero(np_);

@@ -183,8 +183,9 @@ class KktQuery {
   bool structure_ok_ = false;
   int offsets_on_structure_ = 0;
   bool hinv_valid_ = false;
-  Eigen::LLT<Eigen::MatrixXd> llt_{Eigen::MatrixXd::Identity(
-      1, 1)};  // computed once: a default LLT leaves its status unset, and copying it is UB
+  // Computed in the constructor at its final size: a default LLT leaves its status unset, and
+  // copying it is UB.
+  Eigen::LLT<Eigen::MatrixXd> llt_;
   Eigen::MatrixXd Hinv_;
   Eigen::MatrixXd SB_;
   Eigen::VectorXd threshold_;  // primal_tolerance * ||G_p||
