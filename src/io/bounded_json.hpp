@@ -7,8 +7,8 @@
 // and a document of millions of tiny values takes many times its size in memory. Parse() refuses,
 // before any value is built:
 //   - text nested deeper than `max_depth` levels (a scan of the text, no recursion);
-//   - text holding more than `max_values` values (counted during the parse, which then discards
-//     everything).
+//   - text holding more than `max_values` values (counted by a first pass that builds nothing).
+// Both passes are linear in the text.
 #include <cstddef>
 #include <nlohmann/json.hpp>
 #include <string>

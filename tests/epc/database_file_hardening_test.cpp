@@ -106,9 +106,9 @@ class EpcDatabaseFileHardening : public ::testing::Test {
   json good_file_;
 };
 
-#define EXPECT_CONTAINS(haystack, needle)                                          \
-  do {                                                                            \
-    const std::string h_ = (haystack);                                            \
+#define EXPECT_CONTAINS(haystack, needle)                                       \
+  do {                                                                          \
+    const std::string h_ = (haystack);                                          \
     EXPECT_NE(h_.find(needle), std::string::npos) << "message: '" << h_ << "'"; \
   } while (0)
 
@@ -121,10 +121,9 @@ TEST_F(EpcDatabaseFileHardening, DeeplyNestedJsonIsRefusedWithoutRecursing) {
   const std::string msg = RefusalOfText(text);
   EXPECT_CONTAINS(msg, "database file " + bad_ + " refused: nested deeper than 16 levels");
   // Brackets inside strings are not nesting.
-  EXPECT_CONTAINS(RefusalOfEdit([](json& f) {
-                    f["payload"]["model"]["name"] = std::string(100, '[') + "}}}";
-                  }),
-                  "model mismatch");
+  EXPECT_CONTAINS(
+      RefusalOfEdit([](json& f) { f["payload"]["model"]["name"] = std::string(100, '[') + "}}}"; }),
+      "model mismatch");
 }
 
 TEST_F(EpcDatabaseFileHardening, EndlessAndHugeFilesAreRefusedByTheirSize) {
@@ -190,6 +189,30 @@ TEST_F(EpcDatabaseFileHardening, ElementFieldsMustBeIntegersAndFiniteNumbersInRa
 TEST_F(EpcDatabaseFileHardening, TheGoodFileStillLoads) {
   target_.LoadDatabase(good_);
   EXPECT_EQ(target_.database().size(), 2);
+}
+
+}  // namespace
+}  // namespace epc
+
+namespace epc {
+namespace {
+
+TEST_F(EpcDatabaseFileHardening, AnArrayOfManyObjectsIsReadInLinearTime) {
+  // 400,000 empty objects in one array (1.2 MB) took 64-135 s to refuse: the parser scanned the
+  // whole array after each object. Read linearly, the refusal (the checksum, never the parse)
+  // comes at once; the counting pass still refuses past the value limit.
+  std::string many = R"({"format": "epc-experience-database", "version": 1, )"
+                     R"("checksum": "fnv1a64:0000000000000000", "payload": {"elements": [)";
+  for (int i = 0; i < 400000; ++i) many += i == 0 ? "{}" : ",{}";
+  many += "]}}";
+  const std::string msg = RefusalOfText(many);
+  EXPECT_NE(msg, "");
+  EXPECT_EQ(msg.find("not valid JSON"), std::string::npos) << msg;
+  std::string too_many = R"({"payload": [)";
+  for (int i = 0; i < 4'100'000; ++i) too_many += i == 0 ? "0" : ",0";
+  too_many += "]}";
+  EXPECT_CONTAINS(RefusalOfText(too_many), "holds more than 4000000 JSON values");
+  EXPECT_CONTAINS(RefusalOfText(R"({"payload": [1, 2)"), "not valid JSON");
 }
 
 }  // namespace
