@@ -37,6 +37,7 @@ void RegisterExplicitCommands(CLI::App& app) {
   build->add_option("--variant", opts->variant, "one of the scenario's variants");
   build->add_option("--set", opts->overrides, "override a scenario key: key=value (repeatable)")
       ->expected(1)
+      ->allow_extra_args(false)
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   build->add_flag("--quiet", opts->quiet, "no progress line");
   build->callback([opts] {

@@ -4,6 +4,7 @@
 #include <new>
 
 #include "commands.hpp"
+#include "did_you_mean.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"epc: experience-driven predictive control"};
@@ -15,8 +16,13 @@ int main(int argc, char** argv) {
   epc::app::RegisterExplicitExportCommands(app);
   try {
     app.parse(argc, argv);
+  } catch (const CLI::Success& e) {
+    return app.exit(e);  // --help: the help text, exit 0
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // Every parse error is an error of the README's kind: a message and exit code 1.
+    std::fprintf(stderr, "epc: error: %s%s\nRun with --help for more information.\n", e.what(),
+                 epc::app::SuggestionFor(app, e).c_str());
+    return 1;
   } catch (const epc::app::RunAborted&) {
     return epc::app::kExitAborted;
   } catch (const std::bad_alloc&) {

@@ -1,10 +1,13 @@
 // `epc run` and `epc list`: scenario files from scenarios/ (or a path).
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <string>
 #include <vector>
 
 #include "commands.hpp"
+#include "did_you_mean.hpp"
+#include "epc/io/atomic_file.hpp"
 #include "epc/runner/scenario_runner.hpp"
 
 namespace epc::app {
@@ -18,8 +21,15 @@ std::string ResolveScenario(const std::string& name_or_path) {
   if (fs::is_regular_file(name_or_path)) return name_or_path;
   const fs::path candidate = fs::path(ScenarioDirectory()) / (name_or_path + ".yaml");
   if (fs::is_regular_file(candidate)) return candidate.string();
-  throw std::runtime_error("no scenario '" + name_or_path + "' (not a file, and not in " +
-                           ScenarioDirectory() + "; `epc list` shows the shipped ones)");
+  std::vector<std::string> names;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(ScenarioDirectory(), ec)) {
+    if (e.path().extension() == ".yaml") names.push_back(e.path().stem().string());
+  }
+  std::sort(names.begin(), names.end());
+  throw std::runtime_error("no scenario '" + name_or_path + "'" + DidYouMean(name_or_path, names) +
+                           " (not a file, and not in " + ScenarioDirectory() +
+                           "; `epc list` shows the shipped ones)");
 }
 
 std::vector<ScenarioInfo> ListScenarios() {
@@ -84,6 +94,7 @@ void RegisterRunCommands(CLI::App& app) {
   // One value per --set, so `--set a=1 SCENARIO` keeps SCENARIO as the positional argument.
   run->add_option("--set", opts->overrides, "override a scenario key: key=value (repeatable)")
       ->expected(1)
+      ->allow_extra_args(false)
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   run->add_flag("--allow-large", opts->allow_large,
                 "run even past the memory and integration-step limits");
@@ -93,6 +104,13 @@ void RegisterRunCommands(CLI::App& app) {
   run->callback([opts, scenario, seed, quiet] {
     const std::string path = ResolveScenario(*scenario);
     RunOptions o = *opts;
+    // The variant names a folder below --out: a path in it would write elsewhere.
+    if (!o.variant.empty() && (o.variant == "." || o.variant == ".." ||
+                               o.variant.find_first_of("/\\") != std::string::npos)) {
+      throw CLI::ValidationError("--variant", "expected a variant name, got '" + o.variant + "'");
+    }
+    // Found before the run, not after it (the run's work would be lost).
+    if (!o.db_out.empty()) CheckWritableTarget(o.db_out);
     if (o.out_dir.empty() || o.out_dir == "out/run") {
       o.out_dir = "out/" + fs::path(path).stem().string();
       if (!o.variant.empty()) o.out_dir += "/" + o.variant;

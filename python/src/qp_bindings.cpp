@@ -33,7 +33,9 @@ PyQpResult Copy(const QpResult& r) {
   return out;
 }
 
-std::vector<ActiveConstraint> WarmStart(const py::handle& w) {
+// `rows`: the constraint rows of the call (the rows of A, then the simple bounds when given);
+// an entry outside them or given twice would be dropped by the solver without a word.
+std::vector<ActiveConstraint> WarmStart(const py::handle& w, int rows) {
   std::vector<ActiveConstraint> out;
   if (w.is_none()) return out;
   if (py::isinstance<PyQpResult>(w)) return w.cast<const PyQpResult&>().active_set;
@@ -53,6 +55,19 @@ std::vector<ActiveConstraint> WarmStart(const py::handle& w) {
         throw py::type_error(
             "warm_start: expected ActiveConstraint or (index, upper) entries, got " +
             py::repr(e).cast<std::string>());
+      }
+    }
+    const ActiveConstraint& c = out.back();
+    if (c.index < 0 || c.index >= rows) {
+      throw py::value_error("warm_start[" + std::to_string(out.size() - 1) + "]: index " +
+                            std::to_string(c.index) + " is outside the " + std::to_string(rows) +
+                            " constraint rows of this problem (rows of A, then the bounds)");
+    }
+    for (std::size_t i = 0; i + 1 < out.size(); ++i) {
+      if (out[i].index == c.index) {
+        throw py::value_error("warm_start[" + std::to_string(out.size() - 1) + "]: row " +
+                              std::to_string(c.index) + " is already warm_start[" +
+                              std::to_string(i) + "]");
       }
     }
   }
@@ -116,7 +131,7 @@ class PySolver {
                             ": give both simple bounds lb and ub, or neither (use +-inf for "
                             "one side)");
     }
-    const std::vector<ActiveConstraint> warm = WarmStart(warm_obj);
+    const std::vector<ActiveConstraint> warm = WarmStart(warm_obj, m + (lb ? n : 0));
     std::optional<MatrixArg> H;
     if (!H_obj.is_none()) H.emplace(H_obj, "H", n, n);
     const Eigen::Map<const Eigen::VectorXd> empty_map(empty.data(), 0);

@@ -124,3 +124,21 @@ def test_help_is_documented():
     for obj in (epc.DenseQpSolver, epc.DenseQpSolver.solve, epc.DenseQpSolver.set_hessian,
                 epc.QpSettings, epc.standard_problem):
         assert obj.__doc__ and len(obj.__doc__) > 40, obj
+
+
+def test_warm_start_entries_outside_the_problem_or_repeated_are_errors():
+    # Used to be dropped by the solver without a word.
+    H, h, A = _small_qp()
+    l, u = np.array([-np.inf, -0.1]), np.array([0.5, 0.1])
+    lb, ub = -np.ones(3), np.ones(3)
+    s = epc.DenseQpSolver(3, 2)
+    s.set_hessian(H)
+    with pytest.raises(ValueError, match=r"warm_start\[0\]: index 5 is outside the 5"):
+        s.solve(h, A, l, u, lb, ub, warm_start=[(5, True)])
+    with pytest.raises(ValueError, match=r"warm_start\[1\]: index -1"):
+        s.solve(h, A, l, u, lb, ub, warm_start=[(0, True), (-1, False)])
+    with pytest.raises(ValueError, match=r"index 2 is outside the 2 constraint rows"):
+        s.solve(h, A, l, u, warm_start=[(2, True)])  # no simple bounds: rows of A only
+    with pytest.raises(ValueError, match=r"warm_start\[1\]: row 1 is already warm_start\[0\]"):
+        s.solve(h, A, l, u, lb, ub, warm_start=[(1, True), (1, False)])
+    assert s.solve(h, A, l, u, lb, ub, warm_start=[(1, True), (4, False)]).solved

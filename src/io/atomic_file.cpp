@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -125,7 +126,42 @@ int SyncFolder(const fs::path& target) {
 
 }  // namespace
 
+void CheckWritableTarget(const std::string& path) {
+  const fs::path target(path);
+  struct stat st {};
+  if (::lstat(path.c_str(), &st) == 0) {
+    if (S_ISLNK(st.st_mode)) {
+      throw std::runtime_error("refusing to write " + path +
+                               ": it is a symbolic link (give the file it points to)");
+    }
+    if (!S_ISREG(st.st_mode)) {
+      throw std::runtime_error("refusing to write " + path + ": it exists and is not a regular " +
+                               (S_ISDIR(st.st_mode) ? "file but a folder" : "file"));
+    }
+  } else if (errno != ENOENT && errno != ENOTDIR) {  // ENOTDIR: the folder check names it
+    throw std::runtime_error("cannot write " + path + ": " + Reason(errno));
+  }
+  // The nearest existing folder on the way is where the file (or its folders) will be created.
+  fs::path folder = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  std::error_code ec;
+  while (!fs::exists(fs::symlink_status(folder, ec)) && folder.has_parent_path() &&
+         folder != folder.parent_path()) {
+    folder = folder.parent_path();
+  }
+  if (!fs::is_directory(folder, ec)) {
+    throw std::runtime_error("cannot write " + path + ": " + folder.string() + " is not a folder");
+  }
+  if (::access(folder.c_str(), W_OK | X_OK) != 0) {
+    throw std::runtime_error("cannot write " + path + ": folder " + folder.string() +
+                             " is not writable: " + Reason(errno));
+  }
+  if (fs::is_directory(target.has_parent_path() ? target.parent_path() : fs::path("."), ec)) {
+    RemoveStaleTemporaries(target);
+  }
+}
+
 void WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write) {
+  CheckWritableTarget(path);
   const fs::path target(path);
   std::error_code ec;
   if (target.has_parent_path()) fs::create_directories(target.parent_path(), ec);

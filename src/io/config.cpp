@@ -48,8 +48,10 @@ bool IsUnset(const YAML::Node& node) { return !node.IsDefined() || node.IsNull()
 class DocumentChecker : public YAML::EventHandler {
  public:
   explicit DocumentChecker(const std::string& source) : source_(source) {}
+  /// Line (1-based) where the document began.
+  int start_line() const { return start_line_; }
 
-  void OnDocumentStart(const YAML::Mark&) override {}
+  void OnDocumentStart(const YAML::Mark& mark) override { start_line_ = mark.line + 1; }
   void OnDocumentEnd() override {}
   void OnNull(const YAML::Mark& mark, YAML::anchor_t anchor) override {
     Count(1, mark);
@@ -120,6 +122,11 @@ class DocumentChecker : public YAML::EventHandler {
     return f.expecting_key ? f.path : Join(f.path, f.key);
   }
   void Open(const YAML::Mark& mark, YAML::anchor_t anchor, bool is_map) {
+    if (static_cast<int>(stack_.size()) >= ConfigNode::kMaxYamlDepth) {
+      throw ConfigError(source_ + ":" + std::to_string(mark.line + 1) +
+                        ": lists and mappings nested deeper than " +
+                        std::to_string(ConfigNode::kMaxYamlDepth) + " levels");
+    }
     Frame f;
     f.is_map = is_map;
     f.mark = mark;
@@ -156,6 +163,13 @@ class DocumentChecker : public YAML::EventHandler {
                         (f.path.empty() ? std::string("(top level)") : f.path) +
                         ": a key must be a plain value, not a list or a mapping");
     }
+    if (stack_.size() == 1 && scalar->find('.') != std::string::npos) {
+      // A dotted path is --set's and the variants' syntax; as a key of the file it would be a
+      // key no reader asks for.
+      throw ConfigError(source_ + ":" + std::to_string(line) + ": top-level key '" + *scalar +
+                        "' contains '.': nest it as a mapping (a: {b: value}); dotted paths are "
+                        "for --set and variant overrides");
+    }
     f.key = *scalar;
     const auto [first, fresh] = f.lines.emplace(*scalar, line);
     if (!fresh) {
@@ -166,19 +180,26 @@ class DocumentChecker : public YAML::EventHandler {
   }
 
   const std::string& source_;
+  int start_line_ = 0;  // line of the document start
   std::uint64_t count_ = 0;
   std::vector<Frame> stack_;
   std::map<YAML::anchor_t, std::uint64_t> sizes_;  // expanded size of each anchored node
   std::map<YAML::anchor_t, std::string> scalars_;  // text of each anchored scalar
 };
 
-// Checks (DocumentChecker) and parses the first document of `text`.
+// Checks (DocumentChecker) and parses the one document of `text`; a second document would be
+// dropped unread, so it is an error.
 YAML::Node ParseDocument(const std::string& text, const std::string& source) {
   try {
     std::istringstream in(text);
     YAML::Parser parser(in);
     DocumentChecker checker(source);
     parser.HandleNextDocument(checker);
+    DocumentChecker next(source);
+    if (parser.HandleNextDocument(next)) {
+      throw ConfigError(source + ":" + std::to_string(next.start_line()) +
+                        ": a second YAML document ('---'): a file holds one document");
+    }
     return YAML::Load(text);
   } catch (const YAML::ParserException& e) {
     throw ConfigError(source + ":" + std::to_string(e.mark.line + 1) +
@@ -222,9 +243,14 @@ void ConfigNode::Override(const std::string& assignment) {
   const std::string key = assignment.substr(0, eq);
   const YAML::Node value = ParseDocument(assignment.substr(eq + 1), "--set '" + assignment + "'");
   SetPath(node_, key, value, "--set '" + assignment + "'");
+  (*overrides_)[Join(path_, key)] = "--set '" + assignment + "'";
 }
 
 void ConfigNode::Override(const std::string& key, const ConfigNode& value) {
+  const std::string path = Join(path_, key);
+  std::erase_if(*overrides_, [&](const auto& entry) {  // the file's value replaces them
+    return entry.first == path || entry.first.rfind(path + ".", 0) == 0;
+  });
   SetPath(node_, key, value.node_, value.Where());  // shared, so errors keep its line
 }
 
@@ -266,7 +292,9 @@ ConfigNode ConfigNode::Child(const std::string& key) const {
   if (!child.IsDefined()) Fail("missing required key '" + key + "'");
   const std::string p = Join(path_, key);
   used_->insert(p);
-  return ConfigNode(child, file_, p, used_);
+  ConfigNode node(child, file_, p, used_);
+  node.overrides_ = overrides_;
+  return node;
 }
 
 ConfigNode ConfigNode::Element(std::size_t i) const {
@@ -275,7 +303,9 @@ ConfigNode ConfigNode::Element(std::size_t i) const {
   if (i >= node_.size()) Fail("list has no element " + std::to_string(i));
   const std::string p = path_ + "[" + std::to_string(i) + "]";
   used_->insert(p);
-  return ConfigNode(node_[i], file_, p, used_);
+  ConfigNode node(node_[i], file_, p, used_);
+  node.overrides_ = overrides_;
+  return node;
 }
 
 std::vector<std::string> ConfigNode::Keys() const {
@@ -320,6 +350,37 @@ Eigen::VectorXd ConfigNode::AsVector(int expected_size) const {
   for (std::size_t i = 0; i < node_.size(); ++i) {
     v(static_cast<Eigen::Index>(i)) = Element(i).As<double>();
   }
+  return v;
+}
+
+bool NumberRange::Contains(double v) const {
+  if (!std::isfinite(v)) return false;
+  const bool above = lower_included ? v >= lower : v > lower;
+  const bool below = upper_included ? v <= upper : v < upper;
+  return above && below;
+}
+
+std::string NumberRange::Describe() const {
+  std::ostringstream out;
+  out << (lower_included ? "[" : "(") << lower << ", " << upper << (upper_included ? "]" : ")");
+  if (!unit.empty()) out << " " << unit;
+  return out.str();
+}
+
+double ConfigNode::AsNumberIn(const NumberRange& range) const {
+  const double v = As<double>();
+  if (!range.Contains(v)) {
+    std::ostringstream msg;
+    msg << "expected a number in " << range.Describe() << ", got " << v;
+    Fail(msg.str());
+  }
+  return v;
+}
+
+Eigen::VectorXd ConfigNode::GetVectorIn(const std::string& key, const NumberRange& range) const {
+  const ConfigNode list = Child(key);
+  const Eigen::VectorXd v = list.AsVector();
+  for (std::size_t i = 0; i < list.size(); ++i) list.Element(i).AsNumberIn(range);
   return v;
 }
 
@@ -374,6 +435,18 @@ std::string ConfigNode::Dump() const {
 }
 
 std::string ConfigNode::Where() const {
+  // The innermost override this node is (or lies below) names where the value came from.
+  const std::string* origin = nullptr;
+  std::size_t origin_length = 0;
+  for (const auto& [key, text] : *overrides_) {
+    const bool below = path_.size() > key.size() && path_.compare(0, key.size(), key) == 0 &&
+                       (path_[key.size()] == '.' || path_[key.size()] == '[');
+    if ((path_ == key || below) && key.size() >= origin_length) {
+      origin = &text;
+      origin_length = key.size();
+    }
+  }
+  if (origin != nullptr) return *origin + ": " + path_;
   const auto mark = node_.Mark();
   std::ostringstream s;
   s << *file_;

@@ -373,6 +373,16 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
   // Resources, estimated before anything runs: the log, the per-step timing series, the plant's
   // integration substeps.
   const double steps_d = std::round(duration * primary.rate_hz());
+  if (!(steps_d >= 1.0)) {
+    // Zero steps would "pass" with an empty log and an RMSE of 0.
+    char msg[256];
+    std::snprintf(msg, sizeof msg,
+                  "the run of %g s is shorter than one control step (%g s at the primary loop's "
+                  "rate_hz %g)",
+                  duration, dt, primary.rate_hz());
+    if (root.Has("duration_s")) root.Child("duration_s").Fail(msg);
+    root.Child("trajectory").Fail(std::string("the trajectory's duration: ") + msg);
+  }
   const double bytes = steps_d * 8.0 * static_cast<double>(log.cols() + loops.size() + 2);
   const double substeps = steps_d * std::ceil(dt / plant.integrator_step_s - 1e-9);
   if (!options.allow_large && (bytes > kMaxRunBytes || substeps > kMaxPlantSubsteps)) {

@@ -4,11 +4,20 @@
 #include <cmath>
 #include <numbers>
 
+#include "epc/runner/scenario_runner.hpp"
 #include "epc/traj/shapes.hpp"
 #include "epc/traj/spline.hpp"
 
 namespace epc {
 namespace {
+
+// Ranges of the trajectory keys, checked where they are read so that an error names the key as
+// written. No vehicle of the thesis moves near the speed of sound or accelerates past 100 g.
+const NumberRange kSpeed{0.0, 340.0, false, true, "m/s"};
+const NumberRange kAcceleration{0.0, 1000.0, false, true, "m/s^2"};
+const NumberRange kPositiveTime{0.0, kMaxDurationS, false, true, "s"};
+const NumberRange kTime{0.0, kMaxDurationS, true, true, "s"};
+const NumberRange kHeight{-1e4, 1e4, true, true, "m"};
 
 /// Holds a fixed position (for hover tests).
 class HoverTrajectory final : public Trajectory {
@@ -44,9 +53,9 @@ ScenarioTrajectory BuildScenarioTrajectory(const ConfigNode& t, std::uint64_t se
     s.center = Vec3(t, "center", s.center);
     s.axis1 = Vec3(t, "axis1", s.axis1);
     s.axis2 = Vec3(t, "axis2", s.axis2);
-    s.max_speed = t.Get<double>("speed_mps", s.max_speed);
+    s.max_speed = t.GetNumberIn("speed_mps", s.max_speed, kSpeed);
     s.laps = t.Get<double>("laps", s.laps);
-    s.ramp_time = t.Get<double>("ramp_time_s", s.ramp_time);
+    s.ramp_time = t.GetNumberIn("ramp_time_s", s.ramp_time, kPositiveTime);
     if (!(s.axis1.norm() > 0.0) || !(s.axis2.norm() > 0.0) ||
         !(s.axis1.cross(s.axis2).norm() > 1e-9 * s.axis1.norm() * s.axis2.norm())) {
       t.Fail("axis1 and axis2 must be nonzero and not parallel");
@@ -69,10 +78,11 @@ ScenarioTrajectory BuildScenarioTrajectory(const ConfigNode& t, std::uint64_t se
     s.start = Vec3(t, "start", s.start);
     s.end = Vec3(t, "end", s.end);
     if (t.Has("leg_speeds_mps")) {
-      const Eigen::VectorXd v = t.GetVector("leg_speeds_mps");
+      const Eigen::VectorXd v = t.GetVectorIn("leg_speeds_mps", kSpeed);
+      if (v.size() == 0) t.Child("leg_speeds_mps").Fail("expected at least one leg speed");
       s.leg_speeds.assign(v.data(), v.data() + v.size());
     }
-    s.dwell = t.Get<double>("dwell_s", s.dwell);
+    s.dwell = t.GetNumberIn("dwell_s", s.dwell, kTime);
     b.trajectory = std::make_shared<LineBackAndForth>(s);
     b.lap_mode = ScenarioTrajectory::LapMode::kLegs;
     b.lap_count = static_cast<int>(s.leg_speeds.size());
@@ -80,18 +90,22 @@ ScenarioTrajectory BuildScenarioTrajectory(const ConfigNode& t, std::uint64_t se
   } else if (type == "steps") {
     StepSequence::Settings s;
     s.ground = Vec3(t, "ground", s.ground);
-    s.step_height = t.Get<double>("step_height_m", s.step_height);
-    s.hold_time = t.Get<double>("hold_time_s", s.hold_time);
+    s.step_height = t.GetNumberIn("step_height_m", s.step_height, kHeight);
+    s.hold_time = t.GetNumberIn("hold_time_s", s.hold_time, kPositiveTime);
     s.cycles = t.Get<int>("cycles", s.cycles);
-    s.transition_time = t.Get<double>("transition_time_s", s.transition_time);
+    s.transition_time = t.GetNumberIn("transition_time_s", s.transition_time, kTime);
+    if (!(s.transition_time < s.hold_time)) {
+      t.Child(t.Has("transition_time_s") ? "transition_time_s" : "hold_time_s")
+          .Fail("transition_time_s must be shorter than hold_time_s");
+    }
     b.trajectory = std::make_shared<StepSequence>(s);
     b.lap_period = 2.0 * s.hold_time + 2.0 * s.transition_time;
     b.lap_count = s.cycles;
   } else if (type == "random") {
     RandomTrajectorySettings s;
-    s.duration = t.Get<double>("duration_s", s.duration);
-    s.max_speed = t.Get<double>("max_speed_mps", s.max_speed);
-    s.max_acceleration = t.Get<double>("max_acceleration_mps2", s.max_acceleration);
+    s.duration = t.GetNumberIn("duration_s", s.duration, kPositiveTime);
+    s.max_speed = t.GetNumberIn("max_speed_mps", s.max_speed, kSpeed);
+    s.max_acceleration = t.GetNumberIn("max_acceleration_mps2", s.max_acceleration, kAcceleration);
     if (t.Has("box_min")) s.box.min() = t.GetVector("box_min", 3);
     if (t.Has("box_max")) s.box.max() = t.GetVector("box_max", 3);
     s.seed = seed;
@@ -106,11 +120,8 @@ ScenarioTrajectory BuildScenarioTrajectory(const ConfigNode& t, std::uint64_t se
       w.col(static_cast<Eigen::Index>(i)) = pts.Element(i).AsVector(3);
     }
     MinimumSnapSpline::BoundSettings bounds;
-    bounds.max_speed = t.Get<double>("max_speed_mps");
-    bounds.max_acceleration = t.Get<double>("max_acceleration_mps2");
-    if (!(bounds.max_speed > 0.0) || !(bounds.max_acceleration > 0.0)) {
-      t.Fail("max_speed_mps and max_acceleration_mps2 must be positive");
-    }
+    bounds.max_speed = t.GetNumberIn("max_speed_mps", kSpeed);
+    bounds.max_acceleration = t.GetNumberIn("max_acceleration_mps2", kAcceleration);
     b.trajectory = std::make_shared<MinimumSnapSpline>(
         MinimumSnapSpline::FitWithBounds(w, Eigen::VectorXd(), bounds));
     b.lap_period = t.Get<double>("lap_period_s", b.trajectory->duration() + 1.0);

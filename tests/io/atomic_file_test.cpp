@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -39,8 +40,8 @@ void WriteText(const fs::path& p, const std::string& text) {
 
 // A fresh, empty folder per test.
 fs::path Folder(const std::string& name) {
-  const fs::path dir = fs::path(::testing::TempDir()) /
-                       ("atomic_" + name + "_" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::path(::testing::TempDir()) / ("atomic_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;
@@ -89,8 +90,8 @@ TEST(AtomicFile, TemporariesOfDeadProcessesAreRemoved) {
   const fs::path target = dir / "summary.json";
   const long dead = DeadPid();
   const std::string stale = Temporary(target, dead), stale_k = stale + ".2";
-  const std::string live = Temporary(target, 1);                     // init never dies
-  const std::string other = Temporary(dir / "other.json", dead);     // another target's
+  const std::string live = Temporary(target, 1);                   // init never dies
+  const std::string other = Temporary(dir / "other.json", dead);   // another target's
   const std::string unrelated = target.string() + ".tmp.notapid";  // not ours to judge
   for (const std::string& p : {stale, stale_k, live, other, unrelated}) WriteAll(p, "x");
   WriteText(target, "{}");
@@ -103,23 +104,74 @@ TEST(AtomicFile, TemporariesOfDeadProcessesAreRemoved) {
   fs::remove_all(dir);
 }
 
-TEST(AtomicFile, AFailedMoveNamesTheReasonAndLeavesNoTemporary) {
+TEST(AtomicFile, AFolderAtTheTargetIsRefusedBeforeAnyTemporary) {
+  // Used to fail at the rename (EISDIR); now refused up front as a non-regular target.
   const fs::path dir = Folder("move");
   const fs::path target = dir / "out";
-  fs::create_directories(target / "inside");  // a non-empty folder cannot be replaced by a file
+  fs::create_directories(target / "inside");
   try {
     WriteText(target, "data");
     ADD_FAILURE() << "expected the write to fail";
   } catch (const std::runtime_error& e) {
     const std::string msg = e.what();
-    EXPECT_NE(msg.find("cannot move"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("not a regular file"), std::string::npos) << msg;
     EXPECT_NE(msg.find(target.string()), std::string::npos) << msg;
-    EXPECT_NE(msg.find(std::strerror(EISDIR)), std::string::npos) << msg;
-    EXPECT_EQ(msg.find("Success"), std::string::npos) << msg;
   }
   int entries = 0;
   for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++entries;
-  EXPECT_EQ(entries, 1) << "the temporary was left behind";
+  EXPECT_EQ(entries, 1) << "a temporary was left behind";
+  EXPECT_TRUE(fs::is_directory(target / "inside"));
+  fs::remove_all(dir);
+}
+
+TEST(AtomicFile, NonRegularTargetsAreRefusedAndLeftAsTheyAre) {
+  const fs::path dir = Folder("nonregular");
+  // A symlink at the target: neither followed nor replaced.
+  WriteAll(dir / "real", "real");
+  fs::create_symlink(dir / "real", dir / "link");
+  EXPECT_THROW(WriteText(dir / "link", "data"), std::runtime_error);
+  EXPECT_TRUE(fs::is_symlink(dir / "link"));
+  EXPECT_EQ(ReadAll(dir / "real"), "real");
+  // A named pipe stands for device nodes (--db-out /dev/null used to become a regular file).
+  ASSERT_EQ(::mkfifo((dir / "pipe").c_str(), 0600), 0);
+  EXPECT_THROW(WriteText(dir / "pipe", "data"), std::runtime_error);
+  EXPECT_TRUE(fs::is_fifo(dir / "pipe"));
+  EXPECT_THROW(CheckWritableTarget("/dev/null"), std::runtime_error);
+  // A file below a regular file: its "folder" is not a folder.
+  EXPECT_THROW(CheckWritableTarget((dir / "real" / "x").string()), std::runtime_error);
+  // A regular file and a new file in a new folder are fine.
+  EXPECT_NO_THROW(CheckWritableTarget((dir / "real").string()));
+  EXPECT_NO_THROW(CheckWritableTarget((dir / "new" / "deeper" / "db.json").string()));
+  fs::remove_all(dir);
+}
+
+TEST(AtomicFile, AReadOnlyFolderIsFoundByTheCheck) {
+  if (::geteuid() == 0) GTEST_SKIP() << "root writes into read-only folders";
+  const fs::path dir = Folder("readonly");
+  fs::permissions(dir, fs::perms::owner_read | fs::perms::owner_exec);
+  std::string msg;
+  try {
+    CheckWritableTarget((dir / "db.json").string());
+  } catch (const std::runtime_error& e) {
+    msg = e.what();
+  }
+  fs::permissions(dir, fs::perms::owner_all);
+  EXPECT_NE(msg.find("not writable"), std::string::npos) << msg;
+  fs::remove_all(dir);
+}
+
+TEST(AtomicFile, TheCheckAtStartRemovesTemporariesOfDeadProcesses) {
+  // A killed run left db.json.tmp.<pid>; with no later write of db.json it used to stay.
+  const fs::path dir = Folder("check_stale");
+  const fs::path target = dir / "db.json";
+  const std::string stale = Temporary(target, DeadPid());
+  WriteAll(stale, "half");
+  const std::string live = Temporary(target, static_cast<long>(::getppid()));
+  WriteAll(live, "in progress");
+  CheckWritableTarget(target.string());
+  EXPECT_FALSE(fs::exists(stale));
+  EXPECT_TRUE(fs::exists(live)) << "a live process keeps its temporary";
+  EXPECT_FALSE(fs::exists(target));
   fs::remove_all(dir);
 }
 

@@ -170,3 +170,80 @@ TEST(ConfigAliases, OrdinaryAliasesStillWork) {
 
 }  // namespace
 }  // namespace epc
+
+namespace epc {
+namespace {
+
+TEST(ConfigDocuments, ASecondDocumentIsAnErrorNamingItsLine) {
+  // Used to be dropped unread.
+  const std::string what =
+      MessageOf([] { ConfigNode::LoadString("a: 1\n---\nb: 2\n", "two.yaml"); });
+  EXPECT_CONTAINS(what, "two.yaml:2");
+  EXPECT_CONTAINS(what, "second YAML document");
+  EXPECT_EQ(MessageOf([] { ConfigNode::LoadString("---\na: 1\n...\n", "one.yaml"); }), "");
+}
+
+TEST(ConfigKeys, ADottedTopLevelKeyIsAnErrorButNestedOverridePathsAreNot) {
+  const std::string what = MessageOf(
+      [] { ConfigNode::LoadString("a: 1\n\"control.loop.rate_hz\": 5\n", "dotted.yaml"); });
+  EXPECT_CONTAINS(what, "dotted.yaml:2");
+  EXPECT_CONTAINS(what, "control.loop.rate_hz");
+  // Variant rows are dotted paths by design.
+  EXPECT_EQ(MessageOf([] {
+              ConfigNode::LoadString("variants: {a: {control.loop.rate_hz: 5}}\n", "v.yaml");
+            }),
+            "");
+}
+
+TEST(ConfigRanges, NumbersOutsideTheirRangeNameTheKeyAndNaNIsRefused) {
+  const NumberRange speed{0.0, 340.0, false, true, "m/s"};
+  const ConfigNode root = ConfigNode::LoadString(
+      "t:\n  v: 2\n  legs: [1, 2, 1e300]\n  nan: .nan\n  inf: .inf\n  zero: 0\n", "r.yaml");
+  const ConfigNode t = root.Child("t");
+  EXPECT_EQ(t.GetNumberIn("v", speed), 2.0);
+  EXPECT_EQ(t.GetNumberIn("absent", 7.0, speed), 7.0);
+  const std::string legs = MessageOf([&] { t.GetVectorIn("legs", speed); });
+  EXPECT_CONTAINS(legs, "r.yaml:3: t.legs[2]: expected a number in (0, 340] m/s, got 1e+300");
+  EXPECT_CONTAINS(MessageOf([&] { t.GetNumberIn("nan", speed); }), "t.nan");
+  EXPECT_CONTAINS(MessageOf([&] { t.GetNumberIn("inf", speed); }), "t.inf");
+  EXPECT_CONTAINS(MessageOf([&] { t.GetNumberIn("zero", speed); }), "(0, 340] m/s, got 0");
+}
+
+TEST(ConfigOverrides, AnErrorInAnOverriddenValueNamesTheOverride) {
+  ConfigNode root = ConfigNode::LoadString("a:\n  b: 1\n  c: [1, 2]\n", "file.yaml");
+  root.Override("a.b=-3");
+  root.Override("a.c=[1, 1e300]");
+  const NumberRange positive{0.0, 10.0, false, true, ""};
+  EXPECT_CONTAINS(MessageOf([&] { root.Child("a").GetNumberIn("b", positive); }),
+                  "--set 'a.b=-3': a.b: expected a number in (0, 10], got -3");
+  EXPECT_CONTAINS(MessageOf([&] { root.Child("a").GetVectorIn("c", positive); }),
+                  "--set 'a.c=[1, 1e300]': a.c[1]");
+  // Keys the override did not touch keep their file and line.
+  root.Override("a.d=1");
+  EXPECT_CONTAINS(MessageOf([&] { root.Child("a").Child("b").Fail("x"); }), "--set 'a.b=-3'");
+  ConfigNode other = ConfigNode::LoadString("a:\n  b: 1\n  c: 2\n", "file.yaml");
+  other.Override("a.b=5");
+  EXPECT_CONTAINS(MessageOf([&] { other.Child("a").Child("c").Fail("x"); }), "file.yaml:3: a.c");
+}
+
+}  // namespace
+}  // namespace epc
+
+namespace epc {
+namespace {
+
+TEST(ConfigDocuments, DeepNestingIsRefusedNamingTheDepth) {
+  std::string deep = "a: ";
+  for (int i = 0; i < 200; ++i) deep += "[";
+  for (int i = 0; i < 200; ++i) deep += "]";
+  const std::string what = MessageOf([&] { ConfigNode::LoadString(deep + "\n", "deep.yaml"); });
+  EXPECT_CONTAINS(what, "deep.yaml:1");
+  EXPECT_CONTAINS(what, "nested deeper than " + std::to_string(ConfigNode::kMaxYamlDepth));
+  std::string fine = "a: ";
+  for (int i = 0; i < 20; ++i) fine += "[";
+  for (int i = 0; i < 20; ++i) fine += "]";
+  EXPECT_EQ(MessageOf([&] { ConfigNode::LoadString(fine + "\n", "fine.yaml"); }), "");
+}
+
+}  // namespace
+}  // namespace epc

@@ -201,3 +201,73 @@ TEST(CliFlags, ReproduceGivesEachFindingAVerdictOverSeeds) {
 
 }  // namespace
 }  // namespace epc
+
+namespace epc {
+namespace {
+
+TEST(CliFlags, SetRightBeforeTheScenarioKeepsTheScenario) {
+  // `--set k=v SCENARIO` used to take SCENARIO as a second override ("scenario is required").
+  const fs::path dir = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli_set_then_scenario";
+  const Result r =
+      Epc("run --quiet --out '" + dir.string() + "' --set duration_s=0.2 pendulum_swing");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NEAR(Summary(dir).at("duration_s").get<double>(), 0.2, 1e-9);
+}
+
+TEST(CliFlags, ParseErrorsExitOneWithAMessageAndSuggestTheClosestName) {
+  struct Case {
+    const char* args;
+    const char* must_mention;
+  };
+  for (const Case& c : {
+           Case{"run", "scenario is required"},
+           Case{"runn pendulum_swing", "did you mean 'run'?"},
+           Case{"run pendulum_swing --quite", "did you mean '--quiet'?"},
+           Case{"run pendulum_swng --quiet", "did you mean 'pendulum_swing'?"},
+           Case{"run pendulum_swing --seed", "--seed"},
+           Case{"explicit-replay-check /nonexistent --tolerance nan", "--tolerance"},
+           Case{"explicit-replay-check /nonexistent --max-instructions nan", "--max-instructions"},
+           Case{"explicit-export db --scenario s --out o --replay-s inf", "--replay-s"},
+           Case{"explicit-export db --scenario s --out o --primal-tolerance -1",
+                "--primal-tolerance"},
+       }) {
+    SCOPED_TRACE(c.args);
+    const Result r = Epc(c.args);
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_NE(r.output.find("epc: error: "), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find(c.must_mention), std::string::npos) << r.output;
+  }
+  EXPECT_EQ(Epc("run --help").exit_code, 0);
+}
+
+}  // namespace
+}  // namespace epc
+
+namespace epc {
+namespace {
+
+TEST(CliFlags, OutputsAreCheckedBeforeTheRun) {
+  const fs::path dir = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli_outputs_checked";
+  fs::remove_all(dir);
+  const std::string run =
+      "run pendulum_swing --quiet --set duration_s=0.1 --out '" + dir.string() + "'";
+  // A variant name is a folder below --out, never a path out of it.
+  const Result escape = Epc(run + " --variant ../x");
+  EXPECT_EQ(escape.exit_code, 1) << escape.output;
+  EXPECT_NE(escape.output.find("--variant"), std::string::npos) << escape.output;
+  // A device node is refused, not replaced by a regular file.
+  const Result device = Epc(run + " --db-out /dev/null");
+  EXPECT_EQ(device.exit_code, 1) << device.output;
+  EXPECT_NE(device.output.find("not a regular file"), std::string::npos) << device.output;
+  EXPECT_FALSE(fs::is_regular_file("/dev/null"));
+  // An unwritable --db-out is found before the run: nothing was run or written.
+  fs::create_directories(dir);
+  std::ofstream(dir / "file") << "x";
+  const Result blocked = Epc(run + " --db-out '" + (dir / "file" / "db.json").string() + "'");
+  EXPECT_EQ(blocked.exit_code, 1) << blocked.output;
+  EXPECT_NE(blocked.output.find("not a folder"), std::string::npos) << blocked.output;
+  EXPECT_FALSE(fs::exists(dir / "summary.json")) << "the run went ahead";
+}
+
+}  // namespace
+}  // namespace epc

@@ -167,3 +167,53 @@ TEST(ScenarioRunner, AnAbortedRunSaysWhy) {
 
 }  // namespace
 }  // namespace epc
+
+namespace epc {
+namespace {
+
+TEST(InputChecks, ARunShorterThanOneControlStepIsAnError) {
+  // Used to run zero steps and report an RMSE of 0 (exit 0).
+  EXPECT_NE(ErrorOf(kPendulum, {"duration_s=0.001"}).find("shorter than one control step"),
+            std::string::npos);
+  const std::string slow = ErrorOf(kPendulum, {"control.loop.rate_hz=20", "duration_s=0.02"});
+  EXPECT_NE(slow.find("shorter than one control step"), std::string::npos) << slow;
+  EXPECT_NE(slow.find("rate_hz"), std::string::npos) << slow;
+  EXPECT_EQ(ErrorOf(kPendulum, {"duration_s=0.01"}), "") << "one step at 100 Hz runs";
+}
+
+const char* kLine =
+    "seed: 2\nplant: {type: quadrotor}\n"
+    "trajectory: {type: line, start: [0, 0, 1], end: [1, 0, 1], leg_speeds_mps: [0.5, 1.0]}\n"
+    "control:\n"
+    "  outer: {controller: lqr, rate_hz: 100, settings: {horizon: 20, Q: [30, 30, 30, 4, 4, 4], "
+    "R: [0.5, 0.5, 0.5]}}\n"
+    "  inner: {controller: lqr, rate_hz: 200, settings: {horizon: 15, Q: [400, 400, 100, 4, 4, "
+    "1], R: [10, 10, 100]}}\n";
+
+TEST(InputChecks, AbsurdTrajectoryValuesAreRefusedNamingTheKeyAsWritten) {
+  ExpectRefused(kLine, "trajectory.leg_speeds_mps=[0.5, 1e300]",
+                "--set 'trajectory.leg_speeds_mps=[0.5, 1e300]': trajectory.leg_speeds_mps[1]");
+  ExpectRefused(kLine, "trajectory.leg_speeds_mps=[]", "trajectory.leg_speeds_mps");
+  ExpectRefused(kLine, "trajectory.dwell_s=-1", "trajectory.dwell_s");
+  ExpectRefused(kQuadrotor, "trajectory.speed_mps=.nan", "trajectory.speed_mps");
+  ExpectRefused(kQuadrotor, "trajectory.ramp_time_s=0", "trajectory.ramp_time_s");
+  ExpectRefused(kPendulum, "trajectory.max_speed_mps=1e300", "trajectory.max_speed_mps");
+  ExpectRefused(kPendulum, "trajectory.max_acceleration_mps2=-2",
+                "trajectory.max_acceleration_mps2");
+  const char* steps =
+      "seed: 2\nplant: {type: quadrotor}\n"
+      "trajectory: {type: steps, step_height_m: 1.0, hold_time_s: 2.0, cycles: 2}\n"
+      "control:\n"
+      "  outer: {controller: lqr, rate_hz: 100, settings: {horizon: 20, Q: [30, 30, 30, 4, 4, "
+      "4], R: [0.5, 0.5, 0.5]}}\n"
+      "  inner: {controller: lqr, rate_hz: 200, settings: {horizon: 15, Q: [400, 400, 100, 4, "
+      "4, 1], R: [10, 10, 100]}}\n";
+  ExpectRefused(steps, "trajectory.step_height_m=.inf", "trajectory.step_height_m");
+  ExpectRefused(steps, "trajectory.hold_time_s=0", "trajectory.hold_time_s");
+  ExpectRefused(steps, "trajectory.transition_time_s=3", "trajectory.transition_time_s");
+  EXPECT_EQ(ErrorOf(kLine, {"duration_s=0.1"}), "");
+  EXPECT_EQ(ErrorOf(steps, {"duration_s=0.1"}), "");
+}
+
+}  // namespace
+}  // namespace epc

@@ -19,6 +19,7 @@
 #include <Eigen/Core>
 #include <cstddef>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <set>
 #include <string>
@@ -32,11 +33,27 @@ class ConfigError : public std::invalid_argument {
   using std::invalid_argument::invalid_argument;
 };
 
+/// An interval of valid values for a number read from a configuration (always finite): the
+/// bounds and whether each is included, and the unit named in messages ("m/s").
+struct NumberRange {
+  double lower = 0.0;
+  double upper = 0.0;
+  bool lower_included = false;  ///< (lower, ... by default: a positive quantity
+  bool upper_included = true;
+  std::string unit;
+  /// True when `v` is finite and inside.
+  bool Contains(double v) const;
+  /// "(0, 340] m/s".
+  std::string Describe() const;
+};
+
 /// A node of a YAML document with its file and key path.
 class ConfigNode {
  public:
   /// Most nodes a document may hold with every alias expanded (shipped scenarios hold < 1000).
   static constexpr std::uint64_t kMaxYamlNodes = 100'000;
+  /// Deepest nesting of lists and mappings a document may have (shipped scenarios: < 10).
+  static constexpr int kMaxYamlDepth = 64;
   /// Largest file LoadFile reads.
   static constexpr std::size_t kMaxFileBytes = std::size_t{4} << 20;
 
@@ -89,6 +106,18 @@ class ConfigNode {
   Eigen::VectorXd GetVector(const std::string& key, int expected_size = -1) const {
     return Child(key).AsVector(expected_size);
   }
+  /// This number, refused (naming this node, the range and the value) outside `range`.
+  double AsNumberIn(const NumberRange& range) const;
+  /// Required child number in `range`.
+  double GetNumberIn(const std::string& key, const NumberRange& range) const {
+    return Child(key).AsNumberIn(range);
+  }
+  /// Optional child number in `range`; absent gives `fallback` (not checked).
+  double GetNumberIn(const std::string& key, double fallback, const NumberRange& range) const {
+    return Has(key) ? Child(key).AsNumberIn(range) : fallback;
+  }
+  /// A list of numbers each in `range` (an error names the entry, e.g. `leg_speeds_mps[2]`).
+  Eigen::VectorXd GetVectorIn(const std::string& key, const NumberRange& range) const;
   /// A square matrix given either as a list of rows or as a list of diagonal entries.
   Eigen::MatrixXd AsMatrix(int rows, int cols) const;
 
@@ -101,7 +130,7 @@ class ConfigNode {
   /// This node as YAML text (for reports).
   std::string Dump() const;
 
-  /// "file:line: path" for messages about this node.
+  /// "file:line: path" for messages about this node ("--set 'k=v': path" below an override).
   std::string Where() const;
   /// Throws ConfigError "file:line: path: message".
   [[noreturn]] void Fail(const std::string& message) const;
@@ -117,6 +146,10 @@ class ConfigNode {
   std::shared_ptr<const std::string> file_;
   std::string path_;
   std::shared_ptr<std::set<std::string>> used_;
+  // Key path -> "--set 'key=value'" of each command-line override, so that an error below an
+  // overridden key names the override instead of a line of the file it never was on.
+  std::shared_ptr<std::map<std::string, std::string>> overrides_ =
+      std::make_shared<std::map<std::string, std::string>>();
 };
 
 extern template double ConfigNode::As<double>() const;
