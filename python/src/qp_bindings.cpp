@@ -19,6 +19,12 @@ struct PyQpResult {
   std::vector<ActiveConstraint> active_set;
   int iterations = 0;
   double objective = 0.0;
+  int proximal_iterations = 0;
+  int refactorizations = 0;
+  double primal_residual = 0.0;
+  double stationarity_residual = 0.0;
+  py::object ray_lam = py::none(), ray_mu = py::none();  // kInfeasible with a certificate
+  int infeasible_constraint = -1;
 };
 
 PyQpResult Copy(const QpResult& r) {
@@ -30,6 +36,15 @@ PyQpResult Copy(const QpResult& r) {
   out.active_set = r.active_set;
   out.iterations = r.iterations;
   out.objective = r.objective;
+  out.proximal_iterations = r.proximal_iterations;
+  out.refactorizations = r.refactorizations;
+  out.primal_residual = r.residuals.primal;
+  out.stationarity_residual = r.residuals.stationarity;
+  if (r.status == QpStatus::kInfeasible && r.has_certificate) {
+    out.ray_lam = ToNumpy(r.ray_lambda);
+    out.ray_mu = ToNumpy(r.ray_mu);
+  }
+  out.infeasible_constraint = r.infeasible_constraint;
   return out;
 }
 
@@ -183,8 +198,15 @@ void BindQp(py::module_& m) {
       .value("iteration_limit", QpStatus::kIterationLimit, "stopped after max_iterations")
       .value("time_limit", QpStatus::kTimeLimit, "stopped after time_limit_s")
       .value("bad_input", QpStatus::kBadInput, "NaN/Inf in the data or H not positive definite")
+      .value("inaccurate", QpStatus::kInaccurate,
+             "stopped at a point that fails the final check (see the residuals); not a solution")
       .def(
           "__str__", [](QpStatus s) { return std::string(ToString(s)); }, py::prepend());
+
+  py::enum_<QpProximal>(m, "QpProximal", "When the QP solver uses its proximal-point mode.")
+      .value("off", QpProximal::kOff, "never: a singular H is bad input")
+      .value("auto", QpProximal::kAuto, "when H is found singular")
+      .value("on", QpProximal::kOn, "always");
 
   py::class_<QpSettings>(m, "QpSettings",
                          "Tunables of the dense QP solver; defaults suit O(1)-scaled MPC data.")
@@ -202,6 +224,14 @@ void BindQp(py::module_& m) {
                      "warm-start constraints with a multiplier below -dual_tolerance are dropped")
       .def_readwrite("dependency_tolerance", &QpSettings::dependency_tolerance,
                      "sine below which a constraint counts as dependent on the active ones")
+      .def_readwrite("stationarity_tolerance", &QpSettings::stationarity_tolerance,
+                     "relative stationarity residual the final check accepts")
+      .def_readwrite("max_refactorizations", &QpSettings::max_refactorizations,
+                     "fresh factorisations after a failed final check before 'inaccurate'")
+      .def_readwrite("proximal", &QpSettings::proximal,
+                     "QpProximal: when H is regularised (proximal-point mode)")
+      .def_readwrite("proximal_rho", &QpSettings::proximal_rho,
+                     "rho of the proximal-point mode, relative to max H_ii")
       .def("validate", &QpSettings::Validate, "Raises ValueError naming the first invalid field.")
       .def("__repr__", [](const QpSettings& s) {
         return "QpSettings(max_iterations=" + std::to_string(s.max_iterations) +
@@ -238,6 +268,20 @@ void BindQp(py::module_& m) {
                     "active constraints at exit; pass the result (or this list) as warm_start")
       .def_readonly("iterations", &PyQpResult::iterations, "active-set changes performed")
       .def_readonly("objective", &PyQpResult::objective, "1/2 z'Hz + h'z at z")
+      .def_readonly("proximal_iterations", &PyQpResult::proximal_iterations,
+                    "outer iterations of the proximal-point mode (0 if unused)")
+      .def_readonly("refactorizations", &PyQpResult::refactorizations,
+                    "fresh factorisations after a failed final check")
+      .def_readonly("primal_residual", &PyQpResult::primal_residual,
+                    "final check: worst row-norm-scaled violation (solved and inaccurate)")
+      .def_readonly("stationarity_residual", &PyQpResult::stationarity_residual,
+                    "final check: relative |Hz + h + A' lam + mu| (solved and inaccurate)")
+      .def_readonly("ray_lam", &PyQpResult::ray_lam,
+                    "infeasible: dual ray on the rows (A' ray_lam + ray_mu = 0, support < 0), "
+                    "or None")
+      .def_readonly("ray_mu", &PyQpResult::ray_mu, "infeasible: dual ray on the bounds, or None")
+      .def_readonly("infeasible_constraint", &PyQpResult::infeasible_constraint,
+                    "infeasible: the constraint that proved it (rows, then bounds), or -1")
       .def_property_readonly(
           "solved", [](const PyQpResult& r) { return r.status == QpStatus::kSolved; },
           "status == QpStatus.solved")

@@ -79,6 +79,14 @@ def test_outcomes_are_statuses_not_exceptions():
     r = s.solve(h, A, np.array([1.0, -np.inf]), np.array([np.inf, np.inf]),
                 -0.1 * np.ones(3), 0.1 * np.ones(3))
     assert r.status == epc.QpStatus.infeasible
+    # The dual ray certifies it: A' ray_lam + ray_mu = 0 and its support value is negative.
+    assert r.ray_lam is not None and r.ray_mu is not None
+    np.testing.assert_allclose(A.T @ r.ray_lam + r.ray_mu, 0.0, atol=1e-12)
+    lo = np.array([1.0, -np.inf, -0.1, -0.1, -0.1])
+    up = np.array([np.inf, np.inf, 0.1, 0.1, 0.1])
+    y = np.concatenate([r.ray_lam, r.ray_mu])
+    assert np.sum(np.where(y > 0, y * up, 0.0) + np.where(y < 0, y * lo, 0.0)) < 0.0
+    assert np.all(np.isfinite(r.z))
     assert not s.set_hessian(-np.eye(3))
     assert s.solve(h, A).status == epc.QpStatus.bad_input
     limited = epc.DenseQpSolver(3, 2, max_iterations=1)

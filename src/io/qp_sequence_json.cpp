@@ -199,7 +199,7 @@ QpSequence ReadQpSequenceJson(const std::string& path, std::size_t max_bytes) {
     const std::string status = String(s, "status", where);
     bool known = false;
     for (QpStatus st : {QpStatus::kSolved, QpStatus::kInfeasible, QpStatus::kIterationLimit,
-                        QpStatus::kTimeLimit, QpStatus::kBadInput}) {
+                        QpStatus::kTimeLimit, QpStatus::kBadInput, QpStatus::kInaccurate}) {
       if (status == ToString(st)) {
         r.status = st;
         known = true;

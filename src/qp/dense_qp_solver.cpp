@@ -18,6 +18,9 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 // A Cholesky pivot L_jj^2 below this times max_i H_ii means H is not numerically positive definite.
 constexpr double kMinRelativePivot = 1e-14;
 constexpr double kSymmetryTolerance = 1e-9;
+constexpr double kEpsilon = std::numeric_limits<double>::epsilon();
+// Multiplies the error estimate kappa eps |z| of the consistency test of dependent equalities.
+constexpr double kConsistencySafety = 10.0;
 
 double NowSeconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -85,6 +88,15 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   u_.setZero(n);
   w_.setZero(n);
   hw_.setZero(n);
+  z_prev_.setZero(n);
+  hz_.setZero(n);
+  g_.setZero(n);
+  h_prox_.setZero(n);
+  prox_center_.setZero(n);
+  refactor_start_.clear();
+  refactor_start_.reserve(n);
+  rho_ = 0.0;
+  condition_estimate_ = 1.0;
   kind_.assign(nc, Kind::kFree);
   state_.assign(nc, 0);
   want_.assign(nc, 0);
@@ -95,6 +107,8 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   result_.z.setZero(n);
   result_.lambda.setZero(m);
   result_.mu.setZero(n);
+  result_.ray_lambda.setZero(m);
+  result_.ray_mu.setZero(n);
   result_.active_set.reserve(n);
   q_ = 0;
   q_eq_ = 0;
@@ -122,27 +136,58 @@ bool DenseQpSolver::SetHessian(const MatrixRef& H) {
   changed_since_solve_ = true;
   if (!H.allFinite()) return false;
   const double scale = H.cwiseAbs().maxCoeff();
-  if (!(scale > 0.0)) return false;
+  const bool proximal_allowed = settings_.proximal != QpProximal::kOff;
+  if (!(scale > 0.0) && !proximal_allowed) return false;
   for (int j = 0; j < n_; ++j) {
     for (int i = j + 1; i < n_; ++i) {
       if (std::abs(H(i, j) - H(j, i)) > kSymmetryTolerance * scale) return false;
     }
   }
   H_ = H;
-  llt_.compute(H_);
-  if (llt_.info() != Eigen::Success) return false;
+  rho_ = 0.0;
   const double max_diag = H_.diagonal().maxCoeff();
-  const auto& L = llt_.matrixLLT();
-  for (int j = 0; j < n_; ++j) {
-    if (!(L(j, j) * L(j, j) > kMinRelativePivot * max_diag)) return false;
+  // A negative diagonal entry is indefinite; a (numerically) zero one singular, found in O(n)
+  // before a factorisation that would fail or be useless (the early refusal of issue 27, item 5).
+  if (H_.diagonal().minCoeff() < 0.0) return false;
+  const bool zero_diagonal = !(H_.diagonal().minCoeff() > kMinRelativePivot * max_diag);
+  bool singular = zero_diagonal || settings_.proximal == QpProximal::kOn;
+  if (!singular) {
+    singular = !FactorizeHessian(0.0, max_diag);
   }
+  if (singular) {
+    if (!proximal_allowed) return false;
+    // H + rho I with rho relative to H's scale; an indefinite H (an eigenvalue below -rho) still
+    // fails here.
+    rho_ = settings_.proximal_rho * (max_diag > 0.0 ? max_diag : 1.0);
+    if (!FactorizeHessian(rho_, max_diag + rho_)) return false;
+  }
+  hessian_state_ = HessianState::kOk;
+  return true;
+}
+
+bool DenseQpSolver::FactorizeHessian(double shift, double max_diag) {
+  if (shift > 0.0) {
+    llt_.compute(H_ + shift * Eigen::MatrixXd::Identity(n_, n_));
+  } else {
+    llt_.compute(H_);
+  }
+  if (llt_.info() != Eigen::Success) return false;
+  const auto& L = llt_.matrixLLT();
+  double min_pivot = kInf;
+  double max_pivot = 0.0;
+  for (int j = 0; j < n_; ++j) {
+    const double pivot = L(j, j) * L(j, j);
+    if (!(pivot > kMinRelativePivot * max_diag)) return false;
+    min_pivot = std::min(min_pivot, pivot);
+    max_pivot = std::max(max_pivot, pivot);
+  }
+  // A lower bound on cond(H) from the pivots, for the consistency test of dependent equalities.
+  condition_estimate_ = max_pivot / min_pivot;
   // J0 = L^-T = U^-1 with U = L' upper triangular: back substitution column by column.
   J0_.setIdentity();
   llt_.matrixU().solveInPlace(J0_);
   j_is_j0_ = false;
-  if (!J0_.allFinite()) return false;
-  hessian_state_ = HessianState::kOk;
-  return true;
+  return J0_.allFinite();
 }
 
 bool DenseQpSolver::SetConstraints(const MatrixRef& A) {
@@ -233,14 +278,24 @@ bool DenseQpSolver::Classify(const VectorRef& l, const VectorRef& u, const Vecto
     lo_[k] = lo;
     up_[k] = up;
     state_[k] = 0;
-    if (lo > up || lo == kInf || up == -kInf) return false;
+    if (lo > up || lo == kInf || up == -kInf) {
+      result_.infeasible_constraint = k;  // no single-multiplier certificate: the bounds cross
+      return false;
+    }
     if (lo == -kInf && up == kInf) {
       kind_[k] = Kind::kFree;
       continue;
     }
     if (k < m_ && inv_norm_[k] == 0.0) {
-      // A zero row: 0 must lie in [l, u].
-      if (lo > tol || up < -tol) return false;
+      // A zero row: 0 must lie in [l, u]; its own multiplier is the certificate if not.
+      if (lo > tol || up < -tol) {
+        result_.ray_lambda.setZero();
+        result_.ray_mu.setZero();
+        result_.ray_lambda[k] = lo > tol ? -1.0 : 1.0;
+        result_.has_certificate = true;
+        result_.infeasible_constraint = k;
+        return false;
+      }
       kind_[k] = Kind::kFree;
       continue;
     }
@@ -438,6 +493,10 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
             "DenseQpSolver::Solve: call SetConstraints(A) or pass A");
   const double start = settings_.time_limit_s > 0.0 ? NowSeconds() : 0.0;
   result_.iterations = 0;
+  result_.proximal_iterations = 0;
+  result_.refactorizations = 0;
+  result_.has_certificate = false;
+  result_.infeasible_constraint = -1;
   // The factorisation of the previous solve depends only on H and the normals of its active set,
   // which SetHessian and SetConstraints keep unless H or A change; a warm start edits it to the
   // requested active set instead of factorising that set again (the closed-loop case: the active
@@ -460,61 +519,153 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
     }
   }
   changed_since_solve_ = false;
+  num_equalities_ = 0;
+  if (!Classify(l, u, lb, ub, &num_equalities_)) {
+    q_ = 0;  // no active set to report
+    return Finish(QpStatus::kInfeasible, h);
+  }
+  const DualStart how = reuse && num_equalities_ == 0 ? DualStart::kEditKept : DualStart::kFresh;
+  const QpStatus status = rho_ > 0.0 ? SolveProximal(h, warm_start, how, start)
+                                     : SolveChecked(h, warm_start, how, start);
+  return Finish(status, h);
+}
+
+QpStatus DenseQpSolver::SolveChecked(const VectorRef& h,
+                                     std::span<const ActiveConstraint> warm_start, DualStart how,
+                                     double start) {
+  QpStatus status = RunDualMethod(h, warm_start, how, start);
+  for (;;) {
+    if (status != QpStatus::kSolved || PassesFinalCheck(h)) return status;
+    if (result_.refactorizations >= settings_.max_refactorizations) return QpStatus::kInaccurate;
+    // The factorisation drifted (or was inaccurate from the start): factorise the active set
+    // afresh and let the dual method continue from the exact equality-constrained optimum on it.
+    ++result_.refactorizations;
+    CopyActiveInequalities();
+    status = RunDualMethod(h, refactor_start_, DualStart::kFresh, start);
+  }
+}
+
+void DenseQpSolver::CopyActiveInequalities() {
+  refactor_start_.clear();
+  for (int i = q_eq_; i < q_; ++i) {
+    refactor_start_.push_back(ActiveConstraint{active_[i], sign_[i] < 0});
+  }
+}
+
+void DenseQpSolver::StartFresh(bool* has_redundant) {
+  for (int i = 0; i < q_; ++i) state_[active_[i]] = 0;
+  q_ = 0;
+  ResetJ();
+  // Equalities first; they never leave the active set. A rerun (refactorisation) decides the
+  // dependent ones again.
+  for (int k = 0; k < m_ + n_ && num_equalities_ > 0; ++k) {
+    if (kind_[k] != Kind::kEquality && kind_[k] != Kind::kRedundant) continue;
+    kind_[k] = Kind::kEquality;
+    ComputeD(k, +1);
+    if (q_ == n_ || DIsDependent()) {
+      kind_[k] = Kind::kRedundant;
+      *has_redundant = true;
+    } else {
+      AppendColumn(k, +1, 0.0);
+    }
+  }
+  q_eq_ = q_;
+}
+
+void DenseQpSolver::EditKept(std::span<const ActiveConstraint> warm_start) {
+  for (const ActiveConstraint& c : warm_start) {
+    const int sign = WarmSign(c);
+    if (sign != 0 && want_[c.index] == 0) want_[c.index] = static_cast<signed char>(sign);
+  }
+  // Descending, so that removals at the end of the active set cost nothing. Equalities (kept
+  // only by the proximal loop, whose constraints do not change) stay.
+  for (int i = q_ - 1; i >= q_eq_; --i) {
+    const int k = active_[i];
+    if (want_[k] == sign_[i]) {
+      state_[k] = sign_[i];
+    } else {
+      DeleteColumn(i);
+    }
+  }
+  for (const ActiveConstraint& c : warm_start) {
+    if (c.index >= 0 && c.index < m_ + n_) want_[c.index] = 0;
+  }
+}
+
+int DenseQpSolver::WarmSign(const ActiveConstraint& c) const {
+  const int k = c.index;
+  if (k < 0 || k >= m_ + n_ || kind_[k] != Kind::kInequality) return 0;
+  const int sign = c.upper ? -1 : +1;
+  return (sign > 0 ? lo_[k] : up_[k]) == (sign > 0 ? -kInf : kInf) ? 0 : sign;
+}
+
+bool DenseQpSolver::DependentEqualitiesHold() {
+  // A dependent equality holds wherever the equalities it depends on hold, unless it contradicts
+  // them. z is the optimum on the equalities, computed through a factorisation whose error grows
+  // with the condition number of H: the test allows that error (an estimate, kappa eps |z|), and
+  // the final check decides whether the answer meets the primal tolerance.
+  SolveEqualityQp();
+  const double zmax = z_.cwiseAbs().maxCoeff();
+  for (int k = 0; k < m_ + n_; ++k) {
+    if (kind_[k] != Kind::kRedundant) continue;
+    const double scale = k < m_ ? inv_norm_[k] : 1.0;
+    const double residual = RowDot(k, z_) - lo_[k];
+    const double allowed = settings_.primal_tolerance + kConsistencySafety * kEpsilon *
+                                                            condition_estimate_ *
+                                                            (zmax + std::abs(lo_[k]) * scale);
+    if (std::abs(residual) * scale > allowed) {
+      const int side = residual > 0.0 ? -1 : +1;
+      ComputeD(k, side);
+      RecordCertificate(k, side);
+      return false;
+    }
+  }
+  return true;
+}
+
+void DenseQpSolver::RecordCertificate(int p, int p_sign) {
+  // n_p = N_W r with r = R^-1 J_1' n_p (p dependent on W) and r_i <= 0 for every inequality of W
+  // (no multiplier blocks the dual step): y = (1 for p, -r on W) >= 0 on the inequalities gives
+  // sum y_i n_i = 0 and sum y_i b_i = b_p - n_p'z > 0 at the current z, Farkas' certificate.
+  const int q = q_;
+  auto r = r_.head(q);
+  r = d_.head(q);
+  if (q > 0) R_.topLeftCorner(q, q).triangularView<Eigen::Upper>().solveInPlace(r);
+  result_.ray_lambda.setZero();
+  result_.ray_mu.setZero();
+  auto put = [&](int k, double signed_value) {
+    if (k < m_) {
+      result_.ray_lambda[k] += signed_value;
+    } else {
+      result_.ray_mu[k - m_] += signed_value;
+    }
+  };
+  put(p, -p_sign);  // multiplier 1 on side p_sign, signed as in qp_types.hpp
+  for (int i = 0; i < q; ++i) put(active_[i], sign_[i] * r[i]);
+  result_.has_certificate = true;
+  result_.infeasible_constraint = p;
+}
+
+QpStatus DenseQpSolver::RunDualMethod(const VectorRef& h,
+                                      std::span<const ActiveConstraint> warm_start, DualStart how,
+                                      double start) {
   // Unconstrained optimum z0 = -H^-1 h = -J0 J0' h, J0 upper triangular.
   w_.noalias() = J0_.triangularView<Eigen::Upper>().transpose() * h;
   z0_.noalias() = J0_.triangularView<Eigen::Upper>() * w_;
   z0_ = -z0_;
   z_ = z0_;
-  int num_equalities = 0;
-  if (!Classify(l, u, lb, ub, &num_equalities)) {
-    q_ = 0;  // no active set to report
-    return Finish(QpStatus::kInfeasible, h);
-  }
-
-  auto warm_sign = [&](const ActiveConstraint& c) -> int {
-    const int k = c.index;
-    if (k < 0 || k >= m_ + n_ || kind_[k] != Kind::kInequality) return 0;
-    const int sign = c.upper ? -1 : +1;
-    return (sign > 0 ? lo_[k] : up_[k]) == (sign > 0 ? -kInf : kInf) ? 0 : sign;
-  };
+  z_prev_ = z_;
   bool has_redundant = false;
-  if (reuse && num_equalities == 0) {
-    for (const ActiveConstraint& c : warm_start) {
-      const int sign = warm_sign(c);
-      if (sign != 0 && want_[c.index] == 0) want_[c.index] = static_cast<signed char>(sign);
-    }
-    // Descending, so that removals at the end of the active set cost nothing.
-    for (int i = q_ - 1; i >= 0; --i) {
-      const int k = active_[i];
-      if (want_[k] == sign_[i]) {
-        state_[k] = sign_[i];
-      } else {
-        DeleteColumn(i);
-      }
-    }
-    for (const ActiveConstraint& c : warm_start) {
-      if (c.index >= 0 && c.index < m_ + n_) want_[c.index] = 0;
-    }
+  if (how == DualStart::kFresh) {
+    StartFresh(&has_redundant);
+    if (has_redundant && !DependentEqualitiesHold()) return QpStatus::kInfeasible;
   } else {
-    q_ = 0;
-    ResetJ();
-    // Equalities first; they never leave the active set.
-    for (int k = 0; k < m_ + n_ && num_equalities > 0; ++k) {
-      if (kind_[k] != Kind::kEquality) continue;
-      ComputeD(k, +1);
-      if (q_ == n_ || DIsDependent()) {
-        kind_[k] = Kind::kRedundant;
-        has_redundant = true;
-      } else {
-        AppendColumn(k, +1, 0.0);
-      }
-    }
-    q_eq_ = q_;
+    EditKept(warm_start);
   }
   // Warm-start constraints: factorise, then keep the largest dual-feasible subset found by
   // removing the most negative multiplier one at a time.
   for (const ActiveConstraint& c : warm_start) {
-    const int sign = warm_sign(c);
+    const int sign = WarmSign(c);
     if (sign == 0 || state_[c.index] != 0) continue;
     if (q_ == n_) break;
     ComputeD(c.index, sign);
@@ -539,18 +690,11 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
     }
     for (int i = q_eq_; i < q_; ++i) u_[i] = std::max(u_[i], 0.0);
   }
-  if (has_redundant) {
-    // A dependent equality holds wherever the equalities it depends on hold, unless it
-    // contradicts them.
-    for (int k = 0; k < m_ + n_; ++k) {
-      if (kind_[k] != Kind::kRedundant) continue;
-      const double scale = k < m_ ? inv_norm_[k] : 1.0;
-      if (std::abs(RowDot(k, z_) - lo_[k]) * scale > settings_.primal_tolerance) {
-        return Finish(QpStatus::kInfeasible, h);
-      }
-    }
-  }
+  z_prev_ = z_;
+  return RunDualIterations(start);
+}
 
+QpStatus DenseQpSolver::RunDualIterations(double start) {
   const double primal_tol = settings_.primal_tolerance;
   for (;;) {
     // A constraint is violated when its violation scaled by the row norm exceeds the tolerance;
@@ -602,7 +746,7 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
         }
       }
     }
-    if (p < 0) return Finish(QpStatus::kSolved, h);
+    if (p < 0) return QpStatus::kSolved;
 
     // Dual steps until p is active; u_p accumulates its multiplier. A partial step changes J only
     // by the rotations of DeleteColumn, so d = J'n_p is rotated with it (O(q) instead of a new
@@ -612,10 +756,10 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
     bool step_current = false;  // z_step_ is J_2 d_2 for the current J and q_
     for (;;) {
       if (result_.iterations >= settings_.max_iterations) {
-        return Finish(QpStatus::kIterationLimit, h);
+        return QpStatus::kIterationLimit;
       }
       if (result_.iterations % settings_.time_check_interval == 0 && TimeUp(start)) {
-        return Finish(QpStatus::kTimeLimit, h);
+        return QpStatus::kTimeLimit;
       }
       if (!d_current) {
         ComputeD(p, p_sign);
@@ -643,7 +787,10 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
       }
       ++result_.iterations;
       if (dependent) {
-        if (drop < 0) return Finish(QpStatus::kInfeasible, h);
+        if (drop < 0) {
+          RecordCertificate(p, p_sign);
+          return QpStatus::kInfeasible;
+        }
         u_.head(q) -= t1 * r;
         u_p += t1;
         DeleteColumn(drop, /*rotate_d=*/true);
@@ -657,7 +804,10 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
       if (!std::isfinite(t2)) {
         // d2 underflowed: p is numerically dependent on the active set; proceed as in the
         // dependent case above (never a step through drop = -1).
-        if (drop < 0) return Finish(QpStatus::kInfeasible, h);
+        if (drop < 0) {
+          RecordCertificate(p, p_sign);
+          return QpStatus::kInfeasible;
+        }
         u_.head(q) -= t1 * r;
         u_p += t1;
         DeleteColumn(drop, /*rotate_d=*/true);
@@ -665,6 +815,7 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
         step_current = false;
         continue;
       }
+      z_prev_ = z_;
       if (t2 <= t1) {
         z_.noalias() += t2 * z_step_;
         u_.head(q) -= t2 * r;
@@ -686,7 +837,9 @@ DenseQpSolver::FactorizationResidual DenseQpSolver::CheckFactorization() const {
   FactorizationResidual res;
   res.active = q_;
   if (!hessian_set()) return res;
-  const Eigen::MatrixXd JtHJ = J_.transpose() * H_.selfadjointView<Eigen::Lower>() * J_;
+  // The factorised matrix is H + rho I (rho = 0 unless in the proximal mode).
+  const Eigen::MatrixXd JtHJ =
+      J_.transpose() * H_.selfadjointView<Eigen::Lower>() * J_ + rho_ * J_.transpose() * J_;
   res.orthogonality = (JtHJ - Eigen::MatrixXd::Identity(n_, n_)).cwiseAbs().maxCoeff();
   Eigen::VectorXd normal(n_);
   for (int i = 0; i < q_; ++i) {
@@ -712,17 +865,20 @@ const QpResult& DenseQpSolver::Finish(QpStatus status, const VectorRef& h) {
   res.lambda.setZero();
   res.mu.setZero();
   res.active_set.clear();
+  if (!res.has_certificate) {
+    res.ray_lambda.setZero();
+    res.ray_mu.setZero();
+  }
+  if (status != QpStatus::kSolved && status != QpStatus::kInaccurate) res.residuals = {};
   if (status == QpStatus::kBadInput) {
     res.z.setConstant(std::numeric_limits<double>::quiet_NaN());
     res.objective = std::numeric_limits<double>::quiet_NaN();
     q_ = 0;
     return res;
   }
-  // Active simple bounds hold exactly (the iterate satisfies them up to rounding).
-  for (int i = 0; i < q_; ++i) {
-    const int k = active_[i];
-    if (k >= m_) z_[k - m_] = sign_[i] > 0 ? lo_[k] : up_[k];
-  }
+  if (!z_.allFinite()) z_ = z_prev_;  // a step overflowed: report the iterate before it
+  if (!z_.allFinite()) z_ = z0_;
+  SnapActiveBounds();
   res.z = z_;
   for (int i = 0; i < q_; ++i) {
     const int k = active_[i];
@@ -735,19 +891,20 @@ const QpResult& DenseQpSolver::Finish(QpStatus status, const VectorRef& h) {
     const bool upper = kind_[k] == Kind::kEquality ? multiplier > 0.0 : sign_[i] < 0;
     res.active_set.push_back(ActiveConstraint{k, upper});
   }
-  if (status == QpStatus::kSolved) {
-    // At a KKT point H z + h = sum_i u_i n_i and n_i'z = b_i, so z'Hz = sum_i u_i b_i - h'z.
-    double ub_sum = 0.0;
-    for (int i = 0; i < q_; ++i) {
-      const int k = active_[i];
-      ub_sum += u_[i] * sign_[i] * (sign_[i] > 0 ? lo_[k] : up_[k]);
-    }
-    res.objective = 0.5 * (ub_sum + h.dot(z_));
-  } else {
-    w_.noalias() = H_.selfadjointView<Eigen::Lower>() * z_;
-    res.objective = 0.5 * z_.dot(w_) + h.dot(z_);
+  // The final check has H z in hz_ (the original H, also in the proximal mode).
+  if (status != QpStatus::kSolved && status != QpStatus::kInaccurate) {
+    hz_.noalias() = H_.selfadjointView<Eigen::Lower>() * z_;
   }
+  res.objective = 0.5 * z_.dot(hz_) + h.dot(z_);
   return res;
+}
+
+void DenseQpSolver::SnapActiveBounds() {
+  // Active simple bounds hold exactly (the iterate satisfies them up to rounding).
+  for (int i = 0; i < q_; ++i) {
+    const int k = active_[i];
+    if (k >= m_) z_[k - m_] = sign_[i] > 0 ? lo_[k] : up_[k];
+  }
 }
 
 }  // namespace epc

@@ -19,6 +19,13 @@ void QpSettings::Validate() const {
   EPC_CHECK(std::isfinite(dependency_tolerance) && dependency_tolerance > 0.0 &&
                 dependency_tolerance < 1.0,
             "QpSettings::dependency_tolerance must be in (0, 1), got " << dependency_tolerance);
+  EPC_CHECK(
+      std::isfinite(stationarity_tolerance) && stationarity_tolerance > 0.0,
+      "QpSettings::stationarity_tolerance must be finite and > 0, got " << stationarity_tolerance);
+  EPC_CHECK(max_refactorizations >= 0,
+            "QpSettings::max_refactorizations must be >= 0, got " << max_refactorizations);
+  EPC_CHECK(std::isfinite(proximal_rho) && proximal_rho > 0.0,
+            "QpSettings::proximal_rho must be finite and > 0, got " << proximal_rho);
 }
 
 const char* ToString(QpStatus status) {
@@ -33,6 +40,8 @@ const char* ToString(QpStatus status) {
       return "time limit";
     case QpStatus::kBadInput:
       return "bad input";
+    case QpStatus::kInaccurate:
+      return "inaccurate";
   }
   return "unknown";
 }

@@ -71,6 +71,17 @@ TEST(QpSettings, ValidateNamesTheField) {
   s.dependency_tolerance = 1.0;
   EXPECT_THROW_WITH(s.Validate(), "dependency_tolerance");
   EXPECT_THROW_WITH(DenseQpSolver(2, 0, s), "dependency_tolerance");
+  s = QpSettings{};
+  s.stationarity_tolerance = 0.0;
+  EXPECT_THROW_WITH(s.Validate(), "stationarity_tolerance");
+  s = QpSettings{};
+  s.max_refactorizations = -1;
+  EXPECT_THROW_WITH(s.Validate(), "max_refactorizations");
+  s = QpSettings{};
+  s.proximal_rho = 0.0;
+  EXPECT_THROW_WITH(s.Validate(), "proximal_rho");
+  s = QpSettings{};
+  s.dependency_tolerance = 1.0;
   DenseQpSolver solver(2, 0);
   EXPECT_THROW_WITH(solver.set_settings(s), "dependency_tolerance");
 }
@@ -81,6 +92,7 @@ TEST(QpStatus, ToStringNamesEveryStatus) {
   EXPECT_STREQ(ToString(QpStatus::kIterationLimit), "iteration limit");
   EXPECT_STREQ(ToString(QpStatus::kTimeLimit), "time limit");
   EXPECT_STREQ(ToString(QpStatus::kBadInput), "bad input");
+  EXPECT_STREQ(ToString(QpStatus::kInaccurate), "inaccurate");
 }
 
 TEST(DenseQpSolver, UnconstrainedOptimum) {
@@ -188,13 +200,22 @@ TEST(DenseQpSolver, NonFiniteDataIsBadInput) {
 
 TEST(DenseQpSolver, HessianThatIsNotPositiveDefiniteIsBadInput) {
   QpProblem p = Projection(1.0, 1.0);
-  DenseQpSolver solver(2, 0);
+  // Singular Hessians are bad input only with the proximal-point mode off (the default solves
+  // them, dense_qp_robustness_test.cpp); indefinite and non-symmetric ones always.
+  QpSettings off;
+  off.proximal = QpProximal::kOff;
+  DenseQpSolver solver(2, 0, off);
+  DenseQpSolver automatic(2, 0);
   p.H << 1.0, 0.0, 0.0, -1.0;  // indefinite
   EXPECT_EQ(SolveProblem(solver, p).status, QpStatus::kBadInput);
+  EXPECT_EQ(SolveProblem(automatic, p).status, QpStatus::kBadInput);
+  p.H << 1.0, 2.0, 2.0, 1.0;  // indefinite with a positive diagonal
+  EXPECT_EQ(SolveProblem(automatic, p).status, QpStatus::kBadInput);
   p.H << 1.0, 1.0, 1.0, 1.0;  // singular
   EXPECT_EQ(SolveProblem(solver, p).status, QpStatus::kBadInput);
   p.H << 1.0, 0.5, 0.0, 1.0;  // not symmetric
   EXPECT_EQ(SolveProblem(solver, p).status, QpStatus::kBadInput);
+  EXPECT_EQ(SolveProblem(automatic, p).status, QpStatus::kBadInput);
   p.H.setZero();
   EXPECT_FALSE(solver.SetHessian(p.H));
   EXPECT_EQ(solver.Solve(p.h, p.A, p.l, p.u, p.lb, p.ub).status, QpStatus::kBadInput);

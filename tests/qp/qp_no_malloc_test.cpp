@@ -97,9 +97,24 @@ TEST(DenseQpSolverNoMalloc, ColdWarmAndFailingSolvesDoNotAllocate) {
   fixed_rows.SetHessian(p.H);
   fixed_rows.SetConstraints(p.A);
   fixed_rows.Solve(p.h, p.l, p.u, p.lb, p.ub);
+  // The proximal-point mode (H made singular by a zero column) and the final check with no
+  // tolerance to spare (every solve then refactorises and reports kInaccurate).
+  Eigen::MatrixXd H_singular = p.H;
+  H_singular.row(0).setZero();
+  H_singular.col(0).setZero();
+  DenseQpSolver proximal(n, m);
+  ASSERT_TRUE(proximal.SetHessian(H_singular));
+  ASSERT_TRUE(proximal.proximal());
+  proximal.Solve(p.h, p.A, p.l, p.u, p.lb, p.ub);
+  QpSettings strict;
+  strict.stationarity_tolerance = 1e-300;
+  DenseQpSolver strict_solver(n, m, strict);
+  strict_solver.SetHessian(p.H);
+  strict_solver.Solve(p.h, p.A, p.l, p.u, p.lb, p.ub);
   QpStatus cold = QpStatus::kBadInput, reuse = cold, warm_status = cold, bad = cold,
            infeasible_bounds = cold, infeasible_rows = cold, equality = cold, limit = cold,
-           bad_hessian = cold, fixed_cold = cold, fixed_warm = cold, fixed_new_rows = cold;
+           bad_hessian = cold, fixed_cold = cold, fixed_warm = cold, fixed_new_rows = cold,
+           proximal_status = cold, inaccurate = cold;
   long count = 0;
   {
     AllocationCounter counter;
@@ -117,6 +132,8 @@ TEST(DenseQpSolverNoMalloc, ColdWarmAndFailingSolvesDoNotAllocate) {
     fixed_warm = fixed_rows.Solve(p.h, p.l, p.u, p.lb, p.ub, warm).status;  // kept factorisation
     fixed_rows.SetConstraints(A_contradict);
     fixed_new_rows = fixed_rows.Solve(p.h, l_contradict, u_contradict, p.lb, p.ub, warm).status;
+    proximal_status = proximal.Solve(h2, p.A, p.l, p.u, p.lb, p.ub).status;
+    inaccurate = strict_solver.Solve(h2, p.A, p.l, p.u, p.lb, p.ub, warm).status;
     count = counter.Stop();
   }
   EXPECT_EQ(count, 0);
@@ -132,6 +149,10 @@ TEST(DenseQpSolverNoMalloc, ColdWarmAndFailingSolvesDoNotAllocate) {
   EXPECT_EQ(fixed_cold, QpStatus::kSolved);
   EXPECT_EQ(fixed_warm, QpStatus::kSolved);
   EXPECT_EQ(fixed_new_rows, QpStatus::kInfeasible);
+  EXPECT_EQ(proximal_status, QpStatus::kSolved);
+  EXPECT_GE(proximal.result().proximal_iterations, 1);
+  EXPECT_EQ(inaccurate, QpStatus::kInaccurate);
+  EXPECT_EQ(strict_solver.result().refactorizations, 1);
 }
 
 TEST(SoftQpSolverNoMalloc, SoftSolvesDoNotAllocate) {

@@ -7,7 +7,8 @@
 ///   \min_z \tfrac12 z^T H z + h^T z
 ///   \quad \text{s.t.} \quad l \le A z \le u, \qquad lb \le z \le ub,
 /// @f]
-/// for @f$ H \succ 0 @f$ (conventions in qp_types.hpp). This is the QP behind every controller of
+/// for @f$ H \succ 0 @f$, and for @f$ H \succeq 0 @f$ through the proximal-point mode below
+/// (conventions in qp_types.hpp). This is the QP behind every controller of
 /// the library: the condensed MPC QP (4.3), the local QP (3.6)-(3.10) and, through
 /// SoftQpSolver, the soft-constrained intermediate MPC (3.12)-(3.13).
 ///
@@ -51,6 +52,32 @@
 /// weights (O(m n^2)). Solve(h, A, ...) stores A as SetConstraints does, which for an unchanged A
 /// is one comparison, and computes the weights at the first solve that finds H and A unchanged.
 ///
+/// Final check. Before reporting kSolved the solver checks the answer on the problem as given:
+/// every row (equalities and active rows included, where a drifting factorisation shows) and
+/// bound within QpSettings::primal_tolerance (row-norm scaled), and the stationarity residual
+/// @f$ \|Hz + h + A^T\lambda + \mu\|_\infty @f$ within QpSettings::stationarity_tolerance of its
+/// largest term. On failure it factorises the active set afresh and continues the dual method from
+/// there (QpSettings::max_refactorizations times), then reports kInaccurate with the residuals
+/// (QpResult::residuals). A solution reported solved is within the tolerances, always. The check
+/// costs O(n^2 + m n) per solve.
+///
+/// Semidefinite H (proximal-point mode). With QpSettings::proximal kAuto, a Hessian found singular
+/// (a zero diagonal entry, found in O(n) before any factorisation, or a Cholesky pivot below
+/// 1e-14 max_i H_ii) is not refused: the solver factorises @f$ H + \rho I @f$,
+/// @f$ \rho = @f$ QpSettings::proximal_rho @f$ \max_i H_{ii} @f$, and iterates
+/// @f[ z_{k+1} = \arg\min_z \tfrac12 z^T (H + \rho I) z + (h - \rho z_k)^T z
+///     \quad \text{s.t. the constraints}, \qquad z_0 = 0, @f]
+/// the proximal-point method of DAQP (Arnström et al. 2022, Sect. VI). Each inner solve is the
+/// dual method warm-started from the previous one's factorisation (only h changes); at
+/// @f$ z_{k+1} @f$ the stationarity residual of the original QP is
+/// @f$ \rho (z_k - z_{k+1}) @f$, so the final check on the original problem is the stopping test.
+/// An unbounded problem ends at the iteration limit. kOn uses the mode for any H (e.g. a badly
+/// conditioned one); kOff refuses a singular H (kBadInput).
+///
+/// Infeasibility. kInfeasible comes with a Farkas certificate when the proof is a dependent
+/// constraint that no multiplier blocks (QpResult::ray_lambda, ray_mu); z is then the last primal
+/// iterate, finite but not meaningful as an approximate solution.
+///
 /// Equalities (l == u) are factorised first and never leave W. Rows with both sides infinite and
 /// zero rows that are satisfied are ignored. Two-sided rows are handled as one row with a side.
 ///
@@ -84,16 +111,21 @@ class DenseQpSolver {
   /// @throws std::invalid_argument if n < 1, m < 0 or settings are invalid.
   void Setup(int n, int m, const QpSettings& settings = {});
 
-  /// @throws std::invalid_argument naming the invalid field.
+  /// @throws std::invalid_argument naming the invalid field. Settings that decide how H is
+  /// factorised (QpSettings::proximal, proximal_rho) apply from the next SetHessian.
   void set_settings(const QpSettings& settings);
+  /// True when the last SetHessian chose the proximal-point mode.
+  bool proximal() const { return rho_ > 0.0; }
   const QpSettings& settings() const { return settings_; }
   int num_variables() const { return n_; }
   int num_rows() const { return m_; }
 
   /// Factorises H (n x n, symmetric) once; following Solve(h, ...) calls reuse the factor.
+  /// A singular H switches the proximal-point mode on (QpSettings::proximal kAuto).
   /// @returns false (and later solves report kBadInput) if H has a non-finite entry, is not
-  ///   symmetric (relative 1e-9), or is not numerically positive definite (a Cholesky pivot
-  ///   below 1e-14 max_i H_ii).
+  ///   symmetric (relative 1e-9), has a negative diagonal entry, or is not numerically positive
+  ///   definite (a Cholesky pivot below 1e-14 max_i H_ii) where the settings do not allow the
+  ///   proximal mode, or H + rho I is not either (H indefinite).
   /// @throws std::invalid_argument if H is not n x n.
   bool SetHessian(const MatrixRef& H);
 
@@ -182,6 +214,42 @@ class DenseQpSolver {
   void SolveEqualityQp();
   bool TimeUp(double start_seconds) const;
   const QpResult& Finish(QpStatus status, const VectorRef& h);
+  // llt_ and J0_ from H_ + shift I; false if a pivot is below kMinRelativePivot max_diag.
+  bool FactorizeHessian(double shift, double max_diag);
+
+  // Stages of Solve. How the dual method starts: factorise the equalities and the warm start
+  // afresh, or edit the factorisation kept from the last solve to the warm start.
+  enum class DualStart { kFresh, kEditKept };
+  // The dual method with the final check and up to max_refactorizations fresh restarts.
+  QpStatus SolveChecked(const VectorRef& h, std::span<const ActiveConstraint> warm_start,
+                        DualStart how, double start);
+  // The proximal-point outer loop (dense_qp_proximal.cpp).
+  QpStatus SolveProximal(const VectorRef& h, std::span<const ActiveConstraint> warm_start,
+                         DualStart how, double start);
+  // One run of the dual method for linear term h on the constraints Classify read.
+  QpStatus RunDualMethod(const VectorRef& h, std::span<const ActiveConstraint> warm_start,
+                         DualStart how, double start);
+  // The dual iterations from a dual-feasible point until no constraint is violated.
+  QpStatus RunDualIterations(double start);
+  // Empties the active set and factorises the equalities; marks dependent ones kRedundant.
+  void StartFresh(bool* has_redundant);
+  // Keeps the equalities and the warm start's constraints of the kept factorisation.
+  void EditKept(std::span<const ActiveConstraint> warm_start);
+  // Side (+1 lower, -1 upper) of a usable warm-start entry, 0 for one to skip.
+  int WarmSign(const ActiveConstraint& c) const;
+  // Consistency of the dependent equalities at the optimum on the independent ones; records a
+  // certificate if one contradicts them.
+  bool DependentEqualitiesHold();
+  // refactor_start_ <- the active inequalities, as a warm start.
+  void CopyActiveInequalities();
+  // The Farkas certificate of constraint p (side p_sign) dependent on W, d_ = J'n_p computed.
+  void RecordCertificate(int p, int p_sign);
+  // Active simple bounds set exactly in z_.
+  void SnapActiveBounds();
+  // Final check (dense_qp_final_check.cpp): fills result_.residuals, true if within tolerance.
+  bool PassesFinalCheck(const VectorRef& h);
+  double PrimalResidual();
+  double StationarityResidual(const VectorRef& h);
 
   enum class HessianState { kUnset, kOk, kBad };
   enum class ConstraintsState { kUnset, kOk, kBad };
@@ -224,6 +292,13 @@ class DenseQpSolver {
   std::vector<int> col_len_;        // rows 0..col_len_[c]-1 of column c of J_ may be nonzero
   std::vector<int> active_;         // constraint index per active position
   std::vector<signed char> sign_;   // side per active position
+  int num_equalities_ = 0;
+  double rho_ = 0.0;                      // proximal shift of the factorised H + rho I, 0 if none
+  double condition_estimate_ = 1.0;       // max / min Cholesky pivot of the factorised matrix
+  Eigen::VectorXd z_prev_;                // iterate before the last step (z_ if that overflowed)
+  Eigen::VectorXd hz_, g_;                // H z and the stationarity residual, final check
+  Eigen::VectorXd h_prox_, prox_center_;  // proximal mode: h - rho z_k and z_k
+  std::vector<ActiveConstraint> refactor_start_;  // warm start of a rerun, capacity n
   QpResult result_;
 };
 

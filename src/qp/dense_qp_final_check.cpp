@@ -1,0 +1,63 @@
+// The final check of DenseQpSolver (see dense_qp_solver.hpp, "Final check"): a point is reported
+// solved only if it meets the tolerances on every row, bound and the stationarity condition of
+// the problem as given, whatever the state of the factorisation that produced it.
+#define EIGEN_RUNTIME_NO_MALLOC
+
+#include <algorithm>
+#include <cmath>
+
+#include "epc/qp/dense_qp_solver.hpp"
+
+namespace epc {
+
+double DenseQpSolver::PrimalResidual() {
+  double worst = 0.0;
+  if (m_ > 0) Az_.noalias() = At_.transpose() * z_;
+  for (int k = 0; k < m_; ++k) {
+    if (kind_[k] == Kind::kFree) continue;
+    // Equalities (also the dependent ones) and active rows included: their residual is what a
+    // drifting factorisation spoils.
+    const double violation = std::max(lo_[k] - Az_[k], Az_[k] - up_[k]);
+    worst = std::max(worst, violation * inv_norm_[k]);
+  }
+  for (int j = 0; j < n_; ++j) {
+    const int k = m_ + j;
+    if (kind_[k] == Kind::kFree) continue;
+    worst = std::max(worst, std::max(lo_[k] - z_[j], z_[j] - up_[k]));
+  }
+  return worst;
+}
+
+double DenseQpSolver::StationarityResidual(const VectorRef& h) {
+  // H z + h + A' lambda + mu with lambda, mu from the multipliers u_i >= 0 of the normals
+  // n_i = sign_i a_k (qp_types.hpp): A' lambda + mu = -sum_i u_i n_i.
+  hz_.noalias() = H_ * z_;
+  g_.setZero();
+  for (int i = 0; i < q_; ++i) {
+    const int k = active_[i];
+    const double weight = u_[i] * sign_[i];
+    if (k < m_) {
+      g_.noalias() -= weight * At_.col(k);
+    } else {
+      g_[k - m_] -= weight;
+    }
+  }
+  const double scale =
+      std::max({hz_.cwiseAbs().maxCoeff(), h.cwiseAbs().maxCoeff(), g_.cwiseAbs().maxCoeff()});
+  g_ += hz_;
+  g_ += h;
+  const double residual = g_.cwiseAbs().maxCoeff();
+  return scale > 0.0 ? residual / scale : residual;
+}
+
+bool DenseQpSolver::PassesFinalCheck(const VectorRef& h) {
+  SnapActiveBounds();
+  QpResiduals& res = result_.residuals;
+  res.primal = PrimalResidual();
+  res.stationarity = StationarityResidual(h);
+  // Written so that a NaN residual fails.
+  return res.primal <= settings_.primal_tolerance &&
+         res.stationarity <= settings_.stationarity_tolerance;
+}
+
+}  // namespace epc
