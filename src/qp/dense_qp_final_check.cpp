@@ -11,19 +11,26 @@
 namespace epc {
 
 double DenseQpSolver::PrimalResidual() {
+  // Violations relative to 1 + |bound| (after the row-norm scaling): the rounding error of a'z
+  // grows with |a| |z|, which for a row with a large bound is far above an absolute 1e-9.
   double worst = 0.0;
   if (m_ > 0) Az_.noalias() = At_.transpose() * z_;
   for (int k = 0; k < m_; ++k) {
     if (kind_[k] == Kind::kFree) continue;
     // Equalities (also the dependent ones) and active rows included: their residual is what a
     // drifting factorisation spoils.
-    const double violation = std::max(lo_[k] - Az_[k], Az_[k] - up_[k]);
-    worst = std::max(worst, violation * inv_norm_[k]);
+    const double below = (lo_[k] - Az_[k]) * inv_norm_[k];
+    const double above = (Az_[k] - up_[k]) * inv_norm_[k];
+    const double bound = (below >= above ? lo_[k] : up_[k]) * inv_norm_[k];
+    worst = std::max(worst, std::max(below, above) / (1.0 + std::abs(bound)));
   }
   for (int j = 0; j < n_; ++j) {
     const int k = m_ + j;
     if (kind_[k] == Kind::kFree) continue;
-    worst = std::max(worst, std::max(lo_[k] - z_[j], z_[j] - up_[k]));
+    const double below = lo_[k] - z_[j];
+    const double above = z_[j] - up_[k];
+    const double bound = below >= above ? lo_[k] : up_[k];
+    worst = std::max(worst, std::max(below, above) / (1.0 + std::abs(bound)));
   }
   return worst;
 }

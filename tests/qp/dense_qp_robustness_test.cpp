@@ -192,9 +192,8 @@ TEST(DenseQpRobustness, DependentEqualitiesUnderAnIllConditionedHessian) {
   // cond(H) = 1e10: the optimum on the independent equalities carries an error of order
   // cond eps |z|, which the consistency test of the dependent row allows for. Every answer is
   // either solved within the tolerances (checked independently) or reported inaccurate; none is
-  // infeasible. (The absolute consistency test without the final check called 4 of these 20
-  // infeasible and returned 7 solved answers with an equality or stationarity outside the
-  // tolerances; now 9 are solved and 11 inaccurate.)
+  // infeasible. (The absolute consistency test called 4 of these 20 infeasible; now 16 are
+  // solved and 4 inaccurate.)
   std::mt19937 rng(17);
   int solved = 0;
   for (int trial = 0; trial < 20; ++trial) {
@@ -215,8 +214,9 @@ TEST(DenseQpRobustness, DependentEqualitiesUnderAnIllConditionedHessian) {
     if (r.status != QpStatus::kSolved) continue;
     ++solved;
     const Eigen::VectorXd residual = p.A * r.z - p.l;
-    for (int k = 0; k < 4; ++k) {
-      EXPECT_LE(std::abs(residual[k]) / p.A.row(k).norm(), 1e-9) << "trial " << trial;
+    for (int k = 0; k < 4; ++k) {  // relative to 1 + |bound|, both scaled by the row norm
+      EXPECT_LE(std::abs(residual[k]) / (p.A.row(k).norm() + std::abs(p.l[k])), 1e-9)
+          << "trial " << trial;
     }
   }
   EXPECT_GE(solved, 5);
@@ -310,9 +310,11 @@ TEST(DenseQpRobustness, FinalCheckCatchesAnInaccurateActiveRow) {
     Eigen::VectorXd row_violation = (p.l - p.A * r.z).cwiseMax(0.0);
     double rounding = 0.0;  // two evaluations of A z differ by up to n eps |A| |z|
     for (int k = 0; k < m; ++k) {
-      row_violation[k] /= p.A.row(k).norm();
+      const double norm = p.A.row(k).norm();
+      const double relative = 1.0 + std::abs(p.l[k]) / norm;  // the final check's scaling
+      row_violation[k] /= norm * relative;
       rounding = std::max(
-          rounding, n * 1.2e-16 * p.A.row(k).cwiseAbs().dot(r.z.cwiseAbs()) / p.A.row(k).norm());
+          rounding, n * 1.2e-16 * p.A.row(k).cwiseAbs().dot(r.z.cwiseAbs()) / (norm * relative));
     }
     const double primal = row_violation.maxCoeff();
     if (r.status == QpStatus::kSolved) {
@@ -331,7 +333,10 @@ TEST(DenseQpRobustness, FinalCheckCatchesAnInaccurateActiveRow) {
         ++recovered;
         EXPECT_GE(again.refactorizations, 1);
         const Eigen::VectorXd v = (p.l - p.A * again.z).cwiseMax(0.0);
-        for (int k = 0; k < m; ++k) EXPECT_LE(v[k] / p.A.row(k).norm(), 1e-9);
+        for (int k = 0; k < m; ++k) {
+          const double norm = p.A.row(k).norm();
+          EXPECT_LE(v[k] / (norm + std::abs(p.l[k])), 1e-9);
+        }
       }
     }
   }

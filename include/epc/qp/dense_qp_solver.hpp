@@ -54,7 +54,8 @@
 ///
 /// Final check. Before reporting kSolved the solver checks the answer on the problem as given:
 /// every row (equalities and active rows included, where a drifting factorisation shows) and
-/// bound within QpSettings::primal_tolerance (row-norm scaled), and the stationarity residual
+/// bound within QpSettings::primal_tolerance (row-norm scaled, relative to 1 + |bound|), and the
+/// stationarity residual
 /// @f$ \|Hz + h + A^T\lambda + \mu\|_\infty @f$ within QpSettings::stationarity_tolerance of its
 /// largest term. On failure it factorises the active set afresh and continues the dual method from
 /// there (QpSettings::max_refactorizations times), then reports kInaccurate with the residuals

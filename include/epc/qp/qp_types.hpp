@@ -92,8 +92,9 @@ struct ActiveConstraint {
 
 /// The final check of a solve, on the problem as given (unscaled, unregularised).
 struct QpResiduals {
-  /// Largest violation of a row (scaled by its norm) or a bound, equalities and active rows
-  /// included; compared with QpSettings::primal_tolerance.
+  /// Largest violation of a row or a bound, equalities and active rows included, relative to
+  /// 1 + |bound| (a row's violation and bound scaled by its norm); compared with
+  /// QpSettings::primal_tolerance.
   double primal = 0.0;
   /// @f$ \|Hz + h + A^T\lambda + \mu\|_\infty @f$ relative to the largest of its terms;
   /// compared with QpSettings::stationarity_tolerance.
