@@ -53,8 +53,9 @@ double DenseQpSolver::StationarityResidual(const VectorRef& h) {
       std::max({hz_.cwiseAbs().maxCoeff(), h.cwiseAbs().maxCoeff(), g_.cwiseAbs().maxCoeff()});
   g_ += hz_;
   g_ += h;
-  const double residual = g_.cwiseAbs().maxCoeff();
-  return scale > 0.0 ? residual / scale : residual;
+  // Relative to 1 + the largest term: a problem whose terms all vanish at the solution (h = 0,
+  // z = 0) is judged by the absolute residual.
+  return g_.cwiseAbs().maxCoeff() / (1.0 + scale);
 }
 
 bool DenseQpSolver::PassesFinalCheck(const VectorRef& h) {

@@ -26,9 +26,12 @@ QpStatus DenseQpSolver::SolveProximal(const VectorRef& h,
     // The constraints are those of the original problem: infeasible is infeasible for it too.
     if (status != QpStatus::kSolved) return status;
     if (PassesFinalCheck(h)) return QpStatus::kSolved;
+    // The outer loop improves stationarity only: with it met, a row outside the tolerance is the
+    // factorisation's rounding, and so is a fixed point that fails the check.
     const double step = (z_ - prox_center_).cwiseAbs().maxCoeff();
     const double still = std::numeric_limits<double>::epsilon() * (1.0 + z_.cwiseAbs().maxCoeff());
-    if (step <= still) {
+    const bool stationary = result_.residuals.stationarity <= settings_.stationarity_tolerance;
+    if (step <= still || stationary) {
       // A fixed point that fails the check: the factorisation, not the outer loop, is at fault.
       if (result_.refactorizations >= settings_.max_refactorizations) {
         return QpStatus::kInaccurate;

@@ -50,7 +50,7 @@ struct QpSettings {
   /// (in the metric of H^-1) is treated as linearly dependent on them.
   double dependency_tolerance = 1e-10;
   /// The final check accepts a point whose stationarity residual
-  /// @f$ \|Hz + h + A^T\lambda + \mu\|_\infty @f$ is at most this times the largest of
+  /// @f$ \|Hz + h + A^T\lambda + \mu\|_\infty @f$ is at most this times 1 + the largest of
   /// @f$ \|Hz\|_\infty, \|h\|_\infty, \|A^T\lambda\|_\infty, \|\mu\|_\infty @f$.
   double stationarity_tolerance = 1e-7;
   /// Fresh factorisations of the active set tried when the final check fails, before
@@ -96,7 +96,7 @@ struct QpResiduals {
   /// 1 + |bound| (a row's violation and bound scaled by its norm); compared with
   /// QpSettings::primal_tolerance.
   double primal = 0.0;
-  /// @f$ \|Hz + h + A^T\lambda + \mu\|_\infty @f$ relative to the largest of its terms;
+  /// @f$ \|Hz + h + A^T\lambda + \mu\|_\infty @f$ relative to 1 + the largest of its terms;
   /// compared with QpSettings::stationarity_tolerance.
   double stationarity = 0.0;
 };
