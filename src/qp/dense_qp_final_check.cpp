@@ -10,11 +10,13 @@
 
 namespace epc {
 
-double DenseQpSolver::PrimalResidual() {
+double DenseQpSolver::PrimalResidual(bool az_current) {
   // Violations relative to 1 + |bound| (after the row-norm scaling): the rounding error of a'z
   // grows with |a| |z|, which for a row with a large bound is far above an absolute 1e-9.
   double worst = 0.0;
-  if (m_ > 0) Az_.noalias() = At_.transpose() * z_;
+  // The dual iteration that found no violated constraint left A z in Az_; it is recomputed only
+  // if snapping the active bounds moved z.
+  if (m_ > 0 && !az_current) Az_.noalias() = At_.transpose() * z_;
   for (int k = 0; k < m_; ++k) {
     if (kind_[k] == Kind::kFree) continue;
     // Equalities (also the dependent ones) and active rows included: their residual is what a
@@ -59,9 +61,9 @@ double DenseQpSolver::StationarityResidual(const VectorRef& h) {
 }
 
 bool DenseQpSolver::PassesFinalCheck(const VectorRef& h) {
-  SnapActiveBounds();
+  const bool moved = SnapActiveBounds();
   QpResiduals& res = result_.residuals;
-  res.primal = PrimalResidual();
+  res.primal = PrimalResidual(!moved);
   res.stationarity = StationarityResidual(h);
   // Written so that a NaN residual fails.
   return res.primal <= settings_.primal_tolerance &&

@@ -899,12 +899,17 @@ const QpResult& DenseQpSolver::Finish(QpStatus status, const VectorRef& h) {
   return res;
 }
 
-void DenseQpSolver::SnapActiveBounds() {
+bool DenseQpSolver::SnapActiveBounds() {
   // Active simple bounds hold exactly (the iterate satisfies them up to rounding).
+  bool moved = false;
   for (int i = 0; i < q_; ++i) {
     const int k = active_[i];
-    if (k >= m_) z_[k - m_] = sign_[i] > 0 ? lo_[k] : up_[k];
+    if (k < m_) continue;
+    const double bound = sign_[i] > 0 ? lo_[k] : up_[k];
+    moved |= z_[k - m_] != bound;
+    z_[k - m_] = bound;
   }
+  return moved;
 }
 
 }  // namespace epc

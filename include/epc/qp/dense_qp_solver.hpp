@@ -245,11 +245,12 @@ class DenseQpSolver {
   void CopyActiveInequalities();
   // The Farkas certificate of constraint p (side p_sign) dependent on W, d_ = J'n_p computed.
   void RecordCertificate(int p, int p_sign);
-  // Active simple bounds set exactly in z_.
-  void SnapActiveBounds();
+  // Active simple bounds set exactly in z_; true if that moved z_.
+  bool SnapActiveBounds();
   // Final check (dense_qp_final_check.cpp): fills result_.residuals, true if within tolerance.
   bool PassesFinalCheck(const VectorRef& h);
-  double PrimalResidual();
+  // az_current: Az_ holds A z_ (left by the last scan of the dual iterations).
+  double PrimalResidual(bool az_current);
   double StationarityResidual(const VectorRef& h);
 
   enum class HessianState { kUnset, kOk, kBad };
