@@ -84,8 +84,8 @@ void RegisterRunCommands(CLI::App& app) {
   auto scenario = std::make_shared<std::string>();
   auto seed = std::make_shared<std::string>();
   auto quiet = std::make_shared<bool>(false);
-  CLI::App* run =
-      app.add_subcommand("run", "Run a scenario and write summary.json and log.csv (plots: scripts/plot_run.py DIR)");
+  CLI::App* run = app.add_subcommand(
+      "run", "Run a scenario and write summary.json and log.csv (plots: scripts/plot_run.py DIR)");
   run->add_option("scenario", *scenario, "scenario file or name (see `epc list`)")->required();
   run->add_option("--out", opts->out_dir, "output directory (default out/<scenario>)");
   run->add_option("--seed", *seed, "random seed, 0 .. 2^63-1 (default: the scenario's)");
