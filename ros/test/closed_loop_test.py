@@ -46,8 +46,10 @@ VEHICLES = {
     # bridges offline (x-y RMSE): 5.30 mm as epc run, 4.87 with the estimate one tick old, 4.45
     # with the blocks, 4.05 with both, 6.22 with the estimate four ticks (20 ms) old. Three ROS
     # flights measured 4.80, 4.91 and 7.2 mm, the last with a p99 estimate-to-command latency of
-    # 19 ms (this machine's load average 8-10). The tolerance, 25% of epc run's RMSE plus 1 mm
-    # (2.3 mm), covers these (at most 1.8 mm off); a busier machine's longer delays can exceed it.
+    # 19 ms (this machine's load average 8-10), and a fourth 3.22 mm (2.15 mm below epc run's
+    # 5.37): the ROS flight is another trial, spread about 2 mm either side. The tolerance, 50% of
+    # epc run's RMSE plus 1 mm (3.7 mm), covers that spread with a margin of about 1.5 mm; a
+    # busier machine's longer delays can still exceed it.
     # The CTest runs the loop's worker as epc run does (worker.mode=deterministic, its modelled
     # 10 ms latency): with worker.mode=thread, as the launch file runs it, Robust EPC's QPs share
     # this 2-core machine with the other tests and builds, and the same flight measured 8.6 mm
@@ -56,7 +58,7 @@ VEHICLES = {
     # estimate.
     "ground_robot": {"launch": "ch5_ground_robot.launch", "variant": "robust_epc",
                      "delay_key": "control.loop.compute_delay", "fly_s": 6.0,
-                     "relative_tolerance": 0.25, "absolute_tolerance_m": 0.001},
+                     "relative_tolerance": 0.5, "absolute_tolerance_m": 0.001},
 }
 TOPICS = ["/epc/ground_truth", "/epc/command", "/epc/controller_diagnostics", "/epc/reference"]
 
