@@ -44,7 +44,8 @@ class PyController {
       : owner_(std::move(owner)),
         controller_(controller),
         spec_(std::move(spec)),
-        type_(std::move(type)) {}
+        type_(std::move(type)),
+        robust_(FindRobustEpc(*controller)) {}
 
   py::tuple Compute(const py::handle& x, const py::handle& reference, const py::handle& covariance,
                     const py::handle& reference_input, const py::handle& context, double time,
@@ -80,7 +81,7 @@ class PyController {
       Vm.emplace(measurement_covariance, "measurement_covariance", channels, channels);
     }
     ControllerOutput out;
-    const RobustEpc* robust = FindRobustEpc(*controller_);
+    const RobustEpc* robust = robust_;
     int emptied = 0;
     Eigen::VectorXd input_delta;
     {
@@ -213,6 +214,7 @@ class PyController {
   std::string type_;
   ControllerInput input_;
   std::mutex mutex_;
+  const RobustEpc* robust_;      // the Robust EPC inside controller_, or null
   bool warned_emptied_ = false;  // the robust tube's RuntimeWarning is given once
 };
 

@@ -46,7 +46,7 @@ struct PlantSetup {
   /// Units of the states and inputs ("m", "rad/s", ...; same order as the names; empty: none
   /// given), written to summary.json for the plots' axes.
   std::vector<std::string> state_units, input_units;
-  Eigen::VectorXd input_lower;           ///< actuator box (m)
+  Eigen::VectorXd input_lower;  ///< actuator box (m)
   Eigen::VectorXd input_upper;
   Eigen::VectorXd x_nominal;                 ///< operating point x* of the nominal model
   Eigen::VectorXd u_nominal;                 ///< u* (also the loops' safe command)

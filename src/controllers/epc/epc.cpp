@@ -470,32 +470,11 @@ void Epc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
 
   const bool skip_query = intermediate_requested_;
   intermediate_requested_ = false;
-  int pos = -1;
-  if (!skip_query) {
-    if (settings_.search_order == SearchOrder::kSuccessors) {
-      // The previous law and its successors first, then the rest by importance.
-      const std::span<const int> head = successors_.Prefix(database_);
-      if (!head.empty()) {
-        pos = query_.FindFirst(&database_, head, true, &info_.query);
-      }
-      if (pos < 0) {
-        const KktQueryInfo first = info_.query;
-        pos = query_.FindFirst(&database_, database_.order(), true, &info_.query, head);
-        info_.query.candidates += first.candidates;
-        info_.query.precomputed += first.precomputed;
-        info_.query.dependent += first.dependent;
-      }
-    } else {
-      pos = query_.FindFirst(&database_, database_.order(), true, &info_.query);
-    }
-    ++queries_;
-    candidates_total_ += info_.query.candidates;
-    out->candidates = info_.query.candidates;
-  }
+  const int pos = skip_query ? -1 : SearchDatabase(out);
   if (pos >= 0) {
     const int slot = info_.query.hit_slot;
-    database_.Touch(database_.PositionOf(slot), time);
-    successors_.Observe(database_, slot);
+    database_.Touch(pos, time);
+    if (settings_.search_order == SearchOrder::kSuccessors) successors_.Observe(database_, slot);
     info_.hit = true;
     SetShiftSource(database_.element(info_.query.hit_slot).rows, time);
     ApplySolution(out, info_.query.hit_slot);
@@ -506,6 +485,29 @@ void Epc::DoCompute(const ControllerInput& input, ControllerOutput* out) {
   }
   Intermediate(input, out);
   Submit(time);
+}
+
+int Epc::SearchDatabase(ControllerOutput* out) {
+  int pos = -1;
+  if (settings_.search_order == SearchOrder::kSuccessors) {
+    // The previous law and its successors first, then the rest by importance.
+    const std::span<const int> head = successors_.Prefix(database_);
+    if (!head.empty() && query_.FindFirst(&database_, head, true, &info_.query) >= 0) {
+      pos = database_.PositionOf(info_.query.hit_slot);
+    } else {
+      const KktQueryInfo first = info_.query;
+      pos = query_.FindFirst(&database_, database_.order(), true, &info_.query, head);
+      info_.query.candidates += first.candidates;
+      info_.query.precomputed += first.precomputed;
+      info_.query.dependent += first.dependent;
+    }
+  } else {
+    pos = query_.FindFirst(&database_, database_.order(), true, &info_.query);
+  }
+  ++queries_;
+  candidates_total_ += info_.query.candidates;
+  out->candidates = info_.query.candidates;
+  return pos;
 }
 
 void Epc::ApplySolution(ControllerOutput* out, int slot) const {
@@ -551,7 +553,7 @@ bool Epc::TryShiftedCandidate(double time, ControllerOutput* out) {
   if (slot < 0) return false;
   if (laws_current()) query_.ComputeLaw(&database_.mutable_element(slot));
   database_.Touch(0, time);  // the new element is at the front: count its hit
-  successors_.Observe(database_, slot);
+  if (settings_.search_order == SearchOrder::kSuccessors) successors_.Observe(database_, slot);
   SetShiftSource(shift_rows_, time);
   info_.hit = true;
   info_.shifted = true;

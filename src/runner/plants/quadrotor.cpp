@@ -195,7 +195,8 @@ PlantSetup MakeQuadrotor(const PlantContext& ctx) {
   s.plant = std::move(plant);
   s.state_names = {"px", "py", "pz", "vx", "vy", "vz", "roll", "pitch", "yaw", "wx", "wy", "wz"};
   s.input_names = {"thrust", "tau_x", "tau_y", "tau_z"};
-  s.state_units = {"m", "m", "m", "m/s", "m/s", "m/s", "rad", "rad", "rad", "rad/s", "rad/s", "rad/s"};
+  s.state_units = {"m",   "m",   "m",   "m/s",   "m/s",   "m/s",
+                   "rad", "rad", "rad", "rad/s", "rad/s", "rad/s"};
   s.input_units = {"N", "N m", "N m", "N m"};
   s.input_lower = Eigen::Vector4d(params.thrust_min, -params.torque_max(0), -params.torque_max(1),
                                   -params.torque_max(2));

@@ -253,6 +253,9 @@ class Epc final : public Controller {
   void Submit(double time);
   // On a miss: the shifted candidate (file comment); true if it hit and produced `out`.
   bool TryShiftedCandidate(double time, ControllerOutput* out);
+  // Alg. 4.1's walk in the settings' search order; the hit's position in database_.order(), or
+  // -1 on a miss (info_.query says what was tested).
+  int SearchDatabase(ControllerOutput* out);
   // The hit's output from the query's solution.
   void ApplySolution(ControllerOutput* out, int slot) const;
   // Records `rows` as the last active set known optimal, at `time`.
