@@ -1,13 +1,13 @@
 #include "epc/planning/cl_rrt.hpp"
 
 #include <algorithm>
-#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <nanoflann.hpp>
+#include <optional>
 #include <thread>
 #include <vector>
 
@@ -28,19 +28,83 @@ std::uint64_t SplitMix(std::uint64_t* s) {
 
 double Uniform(std::uint64_t* s) { return static_cast<double>(SplitMix(s) >> 11) * 0x1.0p-53; }
 
-/// A tree node: the state and flat state at the end of its branch and the last controller.
+/// A tree node: the state and reference at the end of its branch and the last controller.
 struct Node {
   Eigen::VectorXd x;
   Eigen::VectorXd u;  // last command
-  FlatState flat;
+  FlatState flat;     // the reference's flat state (flat sampling)
+  Eigen::VectorXd r;  // the reference held at the branch's end (state-box sampling)
   int controller = -1;
 };
 
-/// nanoflann's view of the nodes' flat positions.
+/// What a branch steers to: a flat state or a state in the box.
+struct BranchTarget {
+  FlatState flat;
+  Eigen::VectorXd state;
+};
+
+/// The reference a branch follows from its node to its target: the flat segment, or the target
+/// state held from the branch's start (a setpoint step).
+class BranchReference {
+ public:
+  BranchReference(const ClRrtProblem& p, const ClRrtSettings& s, const Node& start,
+                  const BranchTarget& target)
+      : flat_(p.flat_sampling()) {
+    if (flat_) {
+      segment_.emplace(start.flat, target.flat,
+                       FlatSegment::Bounds{s.max_speed, s.max_acceleration,
+                                           std::min(0.2, s.segment_duration_s)});
+      length_ = std::min(segment_->duration(), s.segment_duration_s);
+    } else {
+      to_ = target.state;
+      length_ = s.segment_duration_s;
+    }
+  }
+
+  double length() const { return length_; }  ///< how long the branch runs, s
+
+  /// The reference state and nominal input at time t along the branch.
+  void At(const ClRrtProblem& p, double t, Eigen::Ref<Eigen::VectorXd> x,
+          Eigen::Ref<Eigen::VectorXd> u) const {
+    if (flat_) {
+      p.spec.flat_reference(segment_->Evaluate(t), x, u);
+      return;
+    }
+    x = to_;
+    u = p.spec.u_nominal;
+  }
+
+  /// The setpoint of a held window at time t (its value, zero derivatives).
+  void HeldAt(const ClRrtProblem& p, double t, Eigen::Ref<Eigen::VectorXd> x,
+              Eigen::Ref<Eigen::VectorXd> u) const {
+    if (!flat_) return At(p, t, x, u);
+    FlatState held;
+    held.position = segment_->Evaluate(t).position;
+    p.spec.flat_reference(held, x, u);
+  }
+
+  /// Where the tree's new node stands after `t` seconds of the branch.
+  void EndAt(double t, Node* node) const {
+    if (flat_) {
+      node->flat = segment_->Evaluate(std::min(segment_->duration(), t));
+    } else {
+      node->r = to_;
+    }
+  }
+
+ private:
+  bool flat_;
+  std::optional<FlatSegment> segment_;
+  Eigen::VectorXd to_;
+  double length_ = 0.0;
+};
+
+/// nanoflann's view of the nodes' keys (`dim` numbers each).
 struct NodeCloud {
-  std::vector<std::array<double, 6>> points;
-  std::size_t kdtree_get_point_count() const { return points.size(); }
-  double kdtree_get_pt(std::size_t i, std::size_t d) const { return points[i][d]; }
+  std::size_t dim = 1;
+  std::vector<double> points;
+  std::size_t kdtree_get_point_count() const { return points.size() / dim; }
+  double kdtree_get_pt(std::size_t i, std::size_t d) const { return points[i * dim + d]; }
   template <class Box>
   bool kdtree_get_bbox(Box&) const {
     return false;
@@ -112,16 +176,15 @@ class Worker {
     }
   }
 
-  BranchResult Run(const Node& start, const FlatState& target, const ClRrtSettings& s,
+  BranchResult Run(const Node& start, const BranchTarget& target, const ClRrtSettings& s,
                    const RoundView& view) {
     BranchResult out;
     out.start_controller = start.controller;
     const int base = static_cast<int>(elements_.size());
-    const FlatSegment segment(
-        start.flat, target, {s.max_speed, s.max_acceleration, std::min(0.2, s.segment_duration_s)});
+    const BranchReference segment(p_, s, start, target);
     const double h = p_.spec.dt;
     // The branch follows its segment, for at most T (Alg. 6.1 line 8).
-    const double length = std::min(segment.duration(), s.segment_duration_s);
+    const double length = segment.length();
     const long steps = std::max(1L, std::lround(length / p_.period));
     const auto lo = p_.problem.input_lower.col(0);
     const auto hi = p_.problem.input_upper.col(0);
@@ -133,17 +196,14 @@ class Worker {
       const double t = static_cast<double>(k) * p_.period;
       if (p_.spec.reference_hold) {
         // The segment is the setpoint's path: its value now, held with zero derivatives.
-        FlatState held;
-        held.position = segment.Evaluate(t + h).position;
-        p_.spec.flat_reference(held, data_.reference.col(0), reference_input_.col(0));
+        segment.HeldAt(p_, t + h, data_.reference.col(0), reference_input_.col(0));
         for (int c = 1; c < N_; ++c) {
           data_.reference.col(c) = data_.reference.col(0);
           reference_input_.col(c) = reference_input_.col(0);
         }
       } else {
         for (int c = 0; c < N_; ++c) {
-          p_.spec.flat_reference(segment.Evaluate(t + (c + 1) * h), data_.reference.col(c),
-                                 reference_input_.col(c));
+          segment.At(p_, t + (c + 1) * h, data_.reference.col(c), reference_input_.col(c));
         }
       }
       // The references are drawn from X^N (Sect. 6.1.2): a segment whose window leaves the state
@@ -206,8 +266,7 @@ class Worker {
     if (done == 0) return out;  // no step inside X: no new node
     out.end.x = x;
     out.end.u = u_prev;
-    out.end.flat =
-        segment.Evaluate(std::min(segment.duration(), static_cast<double>(done) * p_.period));
+    segment.EndAt(static_cast<double>(done) * p_.period, &out.end);
     out.end.controller = j;  // a replica index; the merge maps it
     out.valid = true;
     return out;
@@ -277,7 +336,31 @@ class Worker {
 
 }  // namespace
 
+std::function<void(const Eigen::VectorXd&, const Eigen::VectorXd&, double, Eigen::VectorXd*)>
+AffineSimulator(const ControlLoopSpec& spec) {
+  const AffineModel& model = spec.model;
+  const auto n = model.A.rows();
+  EPC_CHECK(n > 0 && model.A.cols() == n && model.B.rows() == n && model.c.size() == n &&
+                spec.x_nominal.size() == n && spec.u_nominal.size() == model.B.cols() &&
+                spec.dt > 0.0,
+            "the loop of model '" << spec.model_name << "' has no affine model to simulate");
+  return [model, dt = spec.dt, x_star = spec.x_nominal, u_star = spec.u_nominal,
+          name = spec.model_name](const Eigen::VectorXd& x, const Eigen::VectorXd& u,
+                                  double duration, Eigen::VectorXd* next) {
+    const double steps = std::round(duration / dt);
+    EPC_CHECK(steps >= 1.0 && std::abs(steps * dt - duration) <= 1e-9 * std::max(1.0, duration),
+              "model '" << name << "': its affine model steps dt = " << dt
+                        << " s, which does not divide " << duration << " s");
+    Eigen::VectorXd dx = x - x_star;
+    const Eigen::VectorXd drive = model.B * (u - u_star) + model.c;
+    for (long k = 0; k < static_cast<long>(steps); ++k) dx = model.A * dx + drive;
+    *next = x_star + dx;
+  };
+}
+
 void ClRrtSettings::Validate() const {
+  EPC_CHECK(sample_lower.size() == sample_upper.size() && sample_lower.size() > 0,
+            "ClRrtSettings: sample_lower and sample_upper must have the same size");
   EPC_CHECK(sample_lower.allFinite() && sample_upper.allFinite() &&
                 (sample_lower.array() <= sample_upper.array()).all(),
             "ClRrtSettings: the sample box must be finite with lower <= upper");
@@ -295,9 +378,9 @@ void ClRrtSettings::Validate() const {
 void ClRrtProblem::Validate() const {
   problem.Validate();
   EPC_CHECK(!model_name.empty(), "ClRrtProblem.model_name must not be empty");
-  EPC_CHECK(spec.simulate && spec.flat_reference && !spec.flat_channels.empty(),
-            "the loop of model '" << model_name
-                                  << "' has no nonlinear model or flat-output map to simulate");
+  EPC_CHECK(spec.simulate, "the loop of model '" << model_name << "' has nothing to simulate");
+  EPC_CHECK(!flat_sampling() || !spec.flat_channels.empty(),
+            "the loop of model '" << model_name << "' has a flat-output map but no flat channels");
   EPC_CHECK(!relinearize || spec.linearize,
             "the loop of model '" << model_name << "' cannot be relinearized");
   EPC_CHECK(std::isfinite(period) && period > 0.0, "ClRrtProblem.period must be > 0");
@@ -313,6 +396,14 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
                                        const std::function<void(const ClRrtProgress&)>& progress) {
   p.Validate();
   s.Validate();
+  const long box = p.flat_sampling() ? 3 : p.problem.state_size;
+  EPC_CHECK(s.sample_lower.size() == box,
+            "the sample box (sample_lower, sample_upper) needs "
+                << box
+                << (p.flat_sampling() ? " entries, one per flat channel"
+                                      : " entries, one per state (the loop has no flat-output "
+                                        "map: references are drawn in the state box)")
+                << ", got " << s.sample_lower.size());
   const auto t0 = std::chrono::steady_clock::now();
   const auto elapsed = [&] {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -320,24 +411,36 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
   ExplicitDatabase db(
       ExplicitProblemSignature::Of(p.model_name, p.problem, p.spec.model, p.spec.dt));
 
-  // The tree, rooted at the flat state at rest.
+  // The tree, rooted at the flat state at rest (or at x*, u* in the state box).
+  const bool flat = p.flat_sampling();
   std::vector<Node> nodes;
   NodeCloud cloud;
   const int dim = static_cast<int>(p.spec.flat_channels.size());
-  // Nodes are compared by their flat outputs and rates, each scaled by its sampling range.
-  const auto Key = [&](const FlatState& f) {
-    std::array<double, 6> k{};
-    for (int d = 0; d < dim; ++d) {
-      const int c = p.spec.flat_channels[d];
-      const double width = std::max(1e-9, s.sample_upper(c) - s.sample_lower(c));
-      k[d] = f.position(c) / width;
-      k[dim + d] = f.velocity(c) / (2.0 * s.max_speed);
+  const int n = p.problem.state_size;
+  cloud.dim = static_cast<std::size_t>(flat ? 2 * dim : n);
+  // Nodes are compared by their flat outputs and rates (or, in the state box, by their states),
+  // each scaled by its sampling range.
+  std::vector<double> key(cloud.dim);
+  const auto Key = [&](const Node& node) {
+    if (flat) {
+      for (int d = 0; d < dim; ++d) {
+        const int c = p.spec.flat_channels[d];
+        const double width = std::max(1e-9, s.sample_upper(c) - s.sample_lower(c));
+        key[d] = node.flat.position(c) / width;
+        key[dim + d] = node.flat.velocity(c) / (2.0 * s.max_speed);
+      }
+    } else {
+      for (int i = 0; i < n; ++i) {
+        key[i] = node.x(i) / std::max(1e-9, s.sample_upper(i) - s.sample_lower(i));
+      }
     }
-    return k;
+    return key.data();
   };
-  NodeIndex index(2 * dim, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(10));
+  NodeIndex index(static_cast<int>(cloud.dim), cloud,
+                  nanoflann::KDTreeSingleIndexAdaptorParams(10));
   const auto add_node = [&](Node node) {
-    cloud.points.push_back(Key(node.flat));
+    const double* k = Key(node);
+    cloud.points.insert(cloud.points.end(), k, k + cloud.dim);
     nodes.push_back(std::move(node));
     const auto i = static_cast<std::uint32_t>(nodes.size() - 1);
     index.addPoints(i, i);
@@ -346,9 +449,15 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
     Node root;
     root.x = Eigen::VectorXd::Zero(p.problem.state_size);
     root.u = Eigen::VectorXd::Zero(p.problem.input_size);
-    p.spec.flat_reference(p.root, root.x, root.u);
+    if (flat) {
+      p.spec.flat_reference(p.root, root.x, root.u);
+      root.flat = p.root;
+    } else {
+      root.x = p.spec.x_nominal;
+      root.u = p.spec.u_nominal;
+      root.r = p.spec.x_nominal;
+    }
     root.u = root.u.cwiseMax(p.problem.input_lower.col(0)).cwiseMin(p.problem.input_upper.col(0));
-    root.flat = p.root;
     add_node(std::move(root));
   }
 
@@ -363,28 +472,47 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
   while (!done) {
     // Draw the round's targets and parents in sample order (deterministic).
     const int count = static_cast<int>(std::min<long>(s.threads, s.max_branches - stats.branches));
-    std::vector<FlatState> targets(static_cast<std::size_t>(count));
+    std::vector<BranchTarget> targets(static_cast<std::size_t>(count));
     std::vector<int> parents(static_cast<std::size_t>(count));
     for (int b = 0; b < count; ++b) {
       std::uint64_t state = s.seed * 0x9e3779b97f4a7c15ull + static_cast<std::uint64_t>(sample++);
-      FlatState target;
-      target.position = p.root.position;
-      for (int d = 0; d < dim; ++d) {
-        const int c = p.spec.flat_channels[d];
-        target.position(c) =
-            s.sample_lower(c) + (s.sample_upper(c) - s.sample_lower(c)) * Uniform(&state);
+      BranchTarget target;
+      Node probe;  // the target as a node, for the nearest-node query
+      if (flat) {
+        target.flat.position = p.root.position;
+        for (int d = 0; d < dim; ++d) {
+          const int c = p.spec.flat_channels[d];
+          target.flat.position(c) =
+              s.sample_lower(c) + (s.sample_upper(c) - s.sample_lower(c)) * Uniform(&state);
+        }
+        for (int d = 0; d < dim; ++d) {
+          target.flat.velocity(p.spec.flat_channels[d]) =
+              s.max_speed * (2.0 * Uniform(&state) - 1.0);
+        }
+        const double speed = target.flat.velocity.norm();
+        if (speed > s.max_speed) target.flat.velocity *= s.max_speed / speed;
+        probe.flat = target.flat;
+      } else {
+        // The start and the setpoint are drawn apart: the node nearest a uniform draw (the
+        // tree's Voronoi bias spreads the starts over the box) steps to an independent uniform
+        // target, so the steps stay as large as the box allows as the tree fills.
+        probe.x.resize(n);
+        target.state.resize(n);
+        for (int i = 0; i < n; ++i) {
+          probe.x(i) =
+              s.sample_lower(i) + (s.sample_upper(i) - s.sample_lower(i)) * Uniform(&state);
+        }
+        for (int i = 0; i < n; ++i) {
+          target.state(i) =
+              s.sample_lower(i) + (s.sample_upper(i) - s.sample_lower(i)) * Uniform(&state);
+        }
       }
-      for (int d = 0; d < dim; ++d) {
-        target.velocity(p.spec.flat_channels[d]) = s.max_speed * (2.0 * Uniform(&state) - 1.0);
-      }
-      const double speed = target.velocity.norm();
-      if (speed > s.max_speed) target.velocity *= s.max_speed / speed;
-      const std::array<double, 6> query = Key(target);
+      const double* query = Key(probe);
       std::uint32_t nearest = 0;
       double dist = 0.0;
       nanoflann::KNNResultSet<double, std::uint32_t> result(1);
       result.init(&nearest, &dist);
-      index.findNeighbors(result, query.data(), nanoflann::SearchParams());
+      index.findNeighbors(result, query, nanoflann::SearchParams());
       targets[b] = target;
       parents[b] = static_cast<int>(nearest);
     }

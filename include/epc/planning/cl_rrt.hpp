@@ -27,6 +27,15 @@
 /// unconstrained optimum clamped to the input box, adds nothing and leaves k unchanged; a branch
 /// whose state becomes non-finite is dropped.
 ///
+/// References in the state box (beyond the thesis). A loop without a flat-output map (a user's
+/// own linear or nonlinear model) has no flat space to sample: each branch starts at the node whose
+/// state is nearest a point drawn uniformly in the box [sample_lower, sample_upper] (n entries,
+/// scaled by the box) and holds a setpoint s' drawn independently in the same box for T (a step
+/// of the reference, the window constant, the nominal inputs u*). Drawing the start and the
+/// target apart keeps the steps as large as the box allows as the tree fills. A loop without a
+/// nonlinear model simulates its own affine model (`AffineSimulator`), so a user's (A, B) needs
+/// nothing else.
+///
 /// Threads. Samples run in rounds of `threads` branches in parallel against the database and tree
 /// as they were at the round's start, each worker holding its own replica of the laws; the
 /// round's results are then merged in sample order (new active sets deduplicated, transitions and
@@ -49,11 +58,12 @@ namespace epc {
 
 /// Sampling and termination of Alg. 6.1.
 struct ClRrtSettings {
-  /// Box of the flat outputs (the loop's flat channels; other channels are ignored).
-  Eigen::Vector3d sample_lower = Eigen::Vector3d::Constant(-1.0);
-  Eigen::Vector3d sample_upper = Eigen::Vector3d::Constant(1.0);
-  double max_speed = 1.0;            ///< segment speed bound (flat units / s)
-  double max_acceleration = 1.0;     ///< segment acceleration bound (flat units / s^2)
+  /// Box of the flat outputs (3 entries: the loop's flat channels; others are ignored) or, for a
+  /// loop without a flat-output map, the state box references are drawn from (n entries).
+  Eigen::VectorXd sample_lower = Eigen::VectorXd::Constant(3, -1.0);
+  Eigen::VectorXd sample_upper = Eigen::VectorXd::Constant(3, 1.0);
+  double max_speed = 1.0;            ///< segment speed bound (flat units / s; flat sampling only)
+  double max_acceleration = 1.0;     ///< segment acceleration bound (flat units / s^2; flat only)
   double segment_duration_s = 2.0;   ///< T, the longest simulated branch
   long consecutive_covered = 50000;  ///< M: stop after this many covered steps in a row
   long max_branches = 1000000;       ///< stop after this many branches regardless
@@ -68,18 +78,28 @@ struct ClRrtSettings {
   void Validate() const;
 };
 
+/// The loop's affine model x_{k+1} - x* = A (x_k - x*) + B (u_k - u*) + c as its own simulator
+/// (ControlLoopSpec::simulate), for loops that have no nonlinear model. `duration` must be a
+/// whole number of the model's steps dt. @throws std::invalid_argument if the spec has no model.
+std::function<void(const Eigen::VectorXd&, const Eigen::VectorXd&, double, Eigen::VectorXd*)>
+AffineSimulator(const ControlLoopSpec& spec);
+
 /// The closed loop Alg. 6.1 simulates.
 struct ClRrtProblem {
   std::string model_name;
-  /// The loop (nominal model at the prediction step `spec.dt`, simulate, flat_reference,
-  /// flat_channels and, with `relinearize`, linearize).
+  /// The loop (nominal model at the prediction step `spec.dt`, simulate, and, with
+  /// `relinearize`, linearize). With flat_reference and flat_channels the references are flat
+  /// segments; without them they are drawn in the state box.
   ControlLoopSpec spec;
   double period = 0.0;       ///< control period = simulation step, s
   bool relinearize = false;  ///< successive linearization each step
   MpcProblem problem;
   KktQuerySettings kkt;
   QpSettings qp;
-  FlatState root;  ///< the root node's flat state (at rest)
+  FlatState root;  ///< the root node's flat state (at rest; flat sampling)
+
+  /// True when the loop has a flat-output map (flat segments), false for the state box.
+  bool flat_sampling() const { return static_cast<bool>(spec.flat_reference); }
 
   /// @throws std::invalid_argument naming what is missing or inconsistent.
   void Validate() const;
@@ -95,7 +115,8 @@ struct ClRrtProgress {
 };
 
 /// Runs Alg. 6.1. `progress` (optional) is called about once a second and at the end.
-/// @throws std::invalid_argument for invalid settings or problem.
+/// @throws std::invalid_argument for invalid settings or problem (a sample box whose size is
+///   neither 3 with flat sampling nor n in the state box).
 ExplicitDatabase BuildExplicitDatabase(
     const ClRrtProblem& problem, const ClRrtSettings& settings,
     const std::function<void(const ClRrtProgress&)>& progress = {});

@@ -17,6 +17,10 @@
 //           segment_s: 2.0, consecutive_covered: 50000, max_branches: 1000000,
 //           threads: 2, seed: 1, progress: false,        # build it now (Alg. 6.1)
 //           references_in_state_bounds: true}            # end branches whose r leaves X
+//          # A loop without a flat-output map (a user's own model): sample_lower/sample_upper
+//          # are the state box references are drawn from (n entries), max_speed and
+//          # max_acceleration are not used, and a loop without a nonlinear model simulates its
+//          # own affine model (planning/cl_rrt.hpp).
 #include "explicit_factory.hpp"
 
 #include <cstdio>
@@ -30,12 +34,27 @@
 namespace epc {
 namespace {
 
-ClRrtSettings ParseBuild(const ConfigNode& b) {
+ClRrtSettings ParseBuild(const ConfigNode& b, const ControlLoopSpec& spec) {
   ClRrtSettings s;
-  s.sample_lower = b.GetVector("sample_lower", 3);
-  s.sample_upper = b.GetVector("sample_upper", 3);
-  s.max_speed = b.Get<double>("max_speed");
-  s.max_acceleration = b.Get<double>("max_acceleration");
+  const bool flat = static_cast<bool>(spec.flat_reference);
+  const int box = flat ? 3 : static_cast<int>(spec.model.A.rows());
+  s.sample_lower = b.GetVector("sample_lower", box);
+  s.sample_upper = b.GetVector("sample_upper", box);
+  if (!(s.sample_lower.array() <= s.sample_upper.array()).all()) {
+    b.Child("sample_upper").Fail("expected every entry >= the one of sample_lower");
+  }
+  if (flat) {
+    s.max_speed = b.Get<double>("max_speed");
+    s.max_acceleration = b.Get<double>("max_acceleration");
+  } else {
+    for (const char* key : {"max_speed", "max_acceleration"}) {
+      if (b.Has(key)) {
+        b.Child(key).Fail(std::string(key) + " bounds flat segments; the loop of model '" +
+                          spec.model_name +
+                          "' has no flat-output map and samples its references in the state box");
+      }
+    }
+  }
   s.segment_duration_s = b.Get<double>("segment_s", s.segment_duration_s);
   s.consecutive_covered = b.Get<long>("consecutive_covered", s.consecutive_covered);
   s.max_branches = b.Get<long>("max_branches", s.max_branches);
@@ -90,6 +109,7 @@ ClRrtProblem ExplicitBuildProblem(const ControlLoopSpec& spec, const MpcProblem&
   p.spec = spec;
   p.period = spec.period > 0.0 ? spec.period : spec.dt;
   p.relinearize = spec.relinearize;
+  if (!p.spec.simulate) p.spec.simulate = AffineSimulator(spec);  // the model simulates itself
   p.problem = problem;
   p.kkt = kkt;
   // The root: the nominal point's flat outputs, at rest.
@@ -135,7 +155,7 @@ std::unique_ptr<Controller> MakeExplicitNmpc(const ControlLoopSpec& spec, const 
     db = ExplicitDatabase::Load(path);
   } else {
     const ConfigNode b = s.Child("build");
-    const ClRrtSettings build = ParseBuild(b);
+    const ClRrtSettings build = ParseBuild(b, spec);
     const bool progress = b.Get<bool>("progress", false);
     ClRrtProblem problem;
     try {

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "epc/core/linearize.hpp"
+#include "epc/models/model_loop.hpp"
 #include "epc/runner/plant_registry.hpp"
 
 namespace epc::plants {
@@ -43,47 +44,6 @@ inline Eigen::Vector3d Ranged3(const ConfigNode& node, const std::string& key,
 
 /// The fine integration step every plant accepts, s.
 inline constexpr double kMinIntegratorStep = 1e-6, kMaxIntegratorStep = 0.1;
-
-/// Successive linearization of `model`: its RK4 affine model at step dt about (x, u), written in
-/// deviation coordinates about (x*, u*).
-template <DynamicsModel Model>
-std::function<void(const Eigen::VectorXd&, const Eigen::VectorXd&, double, AffineModel*)>
-ModelLinearizer(const Model& model, const Eigen::VectorXd& x_nom, const Eigen::VectorXd& u_nom) {
-  return [=](const Eigen::VectorXd& x, const Eigen::VectorXd& u, double dt, AffineModel* out) {
-    LinearizeDiscrete(model, StateOf<Model>(x), InputOf<Model>(u), dt, out);
-    // F(x, u) = x + c; about (x*, u*): x' - x* = A (x - x*) + B (u - u*) + c~ with
-    // c~ = x + c - x* - A (x - x*) - B (u - u*).
-    const Eigen::VectorXd dx = x - x_nom, du = u - u_nom;
-    out->c += dx;
-    out->c.noalias() -= out->A * dx;
-    out->c.noalias() -= out->B * du;
-  };
-}
-
-/// The loop of `model` at prediction step dt about (x*, u*) with the actuator box.
-template <DynamicsModel Model>
-ControlLoopSpec ModelLoopSpec(const Model& model, const Eigen::VectorXd& x_nominal,
-                              const Eigen::VectorXd& u_nominal, double dt,
-                              const Eigen::VectorXd& lower, const Eigen::VectorXd& upper) {
-  ControlLoopSpec spec;
-  spec.model_name = Model::kName;
-  spec.dt = dt;
-  spec.model = LinearizeDiscrete(model, StateOf<Model>(x_nominal), InputOf<Model>(u_nominal), dt);
-  spec.x_nominal = x_nominal;
-  spec.u_nominal = u_nominal;
-  spec.input_lower = lower;
-  spec.input_upper = upper;
-  spec.nonlinear_model = model;
-  spec.linearize = ModelLinearizer(model, x_nominal, u_nominal);
-  spec.simulate = [model](const Eigen::VectorXd& x, const Eigen::VectorXd& u, double duration,
-                          Eigen::VectorXd* next) {
-    // RK4 substeps of at most 1 ms: the controller's own discretization, refined.
-    const int substeps = std::max(1, static_cast<int>(std::ceil(duration / 1e-3 - 1e-9)));
-    *next = DiscreteStep<Model, double>(model, StateOf<Model>(x), InputOf<Model>(u), duration,
-                                        substeps);
-  };
-  return spec;
-}
 
 /// Fills loop_spec, linearize and make_estimator of `setup` from `model` (the controllers' model)
 /// and the setup's nominal point and actuator box (which must be set).

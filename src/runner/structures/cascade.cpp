@@ -137,8 +137,8 @@ class Cascade final : public LoopStructure {
       const QuadrotorTranslation model(p);
       const Eigen::Vector3d hi(0.5 * p.thrust_max, 0.5 * p.thrust_max, p.thrust_max);
       const Eigen::Vector3d lo(-0.5 * p.thrust_max, -0.5 * p.thrust_max, p.thrust_min);
-      ControlLoopSpec spec = plants::ModelLoopSpec(model, QuadrotorTranslation::State::Zero(),
-                                                   model.HoverInput(), dt, lo, hi);
+      ControlLoopSpec spec =
+          ModelLoopSpec(model, QuadrotorTranslation::State::Zero(), model.HoverInput(), dt, lo, hi);
       // Flat outputs: the position; u_r is the flatness force f = m (a + g e3).
       spec.flat_reference = [p](const FlatState& f, Eigen::Ref<Eigen::VectorXd> x,
                                 Eigen::Ref<Eigen::VectorXd> u) {
@@ -153,8 +153,8 @@ class Cascade final : public LoopStructure {
   static std::function<ControlLoopSpec(double)> InnerSpec(const QuadrotorParameters& p) {
     return [p](double dt) {
       ControlLoopSpec spec =
-          plants::ModelLoopSpec(QuadrotorAttitude(p), QuadrotorAttitude::State::Zero(),
-                                QuadrotorAttitude::Input::Zero(), dt, -p.torque_max, p.torque_max);
+          ModelLoopSpec(QuadrotorAttitude(p), QuadrotorAttitude::State::Zero(),
+                        QuadrotorAttitude::Input::Zero(), dt, -p.torque_max, p.torque_max);
       spec.context_names = {"x", "y", "z"};
       // Flat outputs: roll, pitch and yaw in the position channels (offline simulation of the
       // attitude loop alone, Sect. 6.2.2).
