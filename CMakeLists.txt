@@ -60,7 +60,9 @@ set(EPC_LIBRARY_EXCLUDE "" CACHE STRING "src/ folders left out of the library (p
 foreach(folder ${EPC_LIBRARY_EXCLUDE})
   list(FILTER EPC_SOURCES EXCLUDE REGEX "/src/${folder}/")
 endforeach()
-add_library(epc ${EPC_SOURCES})
+# The microcontroller runtime (embedded/, C99) is part of the library: the C export
+# (codegen/) checks what it writes with the runtime's own validation.
+add_library(epc ${EPC_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/embedded/src/epc_query.c)
 # The readers of untrusted files, whose checks of exact values the fuzzers should see.
 epc_fuzz_trace_comparisons(${CMAKE_CURRENT_SOURCE_DIR}/src/io/bounded_json.cpp
                            ${CMAKE_CURRENT_SOURCE_DIR}/src/io/config.cpp
@@ -76,6 +78,7 @@ target_include_directories(epc PUBLIC
 target_link_libraries(epc PUBLIC Eigen3::Eigen Boost::boost Threads::Threads
                           PRIVATE yaml-cpp nlohmann_json::nlohmann_json NLopt::nlopt)
 target_include_directories(epc SYSTEM PRIVATE ${NANOFLANN_INCLUDE_DIR})
+target_include_directories(epc PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/embedded/include)
 set_target_properties(epc PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # The commit a run came from, recorded in every summary.json.
 execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
@@ -91,9 +94,8 @@ epc_set_warnings(epc)
 if(EPC_BUILD_APPS)
   file(GLOB_RECURSE EPC_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/apps/epc/*.cpp)
   if(EPC_APP_SOURCES)
-    # The microcontroller runtime (embedded/, C99): `epc explicit-export` checks what it writes
-    # with the runtime's own validation.
-    add_executable(epc_cli ${EPC_APP_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/embedded/src/epc_query.c)
+    add_executable(epc_cli ${EPC_APP_SOURCES})
+    # `epc explicit-replay-check` reads the runtime's status names.
     target_include_directories(epc_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/embedded/include)
     set_target_properties(epc_cli PROPERTIES OUTPUT_NAME epc)
     target_link_libraries(epc_cli PRIVATE epc yaml-cpp nlohmann_json::nlohmann_json)
@@ -164,6 +166,23 @@ if(EPC_BUILD_TESTS)
                        --cached)
       set_tests_properties(embedded.Replay_${mode} embedded.Replay_${mode}_cached
                            PROPERTIES FIXTURES_REQUIRED epc_embedded_db TIMEOUT 600)
+    endforeach()
+    # A user's own problem (an (A, B) with no scenario, examples/user_problem/) the same way.
+    set(EPC_USER_PROBLEM ${CMAKE_CURRENT_SOURCE_DIR}/examples/user_problem/double_integrator.yaml)
+    set(EPC_USER_REPLAY_WORK ${CMAKE_BINARY_DIR}/embedded_replay_user)
+    add_test(NAME embedded.BuildUserDatabase
+             COMMAND bash ${EPC_REPLAY_SCRIPT} build-db $<TARGET_FILE:epc_cli>
+                     ${EPC_USER_REPLAY_WORK})
+    set_tests_properties(embedded.BuildUserDatabase PROPERTIES
+                         FIXTURES_SETUP epc_embedded_user_db TIMEOUT 600
+                         ENVIRONMENT "EPC_REPLAY_PROBLEM=${EPC_USER_PROBLEM}")
+    foreach(mode host qemu)
+      add_test(NAME embedded.ReplayUser_${mode}
+               COMMAND bash ${EPC_REPLAY_SCRIPT} ${mode} $<TARGET_FILE:epc_cli>
+                       ${EPC_USER_REPLAY_WORK})
+      set_tests_properties(embedded.ReplayUser_${mode} PROPERTIES
+                           FIXTURES_REQUIRED epc_embedded_user_db TIMEOUT 600
+                           ENVIRONMENT "EPC_REPLAY_PROBLEM=${EPC_USER_PROBLEM};REPLAY_S=20")
     endforeach()
   endif()
 endif()

@@ -79,7 +79,7 @@ if(EPC_BUILD_TESTS AND TARGET epc_cli)
              WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/tests)
     set_tests_properties(python.${stem} PROPERTIES
       TIMEOUT 600
-      ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;EPC_CLI=$<TARGET_FILE:epc_cli>;PYTHONDONTWRITEBYTECODE=1;MPLBACKEND=Agg")
+      ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;EPC_CLI=$<TARGET_FILE:epc_cli>;EPC_SOURCE_DIR=${PROJECT_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1;MPLBACKEND=Agg")
   endforeach()
   # The stubs against the built module: a class, method or property added to the module without
   # its stub (or removed from it) fails here (mypy's stubtest; Debian's python3-mypy).

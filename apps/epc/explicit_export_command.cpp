@@ -4,16 +4,12 @@
 //
 // Export. The database file holds the active sets and transition counts but not the problem's
 // matrices; the scenario supplies them (its explicit_nmpc loop, built on the database, checks the
-// problem fingerprint). Entries are re-indexed by decreasing usage, so that the runtime's
-// "every other entry by usage" is "by index" and needs no table; `export.json` maps the new
-// indices back. Floats are written as hexadecimal literals (exact). The written database is
-// checked by the runtime's own epc_init on the host before the command returns.
+// problem fingerprint). The tables and the C source come from the library
+// (codegen/explicit_c_export.hpp), which a user's own problem reaches from Python as well.
 //
 // Replay. The scenario runs closed loop on the host (plant, trajectory, loops as `epc run` builds
 // them) with the safety controller replaced by the runtime's (the unconstrained optimum of the
-// same QP, `lqr`), and every query of the explicit loop is recorded: its inputs (x0, reference
-// window, nominal inputs, c~, u_p) in single precision for the firmware, and the host's
-// double-precision command and controller index for the check.
+// same QP, `lqr`), and every query of the explicit loop is recorded (CaptureQuery).
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
@@ -30,6 +26,7 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "epc/codegen/explicit_c_export.hpp"
 #include "epc/controllers/epc/adaptive_epc.hpp"
 #include "epc/controllers/explicit/explicit_nmpc.hpp"
 #include "epc/io/atomic_file.hpp"
@@ -40,13 +37,13 @@
 #include "epc/runner/run_log.hpp"
 #include "epc/runner/scenario_runner.hpp"
 #include "epc/runner/scenario_trajectory.hpp"
+#include "epc/runner/user_problem.hpp"
 #include "epc_embedded/epc_query.h"
 #include "number_option.hpp"
 
 namespace epc::app {
 namespace {
 
-constexpr std::uint32_t kReplayInMagic = 0x52435045u;    // "EPCR"
 constexpr std::uint32_t kReplayHostMagic = 0x48435045u;  // "EPCH"
 constexpr std::uint32_t kReplayOutMagic = 0x4F435045u;   // "EPCO"
 constexpr std::uint32_t kReplayEndMagic = 0x45435045u;   // "EPCE"
@@ -131,391 +128,13 @@ std::unique_ptr<LoadedScenario> LoadScenario(const ExportOptions& o, bool lqr_sa
   return s;
 }
 
-/// The runtime's database as vectors (the exact float values written to the C file).
-struct Blob {
-  epc_db db{};
-  std::vector<float> x_nominal, u_nominal, A, B, q_diag, r_diag, state_lower, state_upper,
-      input_lower, input_upper, L, W, SB;
-  std::vector<std::uint8_t> bounded, set_sizes, rows, succ_counts, succ;
-  std::vector<int> original;  // new index -> index in the database file
-};
-
-std::vector<float> Floats(const Eigen::MatrixXd& m) {  // row-major
-  std::vector<float> out;
-  out.reserve(static_cast<std::size_t>(m.size()));
-  for (Eigen::Index i = 0; i < m.rows(); ++i) {
-    for (Eigen::Index j = 0; j < m.cols(); ++j) out.push_back(static_cast<float>(m(i, j)));
-  }
-  return out;
-}
-
-void Diagonal(const std::vector<Eigen::MatrixXd>& weights, const char* name,
-              std::vector<float>* out) {
-  for (std::size_t k = 0; k < weights.size(); ++k) {
-    const Eigen::MatrixXd& w = weights[k];
-    const Eigen::MatrixXd off = w - Eigen::MatrixXd(w.diagonal().asDiagonal());
-    if (off.cwiseAbs().maxCoeff() > 0.0) {
-      throw std::runtime_error(std::string("explicit-export: ") + name + "_" + std::to_string(k) +
-                               " is not diagonal; the embedded runtime stores diagonal weights");
-    }
-    for (Eigen::Index i = 0; i < w.rows(); ++i) out->push_back(static_cast<float>(w(i, i)));
-  }
-}
-
-Blob MakeBlob(const ExplicitNmpc& nmpc, const ExportOptions& o) {
-  Blob b;
-  const EpcSetup& s = nmpc.setup();
-  const MpcProblem& p = s.problem;
-  const ExplicitDatabase& db = nmpc.database();
-  const ExplicitNmpcSettings& settings = nmpc.settings();
-  const int n = p.state_size, m = p.input_size, N = p.horizon, nb = p.num_bounded_states();
-  const int K = db.size();
-  if (settings.ordering == ExplicitOrdering::kSimple ||
-      settings.ordering == ExplicitOrdering::kUsage) {
-    throw std::runtime_error(
-        std::string("explicit-export: the embedded runtime queries in Markov order (ordering: "
-                    "markov or markov_simplified), the loop has ordering: ") +
-        ToString(settings.ordering));
-  }
-  if (K < 1 || K > 65535 || n > 255 || m > 255 || 2 * (nb * N + m * N) > 256) {
-    throw std::runtime_error("explicit-export: sizes beyond the runtime's layout (entries " +
-                             std::to_string(K) + ", one-sided rows " +
-                             std::to_string(2 * (nb * N + m * N)) + ", at most 256)");
-  }
-  if (settings.max_candidates > 65535) {
-    throw std::runtime_error("explicit-export: max_candidates beyond 65535");
-  }
-  b.original = db.usage_order();
-  std::vector<int> renumber(static_cast<std::size_t>(K), -1);
-  for (int i = 0; i < K; ++i) renumber[static_cast<std::size_t>(b.original[i])] = i;
-  const int index_bytes = K <= 256 ? 1 : 2;
-  const ConstraintLayout layout{nb * N, m * N};
-  // The runs of an active set (epc_query.h, epc_encoding): (group << 4 | first step, length - 1).
-  const auto runs_of = [&](const std::vector<int>& rows) {
-    std::vector<std::vector<int>> steps(static_cast<std::size_t>(2 * (nb + m)));
-    for (int r : rows) {
-      const int pair = layout.PairOf(r);
-      const int side = layout.IsUpper(r) ? 0 : 1;
-      const int channel = pair < nb * N ? pair % nb : nb + (pair - nb * N) % m;
-      const int step = pair < nb * N ? pair / nb : (pair - nb * N) / m;
-      steps[static_cast<std::size_t>(side * (nb + m) + channel)].push_back(step);
-    }
-    std::vector<std::uint8_t> out;
-    for (std::size_t g = 0; g < steps.size(); ++g) {
-      std::vector<int>& k = steps[g];
-      std::sort(k.begin(), k.end());
-      for (std::size_t a = 0; a < k.size();) {
-        std::size_t e = a + 1;
-        while (e < k.size() && k[e] == k[e - 1] + 1 && e - a < 16) ++e;
-        out.push_back(static_cast<std::uint8_t>(g << 4 | static_cast<std::size_t>(k[a])));
-        out.push_back(static_cast<std::uint8_t>(e - a - 1));
-        a = e;
-      }
-    }
-    return out;
-  };
-  bool runs = nb + m <= 8 && N <= 16;
-  int max_active = 0;
-  for (int i = 0; i < K && runs; ++i) {
-    const int old = b.original[i];
-    const std::vector<int>& succ = nmpc.successors(old);
-    const bool self = !succ.empty() && renumber[static_cast<std::size_t>(succ[0])] == i;
-    runs = runs_of(db.active_set(old)).size() <= 2 * 7 && succ.size() - (self ? 1 : 0) <= 15;
-  }
-  for (int i = 0; i < K; ++i) {
-    const int old = b.original[i];
-    const std::vector<int>& rows = db.active_set(old);
-    const std::vector<int>& succ = nmpc.successors(old);
-    if (rows.size() > 255 || succ.size() > 255) {
-      throw std::runtime_error("explicit-export: entry " + std::to_string(old) +
-                               " has more than 255 active rows or successors");
-    }
-    max_active = std::max(max_active, static_cast<int>(rows.size()));
-    std::size_t first = 0;
-    if (runs) {
-      const std::vector<std::uint8_t> r = runs_of(rows);
-      const bool self = !succ.empty() && renumber[static_cast<std::size_t>(succ[0])] == i;
-      first = self ? 1 : 0;
-      b.set_sizes.push_back(
-          static_cast<std::uint8_t>(r.size() / 2 | (self ? 8u : 0u) | (succ.size() - first) << 4));
-      b.rows.insert(b.rows.end(), r.begin(), r.end());
-    } else {
-      b.set_sizes.push_back(static_cast<std::uint8_t>(rows.size()));
-      for (int r : rows) b.rows.push_back(static_cast<std::uint8_t>(r));
-      b.succ_counts.push_back(static_cast<std::uint8_t>(succ.size()));
-    }
-    for (std::size_t t = first; t < succ.size(); ++t) {
-      const int nj = renumber[static_cast<std::size_t>(succ[t])];
-      b.succ.push_back(static_cast<std::uint8_t>(nj & 0xff));
-      if (index_bytes == 2) b.succ.push_back(static_cast<std::uint8_t>(nj >> 8));
-    }
-  }
-  b.x_nominal = Floats(s.x_nominal.transpose());
-  b.u_nominal = Floats(s.u_nominal.transpose());
-  b.A = Floats(s.model.A);
-  b.B = Floats(s.model.B);
-  Diagonal(p.Q, "Q", &b.q_diag);
-  Diagonal(p.R, "R", &b.r_diag);
-  for (int i : p.bounded_states) b.bounded.push_back(static_cast<std::uint8_t>(i));
-  b.state_lower = Floats(p.state_lower.transpose());
-  b.state_upper = Floats(p.state_upper.transpose());
-  b.input_lower = Floats(p.input_lower.transpose());
-  b.input_upper = Floats(p.input_upper.transpose());
-  // Weights and bounds that are the same at every step are stored once (EPC_CONSTANT_*).
-  const auto constant = [N](const std::vector<float>& v) {
-    const std::size_t row = v.size() / static_cast<std::size_t>(N);
-    for (std::size_t i = row; i < v.size(); ++i) {
-      if (v[i] != v[i % row]) return false;
-    }
-    return true;
-  };
-  const auto keep_first_row = [N](std::vector<float>* v) {
-    v->resize(v->size() / static_cast<std::size_t>(N));
-  };
-  unsigned constant_rows = 0;
-  if (constant(b.q_diag)) {
-    constant_rows |= EPC_CONSTANT_Q;
-    keep_first_row(&b.q_diag);
-  }
-  if (constant(b.r_diag)) {
-    constant_rows |= EPC_CONSTANT_R;
-    keep_first_row(&b.r_diag);
-  }
-  if (nb > 0 && constant(b.state_lower) && constant(b.state_upper)) {
-    constant_rows |= EPC_CONSTANT_STATE_BOUNDS;
-    keep_first_row(&b.state_lower);
-    keep_first_row(&b.state_upper);
-  }
-  if (constant(b.input_lower) && constant(b.input_upper)) {
-    constant_rows |= EPC_CONSTANT_INPUT_BOUNDS;
-    keep_first_row(&b.input_lower);
-    keep_first_row(&b.input_upper);
-  }
-
-  epc_db& d = b.db;
-  d.magic = EPC_DB_MAGIC;
-  d.version = EPC_DB_VERSION;
-  const std::uint64_t fp = db.signature().fingerprint;
-  d.fingerprint_lo = static_cast<std::uint32_t>(fp & 0xffffffffu);
-  d.fingerprint_hi = static_cast<std::uint32_t>(fp >> 32);
-  d.n = static_cast<std::uint16_t>(n);
-  d.m = static_cast<std::uint16_t>(m);
-  d.horizon = static_cast<std::uint16_t>(N);
-  d.num_bounded = static_cast<std::uint16_t>(nb);
-  d.num_entries = static_cast<std::uint16_t>(K);
-  d.max_active = static_cast<std::uint16_t>(max_active);
-  d.ordering = settings.ordering == ExplicitOrdering::kMarkov ? EPC_ORDER_MARKOV
-                                                              : EPC_ORDER_MARKOV_SIMPLIFIED;
-  d.max_candidates = static_cast<std::uint16_t>(settings.max_candidates);
-  d.track_input_reference = p.track_input_reference ? 1 : 0;
-  d.successor_index_bytes = static_cast<std::uint16_t>(index_bytes);
-  d.encoding = runs ? EPC_ENCODING_RUNS : EPC_ENCODING_ROWS;
-  d.constant_rows = static_cast<std::uint16_t>(constant_rows);
-  d.primal_tolerance = static_cast<float>(o.primal_tolerance);
-  d.dual_tolerance = static_cast<float>(o.dual_tolerance);
-  d.dependency_tolerance = static_cast<float>(o.dependency_tolerance);
-
-  if (o.cached) {
-    // H, its factor, W = (L^-1 G')' and S Bcal for the fixed (A, B), in double.
-    CondensedQpBuilder builder(p);
-    MpcStepData data;
-    data.model = &s.model;
-    data.x0 = s.x_nominal;
-    data.x_nominal = s.x_nominal;
-    data.u_nominal = s.u_nominal;
-    data.reference = s.x_nominal.replicate(1, N);
-    data.u_compensation = Eigen::VectorXd::Zero(m);
-    CondensedQp qp;
-    builder.Build(data, &qp);
-    const Eigen::LLT<Eigen::MatrixXd> llt(qp.H);
-    if (llt.info() != Eigen::Success) {
-      throw std::runtime_error("explicit-export: the condensed Hessian is not positive definite");
-    }
-    const Eigen::MatrixXd Lm = llt.matrixL();
-    const int nv = m * N, ns = nb * N;
-    Eigen::MatrixXd G(ns + nv, nv);
-    G.topRows(ns) = qp.SB;
-    G.bottomRows(nv).setIdentity();
-    const Eigen::MatrixXd Wt = llt.matrixL().solve(G.transpose());  // nv x np
-    b.L = Floats(Lm);
-    b.W = Floats(Wt.transpose());
-    b.SB = Floats(qp.SB);
-    d.h_diag_max = static_cast<float>(qp.H.diagonal().cwiseAbs().maxCoeff());
-  }
-  d.x_nominal = b.x_nominal.data();
-  d.u_nominal = b.u_nominal.data();
-  d.A = b.A.data();
-  d.B = b.B.data();
-  d.q_diag = b.q_diag.data();
-  d.r_diag = b.r_diag.data();
-  d.bounded_states = nb > 0 ? b.bounded.data() : nullptr;
-  d.state_lower = nb > 0 ? b.state_lower.data() : nullptr;
-  d.state_upper = nb > 0 ? b.state_upper.data() : nullptr;
-  d.input_lower = b.input_lower.data();
-  d.input_upper = b.input_upper.data();
-  d.active_set_sizes = b.set_sizes.data();
-  d.active_rows = b.rows.data();
-  d.successor_counts = runs ? nullptr : b.succ_counts.data();
-  d.successors = b.succ.data();
-  d.L = o.cached ? b.L.data() : nullptr;
-  d.W = o.cached ? b.W.data() : nullptr;
-  d.SB = o.cached ? b.SB.data() : nullptr;
-  d.checksum = epc_db_checksum(&d);
-  return b;
-}
-
-std::string FloatLiteral(float x) {
-  if (std::isinf(x)) return x > 0 ? "INFINITY" : "-INFINITY";
-  char buf[48];
-  std::snprintf(buf, sizeof buf, "%af", static_cast<double>(x));
-  return buf;
-}
-
-void WriteFloats(std::ostream& os, const char* name, const std::vector<float>& v) {
-  os << "static const float " << name << "[" << std::max<std::size_t>(v.size(), 1) << "] = {";
-  for (std::size_t i = 0; i < v.size(); ++i) {
-    os << (i % 6 == 0 ? "\n    " : " ") << FloatLiteral(v[i]) << ",";
-  }
-  if (v.empty()) os << "0";
-  os << "\n};\n";
-}
-
-void WriteBytes(std::ostream& os, const char* name, const std::vector<std::uint8_t>& v) {
-  os << "static const uint8_t " << name << "[" << std::max<std::size_t>(v.size(), 1) << "] = {";
-  for (std::size_t i = 0; i < v.size(); ++i) {
-    os << (i % 16 == 0 ? "\n    " : " ") << static_cast<int>(v[i]) << ",";
-  }
-  if (v.empty()) os << "0";
-  os << "\n};\n";
-}
-
-/// Bytes of each part of the exported database.
-struct Footprint {
-  long active_sets = 0, successors = 0, problem = 0, caches = 0;
-  long database() const { return active_sets + successors; }
-  long with_problem() const { return database() + problem; }
-  long with_caches() const { return with_problem() + caches; }
-};
-
-Footprint Measure(const Blob& b) {
-  Footprint f;
-  f.active_sets = static_cast<long>(b.set_sizes.size() + b.rows.size());
-  f.successors = static_cast<long>(b.succ_counts.size() + b.succ.size());
-  const std::size_t floats = b.x_nominal.size() + b.u_nominal.size() + b.A.size() + b.B.size() +
-                             b.q_diag.size() + b.r_diag.size() + b.state_lower.size() +
-                             b.state_upper.size() + b.input_lower.size() + b.input_upper.size();
-  // epc_db itself on a 32-bit target: 5 words, 12 half-words, 4 floats and 18 pointers.
-  constexpr long kHeaderBytes32 = 5 * 4 + 12 * 2 + 4 * 4 + 18 * 4;
-  f.problem = static_cast<long>(4 * floats + b.bounded.size()) + kHeaderBytes32;
-  f.caches = static_cast<long>(4 * (b.L.size() + b.W.size() + b.SB.size()));
-  return f;
-}
-
-void WriteSources(const Blob& b, const ExportOptions& o, const std::string& dir) {
-  const epc_db& d = b.db;
-  std::filesystem::create_directories(dir);
-  const auto hex = [](std::uint32_t v) {
-    char buf[16];
-    std::snprintf(buf, sizeof buf, "0x%08Xu", v);
-    return std::string(buf);
-  };
-  WriteFileAtomically(dir + "/epc_database_config.h", [&](std::ostream& h) {
-    h << "/* Generated by `epc explicit-export`: workspace sizes of the exported database. */\n"
-      << "#ifndef EPC_DATABASE_CONFIG_H_\n#define EPC_DATABASE_CONFIG_H_\n"
-      << "#define EPC_MAX_STATES " << d.n << "\n#define EPC_MAX_INPUTS " << d.m
-      << "\n#define EPC_MAX_HORIZON " << d.horizon << "\n#define EPC_MAX_BOUNDED_STATES "
-      << std::max<int>(d.num_bounded, 1) << "\n#define EPC_MAX_ENTRIES " << d.num_entries
-      << "\n#define EPC_MAX_ACTIVE " << std::max<int>(d.max_active, 1)
-      << "\n#define EPC_CACHED_MATRICES " << (o.cached ? 1 : 0) << "\n#endif\n";
-  });
-  WriteFileAtomically(dir + "/epc_database.h", [&](std::ostream& h) {
-    h << "/* Generated by `epc explicit-export` from "
-      << std::filesystem::path(o.database).filename().string()
-      << ": the explicit database of Ch. 6 in flash. */\n"
-      << "#ifndef EPC_DATABASE_H_\n#define EPC_DATABASE_H_\n#include \"epc_embedded/epc_query.h\"\n"
-      << "/** The problem fingerprint (pass to epc_init). */\n"
-      << "#define EPC_DATABASE_FINGERPRINT_LO " << hex(d.fingerprint_lo) << "\n"
-      << "#define EPC_DATABASE_FINGERPRINT_HI " << hex(d.fingerprint_hi) << "\n"
-      << "/** The database: " << d.num_entries << " entries. */\n"
-      << "extern const epc_db epc_database;\n#endif\n";
-  });
-  WriteFileAtomically(dir + "/epc_database.c", [&](std::ostream& c) {
-    c << "/* Generated by `epc explicit-export`: do not edit. Entries are ordered by decreasing "
-         "usage. */\n#include <math.h>\n#include <stdint.h>\n\n#include \"epc_database.h\"\n\n";
-    WriteFloats(c, "kXNominal", b.x_nominal);
-    WriteFloats(c, "kUNominal", b.u_nominal);
-    WriteFloats(c, "kA", b.A);
-    WriteFloats(c, "kB", b.B);
-    WriteFloats(c, "kQDiag", b.q_diag);
-    WriteFloats(c, "kRDiag", b.r_diag);
-    WriteBytes(c, "kBounded", b.bounded);
-    WriteFloats(c, "kStateLower", b.state_lower);
-    WriteFloats(c, "kStateUpper", b.state_upper);
-    WriteFloats(c, "kInputLower", b.input_lower);
-    WriteFloats(c, "kInputUpper", b.input_upper);
-    WriteBytes(c, "kActiveSetSizes", b.set_sizes);
-    WriteBytes(c, "kActiveRows", b.rows);
-    if (d.encoding == EPC_ENCODING_ROWS) WriteBytes(c, "kSuccessorCounts", b.succ_counts);
-    WriteBytes(c, "kSuccessors", b.succ);
-    if (o.cached) {
-      WriteFloats(c, "kL", b.L);
-      WriteFloats(c, "kW", b.W);
-      WriteFloats(c, "kSB", b.SB);
-    }
-    const bool nb = d.num_bounded > 0;
-    c << "\nconst epc_db epc_database = {\n"
-      << "    " << hex(d.magic) << ", " << hex(d.version) << ", " << hex(d.fingerprint_lo) << ", "
-      << hex(d.fingerprint_hi) << ", " << hex(d.checksum) << ",\n"
-      << "    " << d.n << ", " << d.m << ", " << d.horizon << ", " << d.num_bounded << ", "
-      << d.num_entries << ", " << d.max_active << ", " << d.ordering << ", " << d.max_candidates
-      << ", " << d.track_input_reference << ", " << d.successor_index_bytes << ", " << d.encoding
-      << ", " << d.constant_rows << ",\n"
-      << "    " << FloatLiteral(d.primal_tolerance) << ", " << FloatLiteral(d.dual_tolerance)
-      << ", " << FloatLiteral(d.dependency_tolerance) << ",\n"
-      << "    kXNominal, kUNominal, kA, kB, kQDiag, kRDiag, " << (nb ? "kBounded" : "0") << ", "
-      << (nb ? "kStateLower, kStateUpper" : "0, 0") << ", kInputLower, kInputUpper,\n"
-      << "    kActiveSetSizes, kActiveRows, "
-      << (d.encoding == EPC_ENCODING_ROWS ? "kSuccessorCounts" : "0") << ", kSuccessors,\n"
-      << "    " << (o.cached ? "kL, kW, kSB" : "0, 0, 0") << ", " << FloatLiteral(d.h_diag_max)
-      << "};\n";
-  });
-}
-
-/// Runs the runtime's epc_init on the host on the blob. @throws naming the status.
-void SelfCheck(const Blob& b, bool cached) {
-  const epc_db& d = b.db;
-  // This host build of the runtime has the default EPC_MAX_* sizes and no cached matrices.
-  if (cached || d.n > EPC_MAX_STATES || d.m > EPC_MAX_INPUTS || d.horizon > EPC_MAX_HORIZON ||
-      d.num_bounded > EPC_MAX_BOUNDED_STATES || d.num_entries > EPC_MAX_ENTRIES ||
-      d.max_active > EPC_MAX_ACTIVE) {
-    return;
-  }
-  auto ws = std::make_unique<epc_workspace>();
-  const epc_status st = epc_init(&d, d.fingerprint_lo, d.fingerprint_hi, ws.get());
-  if (st != EPC_OK) {
-    throw std::runtime_error(std::string("explicit-export: the runtime refuses the export: ") +
-                             epc_status_string(st));
-  }
-}
-
-template <class T>
-void Put(std::ostream& f, const T& v) {
-  f.write(reinterpret_cast<const char*>(&v), sizeof v);
-}
-
 /// Runs the scenario for `seconds` and records every query of the explicit loop.
-long RecordReplay(LoadedScenario& s, const Blob& b, double seconds, const std::string& dir) {
+std::vector<ReplayQuery> RecordReplay(LoadedScenario& s, double seconds) {
   const ExplicitNmpc& nmpc = *s.nmpc;
   if (nmpc.settings().max_query_us > 0.0) {
     throw std::runtime_error(
         "explicit-export --replay-s: the loop's max_query_us is a wall-clock budget the replay "
         "cannot reproduce; budget it by max_candidates");
-  }
-  const MpcProblem& p = nmpc.setup().problem;
-  const int n = p.state_size, m = p.input_size, N = p.horizon;
-  std::vector<int> renumber(b.original.size());
-  for (std::size_t i = 0; i < b.original.size(); ++i) {
-    renumber[static_cast<std::size_t>(b.original[i])] = static_cast<int>(i);
   }
   std::vector<ControlLoop*> loops = s.structure->loops();
   const double dt = loops.back()->period();
@@ -527,142 +146,102 @@ long RecordReplay(LoadedScenario& s, const Blob& b, double seconds, const std::s
   s.plant.plant->Reset(s.plant.initial_state(f0), 0.0);
   if (s.plant.prepare) s.plant.prepare(*s.plant.plant);
 
-  struct Record {
-    std::vector<float> in;
-    int index = -1, candidates = 0;
-    std::vector<double> u;
-  };
-  std::vector<Record> records;
+  std::vector<ReplayQuery> records;
   Eigen::VectorXd u = s.plant.u_nominal;
   const Eigen::VectorXd& c_nominal = nmpc.setup().model.c;
+  const int m = nmpc.setup().problem.input_size;
   for (long k = 0; k < steps; ++k) {
     const double t = static_cast<double>(k) * dt;
     const long before = nmpc.totals().queries;
     double* row = log.BeginRow();
     s.structure->Step(k, t, s.plant.plant->state(), BeliefView{}, &u, row);
     if (nmpc.totals().queries > before) {
-      const ControllerInput& in = s.control_loop->input();
-      Record r;
-      for (int i = 0; i < n; ++i) r.in.push_back(static_cast<float>(in.x(i)));
-      for (int j = 0; j < N; ++j) {
-        for (int i = 0; i < n; ++i) r.in.push_back(static_cast<float>(in.reference(i, j)));
-      }
-      const bool ur = p.track_input_reference && in.reference_input.rows() == m &&
-                      in.reference_input.cols() >= N;
-      for (int j = 0; j < N; ++j) {
-        for (int i = 0; i < m; ++i) {
-          r.in.push_back(
-              static_cast<float>(ur ? in.reference_input(i, j) : nmpc.setup().u_nominal(i)));
-        }
-      }
       Eigen::VectorXd c_tilde = c_nominal, u_p = Eigen::VectorXd::Zero(m);
       if (s.adaptive != nullptr) {
         c_tilde = c_nominal + s.adaptive->perturbation_estimate();
         u_p = s.adaptive->compensation();
       }
-      for (int i = 0; i < n; ++i) r.in.push_back(static_cast<float>(c_tilde(i)));
-      for (int i = 0; i < m; ++i) r.in.push_back(static_cast<float>(u_p(i)));
-      const int hit = nmpc.last_step().hit;
-      r.index = hit >= 0 ? renumber[static_cast<std::size_t>(hit)] : -1;
-      r.candidates = nmpc.last_step().candidates;
-      const Eigen::VectorXd& cmd = s.control_loop->command();
-      r.u.assign(cmd.data(), cmd.data() + m);
-      records.push_back(std::move(r));
+      records.push_back(
+          CaptureQuery(nmpc, s.control_loop->input(), c_tilde, u_p, s.control_loop->command()));
     }
     if (s.plant.plant->Step(u, dt) != PlantStatus::kOk) {
       throw std::runtime_error("explicit-export --replay-s: the plant failed at t = " +
                                std::to_string(t));
     }
   }
-  const std::uint32_t fp_lo = b.db.fingerprint_lo, fp_hi = b.db.fingerprint_hi;
-  const std::uint32_t count = static_cast<std::uint32_t>(records.size());
-  WriteFileAtomically(dir + "/replay_in.bin", [&](std::ostream& in) {
-    for (std::uint32_t v :
-         {kReplayInMagic, kReplayVersion, static_cast<std::uint32_t>(n),
-          static_cast<std::uint32_t>(m), static_cast<std::uint32_t>(N), count, fp_lo, fp_hi}) {
-      Put(in, v);
+  return records;
+}
+
+/// A user's problem file (runner/user_problem.hpp): the replay follows setpoints in its box.
+void ExportUserProblem(const ExportOptions& o, const std::string& path,
+                       const ExplicitCExportSettings& settings) {
+  ConfigNode root = LoadScenarioConfig(path, "", o.overrides);
+  root.Override("settings.build=null");
+  root.Override("settings.database=" + nlohmann::json(o.database).dump());
+  const UserProblem problem = ParseUserProblem(root);
+  const std::unique_ptr<Controller> c = MakeUserProblemController(problem);
+  const auto* nmpc = dynamic_cast<const ExplicitNmpc*>(c.get());
+  if (nmpc == nullptr) throw std::runtime_error(path + ": the problem built no explicit NMPC");
+  const ExplicitCExport exported(*nmpc, settings);
+  exported.SelfCheck();
+  exported.WriteSources(o.out, std::filesystem::path(o.database).filename().string());
+  std::printf("%s", exported.Describe(o.out).c_str());
+  long count = -1;
+  if (o.replay_s > 0.0) {
+    if (problem.replay_lower.size() == 0) {
+      root.Child("problem").Fail(
+          "--replay-s needs the setpoint box: problem.replay: {lower, upper} (or the build's "
+          "sample_lower and sample_upper)");
     }
-    for (const Record& r : records) {
-      in.write(reinterpret_cast<const char*>(r.in.data()),
-               static_cast<std::streamsize>(r.in.size() * sizeof(float)));
-    }
-  });
-  WriteFileAtomically(dir + "/replay_host.bin", [&](std::ostream& host) {
-    for (std::uint32_t v :
-         {kReplayHostMagic, kReplayVersion, static_cast<std::uint32_t>(m), count}) {
-      Put(host, v);
-    }
-    for (int i = 0; i < m; ++i) Put(host, p.input_lower(i, 0));
-    for (int i = 0; i < m; ++i) Put(host, p.input_upper(i, 0));
-    for (const Record& r : records) {
-      Put(host, static_cast<std::int32_t>(r.index));
-      Put(host, static_cast<std::int32_t>(r.candidates));
-      for (double v : r.u) Put(host, v);
-    }
-  });
-  return static_cast<long>(records.size());
+    const std::vector<ReplayQuery> records =
+        RecordSetpointReplay(*nmpc, problem.spec, problem.replay_lower, problem.replay_upper,
+                             o.replay_s, problem.replay_hold_s, problem.replay_seed);
+    exported.WriteReplay(records, o.out);
+    count = static_cast<long>(records.size());
+    std::printf(
+        "  recorded %ld queries of %.2f s closed loop to setpoints held %.2f s "
+        "(replay_in.bin, replay_host.bin)\n",
+        count, o.replay_s, problem.replay_hold_s);
+  }
+  exported.WriteSummary(o.out, {{"database", o.database}, {"problem", o.scenario}}, count);
 }
 
 void RunExport(const ExportOptions& o) {
-  if (!(o.primal_tolerance > 0.0) || !(o.dual_tolerance > 0.0) ||
-      !(o.dependency_tolerance > 0.0 && o.dependency_tolerance < 1.0) || !(o.replay_s >= 0.0)) {
-    throw std::runtime_error(
-        "explicit-export: tolerances must be > 0 (dependency in (0, 1)) and --replay-s >= 0");
+  if (!(o.replay_s >= 0.0) || !std::isfinite(o.replay_s)) {
+    throw std::runtime_error("explicit-export: --replay-s must be finite and >= 0");
   }
   if (!std::filesystem::exists(o.database)) {
     throw std::runtime_error("explicit-export: no database file '" + o.database + "'");
   }
-  std::unique_ptr<LoadedScenario> s = LoadScenario(o, o.replay_s > 0.0);
-  const Blob b = MakeBlob(*s->nmpc, o);
-  SelfCheck(b, o.cached);
-  WriteSources(b, o, o.out);
-  const Footprint f = Measure(b);
-  const ExplicitFootprint host = s->nmpc->Footprint();
-  nlohmann::json j;
-  j["database"] = o.database;
-  j["scenario"] = o.scenario;
-  j["entries"] = b.db.num_entries;
-  j["cached_matrices"] = o.cached;
-  j["successors_mean"] = host.successors_mean;
-  j["max_active"] = b.db.max_active;
-  j["max_candidates"] = b.db.max_candidates;
-  j["tolerances"] = {{"primal", o.primal_tolerance},
-                     {"dual", o.dual_tolerance},
-                     {"dependency", o.dependency_tolerance}};
-  j["bytes"] = {{"active_sets", f.active_sets},
-                {"successors", f.successors},
-                {"database", f.database()},
-                {"problem", f.problem},
-                {"with_problem", f.with_problem()},
-                {"caches", f.caches},
-                {"with_caches", f.database() + f.caches + f.problem}};
-  j["original_index"] = b.original;
-  j["encoding"] = b.db.encoding == EPC_ENCODING_RUNS ? "runs" : "rows";
-  std::printf(
-      "%s: %d entries (re-indexed by usage, stored as %s), %.2f successors per entry, largest "
-      "active set %d\n"
-      "  active sets %ld B + successor lists %ld B = %ld B; problem data (A, B, weights, bounds, "
-      "header) %ld B; cached matrices (L, W, S Bcal) %ld B%s\n",
-      o.out.c_str(), b.db.num_entries, b.db.encoding == EPC_ENCODING_RUNS ? "runs" : "rows",
-      host.successors_mean, b.db.max_active, f.active_sets, f.successors, f.database(), f.problem,
-      f.caches, o.cached ? "" : " (not exported)");
-  if (!o.cached) {
-    const ExportOptions with = [&] {
-      ExportOptions w = o;
-      w.cached = true;
-      return w;
-    }();
-    const Footprint fc = Measure(MakeBlob(*s->nmpc, with));
-    j["bytes"]["caches_if_exported"] = fc.caches;
-    std::printf("  with --cached the matrices would add %ld B\n", fc.caches);
+  ExplicitCExportSettings settings;
+  settings.cached = o.cached;
+  settings.primal_tolerance = o.primal_tolerance;
+  settings.dual_tolerance = o.dual_tolerance;
+  settings.dependency_tolerance = o.dependency_tolerance;
+  try {
+    settings.Validate();
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(std::string("explicit-export: ") + e.what());
   }
+  const std::string path = ResolveScenario(o.scenario);
+  if (IsUserProblem(LoadScenarioConfig(path, "", o.overrides))) {
+    ExportUserProblem(o, path, settings);
+    return;
+  }
+  std::unique_ptr<LoadedScenario> s = LoadScenario(o, o.replay_s > 0.0);
+  const ExplicitCExport exported(*s->nmpc, settings);
+  exported.SelfCheck();
+  exported.WriteSources(o.out, std::filesystem::path(o.database).filename().string());
+  std::printf("%s", exported.Describe(o.out).c_str());
+  long count = -1;
   if (o.replay_s > 0.0) {
-    const long count = RecordReplay(*s, b, o.replay_s, o.out);
-    j["replay_queries"] = count;
+    const std::vector<ReplayQuery> records = RecordReplay(*s, o.replay_s);
+    exported.WriteReplay(records, o.out);
+    count = static_cast<long>(records.size());
     std::printf("  recorded %ld queries of %.2f s closed loop (replay_in.bin, replay_host.bin)\n",
                 count, o.replay_s);
   }
-  WriteFileAtomically(o.out + "/export.json", [&](std::ostream& f) { f << j.dump(2) << "\n"; });
+  exported.WriteSummary(o.out, {{"database", o.database}, {"scenario", o.scenario}}, count);
 }
 
 // ---- replay check ----
@@ -859,7 +438,9 @@ void RegisterExplicitExportCommands(CLI::App& app) {
       "explicit-export",
       "Write an explicit database as C source for the microcontroller runtime (embedded/)");
   ex->add_option("database", o->database, "database file (from epc explicit-build)")->required();
-  ex->add_option("--scenario", o->scenario, "the scenario it was built for (file or name)")
+  ex->add_option(
+        "--scenario", o->scenario,
+        "the scenario it was built for (file or name), or a problem file (runner/user_problem.hpp)")
       ->required();
   ex->add_option("--out", o->out, "directory for epc_database.{c,h}, its config and export.json")
       ->required();

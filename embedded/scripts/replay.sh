@@ -7,6 +7,9 @@
 # Each replay exports WORK/db.json (epc explicit-export, recording REPLAY_S seconds of closed
 # loop with an adapting c~), builds, runs and checks it (epc explicit-replay-check: every
 # controller index equal, every command within 1e-4 of its input range). Exit 0 only if all match.
+# With EPC_REPLAY_PROBLEM=FILE the database is a user's own problem file's (runner/
+# user_problem.hpp: an (A, B) with no scenario) and its one recording follows setpoints drawn in
+# the problem's box.
 set -euo pipefail
 mode=$1
 epc=$2
@@ -15,7 +18,8 @@ shift 3
 cached=""
 if [ "${1:-}" = "--cached" ]; then cached="--cached"; fi
 src=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
-scenario=${EPC_REPLAY_SCENARIO:-ch6_crazyflie_line}
+problem=${EPC_REPLAY_PROBLEM:-}
+scenario=${problem:-${EPC_REPLAY_SCENARIO:-ch6_crazyflie_line}}
 replay_s=${REPLAY_S:-12}
 mkdir -p "$work"
 
@@ -47,15 +51,18 @@ fi
 # observer (u_p = 0: the runtime's safety controller, the unconstrained optimum, then matches
 # the host's `lqr`).
 learner='control.outer.settings.learner={type: luenberger, luenberger: {gain: 0.2}, filter: {cutoff_hz: 1.0}, compensate: false}'
+trials=(line fast)
+if [ -n "$problem" ]; then trials=(setpoints); fi
 status=0
-for trial in line fast; do
+for trial in "${trials[@]}"; do
 out="$work/$mode${cached:+-cached}/$trial"
 rm -rf "$out"
 mkdir -p "$out"
-extra=()
-if [ "$trial" = fast ]; then extra=(--set 'trajectory.leg_speeds_mps=[0.8, 0.8, 0.8, 0.8, 0.8, 0.8]'); fi
+extra=(--set "$learner")
+if [ "$trial" = fast ]; then extra+=(--set 'trajectory.leg_speeds_mps=[0.8, 0.8, 0.8, 0.8, 0.8, 0.8]'); fi
+if [ -n "$problem" ]; then extra=(); fi
 "$epc" explicit-export "$db" --scenario "$scenario" --out "$out" $cached --replay-s "$replay_s" \
-  --set "$learner" "${extra[@]}"
+  "${extra[@]}"
 
 inc=(-I"$out" -I"$src/embedded/include" -DEPC_CONFIG_HEADER='"epc_database_config.h"')
 if [ "$mode" = host ]; then

@@ -2,7 +2,7 @@
 # against the built module by `python3 -m mypy.stubtest epc` (ctest python.stubtest).
 # The aliases are private: they exist only for the type checker.
 from os import PathLike
-from typing import Any, ClassVar, Iterator, Mapping, Sequence
+from typing import Any, Callable, ClassVar, Iterator, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -159,6 +159,10 @@ class Controller:
     @property
     def status_counts(self) -> dict[str, int]: ...
 
+_Dynamics = Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64]], _ArrayLike]
+_Jacobian = Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64]],
+                     tuple[_ArrayLike, _ArrayLike]]
+
 class _MpcKind(Controller):
     def __init__(self, A: _ArrayLike, B: _ArrayLike, c: _ArrayLike | None, Q: _ArrayLike,
                  R: _ArrayLike, N: int, *, dt: float, u_lower: _ArrayLike | None = None,
@@ -171,11 +175,29 @@ class _MpcKind(Controller):
 
 class LinearMpc(_MpcKind):
     @staticmethod
+    def from_dynamics(f: _Dynamics, x_nominal: _ArrayLike, u_nominal: _ArrayLike, Q: _ArrayLike,
+                      R: _ArrayLike, N: int, *, dt: float, jacobian: _Jacobian | None = None,
+                      u_lower: _ArrayLike | None = None, u_upper: _ArrayLike | None = None,
+                      state_bounds: Sequence[tuple[int, float, float]] | None = None,
+                      Qf: _ArrayLike | None = None, model_name: str = "custom",
+                      settings: Mapping[str, Any] | None = None,
+                      database: str | PathLike[str] | None = None,
+                      relinearize: bool = False) -> LinearMpc: ...
+    @staticmethod
     def from_scenario(scenario: str, loop: str | None = None, variant: str | None = None,
                       overrides: _Overrides = None, quick: bool = False,
                       seed: int | None = None) -> LinearMpc: ...
 
 class Epc(_MpcKind):
+    @staticmethod
+    def from_dynamics(f: _Dynamics, x_nominal: _ArrayLike, u_nominal: _ArrayLike, Q: _ArrayLike,
+                      R: _ArrayLike, N: int, *, dt: float, jacobian: _Jacobian | None = None,
+                      u_lower: _ArrayLike | None = None, u_upper: _ArrayLike | None = None,
+                      state_bounds: Sequence[tuple[int, float, float]] | None = None,
+                      Qf: _ArrayLike | None = None, model_name: str = "custom",
+                      settings: Mapping[str, Any] | None = None,
+                      database: str | PathLike[str] | None = None,
+                      relinearize: bool = False) -> Epc: ...
     @staticmethod
     def from_scenario(scenario: str, loop: str | None = None, variant: str | None = None,
                       overrides: _Overrides = None, quick: bool = False,
@@ -193,6 +215,15 @@ class Epc(_MpcKind):
 class RobustEpc(Epc):
     """Robust EPC (Alg. 5.1): EPC on the chance-constrained tube (5.10)-(5.11)."""
     @staticmethod
+    def from_dynamics(f: _Dynamics, x_nominal: _ArrayLike, u_nominal: _ArrayLike, Q: _ArrayLike,
+                      R: _ArrayLike, N: int, *, dt: float, jacobian: _Jacobian | None = None,
+                      u_lower: _ArrayLike | None = None, u_upper: _ArrayLike | None = None,
+                      state_bounds: Sequence[tuple[int, float, float]] | None = None,
+                      Qf: _ArrayLike | None = None, model_name: str = "custom",
+                      settings: Mapping[str, Any] | None = None,
+                      database: str | PathLike[str] | None = None,
+                      relinearize: bool = False) -> RobustEpc: ...
+    @staticmethod
     def from_scenario(scenario: str, loop: str | None = None, variant: str | None = None,
                       overrides: _Overrides = None, quick: bool = False,
                       seed: int | None = None) -> RobustEpc: ...
@@ -200,6 +231,15 @@ class RobustEpc(Epc):
     def tube(self) -> dict[str, Any]: ...
 
 class ExplicitNmpc(_MpcKind):
+    @staticmethod
+    def from_dynamics(f: _Dynamics, x_nominal: _ArrayLike, u_nominal: _ArrayLike, Q: _ArrayLike,
+                      R: _ArrayLike, N: int, *, dt: float, jacobian: _Jacobian | None = None,
+                      u_lower: _ArrayLike | None = None, u_upper: _ArrayLike | None = None,
+                      state_bounds: Sequence[tuple[int, float, float]] | None = None,
+                      Qf: _ArrayLike | None = None, model_name: str = "custom",
+                      settings: Mapping[str, Any] | None = None,
+                      database: str | PathLike[str] | None = None,
+                      relinearize: bool = False) -> ExplicitNmpc: ...
     @staticmethod
     def from_scenario(scenario: str, loop: str | None = None, variant: str | None = None,
                       overrides: _Overrides = None, quick: bool = False,
@@ -209,6 +249,13 @@ class ExplicitNmpc(_MpcKind):
     def database_size(self) -> int: ...
     @property
     def totals(self) -> dict[str, float]: ...
+    @staticmethod
+    def build(*args: Any, build: Mapping[str, Any], **kwargs: Any) -> ExplicitNmpc: ...
+    def export_c(self, dir: str, cached: bool = False, replay_s: float = 0.0,
+                 replay_lower: _ArrayLike | None = None, replay_upper: _ArrayLike | None = None,
+                 hold_s: float = 2.0, seed: int = 1, primal_tolerance: float = 1e-5,
+                 dual_tolerance: float = 1e-5,
+                 dependency_tolerance: float = 1e-3) -> dict[str, Any]: ...
 
 # ---- learners (learning/, Sect. 2.5 / 4.1.1) ----
 

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "convert.hpp"
+#include "epc/codegen/explicit_c_export.hpp"
 #include "epc/controllers/controller.hpp"
 #include "epc/controllers/epc/adaptive_epc.hpp"
 #include "epc/controllers/epc/epc.hpp"
@@ -20,6 +21,7 @@
 #include "epc/runner/plant_registry.hpp"
 #include "epc/runner/scenario_runner.hpp"
 #include "epc/runner/scenario_trajectory.hpp"
+#include "python_dynamics.hpp"
 
 namespace epc::python {
 namespace {
@@ -39,13 +41,17 @@ struct ScenarioParts {
 /// controller computes, and a controller must not run on two threads at once).
 class PyController {
  public:
+  /// With `relinearize`, compute() first linearizes the loop's model about (x, the last
+  /// command) and hands it to the controller (successive linearization, Sect. 2.3).
   PyController(std::shared_ptr<void> owner, Controller* controller, ControlLoopSpec spec,
-               std::string type)
+               std::string type, bool relinearize = false)
       : owner_(std::move(owner)),
         controller_(controller),
         spec_(std::move(spec)),
         type_(std::move(type)),
-        robust_(FindRobustEpc(*controller)) {}
+        robust_(FindRobustEpc(*controller)),
+        relinearize_(relinearize && static_cast<bool>(spec_.linearize)),
+        last_u_(spec_.u_nominal) {}
 
   py::tuple Compute(const py::handle& x, const py::handle& reference, const py::handle& covariance,
                     const py::handle& reference_input, const py::handle& context, double time,
@@ -84,6 +90,11 @@ class PyController {
     const RobustEpc* robust = robust_;
     int emptied = 0;
     Eigen::VectorXd input_delta;
+    AffineModel relinearized;
+    if (relinearize_) {  // with the GIL: the model may be a Python callable
+      std::lock_guard<std::mutex> lock(mutex_);
+      spec_.linearize(xv.map(), last_u_, spec_.dt, &relinearized);
+    }
     {
       // The GIL first, then the controller's lock: a thread waiting for the lock never holds
       // the GIL that the thread inside needs to return.
@@ -118,7 +129,9 @@ class PyController {
         input_.measurement_covariance.resize(0, 0);
       }
       input_.time = time;
+      if (relinearize_) controller_->SetAffineModel(relinearized);
       out = controller_->Compute(input_);
+      last_u_ = out.u;
       if (robust != nullptr) {  // read under the lock: another thread may compute next
         emptied = robust->last_step().emptied_inputs;
         input_delta = robust->tube().input_delta().col(0);
@@ -216,6 +229,8 @@ class PyController {
   std::mutex mutex_;
   const RobustEpc* robust_;      // the Robust EPC inside controller_, or null
   bool warned_emptied_ = false;  // the robust tube's RuntimeWarning is given once
+  bool relinearize_;             // successive linearization before each compute
+  Eigen::VectorXd last_u_;       // the last command (the linearization point's input)
 };
 
 struct PyLinearMpc : PyController {
@@ -263,6 +278,21 @@ py::object Weight(const py::handle& w, const char* name, long size) {
 
 /// Builds controller `type` of the registry on the affine model (A, B, c) about (x*, u*).
 template <class T>
+T FromSpec(const std::string& type, const ControlLoopSpec& spec, const py::handle& Q,
+           const py::handle& R, int N, const py::handle& state_bounds, const py::handle& Qf,
+           const py::handle& settings_obj, const py::handle& database, bool relinearize);
+
+/// The actuator box from u_lower, u_upper (default unbounded).
+void SetInputBox(const py::handle& u_lower, const py::handle& u_upper, long m,
+                 ControlLoopSpec* spec) {
+  const double inf = std::numeric_limits<double>::infinity();
+  spec->input_lower = u_lower.is_none() ? Eigen::VectorXd::Constant(m, -inf)
+                                        : Eigen::VectorXd(VectorArg(u_lower, "u_lower", m).map());
+  spec->input_upper = u_upper.is_none() ? Eigen::VectorXd::Constant(m, inf)
+                                        : Eigen::VectorXd(VectorArg(u_upper, "u_upper", m).map());
+}
+
+template <class T>
 T FromArrays(const std::string& type, const py::handle& A_obj, const py::handle& B_obj,
              const py::handle& c_obj, const py::handle& Q, const py::handle& R, int N, double dt,
              const py::handle& u_lower, const py::handle& u_upper, const py::handle& state_bounds,
@@ -292,12 +322,43 @@ T FromArrays(const std::string& type, const py::handle& A_obj, const py::handle&
   spec.u_nominal = u_nominal.is_none()
                        ? Eigen::VectorXd::Zero(m)
                        : Eigen::VectorXd(VectorArg(u_nominal, "u_nominal", m).map());
-  const double inf = std::numeric_limits<double>::infinity();
-  spec.input_lower = u_lower.is_none() ? Eigen::VectorXd::Constant(m, -inf)
-                                       : Eigen::VectorXd(VectorArg(u_lower, "u_lower", m).map());
-  spec.input_upper = u_upper.is_none() ? Eigen::VectorXd::Constant(m, inf)
-                                       : Eigen::VectorXd(VectorArg(u_upper, "u_upper", m).map());
+  SetInputBox(u_lower, u_upper, m, &spec);
+  return FromSpec<T>(type, spec, Q, R, N, state_bounds, Qf, settings_obj, database, false);
+}
 
+/// A model written in Python, f(x, u) -> dx/dt, linearized about (x*, u*) at dt.
+template <class T>
+T FromDynamics(const std::string& type, const py::object& f, const py::handle& x_nominal,
+               const py::handle& u_nominal, const py::handle& Q, const py::handle& R, int N,
+               double dt, const py::object& jacobian, const py::handle& u_lower,
+               const py::handle& u_upper, const py::handle& state_bounds, const py::handle& Qf,
+               const std::string& model_name, const py::handle& settings_obj,
+               const py::handle& database, bool relinearize) {
+  const py::array xa = AsFloatArray(x_nominal, "x_nominal");
+  const py::array ua = AsFloatArray(u_nominal, "u_nominal");
+  if (xa.ndim() != 1 || xa.shape(0) < 1 || ua.ndim() != 1 || ua.shape(0) < 1) {
+    throw py::value_error("x_nominal, u_nominal: expected 1-d arrays (n,) and (m,)");
+  }
+  const long n = xa.shape(0), m = ua.shape(0);
+  if (!(dt > 0.0) || !std::isfinite(dt)) {
+    throw py::value_error("dt: expected the model's step in s (> 0)");
+  }
+  auto dynamics =
+      std::make_shared<PythonDynamics>(f, jacobian, static_cast<int>(n), static_cast<int>(m));
+  ControlLoopSpec spec;
+  SetInputBox(u_lower, u_upper, m, &spec);
+  spec = PythonModelLoopSpec(dynamics, model_name, VectorArg(x_nominal, "x_nominal", n).map(),
+                             VectorArg(u_nominal, "u_nominal", m).map(), dt, spec.input_lower,
+                             spec.input_upper);
+  spec.relinearize = relinearize;
+  return FromSpec<T>(type, spec, Q, R, N, state_bounds, Qf, settings_obj, database, relinearize);
+}
+
+template <class T>
+T FromSpec(const std::string& type, const ControlLoopSpec& spec, const py::handle& Q,
+           const py::handle& R, int N, const py::handle& state_bounds, const py::handle& Qf,
+           const py::handle& settings_obj, const py::handle& database, bool relinearize) {
+  const long n = spec.model.A.rows(), m = spec.model.B.cols();
   py::dict settings;
   if (!settings_obj.is_none()) {
     if (!py::isinstance<py::dict>(settings_obj)) {
@@ -342,11 +403,16 @@ T FromArrays(const std::string& type, const py::handle& A_obj, const py::handle&
     settings["worker"] = worker;
   }
   ConfigNode node = ToConfig(settings, "settings");
-  std::unique_ptr<Controller> c = ControllerRegistry::Instance().Create(type, spec, node);
+  std::unique_ptr<Controller> c;
+  {
+    // A Python model is simulated from the database builder's threads, which take the GIL.
+    py::gil_scoped_release release;
+    c = ControllerRegistry::Instance().Create(type, spec, node);
+  }
   node.CheckAllKeysUsed();
   Controller* raw = c.get();
   std::shared_ptr<Controller> owner(std::move(c));
-  return T(owner, raw, spec, type);
+  return T(owner, raw, spec, type, relinearize);
 }
 
 /// Builds the controller of a scenario's loop as `epc run` would, keeping the plant, trajectory
@@ -450,6 +516,37 @@ py::class_<T, Base> BindKind(py::module_& m, const char* name, const std::string
         py::arg("u_nominal") = py::none(), py::arg("model_name") = "custom",
         py::arg("settings") = py::none(), py::arg("database") = py::none(),
         (std::string(name) + kArraysDoc).c_str());
+  c.def_static(
+      "from_dynamics",
+      [type](const py::object& f, const py::object& x_nominal, const py::object& u_nominal,
+             const py::object& Q, const py::object& R, int N, double dt, const py::object& jacobian,
+             const py::object& u_lower, const py::object& u_upper, const py::object& state_bounds,
+             const py::object& Qf, const std::string& model_name, const py::object& settings,
+             const py::object& database, bool relinearize) {
+        return new T(FromDynamics<T>(type, f, x_nominal, u_nominal, Q, R, N, dt, jacobian, u_lower,
+                                     u_upper, state_bounds, Qf, model_name, settings, database,
+                                     relinearize));
+      },
+      py::arg("f"), py::arg("x_nominal"), py::arg("u_nominal"), py::arg("Q"), py::arg("R"),
+      py::arg("N"), py::kw_only(), py::arg("dt"), py::arg("jacobian") = py::none(),
+      py::arg("u_lower") = py::none(), py::arg("u_upper") = py::none(),
+      py::arg("state_bounds") = py::none(), py::arg("Qf") = py::none(),
+      py::arg("model_name") = "custom", py::arg("settings") = py::none(),
+      py::arg("database") = py::none(), py::arg("relinearize") = false,
+      py::return_value_policy::take_ownership,
+      (std::string("from_dynamics(f, x_nominal, u_nominal, Q, R, N, *, dt, jacobian=None, "
+                   "u_lower=None, u_upper=None, state_bounds=None, Qf=None, "
+                   "model_name=\"custom\", settings=None, database=None, relinearize=False) -> ") +
+       name +
+       "\n\nThe controller on a nonlinear model written in Python: f(x, u) -> dx/dt (arrays (n,) "
+       "and (m,)), integrated by RK4. The controller's affine model is the RK4 step's "
+       "linearization about (x_nominal, u_nominal) at dt, its Jacobians from jacobian(x, u) -> "
+       "(A_c, B_c) ((n, n), (n, m)) or from central differences of f. relinearize=True "
+       "linearizes about (x, the last command) before every compute() (successive "
+       "linearization), and linearize() and simulate() use the model. The other arguments are "
+       "the constructor's. An explicit_nmpc build (settings={\"build\": {...}}) simulates f "
+       "from its threads, taking the GIL for each call: slow, but it works.")
+          .c_str());
   c.def_static(
       "from_scenario",
       [type](const std::string& scenario, const py::object& loop, const py::object& variant,
@@ -664,7 +761,98 @@ gives the controller a scenario's loop runs.
             d["query_us"] = t.query_us;
             return d;
           },
-          "running totals of the queries (coverage = hits / queries)");
+          "running totals of the queries (coverage = hits / queries)")
+      .def_static(
+          "build",
+          [](py::args args, py::kwargs kwargs) {
+            if (!kwargs.contains("build")) {
+              throw py::type_error(
+                  "build(): missing the keyword argument build={...} (Alg. "
+                  "6.1's settings, e.g. sample_lower, sample_upper)");
+            }
+            py::dict settings;
+            if (kwargs.contains("settings") && !kwargs["settings"].is_none()) {
+              settings = kwargs["settings"].attr("copy")();
+            }
+            if (settings.contains("build")) {
+              throw py::value_error("build: given both as build= and in settings; give it once");
+            }
+            settings["build"] = kwargs["build"];
+            py::dict rest;
+            for (const auto& item : kwargs) {
+              const std::string key = item.first.cast<std::string>();
+              if (key != "build" && key != "settings") rest[item.first] = item.second;
+            }
+            rest["settings"] = settings;
+            const py::object cls = py::type::of<PyExplicitNmpc>();
+            if (rest.contains("f")) return cls.attr("from_dynamics")(*args, **rest);
+            return cls(*args, **rest);
+          },
+          "build(A, B, c, Q, R, N, *, dt, build, ...) or build(f=..., x_nominal=..., ..., "
+          "build=...) -> ExplicitNmpc\n\nBuilds the database of a user's own problem now "
+          "(Alg. 6.1): the constructor's arguments (or from_dynamics' when f= is given) with "
+          "build={...} the builder's settings. Without a flat-output map the references are "
+          "setpoints drawn in the state box: sample_lower and sample_upper have n entries; "
+          "consecutive_covered (M), segment_s, max_branches, threads and seed as in a scenario. "
+          "A linear model simulates itself.")
+      .def(
+          "export_c",
+          [](PyExplicitNmpc& e, const std::string& dir, bool cached, double replay_s,
+             const py::object& replay_lower, const py::object& replay_upper, double hold_s,
+             std::uint64_t seed, double primal_tolerance, double dual_tolerance,
+             double dependency_tolerance) {
+            ExplicitCExportSettings settings;
+            settings.cached = cached;
+            settings.primal_tolerance = primal_tolerance;
+            settings.dual_tolerance = dual_tolerance;
+            settings.dependency_tolerance = dependency_tolerance;
+            try {
+              settings.Validate();
+            } catch (const std::invalid_argument& ex) {
+              throw py::value_error(ex.what());
+            }
+            if (!(replay_s >= 0.0) || !std::isfinite(replay_s)) {
+              throw py::value_error("replay_s: expected a finite duration >= 0 s");
+            }
+            const ExplicitNmpc& nmpc = e.nmpc();
+            const long n = nmpc.setup().problem.state_size;
+            const ExplicitCExport exported(nmpc, settings);
+            exported.SelfCheck();
+            exported.WriteSources(dir, "epc.ExplicitNmpc.export_c");
+            long count = -1;
+            if (replay_s > 0.0) {
+              if (replay_lower.is_none() || replay_upper.is_none()) {
+                throw py::value_error(
+                    "replay_lower, replay_upper: replay_s > 0 needs the setpoint box (n,)");
+              }
+              const std::vector<ReplayQuery> records = RecordSetpointReplay(
+                  nmpc, e.spec(), VectorArg(replay_lower, "replay_lower", n).map(),
+                  VectorArg(replay_upper, "replay_upper", n).map(), replay_s, hold_s, seed);
+              exported.WriteReplay(records, dir);
+              count = static_cast<long>(records.size());
+            }
+            exported.WriteSummary(dir, {{"source", "epc.ExplicitNmpc.export_c"}}, count);
+            const py::object json = py::module_::import("json");
+            const py::object file =
+                py::module_::import("builtins").attr("open")(dir + "/export.json");
+            py::object summary = json.attr("load")(file);
+            file.attr("close")();
+            return summary;
+          },
+          py::arg("dir"), py::arg("cached") = false, py::arg("replay_s") = 0.0,
+          py::arg("replay_lower") = py::none(), py::arg("replay_upper") = py::none(),
+          py::arg("hold_s") = 2.0, py::arg("seed") = 1, py::arg("primal_tolerance") = 1e-5,
+          py::arg("dual_tolerance") = 1e-5, py::arg("dependency_tolerance") = 1e-3,
+          "export_c(dir, cached=False, replay_s=0.0, replay_lower=None, replay_upper=None, "
+          "hold_s=2.0, seed=1, primal_tolerance=1e-5, dual_tolerance=1e-5, "
+          "dependency_tolerance=1e-3) -> dict\n\nThe database as C source for the "
+          "microcontroller runtime (embedded/, Sect. 6.3), as `epc explicit-export` writes it: "
+          "epc_database.{c,h}, epc_database_config.h and export.json (returned as a dict), "
+          "checked by the runtime's epc_init. replay_s > 0 also records that long a closed loop "
+          "(the model, or the affine model, following setpoints drawn in [replay_lower, "
+          "replay_upper] and held hold_s each) for `epc explicit-replay-check` and the QEMU "
+          "replay (embedded/scripts/replay.sh). Raises RuntimeError if the database is beyond "
+          "the runtime (e.g. ordering other than markov or markov_simplified).");
 }
 
 }  // namespace epc::python

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <exception>
 #include <memory>
 #include <nanoflann.hpp>
 #include <optional>
@@ -521,12 +522,23 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
     if (count == 1) {
       results[0] = workers[0]->Run(nodes[parents[0]], targets[0], s, view);
     } else {
+      // A model that throws (a user's Python callable) ends the build with its error, raised
+      // here after every branch of the round has stopped.
+      std::vector<std::exception_ptr> errors(static_cast<std::size_t>(count));
       std::vector<std::thread> threads;
       for (int b = 0; b < count; ++b) {
-        threads.emplace_back(
-            [&, b] { results[b] = workers[b]->Run(nodes[parents[b]], targets[b], s, view); });
+        threads.emplace_back([&, b] {
+          try {
+            results[b] = workers[b]->Run(nodes[parents[b]], targets[b], s, view);
+          } catch (...) {
+            errors[b] = std::current_exception();
+          }
+        });
       }
       for (auto& t : threads) t.join();
+      for (const std::exception_ptr& e : errors) {
+        if (e) std::rethrow_exception(e);
+      }
     }
 
     // Merge in sample order.

@@ -5,6 +5,7 @@
 #include "epc/runner/plant_registry.hpp"
 #include "epc/runner/scenario_runner.hpp"
 #include "epc/runner/scenario_trajectory.hpp"
+#include "epc/runner/user_problem.hpp"
 
 namespace epc {
 
@@ -26,6 +27,21 @@ ExplicitBuildResult BuildScenarioExplicitDatabase(const std::string& path,
                                                   const std::vector<std::string>& overrides,
                                                   bool progress) {
   ConfigNode root = LoadScenarioConfig(path, variant, overrides);
+  if (IsUserProblem(root)) {
+    // A user's own problem file: its one loop is the explicit NMPC.
+    if (!root.Has("settings") || !root.Child("settings").Has("build")) {
+      root.Fail("explicit-build needs a settings.build: {...} block (Alg. 6.1's settings)");
+    }
+    root.Override("settings.database=null");
+    if (progress) root.Override("settings.build.progress=true");
+    const UserProblem problem = ParseUserProblem(root);
+    const std::unique_ptr<Controller> c = MakeUserProblemController(problem);
+    const auto* e = dynamic_cast<const ExplicitNmpc*>(c.get());
+    if (e == nullptr) {
+      throw ConfigError(path + ": a learner: block is not supported in a problem file");
+    }
+    return ExplicitBuildResult{e->database(), "settings", e->Footprint()};
+  }
   const std::vector<std::string> loops = ExplicitLoopSettings(root);
   if (loops.empty()) {
     throw ConfigError(path + ": the scenario has no loop with controller explicit_nmpc");

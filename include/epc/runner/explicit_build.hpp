@@ -24,7 +24,8 @@ struct ExplicitBuildResult {
 };
 
 /// Builds the database of the fastest explicit_nmpc loop of the scenario at `path` (after the
-/// variant and `overrides`), ignoring a `database:` file it names. `progress` prints to stderr.
+/// variant and `overrides`), ignoring a `database:` file it names; `path` may also be a user's
+/// problem file (runner/user_problem.hpp). `progress` prints to stderr.
 /// @throws ConfigError if the scenario has no such loop or the loop has no `build:` block, or
 ///   for bad settings.
 ExplicitBuildResult BuildScenarioExplicitDatabase(const std::string& path,
