@@ -48,6 +48,18 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(NLopt REQUIRED)
 # nanoflann (header-only, Debian libnanoflann-dev): the CL-RRT's nearest-node queries.
+# MPI (Debian's OpenMPI, libopenmpi-dev): `epc reproduce` and `epc explicit-build` under mpirun
+# (include/epc/distributed/). Off, or run without mpirun, both work in one process as before.
+find_package(MPI COMPONENTS C QUIET)
+if(MPI_C_FOUND)
+  option(EPC_WITH_MPI "Run epc reproduce and explicit-build on MPI ranks (OpenMPI)" ON)
+else()
+  option(EPC_WITH_MPI "Run epc reproduce and explicit-build on MPI ranks (OpenMPI)" OFF)
+endif()
+if(EPC_WITH_MPI AND NOT MPI_C_FOUND)
+  message(FATAL_ERROR "EPC_WITH_MPI=ON but no MPI was found: install Debian's libopenmpi-dev "
+                      "(scripts/install_deps.sh) or configure with -DEPC_WITH_MPI=OFF")
+endif()
 find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp)
 if(NOT NANOFLANN_INCLUDE_DIR)
   message(FATAL_ERROR "nanoflann.hpp not found: install Debian's libnanoflann-dev (make deps)")
@@ -77,6 +89,11 @@ target_link_libraries(epc PUBLIC Eigen3::Eigen Boost::boost Threads::Threads
                           PRIVATE yaml-cpp nlohmann_json::nlohmann_json NLopt::nlopt)
 target_include_directories(epc SYSTEM PRIVATE ${NANOFLANN_INCLUDE_DIR})
 set_target_properties(epc PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# Only src/distributed/mpi_*.cpp sees <mpi.h>; without MPI the single-process fallback is built.
+if(EPC_WITH_MPI)
+  target_link_libraries(epc PRIVATE MPI::MPI_C)
+  target_compile_definitions(epc PRIVATE EPC_WITH_MPI=1)
+endif()
 # The commit a run came from, recorded in every summary.json.
 execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
                 OUTPUT_VARIABLE EPC_GIT_HASH OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)

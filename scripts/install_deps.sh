@@ -8,6 +8,8 @@ packages=(
   clang-14 libclang-rt-14-dev
   gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
   python3 python3-matplotlib
+  # MPI: `epc reproduce` and `epc explicit-build` under mpirun, and their tests
+  libopenmpi-dev openmpi-bin
   pybind11-dev python3-pybind11 python3-numpy python3-pytest python3-mypy
   python3-dev python3-venv python3-setuptools python3-wheel python3-build
 )

@@ -2,7 +2,9 @@
 // experiments that can run, each row over K seeds, and writes out/reproduce/REPORT.md with, for
 // each, the thesis's numbers beside ours (mean ± std), a verdict per thesis finding
 // (runner/findings.hpp), the halved/doubled reruns of parameters the thesis leaves open, and the
-// plots of the first seed.
+// plots of the first seed. Under `mpirun -np K` the runs are scheduled over the ranks
+// (distributed/work_queue.hpp) and rank 0 writes the same report; `--resume` reuses the runs a
+// previous reproduce finished (distributed/run_records.hpp).
 #include <algorithm>
 #include <chrono>
 #include <cstddef>
@@ -16,6 +18,9 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "epc/distributed/run_records.hpp"
+#include "epc/distributed/session.hpp"
+#include "epc/distributed/work_queue.hpp"
 #include "epc/io/atomic_file.hpp"
 #include "epc/io/config.hpp"
 #include "epc/runner/findings.hpp"
@@ -35,6 +40,7 @@ struct ReproduceOptions {
   bool sensitivity = true;  // halve/double the parameters findings name (off with --quick)
   std::string out = "out/reproduce";
   double quick_duration_s = 20.0;
+  bool resume = false;  // reuse the runs whose record matches (distributed/run_records.hpp)
 };
 
 const char* kReportedMetrics[] = {"position_rmse_m",
@@ -94,6 +100,47 @@ struct Row {
   bool keeps_database = false;  // another row starts from this row's database
   std::vector<RunReport> runs;
   std::string error;
+};
+
+// The runs of a reproduce, planned first, then run (on every rank of the job), then read back by
+// the report in any order: by output folder, which names each run uniquely.
+class RunBook {
+ public:
+  struct Job {
+    std::string scenario_path;
+    RunOptions options;
+    bool plots = false;
+    std::string label;
+    std::string depends_on;  // the out_dir of the run whose database this one loads
+  };
+  void Plan(Job job) {
+    index_[job.options.out_dir] = static_cast<int>(jobs_.size());
+    jobs_.push_back(std::move(job));
+  }
+  const std::vector<Job>& jobs() const { return jobs_; }
+  int IndexOf(const std::string& out_dir) const {
+    const auto it = index_.find(out_dir);
+    return it == index_.end() ? -1 : it->second;
+  }
+  void SetOutcome(int j, const distributed::JobOutcome& o) {
+    outcomes_.resize(jobs_.size());
+    outcomes_[static_cast<std::size_t>(j)] = o;
+  }
+  // The report of the run planned with `ro`, or its failure rethrown.
+  RunReport Take(const RunOptions& ro) const {
+    const int j = IndexOf(ro.out_dir);
+    if (j < 0 || static_cast<std::size_t>(j) >= outcomes_.size()) {
+      throw std::logic_error("epc reproduce: the run into " + ro.out_dir + " was not planned");
+    }
+    const distributed::JobOutcome& o = outcomes_[static_cast<std::size_t>(j)];
+    if (!o.ok) throw std::runtime_error(o.error);
+    return distributed::DecodeRunReport(o.result);
+  }
+
+ private:
+  std::vector<Job> jobs_;
+  std::map<std::string, int> index_;
+  std::vector<distributed::JobOutcome> outcomes_;
 };
 
 // Counts runs and prints "[k/total] ... elapsed, about T left" as they go.
@@ -174,8 +221,41 @@ std::vector<std::string> TableMetrics(const Scenario& sc, const RowSamples& samp
 }
 
 // Runs the calibration sweep and writes its table (and calibration.csv, calibration.png).
+// The calibration run of `variant` at `alpha` and seed index i.
+RunOptions CalibrationRun(const Scenario& sc, const ReproduceOptions& opts,
+                          const std::string& variant, double alpha, int i) {
+  const std::string row_name = variant.empty() ? sc.info.name : variant;
+  RunOptions ro;
+  ro.variant = variant;
+  ro.has_seed = true;
+  ro.seed = static_cast<unsigned long>(sc.seed + i);
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g", alpha);
+  // One folder per run: runs of the sweep may run at once on different ranks.
+  ro.out_dir = opts.out + "/" + sc.info.name + "/calibration/runs/" + row_name + "/alpha_" +
+               FormatNumber(alpha) + "/seed_" + std::to_string(ro.seed);
+  ro.progress = false;
+  ro.overrides.push_back(sc.calibration.key + "=" + buf);
+  if (opts.quick) ro.overrides.push_back("duration_s=" + std::to_string(opts.quick_duration_s));
+  return ro;
+}
+
+void PlanCalibration(const Scenario& sc, const ReproduceOptions& opts, RunBook* book) {
+  for (const std::string& variant : sc.calibration.rows) {
+    const std::string row_name = variant.empty() ? sc.info.name : variant;
+    for (double alpha : sc.calibration.alphas) {
+      for (int i = 0; i < sc.calibration.seeds; ++i) {
+        RunOptions ro = CalibrationRun(sc, opts, variant, alpha, i);
+        const std::string label = sc.info.name + "/" + row_name + " calibration alpha " +
+                                  FormatNumber(alpha) + " seed " + std::to_string(ro.seed);
+        book->Plan({sc.path.string(), std::move(ro), false, label, ""});
+      }
+    }
+  }
+}
+
 std::string CalibrationSection(const Scenario& sc, const ReproduceOptions& opts,
-                               Progress* progress) {
+                               const RunBook& book) {
   const CalibrationSpec& c = sc.calibration;
   const std::string dir = opts.out + "/" + sc.info.name + "/calibration";
   fs::create_directories(dir);
@@ -193,22 +273,10 @@ std::string CalibrationSection(const Scenario& sc, const ReproduceOptions& opts,
       std::map<std::string, std::pair<double, double>> per_row;  // active, violations
       double chi2 = 0.0;
       for (int i = 0; i < c.seeds; ++i) {
-        RunOptions ro;
-        ro.variant = variant;
-        ro.has_seed = true;
-        ro.seed = static_cast<unsigned long>(sc.seed + i);
-        ro.out_dir = dir + "/last_run";
-        ro.progress = false;
-        char buf[64];
-        std::snprintf(buf, sizeof buf, "%.17g", alpha);
-        ro.overrides.push_back(c.key + "=" + buf);
-        if (opts.quick)
-          ro.overrides.push_back("duration_s=" + std::to_string(opts.quick_duration_s));
-        progress->Begin(sc.info.name + "/" + row_name + " calibration alpha " +
-                        FormatNumber(alpha) + " seed " + std::to_string(ro.seed));
+        const RunOptions ro = CalibrationRun(sc, opts, variant, alpha, i);
         RunReport r;
         try {
-          r = RunScenario(sc.path.string(), ro);
+          r = book.Take(ro);
         } catch (const std::exception& e) {
           md << "\nCalibration run failed at alpha " << alpha << ": " << e.what() << "\n";
           return md.str();
@@ -248,19 +316,19 @@ std::string CalibrationSection(const Scenario& sc, const ReproduceOptions& opts,
   return md.str();
 }
 
-// Runs one row over `seeds` seeds; `extra` overrides go after the quick duration.
-void RunRow(const Scenario& sc, const ReproduceOptions& opts, const std::string& out_dir,
-            const std::vector<std::string>& extra, bool plots, Progress* progress, Row* row) {
-  for (int i = 0; i < opts.seeds; ++i) {
+// The run of `row` at seed index i; `extra` overrides go after the quick duration.
+RunOptions RowRun(const Scenario& sc, const ReproduceOptions& opts, const std::string& out_dir,
+                  const std::vector<std::string>& extra, const Row& row, int i) {
+  {
     RunOptions ro;
-    ro.variant = row->variant;
+    ro.variant = row.variant;
     ro.has_seed = true;
     ro.seed = static_cast<unsigned long>(sc.seed + i);
     ro.out_dir = out_dir + "/seed_" + std::to_string(ro.seed);
     ro.progress = false;
-    if (row->keeps_database) ro.db_out = ro.out_dir + "/database.json";
-    if (!row->database_from.empty()) {
-      ro.db_in = (fs::path(out_dir).parent_path() / row->database_from /
+    if (row.keeps_database) ro.db_out = ro.out_dir + "/database.json";
+    if (!row.database_from.empty()) {
+      ro.db_in = (fs::path(out_dir).parent_path() / row.database_from /
                   ("seed_" + std::to_string(ro.seed)) / "database.json")
                      .string();
     }
@@ -270,11 +338,30 @@ void RunRow(const Scenario& sc, const ReproduceOptions& opts, const std::string&
                           sc.info.quick_overrides.end());
     }
     ro.overrides.insert(ro.overrides.end(), extra.begin(), extra.end());
-    progress->Begin(sc.info.name + (row->variant.empty() ? "" : "/" + row->variant) + " seed " +
-                    std::to_string(ro.seed));
+    return ro;
+  }
+}
+
+// Plans the runs of one row over `seeds` seeds (the plots of the first).
+void PlanRow(const Scenario& sc, const ReproduceOptions& opts, const std::string& out_dir,
+             const std::vector<std::string>& extra, bool plots, const Row& row, RunBook* book) {
+  for (int i = 0; i < opts.seeds; ++i) {
+    RunOptions ro = RowRun(sc, opts, out_dir, extra, row, i);
+    const std::string label = sc.info.name + (row.variant.empty() ? "" : "/" + row.variant) +
+                              " seed " + std::to_string(ro.seed);
+    std::string producer;
+    if (!ro.db_in.empty()) producer = fs::path(ro.db_in).parent_path().string();
+    book->Plan({sc.path.string(), std::move(ro), plots && i == 0, label, producer});
+  }
+}
+
+// Reads one row's runs back, up to the first that failed (the row's error).
+void TakeRow(const Scenario& sc, const ReproduceOptions& opts, const std::string& out_dir,
+             const std::vector<std::string>& extra, const RunBook& book, Row* row) {
+  for (int i = 0; i < opts.seeds; ++i) {
+    const RunOptions ro = RowRun(sc, opts, out_dir, extra, *row, i);
     try {
-      row->runs.push_back(RunScenario(sc.path.string(), ro));
-      if (plots && i == 0) RunPlots(ro.out_dir);
+      row->runs.push_back(book.Take(ro));
     } catch (const std::exception& e) {
       row->error = e.what();
       std::fprintf(stderr, "epc reproduce: %s failed: %s\n", row->label.c_str(), e.what());
@@ -337,7 +424,106 @@ std::string MarkdownCell(const std::string& s) {
   return out;
 }
 
-void Reproduce(const ReproduceOptions& opts) {
+std::string RowDir(const ReproduceOptions& opts, const Scenario& sc, const Row& row) {
+  return opts.out + "/" + sc.info.name + (row.variant.empty() ? "" : "/" + row.variant);
+}
+
+std::string SensitivityDir(const ReproduceOptions& opts, const Scenario& sc,
+                           const FindingSensitivity& p, double scale, const Row& row) {
+  return opts.out + "/" + sc.info.name + "/sensitivity/" + p.label +
+         (scale < 1.0 ? "_half/" : "_double/") + row.label;
+}
+
+// Every run the report reads, in the order one process runs them.
+RunBook PlanRuns(const std::vector<Scenario>& scenarios, const ReproduceOptions& opts) {
+  RunBook book;
+  for (const Scenario& sc : scenarios) {
+    if (!sc.info.waiting_for.empty()) continue;
+    for (const Row& row : sc.rows) PlanRow(sc, opts, RowDir(opts, sc, row), {}, true, row, &book);
+    for (const FindingSpec& f : sc.findings) {
+      if (!opts.sensitivity) break;
+      for (const FindingSensitivity& p : f.sensitivity) {
+        for (const double scale : {0.5, 2.0}) {
+          for (const std::string& v : f.Rows()) {
+            const Row row{v, v.empty() ? sc.info.name : v, "", false, {}, {}};
+            PlanRow(sc, opts, SensitivityDir(opts, sc, p, scale, row),
+                    ScaledOverrides(sc, v, p, scale), false, row, &book);
+          }
+        }
+      }
+    }
+    if (sc.has_calibration) PlanCalibration(sc, opts, &book);
+  }
+  return book;
+}
+
+// Runs the planned runs over the ranks of `session` (rank 0 prints the progress and keeps the
+// records); with `opts.resume`, the runs whose record matches are read back instead.
+void ExecuteRuns(const ReproduceOptions& opts, distributed::Session& session, RunBook* book,
+                 Progress* progress) {
+  const std::vector<RunBook::Job>& all = book->jobs();
+  std::vector<std::string> keys;
+  for (const RunBook::Job& job : all)
+    keys.push_back(distributed::RunKey(job.scenario_path, job.options));
+  // Rank 0 decides which runs to reuse and tells the others (same job list on every rank).
+  std::string reused(all.size(), '0');
+  if (session.root() && opts.resume) {
+    for (std::size_t j = 0; j < all.size(); ++j) {
+      if (auto r = distributed::ReadRunRecord(keys[j], all[j].options)) {
+        distributed::JobOutcome o;
+        o.ok = true;
+        o.result = distributed::EncodeRunReport(*r);
+        book->SetOutcome(static_cast<int>(j), o);
+        reused[j] = '1';
+      }
+    }
+  }
+  reused = session.Broadcast(reused);
+  std::vector<int> todo, position(all.size(), -1);
+  for (std::size_t j = 0; j < all.size(); ++j) {
+    if (reused[j] == '1') continue;
+    position[j] = static_cast<int>(todo.size());
+    todo.push_back(static_cast<int>(j));
+  }
+  if (session.root() && opts.resume) {
+    std::printf("epc reproduce: %zu runs reused from %s, %zu to run\n", all.size() - todo.size(),
+                opts.out.c_str(), todo.size());
+  }
+  distributed::JobList jobs;
+  jobs.count = static_cast<int>(todo.size());
+  for (const int j : todo) {
+    const int producer = all[static_cast<std::size_t>(j)].depends_on.empty()
+                             ? -1
+                             : book->IndexOf(all[static_cast<std::size_t>(j)].depends_on);
+    jobs.depends_on.push_back(producer < 0 ? -1 : position[static_cast<std::size_t>(producer)]);
+  }
+  jobs.run = [&](int t) {
+    const RunBook::Job& job = all[static_cast<std::size_t>(todo[static_cast<std::size_t>(t)])];
+    const RunReport r = RunScenario(job.scenario_path, job.options);
+    if (job.plots) RunPlots(job.options.out_dir);
+    return distributed::EncodeRunReport(r);
+  };
+  jobs.on_start = [&](int t, int rank) {
+    const RunBook::Job& job = all[static_cast<std::size_t>(todo[static_cast<std::size_t>(t)])];
+    progress->Begin(job.label + (session.distributed() ? " (rank " + std::to_string(rank) + ")"
+                                                       : std::string()));
+  };
+  jobs.on_done = [&](int t, const distributed::JobOutcome& o) {
+    const int j = todo[static_cast<std::size_t>(t)];
+    const RunBook::Job& job = all[static_cast<std::size_t>(j)];
+    book->SetOutcome(j, o);
+    if (o.ok) {
+      distributed::WriteRunRecord(keys[static_cast<std::size_t>(j)], job.options,
+                                  distributed::DecodeRunReport(o.result));
+    } else {
+      std::fprintf(stderr, "epc reproduce: run %s failed (rank %d): %s\n", job.label.c_str(),
+                   o.rank, o.error.c_str());
+    }
+  };
+  distributed::RunJobs(session, jobs);
+}
+
+void Reproduce(const ReproduceOptions& opts, distributed::Session& session) {
   // Gather the scenarios and their rows first, so that progress can count the runs.
   std::vector<fs::path> files;
   for (const auto& e : fs::directory_iterator(ScenarioDirectory())) {
@@ -433,9 +619,16 @@ void Reproduce(const ReproduceOptions& opts) {
     scenarios.push_back(std::move(sc));
   }
   if (scenarios.empty()) throw std::runtime_error("epc reproduce: no scenario matches");
-  std::printf("epc reproduce: %zu scenarios, %d runs (%d seeds per row)%s\n", scenarios.size(),
-              total_runs, opts.seeds, opts.quick ? ", quick" : "");
+  if (session.root()) {
+    std::printf(
+        "epc reproduce: %zu scenarios, %d runs (%d seeds per row)%s%s\n", scenarios.size(),
+        total_runs, opts.seeds, opts.quick ? ", quick" : "",
+        session.distributed() ? (", " + std::to_string(session.size()) + " ranks").c_str() : "");
+  }
+  RunBook book = PlanRuns(scenarios, opts);
   Progress progress(total_runs);
+  ExecuteRuns(opts, session, &book, &progress);
+  if (!session.root()) return;  // rank 0 writes the report
 
   std::ostringstream findings_md, body;
   findings_md << "| scenario | finding | thesis | ours (mean ± std over seeds) | verdict |\n"
@@ -450,11 +643,7 @@ void Reproduce(const ReproduceOptions& opts) {
       body << "Ours: **not run yet** - waiting for " << sc.info.waiting_for << ".\n\n";
       continue;
     }
-    for (Row& row : sc.rows) {
-      const std::string dir =
-          opts.out + "/" + sc.info.name + (row.variant.empty() ? "" : "/" + row.variant);
-      RunRow(sc, opts, dir, {}, true, &progress, &row);
-    }
+    for (Row& row : sc.rows) TakeRow(sc, opts, RowDir(opts, sc, row), {}, book, &row);
     // Metrics: mean ± std over seeds per row.
     body << "Ours (" << opts.seeds << " seeds from " << sc.seed << ", "
          << (sc.rows.front().runs.empty() ? 0.0 : sc.rows.front().runs.front().duration_s)
@@ -508,10 +697,8 @@ void Reproduce(const ReproduceOptions& opts) {
           std::vector<Row> rows;
           for (const std::string& v : f.Rows()) {
             Row row{v, v.empty() ? sc.info.name : v, "", false, {}, {}};
-            const std::vector<std::string> extra = ScaledOverrides(sc, v, p, scale);
-            const std::string dir = opts.out + "/" + sc.info.name + "/sensitivity/" + p.label +
-                                    (scale < 1.0 ? "_half/" : "_double/") + row.label;
-            RunRow(sc, opts, dir, extra, false, &progress, &row);
+            TakeRow(sc, opts, SensitivityDir(opts, sc, p, scale, row),
+                    ScaledOverrides(sc, v, p, scale), book, &row);
             rows.push_back(std::move(row));
           }
           const FindingResult s = EvaluateFinding(f, Samples(rows));
@@ -541,7 +728,7 @@ void Reproduce(const ReproduceOptions& opts) {
       }
       body << "\n";
     }
-    if (sc.has_calibration) body << CalibrationSection(sc, opts, &progress);
+    if (sc.has_calibration) body << CalibrationSection(sc, opts, book);
     body << "\n";
     // Sect. 6.3 flies this database on the Crazyflie's microcontroller: the firmware's row.
     if (sc.info.name == "ch6_crazyflie_line") {
@@ -601,9 +788,25 @@ void RegisterReproduceCommand(CLI::App& app) {
       "--no-sensitivity", [opts](std::int64_t) { opts->sensitivity = false; },
       "skip the halved/doubled reruns of unspecified parameters");
   cmd->add_option("--out", opts->out, "output directory")->capture_default_str();
+  cmd->add_flag("--resume", opts->resume,
+                "reuse the runs a previous reproduce into --out finished (same scenario file, "
+                "row, seed and overrides); run only what is missing");
+  cmd->footer(
+      "Under `mpirun -np K epc reproduce ...` the runs are scheduled over the K ranks (rank 0 "
+      "hands out the next run to whichever rank is free and writes the report; the output "
+      "folder must be shared by the ranks). A run that fails is reported by name and the rest "
+      "go on; --resume then reruns only what is missing.");
   cmd->callback([opts] {
     if (opts->quick) opts->sensitivity = false;
-    Reproduce(*opts);
+    distributed::Session session;
+    try {
+      Reproduce(*opts, session);
+    } catch (const std::exception& e) {
+      // The ranks plan the same runs from the same files: an error here on one rank alone
+      // (e.g. rank 0's report) must not leave the others waiting.
+      if (session.distributed()) session.Abort(e.what());
+      throw;
+    }
   });
 }
 

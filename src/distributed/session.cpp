@@ -1,0 +1,178 @@
+#include "epc/distributed/session.hpp"
+
+#include <atomic>
+#include <climits>
+#include <cstdio>
+#include <cstdlib>
+
+#ifdef EPC_WITH_MPI
+#define OMPI_SKIP_MPICXX 1  // the C API only (OpenMPI's C++ bindings need their own library)
+#define MPICH_SKIP_MPICXX 1
+#include <mpi.h>
+#endif
+
+namespace epc::distributed {
+namespace {
+
+std::atomic<bool> g_open{false};
+
+[[maybe_unused]] int LauncherSize() {
+  for (const char* name : {"OMPI_COMM_WORLD_SIZE", "PMIX_SIZE", "PMI_SIZE"}) {
+    if (const char* v = std::getenv(name)) return std::atoi(v);
+  }
+  return 1;
+}
+
+#ifdef EPC_WITH_MPI
+int Count(std::size_t bytes) {
+  if (bytes > static_cast<std::size_t>(INT_MAX)) {
+    throw std::runtime_error("distributed: a message of " + std::to_string(bytes) +
+                             " bytes exceeds MPI's 2 GiB count");
+  }
+  return static_cast<int>(bytes);
+}
+#endif
+
+}  // namespace
+
+bool LaunchedByMpiLauncher() {
+  for (const char* name : {"OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_SIZE", "PMI_RANK"}) {
+    if (std::getenv(name) != nullptr) return true;
+  }
+  return false;
+}
+
+Session::Session() {
+  if (g_open.exchange(true)) throw std::runtime_error("distributed: a session is already open");
+  if (!LaunchedByMpiLauncher()) return;
+#ifdef EPC_WITH_MPI
+  int provided = 0;
+  MPI_Init_thread(nullptr, nullptr, MPI_THREAD_FUNNELED, &provided);
+  initialized_ = true;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
+  MPI_Comm_size(MPI_COMM_WORLD, &size_);
+#else
+  if (LauncherSize() > 1) {
+    g_open = false;
+    throw std::runtime_error(
+        "this epc was built without MPI (EPC_WITH_MPI=OFF): run it without mpirun, or rebuild "
+        "with libopenmpi-dev installed (scripts/install_deps.sh)");
+  }
+#endif
+}
+
+Session::~Session() {
+#ifdef EPC_WITH_MPI
+  if (initialized_) MPI_Finalize();
+#endif
+  g_open = false;
+}
+
+std::vector<std::string> Session::AllGather(const std::string& mine) {
+  if (size_ == 1) return {mine};
+#ifdef EPC_WITH_MPI
+  const int n = Count(mine.size());
+  std::vector<int> counts(static_cast<std::size_t>(size_)), offsets(counts.size());
+  MPI_Allgather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, MPI_COMM_WORLD);
+  std::size_t total = 0;
+  for (std::size_t r = 0; r < counts.size(); ++r) {
+    offsets[r] = Count(total);
+    total += static_cast<std::size_t>(counts[r]);
+  }
+  std::string all(total, '\0');
+  MPI_Allgatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), offsets.data(), MPI_BYTE,
+                 MPI_COMM_WORLD);
+  sent_ += static_cast<std::int64_t>(n) * (size_ - 1);
+  received_ += static_cast<std::int64_t>(total) - n;
+  std::vector<std::string> out;
+  for (std::size_t r = 0; r < counts.size(); ++r) {
+    out.push_back(
+        all.substr(static_cast<std::size_t>(offsets[r]), static_cast<std::size_t>(counts[r])));
+  }
+  return out;
+#else
+  return {mine};
+#endif
+}
+
+std::string Session::Broadcast(const std::string& bytes) {
+  if (size_ == 1) return bytes;
+#ifdef EPC_WITH_MPI
+  int n = root() ? Count(bytes.size()) : 0;
+  MPI_Bcast(&n, 1, MPI_INT, 0, MPI_COMM_WORLD);
+  std::string out = root() ? bytes : std::string(static_cast<std::size_t>(n), '\0');
+  MPI_Bcast(out.data(), n, MPI_BYTE, 0, MPI_COMM_WORLD);
+  if (root()) {
+    sent_ += static_cast<std::int64_t>(n) * (size_ - 1);
+  } else {
+    received_ += n;
+  }
+  return out;
+#else
+  return bytes;
+#endif
+}
+
+bool Session::AllTrue(bool mine) {
+  if (size_ == 1) return mine;
+#ifdef EPC_WITH_MPI
+  int in = mine ? 1 : 0, out = 0;
+  MPI_Allreduce(&in, &out, 1, MPI_INT, MPI_LAND, MPI_COMM_WORLD);
+  return out != 0;
+#else
+  return mine;
+#endif
+}
+
+void Session::Send(int to, int tag, const std::string& bytes) {
+#ifdef EPC_WITH_MPI
+  MPI_Send(bytes.data(), Count(bytes.size()), MPI_BYTE, to, tag, MPI_COMM_WORLD);
+  sent_ += static_cast<std::int64_t>(bytes.size());
+#else
+  (void)to, (void)tag, (void)bytes;
+  throw std::logic_error("distributed: Send without MPI");
+#endif
+}
+
+std::string Session::Receive(int* from, int* tag) {
+#ifdef EPC_WITH_MPI
+  MPI_Status status;
+  MPI_Probe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &status);
+  int n = 0;
+  MPI_Get_count(&status, MPI_BYTE, &n);
+  std::string out(static_cast<std::size_t>(n), '\0');
+  MPI_Recv(out.data(), n, MPI_BYTE, status.MPI_SOURCE, status.MPI_TAG, MPI_COMM_WORLD,
+           MPI_STATUS_IGNORE);
+  *from = status.MPI_SOURCE;
+  *tag = status.MPI_TAG;
+  received_ += n;
+  return out;
+#else
+  (void)from, (void)tag;
+  throw std::logic_error("distributed: Receive without MPI");
+#endif
+}
+
+bool Session::MessageWaiting() {
+#ifdef EPC_WITH_MPI
+  if (size_ == 1) return false;
+  int flag = 0;
+  MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, MPI_STATUS_IGNORE);
+  return flag != 0;
+#else
+  return false;
+#endif
+}
+
+void Session::Abort(const std::string& message) {
+#ifdef EPC_WITH_MPI
+  if (size_ > 1) {
+    std::fprintf(stderr, "epc: error (rank %d of %d): %s\n", rank_, size_, message.c_str());
+    std::fflush(stderr);
+    MPI_Abort(MPI_COMM_WORLD, 1);
+  }
+#endif
+  throw std::runtime_error(message);
+}
+
+}  // namespace epc::distributed
