@@ -28,13 +28,7 @@ std::uint64_t SplitMix(std::uint64_t* s) {
 
 double Uniform(std::uint64_t* s) { return static_cast<double>(SplitMix(s) >> 11) * 0x1.0p-53; }
 
-/// A tree node: the state and flat state at the end of its branch and the last controller.
-struct Node {
-  Eigen::VectorXd x;
-  Eigen::VectorXd u;  // last command
-  FlatState flat;
-  int controller = -1;
-};
+using Node = ClRrtNode;
 
 /// nanoflann's view of the nodes' flat positions.
 struct NodeCloud {
@@ -50,22 +44,8 @@ using NodeIndex =
     nanoflann::KDTreeSingleIndexDynamicAdaptor<nanoflann::L2_Simple_Adaptor<double, NodeCloud>,
                                                NodeCloud, -1, std::uint32_t>;
 
-/// One simulated step: the entry used (index in the worker's replica; -1 infeasible QP, -2 a
-/// solved QP whose active set is dependent and cannot be stored) and whether it was created.
-struct StepEvent {
-  int entry = -1;
-  bool created = false;
-};
-
-struct BranchResult {
-  bool valid = false;
-  int start_controller = -1;
-  std::vector<ExperienceElement> created;
-  std::vector<StepEvent> events;
-  Node end;
-  long qp_solves = 0;
-  bool truncated = false;  ///< the reference left the state constraints before T
-};
+using StepEvent = ClRrtStepEvent;
+using BranchResult = ClRrtBranch;
 
 /// What the workers read during a round (written only between rounds).
 struct RoundView {
@@ -352,8 +332,14 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
     add_node(std::move(root));
   }
 
+  // The round's branches run on this process's threads, or where the installed executor says.
+  ThreadRoundExecutor threads;
+  ClRrtRoundExecutor& executor =
+      CurrentClRrtRoundExecutor() != nullptr ? *CurrentClRrtRoundExecutor() : threads;
   std::vector<std::unique_ptr<Worker>> workers;
-  for (int w = 0; w < s.threads; ++w) workers.push_back(std::make_unique<Worker>(p));
+  for (int w = 0; w < executor.Workers(s.threads); ++w) {
+    workers.push_back(std::make_unique<Worker>(p));
+  }
 
   ExplicitBuildStats& stats = db.stats();
   long covered = 0, sample = 0, round = 0;
@@ -389,17 +375,9 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
       parents[b] = static_cast<int>(nearest);
     }
     const RoundView view{&db, &usage, ++round};
-    std::vector<BranchResult> results(static_cast<std::size_t>(count));
-    if (count == 1) {
-      results[0] = workers[0]->Run(nodes[parents[0]], targets[0], s, view);
-    } else {
-      std::vector<std::thread> threads;
-      for (int b = 0; b < count; ++b) {
-        threads.emplace_back(
-            [&, b] { results[b] = workers[b]->Run(nodes[parents[b]], targets[b], s, view); });
-      }
-      for (auto& t : threads) t.join();
-    }
+    std::vector<BranchResult> results = executor.RunRound(round, count, [&](int b, int w) {
+      return workers[w]->Run(nodes[parents[b]], targets[b], s, view);
+    });
 
     // Merge in sample order.
     std::vector<ExperienceElement> added;

@@ -32,7 +32,8 @@
 /// round's results are then merged in sample order (new active sets deduplicated, transitions and
 /// k replayed step by step, a step that found an active set another branch of the round had just
 /// added counting as covered). The result depends on the seed and the thread count only; one
-/// thread is exactly the sequential Alg. 6.1.
+/// thread is exactly the sequential Alg. 6.1. The round's branches run where the executor of
+/// planning/cl_rrt_round.hpp puts them (threads by default, MPI ranks in distributed/).
 
 #include <cstdint>
 #include <functional>
@@ -42,6 +43,7 @@
 #include "epc/controllers/explicit/explicit_database.hpp"
 #include "epc/controllers/registry.hpp"
 #include "epc/mpc/mpc_problem.hpp"
+#include "epc/planning/cl_rrt_round.hpp"
 #include "epc/qp/qp_types.hpp"
 #include "epc/traj/trajectory.hpp"
 
