@@ -139,6 +139,11 @@ if(EPC_BUILD_TESTS)
     if(NOT IS_DIRECTORY ${dir} OR folder STREQUAL "testing" OR folder STREQUAL "install")
       continue()
     endif()
+    # tests/distributed/ launches `mpirun`: only with MPI, and only in the release build (under
+    # ASan/TSan OpenMPI's own allocations and progress threads would be reported as ours).
+    if(folder STREQUAL "distributed" AND (NOT EPC_WITH_MPI OR EPC_SANITIZE OR EPC_TSAN))
+      continue()
+    endif()
     file(GLOB_RECURSE folder_sources CONFIGURE_DEPENDS ${dir}/*_test.cpp)
     if(NOT folder_sources)
       continue()
