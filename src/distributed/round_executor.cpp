@@ -97,6 +97,7 @@ void EncodeBranch(const ClRrtBranch& b, ByteWriter* w) {
   w->PutVectorXd(b.end.x);
   w->PutVectorXd(b.end.u);
   PutFlat(b.end.flat, w);
+  w->PutVectorXd(b.end.r);
   w->Put<std::int32_t>(b.end.controller);
   w->Put<std::int64_t>(b.qp_solves);
   w->Put<std::uint8_t>(b.truncated ? 1 : 0);
@@ -119,6 +120,7 @@ ClRrtBranch DecodeBranch(ByteReader* r) {
   b.end.x = r->GetVectorXd();
   b.end.u = r->GetVectorXd();
   b.end.flat = GetFlat(r);
+  b.end.r = r->GetVectorXd();
   b.end.controller = r->Get<std::int32_t>();
   b.qp_solves = static_cast<long>(r->Get<std::int64_t>());
   b.truncated = r->Get<std::uint8_t>() != 0;

@@ -30,6 +30,7 @@ ClRrtBranch SomeBranch(int seed) {
   b.end.u = Eigen::VectorXd::Random(1);
   b.end.flat.position = Eigen::Vector3d(0.1, -0.2, 1e-300);
   b.end.flat.velocity(0) = 0.1 + 0.2;  // not representable in decimal: travels bit for bit
+  b.end.r = Eigen::VectorXd::Random(2);
   b.end.controller = 3;
   b.qp_solves = 11;
   b.truncated = true;
@@ -54,6 +55,7 @@ TEST(RoundExecutor, BranchBytesRoundTripBitForBit) {
   EXPECT_TRUE(c.events[1].created);
   EXPECT_EQ(c.events[3].entry, -2);
   EXPECT_EQ(c.end.x, b.end.x);
+  EXPECT_EQ(c.end.r, b.end.r);
   EXPECT_EQ(c.end.flat.position, b.end.flat.position);
   EXPECT_EQ(c.end.flat.velocity(0), b.end.flat.velocity(0));
   EXPECT_TRUE(c.truncated);

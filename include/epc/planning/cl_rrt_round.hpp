@@ -16,11 +16,12 @@
 
 namespace epc {
 
-/// A tree node: the state and flat state at the end of its branch and the last controller.
+/// A tree node: the state and reference at the end of its branch and the last controller.
 struct ClRrtNode {
   Eigen::VectorXd x;
   Eigen::VectorXd u;  ///< last command
-  FlatState flat;
+  FlatState flat;     ///< the reference's flat state (flat sampling)
+  Eigen::VectorXd r;  ///< the reference held at the branch's end (state-box sampling)
   int controller = -1;
 };
 
