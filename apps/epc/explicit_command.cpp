@@ -31,12 +31,12 @@ void PrintFootprint(const ExplicitFootprint& f) {
       f.bytes(), f.active_set_bytes, f.successor_bytes, f.successors_mean, f.bytes_with_cache());
 }
 
-// Per round: branches, bytes all-gathered, exchange and merge seconds, and the database size
-// after the round (from the build's growth record).
+// Per round: branches, bytes all-gathered, exchange and merge seconds, the database size after
+// the round (from the build's growth record) and the steps of each branch (space-separated).
 void WriteRoundLog(const std::string& path, const distributed::RoundExecutorStats& st,
                    const ExplicitDatabase& db) {
   WriteFileAtomically(path, [&](std::ostream& o) {
-    o << "round,branches,bytes,exchange_s,merge_s,database_size\n";
+    o << "round,branches,bytes,exchange_s,merge_s,database_size,branch_steps\n";
     long branches = 0;
     std::size_t g = 0;
     int size = 0;
@@ -46,7 +46,11 @@ void WriteRoundLog(const std::string& path, const distributed::RoundExecutorStat
       branches += round.branches;
       while (g < growth.size() && growth[g].first <= branches) size = growth[g++].second;
       o << r + 1 + st.replayed_rounds << "," << round.branches << "," << round.bytes << ","
-        << round.exchange_s << "," << round.merge_s << "," << size << "\n";
+        << round.exchange_s << "," << round.merge_s << "," << size << ",";
+      for (std::size_t b = 0; b < round.branch_steps.size(); ++b) {
+        o << (b == 0 ? "" : " ") << round.branch_steps[b];
+      }
+      o << "\n";
     }
   });
 }

@@ -260,6 +260,7 @@ std::vector<ClRrtBranch> MpiRoundExecutor::RunRound(long round, int count,
   for (const std::string& bytes : branch_bytes) {
     ByteReader r(bytes);
     out.push_back(DecodeBranch(&r));
+    stat.branch_steps.push_back(static_cast<int>(out.back().events.size()));
   }
   if (session_.root()) {
     ByteWriter round_bytes;

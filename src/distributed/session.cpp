@@ -1,9 +1,11 @@
 #include "epc/distributed/session.hpp"
 
 #include <atomic>
+#include <chrono>
 #include <climits>
 #include <cstdio>
 #include <cstdlib>
+#include <thread>
 
 #ifdef EPC_WITH_MPI
 #define OMPI_SKIP_MPICXX 1  // the C API only (OpenMPI's C++ bindings need their own library)
@@ -30,6 +32,19 @@ int Count(std::size_t bytes) {
                              " bytes exceeds MPI's 2 GiB count");
   }
   return static_cast<int>(bytes);
+}
+#endif
+
+#ifdef EPC_WITH_MPI
+// Waits for a non-blocking collective by testing it between short sleeps: a rank that waits for
+// the slowest one gives its core away instead of spinning in the MPI library (on a shared or
+// oversubscribed machine the spinning rank takes the CPU the slow rank needs).
+void Wait(MPI_Request* request) {
+  for (int done = 0;;) {
+    MPI_Test(request, &done, MPI_STATUS_IGNORE);
+    if (done) return;
+    std::this_thread::sleep_for(std::chrono::microseconds(50));
+  }
 }
 #endif
 
@@ -73,15 +88,18 @@ std::vector<std::string> Session::AllGather(const std::string& mine) {
 #ifdef EPC_WITH_MPI
   const int n = Count(mine.size());
   std::vector<int> counts(static_cast<std::size_t>(size_)), offsets(counts.size());
-  MPI_Allgather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, MPI_COMM_WORLD);
+  MPI_Request request;
+  MPI_Iallgather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, MPI_COMM_WORLD, &request);
+  Wait(&request);
   std::size_t total = 0;
   for (std::size_t r = 0; r < counts.size(); ++r) {
     offsets[r] = Count(total);
     total += static_cast<std::size_t>(counts[r]);
   }
   std::string all(total, '\0');
-  MPI_Allgatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), offsets.data(), MPI_BYTE,
-                 MPI_COMM_WORLD);
+  MPI_Iallgatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), offsets.data(), MPI_BYTE,
+                  MPI_COMM_WORLD, &request);
+  Wait(&request);
   sent_ += static_cast<std::int64_t>(n) * (size_ - 1);
   received_ += static_cast<std::int64_t>(total) - n;
   std::vector<std::string> out;
@@ -99,9 +117,12 @@ std::string Session::Broadcast(const std::string& bytes) {
   if (size_ == 1) return bytes;
 #ifdef EPC_WITH_MPI
   int n = root() ? Count(bytes.size()) : 0;
-  MPI_Bcast(&n, 1, MPI_INT, 0, MPI_COMM_WORLD);
+  MPI_Request request;
+  MPI_Ibcast(&n, 1, MPI_INT, 0, MPI_COMM_WORLD, &request);
+  Wait(&request);
   std::string out = root() ? bytes : std::string(static_cast<std::size_t>(n), '\0');
-  MPI_Bcast(out.data(), n, MPI_BYTE, 0, MPI_COMM_WORLD);
+  MPI_Ibcast(out.data(), n, MPI_BYTE, 0, MPI_COMM_WORLD, &request);
+  Wait(&request);
   if (root()) {
     sent_ += static_cast<std::int64_t>(n) * (size_ - 1);
   } else {
@@ -137,7 +158,10 @@ void Session::Send(int to, int tag, const std::string& bytes) {
 std::string Session::Receive(int* from, int* tag) {
 #ifdef EPC_WITH_MPI
   MPI_Status status;
-  MPI_Probe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &status);
+  for (int waiting = 0; !waiting;) {  // polled, as Wait above
+    MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &waiting, &status);
+    if (!waiting) std::this_thread::sleep_for(std::chrono::microseconds(50));
+  }
   int n = 0;
   MPI_Get_count(&status, MPI_BYTE, &n);
   std::string out(static_cast<std::size_t>(n), '\0');

@@ -59,6 +59,7 @@ struct RoundExecutorStats {
     std::int64_t bytes = 0;
     double exchange_s = 0.0;
     double merge_s = 0.0;
+    std::vector<int> branch_steps;  ///< simulated steps of each branch, in sample order
   };
   std::vector<Round> per_round;
 };
