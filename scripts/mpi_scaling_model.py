@@ -32,7 +32,7 @@ def main():
     ap.add_argument("--gbps", type=float, default=10.0, help="all-gather bandwidth, GB/s")
     ap.add_argument("--ranks", default="1,2,4,64,512")
     ap.add_argument("--round-sizes", default="2,K,8K")
-    ap.add_argument("--samples", type=int, default=400)
+    ap.add_argument("--samples", type=int, default=2000)
     a = ap.parse_args()
     rows = list(csv.DictReader(open(a.log)))
     steps = [int(s) for r in rows for s in r["branch_steps"].split()]
