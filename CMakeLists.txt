@@ -50,13 +50,16 @@ find_package(NLopt REQUIRED)
 # nanoflann (header-only, Debian libnanoflann-dev): the CL-RRT's nearest-node queries.
 # MPI (Debian's OpenMPI, libopenmpi-dev): `epc reproduce` and `epc explicit-build` under mpirun
 # (include/epc/distributed/). Off, or run without mpirun, both work in one process as before.
-find_package(MPI COMPONENTS C QUIET)
-if(MPI_C_FOUND)
+# The C API from C++ (MPI_CXX_SKIP_MPICXX: not OpenMPI's deprecated C++ bindings); the CXX
+# component lets a consumer of the installed library find it with only C++ enabled.
+set(MPI_CXX_SKIP_MPICXX ON CACHE BOOL "MPI's C API only")
+find_package(MPI COMPONENTS CXX QUIET)
+if(MPI_CXX_FOUND)
   option(EPC_WITH_MPI "Run epc reproduce and explicit-build on MPI ranks (OpenMPI)" ON)
 else()
   option(EPC_WITH_MPI "Run epc reproduce and explicit-build on MPI ranks (OpenMPI)" OFF)
 endif()
-if(EPC_WITH_MPI AND NOT MPI_C_FOUND)
+if(EPC_WITH_MPI AND NOT MPI_CXX_FOUND)
   message(FATAL_ERROR "EPC_WITH_MPI=ON but no MPI was found: install Debian's libopenmpi-dev "
                       "(scripts/install_deps.sh) or configure with -DEPC_WITH_MPI=OFF")
 endif()
@@ -91,7 +94,7 @@ target_include_directories(epc SYSTEM PRIVATE ${NANOFLANN_INCLUDE_DIR})
 set_target_properties(epc PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # Only src/distributed/mpi_*.cpp sees <mpi.h>; without MPI the single-process fallback is built.
 if(EPC_WITH_MPI)
-  target_link_libraries(epc PRIVATE MPI::MPI_C)
+  target_link_libraries(epc PRIVATE MPI::MPI_CXX)
   target_compile_definitions(epc PRIVATE EPC_WITH_MPI=1)
 endif()
 # The commit a run came from, recorded in every summary.json.

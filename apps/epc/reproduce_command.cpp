@@ -159,6 +159,7 @@ class Progress {
                 eta.c_str());
     std::fflush(stdout);
   }
+  void SetTotal(int total) { total_ = total; }  // the runs left to do (--resume reuses some)
   double Seconds() const {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   }
@@ -489,6 +490,7 @@ void ExecuteRuns(const ReproduceOptions& opts, distributed::Session& session, Ru
     std::printf("epc reproduce: %zu runs reused from %s, %zu to run\n", all.size() - todo.size(),
                 opts.out.c_str(), todo.size());
   }
+  progress->SetTotal(static_cast<int>(todo.size()));
   distributed::JobList jobs;
   jobs.count = static_cast<int>(todo.size());
   for (const int j : todo) {
