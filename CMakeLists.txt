@@ -48,6 +48,21 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(NLopt REQUIRED)
 # nanoflann (header-only, Debian libnanoflann-dev): the CL-RRT's nearest-node queries.
+# MPI (Debian's OpenMPI, libopenmpi-dev): `epc reproduce` and `epc explicit-build` under mpirun
+# (include/epc/distributed/). Off, or run without mpirun, both work in one process as before.
+# The C API from C++ (MPI_CXX_SKIP_MPICXX: not OpenMPI's deprecated C++ bindings); the CXX
+# component lets a consumer of the installed library find it with only C++ enabled.
+set(MPI_CXX_SKIP_MPICXX ON CACHE BOOL "MPI's C API only")
+find_package(MPI COMPONENTS CXX QUIET)
+if(MPI_CXX_FOUND)
+  option(EPC_WITH_MPI "Run epc reproduce and explicit-build on MPI ranks (OpenMPI)" ON)
+else()
+  option(EPC_WITH_MPI "Run epc reproduce and explicit-build on MPI ranks (OpenMPI)" OFF)
+endif()
+if(EPC_WITH_MPI AND NOT MPI_CXX_FOUND)
+  message(FATAL_ERROR "EPC_WITH_MPI=ON but no MPI was found: install Debian's libopenmpi-dev "
+                      "(scripts/install_deps.sh) or configure with -DEPC_WITH_MPI=OFF")
+endif()
 find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp)
 if(NOT NANOFLANN_INCLUDE_DIR)
   message(FATAL_ERROR "nanoflann.hpp not found: install Debian's libnanoflann-dev (make deps)")
@@ -80,6 +95,11 @@ target_link_libraries(epc PUBLIC Eigen3::Eigen Boost::boost Threads::Threads
 target_include_directories(epc SYSTEM PRIVATE ${NANOFLANN_INCLUDE_DIR})
 target_include_directories(epc PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/embedded/include)
 set_target_properties(epc PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# Only src/distributed/mpi_*.cpp sees <mpi.h>; without MPI the single-process fallback is built.
+if(EPC_WITH_MPI)
+  target_link_libraries(epc PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(epc PRIVATE EPC_WITH_MPI=1)
+endif()
 # The commit a run came from, recorded in every summary.json.
 execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
                 OUTPUT_VARIABLE EPC_GIT_HASH OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
@@ -122,6 +142,11 @@ if(EPC_BUILD_TESTS)
   foreach(dir ${EPC_TEST_DIRS})
     get_filename_component(folder ${dir} NAME)
     if(NOT IS_DIRECTORY ${dir} OR folder STREQUAL "testing" OR folder STREQUAL "install")
+      continue()
+    endif()
+    # tests/distributed/ launches `mpirun`: only with MPI, and only in the release build (under
+    # ASan/TSan OpenMPI's own allocations and progress threads would be reported as ours).
+    if(folder STREQUAL "distributed" AND (NOT EPC_WITH_MPI OR EPC_SANITIZE OR EPC_TSAN))
       continue()
     endif()
     file(GLOB_RECURSE folder_sources CONFIGURE_DEPENDS ${dir}/*_test.cpp)

@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <exception>
 #include <memory>
 #include <nanoflann.hpp>
 #include <optional>
@@ -29,14 +28,7 @@ std::uint64_t SplitMix(std::uint64_t* s) {
 
 double Uniform(std::uint64_t* s) { return static_cast<double>(SplitMix(s) >> 11) * 0x1.0p-53; }
 
-/// A tree node: the state and reference at the end of its branch and the last controller.
-struct Node {
-  Eigen::VectorXd x;
-  Eigen::VectorXd u;  // last command
-  FlatState flat;     // the reference's flat state (flat sampling)
-  Eigen::VectorXd r;  // the reference held at the branch's end (state-box sampling)
-  int controller = -1;
-};
+using Node = ClRrtNode;
 
 /// What a branch steers to: a flat state or a state in the box.
 struct BranchTarget {
@@ -115,22 +107,8 @@ using NodeIndex =
     nanoflann::KDTreeSingleIndexDynamicAdaptor<nanoflann::L2_Simple_Adaptor<double, NodeCloud>,
                                                NodeCloud, -1, std::uint32_t>;
 
-/// One simulated step: the entry used (index in the worker's replica; -1 infeasible QP, -2 a
-/// solved QP whose active set is dependent and cannot be stored) and whether it was created.
-struct StepEvent {
-  int entry = -1;
-  bool created = false;
-};
-
-struct BranchResult {
-  bool valid = false;
-  int start_controller = -1;
-  std::vector<ExperienceElement> created;
-  std::vector<StepEvent> events;
-  Node end;
-  long qp_solves = 0;
-  bool truncated = false;  ///< the reference left the state constraints before T
-};
+using StepEvent = ClRrtStepEvent;
+using BranchResult = ClRrtBranch;
 
 /// What the workers read during a round (written only between rounds).
 struct RoundView {
@@ -462,8 +440,14 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
     add_node(std::move(root));
   }
 
+  // The round's branches run on this process's threads, or where the installed executor says.
+  ThreadRoundExecutor threads;
+  ClRrtRoundExecutor& executor =
+      CurrentClRrtRoundExecutor() != nullptr ? *CurrentClRrtRoundExecutor() : threads;
   std::vector<std::unique_ptr<Worker>> workers;
-  for (int w = 0; w < s.threads; ++w) workers.push_back(std::make_unique<Worker>(p));
+  for (int w = 0; w < executor.Workers(s.threads); ++w) {
+    workers.push_back(std::make_unique<Worker>(p));
+  }
 
   ExplicitBuildStats& stats = db.stats();
   long covered = 0, sample = 0, round = 0;
@@ -518,28 +502,9 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
       parents[b] = static_cast<int>(nearest);
     }
     const RoundView view{&db, &usage, ++round};
-    std::vector<BranchResult> results(static_cast<std::size_t>(count));
-    if (count == 1) {
-      results[0] = workers[0]->Run(nodes[parents[0]], targets[0], s, view);
-    } else {
-      // A model that throws (a user's Python callable) ends the build with its error, raised
-      // here after every branch of the round has stopped.
-      std::vector<std::exception_ptr> errors(static_cast<std::size_t>(count));
-      std::vector<std::thread> threads;
-      for (int b = 0; b < count; ++b) {
-        threads.emplace_back([&, b] {
-          try {
-            results[b] = workers[b]->Run(nodes[parents[b]], targets[b], s, view);
-          } catch (...) {
-            errors[b] = std::current_exception();
-          }
-        });
-      }
-      for (auto& t : threads) t.join();
-      for (const std::exception_ptr& e : errors) {
-        if (e) std::rethrow_exception(e);
-      }
-    }
+    std::vector<BranchResult> results = executor.RunRound(round, count, [&](int b, int w) {
+      return workers[w]->Run(nodes[parents[b]], targets[b], s, view);
+    });
 
     // Merge in sample order.
     std::vector<ExperienceElement> added;
