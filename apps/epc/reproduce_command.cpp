@@ -39,7 +39,7 @@ struct ReproduceOptions {
   int seeds = 5;
   bool sensitivity = true;  // halve/double the parameters findings name (off with --quick)
   std::string out = "out/reproduce";
-  double quick_duration_s = 20.0;
+  double quick_duration_s = kQuickDurationS;
   bool resume = false;  // reuse the runs whose record matches (distributed/run_records.hpp)
 };
 

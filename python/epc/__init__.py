@@ -123,7 +123,8 @@ def run(scenario, seed=None, variant=None, overrides=None, *, quick=False, out_d
         overrides: {dotted.key: value} (values as YAML would give them, e.g.
             {"duration_s": 5, "control.loop.settings.horizon": 8}) or a list of "key=value"
             strings; applied after the variant, as ``--set``.
-        quick: apply the scenario's ``quick:`` overrides first (a short offline build).
+        quick: a quick run, as ``epc reproduce --quick`` makes it: the run shortened to 20 s
+            and the scenario's ``quick:`` overrides applied (e.g. a short offline build).
         out_dir: where summary.json and log.csv are written; None: a temporary folder, removed
             afterwards (the summary and log are returned in memory either way).
         db_in, db_out: database files to load before and save after the run (``--db-in``,

@@ -206,6 +206,18 @@ class PyController {
   const std::string& type() const { return type_; }
   std::mutex& mutex() { return mutex_; }
 
+  /// Where the controller came from, for __repr__ (the settings given, or the scenario's loop).
+  void set_origin(std::string origin) { origin_ = std::move(origin); }
+  std::string Repr(const std::string& kind) const {
+    return "epc." + kind + "(type='" + type_ + "', model='" + spec_.model_name +
+           "', n=" + std::to_string(controller_->state_size()) +
+           ", m=" + std::to_string(controller_->input_size()) +
+           ", N=" + std::to_string(controller_->horizon()) +
+           ", dt=" + py::repr(py::float_(spec_.dt)).cast<std::string>() +
+           (relinearize_ ? ", relinearize=True" : "") + (origin_.empty() ? "" : ", " + origin_) +
+           ")";
+  }
+
   /// The EPC inside (plain or adaptive), or null.
   Epc* FindEpc() const {
     if (auto* e = dynamic_cast<Epc*>(controller_)) return e;
@@ -230,6 +242,7 @@ class PyController {
   const RobustEpc* robust_;      // the Robust EPC inside controller_, or null
   bool warned_emptied_ = false;  // the robust tube's RuntimeWarning is given once
   bool relinearize_;             // successive linearization before each compute
+  std::string origin_;           // "settings={...}" or "scenario=..., loop=..." for __repr__
   Eigen::VectorXd last_u_;       // the last command (the linearization point's input)
 };
 
@@ -278,9 +291,9 @@ py::object Weight(const py::handle& w, const char* name, long size) {
 
 /// Builds controller `type` of the registry on the affine model (A, B, c) about (x*, u*).
 template <class T>
-T FromSpec(const std::string& type, const ControlLoopSpec& spec, const py::handle& Q,
-           const py::handle& R, int N, const py::handle& state_bounds, const py::handle& Qf,
-           const py::handle& settings_obj, const py::handle& database, bool relinearize);
+T* FromSpec(const std::string& type, const ControlLoopSpec& spec, const py::handle& Q,
+            const py::handle& R, int N, const py::handle& state_bounds, const py::handle& Qf,
+            const py::handle& settings_obj, const py::handle& database, bool relinearize);
 
 /// The actuator box from u_lower, u_upper (default unbounded).
 void SetInputBox(const py::handle& u_lower, const py::handle& u_upper, long m,
@@ -293,12 +306,12 @@ void SetInputBox(const py::handle& u_lower, const py::handle& u_upper, long m,
 }
 
 template <class T>
-T FromArrays(const std::string& type, const py::handle& A_obj, const py::handle& B_obj,
-             const py::handle& c_obj, const py::handle& Q, const py::handle& R, int N, double dt,
-             const py::handle& u_lower, const py::handle& u_upper, const py::handle& state_bounds,
-             const py::handle& Qf, const py::handle& x_nominal, const py::handle& u_nominal,
-             const std::string& model_name, const py::handle& settings_obj,
-             const py::handle& database) {
+T* FromArrays(const std::string& type, const py::handle& A_obj, const py::handle& B_obj,
+              const py::handle& c_obj, const py::handle& Q, const py::handle& R, int N, double dt,
+              const py::handle& u_lower, const py::handle& u_upper, const py::handle& state_bounds,
+              const py::handle& Qf, const py::handle& x_nominal, const py::handle& u_nominal,
+              const std::string& model_name, const py::handle& settings_obj,
+              const py::handle& database) {
   const MatrixArg A(A_obj, "A");
   if (A.rows() != A.cols() || A.rows() < 1) {
     throw py::value_error("A: expected a square (n, n) matrix, got (" + std::to_string(A.rows()) +
@@ -328,12 +341,12 @@ T FromArrays(const std::string& type, const py::handle& A_obj, const py::handle&
 
 /// A model written in Python, f(x, u) -> dx/dt, linearized about (x*, u*) at dt.
 template <class T>
-T FromDynamics(const std::string& type, const py::object& f, const py::handle& x_nominal,
-               const py::handle& u_nominal, const py::handle& Q, const py::handle& R, int N,
-               double dt, const py::object& jacobian, const py::handle& u_lower,
-               const py::handle& u_upper, const py::handle& state_bounds, const py::handle& Qf,
-               const std::string& model_name, const py::handle& settings_obj,
-               const py::handle& database, bool relinearize) {
+T* FromDynamics(const std::string& type, const py::object& f, const py::handle& x_nominal,
+                const py::handle& u_nominal, const py::handle& Q, const py::handle& R, int N,
+                double dt, const py::object& jacobian, const py::handle& u_lower,
+                const py::handle& u_upper, const py::handle& state_bounds, const py::handle& Qf,
+                const std::string& model_name, const py::handle& settings_obj,
+                const py::handle& database, bool relinearize) {
   const py::array xa = AsFloatArray(x_nominal, "x_nominal");
   const py::array ua = AsFloatArray(u_nominal, "u_nominal");
   if (xa.ndim() != 1 || xa.shape(0) < 1 || ua.ndim() != 1 || ua.shape(0) < 1) {
@@ -355,9 +368,9 @@ T FromDynamics(const std::string& type, const py::object& f, const py::handle& x
 }
 
 template <class T>
-T FromSpec(const std::string& type, const ControlLoopSpec& spec, const py::handle& Q,
-           const py::handle& R, int N, const py::handle& state_bounds, const py::handle& Qf,
-           const py::handle& settings_obj, const py::handle& database, bool relinearize) {
+T* FromSpec(const std::string& type, const ControlLoopSpec& spec, const py::handle& Q,
+            const py::handle& R, int N, const py::handle& state_bounds, const py::handle& Qf,
+            const py::handle& settings_obj, const py::handle& database, bool relinearize) {
   const long n = spec.model.A.rows(), m = spec.model.B.cols();
   py::dict settings;
   if (!settings_obj.is_none()) {
@@ -376,7 +389,13 @@ T FromSpec(const std::string& type, const ControlLoopSpec& spec, const py::handl
   put("horizon", "N", py::int_(N));
   put("Q", "Q", Weight(Q, "Q", n));
   put("R", "R", Weight(R, "R", m));
-  if (!Qf.is_none()) put("Qf", "Qf", Weight(Qf, "Qf", n));
+  if (py::isinstance<py::str>(Qf)) {
+    put("Qf", "Qf",
+        py::reinterpret_borrow<py::object>(
+            Qf));  // "dare" (the registry refuses any other word, naming Qf)
+  } else if (!Qf.is_none()) {
+    put("Qf", "Qf", Weight(Qf, "Qf", n));
+  }
   if (!state_bounds.is_none()) {
     py::list list;
     for (const auto& e : state_bounds) {
@@ -412,7 +431,9 @@ T FromSpec(const std::string& type, const ControlLoopSpec& spec, const py::handl
   node.CheckAllKeysUsed();
   Controller* raw = c.get();
   std::shared_ptr<Controller> owner(std::move(c));
-  return T(owner, raw, spec, type, relinearize);
+  T* out = new T(owner, raw, spec, type, relinearize);
+  out->set_origin("settings=" + py::repr(settings).cast<std::string>());
+  return out;
 }
 
 /// Builds the controller of a scenario's loop as `epc run` would, keeping the plant, trajectory
@@ -506,8 +527,8 @@ py::class_<T, Base> BindKind(py::module_& m, const char* name, const std::string
                         const py::object& x_nominal, const py::object& u_nominal,
                         const std::string& model_name, const py::object& settings,
                         const py::object& database) {
-          return new T(FromArrays<T>(type, A, B, c_, Q, R, N, dt, u_lower, u_upper, state_bounds,
-                                     Qf, x_nominal, u_nominal, model_name, settings, database));
+          return FromArrays<T>(type, A, B, c_, Q, R, N, dt, u_lower, u_upper, state_bounds, Qf,
+                               x_nominal, u_nominal, model_name, settings, database);
         }),
         py::arg("A"), py::arg("B"), py::arg("c").none(true), py::arg("Q"), py::arg("R"),
         py::arg("N"), py::kw_only(), py::arg("dt"), py::arg("u_lower") = py::none(),
@@ -516,6 +537,7 @@ py::class_<T, Base> BindKind(py::module_& m, const char* name, const std::string
         py::arg("u_nominal") = py::none(), py::arg("model_name") = "custom",
         py::arg("settings") = py::none(), py::arg("database") = py::none(),
         (std::string(name) + kArraysDoc).c_str());
+  c.def("__repr__", [name](const T& self) { return self.Repr(name); });
   c.def_static(
       "from_dynamics",
       [type](const py::object& f, const py::object& x_nominal, const py::object& u_nominal,
@@ -523,9 +545,9 @@ py::class_<T, Base> BindKind(py::module_& m, const char* name, const std::string
              const py::object& u_lower, const py::object& u_upper, const py::object& state_bounds,
              const py::object& Qf, const std::string& model_name, const py::object& settings,
              const py::object& database, bool relinearize) {
-        return new T(FromDynamics<T>(type, f, x_nominal, u_nominal, Q, R, N, dt, jacobian, u_lower,
-                                     u_upper, state_bounds, Qf, model_name, settings, database,
-                                     relinearize));
+        return FromDynamics<T>(type, f, x_nominal, u_nominal, Q, R, N, dt, jacobian, u_lower,
+                               u_upper, state_bounds, Qf, model_name, settings, database,
+                               relinearize);
       },
       py::arg("f"), py::arg("x_nominal"), py::arg("u_nominal"), py::arg("Q"), py::arg("R"),
       py::arg("N"), py::kw_only(), py::arg("dt"), py::arg("jacobian") = py::none(),
@@ -551,7 +573,11 @@ py::class_<T, Base> BindKind(py::module_& m, const char* name, const std::string
       "from_scenario",
       [type](const std::string& scenario, const py::object& loop, const py::object& variant,
              const py::object& overrides, bool quick, const py::object& seed) {
-        return new T(FromScenario<T>(type, scenario, loop, variant, overrides, quick, seed));
+        T* out = new T(FromScenario<T>(type, scenario, loop, variant, overrides, quick, seed));
+        out->set_origin(
+            "scenario='" + scenario + "'" +
+            (variant.is_none() ? "" : ", variant='" + variant.cast<std::string>() + "'"));
+        return out;
       },
       py::arg("scenario"), py::arg("loop") = py::none(), py::arg("variant") = py::none(),
       py::arg("overrides") = py::none(), py::arg("quick") = false, py::arg("seed") = py::none(),
@@ -562,7 +588,7 @@ py::class_<T, Base> BindKind(py::module_& m, const char* name, const std::string
        "\n\nThe controller of a scenario's loop (default: the fastest, e.g. 'loop' or 'inner'), "
        "built as `epc run` builds it, on the loop's model (its linearize() and simulate() are "
        "the scenario's nominal model). variant and overrides ({dotted.key: value} or "
-       "['key=value']) as for epc.run; quick applies the scenario's quick: overrides. Raises "
+       "['key=value']) as for epc.run; quick as for epc.run (as `epc reproduce --quick`). Raises "
        "epc.ConfigError for a bad scenario, ValueError if the loop runs another controller.")
           .c_str());
   return c;

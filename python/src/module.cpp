@@ -92,12 +92,15 @@ void AppendYaml(const py::handle& v, const std::string& where, std::string* out)
 py::array AsFloatArray(const py::handle& obj, const char* name) {
   if (py::isinstance<py::array>(obj)) {
     py::array a = py::reinterpret_borrow<py::array>(obj);
-    if (!a.dtype().is(py::dtype::of<double>())) {
-      throw py::type_error(std::string(name) + ": expected a float64 array, got dtype " +
-                           py::str(a.dtype()).cast<std::string>() + " (convert with " + name +
-                           ".astype(float))");
+    if (a.dtype().is(py::dtype::of<double>())) return a;  // read in place
+    // Integer and other floating arrays convert to float64 as numpy's own functions do (a
+    // copy); booleans, complex numbers and objects are refused rather than guessed at.
+    const char kind = a.dtype().kind();
+    if (kind != 'i' && kind != 'u' && kind != 'f') {
+      throw py::type_error(std::string(name) + ": expected a real numeric array, got dtype " +
+                           py::str(a.dtype()).cast<std::string>());
     }
-    return a;
+    return py::module_::import("numpy").attr("asarray")(a, py::arg("dtype") = "float64");
   }
   if (!(py::isinstance<py::list>(obj) || py::isinstance<py::tuple>(obj) ||
         py::isinstance<py::float_>(obj) || py::isinstance<py::int_>(obj)) ||

@@ -119,7 +119,7 @@ std::string ResolveScenario(const std::string& name_or_path) {
 std::vector<std::string> RunOverrides(const std::string& path, bool quick,
                                       const py::handle& overrides) {
   std::vector<std::string> out;
-  if (quick) out = ReadScenarioInfo(path).quick_overrides;
+  if (quick) out = ReadScenarioInfo(path).QuickOverrides();  // as `epc reproduce --quick`
   for (std::string& o : ToOverrides(overrides)) out.push_back(std::move(o));
   return out;
 }

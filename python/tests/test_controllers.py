@@ -75,8 +75,16 @@ def test_compute_refuses_wrong_shapes_and_dtypes():
         ctrl.compute(np.zeros(3), r)
     with pytest.raises(ValueError, match=r"reference: expected shape \(2, 5\), got \(2, 4\)"):
         ctrl.compute(x, np.zeros((2, 4)))
-    with pytest.raises(TypeError, match="x: expected a float64 array, got dtype int64"):
-        ctrl.compute(np.zeros(2, dtype=np.int64), r)
+    # Integer and float32 arrays convert as numpy's own functions convert them.
+    u64, _ = ctrl.compute(np.array([1.0, 0.0]), r)
+    u_int, _ = ctrl.compute(np.array([1, 0], dtype=np.int64), r)
+    u_f32, _ = ctrl.compute(np.array([1, 0], dtype=np.float32), r)
+    np.testing.assert_allclose(u_int, u64, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(u_f32, u64, rtol=0, atol=1e-12)
+    with pytest.raises(TypeError, match="x: expected a real numeric array, got dtype complex128"):
+        ctrl.compute(np.zeros(2, dtype=np.complex128), r)
+    with pytest.raises(TypeError, match="x: expected a real numeric array, got dtype bool"):
+        ctrl.compute(np.zeros(2, dtype=bool), r)
     with pytest.raises(ValueError, match=r"covariance: expected shape \(2, 2\)"):
         ctrl.compute(x, r, covariance=np.eye(3))
     u, info = ctrl.compute(x, np.tile(r[:, None], (1, 5)))
@@ -272,3 +280,22 @@ def test_robust_epc_without_uncertainty_commands_what_epc_commands():
         x = np.array(p["x_nominal"]) + np.array(p["A"]) @ (x - np.array(p["x_nominal"])) + \
             np.array(p["B"]) @ (u1 - np.array(p["u_nominal"]))
     assert robust.database_size == plain.database_size > 0
+
+
+def test_qf_dare_repr_and_quick_mean_what_the_cli_means():
+    p = epc.standard_problem("pendulum", 5)
+    args = (p["A"], p["B"], None, p["Q"], p["R"], 5)
+    dare = epc.LinearMpc(*args, Qf="dare", **_arrays(p))
+    # Qf = dare: the horizon-5 law equals the horizon-40 one (the infinite-horizon cost-to-go).
+    long = epc.LinearMpc(p["A"], p["B"], None, p["Q"], p["R"], 40, Qf="dare", **_arrays(p))
+    x = np.array([0.05, 0.0])
+    np.testing.assert_allclose(dare.compute(x, np.zeros(2))[0], long.compute(x, np.zeros(2))[0],
+                               atol=1e-9)
+    with pytest.raises(epc.ConfigError, match="Qf"):
+        epc.LinearMpc(*args, Qf="lqr", **_arrays(p))
+    text = repr(dare)
+    for part in ("epc.LinearMpc(", "type='linear_mpc'", "n=2", "m=1", "N=5", "'Qf': 'dare'"):
+        assert part in text, text
+    # quick=True is `epc reproduce --quick`: 20 s (the scenario is 30 s), then its quick: keys.
+    quick = epc.run("pendulum_swing", quick=True, seed=1)
+    assert quick.summary["duration_s"] == pytest.approx(20.0)

@@ -66,8 +66,11 @@ def test_shapes_settings_and_errors():
         lwpr.update(np.zeros(2), np.zeros(2))
     with pytest.raises(ValueError, match=r"y: expected shape \(4, 1\), got \(3, 1\)"):
         lwpr.update(np.zeros((4, 2)), np.zeros((3, 1)))
-    with pytest.raises(TypeError, match="x: expected a float64 array"):
-        lwpr.predict(np.zeros(2, dtype=np.float32))
+    with pytest.raises(TypeError, match="x: expected a real numeric array"):
+        lwpr.predict(np.zeros(2, dtype=np.complex64))
+    y32, _ = lwpr.predict(np.zeros(2, dtype=np.float32))
+    y64, _ = lwpr.predict(np.zeros(2))
+    np.testing.assert_array_equal(y32, y64)
     with pytest.raises(ValueError, match="finite"):
         lwpr.update(np.array([np.nan, 0.0]), np.zeros(1))
     with pytest.raises(ValueError, match="unknown setting 'init_d'"):

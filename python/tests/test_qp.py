@@ -101,8 +101,9 @@ def test_wrong_shapes_and_dtypes_are_refused_naming_the_argument():
     s = epc.DenseQpSolver(3, 2)
     with pytest.raises(ValueError, match=r"H: expected shape \(3, 3\), got \(2, 2\)"):
         s.set_hessian(np.eye(2))
-    with pytest.raises(TypeError, match="H: expected a float64 array, got dtype int64"):
-        s.set_hessian(np.eye(3, dtype=np.int64))
+    with pytest.raises(TypeError, match="H: expected a real numeric array, got dtype complex128"):
+        s.set_hessian(np.eye(3, dtype=np.complex128))
+    s.set_hessian(np.eye(3, dtype=np.int64))  # integers convert as in numpy
     s.set_hessian(H)
     with pytest.raises(ValueError, match="h: expected length 3, got 2"):
         s.solve(h[:2], A)

@@ -97,6 +97,10 @@ struct RunReport {
 };
 
 /// Facts about a scenario file without running it.
+/// How long a quick run lasts, s (`epc reproduce --quick`, `epc.run(quick=True)`): runs are
+/// shortened to this and the scenario's `quick:` overrides applied after it (QuickOverrides).
+inline constexpr double kQuickDurationS = 20.0;
+
 struct ScenarioInfo {
   std::string name;
   std::string description;
@@ -107,6 +111,13 @@ struct ScenarioInfo {
   std::vector<std::string> quick_overrides;
   std::string path;
   std::string error;  ///< set (by listings) when the file cannot be read; the rest is then empty
+
+  /// What a quick run overrides: the duration (kQuickDurationS), then `quick_overrides`.
+  std::vector<std::string> QuickOverrides() const {
+    std::vector<std::string> out{"duration_s=" + std::to_string(kQuickDurationS)};
+    out.insert(out.end(), quick_overrides.begin(), quick_overrides.end());
+    return out;
+  }
 };
 
 /// Reads the header of a scenario file. @throws ConfigError.
