@@ -2,6 +2,7 @@
 
 #include "epc/core/check.hpp"
 #include "epc/core/column_kernels.hpp"
+#include "epc/core/failsafe_eigen.hpp"
 
 namespace epc {
 
@@ -80,7 +81,10 @@ void CondensedQpBuilder::Build(const MpcStepData& data, CondensedQp* out) {
   BuildPowers(*data.model);
 
   // Bcal: block (k, j) = A^{k-j} B for k >= j (0-based block rows k <-> x_{k+1}).
-  out->Bcal.setZero(n * N, m * N);
+  // The output outlives a failed call: its matrices are sized apart from their old storage
+  // (core/failsafe_eigen.hpp); a QP of the same size is rebuilt without an allocation.
+  FailsafeResize(&out->Bcal, n * N, m * N);
+  out->Bcal.setZero();
   for (int k = 0; k < N; ++k) {
     for (int j = 0; j <= k; ++j) out->Bcal.block(k * n, j * m, n, m) = AkB_[k - j];
   }
@@ -92,7 +96,7 @@ void CondensedQpBuilder::Build(const MpcStepData& data, CondensedQp* out) {
     M_[k] += problem_.Q[k];
   }
   // H_{j,l} = B' M_{j+1} A^{j-l} B for j >= l; M_{j+1} is stored at index j.
-  out->H.resize(m * N, m * N);
+  FailsafeResize(&out->H, m * N, m * N);
   for (int j = 0; j < N; ++j) {
     BtM_.noalias() = data.model->B.transpose() * M_[j];
     for (int l = 0; l <= j; ++l) {
@@ -113,7 +117,7 @@ void CondensedQpBuilder::Build(const MpcStepData& data, CondensedQp* out) {
   }
 
   // State-constraint rows are rows of Bcal (S is a selection).
-  out->SB.resize(nb * N, m * N);
+  FailsafeResize(&out->SB, nb * N, m * N);
   for (int k = 0; k < N; ++k) {
     for (int s = 0; s < nb; ++s) {
       out->SB.row(k * nb + s) = out->Bcal.row(k * n + problem_.bounded_states[s]);
@@ -146,7 +150,7 @@ void CondensedQpBuilder::UpdateOffsets(const MpcStepData& data, CondensedQp* out
 
   // Free response c_1 = A x0bar + c~_0, c_{k+1} = A c_k + c~_k.
   x_bar0_ = data.x0 - data.x_nominal;
-  out->c.resize(n * N);
+  FailsafeResize(&out->c, n * N);
   ColumnsTimes(A.data(), n, n, n, x_bar0_.data(), out->c.data());
   out->c.head(n) += ct(0);
   for (int k = 1; k < N; ++k) {
@@ -165,7 +169,7 @@ void CondensedQpBuilder::UpdateOffsets(const MpcStepData& data, CondensedQp* out
   } else if (!per_step_u) {
     u_p_.setZero();
   }
-  out->h.resize(m * N);
+  FailsafeResize(&out->h, m * N);
   ColumnsTimes(problem_.Q[N - 1].data(), n, n, n, e_.data() + (N - 1) * n, v_.data());
   for (int j = N - 1; j >= 0; --j) {
     double* hj = out->h.data() + j * m;
@@ -185,8 +189,8 @@ void CondensedQpBuilder::UpdateOffsets(const MpcStepData& data, CondensedQp* out
   }
   // Constraint right-hand sides in deviation coordinates: S x_k <= hi  <=>  SB u <= hi - S x* - S
   // c.
-  out->state_lower.resize(nb * N);
-  out->state_upper.resize(nb * N);
+  FailsafeResize(&out->state_lower, nb * N);
+  FailsafeResize(&out->state_upper, nb * N);
   for (int k = 0; k < N; ++k) {
     for (int s = 0; s < nb; ++s) {
       const int i = problem_.bounded_states[s];
@@ -195,8 +199,8 @@ void CondensedQpBuilder::UpdateOffsets(const MpcStepData& data, CondensedQp* out
       out->state_upper(k * nb + s) = problem_.state_upper(s, k) - shift;
     }
   }
-  out->input_lower.resize(m * N);
-  out->input_upper.resize(m * N);
+  FailsafeResize(&out->input_lower, m * N);
+  FailsafeResize(&out->input_upper, m * N);
   for (int k = 0; k < N; ++k) {
     out->input_lower.segment(k * m, m) = problem_.input_lower.col(k) - data.u_nominal;
     out->input_upper.segment(k * m, m) = problem_.input_upper.col(k) - data.u_nominal;
@@ -207,7 +211,7 @@ void SetInputReference(const MpcProblem& problem, const Eigen::MatrixXd& referen
                        MpcStepData* data) {
   if (problem.track_input_reference && reference_input.rows() == problem.input_size &&
       reference_input.cols() >= problem.horizon) {
-    data->input_reference = reference_input.leftCols(problem.horizon);
+    FailsafeAssign(&data->input_reference, reference_input.leftCols(problem.horizon));
   } else if (data->input_reference.size() != 0) {
     data->input_reference.resize(0, 0);
   }

@@ -1,6 +1,7 @@
 #include "epc/mpc/step_offsets.hpp"
 
 #include "epc/core/check.hpp"
+#include "epc/core/failsafe_eigen.hpp"
 
 namespace epc {
 
@@ -15,11 +16,12 @@ void AssignStepOffsets(const char* caller, const Eigen::MatrixXd& c_tilde,
                    << " x " << u_p.cols());
   EPC_CHECK(c_tilde.allFinite(), caller << ": c_tilde must be finite");
   EPC_CHECK(u_p.allFinite(), caller << ": u_p must be finite");
-  data->step_offsets = c_tilde;
-  *c0 = c_tilde.col(0);
+  // The step data outlives a failed call (core/failsafe_eigen.hpp).
+  FailsafeAssign(&data->step_offsets, c_tilde);
+  FailsafeAssign(c0, c_tilde.col(0));
   if (u_p.size() != 0) {
-    data->step_compensation = u_p;
-    data->u_compensation = u_p.col(0);
+    FailsafeAssign(&data->step_compensation, u_p);
+    FailsafeAssign(&data->u_compensation, u_p.col(0));
   } else {
     data->step_compensation.setZero();
     data->u_compensation.setZero();

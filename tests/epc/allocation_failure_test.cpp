@@ -14,6 +14,7 @@
 
 #include "epc/controllers/epc/experience_database.hpp"
 #include "epc/controllers/epc/kkt_query.hpp"
+#include "epc/controllers/epc/robust/chance_constraint_tube.hpp"
 #include "epc/mpc/condensed_qp.hpp"
 #include "epc/mpc/standard_problems.hpp"
 #include "epc/qp/dense_qp_solver.hpp"
@@ -23,29 +24,7 @@ namespace epc {
 namespace {
 
 using testing::AllocationCounter;
-using testing::AllocationFailure;
-
-// Sweeps the failing allocation over the first `limit` allocations of `run`; every run either
-// completes or throws std::bad_alloc, and whatever it built is then destroyed (a dangling
-// pointer would abort here or be reported by the sanitizers). Returns the failures seen.
-template <class Run>
-long SweepFailures(long total, long stride, const Run& run) {
-  long failures = 0;
-  for (long allowed = 0; allowed <= total; allowed += stride) {
-    bool failed = false;
-    run([&](auto&& body) {
-      AllocationFailure limit(allowed);
-      try {
-        body();
-      } catch (const std::bad_alloc&) {
-        failed = true;
-      }
-      limit.Stop();
-    });
-    failures += failed;
-  }
-  return failures;
-}
+using testing::SweepAllocationFailures;
 
 TEST(AllocationFailure, KktLawsOfAFailedAllocationLeaveTheElementUsable) {
   if (!testing::AllocationCountingAvailable()) {
@@ -91,7 +70,7 @@ TEST(AllocationFailure, KktLawsOfAFailedAllocationLeaveTheElementUsable) {
     total = counter.Stop();
   }
   ASSERT_GT(total, 0);
-  const long failures = SweepFailures(total, 1, [&](auto&& guarded) {
+  const long failures = SweepAllocationFailures(total, 1, [&](auto&& guarded) {
     KktQuery query(layout);
     ExperienceElement e;
     fresh(&query, &e);
@@ -123,11 +102,58 @@ TEST(AllocationFailure, KktQueryConstructionFailsCleanly) {
     KktQuery query(layout);
     total = counter.Stop();
   }
-  const long failures = SweepFailures(total, 1, [&](auto&& guarded) {
+  const long failures = SweepAllocationFailures(total, 1, [&](auto&& guarded) {
     std::optional<KktQuery> query;
     guarded([&] { query.emplace(layout); });
   });
   EXPECT_EQ(failures, total);
+}
+
+// The tube of Robust EPC (Ch. 5): its construction, the ancillary gains (5.16) and belief
+// propagations (5.3) whose sensor changes its number of channels between updates (the
+// measurement workspaces and their factorization change size).
+TEST(AllocationFailure, ChanceConstraintTubeFailsCleanlyWhenItsSensorChanges) {
+  if (!testing::AllocationCountingAvailable()) {
+    GTEST_SKIP() << "allocation failure injection unavailable (sanitizer or non-glibc build)";
+  }
+  const StandardMpc s = MakeStandardMpc("attitude", 10, true);
+  const int n = s.problem.state_size;
+  TubeSettings settings;
+  settings.process_noise_std = Eigen::VectorXd::Constant(n, 1e-3);
+  const Eigen::MatrixXd Sigma0 = 1e-4 * Eigen::MatrixXd::Identity(n, n);
+  const Eigen::MatrixXd C3 = Eigen::MatrixXd::Identity(n, n).topRows(3);
+  const Eigen::MatrixXd C2 = Eigen::MatrixXd::Identity(n, n).bottomRows(2);
+  const Eigen::MatrixXd V3 = 1e-4 * Eigen::MatrixXd::Identity(3, 3);
+  const Eigen::MatrixXd V2 = 1e-4 * Eigen::MatrixXd::Identity(2, 2);
+  const auto updates = [&](ChanceConstraintTube* tube) {
+    tube->SetModel(s.model.A, s.model.B);
+    tube->Update(Sigma0, C3, V3);
+    tube->Update(Sigma0, C2, V2);
+    tube->Update(Sigma0, Eigen::MatrixXd(0, n), Eigen::MatrixXd(0, 0));
+    tube->Update(Sigma0, C3, V3);
+  };
+  ChanceConstraintTube reference(s.problem, settings);
+  updates(&reference);
+  long total = 0;
+  {
+    AllocationCounter counter;
+    ChanceConstraintTube tube(s.problem, settings);
+    updates(&tube);
+    total = counter.Stop();
+  }
+  ASSERT_GT(total, 0);
+  const long failures = SweepAllocationFailures(total, 1, [&](auto&& guarded) {
+    std::optional<ChanceConstraintTube> tube;
+    guarded([&] {
+      tube.emplace(s.problem, settings);
+      updates(&*tube);
+    });
+    if (!tube) return;
+    updates(&*tube);  // memory is back: the same tube as one that never failed
+    EXPECT_EQ(tube->state_delta(), reference.state_delta());
+    EXPECT_EQ(tube->input_delta(), reference.input_delta());
+  });
+  EXPECT_GT(failures, 0);
 }
 
 }  // namespace

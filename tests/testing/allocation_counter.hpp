@@ -5,6 +5,8 @@
 // AddressSanitizer (which owns malloc) and off glibc; tests then skip with a message, and `make
 // test` runs them.
 
+#include <new>
+
 namespace epc::testing {
 
 /// True when the interposed allocator is linked in and counting works.
@@ -34,5 +36,30 @@ class AllocationFailure {
   /// Lifts the limit; true when it was reached (some allocation failed or would have).
   bool Stop();
 };
+
+/// Sweeps a failing allocation over the allocations of a call: for allowed = 0, stride, ... up to
+/// `total`, calls `run(guarded)`, where `run` builds what the call needs and hands the call to
+/// `guarded(body)`, which runs `body` with only `allowed` allocations permitted and catches the
+/// std::bad_alloc of the failing one. What `run` built is destroyed after it returns: a pointer
+/// left at freed memory then aborts ("double free") or is reported by the sanitizers. Returns
+/// how many of the runs failed.
+template <class Run>
+long SweepAllocationFailures(long total, long stride, const Run& run) {
+  long failures = 0;
+  for (long allowed = 0; allowed <= total; allowed += stride) {
+    bool failed = false;
+    run([&](auto&& body) {
+      AllocationFailure limit(allowed);
+      try {
+        body();
+      } catch (const std::bad_alloc&) {
+        failed = true;
+      }
+      limit.Stop();
+    });
+    failures += failed;
+  }
+  return failures;
+}
 
 }  // namespace epc::testing

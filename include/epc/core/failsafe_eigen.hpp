@@ -6,8 +6,10 @@
 // resized (or assigned a value of another size) under a memory limit keeps a pointer to freed
 // memory, and its destructor frees it again. Objects that outlive a failed call (members, database
 // elements) therefore never reallocate in place: the new value is built apart and swapped in, so a
-// failure leaves the old value untouched and a success costs no copy.
+// failure leaves the old value untouched and a success costs no copy. The same holds for a
+// factorization, which resizes its own storage before factoring.
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <utility>
 
@@ -40,6 +42,18 @@ void FailsafeAssign(Eigen::PlainObjectBase<Derived>* m, const Value& value) {
   }
   Derived fresh(value);
   m->derived().swap(fresh);
+}
+
+/// `llt->compute(a)` where a failed allocation leaves `*llt` unchanged: in place (no allocation)
+/// when `a` has the size already factored, else factored apart and moved in.
+template <class Matrix, int UpLo, class Input>
+void FailsafeCompute(Eigen::LLT<Matrix, UpLo>* llt, const Eigen::EigenBase<Input>& a) {
+  if (llt->rows() == a.rows()) {
+    llt->compute(a);
+    return;
+  }
+  Eigen::LLT<Matrix, UpLo> fresh(a);
+  *llt = std::move(fresh);
 }
 
 }  // namespace epc

@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 #include <unsupported/Eigen/AutoDiff>
 
+#include "epc/core/failsafe_eigen.hpp"
 #include "epc/core/integrators.hpp"
 
 namespace epc {
@@ -55,9 +56,10 @@ void UnpackJets(const StateOf<Model, Jet<Model>>& y, Out* value, Eigen::MatrixXd
                 Eigen::MatrixXd* B) {
   constexpr int n = Model::kStateSize;
   constexpr int m = Model::kInputSize;
-  A->resize(n, n);
-  B->resize(n, m);
-  value->resize(n);
+  // The output may outlive a failed call (core/failsafe_eigen.hpp); no allocation once sized.
+  FailsafeResize(A, n, n);
+  FailsafeResize(B, n, m);
+  FailsafeResize(value, n);
   for (int i = 0; i < n; ++i) {
     (*value)(i) = y(i).value();
     A->row(i) = y(i).derivatives().template head<n>().transpose();

@@ -50,7 +50,10 @@ class ExtendedKalmanFilter {
         S_(H.rows(), H.rows()),
         PHt_(kN, H.rows()),
         Kt_(H.rows(), kN),
-        innovation_(H.rows()) {
+        innovation_(H.rows()),
+        // Factored at its size here: computing a smaller default in place would free its
+        // storage before allocating (a failed allocation left it at freed memory).
+        llt_(Eigen::MatrixXd::Identity(H.rows(), H.rows())) {
     EPC_CHECK(H.rows() > 0 && H.cols() == kN, "ExtendedKalmanFilter: H must be m x "
                                                   << kN << ", got " << H.rows() << "x" << H.cols());
     EPC_CHECK(Q.allFinite() && (Q - Q.transpose()).cwiseAbs().maxCoeff() <= 1e-12 * (1 + Q.norm()),
@@ -62,8 +65,6 @@ class ExtendedKalmanFilter {
     affine_.A.resize(kN, kN);
     affine_.B.resize(kN, Model::kInputSize);
     affine_.c.resize(kN);
-    llt_.compute(
-        Eigen::MatrixXd::Identity(H.rows(), H.rows()));  // sized once: Update allocates nothing
     Reset(State::Zero(), Matrix::Identity());
   }
 
@@ -130,8 +131,9 @@ class ExtendedKalmanFilter {
   AffineModel affine_;
   Eigen::MatrixXd S_, PHt_, Kt_;
   Eigen::VectorXd innovation_;
-  Eigen::LLT<Eigen::MatrixXd> llt_{Eigen::MatrixXd::Identity(
-      1, 1)};  // computed once: a default LLT leaves its status unset, and copying it is UB
+  // Factored at construction (a default LLT leaves its status unset, and copying it is UB), at
+  // the measurement's size: Update allocates nothing.
+  Eigen::LLT<Eigen::MatrixXd> llt_;
 };
 
 extern template class ExtendedKalmanFilter<QuadrotorTranslation>;

@@ -119,7 +119,10 @@ class UnscentedKalmanFilter {
         S_(H.rows(), H.rows()),
         PHt_(kN, H.rows()),
         Kt_(H.rows(), kN),
-        innovation_(H.rows()) {
+        innovation_(H.rows()),
+        // Factored at its size here: computing a smaller default in place would free its
+        // storage before allocating (a failed allocation left it at freed memory).
+        llt_S_(Eigen::MatrixXd::Identity(H.rows(), H.rows())) {
     EPC_CHECK(H.rows() > 0 && H.cols() == kN, "UnscentedKalmanFilter: H must be m x "
                                                   << kN << ", got " << H.rows() << "x" << H.cols());
     EPC_CHECK(H.allFinite(), "UnscentedKalmanFilter: H must be finite");
@@ -140,8 +143,6 @@ class UnscentedKalmanFilter {
     wc_ = wm_;
     wm_(0) = lambda / n_plus_lambda;
     wc_(0) = lambda / n_plus_lambda + 1.0 - a2 + settings_.beta;
-    llt_S_.compute(
-        Eigen::MatrixXd::Identity(H.rows(), H.rows()));  // sized once: Update allocates nothing
     Reset(State::Zero(), Matrix::Identity());
     sigma_.setZero();
     deviations_.setZero();
@@ -304,8 +305,9 @@ class UnscentedKalmanFilter {
   Eigen::Matrix<double, kN, Eigen::Dynamic> PHt_;
   Eigen::Matrix<double, Eigen::Dynamic, kN> Kt_;
   Eigen::VectorXd innovation_;
-  Eigen::LLT<Eigen::MatrixXd> llt_S_{Eigen::MatrixXd::Identity(
-      1, 1)};  // computed once: a default LLT leaves its status unset, and copying it is UB
+  // Factored at construction (a default LLT leaves its status unset, and copying it is UB), at
+  // the measurement's size: Update allocates nothing.
+  Eigen::LLT<Eigen::MatrixXd> llt_S_;
 };
 
 extern template class UnscentedKalmanFilter<QuadrotorTranslation>;

@@ -3,6 +3,7 @@
 #include <numeric>
 
 #include "epc/core/check.hpp"
+#include "epc/core/failsafe_eigen.hpp"
 #include "epc/mpc/riccati.hpp"
 
 namespace epc {
@@ -46,7 +47,7 @@ FiniteHorizonLqr::FiniteHorizonLqr(LinearMpcSetup setup)
       data_(MakeStepData(setup_)) {
   data_.model = &setup_.model;
   builder_.Build(data_, &qp_);
-  llt_.compute(qp_.H);
+  FailsafeCompute(&llt_, qp_.H);  // the 1 x 1 default is resized (core/failsafe_eigen.hpp)
   EPC_CHECK(llt_.info() == Eigen::Success, "FiniteHorizonLqr: condensed Hessian is not PD");
   z_.resize(qp_.num_variables());
 }
@@ -54,7 +55,7 @@ FiniteHorizonLqr::FiniteHorizonLqr(LinearMpcSetup setup)
 bool FiniteHorizonLqr::DoSetAffineModel(const AffineModel& model) {
   setup_.model = model;
   builder_.Build(data_, &qp_);
-  llt_.compute(qp_.H);
+  FailsafeCompute(&llt_, qp_.H);
   hessian_ok_ = llt_.info() == Eigen::Success;
   return true;
 }

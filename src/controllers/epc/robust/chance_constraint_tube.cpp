@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "epc/core/check.hpp"
+#include "epc/core/failsafe_eigen.hpp"
 #include "epc/mpc/riccati.hpp"
 
 namespace epc {
@@ -254,13 +255,15 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
         next = P_;
         bool informed = false;
         if (channels > 0) {
-          PCt_.resize(n, channels);
-          L_.resize(channels, channels);
-          T_.resize(channels, n);
+          // The sensor's channels may change between updates; the tube outlives a failed call,
+          // so its workspaces change size apart from their old storage (core/failsafe_eigen.hpp).
+          FailsafeResize(&PCt_, n, channels);
+          FailsafeResize(&L_, channels, channels);
+          FailsafeResize(&T_, channels, n);
           PCt_.noalias() = P_.lazyProduct(C.transpose());
           L_.noalias() = C.lazyProduct(PCt_);
           L_ += V;
-          llt_.compute(L_);
+          FailsafeCompute(&llt_, L_);
           if (llt_.info() == Eigen::Success) {
             T_ = PCt_.transpose();
             llt_.solveInPlace(T_);
