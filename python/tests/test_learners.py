@@ -58,6 +58,27 @@ def test_issgpr_save_and_load(tmp_path):
         epc.Issgpr.load(str(tmp_path / "missing.json"))
 
 
+def test_save_refuses_a_planted_symlink_and_writes_atomically(tmp_path):
+    # A model is written through the atomic writer: a symlink at the target is refused (its
+    # victim untouched), a folder is not replaced, and a regular file is replaced whole.
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep")
+    link = tmp_path / "model.json"
+    link.symlink_to(victim)
+    for learner in (epc.Lwpr(2, 1), epc.Issgpr(2, 2, num_frequencies=4)):
+        with pytest.raises(RuntimeError, match="model.json"):
+            learner.save(str(link))
+        assert victim.read_text() == "keep"
+        with pytest.raises(RuntimeError, match="folder"):
+            learner.save(str(tmp_path))
+    target = tmp_path / "lwpr.json"
+    target.write_text("old")
+    lwpr = epc.Lwpr(2, 1)
+    lwpr.save(str(target))
+    assert epc.Lwpr.load(str(target)).to_json() == lwpr.to_json()
+    assert [p.name for p in tmp_path.iterdir() if ".tmp." in p.name] == []
+
+
 def test_shapes_settings_and_errors():
     lwpr = epc.Lwpr(2, 1)
     with pytest.raises(ValueError, match="x: expected length 2, got 3"):

@@ -3,11 +3,11 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
-#include <fstream>
 #include <sstream>
 #include <stdexcept>
 
 #include "../io/bounded_json.hpp"
+#include "epc/io/atomic_file.hpp"
 #include "epc/io/read_file.hpp"
 #include "epc/learning/perturbation_learner.hpp"
 
@@ -149,11 +149,9 @@ Json Unseal(const std::string& text, const std::string& format, int version) {
 }
 
 void WriteTextFile(const std::string& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) Fail("cannot open '" + path + "' for writing");
-  out << text;
-  out.close();
-  if (!out) Fail("error writing '" + path + "'");
+  // Through the atomic writer: a reader never sees half a model, and a symlink, device node or
+  // folder planted at `path` is refused, not followed or replaced (io/atomic_file.hpp).
+  WriteFileAtomically(path, [&](std::ostream& out) { out << text; });
 }
 
 std::string ReadTextFile(const std::string& path) {

@@ -47,7 +47,8 @@ std::string Seal(const std::string& format, int version, const Json& payload);
 /// version, or fails the checksum.
 Json Unseal(const std::string& text, const std::string& format, int version);
 
-/// @throws std::runtime_error if the file cannot be written.
+/// Writes atomically (WriteFileAtomically, io/atomic_file.hpp).
+/// @throws std::runtime_error if the file cannot be written or `path` is not a regular file.
 void WriteTextFile(const std::string& path, const std::string& text);
 /// Reads at most kMaxLearnerModelBytes. @throws std::runtime_error if the file cannot be read or
 ///   is larger ("file larger than the limit of 128 MiB (134217728 bytes)").
