@@ -94,7 +94,7 @@ test-tsan: deps $(TSAN_DIR)/CMakeCache.txt
 # libFuzzer: each target of fuzz/ for FUZZ_SECONDS from its seeds in fuzz/corpus/<target>/, JOBS
 # at a time (scripts/run_fuzzers.sh). A crash, leak, UB report, input slower than FUZZ_TIMEOUT s
 # or allocation past FUZZ_RSS_MB fails it; the input is kept in $(SANITIZE_DIR)/fuzz_out/.
-FUZZ_TARGETS := scenario epc_database npe_table learner_model qp_sequence explicit_database
+FUZZ_TARGETS := scenario epc_database npe_table learner_model qp_sequence explicit_database replay_file
 FUZZ_SECONDS ?= 60
 export FUZZ_TIMEOUT ?= 120
 export FUZZ_RSS_MB ?= 2048

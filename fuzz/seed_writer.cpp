@@ -4,6 +4,7 @@
 // (fuzz/corpus/ holds its output; the scenario seeds are copies of shipped scenarios). Run it
 // again when a format changes.
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -17,6 +18,7 @@
 #include "epc/controllers/explicit/explicit_database.hpp"
 #include "epc/controllers/npe/npe.hpp"
 #include "epc/io/qp_sequence_json.hpp"
+#include "epc/io/replay_file.hpp"
 #include "epc/learning/issgpr.hpp"
 #include "epc/learning/lwpr.hpp"
 #include "epc/models/quadrotor.hpp"
@@ -171,6 +173,40 @@ void ExplicitDatabases(const fs::path& dir) {
   std::printf("explicit: %d entries\n", db.size());
 }
 
+// Replay files of explicit-replay-check, each behind the fuzz target's three selector bytes
+// (file kind, the host's query count, input size - 1): a host replay of three queries of two
+// inputs, the firmware's answers to them, and a firmware output whose epc_init failed.
+void ReplayFiles(const fs::path& dir) {
+  fs::create_directories(dir);
+  std::string host = {'\0', '\3', '\1'}, fw = {'\1', '\3', '\1'}, failed = {'\1', '\3', '\1'};
+  const auto put = [](std::string* s, auto v) {
+    s->append(reinterpret_cast<const char*>(&v), sizeof v);
+  };
+  for (std::uint32_t v : {epc::kReplayHostMagic, epc::kReplayVersion, 2u, 3u}) put(&host, v);
+  for (double v : {-1.0, -2.0, 1.0, 2.0}) put(&host, v);
+  for (std::uint32_t v :
+       {epc::kReplayOutMagic, epc::kReplayVersion, 0u, 2u, 100u, 50u, 7000u, 0u}) {
+    put(&fw, v);
+  }
+  for (std::uint32_t v :
+       {epc::kReplayOutMagic, epc::kReplayVersion, 3u, 2u, 100u, 50u, 7000u, 0u}) {
+    put(&failed, v);
+  }
+  for (int k = 0; k < 3; ++k) {
+    put(&host, static_cast<std::int32_t>(k));
+    put(&host, static_cast<std::int32_t>(2 + k));
+    put(&host, 0.25 * k);
+    put(&host, -0.5 * k);
+    for (std::int32_t v : {0, k, 2 + k, 40 + k}) put(&fw, v);
+    put(&fw, 0.25f * static_cast<float>(k));
+    put(&fw, -0.5f * static_cast<float>(k));
+  }
+  for (std::uint32_t v : {epc::kReplayEndMagic, 3u, 512u, 2048u}) put(&fw, v);
+  Write(dir / "host.bin", host);
+  Write(dir / "firmware.bin", fw);
+  Write(dir / "firmware_init_failed.bin", failed);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -185,6 +221,7 @@ int main(int argc, char** argv) {
     LearnerModels(dir / "learner_model");
     QpSequences(dir / "qp_sequence");
     ExplicitDatabases(dir / "explicit_database");
+    ReplayFiles(dir / "replay_file");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "epc_fuzz_seeds: %s\n", e.what());
     return 1;

@@ -24,6 +24,7 @@
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -33,6 +34,8 @@
 #include "epc/controllers/epc/adaptive_epc.hpp"
 #include "epc/controllers/explicit/explicit_nmpc.hpp"
 #include "epc/io/atomic_file.hpp"
+#include "epc/io/replay_file.hpp"
+#include "epc/io/section_sizes.hpp"
 #include "epc/mpc/condensed_qp.hpp"
 #include "epc/runner/explicit_build.hpp"
 #include "epc/runner/loop_structure.hpp"
@@ -48,8 +51,6 @@ namespace {
 
 constexpr std::uint32_t kReplayInMagic = 0x52435045u;    // "EPCR"
 constexpr std::uint32_t kReplayHostMagic = 0x48435045u;  // "EPCH"
-constexpr std::uint32_t kReplayOutMagic = 0x4F435045u;   // "EPCO"
-constexpr std::uint32_t kReplayEndMagic = 0x45435045u;   // "EPCE"
 constexpr std::uint32_t kReplayVersion = 1u;
 
 struct ExportOptions {
@@ -667,42 +668,22 @@ void RunExport(const ExportOptions& o) {
 
 // ---- replay check ----
 
-std::vector<char> ReadAll(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw std::runtime_error("explicit-replay-check: cannot read " + path);
-  return std::vector<char>((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-}
+// The replay files are read by the library (io/replay_file.hpp, sizes checked before
+// allocating); this is the comparison and its report.
 
-class Reader {
- public:
-  Reader(std::vector<char> data, std::string name)
-      : data_(std::move(data)), name_(std::move(name)) {}
-  template <class T>
-  T Get() {
-    if (at_ + sizeof(T) > data_.size()) {
-      throw std::runtime_error("explicit-replay-check: " + name_ + " is truncated");
-    }
-    T v;
-    std::memcpy(&v, data_.data() + at_, sizeof v);
-    at_ += sizeof v;
-    return v;
+/// The footprint line of the check, or what is missing when the size reports are absent.
+std::string DescribeFootprint(const std::optional<SectionSizes>& firmware,
+                              const std::optional<SectionSizes>& database,
+                              const std::optional<SectionSizes>& runtime) {
+  if (!firmware || !database || !runtime) {
+    return "footprint not measured: size_firmware.txt, size_database.txt or size_runtime.txt "
+           "is missing (arm-none-eabi-size was not run; scripts/install_deps.sh installs "
+           "gcc-arm-none-eabi)";
   }
-
- private:
-  std::vector<char> data_;
-  std::string name_;
-  std::size_t at_ = 0;
-};
-
-/// `arm-none-eabi-size` (Berkeley format) of `path`: text, data, bss; -1 when absent.
-std::vector<long> SizeFile(const std::string& path) {
-  std::ifstream f(path);
-  std::string header, line;
-  if (!f || !std::getline(f, header) || !std::getline(f, line)) return {-1, -1, -1};
-  std::istringstream is(line);
-  long text = -1, data = -1, bss = -1;
-  is >> text >> data >> bss;
-  return {text, data, bss};
+  return "firmware: text " + std::to_string(firmware->text) + " B, data " +
+         std::to_string(firmware->data) + " B, bss " + std::to_string(firmware->bss) +
+         " B; database object " + std::to_string(database->text + database->data) +
+         " B (flash), runtime code " + std::to_string(runtime->text) + " B";
 }
 
 double Percentile(std::vector<double> v, double q) {
@@ -713,46 +694,37 @@ double Percentile(std::vector<double> v, double q) {
 }
 
 int RunCheck(const std::string& dir, double rtol, double max_instructions) {
-  Reader host(ReadAll(dir + "/replay_host.bin"), "replay_host.bin");
-  Reader fw(ReadAll(dir + "/replay_out.bin"), "replay_out.bin");
-  if (host.Get<std::uint32_t>() != kReplayHostMagic ||
-      host.Get<std::uint32_t>() != kReplayVersion) {
-    throw std::runtime_error("explicit-replay-check: replay_host.bin is not a host replay file");
-  }
-  const int m = static_cast<int>(host.Get<std::uint32_t>());
-  const long steps = static_cast<long>(host.Get<std::uint32_t>());
-  std::vector<double> lo(static_cast<std::size_t>(m)), hi(static_cast<std::size_t>(m));
-  for (double& v : lo) v = host.Get<double>();
-  for (double& v : hi) v = host.Get<double>();
-  if (fw.Get<std::uint32_t>() != kReplayOutMagic || fw.Get<std::uint32_t>() != kReplayVersion) {
-    throw std::runtime_error("explicit-replay-check: replay_out.bin is not a firmware output");
-  }
-  const auto init_status = static_cast<epc_status>(fw.Get<std::uint32_t>());
-  const int fw_m = static_cast<int>(fw.Get<std::uint32_t>());
-  const double calib_ticks = fw.Get<std::uint32_t>();
-  const double calib_insns = fw.Get<std::uint32_t>();
-  const double init_ticks = fw.Get<std::uint32_t>();
-  const bool cached = fw.Get<std::uint32_t>() != 0;
+  const HostReplay host = ReadHostReplay(dir + "/replay_host.bin");
+  const int m = host.input_size();
+  const long steps = static_cast<long>(host.queries.size());
+  const FirmwareReplay fw = ReadFirmwareReplay(dir + "/replay_out.bin", m, host.queries.size());
+  const auto init_status = static_cast<epc_status>(fw.init_status);
   if (init_status != EPC_OK) {
     std::printf("explicit-replay-check: the firmware's epc_init failed: %s\n",
                 epc_status_string(init_status));
     return 1;
   }
-  if (fw_m != m) throw std::runtime_error("explicit-replay-check: input sizes differ");
+  const double calib_ticks = fw.calibration_ticks;
+  const double calib_insns = fw.calibration_instructions;
+  const double init_ticks = fw.init_ticks;
+  const bool cached = fw.cached;
+  const std::vector<double>& lo = host.input_lower;
+  const std::vector<double>& hi = host.input_upper;
   const double ticks_per_insn = calib_ticks / calib_insns;
   long index_mismatch = 0, command_mismatch = 0, hits = 0, safety = 0;
   double max_abs = 0.0, max_rel_range = 0.0, max_rel = 0.0;
   long candidates_total = 0, candidates_max = 0;
   std::vector<double> insns;
   for (long k = 0; k < steps; ++k) {
-    const int h_index = host.Get<std::int32_t>();
-    const int h_candidates = host.Get<std::int32_t>();
-    std::vector<double> hu(static_cast<std::size_t>(m));
-    for (double& v : hu) v = host.Get<double>();
-    const int status = fw.Get<std::int32_t>();
-    const int index = fw.Get<std::int32_t>();
-    const int candidates = fw.Get<std::int32_t>();
-    const double ticks = static_cast<std::uint32_t>(fw.Get<std::int32_t>());
+    const HostReplayQuery& hq = host.queries[static_cast<std::size_t>(k)];
+    const FirmwareReplayQuery& fq = fw.queries[static_cast<std::size_t>(k)];
+    const int h_index = hq.index;
+    const int h_candidates = hq.candidates;
+    const std::vector<double>& hu = hq.u;
+    const int status = fq.status;
+    const int index = fq.index;
+    const int candidates = fq.candidates;
+    const double ticks = fq.ticks;
     insns.push_back(ticks / ticks_per_insn);
     candidates_total += candidates;
     candidates_max = std::max<long>(candidates_max, candidates);
@@ -765,7 +737,7 @@ int RunCheck(const std::string& dir, double rtol, double max_instructions) {
     }
     index >= 0 ? ++hits : ++safety;
     for (int i = 0; i < m; ++i) {
-      const float u = fw.Get<float>();
+      const float u = fq.u[static_cast<std::size_t>(i)];
       const double d = std::abs(static_cast<double>(u) - hu[static_cast<std::size_t>(i)]);
       const double range = hi[static_cast<std::size_t>(i)] - lo[static_cast<std::size_t>(i)];
       max_abs = std::max(max_abs, d);
@@ -783,22 +755,17 @@ int RunCheck(const std::string& dir, double rtol, double max_instructions) {
           k, h_index, h_candidates, index, candidates, status);
     }
   }
-  if (fw.Get<std::uint32_t>() != kReplayEndMagic) {
-    throw std::runtime_error("explicit-replay-check: replay_out.bin has no trailer");
-  }
-  const long fw_steps = static_cast<long>(fw.Get<std::uint32_t>());
-  const long stack = static_cast<long>(fw.Get<std::uint32_t>());
-  const long workspace = static_cast<long>(fw.Get<std::uint32_t>());
-  if (fw_steps != steps) throw std::runtime_error("explicit-replay-check: step counts differ");
+  const long stack = fw.stack_bytes;
+  const long workspace = fw.workspace_bytes;
   double mean = 0.0;
   for (double v : insns) mean += v;
   mean /= static_cast<double>(std::max<std::size_t>(insns.size(), 1));
   const double p99 = Percentile(insns, 0.99);
   const double max = insns.empty() ? 0.0 : *std::max_element(insns.begin(), insns.end());
   const auto ms = [](double instructions) { return instructions / 168e3; };
-  const std::vector<long> fw_size = SizeFile(dir + "/size_firmware.txt");
-  const std::vector<long> db_size = SizeFile(dir + "/size_database.txt");
-  const std::vector<long> rt_size = SizeFile(dir + "/size_runtime.txt");
+  const std::optional<SectionSizes> fw_size = ReadSectionSizes(dir + "/size_firmware.txt");
+  const std::optional<SectionSizes> db_size = ReadSectionSizes(dir + "/size_database.txt");
+  const std::optional<SectionSizes> rt_size = ReadSectionSizes(dir + "/size_runtime.txt");
   std::printf(
       "explicit-replay-check: %ld queries, %ld hits (coverage %.3f%%), %ld safety calls; "
       "%ld index and %ld command mismatches (tolerance %.0e of each input's range)\n"
@@ -807,14 +774,13 @@ int RunCheck(const std::string& dir, double rtol, double max_instructions) {
       "per cycle: %.4f / %.4f / %.4f ms; QEMU -icount counts instructions, it models neither "
       "flash wait states nor the FPU pipeline); candidates per query mean %.2f, max %ld; "
       "epc_init %.0f instructions\n"
-      "  firmware: text %ld B, data %ld B, bss %ld B; database object %ld B (flash), runtime "
-      "code %ld B; epc_workspace %ld B (RAM); stack high-water %ld B; %s\n",
+      "  %s; epc_workspace %ld B (RAM); stack high-water %ld B; %s\n",
       steps, hits, 100.0 * static_cast<double>(hits) / static_cast<double>(std::max(steps, 1L)),
       safety, index_mismatch, command_mismatch, rtol, max_abs, max_rel_range, max_rel, mean, p99,
       max, ms(mean), ms(p99), ms(max),
       static_cast<double>(candidates_total) / static_cast<double>(std::max(steps, 1L)),
-      candidates_max, init_ticks / ticks_per_insn, fw_size[0], fw_size[1], fw_size[2],
-      db_size[0] + db_size[1], rt_size[0], workspace, stack,
+      candidates_max, init_ticks / ticks_per_insn,
+      DescribeFootprint(fw_size, db_size, rt_size).c_str(), workspace, stack,
       cached ? "cached matrices in flash" : "matrices built at start-up in RAM");
   nlohmann::json j;
   j["queries"] = steps;
@@ -833,9 +799,13 @@ int RunCheck(const std::string& dir, double rtol, double max_instructions) {
       {"max", candidates_max}};
   j["init_instructions"] = init_ticks / ticks_per_insn;
   j["ticks_per_instruction"] = ticks_per_insn;
-  j["firmware_bytes"] = {{"text", fw_size[0]}, {"data", fw_size[1]}, {"bss", fw_size[2]}};
-  j["database_object_bytes"] = db_size[0] + db_size[1];
-  j["runtime_code_bytes"] = rt_size[0];
+  // null when the size reports are missing (the cross tools were not installed).
+  j["firmware_bytes"] = nullptr;
+  if (fw_size) {
+    j["firmware_bytes"] = {{"text", fw_size->text}, {"data", fw_size->data}, {"bss", fw_size->bss}};
+  }
+  j["database_object_bytes"] = db_size ? nlohmann::json(db_size->text + db_size->data) : nullptr;
+  j["runtime_code_bytes"] = rt_size ? nlohmann::json(rt_size->text) : nullptr;
   j["stack_high_water_bytes"] = stack;
   j["workspace_bytes"] = workspace;
   j["cached_matrices"] = cached;

@@ -33,6 +33,21 @@ nlohmann::json ReadJson(const fs::path& path) {
   return nlohmann::json::parse(in);
 }
 
+// "text / data / bss" of the replay summary's firmware_bytes, or why they are missing (null or
+// negative when arm-none-eabi-size did not run: a size is never shown as "-1").
+std::string FirmwareSections(const nlohmann::json& bytes) {
+  const auto known = [&](const char* key) {
+    return bytes.is_object() && bytes.contains(key) && bytes.at(key).is_number_integer() &&
+           bytes.at(key).get<long>() >= 0;
+  };
+  if (!known("text") || !known("data") || !known("bss")) {
+    return "not measured (arm-none-eabi-size missing)";
+  }
+  return std::to_string(bytes.at("text").get<long>()) + " / " +
+         std::to_string(bytes.at("data").get<long>()) + " / " +
+         std::to_string(bytes.at("bss").get<long>());
+}
+
 }  // namespace
 
 std::string MicrocontrollerSection(const std::string& work_dir) {
@@ -131,11 +146,7 @@ std::string MicrocontrollerSection(const std::string& work_dir) {
     row("instructions per query, mean / p99 / max", "", instr(line), instr(fast));
     row("ms at 168 MHz, mean / max", "3.956 (std 5.212)", ms(line), ms(fast));
     row("same, with cached matrices", "", ms(cached), "");
-    row("firmware text / data / bss, bytes", "",
-        std::to_string(line.at("firmware_bytes").at("text").get<long>()) + " / " +
-            std::to_string(line.at("firmware_bytes").at("data").get<long>()) + " / " +
-            std::to_string(line.at("firmware_bytes").at("bss").get<long>()),
-        "");
+    row("firmware text / data / bss, bytes", "", FirmwareSections(line.at("firmware_bytes")), "");
     row("stack high-water mark, bytes", "",
         std::to_string(line.at("stack_high_water_bytes").get<long>()),
         std::to_string(fast.at("stack_high_water_bytes").get<long>()));
