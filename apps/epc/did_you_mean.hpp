@@ -5,14 +5,13 @@
 #include <string>
 #include <vector>
 
+#include "epc/core/closest_name.hpp"
+
 namespace epc::app {
 
-/// The candidate closest to `word` by edit distance, if close enough to be a likely misspelling
-/// (at most a third of the word's length, and at least 1, edits); "" otherwise.
-std::string ClosestName(const std::string& word, const std::vector<std::string>& candidates);
-
-/// " (did you mean 'NAME'?)" for ClosestName, or "" when nothing is close.
-std::string DidYouMean(const std::string& word, const std::vector<std::string>& candidates);
+// The library's suggestion (core/closest_name.hpp), shared with the scenario keys' errors.
+using epc::ClosestName;
+using epc::DidYouMean;
 
 }  // namespace epc::app
 

@@ -2,12 +2,14 @@
 
 #include <yaml-cpp/eventhandler.h>
 
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <map>
 #include <sstream>
 #include <vector>
 
+#include "epc/core/closest_name.hpp"
 #include "epc/io/read_file.hpp"
 
 namespace epc {
@@ -38,6 +40,117 @@ std::string Shape(const YAML::Node& node) {
 }
 
 bool IsUnset(const YAML::Node& node) { return !node.IsDefined() || node.IsNull(); }
+
+// The keys a reader asked for (Has) are kept beside the used ones in the same set, under this
+// prefix (never a key's first character), for "did you mean" of an unknown key.
+constexpr char kAskedMark = '\x01';
+
+// The innermost --set override the key is (or lies below), or null.
+const std::string* OverrideOf(const std::map<std::string, std::string>& overrides,
+                              const std::string& key_path) {
+  const std::string* origin = nullptr;
+  std::size_t origin_length = 0;
+  for (const auto& [key, text] : overrides) {
+    const bool below = key_path.size() > key.size() && key_path.compare(0, key.size(), key) == 0 &&
+                       (key_path[key.size()] == '.' || key_path[key.size()] == '[');
+    if ((key_path == key || below) && key.size() >= origin_length) {
+      origin = &text;
+      origin_length = key.size();
+    }
+  }
+  return origin;
+}
+
+// "unknown key 'a.b'" at its line, or at the --set that gave it, with the closest key read or
+// asked for beside it.
+[[noreturn]] void ThrowUnknownKey(const std::string& key_path, int line, const std::string& file,
+                                  const std::set<std::string>& used,
+                                  const std::map<std::string, std::string>& overrides) {
+  // The keys read or asked for beside it are what it may have meant.
+  const std::size_t dot = key_path.rfind('.');
+  const std::string parent = dot == std::string::npos ? "" : key_path.substr(0, dot);
+  const std::string word = key_path.substr(dot == std::string::npos ? 0 : dot + 1);
+  std::vector<std::string> known;
+  for (const std::string& entry : used) {
+    const std::string p = !entry.empty() && entry[0] == kAskedMark ? entry.substr(1) : entry;
+    const std::size_t d = p.rfind('.');
+    if ((d == std::string::npos ? std::string() : p.substr(0, d)) == parent &&
+        p.find('[', parent.size()) == std::string::npos) {
+      known.push_back(p.substr(d == std::string::npos ? 0 : d + 1));
+    }
+  }
+  const std::string suggestion = ClosestName(word, known);
+  const std::string hint =
+      suggestion.empty() ? "" : " (did you mean '" + Join(parent, suggestion) + "'?)";
+  // A key that came from --set is named by its override, not by a line it never was on.
+  const std::string* origin = OverrideOf(overrides, key_path);
+  const std::string where = origin != nullptr ? *origin : file + ":" + std::to_string(line + 1);
+  throw ConfigError(where + ": unknown key '" + key_path + "'" + hint);
+}
+
+// A C++ setting named at the start of a message from the settings' own checks
+// ("ClRrtSettings.max_speed must be > 0", "StepSequence.Settings.cycles must be >= 1"): a type
+// name, then dotted names, the last one the field. Sets `field` and `rest` ("must be > 0").
+bool SplitSettingName(const std::string& message, std::string* field, std::string* rest) {
+  const auto identifier_end = [&](std::size_t from) {
+    std::size_t j = from;
+    while (j < message.size() &&
+           (std::isalnum(static_cast<unsigned char>(message[j])) != 0 || message[j] == '_')) {
+      ++j;
+    }
+    return j;
+  };
+  if (message.empty() || std::isupper(static_cast<unsigned char>(message[0])) == 0) return false;
+  std::size_t end = identifier_end(0);
+  std::size_t last = std::string::npos;
+  while (end < message.size() && message[end] == '.') {
+    last = end + 1;
+    end = identifier_end(last);
+    if (end == last) return false;
+  }
+  if (last == std::string::npos || std::isupper(static_cast<unsigned char>(message[last])) != 0) {
+    return false;  // no field, or the last name is a type
+  }
+  *field = message.substr(last, end - last);
+  std::size_t from = end;
+  while (from < message.size() && (message[from] == ' ' || message[from] == ':')) ++from;
+  *rest = message.substr(from);
+  return !rest->empty();
+}
+
+// A YAML key holding the C++ field: the same name, or with a prefix or a unit
+// (`true_traction_linear` for traction_linear, `max_speed_mps` for max_speed).
+bool KeyHoldsField(const std::string& key, const std::string& field) {
+  if (key == field) return true;
+  const auto ends_with = [&](const std::string& tail) {
+    return key.size() > tail.size() &&
+           key.compare(key.size() - tail.size(), tail.size(), tail) == 0;
+  };
+  return ends_with("_" + field) || key.rfind(field + "_", 0) == 0;
+}
+
+// The one key below `node` (relative dotted path) holding `field`, searched breadth first: the
+// shallowest match, and none when two keys at that depth hold it (it could be either).
+std::string FindFieldKey(const YAML::Node& node, const std::string& field) {
+  std::vector<std::pair<std::string, YAML::Node>> level = {{"", node}};
+  for (int depth = 0; depth < 8 && !level.empty(); ++depth) {
+    std::vector<std::pair<std::string, YAML::Node>> next;
+    std::vector<std::string> found;
+    for (const auto& [path, n] : level) {
+      if (!n.IsMap()) continue;
+      for (const auto& kv : n) {
+        const std::string key = kv.first.as<std::string>();
+        const std::string p = Join(path, key);
+        if (KeyHoldsField(key, field) && !IsUnset(kv.second)) found.push_back(p);
+        next.emplace_back(p, kv.second);
+      }
+    }
+    if (found.size() == 1) return found.front();
+    if (!found.empty()) return "";
+    level = std::move(next);
+  }
+  return "";
+}
 
 // A first pass over the event stream of a document, before yaml-cpp builds the tree: refuses
 // duplicate keys (yaml-cpp keeps both and lookups see the first) and documents that expand to more
@@ -275,6 +388,7 @@ void ConfigNode::SetPath(YAML::Node root, const std::string& key, const YAML::No
 bool ConfigNode::Has(const std::string& key) const {
   if (IsUnset(node_)) return false;
   if (!node_.IsMap()) Fail("expected a mapping with key '" + key + "', got " + Shape(node_));
+  used_->insert(kAskedMark + Join(path_, key));
   const YAML::Node child = node_[key];
   return !IsUnset(child);
 }
@@ -412,11 +526,7 @@ void ConfigNode::CheckUsedRecursive(const YAML::Node& node, const std::string& p
     for (const auto& kv : node) {
       const std::string p = Join(path, kv.first.as<std::string>());
       if (kv.second.IsNull()) continue;  // `key: ~` means unset (a variant may clear a key)
-      if (!used_->count(p)) {
-        const auto mark = kv.first.Mark();
-        throw ConfigError(*file_ + ":" + std::to_string(mark.line + 1) + ": unknown key '" + p +
-                          "'");
-      }
+      if (!used_->count(p)) ThrowUnknownKey(p, kv.first.Mark().line, *file_, *used_, *overrides_);
       CheckUsedRecursive(kv.second, p);
     }
   } else if (node.IsSequence()) {
@@ -435,17 +545,7 @@ std::string ConfigNode::Dump() const {
 }
 
 std::string ConfigNode::Where() const {
-  // The innermost override this node is (or lies below) names where the value came from.
-  const std::string* origin = nullptr;
-  std::size_t origin_length = 0;
-  for (const auto& [key, text] : *overrides_) {
-    const bool below = path_.size() > key.size() && path_.compare(0, key.size(), key) == 0 &&
-                       (path_[key.size()] == '.' || path_[key.size()] == '[');
-    if ((path_ == key || below) && key.size() >= origin_length) {
-      origin = &text;
-      origin_length = key.size();
-    }
-  }
+  const std::string* origin = OverrideOf(*overrides_, path_);
   if (origin != nullptr) return *origin + ": " + path_;
   const auto mark = node_.Mark();
   std::ostringstream s;
@@ -456,6 +556,25 @@ std::string ConfigNode::Where() const {
 }
 
 void ConfigNode::Fail(const std::string& message) const {
+  // A settings check names its C++ field ("ClRrtSettings.max_speed must be > 0"): the error is
+  // the key below this node it was read from, as the user wrote it.
+  std::string field, rest;
+  if (SplitSettingName(message, &field, &rest)) {
+    const std::string key = FindFieldKey(node_, field);
+    if (!key.empty()) {
+      YAML::Node n = node_;
+      std::size_t from = 0;
+      while (from <= key.size()) {
+        const std::size_t dot = std::min(key.find('.', from), key.size());
+        const YAML::Node& parent = n;                   // const: looking a key up never adds it
+        n.reset(parent[key.substr(from, dot - from)]);  // reset: assigning would change the value
+        from = dot + 1;
+      }
+      ConfigNode at(n, file_, Join(path_, key), used_);
+      at.overrides_ = overrides_;
+      throw ConfigError(at.Where() + ": " + rest);
+    }
+  }
   throw ConfigError(Where() + ": " + message);
 }
 

@@ -299,15 +299,33 @@ struct Columns {
   int t = 0, lap = 0, state = 0, reference = 0, input = 0, disturbance = 0, estimate = -1;
 };
 
+// Builds what `section` configures; a check of the C++ settings it was read into
+// (std::invalid_argument, "SkidSteerParameters.traction_linear must be in (0, 1]") is reported at
+// the section, where ConfigNode::Fail names the key the setting was read from.
+template <class Build>
+auto ReadSection(const ConfigNode& section, const Build& build) -> decltype(build()) {
+  try {
+    return build();
+  } catch (const ConfigError&) {
+    throw;
+  } catch (const std::invalid_argument& e) {
+    section.Fail(e.what());
+  }
+}
+
 RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t seed,
               const RunOptions& options) {
   const ConfigNode metrics_cfg =
       root.Has("metrics") ? root.Child("metrics") : ConfigNode::LoadString("{}", "metrics");
   std::unique_ptr<ConfigNode> dist;
   if (root.Has("disturbances")) dist = std::make_unique<ConfigNode>(root.Child("disturbances"));
-  PlantSetup plant = PlantRegistry::Instance().Create(
-      PlantContext{root.Child("plant"), dist.get(), metrics_cfg, seed});
-  const ScenarioTrajectory traj = BuildScenarioTrajectory(root.Child("trajectory"), seed);
+  PlantSetup plant = ReadSection(root.Child("plant"), [&] {
+    return PlantRegistry::Instance().Create(
+        PlantContext{root.Child("plant"), dist.get(), metrics_cfg, seed});
+  });
+  const ScenarioTrajectory traj = ReadSection(root.Child("trajectory"), [&] {
+    return BuildScenarioTrajectory(root.Child("trajectory"), seed);
+  });
   const double duration = root.Get<double>("duration_s", traj.trajectory->duration());
   if (!(duration > 0.0) || !(duration <= kMaxDurationS)) {
     const std::string msg = "expected a duration in (0, " + std::to_string(kMaxDurationS) +
@@ -318,8 +336,10 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
 
   const ConfigNode control = root.Child("control");
   const std::string structure_name = control.Get<std::string>("structure", plant.default_structure);
-  std::unique_ptr<LoopStructure> structure = StructureRegistry::Instance().Create(
-      structure_name, StructureContext{control, plant, *traj.trajectory});
+  std::unique_ptr<LoopStructure> structure = ReadSection(control, [&] {
+    return StructureRegistry::Instance().Create(structure_name,
+                                                StructureContext{control, plant, *traj.trajectory});
+  });
   const std::vector<ControlLoop*> loops = structure->loops();
   ControlLoop& primary = *loops.back();
 
