@@ -109,7 +109,9 @@ TEST(ReplayFile, AHugeDeclaredCountIsRefusedFromTheFileSizeBeforeAllocating) {
             std::string::npos)
       << refusal;
   // The message and its exception only, never the declared queries (2^32 x 24 bytes).
-  if (testing::AllocationCountingAvailable()) EXPECT_LT(allocations, 20);
+  if (testing::AllocationCountingAvailable()) {
+    EXPECT_LT(allocations, 20);
+  }
   std::string only_header;
   for (std::uint32_t v : {kReplayHostMagic, kReplayVersion, 0xFFFFFFFFu, 0xFFFFFFFFu}) {
     Put(&only_header, v);
