@@ -47,8 +47,6 @@
 namespace epc::app {
 namespace {
 
-constexpr std::uint32_t kReplayHostMagic = 0x48435045u;  // "EPCH"
-constexpr std::uint32_t kReplayVersion = 1u;
 
 struct ExportOptions {
   std::string database, scenario, out;

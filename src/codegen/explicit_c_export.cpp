@@ -12,6 +12,7 @@
 #include "epc/controllers/baselines/linear_mpc.hpp"
 #include "epc/core/check.hpp"
 #include "epc/io/atomic_file.hpp"
+#include "epc/io/replay_file.hpp"  // the replay files' layout
 #include "epc/mpc/condensed_qp.hpp"
 #include "epc/planning/cl_rrt.hpp"
 #include "epc_embedded/epc_query.h"
@@ -31,10 +32,6 @@ struct ExplicitCExport::Tables {
 namespace {
 
 using Tables = ExplicitCExport::Tables;
-
-constexpr std::uint32_t kReplayInMagic = 0x52435045u;    // "EPCR"
-constexpr std::uint32_t kReplayHostMagic = 0x48435045u;  // "EPCH"
-constexpr std::uint32_t kReplayVersion = 1u;
 
 std::vector<float> Floats(const Eigen::MatrixXd& m) {  // row-major
   std::vector<float> out;
