@@ -60,11 +60,52 @@ double DenseQpSolver::StationarityResidual(const VectorRef& h) {
   return g_.cwiseAbs().maxCoeff() / (1.0 + scale);
 }
 
+void DenseQpSolver::MeasureUnconstrainedAccuracy() {
+  // z0 = -fl(J0 fl(J0' h)). With M = I - H J0 J0' and the rounding of the two products
+  // (|dw| <= g |J0'| |h|, |dz| <= g |J0| |w|, g = gamma_n, Higham, Accuracy and Stability,
+  // Sect. 3.5): |H z0 + h| <= |M| |h| + g (2 + g) |H| |J0| |J0'| |h|. M is formed once here
+  // (O(n^3), like the factorisation), its own rounding bounded by the same product term; the
+  // infinity norm of |H| |J0| |J0'| is the largest entry of that product applied to ones, O(n^2).
+  R_.noalias() = H_ * J0_.triangularView<Eigen::Upper>();
+  J_.noalias() = R_ * J0_.transpose().triangularView<Eigen::Lower>();
+  J_.diagonal().array() -= 1.0;
+  double m_norm = 0.0;
+  for (int i = 0; i < n_; ++i) m_norm = std::max(m_norm, J_.row(i).cwiseAbs().sum());
+  R_.setZero();
+  j_is_j0_ = false;                       // J_ is scratch now
+  Eigen::VectorXd& ones_image = z_step_;  // |J0'| 1 (hw_: |J0| |J0'| 1, w_: |H| |J0| |J0'| 1)
+  for (int j = 0; j < n_; ++j) ones_image[j] = J0_.col(j).head(j + 1).cwiseAbs().sum();
+  hw_.setZero();
+  for (int j = 0; j < n_; ++j) hw_.head(j + 1) += J0_.col(j).head(j + 1).cwiseAbs() * ones_image[j];
+  w_.setZero();
+  for (int j = 0; j < n_; ++j) w_ += H_.col(j).cwiseAbs() * hw_[j];
+  const double product_norm = w_.maxCoeff();
+  const double u = std::numeric_limits<double>::epsilon() / 2.0;
+  const double g = (n_ + 1) * u / (1.0 - (n_ + 1) * u);
+  // Products: 2 g + g^2; forming M: another 2 g + g^2 and the subtraction from I.
+  unconstrained_residual_bound_ = m_norm + 2.0 * (2.0 * g + g * g) * product_norm + 2.0 * u;
+  if (!std::isfinite(unconstrained_residual_bound_)) {
+    unconstrained_residual_bound_ = std::numeric_limits<double>::infinity();
+  }
+}
+
+double DenseQpSolver::UnconstrainedStationarityBound(const VectorRef& h) const {
+  // Only the exact z0 of this h qualifies (q = 0 and no step taken, or steps undone bit for bit);
+  // the proximal mode's z0 is for h - rho z_k and has no bound.
+  if (rho_ > 0.0 || q_ != 0 || z_ != z0_) return std::numeric_limits<double>::infinity();
+  // The check's scale is at least |h|_inf.
+  const double h_max = h.cwiseAbs().maxCoeff();
+  return unconstrained_residual_bound_ * h_max / (1.0 + h_max);
+}
+
 bool DenseQpSolver::PassesFinalCheck(const VectorRef& h) {
   const bool moved = SnapActiveBounds();
   QpResiduals& res = result_.residuals;
   res.primal = PrimalResidual(!moved);
-  res.stationarity = StationarityResidual(h);
+  // The bound when it is conclusive, the residual itself otherwise.
+  const double bound = UnconstrainedStationarityBound(h);
+  hz_current_ = !(bound <= settings_.stationarity_tolerance);
+  res.stationarity = hz_current_ ? StationarityResidual(h) : bound;
   // Written so that a NaN residual fails.
   return res.primal <= settings_.primal_tolerance &&
          res.stationarity <= settings_.stationarity_tolerance;

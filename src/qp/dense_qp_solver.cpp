@@ -97,6 +97,7 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   refactor_start_.reserve(n);
   rho_ = 0.0;
   condition_estimate_ = 1.0;
+  unconstrained_residual_bound_ = kInf;
   kind_.assign(nc, Kind::kFree);
   state_.assign(nc, 0);
   want_.assign(nc, 0);
@@ -131,6 +132,7 @@ bool DenseQpSolver::SetHessian(const MatrixRef& H) {
                                                   << H.cols());
   if (hessian_state_ == HessianState::kOk && H == H_) return true;  // factor still valid
   hessian_state_ = HessianState::kBad;
+  unconstrained_residual_bound_ = kInf;
   factorization_valid_ = false;
   weights_ = Weights::kNone;
   changed_since_solve_ = true;
@@ -187,7 +189,10 @@ bool DenseQpSolver::FactorizeHessian(double shift, double max_diag) {
   J0_.setIdentity();
   llt_.matrixU().solveInPlace(J0_);
   j_is_j0_ = false;
-  return J0_.allFinite();
+  if (!J0_.allFinite()) return false;
+  unconstrained_residual_bound_ = kInf;
+  if (shift == 0.0) MeasureUnconstrainedAccuracy();
+  return true;
 }
 
 bool DenseQpSolver::SetConstraints(const MatrixRef& A) {
@@ -891,10 +896,15 @@ const QpResult& DenseQpSolver::Finish(QpStatus status, const VectorRef& h) {
     const bool upper = kind_[k] == Kind::kEquality ? multiplier > 0.0 : sign_[i] < 0;
     res.active_set.push_back(ActiveConstraint{k, upper});
   }
-  // The final check has H z in hz_ (the original H, also in the proximal mode).
-  if (status != QpStatus::kSolved && status != QpStatus::kInaccurate) {
-    hz_.noalias() = H_.selfadjointView<Eigen::Lower>() * z_;
+  // The final check has H z in hz_ (the original H, also in the proximal mode), unless it took
+  // the unconstrained bound: then H z = -h + r with |r| within that bound, and 1/2 z'Hz + h'z is
+  // 1/2 h'z to within 1/2 |z|_1 |r|_inf.
+  const bool checked = status == QpStatus::kSolved || status == QpStatus::kInaccurate;
+  if (checked && !hz_current_) {
+    res.objective = 0.5 * h.dot(z_);
+    return res;
   }
+  if (!checked) hz_.noalias() = H_.selfadjointView<Eigen::Lower>() * z_;
   res.objective = 0.5 * z_.dot(hz_) + h.dot(z_);
   return res;
 }

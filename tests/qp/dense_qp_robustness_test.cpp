@@ -347,3 +347,80 @@ TEST(DenseQpRobustness, FinalCheckCatchesAnInaccurateActiveRow) {
 
 }  // namespace
 }  // namespace epc
+
+namespace epc {
+namespace {
+
+// |H z + h|_inf / (1 + max(|H z|_inf, |h|_inf)): the final check's stationarity at a point with
+// no active constraint, computed apart from the solver.
+double UnconstrainedStationarity(const QpProblem& p, const Eigen::VectorXd& z) {
+  const Eigen::VectorXd hz = p.H * z;
+  const double scale = std::max(hz.cwiseAbs().maxCoeff(), p.h.cwiseAbs().maxCoeff());
+  return (hz + p.h).cwiseAbs().maxCoeff() / (1.0 + scale);
+}
+
+TEST(DenseQpRobustness, UnconstrainedOptimumBoundHoldsForEveryH) {
+  // The final check skips H z at an unconstrained optimum when beta |h| meets the tolerance:
+  // beta must bound the residual of the computed z0 for any h, from a well to an extremely badly
+  // conditioned H, and an answer reported solved must meet the tolerance either way. One solver
+  // for all Hessians, so that beta follows SetHessian.
+  std::mt19937 rng(27);
+  const int n = 30;
+  const int m = 5;
+  DenseQpSolver solver(n, m);
+  int shortcut = 0;
+  int inaccurate = 0;
+  for (int decade = 0; decade <= 13; ++decade) {
+    for (int trial = 0; trial < 4; ++trial) {
+      QpProblem p = Empty(n, m);
+      p.H = testing::RandomSpd(n, 1.0, std::pow(10.0, decade), rng);
+      p.A = testing::RandomMatrix(m, n, rng);
+      p.u = Eigen::VectorXd::Constant(m, 1e30);  // rows present, never active
+      p.h = std::pow(10.0, trial - 2) * testing::RandomMatrix(n, 1, rng);
+      const QpResult& r = SolveProblem(solver, p);
+      ASSERT_TRUE(r.status == QpStatus::kSolved || r.status == QpStatus::kInaccurate)
+          << ToString(r.status) << " decade " << decade;
+      ASSERT_TRUE(r.active_set.empty());
+      const double beta = solver.unconstrained_residual_bound();
+      ASSERT_TRUE(std::isfinite(beta)) << "decade " << decade;
+      const double h_max = p.h.cwiseAbs().maxCoeff();
+      const double residual = (p.H * r.z + p.h).cwiseAbs().maxCoeff();
+      EXPECT_LE(residual, beta * h_max) << "decade " << decade << " trial " << trial;
+      const double stationarity = UnconstrainedStationarity(p, r.z);
+      // What is reported is the bound or the residual itself (to rounding), never less.
+      EXPECT_GE(r.residuals.stationarity, stationarity * (1.0 - 1e-6))
+          << "decade " << decade << " trial " << trial;
+      if (r.status == QpStatus::kSolved) {
+        EXPECT_LE(stationarity, solver.settings().stationarity_tolerance) << "decade " << decade;
+        const double objective = 0.5 * r.z.dot(p.H * r.z) + p.h.dot(r.z);
+        // 1/2 h'z where the shortcut was taken: off by 1/2 z'(Hz + h), within 1/2 |z|_1 beta |h|.
+        const double allowed = 0.5 * r.z.lpNorm<1>() * beta * h_max;
+        EXPECT_NEAR(r.objective, objective, allowed + 1e-13 * (1.0 + std::abs(objective)));
+      } else {
+        ++inaccurate;
+        EXPECT_GT(r.residuals.stationarity, solver.settings().stationarity_tolerance);
+      }
+      // The shortcut is conclusive exactly when beta |h| / (1 + |h|) meets the tolerance.
+      if (beta * h_max / (1.0 + h_max) <= solver.settings().stationarity_tolerance) ++shortcut;
+    }
+  }
+  RecordProperty("shortcut", shortcut);
+  RecordProperty("inaccurate", inaccurate);
+  EXPECT_GE(shortcut, 20);   // well-conditioned Hessians take the O(n) path
+  EXPECT_GE(inaccurate, 1);  // and the badly conditioned ones still meet the full check
+}
+
+TEST(DenseQpRobustness, UnconstrainedBoundIsOffInTheProximalMode) {
+  QpSettings always;
+  always.proximal = QpProximal::kOn;
+  DenseQpSolver solver(3, 0, always);
+  ASSERT_TRUE(solver.SetHessian(Eigen::Matrix3d::Identity()));
+  EXPECT_TRUE(std::isinf(solver.unconstrained_residual_bound()));
+  QpSettings plain;
+  DenseQpSolver strict(3, 0, plain);
+  ASSERT_TRUE(strict.SetHessian(Eigen::Matrix3d::Identity()));
+  EXPECT_LT(strict.unconstrained_residual_bound(), 1e-14);
+}
+
+}  // namespace
+}  // namespace epc

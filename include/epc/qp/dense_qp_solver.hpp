@@ -60,7 +60,13 @@
 /// largest term. On failure it factorises the active set afresh and continues the dual method from
 /// there (QpSettings::max_refactorizations times), then reports kInaccurate with the residuals
 /// (QpResult::residuals). A solution reported solved is within the tolerances, always. The check
-/// costs O(n^2 + m n) per solve.
+/// costs O(n^2 + m n) per solve, except at an unconstrained optimum: there z is
+/// @f$ -J_0 J_0^T h @f$ exactly as computed, and its residual @f$ H z + h @f$ is bounded by
+/// @f$ \beta \|h\|_\infty @f$, with @f$ \beta @f$ measured once per Hessian (SetHessian: the
+/// largest entry of @f$ |I - H J_0 J_0^T| @f$ row sums plus the rounding of the two triangular
+/// products, Higham's @f$ \gamma_n |H| |J_0| |J_0^T| @f$ bound); when that bound meets the
+/// tolerance the O(n^2) product H z is skipped (most closed-loop MPC steps are unconstrained),
+/// otherwise it is computed as for any other point.
 ///
 /// Semidefinite H (proximal-point mode). With QpSettings::proximal kAuto, a Hessian found singular
 /// (a zero diagonal entry, found in O(n) before any factorisation, or a Cholesky pivot below
@@ -92,6 +98,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <limits>
 #include <span>
 #include <vector>
 
@@ -171,6 +178,12 @@ class DenseQpSolver {
 
   /// The result of the last Solve.
   const QpResult& result() const { return result_; }
+
+  /// beta of the final check's unconstrained shortcut (see "Final check"): for every h, the
+  /// unconstrained minimiser z0 this solver computes satisfies
+  /// @f$ \|H z_0 + h\|_\infty \le \beta \|h\|_\infty @f$. +inf in the proximal mode or
+  /// without a Hessian.
+  double unconstrained_residual_bound() const { return unconstrained_residual_bound_; }
 
   /// How far the kept factorisation is from exact, for tests: with @f$ N_W @f$ the normals of the
   /// active set of the last solve (the order of QpResult::active_set, each signed as
@@ -252,6 +265,12 @@ class DenseQpSolver {
   // az_current: Az_ holds A z_ (left by the last scan of the dual iterations).
   double PrimalResidual(bool az_current);
   double StationarityResidual(const VectorRef& h);
+  // Upper bound of the relative stationarity residual at z_ from unconstrained_residual_bound_,
+  // or +inf when z_ is not the unconstrained minimiser z0_ of this h.
+  double UnconstrainedStationarityBound(const VectorRef& h) const;
+  // unconstrained_residual_bound_ for the J0_ just computed from H_ (no shift); uses J_, R_ and
+  // three n-vectors of workspace.
+  void MeasureUnconstrainedAccuracy();
 
   enum class HessianState { kUnset, kOk, kBad };
   enum class ConstraintsState { kUnset, kOk, kBad };
@@ -295,11 +314,15 @@ class DenseQpSolver {
   std::vector<int> active_;         // constraint index per active position
   std::vector<signed char> sign_;   // side per active position
   int num_equalities_ = 0;
-  double rho_ = 0.0;                      // proximal shift of the factorised H + rho I, 0 if none
-  double condition_estimate_ = 1.0;       // max / min Cholesky pivot of the factorised matrix
-  Eigen::VectorXd z_prev_;                // iterate before the last step (z_ if that overflowed)
-  Eigen::VectorXd hz_, g_;                // H z and the stationarity residual, final check
-  Eigen::VectorXd h_prox_, prox_center_;  // proximal mode: h - rho z_k and z_k
+  double rho_ = 0.0;                 // proximal shift of the factorised H + rho I, 0 if none
+  double condition_estimate_ = 1.0;  // max / min Cholesky pivot of the factorised matrix
+  Eigen::VectorXd z_prev_;           // iterate before the last step (z_ if that overflowed)
+  Eigen::VectorXd hz_, g_;           // H z and the stationarity residual, final check
+  bool hz_current_ = false;          // hz_ is H z_ (the final check computed it)
+  // beta: |H z0 + h|_inf <= beta |h|_inf for z0 = -J0 J0' h as RunDualMethod computes it, for
+  // every h (see "Final check"); +inf in the proximal mode.
+  double unconstrained_residual_bound_ = std::numeric_limits<double>::infinity();
+  Eigen::VectorXd h_prox_, prox_center_;          // proximal mode: h - rho z_k and z_k
   std::vector<ActiveConstraint> refactor_start_;  // warm start of a rerun, capacity n
   QpResult result_;
 };
