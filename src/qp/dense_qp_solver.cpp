@@ -62,9 +62,42 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   EPC_CHECK(n >= 1, "DenseQpSolver::Setup: n (number of variables) must be >= 1, got " << n);
   EPC_CHECK(m >= 0, "DenseQpSolver::Setup: m (number of rows of A) must be >= 0, got " << m);
   settings.Validate();
+  ReleaseWorkspace();
+  AllocateWorkspace(n, m);
+  // Only a complete workspace makes the solver usable (a failed allocation above leaves it empty).
   settings_ = settings;
   n_ = n;
   m_ = m;
+  q_ = 0;
+  q_eq_ = 0;
+  factorization_valid_ = false;
+  j_is_j0_ = false;
+  hessian_state_ = HessianState::kUnset;
+  // With no rows there is nothing to set.
+  constraints_state_ = m == 0 ? ConstraintsState::kOk : ConstraintsState::kUnset;
+}
+
+void DenseQpSolver::ReleaseWorkspace() {
+  // Eigen 3.4 frees a matrix's block before allocating its new one and keeps the freed pointer
+  // when that allocation throws (core/failsafe_eigen.hpp): resizing the old workspace in place
+  // would leave a double free behind a std::bad_alloc. Empty storage has nothing to free, so
+  // everything is emptied first and then allocated at its final size.
+  n_ = 0;
+  m_ = 0;
+  hessian_state_ = HessianState::kUnset;
+  constraints_state_ = ConstraintsState::kUnset;
+  factorization_valid_ = false;
+  for (Eigen::MatrixXd* matrix : {&H_, &J0_, &J_, &R_, &A_, &At_}) matrix->resize(0, 0);
+  for (Eigen::VectorXd* vector :
+       {&Az_, &inv_norm_, &rank_weight_, &lo_, &up_, &z0_, &z_, &d_, &z_step_, &r_, &u_, &w_, &hw_,
+        &z_prev_, &hz_, &g_, &h_prox_, &prox_center_}) {
+    vector->resize(0);
+  }
+  llt_.compute(Eigen::MatrixXd(0, 0));  // frees its factor; computing an empty one allocates none
+  result_ = QpResult{};
+}
+
+void DenseQpSolver::AllocateWorkspace(int n, int m) {
   const int nc = n + m;
   H_.setZero(n, n);
   llt_.compute(Eigen::MatrixXd::Identity(n, n));
@@ -111,13 +144,6 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   result_.ray_lambda.setZero(m);
   result_.ray_mu.setZero(n);
   result_.active_set.reserve(n);
-  q_ = 0;
-  q_eq_ = 0;
-  factorization_valid_ = false;
-  j_is_j0_ = false;
-  hessian_state_ = HessianState::kUnset;
-  // With no rows there is nothing to set.
-  constraints_state_ = m == 0 ? ConstraintsState::kOk : ConstraintsState::kUnset;
 }
 
 void DenseQpSolver::set_settings(const QpSettings& settings) {

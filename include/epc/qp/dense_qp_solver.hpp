@@ -116,7 +116,9 @@ class DenseQpSolver {
   DenseQpSolver(int n, int m, const QpSettings& settings = {});
 
   /// Allocates the workspace for n variables and m rows of A (m may be 0).
-  /// @throws std::invalid_argument if n < 1, m < 0 or settings are invalid.
+  /// @throws std::invalid_argument if n < 1, m < 0 or settings are invalid (the solver is left
+  ///   as it was); std::bad_alloc if memory runs out, leaving the solver empty (as
+  ///   default-constructed: Setup again before use) and safe to destroy.
   void Setup(int n, int m, const QpSettings& settings = {});
 
   /// @throws std::invalid_argument naming the invalid field. Settings that decide how H is
@@ -202,6 +204,9 @@ class DenseQpSolver {
   enum class Kind : signed char { kFree, kInequality, kEquality, kRedundant };
 
   bool hessian_set() const { return hessian_state_ != HessianState::kUnset; }
+  // Stages of Setup: empty every member (nothing left to free), then size it for (n, m).
+  void ReleaseWorkspace();
+  void AllocateWorkspace(int n, int m);
   void CheckSizes(const VectorRef& h, const VectorRef& l, const VectorRef& u, const VectorRef& lb,
                   const VectorRef& ub) const;
   // Reads the constraints into lo_/up_/kind_; false if a row is trivially infeasible.
