@@ -90,7 +90,7 @@ void DenseQpSolver::ReleaseWorkspace() {
   for (Eigen::MatrixXd* matrix : {&H_, &J0_, &J_, &R_, &A_, &At_}) matrix->resize(0, 0);
   for (Eigen::VectorXd* vector :
        {&Az_, &inv_norm_, &rank_weight_, &lo_, &up_, &z0_, &z_, &d_, &z_step_, &r_, &u_, &w_, &hw_,
-        &z_prev_, &hz_, &g_, &h_prox_, &prox_center_}) {
+        &z_prev_, &hz_, &g_, &h_prox_, &prox_center_, &var_scale_}) {
     vector->resize(0);
   }
   llt_.compute(Eigen::MatrixXd(0, 0));  // frees its factor; computing an empty one allocates none
@@ -114,6 +114,7 @@ void DenseQpSolver::AllocateWorkspace(int n, int m) {
   lo_.setZero(nc);
   up_.setZero(nc);
   z0_.setZero(n);
+  var_scale_.setOnes(n);
   z_.setZero(n);
   d_.setZero(n);
   z_step_.setZero(n);
@@ -177,7 +178,9 @@ bool DenseQpSolver::SetHessian(const MatrixRef& H) {
   // A negative diagonal entry is indefinite; a (numerically) zero one singular, found in O(n)
   // before a factorisation that would fail or be useless (the early refusal of issue 27, item 5).
   if (H_.diagonal().minCoeff() < 0.0) return false;
-  const bool zero_diagonal = !(H_.diagonal().minCoeff() > kMinRelativePivot * max_diag);
+  // Relative to the largest entry, unless equilibrated: then only an exact zero has no scale.
+  const double smallest_allowed = settings_.equilibrate ? 0.0 : kMinRelativePivot * max_diag;
+  const bool zero_diagonal = !(H_.diagonal().minCoeff() > smallest_allowed);
   bool singular = zero_diagonal || settings_.proximal == QpProximal::kOn;
   if (!singular) {
     singular = !FactorizeHessian(0.0, max_diag);
@@ -193,8 +196,33 @@ bool DenseQpSolver::SetHessian(const MatrixRef& H) {
   return true;
 }
 
+void DenseQpSolver::ComputeVariableScaling(double shift) {
+  // d_j = 1 / sqrt(H_jj + shift) rounded to a power of two, so that D (H + shift I) D has a
+  // diagonal in [1/2, 2) and the scaling itself is exact. For a positive semidefinite matrix
+  // |M_ij| <= sqrt(M_ii M_jj), so this is also the fixed point of Ruiz's equilibration of its
+  // rows. A zero diagonal entry (no curvature to scale by) keeps d_j = 1.
+  for (int j = 0; j < n_; ++j) {
+    const double diagonal = H_(j, j) + shift;
+    var_scale_[j] = diagonal > 0.0 ? std::exp2(-std::round(0.5 * std::log2(diagonal))) : 1.0;
+  }
+}
+
 bool DenseQpSolver::FactorizeHessian(double shift, double max_diag) {
-  if (shift > 0.0) {
+  if (settings_.equilibrate) {
+    // Factorise D (H + shift I) D = L~ L~'; then J0 = D L~^-T is still upper triangular and
+    // J0' (H + shift I) J0 = I, so nothing downstream changes but the accuracy of the factor.
+    ComputeVariableScaling(shift);
+    const auto D = var_scale_.asDiagonal();
+    if (shift > 0.0) {
+      llt_.compute(D * (H_ + shift * Eigen::MatrixXd::Identity(n_, n_)) * D);
+    } else {
+      llt_.compute(D * H_ * D);
+    }
+    max_diag = 0.0;
+    for (int j = 0; j < n_; ++j) {
+      max_diag = std::max(max_diag, (H_(j, j) + shift) * var_scale_[j] * var_scale_[j]);
+    }
+  } else if (shift > 0.0) {
     llt_.compute(H_ + shift * Eigen::MatrixXd::Identity(n_, n_));
   } else {
     llt_.compute(H_);
@@ -214,6 +242,7 @@ bool DenseQpSolver::FactorizeHessian(double shift, double max_diag) {
   // J0 = L^-T = U^-1 with U = L' upper triangular: back substitution column by column.
   J0_.setIdentity();
   llt_.matrixU().solveInPlace(J0_);
+  if (settings_.equilibrate) J0_.array().colwise() *= var_scale_.array();
   j_is_j0_ = false;
   if (!J0_.allFinite()) return false;
   unconstrained_residual_bound_ = kInf;

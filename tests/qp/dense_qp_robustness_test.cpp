@@ -424,3 +424,65 @@ TEST(DenseQpRobustness, UnconstrainedBoundIsOffInTheProximalMode) {
 
 }  // namespace
 }  // namespace epc
+
+namespace epc {
+namespace {
+
+TEST(DenseQpRobustness, EquilibrationRemovesTheUnitsOfTheVariables) {
+  // H = S H0 S with H0 well conditioned and S spanning 1e-4 .. 1e4: the diagonal spans 16 decades
+  // and the unscaled pivot test calls H singular (the proximal mode), while D H D is H0 up to
+  // powers of two. Both answers must pass the independent KKT check; the equilibrated one
+  // without proximal iterations.
+  std::mt19937 rng(33);
+  const int n = 12;
+  const int m = 6;
+  QpSettings equilibrated;
+  equilibrated.equilibrate = true;
+  int false_singular = 0;
+  for (int trial = 0; trial < 10; ++trial) {
+    QpProblem p = Empty(n, m);
+    Eigen::VectorXd s(n);
+    for (int j = 0; j < n; ++j) s[j] = std::pow(10.0, -4.0 + 8.0 * j / (n - 1));
+    p.H = s.asDiagonal() * testing::RandomSpd(n, 1.0, 10.0, rng) * s.asDiagonal();
+    p.h = s.asDiagonal() * testing::RandomMatrix(n, 1, rng);
+    p.A = testing::RandomMatrix(m, n, rng) * s.cwiseInverse().asDiagonal();
+    const Eigen::VectorXd zf = s.cwiseInverse().asDiagonal() * testing::RandomMatrix(n, 1, rng);
+    p.l = p.A * zf - Eigen::VectorXd::Constant(m, 0.1);
+    p.u = p.A * zf + Eigen::VectorXd::Constant(m, 0.1);
+    DenseQpSolver plain(n, m);
+    DenseQpSolver scaled(n, m, equilibrated);
+    const QpResult a = SolveProblem(plain, p);
+    const QpResult& b = SolveProblem(scaled, p);
+    false_singular += plain.proximal();
+    EXPECT_FALSE(scaled.proximal()) << "trial " << trial;
+    ASSERT_EQ(b.status, QpStatus::kSolved) << ToString(b.status) << " trial " << trial;
+    EXPECT_EQ(b.proximal_iterations, 0);
+    const testing::KktResiduals kkt = testing::ComputeKkt(p, b.z, b.lambda, b.mu);
+    EXPECT_LE(kkt.Max(), 1e-9) << "trial " << trial;
+    if (a.status == QpStatus::kSolved) {
+      EXPECT_NEAR(a.objective, b.objective, 1e-6 * (1.0 + std::abs(b.objective)));
+    }
+  }
+  EXPECT_GE(false_singular, 1);  // the case equilibration is for
+}
+
+TEST(DenseQpRobustness, EquilibrationLeavesMpcAnswersUnchanged) {
+  // MPC Hessians in consistent units: the same active sets and solutions to rounding.
+  std::mt19937 rng(34);
+  QpSettings equilibrated;
+  equilibrated.equilibrate = true;
+  for (int trial = 0; trial < 20; ++trial) {
+    const QpProblem p = testing::RandomMpcQp(4, 2, 10, rng);
+    DenseQpSolver plain(p.n(), p.m());
+    DenseQpSolver scaled(p.n(), p.m(), equilibrated);
+    const QpResult a = SolveProblem(plain, p);
+    const QpResult& b = SolveProblem(scaled, p);
+    ASSERT_EQ(a.status, QpStatus::kSolved);
+    ASSERT_EQ(b.status, QpStatus::kSolved);
+    EXPECT_LE((a.z - b.z).cwiseAbs().maxCoeff(), 1e-9 * (1.0 + a.z.cwiseAbs().maxCoeff()));
+    EXPECT_EQ(a.active_set.size(), b.active_set.size()) << "trial " << trial;
+  }
+}
+
+}  // namespace
+}  // namespace epc

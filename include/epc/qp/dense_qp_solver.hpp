@@ -68,6 +68,14 @@
 /// tolerance the O(n^2) product H z is skipped (most closed-loop MPC steps are unconstrained),
 /// otherwise it is computed as for any other point.
 ///
+/// Equilibration (QpSettings::equilibrate). The variables are scaled, z = D z~ with
+/// @f$ d_j = 1/\sqrt{H_{jj}} @f$ rounded to a power of two (exact), and the Cholesky factor is that
+/// of @f$ D H D @f$, whose unit diagonal makes its pivots and its singularity test independent of
+/// the units of z. The factor enters only through @f$ J_0 = D \tilde L^{-T} @f$ (still upper
+/// triangular, @f$ J_0^T H J_0 = I @f$): the iterations, the constraint rows and the final check
+/// work on the problem as given. Rows need no scaling of their own: violations, ranking and the
+/// final check already divide by the row norm.
+///
 /// Semidefinite H (proximal-point mode). With QpSettings::proximal kAuto, a Hessian found singular
 /// (a zero diagonal entry, found in O(n) before any factorisation, or a Cholesky pivot below
 /// 1e-14 max_i H_ii) is not refused: the solver factorises @f$ H + \rho I @f$,
@@ -233,7 +241,10 @@ class DenseQpSolver {
   void SolveEqualityQp();
   bool TimeUp(double start_seconds) const;
   const QpResult& Finish(QpStatus status, const VectorRef& h);
-  // llt_ and J0_ from H_ + shift I; false if a pivot is below kMinRelativePivot max_diag.
+  // var_scale_ <- the equilibrating scaling of H_ + shift I (QpSettings::equilibrate).
+  void ComputeVariableScaling(double shift);
+  // llt_ and J0_ from H_ + shift I (equilibrated if set); false if a pivot is below
+  // kMinRelativePivot max_diag (of the equilibrated matrix if so).
   bool FactorizeHessian(double shift, double max_diag);
 
   // Stages of Solve. How the dual method starts: factorise the equalities and the warm start
@@ -312,6 +323,7 @@ class DenseQpSolver {
   bool changed_since_solve_ = true;  // H or A changed since the last Solve
   Eigen::VectorXd lo_, up_;          // bounds of all m + n constraints
   Eigen::VectorXd z0_, z_, d_, z_step_, r_, u_, w_, hw_;
+  Eigen::VectorXd var_scale_;  // D of the equilibrated factorisation (ones without)
   std::vector<Kind> kind_;
   std::vector<signed char> state_;  // 0 inactive, +1 lower active, -1 upper active
   std::vector<signed char> want_;   // side requested by the warm start, scratch

@@ -60,6 +60,10 @@ struct QpSettings {
   QpProximal proximal = QpProximal::kAuto;
   /// rho of the proximal-point mode, relative to max_i H_ii (absolute when H is zero).
   double proximal_rho = 1e-6;
+  /// Factorise the equilibrated D H D (d_j = 1/sqrt(H_jj) as a power of two) instead of H, for
+  /// variables of very different scales (see DenseQpSolver, "Equilibration"). Applies from the
+  /// next SetHessian. Off by default: MPC Hessians are assembled in consistent units.
+  bool equilibrate = false;
 
   /// Throws std::invalid_argument naming the first invalid field.
   void Validate() const;
