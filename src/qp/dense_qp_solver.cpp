@@ -62,9 +62,42 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   EPC_CHECK(n >= 1, "DenseQpSolver::Setup: n (number of variables) must be >= 1, got " << n);
   EPC_CHECK(m >= 0, "DenseQpSolver::Setup: m (number of rows of A) must be >= 0, got " << m);
   settings.Validate();
+  ReleaseWorkspace();
+  AllocateWorkspace(n, m);
+  // Only a complete workspace makes the solver usable (a failed allocation above leaves it empty).
   settings_ = settings;
   n_ = n;
   m_ = m;
+  q_ = 0;
+  q_eq_ = 0;
+  factorization_valid_ = false;
+  j_is_j0_ = false;
+  hessian_state_ = HessianState::kUnset;
+  // With no rows there is nothing to set.
+  constraints_state_ = m == 0 ? ConstraintsState::kOk : ConstraintsState::kUnset;
+}
+
+void DenseQpSolver::ReleaseWorkspace() {
+  // Eigen 3.4 frees a matrix's block before allocating its new one and keeps the freed pointer
+  // when that allocation throws (core/failsafe_eigen.hpp): resizing the old workspace in place
+  // would leave a double free behind a std::bad_alloc. Empty storage has nothing to free, so
+  // everything is emptied first and then allocated at its final size.
+  n_ = 0;
+  m_ = 0;
+  hessian_state_ = HessianState::kUnset;
+  constraints_state_ = ConstraintsState::kUnset;
+  factorization_valid_ = false;
+  for (Eigen::MatrixXd* matrix : {&H_, &J0_, &J_, &R_, &A_, &At_}) matrix->resize(0, 0);
+  for (Eigen::VectorXd* vector :
+       {&Az_, &inv_norm_, &rank_weight_, &lo_, &up_, &z0_, &z_, &d_, &z_step_, &r_, &u_, &w_, &hw_,
+        &z_prev_, &hz_, &g_, &h_prox_, &prox_center_, &var_scale_}) {
+    vector->resize(0);
+  }
+  llt_.compute(Eigen::MatrixXd(0, 0));  // frees its factor; computing an empty one allocates none
+  result_ = QpResult{};
+}
+
+void DenseQpSolver::AllocateWorkspace(int n, int m) {
   const int nc = n + m;
   H_.setZero(n, n);
   llt_.compute(Eigen::MatrixXd::Identity(n, n));
@@ -81,6 +114,7 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   lo_.setZero(nc);
   up_.setZero(nc);
   z0_.setZero(n);
+  var_scale_.setOnes(n);
   z_.setZero(n);
   d_.setZero(n);
   z_step_.setZero(n);
@@ -97,6 +131,7 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   refactor_start_.reserve(n);
   rho_ = 0.0;
   condition_estimate_ = 1.0;
+  unconstrained_residual_bound_ = kInf;
   kind_.assign(nc, Kind::kFree);
   state_.assign(nc, 0);
   want_.assign(nc, 0);
@@ -110,13 +145,6 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   result_.ray_lambda.setZero(m);
   result_.ray_mu.setZero(n);
   result_.active_set.reserve(n);
-  q_ = 0;
-  q_eq_ = 0;
-  factorization_valid_ = false;
-  j_is_j0_ = false;
-  hessian_state_ = HessianState::kUnset;
-  // With no rows there is nothing to set.
-  constraints_state_ = m == 0 ? ConstraintsState::kOk : ConstraintsState::kUnset;
 }
 
 void DenseQpSolver::set_settings(const QpSettings& settings) {
@@ -131,6 +159,7 @@ bool DenseQpSolver::SetHessian(const MatrixRef& H) {
                                                   << H.cols());
   if (hessian_state_ == HessianState::kOk && H == H_) return true;  // factor still valid
   hessian_state_ = HessianState::kBad;
+  unconstrained_residual_bound_ = kInf;
   factorization_valid_ = false;
   weights_ = Weights::kNone;
   changed_since_solve_ = true;
@@ -149,7 +178,9 @@ bool DenseQpSolver::SetHessian(const MatrixRef& H) {
   // A negative diagonal entry is indefinite; a (numerically) zero one singular, found in O(n)
   // before a factorisation that would fail or be useless (the early refusal of issue 27, item 5).
   if (H_.diagonal().minCoeff() < 0.0) return false;
-  const bool zero_diagonal = !(H_.diagonal().minCoeff() > kMinRelativePivot * max_diag);
+  // Relative to the largest entry, unless equilibrated: then only an exact zero has no scale.
+  const double smallest_allowed = settings_.equilibrate ? 0.0 : kMinRelativePivot * max_diag;
+  const bool zero_diagonal = !(H_.diagonal().minCoeff() > smallest_allowed);
   bool singular = zero_diagonal || settings_.proximal == QpProximal::kOn;
   if (!singular) {
     singular = !FactorizeHessian(0.0, max_diag);
@@ -165,8 +196,33 @@ bool DenseQpSolver::SetHessian(const MatrixRef& H) {
   return true;
 }
 
+void DenseQpSolver::ComputeVariableScaling(double shift) {
+  // d_j = 1 / sqrt(H_jj + shift) rounded to a power of two, so that D (H + shift I) D has a
+  // diagonal in [1/2, 2) and the scaling itself is exact. For a positive semidefinite matrix
+  // |M_ij| <= sqrt(M_ii M_jj), so this is also the fixed point of Ruiz's equilibration of its
+  // rows. A zero diagonal entry (no curvature to scale by) keeps d_j = 1.
+  for (int j = 0; j < n_; ++j) {
+    const double diagonal = H_(j, j) + shift;
+    var_scale_[j] = diagonal > 0.0 ? std::exp2(-std::round(0.5 * std::log2(diagonal))) : 1.0;
+  }
+}
+
 bool DenseQpSolver::FactorizeHessian(double shift, double max_diag) {
-  if (shift > 0.0) {
+  if (settings_.equilibrate) {
+    // Factorise D (H + shift I) D = L~ L~'; then J0 = D L~^-T is still upper triangular and
+    // J0' (H + shift I) J0 = I, so nothing downstream changes but the accuracy of the factor.
+    ComputeVariableScaling(shift);
+    const auto D = var_scale_.asDiagonal();
+    if (shift > 0.0) {
+      llt_.compute(D * (H_ + shift * Eigen::MatrixXd::Identity(n_, n_)) * D);
+    } else {
+      llt_.compute(D * H_ * D);
+    }
+    max_diag = 0.0;
+    for (int j = 0; j < n_; ++j) {
+      max_diag = std::max(max_diag, (H_(j, j) + shift) * var_scale_[j] * var_scale_[j]);
+    }
+  } else if (shift > 0.0) {
     llt_.compute(H_ + shift * Eigen::MatrixXd::Identity(n_, n_));
   } else {
     llt_.compute(H_);
@@ -186,8 +242,12 @@ bool DenseQpSolver::FactorizeHessian(double shift, double max_diag) {
   // J0 = L^-T = U^-1 with U = L' upper triangular: back substitution column by column.
   J0_.setIdentity();
   llt_.matrixU().solveInPlace(J0_);
+  if (settings_.equilibrate) J0_.array().colwise() *= var_scale_.array();
   j_is_j0_ = false;
-  return J0_.allFinite();
+  if (!J0_.allFinite()) return false;
+  unconstrained_residual_bound_ = kInf;
+  if (shift == 0.0) MeasureUnconstrainedAccuracy();
+  return true;
 }
 
 bool DenseQpSolver::SetConstraints(const MatrixRef& A) {
@@ -891,10 +951,15 @@ const QpResult& DenseQpSolver::Finish(QpStatus status, const VectorRef& h) {
     const bool upper = kind_[k] == Kind::kEquality ? multiplier > 0.0 : sign_[i] < 0;
     res.active_set.push_back(ActiveConstraint{k, upper});
   }
-  // The final check has H z in hz_ (the original H, also in the proximal mode).
-  if (status != QpStatus::kSolved && status != QpStatus::kInaccurate) {
-    hz_.noalias() = H_.selfadjointView<Eigen::Lower>() * z_;
+  // The final check has H z in hz_ (the original H, also in the proximal mode), unless it took
+  // the unconstrained bound: then H z = -h + r with |r| within that bound, and 1/2 z'Hz + h'z is
+  // 1/2 h'z to within 1/2 |z|_1 |r|_inf.
+  const bool checked = status == QpStatus::kSolved || status == QpStatus::kInaccurate;
+  if (checked && !hz_current_) {
+    res.objective = 0.5 * h.dot(z_);
+    return res;
   }
+  if (!checked) hz_.noalias() = H_.selfadjointView<Eigen::Lower>() * z_;
   res.objective = 0.5 * z_.dot(hz_) + h.dot(z_);
   return res;
 }

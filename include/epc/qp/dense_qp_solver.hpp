@@ -60,7 +60,21 @@
 /// largest term. On failure it factorises the active set afresh and continues the dual method from
 /// there (QpSettings::max_refactorizations times), then reports kInaccurate with the residuals
 /// (QpResult::residuals). A solution reported solved is within the tolerances, always. The check
-/// costs O(n^2 + m n) per solve.
+/// costs O(n^2 + m n) per solve, except at an unconstrained optimum: there z is
+/// @f$ -J_0 J_0^T h @f$ exactly as computed, and its residual @f$ H z + h @f$ is bounded by
+/// @f$ \beta \|h\|_\infty @f$, with @f$ \beta @f$ measured once per Hessian (SetHessian: the
+/// largest entry of @f$ |I - H J_0 J_0^T| @f$ row sums plus the rounding of the two triangular
+/// products, Higham's @f$ \gamma_n |H| |J_0| |J_0^T| @f$ bound); when that bound meets the
+/// tolerance the O(n^2) product H z is skipped (most closed-loop MPC steps are unconstrained),
+/// otherwise it is computed as for any other point.
+///
+/// Equilibration (QpSettings::equilibrate). The variables are scaled, z = D z~ with
+/// @f$ d_j = 1/\sqrt{H_{jj}} @f$ rounded to a power of two (exact), and the Cholesky factor is that
+/// of @f$ D H D @f$, whose unit diagonal makes its pivots and its singularity test independent of
+/// the units of z. The factor enters only through @f$ J_0 = D \tilde L^{-T} @f$ (still upper
+/// triangular, @f$ J_0^T H J_0 = I @f$): the iterations, the constraint rows and the final check
+/// work on the problem as given. Rows need no scaling of their own: violations, ranking and the
+/// final check already divide by the row norm.
 ///
 /// Semidefinite H (proximal-point mode). With QpSettings::proximal kAuto, a Hessian found singular
 /// (a zero diagonal entry, found in O(n) before any factorisation, or a Cholesky pivot below
@@ -92,6 +106,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <limits>
 #include <span>
 #include <vector>
 
@@ -109,7 +124,9 @@ class DenseQpSolver {
   DenseQpSolver(int n, int m, const QpSettings& settings = {});
 
   /// Allocates the workspace for n variables and m rows of A (m may be 0).
-  /// @throws std::invalid_argument if n < 1, m < 0 or settings are invalid.
+  /// @throws std::invalid_argument if n < 1, m < 0 or settings are invalid (the solver is left
+  ///   as it was); std::bad_alloc if memory runs out, leaving the solver empty (as
+  ///   default-constructed: Setup again before use) and safe to destroy.
   void Setup(int n, int m, const QpSettings& settings = {});
 
   /// @throws std::invalid_argument naming the invalid field. Settings that decide how H is
@@ -172,6 +189,12 @@ class DenseQpSolver {
   /// The result of the last Solve.
   const QpResult& result() const { return result_; }
 
+  /// beta of the final check's unconstrained shortcut (see "Final check"): for every h, the
+  /// unconstrained minimiser z0 this solver computes satisfies
+  /// @f$ \|H z_0 + h\|_\infty \le \beta \|h\|_\infty @f$. +inf in the proximal mode or
+  /// without a Hessian.
+  double unconstrained_residual_bound() const { return unconstrained_residual_bound_; }
+
   /// How far the kept factorisation is from exact, for tests: with @f$ N_W @f$ the normals of the
   /// active set of the last solve (the order of QpResult::active_set, each signed as
   /// @f$ n_i^T z \ge b_i @f$), the largest entries of @f$ J^T H J - I @f$ and of
@@ -189,6 +212,9 @@ class DenseQpSolver {
   enum class Kind : signed char { kFree, kInequality, kEquality, kRedundant };
 
   bool hessian_set() const { return hessian_state_ != HessianState::kUnset; }
+  // Stages of Setup: empty every member (nothing left to free), then size it for (n, m).
+  void ReleaseWorkspace();
+  void AllocateWorkspace(int n, int m);
   void CheckSizes(const VectorRef& h, const VectorRef& l, const VectorRef& u, const VectorRef& lb,
                   const VectorRef& ub) const;
   // Reads the constraints into lo_/up_/kind_; false if a row is trivially infeasible.
@@ -215,7 +241,10 @@ class DenseQpSolver {
   void SolveEqualityQp();
   bool TimeUp(double start_seconds) const;
   const QpResult& Finish(QpStatus status, const VectorRef& h);
-  // llt_ and J0_ from H_ + shift I; false if a pivot is below kMinRelativePivot max_diag.
+  // var_scale_ <- the equilibrating scaling of H_ + shift I (QpSettings::equilibrate).
+  void ComputeVariableScaling(double shift);
+  // llt_ and J0_ from H_ + shift I (equilibrated if set); false if a pivot is below
+  // kMinRelativePivot max_diag (of the equilibrated matrix if so).
   bool FactorizeHessian(double shift, double max_diag);
 
   // Stages of Solve. How the dual method starts: factorise the equalities and the warm start
@@ -252,6 +281,12 @@ class DenseQpSolver {
   // az_current: Az_ holds A z_ (left by the last scan of the dual iterations).
   double PrimalResidual(bool az_current);
   double StationarityResidual(const VectorRef& h);
+  // Upper bound of the relative stationarity residual at z_ from unconstrained_residual_bound_,
+  // or +inf when z_ is not the unconstrained minimiser z0_ of this h.
+  double UnconstrainedStationarityBound(const VectorRef& h) const;
+  // unconstrained_residual_bound_ for the J0_ just computed from H_ (no shift); uses J_, R_ and
+  // three n-vectors of workspace.
+  void MeasureUnconstrainedAccuracy();
 
   enum class HessianState { kUnset, kOk, kBad };
   enum class ConstraintsState { kUnset, kOk, kBad };
@@ -288,6 +323,7 @@ class DenseQpSolver {
   bool changed_since_solve_ = true;  // H or A changed since the last Solve
   Eigen::VectorXd lo_, up_;          // bounds of all m + n constraints
   Eigen::VectorXd z0_, z_, d_, z_step_, r_, u_, w_, hw_;
+  Eigen::VectorXd var_scale_;  // D of the equilibrated factorisation (ones without)
   std::vector<Kind> kind_;
   std::vector<signed char> state_;  // 0 inactive, +1 lower active, -1 upper active
   std::vector<signed char> want_;   // side requested by the warm start, scratch
@@ -295,11 +331,15 @@ class DenseQpSolver {
   std::vector<int> active_;         // constraint index per active position
   std::vector<signed char> sign_;   // side per active position
   int num_equalities_ = 0;
-  double rho_ = 0.0;                      // proximal shift of the factorised H + rho I, 0 if none
-  double condition_estimate_ = 1.0;       // max / min Cholesky pivot of the factorised matrix
-  Eigen::VectorXd z_prev_;                // iterate before the last step (z_ if that overflowed)
-  Eigen::VectorXd hz_, g_;                // H z and the stationarity residual, final check
-  Eigen::VectorXd h_prox_, prox_center_;  // proximal mode: h - rho z_k and z_k
+  double rho_ = 0.0;                 // proximal shift of the factorised H + rho I, 0 if none
+  double condition_estimate_ = 1.0;  // max / min Cholesky pivot of the factorised matrix
+  Eigen::VectorXd z_prev_;           // iterate before the last step (z_ if that overflowed)
+  Eigen::VectorXd hz_, g_;           // H z and the stationarity residual, final check
+  bool hz_current_ = false;          // hz_ is H z_ (the final check computed it)
+  // beta: |H z0 + h|_inf <= beta |h|_inf for z0 = -J0 J0' h as RunDualMethod computes it, for
+  // every h (see "Final check"); +inf in the proximal mode.
+  double unconstrained_residual_bound_ = std::numeric_limits<double>::infinity();
+  Eigen::VectorXd h_prox_, prox_center_;          // proximal mode: h - rho z_k and z_k
   std::vector<ActiveConstraint> refactor_start_;  // warm start of a rerun, capacity n
   QpResult result_;
 };
