@@ -285,14 +285,15 @@ def test_robust_epc_without_uncertainty_commands_what_epc_commands():
 def test_qf_dare_repr_and_quick_mean_what_the_cli_means():
     p = epc.standard_problem("pendulum", 5)
     args = (p["A"], p["B"], None, p["Q"], p["R"], 5)
-    dare = epc.LinearMpc(*args, Qf="dare", **_arrays(p))
+    kw = dict(_arrays(p), Qf="dare")
+    dare = epc.LinearMpc(*args, **kw)
     # Qf = dare: the horizon-5 law equals the horizon-40 one (the infinite-horizon cost-to-go).
-    long = epc.LinearMpc(p["A"], p["B"], None, p["Q"], p["R"], 40, Qf="dare", **_arrays(p))
+    long = epc.LinearMpc(p["A"], p["B"], None, p["Q"], p["R"], 40, **kw)
     x = np.array([0.05, 0.0])
     np.testing.assert_allclose(dare.compute(x, np.zeros(2))[0], long.compute(x, np.zeros(2))[0],
                                atol=1e-9)
     with pytest.raises(epc.ConfigError, match="Qf"):
-        epc.LinearMpc(*args, Qf="lqr", **_arrays(p))
+        epc.LinearMpc(*args, **dict(kw, Qf="lqr"))
     text = repr(dare)
     for part in ("epc.LinearMpc(", "type='linear_mpc'", "n=2", "m=1", "N=5", "'Qf': 'dare'"):
         assert part in text, text
