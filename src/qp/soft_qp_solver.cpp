@@ -55,8 +55,19 @@ void SoftQpSolver::Setup(int n, int m, const SoftConstraintSettings& soft,
   for (int row : soft.rows) {
     EPC_CHECK(row < m, "SoftQpSolver::Setup: soft row " << row << " must be < m = " << m);
   }
-  n_ = n;
-  m_ = m;
+  // Eigen 3.4 frees a matrix's block before allocating its new one and keeps the freed pointer
+  // when that allocation throws (core/failsafe_eigen.hpp): every member is emptied first and then
+  // allocated at its final size, so a std::bad_alloc leaves an empty solver, not a double free.
+  n_ = 0;
+  m_ = 0;
+  hessian_set_ = false;
+  rows_set_ = false;
+  for (Eigen::MatrixXd* matrix : {&H_aug_, &A_aug_}) matrix->resize(0, 0);
+  for (Eigen::VectorXd* vector :
+       {&quadratic_weights_, &linear_weights_, &h_aug_, &l_aug_, &u_aug_, &lb_aug_, &ub_aug_}) {
+    vector->resize(0);
+  }
+  result_ = SoftQpResult{};
   rows_ = soft.rows;
   const int ns = static_cast<int>(rows_.size());
   quadratic_weights_ = soft.quadratic_weights.size() > 0
@@ -75,14 +86,14 @@ void SoftQpSolver::Setup(int n, int m, const SoftConstraintSettings& soft,
   u_aug_.setZero(ma);
   lb_aug_.setZero(na);
   ub_aug_.setZero(na);
-  result_ = SoftQpResult{};
   result_.z.setZero(n);
   result_.slack.setZero(ns);
   result_.lambda.setZero(m);
   result_.mu.setZero(n);
   result_.active_set.reserve(na);
-  hessian_set_ = false;
-  rows_set_ = false;
+  // Only a complete workspace makes the solver usable.
+  n_ = n;
+  m_ = m;
 }
 
 bool SoftQpSolver::SetHessian(const MatrixRef& H) {

@@ -1,5 +1,5 @@
 // A failed allocation in the linear MPC's building blocks (the Riccati recursion, the condensed
-// QP of Sec. 2.2, the finite-horizon LQR controller) is a clean std::bad_alloc: nothing is left
+// QP of Sec. 2.2, the linear MPC and LQR controllers) is a clean std::bad_alloc: nothing is left
 // pointing at freed memory, so every object is destroyed without a double free, and a call made
 // once memory is back gives the result of a call that never failed. The C allocator fails after
 // K successful allocations (testing/allocation_counter.hpp), K swept over every allocation.
@@ -147,6 +147,15 @@ void SweepControllerSteps(const StandardMpc& s, const Make& make) {
   });
   EXPECT_GT(failures, 0);
   EXPECT_TRUE(reference_u.allFinite());
+}
+
+TEST(AllocationFailure, LinearMpcFailsCleanlyAtEveryAllocationOfItsSetupAndSteps) {
+  EPC_REQUIRE_ALLOCATION_FAILURES();
+  const StandardMpc s = MakeStandardMpc("attitude", 10, true);
+  SweepControllerSteps(s, [&] {
+    return std::make_unique<LinearMpc>(
+        LinearMpcSetup{s.problem, s.model, s.x_nominal, s.u_nominal});
+  });
 }
 
 TEST(AllocationFailure, FiniteHorizonLqrFailsCleanlyAtEveryAllocationOfItsSetupAndSteps) {

@@ -6,11 +6,13 @@
 
 #include <gtest/gtest.h>
 
+#include <memory>
 #include <new>
 #include <random>
 #include <stdexcept>
 
 #include "epc/qp/dense_qp_solver.hpp"
+#include "epc/qp/soft_qp_solver.hpp"
 #include "qp/qp_test_problems.hpp"
 #include "testing/allocation_counter.hpp"
 
@@ -70,6 +72,66 @@ TEST(DenseQpAllocationFailure, SetupFailsCleanlyAndCanBeRepeated) {
     EXPECT_LE((r.z - expected.z).cwiseAbs().maxCoeff(), 1e-12) << "allowed " << allowed;
   }  // each solver destroyed here: a dangling pointer would abort the test
   EXPECT_EQ(failures, total);  // every allocation of Setup can fail, none is swallowed
+}
+
+TEST(DenseQpAllocationFailure, SoftSolverSetupFailsCleanlyAndCanBeRepeated) {
+  if (!testing::AllocationCountingAvailable()) {
+    GTEST_SKIP() << "allocation failure injection unavailable (sanitizer or non-glibc build)";
+  }
+  // The soft-constrained solver of (3.12)-(3.13), as LinearMpc builds it: its augmented
+  // workspace and its inner solver, re-set for a larger problem.
+  std::mt19937 rng(31);
+  const testing::QpProblem small = testing::RandomMpcQp(3, 2, 4, rng);
+  const testing::QpProblem large = testing::RandomMpcQp(4, 2, 10, rng);
+  const int n = large.n();
+  const int m = large.m();
+  SoftConstraintSettings soft;
+  soft.rows = {0, 1};
+  SoftConstraintSettings small_soft;
+  small_soft.rows = {0};
+  SoftQpSolver reference(n, m, soft);
+  const SoftQpResult expected =
+      reference.Solve(large.H, large.h, large.A, large.l, large.u, large.lb, large.ub);
+  ASSERT_EQ(expected.status, QpStatus::kSolved);
+  auto used_solver = [&] {
+    auto solver = std::make_unique<SoftQpSolver>(small.n(), small.m(), small_soft);
+    EXPECT_EQ(solver->Solve(small.H, small.h, small.A, small.l, small.u, small.lb, small.ub).status,
+              QpStatus::kSolved);
+    return solver;
+  };
+  long total = 0;
+  {
+    auto solver = used_solver();
+    testing::AllocationCounter counter;
+    solver->Setup(n, m, soft);
+    total = counter.Stop();
+  }
+  ASSERT_GT(total, 10);
+  long failures = 0;
+  for (long allowed = 0; allowed <= total; ++allowed) {
+    auto solver = used_solver();
+    bool failed = false;
+    {
+      testing::AllocationFailure limit(allowed);
+      try {
+        solver->Setup(n, m, soft);
+      } catch (const std::bad_alloc&) {
+        failed = true;
+      }
+      limit.Stop();
+    }
+    failures += failed;
+    if (failed) {
+      EXPECT_EQ(solver->num_variables(), 0) << "allowed " << allowed;
+      EXPECT_THROW(solver->SetHessian(large.H), std::invalid_argument) << "allowed " << allowed;
+      solver->Setup(n, m, soft);
+    }
+    const SoftQpResult& r =
+        solver->Solve(large.H, large.h, large.A, large.l, large.u, large.lb, large.ub);
+    ASSERT_EQ(r.status, QpStatus::kSolved) << "allowed " << allowed;
+    EXPECT_LE((r.z - expected.z).cwiseAbs().maxCoeff(), 1e-12) << "allowed " << allowed;
+  }  // each solver destroyed here: a dangling pointer would abort the test
+  EXPECT_EQ(failures, total);
 }
 
 }  // namespace
