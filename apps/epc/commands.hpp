@@ -25,7 +25,11 @@ void RegisterExplicitExportCommands(CLI::App& app);
 
 /// Thrown after an aborted run has written its outputs: `epc` exits with kExitAborted.
 struct RunAborted {};
+/// Thrown by `epc run` after a Ctrl-C stopped the run and its partial outputs were written.
+struct RunInterrupted {};
 inline constexpr int kExitAborted = 3;
+/// Exit code after Ctrl-C stopped `epc run` (128 + SIGINT, as a shell reports it).
+inline constexpr int kExitInterrupted = 130;
 
 /// Path of a scenario given by file or by name in the scenario directory.
 /// @throws std::runtime_error if neither exists.

@@ -25,6 +25,8 @@ int main(int argc, char** argv) {
     return 1;
   } catch (const epc::app::RunAborted&) {
     return epc::app::kExitAborted;
+  } catch (const epc::app::RunInterrupted&) {
+    return epc::app::kExitInterrupted;
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr,
                  "epc: error: out of memory (a horizon, table size or run too large for "

@@ -1,5 +1,6 @@
 // `epc run` and `epc list`: scenario files from scenarios/ (or a path).
 #include <algorithm>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <string>
@@ -14,6 +15,31 @@ namespace epc::app {
 namespace {
 
 namespace fs = std::filesystem;
+
+// Set by the first Ctrl-C of a run (the handler then resets itself, so a second one ends the
+// process at once). Only a sig_atomic_t is safe to write from a signal handler.
+volatile std::sig_atomic_t g_interrupted = 0;
+
+extern "C" void OnInterrupt(int) { g_interrupted = 1; }
+
+/// SIGINT stops the run at its next step while this object lives.
+class InterruptGuard {
+ public:
+  InterruptGuard() {
+    g_interrupted = 0;
+    struct sigaction a {};
+    a.sa_handler = OnInterrupt;
+    a.sa_flags = SA_RESETHAND;
+    sigemptyset(&a.sa_mask);
+    sigaction(SIGINT, &a, &previous_);
+  }
+  ~InterruptGuard() { sigaction(SIGINT, &previous_, nullptr); }
+  InterruptGuard(const InterruptGuard&) = delete;
+  InterruptGuard& operator=(const InterruptGuard&) = delete;
+
+ private:
+  struct sigaction previous_ {};
+};
 
 }  // namespace
 
@@ -133,8 +159,19 @@ void RegisterRunCommands(CLI::App& app) {
       o.seed = static_cast<unsigned long>(v);
     }
     o.progress = !*quiet;
+    // Ctrl-C: the steps so far are scored and written, as for an aborted run.
+    const InterruptGuard guard;
+    o.keep_going = [](double) { return g_interrupted == 0; };
+    o.write_partial_on_stop = true;
     const RunReport r = RunScenario(path, o);
     PrintReport(r);
+    if (r.stopped) {
+      std::fprintf(stderr,
+                   "epc: run interrupted (Ctrl-C) at %s; the partial outputs are in %s "
+                   "(summary.json: metrics aborted = 1, stopped = 1)\n",
+                   r.abort_reason.c_str(), r.out_dir.c_str());
+      throw RunInterrupted();
+    }
     if (!r.abort_reason.empty()) {
       std::fprintf(stderr, "epc: run aborted at %s (outputs written to %s)\n",
                    r.abort_reason.c_str(), r.out_dir.c_str());

@@ -428,7 +428,7 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
   plant_us.reserve(static_cast<std::size_t>(std::max(0L, steps)));
   LapCounter laps(traj);
   runner::ProgressBar progress(options.progress);
-  bool aborted = false;
+  bool aborted = false, stopped = false;
   std::string abort_reason;
   double estimation_sq = 0.0;
   for (long k = 0; k < steps; ++k) {
@@ -470,7 +470,15 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
     progress.Update(static_cast<double>(k + 1) / static_cast<double>(steps));
     if (options.keep_going &&
         !options.keep_going(static_cast<double>(k + 1) / static_cast<double>(steps))) {
-      throw RunCancelled(name + ": run stopped at t = " + std::to_string(t + dt) + " s");
+      if (!options.write_partial_on_stop) {
+        throw RunCancelled(name + ": run stopped at t = " + std::to_string(t + dt) + " s");
+      }
+      aborted = stopped = true;
+      char why[96];
+      std::snprintf(why, sizeof why, "t = %.3f s: stopped on request (of %.3f s)", t + dt,
+                    static_cast<double>(steps) * dt);
+      abort_reason = why;
+      break;
     }
     double err = 0.0;
     for (int i : plant.tracked) err += std::pow(plant.plant->state()(i) - x_ref(i), 2);
@@ -507,9 +515,11 @@ RunReport Run(const ConfigNode& root, const std::string& name, std::uint64_t see
   r.duration_s = static_cast<double>(log.rows()) * dt;
   r.out_dir = options.out_dir;
   r.abort_reason = abort_reason;
+  r.stopped = stopped;
   const std::size_t T = log.rows();
   ComputeRunMetrics(log, mspec, &r.metrics);
   r.metrics["aborted"] = aborted ? 1.0 : 0.0;
+  if (stopped) r.metrics["stopped"] = 1.0;
   if (estimator && T > 0) {
     r.metrics["estimation_" + plant.tracked_quantity + "_rmse_" + plant.tracked_unit] =
         std::sqrt(estimation_sq / static_cast<double>(T));

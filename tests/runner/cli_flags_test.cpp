@@ -271,3 +271,39 @@ TEST(CliFlags, OutputsAreCheckedBeforeTheRun) {
 
 }  // namespace
 }  // namespace epc
+
+namespace epc {
+namespace {
+
+TEST(CliFlags, CtrlCWritesThePartialRunAndExits130) {
+  // A 3000 s pendulum run (several seconds of computing), interrupted after one second.
+  const fs::path dir = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli" / "interrupted";
+  fs::remove_all(dir);
+  fs::create_directories(dir.parent_path());
+  const fs::path out = dir.parent_path() / "interrupted_output.txt";
+  const std::string cmd = "'" + std::string(EPC_BINARY_DIR) +
+                          "/bin/epc' run pendulum_swing --quiet --set duration_s=3000 --out '" +
+                          dir.string() + "' > '" + out.string() +
+                          "' 2>&1 & pid=$!; sleep 1; kill -INT $pid; wait $pid";
+  const int status = std::system(cmd.c_str());
+  Result r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream in(out);
+  r.output.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  ASSERT_EQ(r.exit_code, 130) << r.output;
+  EXPECT_NE(r.output.find("interrupted (Ctrl-C)"), std::string::npos) << r.output;
+  const nlohmann::json s = Summary(dir);
+  EXPECT_EQ(s["metrics"]["stopped"].get<double>(), 1.0);
+  EXPECT_EQ(s["metrics"]["aborted"].get<double>(), 1.0);
+  const double simulated = s["duration_s"].get<double>();
+  EXPECT_GT(simulated, 0.0);
+  EXPECT_LT(simulated, 3000.0);
+  // The log holds the steps that ran: one row per step of the 200 Hz loop.
+  std::ifstream log(dir / "log.csv");
+  long rows = -1;  // the header
+  for (std::string line; std::getline(log, line);) ++rows;
+  EXPECT_NEAR(static_cast<double>(rows), simulated * 200.0, 1.0);
+}
+
+}  // namespace
+}  // namespace epc

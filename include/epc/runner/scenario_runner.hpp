@@ -65,6 +65,11 @@ struct RunOptions {
   /// Called after every step with the fraction done; returning false stops the run, which then
   /// throws RunCancelled (nothing is written). Empty: never stops. Embedders use it for Ctrl-C.
   std::function<bool(double fraction)> keep_going;
+  /// With it, a stop asked by keep_going ends the run as an abort does instead of throwing: the
+  /// outputs of the steps so far are written (summary.json, log.csv, --db-out), the report has
+  /// `stopped` set, `abort_reason` saying when, and the metrics `aborted` and `stopped` = 1
+  /// (`epc run` on Ctrl-C).
+  bool write_partial_on_stop = false;
   /// When set, receives a copy of the run's log (the rows of log.csv, at full precision).
   RunLog* log_out = nullptr;
 };
@@ -94,6 +99,8 @@ struct RunReport {
   std::string out_dir;
   /// Why the run stopped early (metrics `aborted` = 1), empty when it ran to the end.
   std::string abort_reason;
+  /// The run was stopped by RunOptions::keep_going (write_partial_on_stop): partial results.
+  bool stopped = false;
 };
 
 /// Facts about a scenario file without running it.
