@@ -47,7 +47,6 @@
 namespace epc::app {
 namespace {
 
-
 struct ExportOptions {
   std::string database, scenario, out;
   std::vector<std::string> overrides;
