@@ -18,6 +18,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -170,6 +171,24 @@ std::vector<ReplayQuery> RecordReplay(LoadedScenario& s, double seconds) {
   return records;
 }
 
+/// The export of `nmpc` into --out, with the replay `record` gives when --replay-s asks for one;
+/// `kind` ("scenario" or "problem") names the --scenario file in export.json.
+void WriteExport(const ExplicitNmpc& nmpc, const ExplicitCExportSettings& settings,
+                 const ExportOptions& o, const char* kind,
+                 const std::function<std::vector<ReplayQuery>()>& record) {
+  const ExplicitCExport exported(nmpc, settings);
+  std::vector<ReplayQuery> records;
+  if (o.replay_s > 0.0) records = record();
+  exported.Write(o.out, std::filesystem::path(o.database).filename().string(),
+                 o.replay_s > 0.0 ? &records : nullptr,
+                 {{"database", o.database}, {kind, o.scenario}});
+  std::printf("%s", exported.Describe(o.out).c_str());
+  if (o.replay_s > 0.0) {
+    std::printf("  recorded %zu queries of %.2f s closed loop (replay_in.bin, replay_host.bin)\n",
+                records.size(), o.replay_s);
+  }
+}
+
 /// A user's problem file (runner/user_problem.hpp): the replay follows setpoints in its box.
 void ExportUserProblem(const ExportOptions& o, const std::string& path,
                        const ExplicitCExportSettings& settings) {
@@ -180,28 +199,15 @@ void ExportUserProblem(const ExportOptions& o, const std::string& path,
   const std::unique_ptr<Controller> c = MakeUserProblemController(problem);
   const auto* nmpc = dynamic_cast<const ExplicitNmpc*>(c.get());
   if (nmpc == nullptr) throw std::runtime_error(path + ": the problem built no explicit NMPC");
-  const ExplicitCExport exported(*nmpc, settings);
-  exported.SelfCheck();
-  exported.WriteSources(o.out, std::filesystem::path(o.database).filename().string());
-  std::printf("%s", exported.Describe(o.out).c_str());
-  long count = -1;
-  if (o.replay_s > 0.0) {
-    if (problem.replay_lower.size() == 0) {
-      root.Child("problem").Fail(
-          "--replay-s needs the setpoint box: problem.replay: {lower, upper} (or the build's "
-          "sample_lower and sample_upper)");
-    }
-    const std::vector<ReplayQuery> records =
-        RecordSetpointReplay(*nmpc, problem.spec, problem.replay_lower, problem.replay_upper,
-                             o.replay_s, problem.replay_hold_s, problem.replay_seed);
-    exported.WriteReplay(records, o.out);
-    count = static_cast<long>(records.size());
-    std::printf(
-        "  recorded %ld queries of %.2f s closed loop to setpoints held %.2f s "
-        "(replay_in.bin, replay_host.bin)\n",
-        count, o.replay_s, problem.replay_hold_s);
+  if (o.replay_s > 0.0 && problem.replay_lower.size() == 0) {
+    root.Child("problem").Fail(
+        "--replay-s needs the setpoint box: problem.replay: {lower, upper} (or the build's "
+        "sample_lower and sample_upper)");
   }
-  exported.WriteSummary(o.out, {{"database", o.database}, {"problem", o.scenario}}, count);
+  WriteExport(*nmpc, settings, o, "problem", [&] {
+    return RecordSetpointReplay(*nmpc, problem.spec, problem.replay_lower, problem.replay_upper,
+                                o.replay_s, problem.replay_hold_s, problem.replay_seed);
+  });
 }
 
 void RunExport(const ExportOptions& o) {
@@ -227,19 +233,7 @@ void RunExport(const ExportOptions& o) {
     return;
   }
   std::unique_ptr<LoadedScenario> s = LoadScenario(o, o.replay_s > 0.0);
-  const ExplicitCExport exported(*s->nmpc, settings);
-  exported.SelfCheck();
-  exported.WriteSources(o.out, std::filesystem::path(o.database).filename().string());
-  std::printf("%s", exported.Describe(o.out).c_str());
-  long count = -1;
-  if (o.replay_s > 0.0) {
-    const std::vector<ReplayQuery> records = RecordReplay(*s, o.replay_s);
-    exported.WriteReplay(records, o.out);
-    count = static_cast<long>(records.size());
-    std::printf("  recorded %ld queries of %.2f s closed loop (replay_in.bin, replay_host.bin)\n",
-                count, o.replay_s);
-  }
-  exported.WriteSummary(o.out, {{"database", o.database}, {"scenario", o.scenario}}, count);
+  WriteExport(*s->nmpc, settings, o, "scenario", [&] { return RecordReplay(*s, o.replay_s); });
 }
 
 // ---- replay check ----

@@ -358,11 +358,11 @@ T* FromDynamics(const std::string& type, const py::object& f, const py::handle& 
   }
   auto dynamics =
       std::make_shared<PythonDynamics>(f, jacobian, static_cast<int>(n), static_cast<int>(m));
-  ControlLoopSpec spec;
-  SetInputBox(u_lower, u_upper, m, &spec);
-  spec = PythonModelLoopSpec(dynamics, model_name, VectorArg(x_nominal, "x_nominal", n).map(),
-                             VectorArg(u_nominal, "u_nominal", m).map(), dt, spec.input_lower,
-                             spec.input_upper);
+  ControlLoopSpec box;
+  SetInputBox(u_lower, u_upper, m, &box);
+  ControlLoopSpec spec = PythonModelLoopSpec(
+      dynamics, model_name, VectorArg(x_nominal, "x_nominal", n).map(),
+      VectorArg(u_nominal, "u_nominal", m).map(), dt, box.input_lower, box.input_upper);
   spec.relinearize = relinearize;
   return FromSpec<T>(type, spec, Q, R, N, state_bounds, Qf, settings_obj, database, relinearize);
 }
@@ -843,21 +843,18 @@ gives the controller a scenario's loop runs.
             const ExplicitNmpc& nmpc = e.nmpc();
             const long n = nmpc.setup().problem.state_size;
             const ExplicitCExport exported(nmpc, settings);
-            exported.SelfCheck();
-            exported.WriteSources(dir, "epc.ExplicitNmpc.export_c");
-            long count = -1;
+            std::vector<ReplayQuery> records;
             if (replay_s > 0.0) {
               if (replay_lower.is_none() || replay_upper.is_none()) {
                 throw py::value_error(
                     "replay_lower, replay_upper: replay_s > 0 needs the setpoint box (n,)");
               }
-              const std::vector<ReplayQuery> records = RecordSetpointReplay(
+              records = RecordSetpointReplay(
                   nmpc, e.spec(), VectorArg(replay_lower, "replay_lower", n).map(),
                   VectorArg(replay_upper, "replay_upper", n).map(), replay_s, hold_s, seed);
-              exported.WriteReplay(records, dir);
-              count = static_cast<long>(records.size());
             }
-            exported.WriteSummary(dir, {{"source", "epc.ExplicitNmpc.export_c"}}, count);
+            exported.Write(dir, "epc.ExplicitNmpc.export_c", replay_s > 0.0 ? &records : nullptr,
+                           {{"source", "epc.ExplicitNmpc.export_c"}});
             const py::object json = py::module_::import("json");
             const py::object file =
                 py::module_::import("builtins").attr("open")(dir + "/export.json");

@@ -15,6 +15,7 @@
 #include "epc/io/replay_file.hpp"  // the replay files' layout
 #include "epc/mpc/condensed_qp.hpp"
 #include "epc/planning/cl_rrt.hpp"
+#include "epc/sim/random.hpp"
 #include "epc_embedded/epc_query.h"
 
 namespace epc {
@@ -509,6 +510,15 @@ void ExplicitCExport::WriteSummary(
   WriteFileAtomically(dir + "/export.json", [&](std::ostream& out) { out << j.dump(2) << "\n"; });
 }
 
+void ExplicitCExport::Write(
+    const std::string& dir, const std::string& source, const std::vector<ReplayQuery>* replay,
+    const std::vector<std::pair<std::string, std::string>>& provenance) const {
+  SelfCheck();
+  WriteSources(dir, source);
+  if (replay != nullptr) WriteReplay(*replay, dir);
+  WriteSummary(dir, provenance, replay != nullptr ? static_cast<long>(replay->size()) : -1);
+}
+
 std::string ExplicitCExport::Describe(const std::string& dir) const {
   const ExplicitCFootprint f = footprint();
   char buf[640];
@@ -579,13 +589,7 @@ std::vector<ReplayQuery> RecordSetpointReplay(const ExplicitNmpc& original,
   const auto simulate = spec.simulate ? spec.simulate : AffineSimulator(spec);
   const long steps = std::max(1L, std::lround(seconds / period));
   const long hold = std::max(1L, std::lround(hold_s / period));
-  std::uint64_t rng = seed * 0x9e3779b97f4a7c15ull + 0x632be59bd9b4e019ull;
-  const auto uniform = [&rng] {
-    std::uint64_t z = (rng += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return static_cast<double>((z ^ (z >> 31)) >> 11) * 0x1.0p-53;
-  };
+  NormalSampler rng(seed);
   ControllerInput in;
   in.x = spec.x_nominal;
   Eigen::VectorXd target(n), next(n);
@@ -594,7 +598,7 @@ std::vector<ReplayQuery> RecordSetpointReplay(const ExplicitNmpc& original,
   const Eigen::VectorXd u_p = Eigen::VectorXd::Zero(p.input_size);
   for (long k = 0; k < steps; ++k) {
     if (k % hold == 0) {
-      for (int i = 0; i < n; ++i) target(i) = lower(i) + (upper(i) - lower(i)) * uniform();
+      for (int i = 0; i < n; ++i) target(i) = lower(i) + (upper(i) - lower(i)) * rng.Uniform();
       in.reference = target.replicate(1, N);
     }
     in.time = static_cast<double>(k) * period;

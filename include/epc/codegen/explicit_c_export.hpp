@@ -93,6 +93,12 @@ class ExplicitCExport {
                     const std::vector<std::pair<std::string, std::string>>& provenance,
                     long replay_queries) const;
 
+  /// The whole export into `dir`: SelfCheck, WriteSources, WriteReplay of `replay` (when not
+  /// null) and WriteSummary; nothing is written when the runtime refuses the tables.
+  void Write(const std::string& dir, const std::string& source,
+             const std::vector<ReplayQuery>* replay,
+             const std::vector<std::pair<std::string, std::string>>& provenance) const;
+
   /// The footprint printed by `epc explicit-export`, two or three lines.
   std::string Describe(const std::string& dir) const;
 
