@@ -36,7 +36,7 @@ void PrintFootprint(const ExplicitFootprint& f) {
 void WriteRoundLog(const std::string& path, const distributed::RoundExecutorStats& st,
                    const ExplicitDatabase& db) {
   WriteFileAtomically(path, [&](std::ostream& o) {
-    o << "round,branches,bytes,exchange_s,merge_s,database_size,branch_steps\n";
+    o << "round,branches,bytes,simulate_s,exchange_s,merge_s,database_size,branch_steps\n";
     long branches = 0;
     std::size_t g = 0;
     int size = 0;
@@ -46,13 +46,27 @@ void WriteRoundLog(const std::string& path, const distributed::RoundExecutorStat
       branches += round.branches;
       while (g < growth.size() && growth[g].first <= branches) size = growth[g++].second;
       o << r + 1 + st.replayed_rounds << "," << round.branches << "," << round.bytes << ","
-        << round.exchange_s << "," << round.merge_s << "," << size << ",";
+        << round.simulate_s << "," << round.exchange_s << "," << round.merge_s << "," << size
+        << ",";
       for (std::size_t b = 0; b < round.branch_steps.size(); ++b) {
         o << (b == 0 ? "" : " ") << round.branch_steps[b];
       }
       o << "\n";
     }
   });
+}
+
+// Every rank's time per phase, wall and CPU, gathered on rank 0 (one line per rank there): where
+// a job's CPU time beyond the single process's goes.
+std::vector<std::string> GatherPhaseTimes(distributed::Session& session,
+                                          const distributed::RoundExecutorStats& st) {
+  char line[256];
+  std::snprintf(line, sizeof line,
+                "  rank %d: simulation %.2f s (CPU %.2f s), exchange %.2f s (CPU %.2f s), merge "
+                "%.2f s (CPU %.2f s)",
+                session.rank(), st.simulate_s, st.simulate_cpu_s, st.exchange_s, st.exchange_cpu_s,
+                st.merge_s, st.merge_cpu_s);
+  return session.AllGather(line);
 }
 
 }  // namespace
@@ -124,6 +138,7 @@ void RegisterExplicitCommands(CLI::App& app) {
       o.threads_per_rank = session.distributed() ? opts->threads_per_rank : 256;
       const distributed::DistributedBuildResult r =
           distributed::BuildScenarioExplicitDatabaseOnRanks(session, path, o);
+      const std::vector<std::string> phases = GatherPhaseTimes(session, r.rounds);
       if (!session.root()) return;
       r.build.database.Save(opts->out);
       PrintDatabase(r.build.database, opts->out);
@@ -134,6 +149,7 @@ void RegisterExplicitCommands(CLI::App& app) {
           "%.2f s, exchange %.2f s, merge %.2f s (rank 0)\n",
           session.size(), session.size() == 1 ? "" : "s", st.rounds, st.replayed_rounds,
           static_cast<double>(st.bytes_gathered) / 1e6, st.simulate_s, st.exchange_s, st.merge_s);
+      for (const std::string& line : phases) std::printf("%s\n", line.c_str());
       if (!opts->round_log.empty()) WriteRoundLog(opts->round_log, st, r.build.database);
     } catch (const distributed::JobError&) {
       throw;  // every rank knows it and ends with it

@@ -1,5 +1,7 @@
 #include "epc/distributed/round_executor.hpp"
 
+#include <time.h>
+
 #include <algorithm>
 #include <atomic>
 #include <exception>
@@ -16,6 +18,13 @@ constexpr char kJournalMagic[] = "epc-cl-rrt-journal-1";
 
 double Since(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+
+// CPU seconds of this process (all its threads).
+double ProcessCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
 }
 
 void PutFlat(const FlatState& f, ByteWriter* w) {
@@ -186,17 +195,20 @@ std::vector<ClRrtBranch> MpiRoundExecutor::Replay(long round, int count) {
 std::vector<ClRrtBranch> MpiRoundExecutor::RunRound(long round, int count,
                                                     const ClRrtBranchRun& run) {
   const auto start = std::chrono::steady_clock::now();
+  const double start_cpu = ProcessCpuSeconds();
   RoundExecutorStats::Round stat;
   stat.branches = count;
   if (started_) {
     stat.merge_s = std::chrono::duration<double>(start - last_end_).count();
     stats_.merge_s += stat.merge_s;
+    stats_.merge_cpu_s += start_cpu - last_end_cpu_;
   }
   started_ = true;
   ++stats_.rounds;
   if (round <= static_cast<long>(replay_.size())) {
     std::vector<ClRrtBranch> out = Replay(round, count);
     last_end_ = std::chrono::steady_clock::now();
+    last_end_cpu_ = ProcessCpuSeconds();
     return out;
   }
   // This rank's share, on up to threads_per_rank threads.
@@ -235,11 +247,15 @@ std::vector<ClRrtBranch> MpiRoundExecutor::RunRound(long round, int count,
     message.Put<std::int32_t>(mine[i]);
     message.PutString(error.empty() ? encoded[i] : std::string());
   }
-  stats_.simulate_s += Since(start);
+  stat.simulate_s = Since(start);
+  stats_.simulate_s += stat.simulate_s;
+  const double exchange_cpu = ProcessCpuSeconds();
+  stats_.simulate_cpu_s += exchange_cpu - start_cpu;
   const auto exchange = std::chrono::steady_clock::now();
   const std::vector<std::string> all = session_.AllGather(message.bytes());
   stat.exchange_s = Since(exchange);
   stats_.exchange_s += stat.exchange_s;
+  stats_.exchange_cpu_s += ProcessCpuSeconds() - exchange_cpu;
   // Every rank sees every rank's error: all end with the first one's.
   std::vector<std::string> branch_bytes(static_cast<std::size_t>(count));
   for (std::size_t rank = 0; rank < all.size(); ++rank) {
@@ -274,6 +290,7 @@ std::vector<ClRrtBranch> MpiRoundExecutor::RunRound(long round, int count,
   }
   stats_.per_round.push_back(stat);
   last_end_ = std::chrono::steady_clock::now();
+  last_end_cpu_ = ProcessCpuSeconds();
   return out;
 }
 

@@ -1,5 +1,6 @@
 #include "epc/distributed/session.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <climits>
@@ -36,14 +37,30 @@ int Count(std::size_t bytes) {
 #endif
 
 #ifdef EPC_WITH_MPI
-// Waits for a non-blocking collective by testing it between short sleeps: a rank that waits for
-// the slowest one gives its core away instead of spinning in the MPI library (on a shared or
-// oversubscribed machine the spinning rank takes the CPU the slow rank needs).
+// The pause between two tests of a pending collective or message: 20 us at first, doubling to
+// 640 us. A waiting rank gives its core away instead of spinning in the MPI library (on a shared
+// or oversubscribed machine the spinning rank takes the CPU the slow rank needs), and the backoff
+// keeps the cost of waiting itself small: with a fixed 50 us pause the two ranks of a
+// ch6_pendulum build spent 1.7 s of CPU in 14 s of waiting (12%). A wait ends at most 640 us
+// after its message, against rounds of tens of milliseconds.
+class Backoff {
+ public:
+  void Pause() {
+    std::this_thread::sleep_for(std::chrono::microseconds(pause_us_));
+    pause_us_ = std::min(pause_us_ * 2, 640);
+  }
+
+ private:
+  int pause_us_ = 20;
+};
+
+// Waits for a non-blocking collective, testing it between pauses (Backoff).
 void Wait(MPI_Request* request) {
+  Backoff backoff;
   for (int done = 0;;) {
     MPI_Test(request, &done, MPI_STATUS_IGNORE);
     if (done) return;
-    std::this_thread::sleep_for(std::chrono::microseconds(50));
+    backoff.Pause();
   }
 }
 #endif
@@ -158,9 +175,10 @@ void Session::Send(int to, int tag, const std::string& bytes) {
 std::string Session::Receive(int* from, int* tag) {
 #ifdef EPC_WITH_MPI
   MPI_Status status;
+  Backoff backoff;
   for (int waiting = 0; !waiting;) {  // polled, as Wait above
     MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &waiting, &status);
-    if (!waiting) std::this_thread::sleep_for(std::chrono::microseconds(50));
+    if (!waiting) backoff.Pause();
   }
   int n = 0;
   MPI_Get_count(&status, MPI_BYTE, &n);

@@ -53,12 +53,19 @@ struct RoundExecutorStats {
   double simulate_s = 0.0;          ///< this rank's branch simulation
   double exchange_s = 0.0;          ///< the all-gather (waiting for the slowest rank included)
   double merge_s = 0.0;             ///< between rounds: merge, tree update, next targets
+  /// The same three phases in this process's CPU time (every thread, MPI's own included): a
+  /// phase whose CPU time exceeds its wall time ran threads; an exchange whose CPU time is a
+  /// small part of its wall time waited without spinning.
+  double simulate_cpu_s = 0.0;
+  double exchange_cpu_s = 0.0;
+  double merge_cpu_s = 0.0;
   /// Per round: its branches, the bytes gathered, the exchange and the merge after it.
   struct Round {
     int branches = 0;
     std::int64_t bytes = 0;
     double exchange_s = 0.0;
     double merge_s = 0.0;
+    double simulate_s = 0.0;        ///< this rank's share, wall time
     std::vector<int> branch_steps;  ///< simulated steps of each branch, in sample order
   };
   std::vector<Round> per_round;
@@ -90,6 +97,7 @@ class MpiRoundExecutor final : public ClRrtRoundExecutor {
   std::vector<std::string> journal_;  // rank 0: every round's results, encoded
   RoundExecutorStats stats_;
   std::chrono::steady_clock::time_point last_end_;
+  double last_end_cpu_ = 0.0;
   bool started_ = false;
 };
 
