@@ -5,6 +5,8 @@
 // n = 6, m = 3, N = 25, velocity limits binding), the model itself as the plant with process
 // noise, and an estimate with position noise whose covariance changes every step. Timed are the
 // hit steps of a 20,000-step replay after a 6,000-step warm-up (misses grow the database).
+// Arg: 0 EPC, 1 Robust EPC (the thesis's tube, recomputed every step), 2 Robust EPC keeping a
+// dominating tube with tube.reuse_tolerance = 0.02 (deltas at most 2% wider).
 // BM_BeliefPropagation: ChanceConstraintTube::Update alone (5.3), (5.7), (5.8) for n = 6, N = 25
 // and for the ground robot's n = 8, N = 10, with a sensor (C, V).
 #include <benchmark/benchmark.h>
@@ -52,7 +54,8 @@ Translational MakeTranslational(int n_axes, int horizon) {
   return t;
 }
 
-std::unique_ptr<Controller> MakeController(const Translational& t, bool robust) {
+std::unique_ptr<Controller> MakeController(const Translational& t, bool robust,
+                                           double reuse_tolerance) {
   const int n = t.problem.state_size;
   EpcSetup setup{"translational", t.problem, t.model, Eigen::VectorXd::Zero(n),
                  Eigen::VectorXd::Zero(t.problem.input_size)};
@@ -65,14 +68,16 @@ std::unique_ptr<Controller> MakeController(const Translational& t, bool robust) 
   if (!robust) return epc;
   RobustEpcSettings r;
   r.tube.process_noise_std = Eigen::VectorXd::Constant(n, 1e-3);
+  r.tube.reuse_tolerance = reuse_tolerance;
   return std::make_unique<RobustEpc>(std::move(epc), r);
 }
 
 void BM_RobustControlStep(benchmark::State& state) {
   const bool robust = state.range(0) != 0;
+  const double reuse_tolerance = state.range(0) == 2 ? 0.02 : 0.0;
   const Translational t = MakeTranslational(3, 25);
   const int n = 6;
-  auto controller = MakeController(t, robust);
+  auto controller = MakeController(t, robust, reuse_tolerance);
   std::mt19937 rng(5);
   std::normal_distribution<double> g(0.0, 1.0);
   ControllerInput in;
@@ -119,9 +124,18 @@ void BM_RobustControlStep(benchmark::State& state) {
   state.counters["max_us"] = s.max;
   state.counters["hits"] = static_cast<double>(times.size());
   state.counters["database"] = static_cast<double>(epc->database().size());
-  state.SetLabel(robust ? "robust_epc" : "epc");
+  if (robust) {
+    state.counters["tube_reused"] =
+        static_cast<double>(static_cast<RobustEpc*>(controller.get())->tube().reused_updates());
+  }
+  state.SetLabel(!robust ? "epc" : reuse_tolerance > 0.0 ? "robust_epc_reuse_0.02" : "robust_epc");
 }
-BENCHMARK(BM_RobustControlStep)->Arg(0)->Arg(1)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RobustControlStep)
+    ->Arg(0)
+    ->Arg(1)
+    ->Arg(2)
+    ->Iterations(1)
+    ->Unit(benchmark::kMillisecond);
 
 void BM_BeliefPropagation(benchmark::State& state) {
   const int n_axes = static_cast<int>(state.range(0));

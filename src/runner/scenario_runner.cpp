@@ -112,6 +112,9 @@ void AddTubeMetrics(const RobustEpc& r, std::map<std::string, double>* m) {
   out["tube_projected_steps"] = static_cast<double>(r.projected_steps());
   out["tube_outside_nominal_steps"] = static_cast<double>(r.outside_nominal_steps());
   out["tube_input_emptied_steps"] = static_cast<double>(r.input_emptied_steps());
+  if (r.tube().settings().reuse_tolerance > 0.0) {  // tube.reuse_tolerance (beyond the thesis)
+    out["tube_reused_updates"] = static_cast<double>(r.tube().reused_updates());
+  }
 }
 
 /// The calibration of the chance constraints (beyond the thesis): over the loop's steps whose

@@ -203,6 +203,103 @@ TEST(ChanceConstraintTube, TheMeasurementUpdateIsTheInformationFormPosterior) {
   EXPECT_EQ(tube.saturated_rows(), 0);
 }
 
+TEST(ChanceConstraintTube, AReusedTubeIsNeverNarrowerAndAtMostOnePlusTauWider) {
+  // reuse_tolerance tau: a kept tube's deltas lie between the exact ones and (1 + tau) times
+  // them, for beliefs and sensor noises that drift up and down and change shape.
+  const int N = 8;
+  const Plant p = DoubleIntegrator(N);
+  TubeSettings exact_settings;
+  exact_settings.process_noise_std = Eigen::Vector4d::Constant(0.02);
+  TubeSettings reuse_settings = exact_settings;
+  const double tau = 0.05;
+  reuse_settings.reuse_tolerance = tau;
+  ChanceConstraintTube exact(p.problem, exact_settings), reused(p.problem, reuse_settings);
+  exact.SetModel(p.model.A, p.model.B);
+  reused.SetModel(p.model.A, p.model.B);
+  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(2, 4);
+  C(0, 0) = C(1, 2) = 1.0;
+  std::mt19937 rng(11);
+  const Eigen::MatrixXd base = RandomCovariance(rng, 4, 0.05);
+  const Eigen::MatrixXd shape = RandomCovariance(rng, 4, 0.05);
+  int kept = 0;
+  for (int step = 0; step < 400; ++step) {
+    const double phase = 0.01 * step;
+    const Eigen::MatrixXd Sigma0 =
+        (1.0 + 0.5 * std::sin(phase)) * base + 0.3 * (1.0 + std::cos(1.7 * phase)) * shape;
+    const Eigen::MatrixXd V =
+        Eigen::Vector2d(0.04 * (1.2 + std::sin(0.5 * phase)), 0.01).asDiagonal();
+    exact.Update(Sigma0, C, V);
+    reused.Update(Sigma0, C, V);
+    kept += reused.last_update_reused() ? 1 : 0;
+    for (const auto& [e, r] : {std::pair{&exact.state_delta(), &reused.state_delta()},
+                               std::pair{&exact.input_delta(), &reused.input_delta()}}) {
+      for (Eigen::Index i = 0; i < e->size(); ++i) {
+        const double de = e->data()[i], dr = r->data()[i];
+        EXPECT_GE(dr, de * (1.0 - 1e-9)) << "step " << step << " entry " << i;
+        EXPECT_LE(dr, (1.0 + tau) * de * (1.0 + 1e-9) + 1e-15) << "step " << step;
+      }
+    }
+    EXPECT_EQ(reused.initial_state_delta(), exact.initial_state_delta());  // always exact
+  }
+  EXPECT_EQ(kept, reused.reused_updates());
+  EXPECT_GT(kept, 200);  // the slow drift keeps most tubes
+  EXPECT_LT(kept, 400);  // and the larger changes recompute
+}
+
+TEST(ChanceConstraintTube, ATubeIsNotReusedAcrossAModelSensorOrNoiseChange) {
+  const Plant p = DoubleIntegrator(6);
+  TubeSettings t;
+  t.process_noise_std = Eigen::Vector4d::Constant(0.02);
+  t.reuse_tolerance = 0.1;
+  ChanceConstraintTube tube(p.problem, t);
+  tube.SetModel(p.model.A, p.model.B);
+  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(2, 4);
+  C(0, 0) = C(1, 2) = 1.0;
+  const Eigen::MatrixXd V = 1e-3 * Eigen::MatrixXd::Identity(2, 2);
+  const Eigen::MatrixXd Sigma = 1e-2 * Eigen::MatrixXd::Identity(4, 4);
+  tube.Update(Sigma, C, V);
+  EXPECT_FALSE(tube.last_update_reused());
+  tube.Update(Sigma, C, V);
+  EXPECT_TRUE(tube.last_update_reused());
+  tube.Update(1.5 * Sigma, C, V);  // beyond (1 + tau): recomputed
+  EXPECT_FALSE(tube.last_update_reused());
+  tube.Update(1.5 * Sigma, C.topRows(1), V.topLeftCorner(1, 1));  // another sensor
+  EXPECT_FALSE(tube.last_update_reused());
+  tube.Update(1.5 * Sigma, C.topRows(1), V.topLeftCorner(1, 1));
+  EXPECT_TRUE(tube.last_update_reused());
+  tube.SetLearnedProcessVariance(Eigen::Vector4d::Constant(1e-4));  // another W
+  tube.Update(1.5 * Sigma, C.topRows(1), V.topLeftCorner(1, 1));
+  EXPECT_FALSE(tube.last_update_reused());
+  Eigen::MatrixXd A = p.model.A;
+  A(0, 1) *= 1.01;
+  tube.SetModel(A, p.model.B);  // another model
+  tube.Update(1.5 * Sigma, C.topRows(1), V.topLeftCorner(1, 1));
+  EXPECT_FALSE(tube.last_update_reused());
+  // A belief that grows in one direction only is not dominated.
+  Eigen::MatrixXd rotated = 1.5 * Sigma;
+  rotated(0, 1) = rotated(1, 0) = 0.014;
+  tube.Update(rotated, C.topRows(1), V.topLeftCorner(1, 1));
+  EXPECT_FALSE(tube.last_update_reused());
+  // The estimate margin always recomputes.
+  TubeSettings e = t;
+  e.input_margin = InputMargin::kEstimate;
+  ChanceConstraintTube estimate(p.problem, e);
+  estimate.SetModel(p.model.A, p.model.B);
+  estimate.Update(Sigma, C, V);
+  estimate.Update(Sigma, C, V);
+  EXPECT_FALSE(estimate.last_update_reused());
+  EXPECT_EQ(estimate.reused_updates(), 0);
+}
+
+TEST(ChanceConstraintTube, AReuseToleranceOutsideZeroToOneIsRefused) {
+  const Plant p = DoubleIntegrator(4);
+  for (double bad : {-0.1, 1.0, std::nan("")}) {
+    TubeSettings t;
+    t.reuse_tolerance = bad;
+    EXPECT_THROW(ChanceConstraintTube(p.problem, t), std::invalid_argument) << bad;
+  }
+}
+
 TEST(ChanceConstraintTube, SetPropagationGrowsUntilTheTightenedSetIsEmpty) {
   // Fig. 5.12: the recursive Pontryagin difference adds the propagated uncertainty box every
   // step, delta_k = sum_{j <= k} |Phi_j| delta_0, while the belief tube with a sensor stays
@@ -636,6 +733,36 @@ TEST(RobustEpcNoMalloc, TheTubeIsRecomputedWithoutAllocation) {
     EXPECT_TRUE(tube.state_delta().allFinite());
     EXPECT_TRUE(tube.input_delta().allFinite());
   }
+}
+
+TEST(RobustEpcNoMalloc, TheReuseTestsDoNotAllocate) {
+  if (!testing::AllocationCountingAvailable()) {
+    GTEST_SKIP() << "allocation counter unavailable (sanitizer or non-glibc build)";
+  }
+  const Plant p = DoubleIntegrator(10);
+  TubeSettings t;
+  t.process_noise_std = Eigen::Vector4d::Constant(1e-3);
+  t.reuse_tolerance = 0.02;
+  ChanceConstraintTube tube(p.problem, t);
+  tube.SetModel(p.model.A, p.model.B);
+  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(2, 4);
+  C(0, 0) = C(1, 2) = 1.0;
+  const Eigen::MatrixXd V = 1e-4 * Eigen::MatrixXd::Identity(2, 2);
+  Eigen::MatrixXd Sigma = 1e-3 * Eigen::MatrixXd::Identity(4, 4);
+  tube.Update(Sigma, C, V);  // sizes the workspaces
+  tube.Update(Sigma, C, V);
+  long count = 0;
+  {
+    testing::AllocationCounter counter;
+    for (int k = 0; k < 40; ++k) {
+      Sigma(1, 1) = 1e-3 * (1.0 + 0.005 * k);  // kept, then recomputed every few steps
+      tube.Update(Sigma, C, V);
+    }
+    count = counter.Stop();
+  }
+  EXPECT_EQ(count, 0);
+  EXPECT_GT(tube.reused_updates(), 10);
+  EXPECT_LT(tube.reused_updates(), 41);
 }
 
 }  // namespace

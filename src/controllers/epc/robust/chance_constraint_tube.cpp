@@ -10,6 +10,19 @@
 #include "epc/mpc/riccati.hpp"
 
 namespace epc {
+namespace {
+
+// FailsafeCompute (core/failsafe_eigen.hpp) for an LDL' factorization.
+void FailsafeComputeLdlt(Eigen::LDLT<Eigen::MatrixXd>* ldlt, const Eigen::MatrixXd& a) {
+  if (ldlt->rows() == a.rows()) {
+    ldlt->compute(a);
+    return;
+  }
+  Eigen::LDLT<Eigen::MatrixXd> fresh(a);
+  *ldlt = std::move(fresh);
+}
+
+}  // namespace
 
 const char* ToString(TubeType type) {
   switch (type) {
@@ -53,6 +66,8 @@ TubeType ParseTubeType(const std::string& name) {
 void TubeSettings::Validate(int n, int m, int nb) const {
   EPC_CHECK(std::isfinite(alpha) && alpha > 0.0 && alpha < 1.0,
             "TubeSettings.alpha must lie in (0, 1), got " << alpha);
+  EPC_CHECK(std::isfinite(reuse_tolerance) && reuse_tolerance >= 0.0 && reuse_tolerance < 1.0,
+            "TubeSettings.reuse_tolerance must lie in [0, 1), got " << reuse_tolerance);
   EPC_CHECK(chi_square_dof >= 0,
             "TubeSettings.chi_square_dof must be >= 0, got " << chi_square_dof);
   EPC_CHECK(process_noise_std.size() == 0 || process_noise_std.size() == n,
@@ -102,6 +117,8 @@ ChanceConstraintTube::ChanceConstraintTube(MpcProblem problem, TubeSettings sett
   Sn_ = Eigen::MatrixXd::Zero(m, n);
   box_ = sum_ = Eigen::VectorXd::Zero(n);
   riccati_P_ = Eigen::MatrixXd::Zero(n, n);
+  difference_ = Eigen::MatrixXd::Zero(n, n);
+  ldlt_.compute(Eigen::MatrixXd::Identity(n, n));  // sized once for the n x n tests
 }
 
 void ChanceConstraintTube::SetModel(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {
@@ -112,6 +129,7 @@ void ChanceConstraintTube::SetModel(const Eigen::MatrixXd& A, const Eigen::Matri
   CheckSize(B, n, m, "ChanceConstraintTube::SetModel: B");
   // S_k = -K_k of the unconstrained finite-horizon problem (5.16); allocation-free after the
   // first call (a relinearized loop calls this every step).
+  cache_valid_ = false;
   EPC_CHECK(FiniteHorizonLqrGains(problem_, A, B, &S_, &riccati_P_, &riccati_),
             "ChanceConstraintTube::SetModel: some R_k + B'PB is not positive definite");
   for (int k = 0; k < N; ++k) {
@@ -138,7 +156,47 @@ void ChanceConstraintTube::SetLearnedProcessVariance(
     }
     w_learn_ = variance;
   }
+  const bool changed = ((w_fixed_ + w_learn_).array() != w_diag_.array()).any();
+  if (changed) cache_valid_ = false;
   w_diag_ = w_fixed_ + w_learn_;
+}
+
+bool ChanceConstraintTube::Dominates(const Eigen::MatrixXd& upper, const Eigen::MatrixXd& lower,
+                                     double scale, Eigen::MatrixXd* difference,
+                                     Eigen::LDLT<Eigen::MatrixXd>* ldlt) {
+  // To rounding relative to the entries; a failed allocation is a "no" (the tube is recomputed).
+  FailsafeResize(difference, upper.rows(), upper.cols());
+  *difference = upper;
+  *difference -= scale * lower;
+  const double size = std::max(upper.cwiseAbs().maxCoeff(), scale * lower.cwiseAbs().maxCoeff());
+  FailsafeComputeLdlt(ldlt, *difference);
+  if (ldlt->info() != Eigen::Success) return false;
+  return ldlt->vectorD().minCoeff() >= -1e-12 * size;
+}
+
+bool ChanceConstraintTube::CachedTubeCovers(const Eigen::MatrixXd& Sigma0, const Eigen::MatrixXd& C,
+                                            const Eigen::MatrixXd& V) {
+  if (!cache_valid_ || C.rows() != cache_C_.rows() || C != cache_C_) return false;
+  const double grow = (1.0 + settings_.reuse_tolerance) * (1.0 + settings_.reuse_tolerance);
+  const Eigen::MatrixXd& cached = Sigma_[0];
+  // Sigma0 <= cached <= (1 + tau)^2 Sigma0, and the same for V.
+  if (!Dominates(cached, Sigma0, 1.0, &difference_, &ldlt_)) return false;
+  if (!Dominates(Sigma0, cached, 1.0 / grow, &difference_, &ldlt_)) return false;
+  if (V.rows() > 0) {
+    if (!Dominates(cache_V_, V, 1.0, &difference_v_, &ldlt_v_)) return false;
+    if (!Dominates(V, cache_V_, 1.0 / grow, &difference_v_, &ldlt_v_)) return false;
+  }
+  return true;
+}
+
+void ChanceConstraintTube::CacheInflated(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V) {
+  const double inflate = 1.0 + settings_.reuse_tolerance;
+  Sigma_[0] *= inflate;
+  FailsafeResize(&cache_C_, C.rows(), C.cols());
+  FailsafeResize(&cache_V_, V.rows(), V.cols());
+  cache_C_ = C;
+  cache_V_ = inflate * V;
+  cache_valid_ = true;
 }
 
 void ChanceConstraintTube::Widest() {
@@ -184,6 +242,19 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
   EPC_CHECK(V.rows() == C.rows() && V.cols() == C.rows(),
             "ChanceConstraintTube::Update: V must be " << C.rows() << " x " << C.rows() << ", got "
                                                        << V.rows() << " x " << V.cols());
+  last_reused_ = false;
+  const bool reuse = settings_.reuse_tolerance > 0.0 && settings_.type == TubeType::kBelief &&
+                     settings_.input_margin == InputMargin::kBelief;
+  const double chi2 = chi_square_;
+  const auto sd = [chi2](double variance) { return std::sqrt(chi2 * std::max(0.0, variance)); };
+  if (reuse && Sigma0.size() != 0 && Sigma0.allFinite() && CachedTubeCovers(Sigma0, C, V)) {
+    for (int s = 0; s < nb; ++s)
+      delta_0_(s) = sd(Sigma0(problem_.bounded_states[s], problem_.bounded_states[s]));
+    last_reused_ = true;
+    ++reused_updates_;
+    return;
+  }
+  cache_valid_ = false;
   Eigen::MatrixXd& S0 = Sigma_[0];
   if (Sigma0.size() == 0) {
     S0.setZero();
@@ -194,10 +265,11 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
     Widest();
     return;
   }
-  const double chi2 = chi_square_;
-  const auto sd = [chi2](double variance) { return std::sqrt(chi2 * std::max(0.0, variance)); };
   for (int s = 0; s < nb; ++s)
     delta_0_(s) = sd(S0(problem_.bounded_states[s], problem_.bounded_states[s]));
+  // The tube is built for the inflated belief and sensor noise the next Updates may keep.
+  if (reuse && Sigma0.size() != 0) CacheInflated(C, V);
+  const Eigen::MatrixXd& sensor_noise = cache_valid_ ? cache_V_ : V;
 
   switch (settings_.type) {
     case TubeType::kFixed:
@@ -262,7 +334,7 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
           FailsafeResize(&T_, channels, n);
           PCt_.noalias() = P_.lazyProduct(C.transpose());
           L_.noalias() = C.lazyProduct(PCt_);
-          L_ += V;
+          L_ += sensor_noise;
           FailsafeCompute(&llt_, L_);
           if (llt_.info() == Eigen::Success) {
             T_ = PCt_.transpose();

@@ -60,6 +60,23 @@
 ///    @f$ \Phi_{j+1} = (A + B S_j)\Phi_j @f$, and @f$ \delta^u_k = |S_k|\,\delta^x_k @f$. It
 ///    grows with the horizon and empties the tightened set where the belief tube does not.
 ///
+/// Reuse of a dominating tube (TubeSettings::reuse_tolerance tau > 0, beyond the thesis; 0, the
+/// default, recomputes every Update as the thesis does). The belief tube is monotone and
+/// sub-homogeneous in the belief and the sensor noise: with W, C and the gains fixed,
+/// @f$ \Sigma_0 \preceq \bar\Sigma_0 @f$ and @f$ V \preceq \bar V @f$ give
+/// @f$ \Sigma_k \preceq \bar\Sigma_k @f$ at every k (each stage
+/// @f$ P = A_{cl}\Sigma A_{cl}^T + W @f$ and @f$ \Sigma^+ = (P^{-1} + C^T V^{-1} C)^{-1} @f$ is
+/// monotone), and for c >= 1, @f$ \Sigma_k(c\Sigma_0, cV) \preceq c\,\Sigma_k(\Sigma_0, V) @f$.
+/// So an Update computes the tube for @f$ \bar\Sigma_0 = (1+\tau)\Sigma_0 @f$,
+/// @f$ \bar V = (1+\tau) V @f$ and the next ones keep it while the new belief and sensor satisfy
+/// @f[ \Sigma_0' \preceq \bar\Sigma_0 \preceq (1+\tau)^2 \Sigma_0', \qquad
+///     V' \preceq \bar V \preceq (1+\tau)^2 V' @f]
+/// (two LDL' tests each) with the same C, W and model: every delta it keeps is then at least the
+/// exact one (the chance constraints still hold) and at most (1+tau) times it. The state delta
+/// of the current belief (initial_state_delta, (5.17)) is always the exact one. Only the belief
+/// tube with the thesis's input margin reuses (the estimate margin's E recursion is not
+/// monotone in the same way); reused_updates() counts the Updates that reused.
+///
 /// `Update` does not allocate once the sensor's channel count has been seen.
 
 #include <Eigen/Cholesky>
@@ -107,6 +124,9 @@ struct TubeSettings {
   /// Standard deviations of the process noise w_k per prediction step (n), W = diag(std^2);
   /// empty: W = 0.
   Eigen::VectorXd process_noise_std;
+  /// Relative slack tau >= 0 (< 1) with which a belief tube is reused (see "Reuse of a dominating
+  /// tube" above); 0 recomputes every Update (the thesis).
+  double reuse_tolerance = 0.0;
   /// kFixed: delta of each bounded state component (|S|) and of each input (m), at every step.
   Eigen::VectorXd fixed_state_delta;
   Eigen::VectorXd fixed_input_delta;
@@ -144,12 +164,17 @@ class ChanceConstraintTube {
 
   /// chi^2_d(alpha).
   double chi_square() const { return chi_square_; }
+  /// Updates that kept the previous tube (TubeSettings::reuse_tolerance > 0), since construction.
+  long reused_updates() const { return reused_updates_; }
+  /// Whether the last Update kept the previous tube.
+  bool last_update_reused() const { return last_reused_; }
   /// S_k (m x n), k = 0..N-1: u = S_k (x - mu_k).
   const std::vector<Eigen::MatrixXd>& gains() const { return S_; }
   /// Input rows at step 0 whose tightened interval shrank to its midpoint in the last Update:
   /// the tube left the first command no room (its optimizer's u_0 is pinned there).
   int emptied_first_inputs() const { return emptied_first_inputs_; }
-  /// Sigma_0..Sigma_N of the last Update (kBelief; the others keep Sigma_0 only).
+  /// Sigma_0..Sigma_N of the tube in use (kBelief; the others keep Sigma_0 only): of the
+  /// inflated belief when reuse_tolerance > 0.
   const std::vector<Eigen::MatrixXd>& covariances() const { return Sigma_; }
   /// |S| x N: column k-1 tightens the bounds of x_k (capped).
   const Eigen::MatrixXd& state_delta() const { return delta_x_; }
@@ -168,6 +193,14 @@ class ChanceConstraintTube {
  private:
   void Cap();
   void Widest();
+  // Reuse of a dominating tube: whether the cached one covers (Sigma0, C, V), and the inflated
+  // belief and sensor noise a recomputed tube is built for.
+  bool CachedTubeCovers(const Eigen::MatrixXd& Sigma0, const Eigen::MatrixXd& C,
+                        const Eigen::MatrixXd& V);
+  // upper - scale * lower is positive semidefinite (an LDL' test on the given workspace).
+  static bool Dominates(const Eigen::MatrixXd& upper, const Eigen::MatrixXd& lower, double scale,
+                        Eigen::MatrixXd* difference, Eigen::LDLT<Eigen::MatrixXd>* ldlt);
+  void CacheInflated(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V);
 
   MpcProblem problem_;
   TubeSettings settings_;
@@ -179,6 +212,14 @@ class ChanceConstraintTube {
   int saturated_ = 0;
   int first_empty_ = 0;
   int emptied_first_inputs_ = 0;
+  // The cached tube's inflated belief and sensor (reuse_tolerance > 0).
+  bool cache_valid_ = false;
+  bool last_reused_ = false;
+  long reused_updates_ = 0;
+  Eigen::MatrixXd cache_C_, cache_V_;
+  Eigen::MatrixXd difference_, difference_v_;  // n x n and channels x channels
+  Eigen::LDLT<Eigen::MatrixXd> ldlt_{Eigen::MatrixXd::Identity(1, 1)};
+  Eigen::LDLT<Eigen::MatrixXd> ldlt_v_{Eigen::MatrixXd::Identity(1, 1)};
   // Workspace.
   Eigen::MatrixXd P_, PCt_, L_, T_, Phi_, Phi_next_, Sn_, M_, E_, gain_;
   Eigen::VectorXd box_, sum_;
