@@ -730,8 +730,10 @@ gives the controller a scenario's loop runs.
       "feedback (5.4). Settings: alpha (default 0.001), chi_square_dof (0: n), "
       "process_noise_std (n), tube (belief | fixed | set_propagation) with fixed_state_delta and "
       "fixed_input_delta for `fixed`, input_margin (belief: (5.8), the default | estimate: the "
-      "estimate's deviation from the mean, which no unobserved direction grows), and every key "
-      "of Epc.\n\nRobustEpc")
+      "estimate's deviation from the mean, which no unobserved direction grows), "
+      "reuse_tolerance (default 0, recomputed every step as in the thesis; tau in (0, 1) keeps "
+      "a tube at most 1 + tau wider than the exact one while it still covers the belief), and "
+      "every key of Epc.\n\nRobustEpc")
       .def_property_readonly(
           "tube",
           [](const PyRobustEpc& e) {
@@ -749,6 +751,7 @@ gives the controller a scenario's loop runs.
             d["gains"] = gains;
             d["covariances"] = covariances;
             d["saturated_rows"] = t.saturated_rows();
+            d["reused_updates"] = t.reused_updates();
             d["first_empty_step"] = t.first_empty_step();
             d["initial_mean"] = ToNumpy(r.initial_mean());
             d["projected"] = r.last_step().projected;
@@ -758,7 +761,8 @@ gives the controller a scenario's loop runs.
           "the tube of the last compute: type, chi_square (chi^2_d(alpha)), state_delta "
           "(|S|, N; column k-1 tightens x_k), input_delta (m, N), initial_state_delta, gains "
           "S_0..S_{N-1} (m, n) with u = S_k (x - mu_k), covariances Sigma_0..Sigma_N, "
-          "saturated_rows, first_empty_step, initial_mean mu_0, projected, outside_nominal");
+          "saturated_rows, reused_updates, first_empty_step, initial_mean mu_0, projected, "
+          "outside_nominal");
 
   BindKind<PyExplicitNmpc, PyController>(
       m, "ExplicitNmpc", "explicit_nmpc",

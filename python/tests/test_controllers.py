@@ -267,6 +267,28 @@ def test_a_robust_epc_whose_tube_takes_the_whole_input_box_says_so():
     assert u[0] > 0.1
 
 
+def test_robust_epc_reuse_tolerance_keeps_a_tube_that_covers_the_belief():
+    dt = 0.1
+    A = np.array([[1.0, dt], [0.0, 1.0]])
+    B = np.array([[0.5 * dt * dt], [dt]])
+    kw = dict(dt=dt, u_lower=[-1.0], u_upper=[1.0], state_bounds=[(1, -1.0, 1.0)])
+    settings = {"process_noise_std": [1e-3, 1e-3], "reuse_tolerance": 0.05}
+    ctrl = epc.RobustEpc(A, B, np.zeros(2), [10.0, 1.0], [0.1], 8, **kw, settings=settings)
+    exact = epc.RobustEpc(A, B, np.zeros(2), [10.0, 1.0], [0.1], 8, **kw,
+                          settings={"process_noise_std": [1e-3, 1e-3]})
+    for k in range(30):
+        cov = np.diag([1e-4, 1e-4 * (1.0 + 0.01 * k)])
+        _, info = ctrl.compute(np.zeros(2), np.array([0.5, 0.0]), covariance=cov)
+        _, info_exact = exact.compute(np.zeros(2), np.array([0.5, 0.0]), covariance=cov)
+        kept, ref = np.asarray(info["tube_input_delta"]), np.asarray(info_exact["tube_input_delta"])
+        assert np.all(kept >= ref * (1 - 1e-9)) and np.all(kept <= 1.05 * ref * (1 + 1e-9) + 1e-15)
+    assert 0 < ctrl.tube["reused_updates"] < 30
+    assert exact.tube["reused_updates"] == 0
+    with pytest.raises(ValueError, match="reuse_tolerance"):
+        epc.RobustEpc(A, B, np.zeros(2), [10.0, 1.0], [0.1], 8, **kw,
+                      settings={"reuse_tolerance": 1.5})
+
+
 def test_robust_epc_without_uncertainty_commands_what_epc_commands():
     p = epc.standard_problem("attitude", 8)
     args = (p["A"], p["B"], p["c"], p["Q"], p["R"], 8)
