@@ -14,6 +14,7 @@ thesis:
       metric: region_position_error_peak_mean_second_half_m
       lower: epc_lwpr
       than: epc_no_adaptation
+      figure: {thesis: "4.5"}
       sensitivity:
         - {label: cutoff, keys: [control.inner.settings.learner.filter.cutoff_hz]}
     - claim: "Adaptation lowers the peak error in the region once experienced, at the thesis's query z = [x_k; u_k] (Fig. 4.5)"
@@ -21,6 +22,7 @@ thesis:
       metric: region_position_error_peak_mean_second_half_m
       lower: epc_lwpr_state_query
       than: epc_no_adaptation
+      figure: {thesis: "4.5"}
       cause: "measured (5 seeds): at z = [x_k; u_k] on the estimated state the lead falls from 22.4% to 5.4% and varies 10 times more across seeds (0.0756 ± 0.0076 m). The estimate's error enters both x_k and u_k = -K x_k and correlates with the sample p = x_{k+1} - f(x_k, u_k), the errors-in-variables effect measured in Ch. 5 (REPORT.md, #30); the reference query removes it"
     - claim: "EPC-LWPR lowers the peak error vs L1 adaptive control (Fig. 4.7)"
       thesis: "-26.8%"
@@ -28,6 +30,8 @@ thesis:
       lower: epc_lwpr_loose_limits
       than: l1_adaptive_loose_limits
       thesis_reduction: 0.268
+      # Fig. 4.7 draws the three controllers of the two comparisons in one axes.
+      figure: {thesis: "4.7", rows: [epc_luenberger_loose_limits]}
       cause: "measured (5 seeds, motion capture and gyro through the EKF): LWPR leads by 7.4% against both (0.0613 m against 0.0662 m), short of the thesis's lead. The estimators give nearly the same estimate, and the shared 1 Hz filter sets the lag of all three: the second-half rise times were 0.43 s (LWPR) and 0.36 s (Luenberger, L1), so LWPR's position-conditioned prediction does not lead the observer at region entry. Without sensing noise, raising the cutoff for all three rows grew LWPR's lead from -1.1% (1 Hz) to -4.0% (3 Hz) and -10.2% (10 Hz) against EPC-Luenberger and to -4.0% and -7.7% against L1 (3 seeds each, `--set control.inner.settings.learner.filter.cutoff_hz=F`, and `control.inner.settings.cutoff_hz=F` for L1)"
       sensitivity:
         - {label: cutoff, keys: [control.inner.settings.learner.filter.cutoff_hz, control.inner.settings.cutoff_hz]}
@@ -38,6 +42,7 @@ thesis:
       lower: epc_lwpr_loose_limits
       than: epc_luenberger_loose_limits
       thesis_reduction: 0.172
+      figure: {thesis: "4.7", rows: [l1_adaptive_loose_limits]}
       cause: "measured (5 seeds, motion capture and gyro through the EKF): LWPR leads by 7.4% against both (0.0613 m against 0.0662 m), short of the thesis's lead. The estimators give nearly the same estimate, and the shared 1 Hz filter sets the lag of all three: the second-half rise times were 0.43 s (LWPR) and 0.36 s (Luenberger, L1), so LWPR's position-conditioned prediction does not lead the observer at region entry. Without sensing noise, raising the cutoff for all three rows grew LWPR's lead from -1.1% (1 Hz) to -4.0% (3 Hz) and -10.2% (10 Hz) against EPC-Luenberger and to -4.0% and -7.7% against L1 (3 seeds each, `--set control.inner.settings.learner.filter.cutoff_hz=F`, and `control.inner.settings.cutoff_hz=F` for L1)"
       sensitivity:
         - {label: cutoff, keys: [control.inner.settings.learner.filter.cutoff_hz]}
@@ -49,6 +54,7 @@ thesis:
       metric: preclamp_input_violation_count
       clamp_metric: clamp_fraction_torque
       row: epc_lwpr
+      figure: {thesis: "4.4"}
       at_most: 0
 seed: 1
 # State feedback as the thesis's vehicles had it (App. A.2, A.3.1): motion capture and the gyro

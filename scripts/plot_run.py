@@ -74,6 +74,19 @@ def draw_bounds(ax, bounds):
             first = False
 
 
+def tracking_error(c, tracked):
+    """The norm of the tracked outputs' error to their references at every logged step."""
+    return [math.sqrt(sum((c[s][k] - c["ref_" + s][k]) ** 2 for s in tracked))
+            for k in range(len(c["t"]))]
+
+
+def plane_of_motion(c, tracked):
+    """The two tracked axes along which the reference moves most, in their logged order (a
+    vertical circle is drawn in x-z, not as a line seen from above)."""
+    spread = {s: max(c["ref_" + s]) - min(c["ref_" + s]) for s in tracked}
+    return sorted(sorted(tracked, key=lambda s: -spread[s])[:2], key=tracked.index)
+
+
 def panels(plt, c, names, bounds, run_dir, file_name, with_reference=True):
     names = [n for n in names if n in c]
     if not names:
@@ -113,10 +126,7 @@ def figures(plt, c, summary, run_dir):
     panels(plt, c, plot["inputs"], bounds, run_dir, "inputs.png", with_reference=False)
 
     if len(tracked) >= 2:
-        # The plane of motion: the two tracked axes along which the reference moves most (a
-        # vertical circle is drawn in x-z, not as a line seen from above).
-        spread = {s: max(c["ref_" + s]) - min(c["ref_" + s]) for s in tracked}
-        a, b = sorted(sorted(tracked, key=lambda s: -spread[s])[:2], key=tracked.index)
+        a, b = plane_of_motion(c, tracked)
         fig, ax = plt.subplots(figsize=(6, 6))
         ax.plot(c["ref_" + a], c["ref_" + b], "k--", lw=1, label="reference")
         ax.plot(c[a], c[b], lw=1, label="plant")
@@ -128,8 +138,7 @@ def figures(plt, c, summary, run_dir):
         save(fig, run_dir, "path.png")
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
-    err = [math.sqrt(sum((c[s][k] - c["ref_" + s][k]) ** 2 for s in tracked))
-           for k in range(len(t))]
+    err = tracking_error(c, tracked)
     axes[0].plot(t, err, lw=0.8)
     axes[0].set_ylabel(f"|{quantity} error| [{unit}]")
     for name in sorted(k for k in c if k.startswith("dist_")):

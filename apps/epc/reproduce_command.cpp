@@ -2,9 +2,9 @@
 // experiments that can run, each row over K seeds, and writes out/reproduce/REPORT.md with, for
 // each, the thesis's numbers beside ours (mean ± std), a verdict per thesis finding
 // (runner/findings.hpp), the halved/doubled reruns of parameters the thesis leaves open, and the
-// plots of the first seed. Under `mpirun -np K` the runs are scheduled over the ranks
-// (distributed/work_queue.hpp) and rank 0 writes the same report; `--resume` reuses the runs a
-// previous reproduce finished (distributed/run_records.hpp).
+// plots of the first seed (one overlay per finding of the rows it compares). Under `mpirun -np K`
+// the runs are scheduled over the ranks (distributed/work_queue.hpp) and rank 0 writes the same
+// report; `--resume` reuses the runs a previous reproduce finished (distributed/run_records.hpp).
 #include <algorithm>
 #include <chrono>
 #include <cstddef>
@@ -90,6 +90,21 @@ void RunPlots(const std::string& dir) {
   if (std::system(cmd.c_str()) != 0) {
     std::fprintf(stderr, "epc reproduce: plotting %s failed (continuing)\n", dir.c_str());
   }
+}
+
+// `s` as one word of a POSIX shell command line (single-quoted).
+std::string ShellWord(const std::string& s) {
+  std::string out = "'";
+  for (const char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return out + "'";
+}
+
+// `claim` cut at a word boundary to at most `width` characters (with " ..." when cut).
+std::string ShortClaim(const std::string& claim, std::size_t width) {
+  if (claim.size() <= width) return claim;
+  std::size_t cut = claim.rfind(' ', width - 4);
+  if (cut == std::string::npos || cut == 0) cut = width - 4;
+  return claim.substr(0, cut) + " ...";
 }
 
 // One row of a comparison (a variant, or the file as written) with its runs over seeds.
@@ -371,6 +386,39 @@ void TakeRow(const Scenario& sc, const ReproduceOptions& opts, const std::string
   }
 }
 
+// Draws finding `k` (from 1) of `sc` over the first seed of each row it names (plot_overlay.py)
+// into <out>/<scenario>/overlay_<k>.png; its path, or "" when nothing was drawn: python3,
+// matplotlib or the script missing (quietly, as RunPlots), or a failing plot (reported).
+std::string DrawOverlay(const Scenario& sc, const ReproduceOptions& opts, const FindingSpec& f,
+                        int k) {
+  const std::string script =
+      (fs::path(ScenarioDirectory()).parent_path() / "scripts" / "plot_overlay.py").string();
+  if (!fs::exists(script) || !fs::exists("/usr/bin/python3")) return "";
+  std::string runs;
+  for (const std::string& v : f.FigureRows()) {
+    const auto row =
+        std::find_if(sc.rows.begin(), sc.rows.end(), [&](const Row& r) { return r.variant == v; });
+    if (row == sc.rows.end() || row->runs.empty()) continue;  // a failed row is reported above
+    runs += " " + ShellWord(row->label + "=" + row->runs.front().out_dir);
+  }
+  if (runs.empty()) return "";
+  const std::string png = opts.out + "/" + sc.info.name + "/overlay_" + std::to_string(k) + ".png";
+  fs::create_directories(fs::path(png).parent_path());
+  std::string cmd = "/usr/bin/python3 " + ShellWord(script) + " " + ShellWord(png) + " --title " +
+                    ShellWord(sc.info.name + ": " + ShortClaim(f.claim, 150)) + " --metric " +
+                    ShellWord(f.metric);
+  if (!f.figure.signal.empty()) cmd += " --signal " + ShellWord(f.figure.signal);
+  if (!f.figure.thesis.empty()) cmd += " --thesis " + ShellWord(f.figure.thesis);
+  cmd += runs;
+  fs::remove(png);  // a stale overlay of an earlier reproduce is not this one's
+  if (std::system((cmd + " > /dev/null 2>&1").c_str()) != 0) {
+    std::fprintf(stderr, "epc reproduce: the overlay of '%s' failed (continuing); rerun: %s\n",
+                 f.claim.c_str(), cmd.c_str());
+    return "";
+  }
+  return fs::exists(png) ? png : "";
+}
+
 RowSamples Samples(const std::vector<Row>& rows) {
   RowSamples s;
   for (const Row& r : rows) {
@@ -598,7 +646,7 @@ void Reproduce(const ReproduceOptions& opts, distributed::Session& session) {
       }
     }
     for (const FindingSpec& fnd : sc.findings) {
-      for (const std::string& r : fnd.Rows()) {
+      for (const std::string& r : fnd.FigureRows()) {
         if (std::find(variants.begin(), variants.end(), r) == variants.end()) {
           throw ConfigError(f.string() + ": finding '" + fnd.claim + "' names row '" + r +
                             "', which is not a variant of the scenario");
@@ -680,7 +728,9 @@ void Reproduce(const ReproduceOptions& opts, distributed::Session& session) {
     }
     // Findings, with the halved/doubled reruns of the parameters the thesis leaves open.
     if (!sc.findings.empty()) body << "\nFindings:\n\n";
+    int finding_number = 0;
     for (const FindingSpec& f : sc.findings) {
+      ++finding_number;
       const FindingResult res = EvaluateFinding(f, samples);
       const auto idx =
           std::find(std::begin(kFindingVerdicts), std::end(kFindingVerdicts), res.verdict) -
@@ -693,6 +743,15 @@ void Reproduce(const ReproduceOptions& opts, distributed::Session& session) {
                   << "** |\n";
       body << "- " << f.claim << " (`" << f.metric << "`): **" << res.verdict << "**, " << ours
            << (f.thesis.empty() ? "" : "; thesis: " + f.thesis) << "\n";
+      const std::string overlay = DrawOverlay(sc, opts, f, finding_number);
+      if (!overlay.empty()) {
+        std::string text;  // brackets of the claim (z = [x_k; u_k]) would end the link text
+        for (const char c : MarkdownCell(ShortClaim(f.claim, 70))) {
+          text += c == '[' || c == ']' ? std::string("\\") + c : std::string(1, c);
+        }
+        body << "  - Overlay: [" << text << "](" << fs::relative(overlay, opts.out).string()
+             << ")\n";
+      }
       if (!opts.sensitivity) continue;
       for (const FindingSensitivity& p : f.sensitivity) {
         for (const double scale : {0.5, 2.0}) {

@@ -118,6 +118,42 @@ void ParseThesisValue(const ConfigNode& e, FindingSpec* f) {
   }
 }
 
+// `figure: {signal, thesis, rows}`; any other key is refused by name.
+FindingFigure ParseFigure(const ConfigNode& n) {
+  if (!n.IsMap()) n.Fail("expected a mapping with signal, thesis and/or rows");
+  FindingFigure fig;
+  for (const std::string& key : n.Keys()) {
+    const ConfigNode v = n.Child(key);
+    if (key == "signal") {
+      if (!v.IsScalar()) v.Fail("expected a signal, e.g. tracking_error or py,pz");
+      fig.signal = v.As<std::string>();
+      // A kind, `error:COLUMN` or columns separated by commas: names of letters, digits and _.
+      const std::string names =
+          fig.signal.rfind("error:", 0) == 0 ? fig.signal.substr(6) : fig.signal;
+      std::size_t start = 0;
+      while (true) {
+        const std::size_t comma = names.find(',', start);
+        const std::string name = names.substr(start, comma - start);
+        if (!IsMetricName(name)) {
+          v.Fail(
+              "expected tracking_error, cross_track, violation, disturbance, path, "
+              "error:COLUMN or log columns separated by commas, got '" +
+              fig.signal + "'");
+        }
+        if (comma == std::string::npos) break;
+        start = comma + 1;
+      }
+    } else if (key == "thesis") {
+      fig.thesis = v.As<std::string>();
+    } else if (key == "rows") {
+      fig.rows = StringList(v);
+    } else {
+      v.Fail("unknown key '" + key + "' of figure (expected signal, thesis, rows)");
+    }
+  }
+  return fig;
+}
+
 std::string Percent(double fraction) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.0f%%", 100.0 * fraction);
@@ -169,6 +205,16 @@ FindingResult EvaluateThesisValue(const FindingSpec& spec, const std::vector<dou
 std::vector<std::string> FindingSpec::Rows() const {
   if (kind == Kind::kLower) return {row, than};
   return {row};
+}
+
+std::vector<std::string> FindingSpec::FigureRows() const {
+  std::vector<std::string> out;
+  for (const std::vector<std::string>& list : {Rows(), figure.rows}) {
+    for (const std::string& r : list) {
+      if (std::find(out.begin(), out.end(), r) == out.end()) out.push_back(r);
+    }
+  }
+  return out;
 }
 
 SeedStats ComputeSeedStats(const std::vector<double>& values) {
@@ -255,6 +301,7 @@ std::vector<FindingSpec> ParseFindings(const ConfigNode& thesis) {
       f.row = e.Get<std::string>("row", "");
       if (!std::isfinite(f.bound)) e.Fail("the bound must be finite");
     }
+    if (e.Has("figure")) f.figure = ParseFigure(e.Child("figure"));
     if (e.Has("sensitivity")) {
       const ConfigNode s = e.Child("sensitivity");
       if (!s.IsSequence()) s.Fail("expected a list of {label, keys}");

@@ -26,6 +26,8 @@
 ///       clamp_metric: ...                       # optional: `metric` is the figure before a
 ///                                               # saturation; this companion metric says how
 ///                                               # often/how much the saturation acted
+///       figure: {signal: violation, thesis: "3.5", rows: [lqr]}  # optional: the overlay
+///                                               # `epc reproduce` draws (FindingFigure)
 ///     - claim: "The database is as small as the thesis's (Table 6.1)"
 ///       metric: controllers_learned
 ///       row: markov
@@ -87,6 +89,18 @@ struct FindingSensitivity {
   std::vector<std::string> keys;
 };
 
+/// The overlay `epc reproduce` draws for a finding (scripts/plot_overlay.py): the first seed of
+/// every row the finding names, plus `rows`, in one axes. Without the `figure:` key the signal is
+/// derived from the metric by the script (tracking error, the constrained column with its limit
+/// for violation metrics, the disturbance estimate for rise times, ...).
+struct FindingFigure {
+  /// Empty (derived), a kind (tracking_error, cross_track, violation, disturbance, path),
+  /// `error:COLUMN` or a comma-separated list of log columns, e.g. "py,pz" (Fig. 5.11).
+  std::string signal;
+  std::string thesis;             ///< the thesis figure it corresponds to, e.g. "4.7"
+  std::vector<std::string> rows;  ///< rows drawn beside the finding's (the figure's others)
+};
+
 /// One thesis finding.
 struct FindingSpec {
   enum class Kind { kLower, kAtMost, kAtLeast, kThesisValue };
@@ -110,8 +124,12 @@ struct FindingSpec {
   /// empty when the metric is not a pre-clamp figure.
   std::string clamp_metric;
 
+  FindingFigure figure;  ///< `figure:`, the overlay's signal and extra rows
+
   /// The rows whose runs the finding reads.
   std::vector<std::string> Rows() const;
+  /// The rows its overlay draws: Rows(), then figure.rows, each once.
+  std::vector<std::string> FigureRows() const;
 };
 
 /// Reads the `findings` list of a `thesis:` block; none when absent.
