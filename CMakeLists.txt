@@ -270,7 +270,7 @@ endif()
 # scenarios, the plotting scripts `epc reproduce` calls, and the microcontroller runtime with its
 # replay script (`epc explicit-export` writes databases for it).
 install(DIRECTORY scenarios DESTINATION ${EPC_INSTALL_DATADIR} FILES_MATCHING PATTERN "*.yaml")
-install(PROGRAMS scripts/plot_run.py scripts/plot_calibration.py
+install(PROGRAMS scripts/plot_run.py scripts/plot_overlay.py scripts/plot_calibration.py
         DESTINATION ${EPC_INSTALL_DATADIR}/scripts)
 install(DIRECTORY embedded DESTINATION ${EPC_INSTALL_DATADIR} USE_SOURCE_PERMISSIONS)
 install(FILES LICENSE CITATION.cff DESTINATION ${CMAKE_INSTALL_DOCDIR})

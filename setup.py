@@ -20,7 +20,7 @@ SOURCE = Path(__file__).resolve().parent
 # looks there first: python/src/scenario_directory.cpp).
 DATA = {
     "scenarios": ["*.yaml"],
-    "scripts": ["plot_run.py", "plot_calibration.py"],
+    "scripts": ["plot_run.py", "plot_overlay.py", "plot_calibration.py"],
     "embedded": ["**/*"],
 }
 
