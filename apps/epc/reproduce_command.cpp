@@ -386,14 +386,21 @@ void TakeRow(const Scenario& sc, const ReproduceOptions& opts, const std::string
   }
 }
 
+// The overlay of one finding: the PNG drawn ("" when none), and whether plotting failed.
+struct Overlay {
+  std::string png;
+  bool failed = false;
+};
+
 // Draws finding `k` (from 1) of `sc` over the first seed of each row it names (plot_overlay.py)
-// into <out>/<scenario>/overlay_<k>.png; its path, or "" when nothing was drawn: python3,
-// matplotlib or the script missing (quietly, as RunPlots), or a failing plot (reported).
-std::string DrawOverlay(const Scenario& sc, const ReproduceOptions& opts, const FindingSpec& f,
-                        int k) {
+// into <out>/<scenario>/overlay_<k>.png. Nothing is drawn, quietly as in RunPlots, without
+// python3, matplotlib or the script; a failing plot is reported with the command to rerun.
+Overlay DrawOverlay(const Scenario& sc, const ReproduceOptions& opts, const FindingSpec& f, int k) {
+  const std::string png = opts.out + "/" + sc.info.name + "/overlay_" + std::to_string(k) + ".png";
+  fs::remove(png);  // a stale overlay of an earlier reproduce is not this one's
   const std::string script =
       (fs::path(ScenarioDirectory()).parent_path() / "scripts" / "plot_overlay.py").string();
-  if (!fs::exists(script) || !fs::exists("/usr/bin/python3")) return "";
+  if (!fs::exists(script) || !fs::exists("/usr/bin/python3")) return {};
   std::string runs;
   for (const std::string& v : f.FigureRows()) {
     const auto row =
@@ -401,8 +408,7 @@ std::string DrawOverlay(const Scenario& sc, const ReproduceOptions& opts, const 
     if (row == sc.rows.end() || row->runs.empty()) continue;  // a failed row is reported above
     runs += " " + ShellWord(row->label + "=" + row->runs.front().out_dir);
   }
-  if (runs.empty()) return "";
-  const std::string png = opts.out + "/" + sc.info.name + "/overlay_" + std::to_string(k) + ".png";
+  if (runs.empty()) return {};
   fs::create_directories(fs::path(png).parent_path());
   std::string cmd = "/usr/bin/python3 " + ShellWord(script) + " " + ShellWord(png) + " --title " +
                     ShellWord(sc.info.name + ": " + ShortClaim(f.claim, 150)) + " --metric " +
@@ -410,13 +416,12 @@ std::string DrawOverlay(const Scenario& sc, const ReproduceOptions& opts, const 
   if (!f.figure.signal.empty()) cmd += " --signal " + ShellWord(f.figure.signal);
   if (!f.figure.thesis.empty()) cmd += " --thesis " + ShellWord(f.figure.thesis);
   cmd += runs;
-  fs::remove(png);  // a stale overlay of an earlier reproduce is not this one's
   if (std::system((cmd + " > /dev/null 2>&1").c_str()) != 0) {
     std::fprintf(stderr, "epc reproduce: the overlay of '%s' failed (continuing); rerun: %s\n",
                  f.claim.c_str(), cmd.c_str());
-    return "";
+    return {"", true};
   }
-  return fs::exists(png) ? png : "";
+  return {fs::exists(png) ? png : "", false};
 }
 
 RowSamples Samples(const std::vector<Row>& rows) {
@@ -743,13 +748,14 @@ void Reproduce(const ReproduceOptions& opts, distributed::Session& session) {
                   << "** |\n";
       body << "- " << f.claim << " (`" << f.metric << "`): **" << res.verdict << "**, " << ours
            << (f.thesis.empty() ? "" : "; thesis: " + f.thesis) << "\n";
-      const std::string overlay = DrawOverlay(sc, opts, f, finding_number);
-      if (!overlay.empty()) {
+      const Overlay overlay = DrawOverlay(sc, opts, f, finding_number);
+      if (overlay.failed) body << "  - Overlay: **plotting failed** (the command is on stderr)\n";
+      if (!overlay.png.empty()) {
         std::string text;  // brackets of the claim (z = [x_k; u_k]) would end the link text
         for (const char c : MarkdownCell(ShortClaim(f.claim, 70))) {
           text += c == '[' || c == ']' ? std::string("\\") + c : std::string(1, c);
         }
-        body << "  - Overlay: [" << text << "](" << fs::relative(overlay, opts.out).string()
+        body << "  - Overlay: [" << text << "](" << fs::relative(overlay.png, opts.out).string()
              << ")\n";
       }
       if (!opts.sensitivity) continue;
