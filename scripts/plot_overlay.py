@@ -283,9 +283,9 @@ def overlay_figure(runs, metric, signal=None, title="", thesis=""):
                    fontsize=7, borderaxespad=0.0)
     seed = loaded[0].summary.get("seed")
     lines = [title or loaded[0].summary.get("scenario", "")]
-    lines.append(f"{metric}; seed {seed if seed is not None else '?'}"
+    lines.append(f"finding's metric: {metric}; seed {seed if seed is not None else '?'}"
                  + (f"; cf. thesis Fig. {thesis}" if thesis else ""))
-    fig.suptitle("\n".join(textwrap.fill(s, 110) for s in lines if s), fontsize=9)
+    fig.suptitle("\n".join(textwrap.fill(s, 125) for s in lines if s), fontsize=9)
     fig.align_ylabels()
     fig.tight_layout()
     return fig
