@@ -6,6 +6,9 @@ thesis:
   cross_track_mean_m: {l1: 0.0422, epc_luenberger: 0.0334, epc_lwpr: -0.0019, epc_issgpr: 0.0032, epc_lwpr_second_half: -0.0016, epc_issgpr_second_half: 0.0001}
   cross_track_std_m: {l1: 0.0518, epc_luenberger: 0.0527, epc_lwpr: 0.0623, epc_issgpr: 0.0514, epc_lwpr_second_half: 0.0587, epc_issgpr_second_half: 0.0494}
   velocity_limit: "L1 violates the 1.0 m/s limit repeatedly; every EPC variant satisfies it (LWPR: minor violations)"
+  # Fig. 4.15 decides no finding: the x-axis disturbance each controller's adaptation estimates.
+  overlays:
+    - {title: "The x-axis disturbance acceleration each controller's adaptation estimates", signal: disturbance, thesis: "4.15", rows: [l1_adaptive, epc_luenberger, epc_lwpr, epc_issgpr]}
   findings:
     - {claim: "LWPR removes the mean cross-track error the Luenberger observer leaves (Table 4.1)", thesis: "|mean| 0.0019 vs 0.0334 m", figure: {signal: "error:px", thesis: "4.16", rows: [l1_adaptive, epc_luenberger, epc_lwpr, epc_issgpr]}, metric: cross_track_abs_mean_m, lower: epc_lwpr, than: epc_luenberger,
        cause: "measured: our Luenberger observer leaves no mean error (|mean| 0.0007 m, 0.0006 to 0.0008 m with its gain or the filter cutoff halved or doubled). The fan field is static along the line and the observer converges within a fraction of a 3 s leg. LWPR's estimate is the noisier one (cross-track std 0.092 vs 0.049 m, 0.076 vs 0.044 m without turbulence, 3 seeds); evaluated along the 0.2 s window (epc_lwpr_along_horizon) it does not help (|mean| 0.0097 ± 0.0067 m, std 0.096 m)",

@@ -171,7 +171,11 @@ def column_panel(ax, runs, column):
 
 
 def disturbance_names(run):
-    """(estimate column, truth column or None, unit) of every estimate the run logged."""
+    """(estimate column, truth column or None, unit) of every estimate the run logged.
+
+    A force estimate whose force truth is zero throughout while the wind along its axis is not
+    (a wind field acts through the drag, which the log does not hold as a force) gets the wind
+    column as its truth: it is drawn on a second axis, in m/s."""
     out = []
     for loop in run.plot.get("loops", []):
         prefix = loop + "_est_"
@@ -180,6 +184,10 @@ def disturbance_names(run):
             truth = "dist_" + suffix
             if truth not in run.cols and suffix[:1] == "f" and len(suffix) == 2:
                 truth = "dist_force_" + suffix[1]
+                wind = "dist_wind_" + suffix[1]
+                silent = truth not in run.cols or not any(run.cols[truth])
+                if silent and wind in run.cols and any(run.cols[wind]):
+                    truth = wind
             unit = "N m" if suffix.startswith("tau") else "N" if suffix[:1] == "f" else ""
             out.append((name, truth if truth in run.cols else None, unit))
     return out
@@ -197,10 +205,18 @@ def disturbance_panels(plt, runs):
     fig, axes = plt.subplots(len(components), 1, figsize=(9, 1.6 + 2.0 * len(components)),
                              sharex=True, squeeze=False)
     for ax, (est, (truth, unit)) in zip(axes[:, 0], components.items()):
-        for i, r in enumerate(runs):
+        wind = truth is not None and truth.startswith("dist_wind_")
+        truth_ax = ax.twinx() if wind else ax
+        for i, r in enumerate(runs[:1] if wind else runs):
             if truth is not None and truth in r.cols:
-                ax.plot(r.cols["t"], r.cols[truth], color="0.55", lw=0.8,
-                        label="truth" if i == 0 else None)
+                truth_ax.plot(r.cols["t"], r.cols[truth], color="0.55", lw=0.8,
+                              ls="--" if wind else "-",
+                              label=(f"wind at the vehicle ({r.label}, right axis)" if wind
+                                     else "truth" if i == 0 else None))
+        if wind:
+            truth_ax.set_ylabel(f"{truth} [m/s]", fontsize=8, color="0.4")
+            for h, lab in zip(*truth_ax.get_legend_handles_labels()):
+                ax.plot([], [], color=h.get_color(), ls=h.get_linestyle(), lw=0.8, label=lab)
         for r in runs:
             if est in r.cols:
                 ax.plot(r.cols["t"], r.cols[est], lw=0.8, label=r.label)
@@ -279,11 +295,14 @@ def overlay_figure(runs, metric, signal=None, title="", thesis=""):
         for h, lab in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(lab, h)
     # Beside the axes: the overlaid lines fill them.
-    axes[0].legend(handles.values(), handles.keys(), loc="upper left", bbox_to_anchor=(1.01, 1.0),
+    # (Past the right-hand axis when a panel has one: the wind of a disturbance panel.)
+    right = 1.13 if len(fig.axes) > len(axes) else 1.01
+    axes[0].legend(handles.values(), handles.keys(), loc="upper left", bbox_to_anchor=(right, 1.0),
                    fontsize=7, borderaxespad=0.0)
     seed = loaded[0].summary.get("seed")
     lines = [title or loaded[0].summary.get("scenario", "")]
-    lines.append(f"finding's metric: {metric}; seed {seed if seed is not None else '?'}"
+    lines.append((f"finding's metric: {metric}; " if metric else "")
+                 + f"seed {seed if seed is not None else '?'}"
                  + (f"; cf. thesis Fig. {thesis}" if thesis else ""))
     fig.suptitle("\n".join(textwrap.fill(s, 125) for s in lines if s), fontsize=9)
     fig.align_ylabels()
@@ -295,7 +314,8 @@ def parse_args(argv):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("out")
     p.add_argument("--title", default="")
-    p.add_argument("--metric", required=True)
+    p.add_argument("--metric", default="",
+                   help="the finding's metric (the default signal is derived from it)")
     p.add_argument("--signal", default=None)
     p.add_argument("--thesis", default="")
     p.add_argument("runs", nargs="+", metavar="LABEL=RUN_DIR")

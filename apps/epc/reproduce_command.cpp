@@ -204,6 +204,7 @@ struct Scenario {
   int chapter = 0;
   std::string thesis_dump;
   std::vector<FindingSpec> findings;
+  std::vector<ScenarioOverlay> overlays;    // `thesis.overlays`: figures no finding decides
   std::vector<std::string> report_metrics;  // `thesis.report_metrics`, `prefix*` allowed
   bool has_calibration = false;
   CalibrationSpec calibration;
@@ -392,17 +393,27 @@ struct Overlay {
   bool failed = false;
 };
 
-// Draws finding `k` (from 1) of `sc` over the first seed of each row it names (plot_overlay.py)
+// What one overlay draws: a title, the metric its signal may derive from (empty: none), the
+// figure (signal, thesis figure) and the rows.
+struct OverlayRequest {
+  std::string title;
+  std::string metric;
+  FindingFigure figure;
+  std::vector<std::string> rows;
+};
+
+// Draws overlay `k` (from 1) of `sc` over the first seed of each requested row (plot_overlay.py)
 // into <out>/<scenario>/overlay_<k>.png. Nothing is drawn, quietly as in RunPlots, without
 // python3, matplotlib or the script; a failing plot is reported with the command to rerun.
-Overlay DrawOverlay(const Scenario& sc, const ReproduceOptions& opts, const FindingSpec& f, int k) {
+Overlay DrawOverlay(const Scenario& sc, const ReproduceOptions& opts, const OverlayRequest& q,
+                    int k) {
   const std::string png = opts.out + "/" + sc.info.name + "/overlay_" + std::to_string(k) + ".png";
   fs::remove(png);  // a stale overlay of an earlier reproduce is not this one's
   const std::string script =
       (fs::path(ScenarioDirectory()).parent_path() / "scripts" / "plot_overlay.py").string();
   if (!fs::exists(script) || !fs::exists("/usr/bin/python3")) return {};
   std::string runs;
-  for (const std::string& v : f.FigureRows()) {
+  for (const std::string& v : q.rows) {
     const auto row =
         std::find_if(sc.rows.begin(), sc.rows.end(), [&](const Row& r) { return r.variant == v; });
     if (row == sc.rows.end() || row->runs.empty()) continue;  // a failed row is reported above
@@ -411,17 +422,31 @@ Overlay DrawOverlay(const Scenario& sc, const ReproduceOptions& opts, const Find
   if (runs.empty()) return {};
   fs::create_directories(fs::path(png).parent_path());
   std::string cmd = "/usr/bin/python3 " + ShellWord(script) + " " + ShellWord(png) + " --title " +
-                    ShellWord(sc.info.name + ": " + ShortClaim(f.claim, 150)) + " --metric " +
-                    ShellWord(f.metric);
-  if (!f.figure.signal.empty()) cmd += " --signal " + ShellWord(f.figure.signal);
-  if (!f.figure.thesis.empty()) cmd += " --thesis " + ShellWord(f.figure.thesis);
+                    ShellWord(sc.info.name + ": " + ShortClaim(q.title, 150));
+  if (!q.metric.empty()) cmd += " --metric " + ShellWord(q.metric);
+  if (!q.figure.signal.empty()) cmd += " --signal " + ShellWord(q.figure.signal);
+  if (!q.figure.thesis.empty()) cmd += " --thesis " + ShellWord(q.figure.thesis);
   cmd += runs;
   if (std::system((cmd + " > /dev/null 2>&1").c_str()) != 0) {
     std::fprintf(stderr, "epc reproduce: the overlay of '%s' failed (continuing); rerun: %s\n",
-                 f.claim.c_str(), cmd.c_str());
+                 q.title.c_str(), cmd.c_str());
     return {"", true};
   }
   return {fs::exists(png) ? png : "", false};
+}
+
+std::string MarkdownCell(const std::string& s);
+
+// The REPORT.md line of an overlay under its finding or figure ("" when nothing was drawn).
+std::string OverlayLine(const Overlay& overlay, const std::string& title,
+                        const ReproduceOptions& opts) {
+  if (overlay.failed) return "  - Overlay: **plotting failed** (the command is on stderr)\n";
+  if (overlay.png.empty()) return "";
+  std::string text;  // brackets of the claim (z = [x_k; u_k]) would end the link text
+  for (const char c : MarkdownCell(ShortClaim(title, 70))) {
+    text += c == '[' || c == ']' ? std::string("\\") + c : std::string(1, c);
+  }
+  return "  - Overlay: [" + text + "](" + fs::relative(overlay.png, opts.out).string() + ")\n";
 }
 
 RowSamples Samples(const std::vector<Row>& rows) {
@@ -598,6 +623,7 @@ void Reproduce(const ReproduceOptions& opts, distributed::Session& session) {
     if (!opts.only.empty() && sc.info.name != opts.only) continue;
     sc.thesis_dump = thesis.Dump();
     sc.findings = ParseFindings(thesis);
+    sc.overlays = ParseOverlays(thesis);
     if (thesis.Has("report_metrics")) {
       const ConfigNode r = thesis.Child("report_metrics");
       for (std::size_t i = 0; i < r.size(); ++i) {
@@ -654,6 +680,14 @@ void Reproduce(const ReproduceOptions& opts, distributed::Session& session) {
       for (const std::string& r : fnd.FigureRows()) {
         if (std::find(variants.begin(), variants.end(), r) == variants.end()) {
           throw ConfigError(f.string() + ": finding '" + fnd.claim + "' names row '" + r +
+                            "', which is not a variant of the scenario");
+        }
+      }
+    }
+    for (const ScenarioOverlay& o : sc.overlays) {
+      for (const std::string& r : o.figure.rows) {
+        if (std::find(variants.begin(), variants.end(), r) == variants.end()) {
+          throw ConfigError(f.string() + ": overlay '" + o.title + "' names row '" + r +
                             "', which is not a variant of the scenario");
         }
       }
@@ -748,16 +782,9 @@ void Reproduce(const ReproduceOptions& opts, distributed::Session& session) {
                   << "** |\n";
       body << "- " << f.claim << " (`" << f.metric << "`): **" << res.verdict << "**, " << ours
            << (f.thesis.empty() ? "" : "; thesis: " + f.thesis) << "\n";
-      const Overlay overlay = DrawOverlay(sc, opts, f, finding_number);
-      if (overlay.failed) body << "  - Overlay: **plotting failed** (the command is on stderr)\n";
-      if (!overlay.png.empty()) {
-        std::string text;  // brackets of the claim (z = [x_k; u_k]) would end the link text
-        for (const char c : MarkdownCell(ShortClaim(f.claim, 70))) {
-          text += c == '[' || c == ']' ? std::string("\\") + c : std::string(1, c);
-        }
-        body << "  - Overlay: [" << text << "](" << fs::relative(overlay.png, opts.out).string()
-             << ")\n";
-      }
+      body << OverlayLine(
+          DrawOverlay(sc, opts, {f.claim, f.metric, f.figure, f.FigureRows()}, finding_number),
+          f.claim, opts);
       if (!opts.sensitivity) continue;
       for (const FindingSensitivity& p : f.sensitivity) {
         for (const double scale : {0.5, 2.0}) {
@@ -773,6 +800,16 @@ void Reproduce(const ReproduceOptions& opts, distributed::Session& session) {
                << "**, " << s.ours << "\n";
         }
       }
+    }
+    // The thesis's figures no finding decides, numbered after the findings' overlays.
+    if (!sc.overlays.empty()) body << "\nFigures:\n\n";
+    for (const ScenarioOverlay& o : sc.overlays) {
+      const std::string title =
+          o.title + (o.figure.thesis.empty() ? "" : " (Fig. " + o.figure.thesis + ")");
+      body << "- " << title << "\n"
+           << OverlayLine(
+                  DrawOverlay(sc, opts, {o.title, "", o.figure, o.figure.rows}, ++finding_number),
+                  o.title, opts);
     }
     // Compute times of the first seed.
     for (const Row& r : sc.rows) {

@@ -93,3 +93,25 @@ def test_columns_signal_gives_one_panel_per_column(runs):
         assert "reference" in _lines(ax)
     with pytest.raises(ValueError, match="no column 'nope'"):
         plot_overlay.overlay_figure([(ROWS[0], str(runs / ROWS[0]))], "m", signal="nope")
+
+
+def test_a_wind_field_is_the_truth_of_the_force_estimates(tmp_path):
+    """ch4_line_fans' wind acts through the drag (no force truth is logged): the force estimates of
+    the four controllers are drawn against the wind along each axis, on a right-hand axis."""
+    rows = ("l1_adaptive", "epc_lwpr")
+    for row in rows:
+        run_cli("run", "ch4_line_fans", "--variant", row, "--seed", "1", "--set",
+                "duration_s=3", "--out", str(tmp_path / row), "--quiet")
+    run = plot_overlay.Run("l1_adaptive", str(tmp_path / "l1_adaptive"))
+    names = {est: truth for est, truth, _ in plot_overlay.disturbance_names(run)}
+    assert names["outer_est_fx"] == "dist_wind_x"
+    fig = plot_overlay.overlay_figure([(r, str(tmp_path / r)) for r in rows], "", "disturbance",
+                                      title="t", thesis="4.15")
+    panels = [ax for ax in fig.axes if ax.get_ylabel().startswith("outer_est_")]
+    assert panels and panels[0].get_ylabel() == "outer_est_fx [N]"
+    assert [lab for lab in _lines(panels[0]) if lab in rows] == list(rows)
+    right = [ax for ax in fig.axes if ax.get_ylabel() == "dist_wind_x [m/s]"]
+    assert len(right) == 1 and any(v != 0.0 for v in right[0].get_lines()[0].get_ydata())
+    labels = {t.get_text() for t in fig.axes[0].get_legend().get_texts()}
+    assert any(lab.startswith("wind at the vehicle") for lab in labels)
+    assert "finding's metric" not in fig._suptitle.get_text()  # a figure no finding decides

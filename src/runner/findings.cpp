@@ -118,13 +118,16 @@ void ParseThesisValue(const ConfigNode& e, FindingSpec* f) {
   }
 }
 
-// `figure: {signal, thesis, rows}`; any other key is refused by name.
-FindingFigure ParseFigure(const ConfigNode& n) {
+// `figure: {signal, thesis, rows}` (with `title` too for a scenario's overlay); any other key is
+// refused by name.
+FindingFigure ParseFigure(const ConfigNode& n, std::string* title = nullptr) {
   if (!n.IsMap()) n.Fail("expected a mapping with signal, thesis and/or rows");
   FindingFigure fig;
   for (const std::string& key : n.Keys()) {
     const ConfigNode v = n.Child(key);
-    if (key == "signal") {
+    if (key == "title" && title != nullptr) {
+      *title = v.As<std::string>();
+    } else if (key == "signal") {
       if (!v.IsScalar()) v.Fail("expected a signal, e.g. tracking_error or py,pz");
       fig.signal = v.As<std::string>();
       // A kind, `error:COLUMN` or columns separated by commas: names of letters, digits and _.
@@ -148,7 +151,8 @@ FindingFigure ParseFigure(const ConfigNode& n) {
     } else if (key == "rows") {
       fig.rows = StringList(v);
     } else {
-      v.Fail("unknown key '" + key + "' of figure (expected signal, thesis, rows)");
+      v.Fail("unknown key '" + key + "' of " + (title != nullptr ? "an overlay" : "figure") +
+             " (expected " + (title != nullptr ? "title, " : "") + "signal, thesis, rows)");
     }
   }
   return fig;
@@ -255,6 +259,22 @@ bool IsWallClockMetric(const std::string& key) {
   const std::string us = "_us";
   return key == "explicit_build_s" ||
          (key.size() >= us.size() && key.compare(key.size() - us.size(), us.size(), us) == 0);
+}
+
+std::vector<ScenarioOverlay> ParseOverlays(const ConfigNode& thesis) {
+  std::vector<ScenarioOverlay> out;
+  if (!thesis.IsMap() || !thesis.Has("overlays")) return out;
+  const ConfigNode list = thesis.Child("overlays");
+  if (!list.IsSequence()) list.Fail("expected a list of {title, signal, thesis, rows}");
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    const ConfigNode e = list.Element(i);
+    ScenarioOverlay o;
+    o.figure = ParseFigure(e, &o.title);
+    if (o.title.empty()) e.Fail("an overlay needs a title");
+    if (o.figure.rows.empty()) e.Fail("an overlay needs rows (the variants it draws)");
+    out.push_back(std::move(o));
+  }
+  return out;
 }
 
 std::vector<FindingSpec> ParseFindings(const ConfigNode& thesis) {

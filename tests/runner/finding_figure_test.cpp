@@ -62,5 +62,40 @@ TEST(FindingFigure, UnknownKeysAndMalformedSignalsAreRefusedByName) {
   }
 }
 
+TEST(ScenarioOverlay, AFigureNoFindingDecidesIsParsedWithItsTitleAndRows) {
+  const std::vector<ScenarioOverlay> o = ParseOverlays(ConfigNode::LoadString(R"(
+overlays:
+  - {title: "Disturbance estimates", signal: disturbance, thesis: "4.15", rows: [a, b]}
+)",
+                                                                              "t.yaml"));
+  ASSERT_EQ(o.size(), 1u);
+  EXPECT_EQ(o[0].title, "Disturbance estimates");
+  EXPECT_EQ(o[0].figure.signal, "disturbance");
+  EXPECT_EQ(o[0].figure.thesis, "4.15");
+  EXPECT_EQ(o[0].figure.rows, (std::vector<std::string>{"a", "b"}));
+  EXPECT_TRUE(ParseOverlays(ConfigNode::LoadString("findings: []", "t.yaml")).empty());
+}
+
+TEST(ScenarioOverlay, AMissingTitleOrRowsOrAnUnknownKeyIsRefusedByName) {
+  struct Case {
+    const char* overlay;
+    const char* must_mention;
+  };
+  for (const Case& c : {
+           Case{"{signal: disturbance, rows: [a]}", "needs a title"},
+           Case{"{title: t, signal: disturbance}", "needs rows"},
+           Case{"{title: t, rows: [a], colour: red}", "overlays[0].colour"},
+           Case{"{title: t, rows: [a], signal: 'p y'}", "overlays[0].signal"},
+       }) {
+    SCOPED_TRACE(c.overlay);
+    try {
+      ParseOverlays(ConfigNode::LoadString(std::string("overlays: [") + c.overlay + "]", "t.yaml"));
+      ADD_FAILURE() << "accepted";
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(c.must_mention), std::string::npos) << e.what();
+    }
+  }
+}
+
 }  // namespace
 }  // namespace epc

@@ -132,6 +132,18 @@ struct FindingSpec {
   std::vector<std::string> FigureRows() const;
 };
 
+/// A figure of the thesis that no finding decides (e.g. Fig. 4.15's disturbance estimates), drawn
+/// by `epc reproduce` as a finding's overlay is: `thesis.overlays: [{title, signal, thesis,
+/// rows}]`, rows required.
+struct ScenarioOverlay {
+  std::string title;
+  FindingFigure figure;
+};
+
+/// Reads the `overlays` list of a `thesis:` block; none when absent. @throws ConfigError naming
+///   the key for an unknown key, a missing title or rows, or a malformed signal.
+std::vector<ScenarioOverlay> ParseOverlays(const ConfigNode& thesis);
+
 /// Reads the `findings` list of a `thesis:` block; none when absent.
 /// @throws ConfigError naming the entry and key (unknown row names are checked by the caller).
 std::vector<FindingSpec> ParseFindings(const ConfigNode& thesis);
