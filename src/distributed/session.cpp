@@ -37,30 +37,47 @@ int Count(std::size_t bytes) {
 #endif
 
 #ifdef EPC_WITH_MPI
-// The pause between two tests of a pending collective or message: 20 us at first, doubling to
-// 640 us. A waiting rank gives its core away instead of spinning in the MPI library (on a shared
-// or oversubscribed machine the spinning rank takes the CPU the slow rank needs), and the backoff
-// keeps the cost of waiting itself small: with a fixed 50 us pause the two ranks of a
-// ch6_pendulum build spent 1.7 s of CPU in 14 s of waiting (12%). A wait ends at most 640 us
-// after its message, against rounds of tens of milliseconds.
+// How long to wait before testing a pending collective or message again. For the first 100 us
+// not at all (the common case, balanced ranks, completes within it at the lowest latency); then
+// half the time waited so far, between 20 us and 1 ms: a rank that waits for the slowest one
+// gives its core away instead of spinning in the MPI library (on a shared or oversubscribed
+// machine the spinning rank takes the CPU the slow rank needs), a wait ends at most half its
+// length late, and the number of wake-ups grows with the logarithm of the wait. (A fixed 50 us
+// pause cost the two ranks of a ch6_pendulum build 1.7 s of CPU in 14 s of waiting.)
 class Backoff {
  public:
   void Pause() {
-    std::this_thread::sleep_for(std::chrono::microseconds(pause_us_));
-    pause_us_ = std::min(pause_us_ * 2, 640);
+    const auto waited = std::chrono::steady_clock::now() - start_;
+    if (waited < std::chrono::microseconds(100)) return;
+    const auto half = std::chrono::duration_cast<std::chrono::microseconds>(waited / 2);
+    std::this_thread::sleep_for(
+        std::clamp(half, std::chrono::microseconds(20), std::chrono::microseconds(1000)));
   }
 
  private:
-  int pause_us_ = 20;
+  std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
 };
 
-// Waits for a non-blocking collective, testing it between pauses (Backoff).
-void Wait(MPI_Request* request) {
+// How a wait tests its request.
+enum class Waiting {
+  kPaused,    // between Backoff pauses: where a rank may wait for a slower one
+  kSpinning,  // again at once (yielding): every rank is known to be in the collective already
+};
+
+// Waits for a non-blocking collective. The exchanges below are a size (small) and then the
+// payload: once the sizes are all-gathered every rank has entered the exchange, so the payload's
+// transfer (several protocol steps for messages above the eager limit, each needing both ranks to
+// test) is spun for; pausing there made every step wait for the peer's next wake-up.
+void Wait(MPI_Request* request, Waiting how) {
   Backoff backoff;
   for (int done = 0;;) {
     MPI_Test(request, &done, MPI_STATUS_IGNORE);
     if (done) return;
-    backoff.Pause();
+    if (how == Waiting::kPaused) {
+      backoff.Pause();
+    } else {
+      std::this_thread::yield();  // free on an idle core; on a busy one the others run
+    }
   }
 }
 #endif
@@ -107,7 +124,7 @@ std::vector<std::string> Session::AllGather(const std::string& mine) {
   std::vector<int> counts(static_cast<std::size_t>(size_)), offsets(counts.size());
   MPI_Request request;
   MPI_Iallgather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, MPI_COMM_WORLD, &request);
-  Wait(&request);
+  Wait(&request, Waiting::kPaused);
   std::size_t total = 0;
   for (std::size_t r = 0; r < counts.size(); ++r) {
     offsets[r] = Count(total);
@@ -116,7 +133,7 @@ std::vector<std::string> Session::AllGather(const std::string& mine) {
   std::string all(total, '\0');
   MPI_Iallgatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), offsets.data(), MPI_BYTE,
                   MPI_COMM_WORLD, &request);
-  Wait(&request);
+  Wait(&request, Waiting::kSpinning);
   sent_ += static_cast<std::int64_t>(n) * (size_ - 1);
   received_ += static_cast<std::int64_t>(total) - n;
   std::vector<std::string> out;
@@ -136,10 +153,10 @@ std::string Session::Broadcast(const std::string& bytes) {
   int n = root() ? Count(bytes.size()) : 0;
   MPI_Request request;
   MPI_Ibcast(&n, 1, MPI_INT, 0, MPI_COMM_WORLD, &request);
-  Wait(&request);
+  Wait(&request, Waiting::kPaused);
   std::string out = root() ? bytes : std::string(static_cast<std::size_t>(n), '\0');
   MPI_Ibcast(out.data(), n, MPI_BYTE, 0, MPI_COMM_WORLD, &request);
-  Wait(&request);
+  Wait(&request, Waiting::kSpinning);
   if (root()) {
     sent_ += static_cast<std::int64_t>(n) * (size_ - 1);
   } else {
