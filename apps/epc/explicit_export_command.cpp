@@ -82,7 +82,7 @@ std::unique_ptr<LoadedScenario> LoadScenario(const ExportOptions& o, bool lqr_sa
   const std::string settings = loops.back();
   s->loop = settings.substr(8, settings.size() - 8 - 9);  // control.X.settings
   s->root.Override(settings + ".build=null");
-  s->root.Override(settings + ".database=" + nlohmann::json(o.database).dump());
+  s->root.OverrideText(settings + ".database", o.database, "database '" + o.database + "'");
   if (lqr_safety) {
     // The runtime's safety controller: the unconstrained optimum of the same QP.
     const ConfigNode ls = s->root.Child("control").Child(s->loop).Child("settings");
@@ -194,7 +194,7 @@ void ExportUserProblem(const ExportOptions& o, const std::string& path,
                        const ExplicitCExportSettings& settings) {
   ConfigNode root = LoadScenarioConfig(path, "", o.overrides);
   root.Override("settings.build=null");
-  root.Override("settings.database=" + nlohmann::json(o.database).dump());
+  root.OverrideText("settings.database", o.database, "database '" + o.database + "'");
   const UserProblem problem = ParseUserProblem(root);
   const std::unique_ptr<Controller> c = MakeUserProblemController(problem);
   const auto* nmpc = dynamic_cast<const ExplicitNmpc*>(c.get());

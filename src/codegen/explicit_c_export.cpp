@@ -12,6 +12,7 @@
 #include "epc/controllers/baselines/linear_mpc.hpp"
 #include "epc/core/check.hpp"
 #include "epc/io/atomic_file.hpp"
+#include "epc/io/path_for_json.hpp"
 #include "epc/io/replay_file.hpp"  // the replay files' layout
 #include "epc/mpc/condensed_qp.hpp"
 #include "epc/planning/cl_rrt.hpp"
@@ -486,7 +487,7 @@ void ExplicitCExport::WriteSummary(
     long replay_queries) const {
   const ExplicitCFootprint f = footprint();
   nlohmann::json j;
-  for (const auto& [key, value] : provenance) j[key] = value;
+  for (const auto& [key, value] : provenance) j[key] = PathForJson(value);  // file names
   j["entries"] = t_->db.num_entries;
   j["cached_matrices"] = settings_.cached;
   j["successors_mean"] = nmpc_->Footprint().successors_mean;

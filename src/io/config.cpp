@@ -61,6 +61,19 @@ const std::string* OverrideOf(const std::map<std::string, std::string>& override
   return origin;
 }
 
+// The first --set override below `key_path` (that created it when the file has no such key), or
+// null.
+const std::string* OverrideBelow(const std::map<std::string, std::string>& overrides,
+                                 const std::string& key_path) {
+  for (const auto& [key, text] : overrides) {
+    if (key.size() > key_path.size() && key.compare(0, key_path.size(), key_path) == 0 &&
+        (key[key_path.size()] == '.' || key[key_path.size()] == '[')) {
+      return &text;
+    }
+  }
+  return nullptr;
+}
+
 // "unknown key 'a.b'" at its line, or at the --set that gave it, with the closest key read or
 // asked for beside it.
 [[noreturn]] void ThrowUnknownKey(const std::string& key_path, int line, const std::string& file,
@@ -84,6 +97,9 @@ const std::string* OverrideOf(const std::map<std::string, std::string>& override
       suggestion.empty() ? "" : " (did you mean '" + Join(parent, suggestion) + "'?)";
   // A key that came from --set is named by its override, not by a line it never was on.
   const std::string* origin = OverrideOf(overrides, key_path);
+  // A mapping an override created on its way (`--set a.b.c=1` without `a.b` in the file) is on
+  // no line either.
+  if (origin == nullptr && line < 0) origin = OverrideBelow(overrides, key_path);
   const std::string where = origin != nullptr ? *origin : file + ":" + std::to_string(line + 1);
   throw ConfigError(where + ": unknown key '" + key_path + "'" + hint);
 }
@@ -365,6 +381,12 @@ void ConfigNode::Override(const std::string& key, const ConfigNode& value) {
     return entry.first == path || entry.first.rfind(path + ".", 0) == 0;
   });
   SetPath(node_, key, value.node_, value.Where());  // shared, so errors keep its line
+}
+
+void ConfigNode::OverrideText(const std::string& key, const std::string& text,
+                              const std::string& origin) {
+  SetPath(node_, key, YAML::Node(text), origin);
+  (*overrides_)[Join(path_, key)] = origin;
 }
 
 void ConfigNode::SetPath(YAML::Node root, const std::string& key, const YAML::Node& value,

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "epc/io/atomic_file.hpp"
+#include "epc/io/path_for_json.hpp"
 
 namespace epc::runner {
 namespace {
@@ -23,19 +24,20 @@ std::string GitDescribe() {
 
 void WriteSummary(const RunReport& r, const PlotInfo& plot, const std::string& path) {
   nlohmann::json j;
-  j["scenario"] = r.scenario;
-  if (!r.variant.empty()) j["variant"] = r.variant;
+  // Names come from the scenario file (its name, its variants, its metrics): any bytes.
+  j["scenario"] = PathForJson(r.scenario);
+  if (!r.variant.empty()) j["variant"] = PathForJson(r.variant);
   j["seed"] = r.seed;
   j["git"] = GitDescribe();
   j["duration_s"] = r.duration_s;
   nlohmann::json metrics = nlohmann::json::object();
   for (const auto& [k, v] : r.metrics) {
-    metrics[k] = std::isfinite(v) ? nlohmann::json(v) : nlohmann::json();
+    metrics[PathForJson(k)] = std::isfinite(v) ? nlohmann::json(v) : nlohmann::json();
   }
   j["metrics"] = metrics;
   nlohmann::json timing = nlohmann::json::object();
   for (const auto& [k, s] : r.timing_us) {
-    timing[k] = {
+    timing[PathForJson(k)] = {
         {"median", s.median}, {"p99", s.p99}, {"max", s.max}, {"mean", s.mean}, {"count", s.count}};
   }
   j["timing_us"] = timing;

@@ -12,7 +12,6 @@
 #include <cstring>
 #include <filesystem>
 #include <memory>
-#include <nlohmann/json.hpp>
 #include <set>
 
 #include "epc/controllers/epc/adaptive_epc.hpp"
@@ -712,7 +711,7 @@ RunReport RunScenario(const std::string& path, const RunOptions& options) {
   // --db-in for an explicit database replaces the one the controller would build or load.
   if (!options.db_in.empty()) {
     for (const std::string& settings : ExplicitLoopSettings(root)) {
-      root.Override(settings + ".database=" + nlohmann::json(options.db_in).dump());
+      root.OverrideText(settings + ".database", options.db_in, "--db-in '" + options.db_in + "'");
       root.Override(settings + ".build=null");
     }
   }

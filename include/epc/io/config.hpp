@@ -69,6 +69,10 @@ class ConfigNode {
   /// Sets the dotted `key` (e.g. `control.inner.settings`) to a copy of `value`, creating the
   /// mappings on the way. @throws ConfigError if a key on the way is not a mapping.
   void Override(const std::string& key, const ConfigNode& value);
+  /// Sets the dotted `key` to the string `text` as it is, not parsed as YAML (a file name, which
+  /// may hold any bytes but NUL); errors below it name `origin` (e.g. "--db-in 'x.json'").
+  /// @throws ConfigError if a key on the way is not a mapping.
+  void OverrideText(const std::string& key, const std::string& text, const std::string& origin);
 
   /// True if this mapping holds `key` with a non-null value; false if this node is unset.
   /// @throws ConfigError if this node is a scalar or a list.
