@@ -1,5 +1,6 @@
 #include "epc/io/qp_sequence_json.hpp"
 
+#include <algorithm>
 #include <climits>
 #include <cmath>
 #include <cstdint>
@@ -117,6 +118,24 @@ Eigen::MatrixXd JsonToMatrix(const json& rows, Eigen::Index num_rows, Eigen::Ind
 }
 
 }  // namespace
+
+std::uint64_t QpSequenceJsonBytesBound(long num_states, long num_variables, long num_rows,
+                                       long steps) {
+  constexpr std::uint64_t kMax = std::numeric_limits<std::uint64_t>::max();
+  const auto size = [](long v) { return static_cast<std::uint64_t>(std::max(v, 0L)); };
+  const auto times = [&](std::uint64_t a, std::uint64_t b) {
+    return a != 0 && b > kMax / a ? kMax : a * b;
+  };
+  const auto plus = [&](std::uint64_t a, std::uint64_t b) { return b > kMax - a ? kMax : a + b; };
+  constexpr std::uint64_t kNumber = 24, kActive = 32, kStepKeys = 128, kHeader = 512;
+  const std::uint64_t n = size(num_states), nv = size(num_variables), rows = size(num_rows);
+  const std::uint64_t matrices = times(kNumber, plus(times(nv, nv), times(rows, nv)));
+  // x, h, lower, upper, lb, ub, solution; the active set; the step's keys and counters.
+  const std::uint64_t numbers = plus(plus(n, times(4, nv)), times(2, rows));
+  const std::uint64_t per_step =
+      plus(plus(times(kNumber, numbers), times(kActive, plus(rows, nv))), kStepKeys);
+  return plus(plus(kHeader, matrices), times(per_step, size(steps)));
+}
 
 void WriteQpSequenceJson(const QpSequence& seq, const std::string& path) {
   json j;

@@ -4,11 +4,14 @@
 #include "epc/io/qp_sequence_json.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -114,6 +117,51 @@ TEST_F(QpSequenceJson, SizesAreCheckedBeforeAllocating) {
   EXPECT_CONTAINS(RefusalOfEdit([](json& f) { f["steps"][0]["status"] = "fine"; }),
                   "step 0: unknown status 'fine'");
   EXPECT_CONTAINS(RefusalOfEdit([](json& f) { f["steps"] = 5; }), "'steps' must be an array");
+}
+
+// The size bound `epc qp-export` judges a request by, before it records anything (issue 29
+// item 10): above every file written, on each standard problem, with and without state bounds.
+TEST(QpSequenceJsonBound, BoundsTheFilesWrittenAndSaturates) {
+  const fs::path dir = fs::path(EPC_BINARY_DIR) / "io_tests";
+  fs::create_directories(dir);
+  for (const std::string problem : {"pendulum", "attitude", "crazyflie-hover"}) {
+    for (const bool state_bounds : {true, false}) {
+      SCOPED_TRACE(problem + (state_bounds ? " with state bounds" : ""));
+      const StandardMpc mpc = MakeStandardMpc(problem, 12, state_bounds);
+      const QpSequence seq = RecordClosedLoopQps(mpc, 25);
+      const fs::path path = dir / "qp_bound.json";
+      WriteQpSequenceJson(seq, path.string());
+      const auto bytes = static_cast<std::uint64_t>(fs::file_size(path));
+      const std::uint64_t bound = QpSequenceJsonBytesBound(
+          mpc.problem.state_size, seq.H.rows(), seq.A.rows(), static_cast<long>(seq.steps.size()));
+      EXPECT_GE(bound, bytes);
+      EXPECT_LT(bound, 8 * bytes);  // a bound, not a refusal of every request
+    }
+  }
+  constexpr long kHuge = std::numeric_limits<long>::max();
+  EXPECT_EQ(QpSequenceJsonBytesBound(12, kHuge, kHuge, kHuge),
+            std::numeric_limits<std::uint64_t>::max());
+  EXPECT_EQ(QpSequenceJsonBytesBound(12, 800, 2400, kHuge),
+            std::numeric_limits<std::uint64_t>::max());
+}
+
+TEST(QpSequenceJsonBound, QpExportRefusesARequestPastTheLimitBeforeRunning) {
+  const fs::path dir = fs::path(EPC_BINARY_DIR) / "io_tests";
+  fs::create_directories(dir);
+  const fs::path out = dir / "qp_export_too_large.json", log = dir / "qp_export_too_large.log";
+  fs::remove(out);
+  const std::string cmd = "'" + std::string(EPC_BINARY_DIR) +
+                          "/bin/epc' qp-export --horizon 200 --steps 1000000 --out '" +
+                          out.string() + "' > '" + log.string() + "' 2>&1";
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 1);
+  std::ifstream in(log);
+  const std::string message((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_CONTAINS(message, "--steps 1000000 at --horizon 200");
+  EXPECT_CONTAINS(message, "more than the limit of 256 MiB");
+  EXPECT_CONTAINS(message, "ask for at most ");
+  EXPECT_FALSE(fs::exists(out));
 }
 
 }  // namespace
