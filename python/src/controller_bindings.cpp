@@ -21,6 +21,7 @@
 #include "epc/runner/plant_registry.hpp"
 #include "epc/runner/scenario_runner.hpp"
 #include "epc/runner/scenario_trajectory.hpp"
+#include "explicit_build_interrupt.hpp"
 #include "python_dynamics.hpp"
 
 namespace epc::python {
@@ -423,10 +424,13 @@ T* FromSpec(const std::string& type, const ControlLoopSpec& spec, const py::hand
   }
   ConfigNode node = ToConfig(settings, "settings");
   std::unique_ptr<Controller> c;
-  {
+  ExplicitBuildInterrupt interrupt;
+  try {
     // A Python model is simulated from the database builder's threads, which take the GIL.
     py::gil_scoped_release release;
     c = ControllerRegistry::Instance().Create(type, spec, node);
+  } catch (const ClRrtStopped& stopped) {
+    interrupt.Raise(stopped);
   }
   node.CheckAllKeysUsed();
   Controller* raw = c.get();
@@ -463,8 +467,14 @@ T FromScenario(const std::string& want_type, const std::string& scenario, const 
   parts->control = root.Child("control");
   const std::string structure =
       parts->control.Get<std::string>("structure", parts->plant.default_structure);
-  parts->structure = StructureRegistry::Instance().Create(
-      structure, StructureContext{parts->control, parts->plant, *parts->trajectory.trajectory});
+  ExplicitBuildInterrupt interrupt;  // the structure builds its loops' databases
+  try {
+    py::gil_scoped_release release;
+    parts->structure = StructureRegistry::Instance().Create(
+        structure, StructureContext{parts->control, parts->plant, *parts->trajectory.trajectory});
+  } catch (const ClRrtStopped& stopped) {
+    interrupt.Raise(stopped);
+  }
   const std::vector<ControlLoop*> loops = parts->structure->loops();
   ControlLoop* chosen = loops.back();
   std::string known;

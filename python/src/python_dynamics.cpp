@@ -38,6 +38,8 @@ Eigen::VectorXd PythonDynamics::Derivative(const Eigen::VectorXd& x,
     if (!dx.allFinite()) throw py::value_error("f(x, u): returned a non-finite derivative");
     return dx;
   } catch (py::error_already_set& e) {
+    // Ctrl-C on the thread running the model stays a KeyboardInterrupt (a stopped build).
+    if (e.matches(PyExc_KeyboardInterrupt)) throw;
     throw std::runtime_error(std::string("f(x, u) raised: ") + e.what());
   }
 }
@@ -52,6 +54,7 @@ void PythonDynamics::Jacobians(const Eigen::VectorXd& x, const Eigen::VectorXd& 
       *Ac = AsMatrix(t[0], "jacobian(x, u)[0]", n_, n_);
       *Bc = AsMatrix(t[1], "jacobian(x, u)[1]", n_, m_);
     } catch (py::error_already_set& e) {
+      if (e.matches(PyExc_KeyboardInterrupt)) throw;  // Ctrl-C stays KeyboardInterrupt
       throw std::runtime_error(std::string("jacobian(x, u) raised: ") + e.what());
     }
     return;

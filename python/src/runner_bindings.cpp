@@ -11,6 +11,7 @@
 #include "convert.hpp"
 #include "epc/runner/run_log.hpp"
 #include "epc/runner/scenario_runner.hpp"
+#include "explicit_build_interrupt.hpp"
 
 namespace epc::python {
 
@@ -68,12 +69,15 @@ py::tuple Run(const std::string& scenario, const py::object& seed, const py::obj
     return false;
   };
   RunReport r;
+  ExplicitBuildInterrupt build_interrupt;  // a database the scenario builds before its run
   try {
     py::gil_scoped_release release;
     r = RunScenario(path, o);
   } catch (const RunCancelled&) {
     if (interrupt) throw py::error_already_set(*interrupt);
     throw;
+  } catch (const ClRrtStopped& stopped) {
+    build_interrupt.Raise(stopped);
   }
   py::dict report;
   report["scenario"] = r.scenario;

@@ -8,11 +8,13 @@
 #include <memory>
 #include <nanoflann.hpp>
 #include <optional>
+#include <string>
 #include <thread>
 #include <vector>
 
 #include "epc/core/check.hpp"
 #include "epc/mpc/condensed_qp.hpp"
+#include "epc/planning/cl_rrt_stop.hpp"
 #include "epc/planning/flat_segment.hpp"
 #include "epc/qp/dense_qp_solver.hpp"
 
@@ -156,7 +158,7 @@ class Worker {
   }
 
   BranchResult Run(const Node& start, const BranchTarget& target, const ClRrtSettings& s,
-                   const RoundView& view) {
+                   const RoundView& view, ClRrtStopRequest* stop) {
     BranchResult out;
     out.start_controller = start.controller;
     const int base = static_cast<int>(elements_.size());
@@ -172,6 +174,10 @@ class Worker {
     out.events.reserve(static_cast<std::size_t>(steps));
     long done = 0;
     for (long k = 0; k < steps; ++k, ++done) {
+      if (k % kClRrtStopPollSteps == 0 && !stop->KeepGoing()) {
+        elements_.resize(static_cast<std::size_t>(base));
+        return out;  // the build throws ClRrtStopped after the round
+      }
       const double t = static_cast<double>(k) * p_.period;
       if (p_.spec.reference_hold) {
         // The segment is the setpoint's path: its value now, held with zero derivatives.
@@ -346,9 +352,10 @@ void ClRrtSettings::Validate() const {
   EPC_CHECK(std::isfinite(max_speed) && max_speed > 0.0, "ClRrtSettings.max_speed must be > 0");
   EPC_CHECK(std::isfinite(max_acceleration) && max_acceleration > 0.0,
             "ClRrtSettings.max_acceleration must be > 0");
-  EPC_CHECK(
-      std::isfinite(segment_duration_s) && segment_duration_s > 0.0 && segment_duration_s <= 3600.0,
-      "ClRrtSettings.segment_duration_s must be in (0, 3600], got " << segment_duration_s);
+  EPC_CHECK(std::isfinite(segment_duration_s) && segment_duration_s > 0.0 &&
+                segment_duration_s <= kMaxSegmentDurationS,
+            "ClRrtSettings.segment_duration_s must be in (0, " << kMaxSegmentDurationS << "], got "
+                                                               << segment_duration_s);
   EPC_CHECK(consecutive_covered >= 1, "ClRrtSettings.consecutive_covered must be >= 1");
   EPC_CHECK(max_branches >= 1, "ClRrtSettings.max_branches must be >= 1");
   EPC_CHECK(threads >= 1 && threads <= 256, "ClRrtSettings.threads must be in [1, 256]");
@@ -454,7 +461,15 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
   double last_report = 0.0;
   bool done = false;
   std::vector<int> usage = db.usage_order();
+  ClRrtStopRequest stop;
+  const auto throw_if_stopped = [&] {
+    if (!stop.KeepGoing()) {
+      throw ClRrtStopped("the database build was stopped after " + std::to_string(stats.branches) +
+                         " branches (" + std::to_string(stats.steps) + " steps)");
+    }
+  };
   while (!done) {
+    throw_if_stopped();
     // Draw the round's targets and parents in sample order (deterministic).
     const int count = static_cast<int>(std::min<long>(s.threads, s.max_branches - stats.branches));
     std::vector<BranchTarget> targets(static_cast<std::size_t>(count));
@@ -503,8 +518,9 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
     }
     const RoundView view{&db, &usage, ++round};
     std::vector<BranchResult> results = executor.RunRound(round, count, [&](int b, int w) {
-      return workers[w]->Run(nodes[parents[b]], targets[b], s, view);
+      return workers[w]->Run(nodes[parents[b]], targets[b], s, view, &stop);
     });
+    if (stop.stopped()) throw_if_stopped();  // the round's branches were cut short
 
     // Merge in sample order.
     std::vector<ExperienceElement> added;

@@ -20,16 +20,18 @@ std::vector<ClRrtBranch> ThreadRoundExecutor::RunRound(long /*round*/, int count
   // A model that throws (a user's Python callable) ends the build with its error, raised here
   // after every branch of the round has stopped (an exception leaving a thread would terminate).
   std::vector<std::exception_ptr> errors(static_cast<std::size_t>(count));
+  const auto run_one = [&](int b) {
+    try {
+      results[static_cast<std::size_t>(b)] = run(b, b);
+    } catch (...) {
+      errors[static_cast<std::size_t>(b)] = std::current_exception();
+    }
+  };
   std::vector<std::thread> threads;
-  for (int b = 0; b < count; ++b) {
-    threads.emplace_back([&, b] {
-      try {
-        results[static_cast<std::size_t>(b)] = run(b, b);
-      } catch (...) {
-        errors[static_cast<std::size_t>(b)] = std::current_exception();
-      }
-    });
-  }
+  for (int b = 1; b < count; ++b) threads.emplace_back(run_one, b);
+  // The first branch on this thread, the one a stop check (planning/cl_rrt_stop.hpp) may be
+  // asked from.
+  run_one(0);
   for (auto& t : threads) t.join();
   for (const std::exception_ptr& e : errors) {
     if (e) std::rethrow_exception(e);

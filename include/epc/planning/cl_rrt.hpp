@@ -64,8 +64,10 @@ struct ClRrtSettings {
   /// loop without a flat-output map, the state box references are drawn from (n entries).
   Eigen::VectorXd sample_lower = Eigen::VectorXd::Constant(3, -1.0);
   Eigen::VectorXd sample_upper = Eigen::VectorXd::Constant(3, 1.0);
-  double max_speed = 1.0;            ///< segment speed bound (flat units / s; flat sampling only)
-  double max_acceleration = 1.0;     ///< segment acceleration bound (flat units / s^2; flat only)
+  double max_speed = 1.0;         ///< segment speed bound (flat units / s; flat sampling only)
+  double max_acceleration = 1.0;  ///< segment acceleration bound (flat units / s^2; flat only)
+  /// Longest branch a build may simulate (an hour: the shipped ones are 1 to 3.7 s).
+  static constexpr double kMaxSegmentDurationS = 3600.0;
   double segment_duration_s = 2.0;   ///< T, the longest simulated branch
   long consecutive_covered = 50000;  ///< M: stop after this many covered steps in a row
   long max_branches = 1000000;       ///< stop after this many branches regardless
@@ -119,6 +121,8 @@ struct ClRrtProgress {
 /// Runs Alg. 6.1. `progress` (optional) is called about once a second and at the end.
 /// @throws std::invalid_argument for invalid settings or problem (a sample box whose size is
 ///   neither 3 with flat sampling nor n in the state box).
+/// @throws ClRrtStopped when the stop check installed on this thread asked the build to stop
+///   (planning/cl_rrt_stop.hpp).
 ExplicitDatabase BuildExplicitDatabase(
     const ClRrtProblem& problem, const ClRrtSettings& settings,
     const std::function<void(const ClRrtProgress&)>& progress = {});

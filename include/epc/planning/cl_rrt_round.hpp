@@ -58,7 +58,8 @@ class ClRrtRoundExecutor {
   virtual std::vector<ClRrtBranch> RunRound(long round, int count, const ClRrtBranchRun& run) = 0;
 };
 
-/// The default: the round's branches on as many threads of this process (one branch: none).
+/// The default: the round's branches on as many threads of this process, the first on the
+/// calling thread (where a stop check of planning/cl_rrt_stop.hpp is asked).
 class ThreadRoundExecutor final : public ClRrtRoundExecutor {
  public:
   int Workers(int round_size) const override { return round_size; }
