@@ -35,9 +35,16 @@ void ParseIssgpr(const ConfigNode& n, int num_inputs, int num_outputs, IssgprSet
   s->seed = static_cast<std::uint64_t>(n.Get<long>("seed", static_cast<long>(s->seed)));
 }
 
+// The error dynamics I - L of a scalar or diagonal gain L are Schur stable, as
+// LuenbergerSettings::Validate requires, iff every gain is in (0, 2): checked at the key.
+const NumberRange kObserverGain{0.0, 2.0, false, false, ""};
+
 void ParseLuenberger(const ConfigNode& n, int num_outputs, LuenbergerSettings* s) {
-  s->gain = n.Get<double>("gain", s->gain);
-  if (n.Has("gain_diagonal")) s->gain_diagonal = n.GetVector("gain_diagonal", num_outputs);
+  s->gain = n.GetNumberIn("gain", s->gain, kObserverGain);
+  if (n.Has("gain_diagonal")) {
+    s->gain_diagonal = n.GetVector("gain_diagonal", num_outputs);
+    n.GetVectorIn("gain_diagonal", kObserverGain);
+  }
 }
 
 }  // namespace

@@ -18,6 +18,7 @@ const NumberRange kAcceleration{0.0, 1000.0, false, true, "m/s^2"};
 const NumberRange kPositiveTime{0.0, kMaxDurationS, false, true, "s"};
 const NumberRange kTime{0.0, kMaxDurationS, true, true, "s"};
 const NumberRange kHeight{-1e4, 1e4, true, true, "m"};
+const NumberRange kLaps{0.0, 1e5, false, true, ""};  // a fraction of a lap is a lap
 
 /// Holds a fixed position (for hover tests).
 class HoverTrajectory final : public Trajectory {
@@ -54,13 +55,12 @@ ScenarioTrajectory BuildScenarioTrajectory(const ConfigNode& t, std::uint64_t se
     s.axis1 = Vec3(t, "axis1", s.axis1);
     s.axis2 = Vec3(t, "axis2", s.axis2);
     s.max_speed = t.GetNumberIn("speed_mps", s.max_speed, kSpeed);
-    s.laps = t.Get<double>("laps", s.laps);
+    s.laps = t.GetNumberIn("laps", s.laps, kLaps);
     s.ramp_time = t.GetNumberIn("ramp_time_s", s.ramp_time, kPositiveTime);
     if (!(s.axis1.norm() > 0.0) || !(s.axis2.norm() > 0.0) ||
         !(s.axis1.cross(s.axis2).norm() > 1e-9 * s.axis1.norm() * s.axis2.norm())) {
       t.Fail("axis1 and axis2 must be nonzero and not parallel");
     }
-    if (!(s.laps > 0.0) || s.laps > 1e5) t.Fail("laps must be in (0, 100000]");
     b.trajectory = std::make_shared<EllipticalTrajectory>(s);
     b.lap_mode = ScenarioTrajectory::LapMode::kAngle;
     b.lap_count = static_cast<int>(std::ceil(s.laps - 1e-9));

@@ -10,18 +10,12 @@
 #include <vector>
 
 #include "epc/io/config.hpp"
+#include "testing/config_error.hpp"
 
 namespace epc {
 namespace {
 
-std::string MessageOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::MessageOf;
 
 #define EXPECT_CONTAINS(haystack, needle)                                       \
   do {                                                                          \

@@ -4,23 +4,20 @@
 // key from --set names the override and the closest key the reader knows there.
 #include <gtest/gtest.h>
 
-#include <functional>
+#include <filesystem>
+#include <fstream>
 #include <string>
+#include <utility>
 
 #include "epc/core/closest_name.hpp"
 #include "epc/io/config.hpp"
+#include "epc/runner/scenario_runner.hpp"
+#include "testing/config_error.hpp"
 
 namespace epc {
 namespace {
 
-std::string MessageOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "no error";
-}
+using testing::MessageOf;
 
 constexpr const char* kText = R"(name: demo
 plant:
@@ -91,6 +88,63 @@ TEST(ConfigKeyNames, AnUnknownKeyFromSetNamesTheOverrideAndTheClosestKnownKey) {
   d.Get<double>("duration_s", 1.0);
   EXPECT_EQ(MessageOf([&] { d.CheckAllKeysUsed(); }),
             "y.yaml:2: unknown key 'duraton_s' (did you mean 'duration_s'?)");
+}
+
+TEST(ConfigKeyNames, AMappingAnOverrideCreatedIsNamedByTheOverride) {
+  ConfigNode c = ConfigNode::LoadString(kText, "x.yaml");
+  c.Override("control.outer.settings.build.segment_s=2");
+  c.Child("plant").MarkSubtreeUsed();
+  c.Get<std::string>("name");
+  c.Child("control").Child("loop").MarkSubtreeUsed();
+  EXPECT_EQ(MessageOf([&] { c.CheckAllKeysUsed(); }),
+            "--set 'control.outer.settings.build.segment_s=2': unknown key 'control.outer'");
+}
+
+// The keys whose range errors named a C++ setting (segment_duration_s for segment_s, the
+// observer's Schur test for luenberger.gain, a check after reading for laps), probed as a user
+// would: each set to -1 in a shipped scenario.
+std::string RunMessage(const std::string& scenario, const std::string& variant,
+                       const std::string& override) {
+  RunOptions o;
+  o.out_dir = std::string(EPC_BINARY_DIR) + "/io_tests/key_names";
+  o.variant = variant;
+  o.overrides = {override};
+  o.progress = false;
+  return MessageOf([&] { RunScenario(scenario, o); });
+}
+
+std::string Shipped(const std::string& name) {
+  return std::string(EPC_SOURCE_DIR) + "/scenarios/" + name + ".yaml";
+}
+
+TEST(ConfigKeyNames, RangeErrorsOfShippedScenariosNameTheKeyAsWritten) {
+  for (const auto& [scenario, loop] : {std::pair{"ch6_attitude", "inner"},
+                                       {"ch6_crazyflie_line", "outer"},
+                                       {"ch6_pendulum", "loop"}}) {
+    const std::string key = std::string("control.") + loop + ".settings.build.segment_s";
+    EXPECT_EQ(RunMessage(Shipped(scenario), "", key + "=-1"),
+              "--set '" + key + "=-1': " + key + ": expected a number in (0, 3600] s, got -1");
+  }
+  const std::string gain = "control.outer.settings.learner.luenberger.gain";
+  EXPECT_EQ(RunMessage(Shipped("ch4_line_fans"), "epc_luenberger", gain + "=-1"),
+            "--set '" + gain + "=-1': " + gain + ": expected a number in (0, 2), got -1");
+  EXPECT_EQ(RunMessage(Shipped("ch3_ellipse_velocity_limit"), "", "trajectory.laps=-1"),
+            "--set 'trajectory.laps=-1': trajectory.laps: expected a number in (0, 100000], "
+            "got -1");
+}
+
+TEST(ConfigKeyNames, ARangeErrorInTheFileNamesItsLine) {
+  std::ifstream in(Shipped("ch3_ellipse_velocity_limit"));
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t at = text.find("laps: 5}");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 8, "laps: -1}");
+  const std::string dir = std::string(EPC_BINARY_DIR) + "/io_tests/key_names_file";
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/ch3_ellipse_velocity_limit.yaml";
+  std::ofstream(path) << text;
+  EXPECT_EQ(RunMessage(path, "", "duration_s=1"),
+            path + ":15: trajectory.laps: expected a number in (0, 100000], got -1");
 }
 
 TEST(ConfigKeyNames, ClosestNameIsWithinAThirdOfTheWord) {

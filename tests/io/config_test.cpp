@@ -2,17 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include "testing/config_error.hpp"
+
 namespace epc {
 namespace {
 
-std::string MessageOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::MessageOf;
 
 const char* kText = R"(name: test
 duration_s: 12.5

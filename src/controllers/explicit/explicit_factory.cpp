@@ -55,7 +55,10 @@ ClRrtSettings ParseBuild(const ConfigNode& b, const ControlLoopSpec& spec) {
       }
     }
   }
-  s.segment_duration_s = b.Get<double>("segment_s", s.segment_duration_s);
+  // Checked here, where the key is known: the settings' own check names segment_duration_s.
+  s.segment_duration_s =
+      b.GetNumberIn("segment_s", s.segment_duration_s,
+                    NumberRange{0.0, ClRrtSettings::kMaxSegmentDurationS, false, true, "s"});
   s.consecutive_covered = b.Get<long>("consecutive_covered", s.consecutive_covered);
   s.max_branches = b.Get<long>("max_branches", s.max_branches);
   s.threads = b.Get<int>("threads", 2);
