@@ -9,6 +9,7 @@
 #include "commands.hpp"
 #include "did_you_mean.hpp"
 #include "epc/io/atomic_file.hpp"
+#include "epc/planning/cl_rrt_stop.hpp"
 #include "epc/runner/scenario_runner.hpp"
 
 namespace epc::app {
@@ -163,7 +164,18 @@ void RegisterRunCommands(CLI::App& app) {
     const InterruptGuard guard;
     o.keep_going = [](double) { return g_interrupted == 0; };
     o.write_partial_on_stop = true;
-    const RunReport r = RunScenario(path, o);
+    // A database the run builds first (an explicit_nmpc loop, Alg. 6.1) stops too; nothing of it
+    // is kept, and the run has no steps to write.
+    const ScopedClRrtStopCheck stop_build([] { return g_interrupted == 0; });
+    RunReport r;
+    try {
+      r = RunScenario(path, o);
+    } catch (const ClRrtStopped&) {
+      std::fprintf(stderr,
+                   "epc: interrupted (Ctrl-C) while building the explicit database, before the "
+                   "first step; nothing was written\n");
+      throw RunInterrupted();
+    }
     PrintReport(r);
     if (r.stopped) {
       std::fprintf(stderr,

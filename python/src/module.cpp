@@ -42,7 +42,15 @@ void AppendNumber(double v, std::string* out) {
   }
 }
 
-void AppendYaml(const py::handle& v, const std::string& where, std::string* out) {
+// As deep as a scenario file may nest (the YAML reader refuses more): a list that contains
+// itself would otherwise recurse until the stack overflows.
+constexpr int kMaxSettingsDepth = 64;
+
+void AppendYaml(const py::handle& v, const std::string& where, std::string* out, int depth = 0) {
+  if (depth > kMaxSettingsDepth) {
+    throw py::value_error(where + ": lists and dicts nested deeper than " +
+                          std::to_string(kMaxSettingsDepth) + " levels (one that contains itself?)");
+  }
   if (v.is_none()) {
     *out += "~";
   } else if (py::isinstance<py::bool_>(v)) {
@@ -64,21 +72,21 @@ void AppendYaml(const py::handle& v, const std::string& where, std::string* out)
       }
       if (!first) *out += ", ";
       first = false;
-      AppendYaml(key, where, out);
+      AppendYaml(key, where, out, depth + 1);
       *out += ": ";
-      AppendYaml(value, where + "." + key.cast<std::string>(), out);
+      AppendYaml(value, where + "." + key.cast<std::string>(), out, depth + 1);
     }
     *out += "}";
   } else if (py::isinstance<py::array>(v) || py::hasattr(v, "tolist")) {
     // numpy arrays and numpy scalars.
-    AppendYaml(v.attr("tolist")(), where, out);
+    AppendYaml(v.attr("tolist")(), where, out, depth + 1);
   } else if (py::isinstance<py::list>(v) || py::isinstance<py::tuple>(v)) {
     *out += "[";
     bool first = true;
     for (const auto& e : v) {
       if (!first) *out += ", ";
       first = false;
-      AppendYaml(e, where, out);
+      AppendYaml(e, where, out, depth + 1);
     }
     *out += "]";
   } else {

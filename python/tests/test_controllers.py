@@ -322,3 +322,12 @@ def test_qf_dare_repr_and_quick_mean_what_the_cli_means():
     # quick=True is `epc reproduce --quick`: 20 s (the scenario is 30 s), then its quick: keys.
     quick = epc.run("pendulum_swing", quick=True, seed=1)
     assert quick.summary["duration_s"] == pytest.approx(20.0)
+
+
+def test_a_settings_list_that_contains_itself_is_refused_not_a_crash():
+    p = epc.standard_problem("attitude", 8)
+    loop = [1.0]
+    loop.append(loop)
+    with pytest.raises(ValueError, match="nested deeper than 64"):
+        epc.Epc(p["A"], p["B"], p["c"], p["Q"], p["R"], 8, **_arrays(p),
+                settings={"max_table_size": loop})

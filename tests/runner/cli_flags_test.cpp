@@ -305,5 +305,24 @@ TEST(CliFlags, CtrlCWritesThePartialRunAndExits130) {
   EXPECT_NEAR(static_cast<double>(rows), simulated * 200.0, 1.0);
 }
 
+TEST(CliFlags, CtrlCDuringTheExplicitBuildStopsItAndWritesNothing) {
+  // ch6_pendulum builds its database (Alg. 6.1, about 10 s) before the first step.
+  const fs::path dir = fs::path(EPC_BINARY_DIR) / "runner_tests" / "cli" / "interrupted_build";
+  fs::remove_all(dir);
+  fs::create_directories(dir.parent_path());
+  const fs::path out = dir.parent_path() / "interrupted_build_output.txt";
+  const std::string cmd = "'" + std::string(EPC_BINARY_DIR) +
+                          "/bin/epc' run ch6_pendulum --quiet --out '" + dir.string() + "' > '" +
+                          out.string() + "' 2>&1 & pid=$!; sleep 1; kill -INT $pid; wait $pid";
+  const int status = std::system(cmd.c_str());
+  const int exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream in(out);
+  const std::string output{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  ASSERT_EQ(exit_code, 130) << output;
+  EXPECT_NE(output.find("while building the explicit database"), std::string::npos) << output;
+  EXPECT_FALSE(fs::exists(dir / "summary.json"));
+  EXPECT_FALSE(fs::exists(dir / "log.csv"));
+}
+
 }  // namespace
 }  // namespace epc
