@@ -473,7 +473,12 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
     // Draw the round's targets and parents in sample order (deterministic).
     const int count = static_cast<int>(std::min<long>(s.threads, s.max_branches - stats.branches));
     std::vector<BranchTarget> targets(static_cast<std::size_t>(count));
-    std::vector<int> parents(static_cast<std::size_t>(count));
+    // The nearest node to each branch's draw is found where the branch runs: the search is the
+    // largest part of a round outside the simulation on a large tree (68% of the replicated work
+    // at 343,000 nodes), and only the thread or rank that simulates a branch needs its parent.
+    // The index is read-only during a round (nanoflann's searches are const), so the result is
+    // the same wherever the search runs.
+    std::vector<double> queries(static_cast<std::size_t>(count) * cloud.dim);
     for (int b = 0; b < count; ++b) {
       std::uint64_t state = s.seed * 0x9e3779b97f4a7c15ull + static_cast<std::uint64_t>(sample++);
       BranchTarget target;
@@ -508,17 +513,19 @@ ExplicitDatabase BuildExplicitDatabase(const ClRrtProblem& p, const ClRrtSetting
         }
       }
       const double* query = Key(probe);
+      std::copy(query, query + cloud.dim,
+                queries.begin() + static_cast<std::ptrdiff_t>(b * cloud.dim));
+      targets[b] = target;
+    }
+    const RoundView view{&db, &usage, ++round};
+    std::vector<BranchResult> results = executor.RunRound(round, count, [&](int b, int w) {
       std::uint32_t nearest = 0;
       double dist = 0.0;
       nanoflann::KNNResultSet<double, std::uint32_t> result(1);
       result.init(&nearest, &dist);
-      index.findNeighbors(result, query, nanoflann::SearchParams());
-      targets[b] = target;
-      parents[b] = static_cast<int>(nearest);
-    }
-    const RoundView view{&db, &usage, ++round};
-    std::vector<BranchResult> results = executor.RunRound(round, count, [&](int b, int w) {
-      return workers[w]->Run(nodes[parents[b]], targets[b], s, view, &stop);
+      index.findNeighbors(result, queries.data() + static_cast<std::size_t>(b) * cloud.dim,
+                          nanoflann::SearchParams());
+      return workers[w]->Run(nodes[nearest], targets[b], s, view, &stop);
     });
     if (stop.stopped()) throw_if_stopped();  // the round's branches were cut short
 

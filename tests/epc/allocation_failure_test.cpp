@@ -118,42 +118,47 @@ TEST(AllocationFailure, ChanceConstraintTubeFailsCleanlyWhenItsSensorChanges) {
   }
   const StandardMpc s = MakeStandardMpc("attitude", 10, true);
   const int n = s.problem.state_size;
-  TubeSettings settings;
-  settings.process_noise_std = Eigen::VectorXd::Constant(n, 1e-3);
-  const Eigen::MatrixXd Sigma0 = 1e-4 * Eigen::MatrixXd::Identity(n, n);
-  const Eigen::MatrixXd C3 = Eigen::MatrixXd::Identity(n, n).topRows(3);
-  const Eigen::MatrixXd C2 = Eigen::MatrixXd::Identity(n, n).bottomRows(2);
-  const Eigen::MatrixXd V3 = 1e-4 * Eigen::MatrixXd::Identity(3, 3);
-  const Eigen::MatrixXd V2 = 1e-4 * Eigen::MatrixXd::Identity(2, 2);
-  const auto updates = [&](ChanceConstraintTube* tube) {
-    tube->SetModel(s.model.A, s.model.B);
-    tube->Update(Sigma0, C3, V3);
-    tube->Update(Sigma0, C2, V2);
-    tube->Update(Sigma0, Eigen::MatrixXd(0, n), Eigen::MatrixXd(0, 0));
-    tube->Update(Sigma0, C3, V3);
-  };
-  ChanceConstraintTube reference(s.problem, settings);
-  updates(&reference);
-  long total = 0;
-  {
-    AllocationCounter counter;
-    ChanceConstraintTube tube(s.problem, settings);
-    updates(&tube);
-    total = counter.Stop();
-  }
-  ASSERT_GT(total, 0);
-  const long failures = SweepAllocationFailures(total, 1, [&](auto&& guarded) {
-    std::optional<ChanceConstraintTube> tube;
-    guarded([&] {
-      tube.emplace(s.problem, settings);
-      updates(&*tube);
+  for (const double reuse : {0.0, 0.05}) {  // and with the reuse tests (tube.reuse_tolerance)
+    SCOPED_TRACE(reuse);
+    TubeSettings settings;
+    settings.process_noise_std = Eigen::VectorXd::Constant(n, 1e-3);
+    settings.reuse_tolerance = reuse;
+    const Eigen::MatrixXd Sigma0 = 1e-4 * Eigen::MatrixXd::Identity(n, n);
+    const Eigen::MatrixXd C3 = Eigen::MatrixXd::Identity(n, n).topRows(3);
+    const Eigen::MatrixXd C2 = Eigen::MatrixXd::Identity(n, n).bottomRows(2);
+    const Eigen::MatrixXd V3 = 1e-4 * Eigen::MatrixXd::Identity(3, 3);
+    const Eigen::MatrixXd V2 = 1e-4 * Eigen::MatrixXd::Identity(2, 2);
+    const auto updates = [&](ChanceConstraintTube* tube) {
+      tube->SetModel(s.model.A, s.model.B);
+      tube->Update(Sigma0, C3, V3);
+      tube->Update(Sigma0, C2, V2);
+      tube->Update(Sigma0, Eigen::MatrixXd(0, n), Eigen::MatrixXd(0, 0));
+      tube->Update(Sigma0, C3, V3);
+      tube->Update(Sigma0, C3, V3);  // kept when reuse_tolerance > 0
+    };
+    ChanceConstraintTube reference(s.problem, settings);
+    updates(&reference);
+    long total = 0;
+    {
+      AllocationCounter counter;
+      ChanceConstraintTube tube(s.problem, settings);
+      updates(&tube);
+      total = counter.Stop();
+    }
+    ASSERT_GT(total, 0);
+    const long failures = SweepAllocationFailures(total, 1, [&](auto&& guarded) {
+      std::optional<ChanceConstraintTube> tube;
+      guarded([&] {
+        tube.emplace(s.problem, settings);
+        updates(&*tube);
+      });
+      if (!tube) return;
+      updates(&*tube);  // memory is back: the same tube as one that never failed
+      EXPECT_EQ(tube->state_delta(), reference.state_delta());
+      EXPECT_EQ(tube->input_delta(), reference.input_delta());
     });
-    if (!tube) return;
-    updates(&*tube);  // memory is back: the same tube as one that never failed
-    EXPECT_EQ(tube->state_delta(), reference.state_delta());
-    EXPECT_EQ(tube->input_delta(), reference.input_delta());
-  });
-  EXPECT_GT(failures, 0);
+    EXPECT_GT(failures, 0);
+  }
 }
 
 }  // namespace

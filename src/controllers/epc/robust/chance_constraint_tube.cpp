@@ -118,7 +118,6 @@ ChanceConstraintTube::ChanceConstraintTube(MpcProblem problem, TubeSettings sett
   box_ = sum_ = Eigen::VectorXd::Zero(n);
   riccati_P_ = Eigen::MatrixXd::Zero(n, n);
   difference_ = Eigen::MatrixXd::Zero(n, n);
-  ldlt_.compute(Eigen::MatrixXd::Identity(n, n));  // sized once for the n x n tests
 }
 
 void ChanceConstraintTube::SetModel(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {

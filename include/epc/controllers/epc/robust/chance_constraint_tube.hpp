@@ -218,8 +218,8 @@ class ChanceConstraintTube {
   long reused_updates_ = 0;
   Eigen::MatrixXd cache_C_, cache_V_;
   Eigen::MatrixXd difference_, difference_v_;  // n x n and channels x channels
-  Eigen::LDLT<Eigen::MatrixXd> ldlt_{Eigen::MatrixXd::Identity(1, 1)};
-  Eigen::LDLT<Eigen::MatrixXd> ldlt_v_{Eigen::MatrixXd::Identity(1, 1)};
+  // Sized by their first test (built apart then: a failed allocation leaves them as they were).
+  Eigen::LDLT<Eigen::MatrixXd> ldlt_, ldlt_v_;
   // Workspace.
   Eigen::MatrixXd P_, PCt_, L_, T_, Phi_, Phi_next_, Sn_, M_, E_, gain_;
   Eigen::VectorXd box_, sum_;
