@@ -21,8 +21,10 @@ struct PyQpResult {
   double objective = 0.0;
   int proximal_iterations = 0;
   int refactorizations = 0;
+  int refinements = 0;
   double primal_residual = 0.0;
   double stationarity_residual = 0.0;
+  double complementarity_residual = 0.0;
   py::object ray_lam = py::none(), ray_mu = py::none();  // kInfeasible with a certificate
   int infeasible_constraint = -1;
 };
@@ -38,8 +40,10 @@ PyQpResult Copy(const QpResult& r) {
   out.objective = r.objective;
   out.proximal_iterations = r.proximal_iterations;
   out.refactorizations = r.refactorizations;
+  out.refinements = r.refinements;
   out.primal_residual = r.residuals.primal;
   out.stationarity_residual = r.residuals.stationarity;
+  out.complementarity_residual = r.residuals.complementarity;
   if (r.status == QpStatus::kInfeasible && r.has_certificate) {
     out.ray_lam = ToNumpy(r.ray_lambda);
     out.ray_mu = ToNumpy(r.ray_mu);
@@ -97,7 +101,9 @@ QpSettings SettingsFrom(const py::handle& settings, const py::kwargs& kwargs) {
     if (k.empty() || k[0] == '_' || !py::hasattr(obj, k.c_str()) || k == "validate") {
       throw py::value_error("QpSettings: unknown setting '" + k +
                             "' (known: max_iterations, time_limit_s, time_check_interval, "
-                            "primal_tolerance, dual_tolerance, dependency_tolerance)");
+                            "primal_tolerance, dual_tolerance, dependency_tolerance, "
+                            "stationarity_tolerance, max_refactorizations, proximal, "
+                            "proximal_rho, equilibrate)");
     }
     obj.attr(k.c_str()) = value;
   }
@@ -247,6 +253,8 @@ void BindQp(py::module_& m) {
                      "QpProximal: when H is regularised (proximal-point mode)")
       .def_readwrite("proximal_rho", &QpSettings::proximal_rho,
                      "rho of the proximal-point mode, relative to max H_ii")
+      .def_readwrite("equilibrate", &QpSettings::equilibrate,
+                     "factorise D H D (d_j = 1/sqrt(H_jj) as a power of two); from the next H")
       .def("validate", &QpSettings::Validate, "Raises ValueError naming the first invalid field.")
       .def("__repr__", [](const QpSettings& s) {
         return "QpSettings(max_iterations=" + std::to_string(s.max_iterations) +
@@ -286,11 +294,15 @@ void BindQp(py::module_& m) {
       .def_readonly("proximal_iterations", &PyQpResult::proximal_iterations,
                     "outer iterations of the proximal-point mode (0 if unused)")
       .def_readonly("refactorizations", &PyQpResult::refactorizations,
-                    "fresh factorisations after a failed final check")
+                    "fresh factorisations after a failed final check or an unproven certificate")
+      .def_readonly("refinements", &PyQpResult::refinements,
+                    "iterative-refinement steps on the active set (0 if none were needed)")
       .def_readonly("primal_residual", &PyQpResult::primal_residual,
                     "final check: worst row-norm-scaled violation (solved and inaccurate)")
       .def_readonly("stationarity_residual", &PyQpResult::stationarity_residual,
                     "final check: relative |Hz + h + A' lam + mu| (solved and inaccurate)")
+      .def_readonly("complementarity_residual", &PyQpResult::complementarity_residual,
+                    "final check: worst distance of an active constraint from its bound")
       .def_readonly("ray_lam", &PyQpResult::ray_lam,
                     "infeasible: dual ray on the rows (A' ray_lam + ray_mu = 0, support < 0), "
                     "or None")

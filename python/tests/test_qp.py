@@ -151,3 +151,23 @@ def test_warm_start_entries_outside_the_problem_or_repeated_are_errors():
     with pytest.raises(ValueError, match=r"warm_start\[1\]: row 1 is already warm_start\[0\]"):
         s.solve(h, A, l, u, lb, ub, warm_start=[(1, True), (1, False)])
     assert s.solve(h, A, l, u, lb, ub, warm_start=[(1, True), (4, False)]).solved
+
+
+def test_equilibrate_and_the_final_check_fields():
+    # Variables six decades apart: the equilibrated factorisation gives the same answer.
+    H = np.diag([1e6, 1.0, 1e-6])
+    h = np.array([1.0, -1.0, 1e-6])
+    A = np.array([[1.0, 1.0, 1.0]])
+    answers = []
+    for equilibrate in (False, True):
+        settings = epc.QpSettings(equilibrate=equilibrate)
+        assert settings.equilibrate == equilibrate
+        s = epc.DenseQpSolver(3, 1, settings)
+        r = s.solve(h, A, np.array([0.5]), np.array([np.inf]), H=H)
+        assert r.status == epc.QpStatus.solved
+        assert r.complementarity_residual <= settings.primal_tolerance
+        assert r.refinements >= 0
+        answers.append(r.z)
+    np.testing.assert_allclose(answers[0], answers[1], rtol=1e-9, atol=1e-12)
+    with pytest.raises(ValueError, match="unknown setting 'equilibrat'"):
+        epc.QpSettings(equilibrat=True)

@@ -102,12 +102,16 @@ bool DenseQpSolver::PassesFinalCheck(const VectorRef& h) {
   const bool moved = SnapActiveBounds();
   QpResiduals& res = result_.residuals;
   res.primal = PrimalResidual(!moved);
+  // Complementarity: a constraint with a multiplier sits at its bound (PrimalResidual sees only
+  // violations; an active row that drifted inside would go unnoticed). Az_ is current here.
+  res.complementarity = ActiveResidual();
   // The bound when it is conclusive, the residual itself otherwise.
   const double bound = UnconstrainedStationarityBound(h);
   hz_current_ = !(bound <= settings_.stationarity_tolerance);
   res.stationarity = hz_current_ ? StationarityResidual(h) : bound;
   // Written so that a NaN residual fails.
   return res.primal <= settings_.primal_tolerance &&
+         res.complementarity <= settings_.primal_tolerance &&
          res.stationarity <= settings_.stationarity_tolerance;
 }
 

@@ -21,8 +21,13 @@ QpStatus DenseQpSolver::SolveProximal(const VectorRef& h,
   for (;;) {
     h_prox_ = h;
     h_prox_.noalias() -= rho_ * prox_center_;
-    const QpStatus status = RunDualMethod(h_prox_, start_set, how, start);
+    QpStatus status = RunDualMethod(h_prox_, start_set, how, start);
     ++result_.proximal_iterations;
+    while (status == QpStatus::kInaccurate && unproven_infeasibility_ &&
+           result_.refactorizations < settings_.max_refactorizations) {
+      RestartFresh(h_prox_, start, &status);
+    }
+    if (status == QpStatus::kInaccurate && unproven_infeasibility_) return GiveUpInaccurate(h);
     // The constraints are those of the original problem: infeasible is infeasible for it too.
     if (status != QpStatus::kSolved) return status;
     if (PassesFinalCheck(h)) return QpStatus::kSolved;

@@ -555,6 +555,7 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
   result_.iterations = 0;
   result_.proximal_iterations = 0;
   result_.refactorizations = 0;
+  result_.refinements = 0;
   result_.has_certificate = false;
   result_.infeasible_constraint = -1;
   // The factorisation of the previous solve depends only on H and the normals of its active set,
@@ -595,14 +596,37 @@ QpStatus DenseQpSolver::SolveChecked(const VectorRef& h,
                                      double start) {
   QpStatus status = RunDualMethod(h, warm_start, how, start);
   for (;;) {
-    if (status != QpStatus::kSolved || PassesFinalCheck(h)) return status;
-    if (result_.refactorizations >= settings_.max_refactorizations) return QpStatus::kInaccurate;
-    // The factorisation drifted (or was inaccurate from the start): factorise the active set
-    // afresh and let the dual method continue from the exact equality-constrained optimum on it.
-    ++result_.refactorizations;
-    CopyActiveInequalities();
-    status = RunDualMethod(h, refactor_start_, DualStart::kFresh, start);
+    if (status == QpStatus::kSolved) {
+      if (PassesFinalCheck(h)) return status;
+    } else if (!(status == QpStatus::kInaccurate && unproven_infeasibility_)) {
+      return status;
+    }
+    if (result_.refactorizations >= settings_.max_refactorizations) {
+      return GiveUpInaccurate(h);
+    }
+    // The factorisation drifted (or was inaccurate from the start), or a dependent constraint
+    // looked violated only by the error of z on W: factorise the active set afresh and let the
+    // dual method continue from the equality-constrained optimum on it, refined to rounding.
+    RestartFresh(h, start, &status);
   }
+}
+
+QpStatus DenseQpSolver::GiveUpInaccurate(const VectorRef& h) {
+  if (unproven_infeasibility_) {
+    // Not a proof: the residuals of the point reached are reported instead.
+    result_.has_certificate = false;
+    result_.infeasible_constraint = -1;
+    PassesFinalCheck(h);
+  }
+  return QpStatus::kInaccurate;
+}
+
+void DenseQpSolver::RestartFresh(const VectorRef& h, double start, QpStatus* status) {
+  ++result_.refactorizations;
+  CopyActiveInequalities();
+  refine_fully_ = true;
+  *status = RunDualMethod(h, refactor_start_, DualStart::kFresh, start);
+  refine_fully_ = false;
 }
 
 void DenseQpSolver::CopyActiveInequalities() {
@@ -709,6 +733,8 @@ void DenseQpSolver::RecordCertificate(int p, int p_sign) {
 QpStatus DenseQpSolver::RunDualMethod(const VectorRef& h,
                                       std::span<const ActiveConstraint> warm_start, DualStart how,
                                       double start) {
+  unproven_infeasibility_ = false;
+  refinement_failures_ = 0;  // a budget per run: the proximal loop's first runs are the hardest
   // Unconstrained optimum z0 = -H^-1 h = -J0 J0' h, J0 upper triangular.
   w_.noalias() = J0_.triangularView<Eigen::Upper>().transpose() * h;
   z0_.noalias() = J0_.triangularView<Eigen::Upper>() * w_;
@@ -751,10 +777,10 @@ QpStatus DenseQpSolver::RunDualMethod(const VectorRef& h,
     for (int i = q_eq_; i < q_; ++i) u_[i] = std::max(u_[i], 0.0);
   }
   z_prev_ = z_;
-  return RunDualIterations(start);
+  return RunDualIterations(h, start);
 }
 
-QpStatus DenseQpSolver::RunDualIterations(double start) {
+QpStatus DenseQpSolver::RunDualIterations(const VectorRef& h, double start) {
   const double primal_tol = settings_.primal_tolerance;
   for (;;) {
     // A constraint is violated when its violation scaled by the row norm exceeds the tolerance;
@@ -765,6 +791,9 @@ QpStatus DenseQpSolver::RunDualIterations(double start) {
     int p_sign = 0;
     double best = 0.0;
     if (m_ > 0) Az_.noalias() = At_.transpose() * z_;
+    // z_ off W by more than the tolerance (the factorisation's error) would make constraints at or
+    // dependent on W look violated; refined first, at O(q) per iteration when it is not.
+    KeepActiveSetAccurate(h);
     for (int k = 0; k < m_; ++k) {
       if (kind_[k] != Kind::kInequality || state_[k] != 0) continue;
       const double lower_violation = lo_[k] - Az_[k];
@@ -849,7 +878,7 @@ QpStatus DenseQpSolver::RunDualIterations(double start) {
       if (dependent) {
         if (drop < 0) {
           RecordCertificate(p, p_sign);
-          return QpStatus::kInfeasible;
+          return CertificateStatus();
         }
         u_.head(q) -= t1 * r;
         u_p += t1;
@@ -866,7 +895,7 @@ QpStatus DenseQpSolver::RunDualIterations(double start) {
         // dependent case above (never a step through drop = -1).
         if (drop < 0) {
           RecordCertificate(p, p_sign);
-          return QpStatus::kInfeasible;
+          return CertificateStatus();
         }
         u_.head(q) -= t1 * r;
         u_p += t1;

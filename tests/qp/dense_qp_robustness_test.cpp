@@ -326,6 +326,7 @@ TEST(DenseQpRobustness, FinalCheckCatchesAnInaccurateActiveRow) {
           << "trial " << trial << " stationarity " << r.residuals.stationarity << " vs "
           << kkt.stationarity;
       EXPECT_TRUE(r.residuals.primal > no_retry.primal_tolerance ||
+                  r.residuals.complementarity > no_retry.primal_tolerance ||
                   r.residuals.stationarity > no_retry.stationarity_tolerance);
       DenseQpSolver retrying(n, m);
       const QpResult& again = SolveProblem(retrying, p);
@@ -335,7 +336,11 @@ TEST(DenseQpRobustness, FinalCheckCatchesAnInaccurateActiveRow) {
         const Eigen::VectorXd v = (p.l - p.A * again.z).cwiseMax(0.0);
         for (int k = 0; k < m; ++k) {
           const double norm = p.A.row(k).norm();
-          EXPECT_LE(v[k] / (norm + std::abs(p.l[k])), 1e-9);
+          // This evaluation of A z has its own rounding (as for kInaccurate above); the refined
+          // answers of this family have |z| up to 1e9, where it exceeds the tolerance.
+          const double own_rounding = n * 1.2e-16 * p.A.row(k).cwiseAbs().dot(again.z.cwiseAbs()) /
+                                      (norm + std::abs(p.l[k]));
+          EXPECT_LE(v[k] / (norm + std::abs(p.l[k])), 1e-9 + own_rounding);
         }
       }
     }

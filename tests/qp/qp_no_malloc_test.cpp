@@ -155,6 +155,52 @@ TEST(DenseQpSolverNoMalloc, ColdWarmAndFailingSolvesDoNotAllocate) {
   EXPECT_EQ(strict_solver.result().refactorizations, 1);
 }
 
+TEST(DenseQpSolverNoMalloc, RefinementAndRestartsDoNotAllocate) {
+  if (!testing::AllocationCountingAvailable()) {
+    GTEST_SKIP() << "allocation counter unavailable (sanitizer or non-glibc build)";
+  }
+  // Semidefinite, badly scaled instances: found (outside the counter) one whose solve refines the
+  // active set and one whose solve restarts after a certificate that proves nothing; solved again
+  // inside it, the same path runs (same H, same data, no warm start).
+  std::mt19937 rng(905);
+  std::vector<testing::QpProblem> problems;
+  std::vector<DenseQpSolver> solvers;
+  problems.reserve(2);
+  solvers.reserve(2);
+  bool have_refined = false;
+  bool have_restart = false;
+  for (int trial = 0; trial < 400 && !(have_refined && have_restart); ++trial) {
+    testing::QpProblem p = testing::RandomSemidefiniteScaledQp(8, 2, 5, 1, 4.0, rng);
+    DenseQpSolver solver(p.n(), p.m());
+    solver.SetHessian(p.H);
+    solver.SetConstraints(p.A);
+    const QpResult& r = solver.Solve(p.h, p.l, p.u, p.lb, p.ub);
+    const bool refined = r.refinements > 0 && r.refactorizations == 0;
+    const bool restart = r.refactorizations > 0;
+    if ((refined && !have_refined) || (restart && !have_restart)) {
+      have_refined |= refined;
+      have_restart |= restart;
+      problems.push_back(std::move(p));
+      solvers.push_back(std::move(solver));
+    }
+  }
+  ASSERT_TRUE(have_refined);
+  ASSERT_TRUE(have_restart);
+  std::vector<QpStatus> first(2), again(2, QpStatus::kBadInput);
+  for (int i = 0; i < 2; ++i) first[i] = solvers[i].result().status;
+  long count = 0;
+  {
+    AllocationCounter counter;
+    for (int i = 0; i < 2; ++i) {
+      const testing::QpProblem& p = problems[i];
+      again[i] = solvers[i].Solve(p.h, p.l, p.u, p.lb, p.ub).status;
+    }
+    count = counter.Stop();
+  }
+  EXPECT_EQ(count, 0);
+  EXPECT_EQ(again, first);
+}
+
 TEST(SoftQpSolverNoMalloc, SoftSolvesDoNotAllocate) {
   if (!testing::AllocationCountingAvailable()) {
     GTEST_SKIP() << "allocation counter unavailable (sanitizer or non-glibc build)";

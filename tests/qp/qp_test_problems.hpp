@@ -179,6 +179,46 @@ inline QpProblem RandomMpcQp(int nx, int nu, int N, std::mt19937& rng, bool stat
   return p;
 }
 
+/// Feasible, semidefinite and badly scaled: an LP-like QP (H = F'F of rank `rank`), `me` equality
+/// rows and `mi` one-sided rows with 40 % of their entries nonzero, rows and columns scaled over
+/// `decades` decades, 0 <= z <= 1e4, a linear term up to 1e3. All rows hold at a point z_f >= 0,
+/// so the instance is feasible. The proximal mode's early iterates are far out (|z| ~ |h| / rho),
+/// where the factorisation's error on the active set exceeds 1e-9.
+inline QpProblem RandomSemidefiniteScaledQp(int n, int me, int mi, int rank, double decades,
+                                            std::mt19937& rng) {
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::normal_distribution<double> g(0.0, 1.0);
+  QpProblem p;
+  const Eigen::MatrixXd F = RandomMatrix(rank, n, rng);
+  p.H = F.transpose() * F;
+  const int m = me + mi;
+  Eigen::VectorXd column_scale(n);
+  for (int j = 0; j < n; ++j) column_scale[j] = std::pow(10.0, decades * (unit(rng) - 0.5));
+  p.A.setZero(m, n);
+  for (int i = 0; i < m; ++i) {
+    const double row_scale = std::pow(10.0, decades * (unit(rng) - 0.5));
+    for (int j = 0; j < n; ++j) {
+      if (unit(rng) < 0.4) p.A(i, j) = g(rng) * row_scale * column_scale[j];
+    }
+  }
+  Eigen::VectorXd z_f(n);
+  for (int j = 0; j < n; ++j) {
+    z_f[j] = unit(rng) < 0.6 ? std::abs(g(rng)) * std::pow(10.0, 2.0 * unit(rng)) : 0.0;
+  }
+  const Eigen::VectorXd Az = p.A * z_f;
+  p.l.resize(m);
+  p.u.resize(m);
+  for (int i = 0; i < m; ++i) {
+    p.u[i] = i < me ? Az[i] : Az[i] + (unit(rng) < 0.5 ? std::abs(g(rng)) : 0.0);
+    p.l[i] = i < me ? Az[i] : -kInf;
+  }
+  p.h.resize(n);
+  for (int j = 0; j < n; ++j) p.h[j] = g(rng) * std::pow(10.0, 3.0 * unit(rng));
+  p.lb = Eigen::VectorXd::Zero(n);
+  p.ub = Eigen::VectorXd::Constant(n, 1e4);
+  return p;
+}
+
 struct KktResiduals {
   double stationarity = 0.0;  // ||Hz + h + A'lambda + mu||_inf / scale
   double primal = 0.0;        // worst scaled bound violation

@@ -54,7 +54,8 @@
 ///
 /// Final check. Before reporting kSolved the solver checks the answer on the problem as given:
 /// every row (equalities and active rows included, where a drifting factorisation shows) and
-/// bound within QpSettings::primal_tolerance (row-norm scaled, relative to 1 + |bound|), and the
+/// bound within QpSettings::primal_tolerance (row-norm scaled, relative to 1 + |bound|), every
+/// active constraint at its bound to the same tolerance (complementarity), and the
 /// stationarity residual
 /// @f$ \|Hz + h + A^T\lambda + \mu\|_\infty @f$ within QpSettings::stationarity_tolerance of its
 /// largest term. On failure it factorises the active set afresh and continues the dual method from
@@ -89,9 +90,23 @@
 /// An unbounded problem ends at the iteration limit. kOn uses the mode for any H (e.g. a badly
 /// conditioned one); kOff refuses a singular H (kBadInput).
 ///
+/// Accuracy on the active set. The equality-constrained optimum on W is exact only to about
+/// cond(H) eps |z| (and a kept factorisation drifts further): in the proximal mode, whose early
+/// iterates lie far out (|z| ~ |h| / rho), active rows end up 1e-8 off their bounds. Every dual
+/// iteration compares the active constraints with their bounds (O(q), A z being at hand) and,
+/// when one is off by more than QpSettings::primal_tolerance, applies iterative refinement of
+/// (z, u) on W through the same factors (O(n^2) a step; QpResult::refinements counts them), so
+/// that neither a row at its bound nor a constraint dependent on W looks violated because of it.
+///
 /// Infeasibility. kInfeasible comes with a Farkas certificate when the proof is a dependent
 /// constraint that no multiplier blocks (QpResult::ray_lambda, ray_mu); z is then the last primal
-/// iterate, finite but not meaningful as an approximate solution.
+/// iterate, finite but not meaningful as an approximate solution. The certificate must prove more
+/// than the tolerances allow, @f$ \sum_i y_i b_i < -\sum_i |y_i| \, tol (\|a_i\| + |b_i|) @f$
+/// (a point within the tolerance of every constraint admits no less); a certificate that proves
+/// nothing means that the dependent constraint looked violated only by the error on W amplified
+/// by its coefficients on W. Then the active set is factorised afresh and refined to rounding
+/// level, and the dual method continues (QpSettings::max_refactorizations times, counted in
+/// QpResult::refactorizations) before kInaccurate is reported, never kInfeasible.
 ///
 /// Equalities (l == u) are factorised first and never leave W. Rows with both sides infinite and
 /// zero rows that are satisfied are ignored. Two-sided rows are handled as one row with a side.
@@ -259,8 +274,18 @@ class DenseQpSolver {
   // One run of the dual method for linear term h on the constraints Classify read.
   QpStatus RunDualMethod(const VectorRef& h, std::span<const ActiveConstraint> warm_start,
                          DualStart how, double start);
-  // The dual iterations from a dual-feasible point until no constraint is violated.
-  QpStatus RunDualIterations(double start);
+  // The dual iterations from a dual-feasible point until no constraint is violated; h is the
+  // linear term of the problem being solved (h - rho z_k in the proximal mode).
+  QpStatus RunDualIterations(const VectorRef& h, double start);
+  // Accuracy on the active set (dense_qp_refinement.cpp). Largest error of a constraint of W (and
+  // of a dependent equality), measured as the final check measures rows; Az_ must be A z_.
+  double ActiveResidual() const;
+  // One step of iterative refinement of z_, u_ on W for linear term h.
+  void RefineOnActiveSet(const VectorRef& h);
+  // Refines when ActiveResidual exceeds the primal tolerance; true if z_ moved (Az_ recomputed).
+  bool KeepActiveSetAccurate(const VectorRef& h);
+  static constexpr int kMaxRefinementSteps = 2;     // per call of KeepActiveSetAccurate
+  static constexpr int kMaxRefinementFailures = 3;  // calls that missed the tolerance, per solve
   // Empties the active set and factorises the equalities; marks dependent ones kRedundant.
   void StartFresh(bool* has_redundant);
   // Keeps the equalities and the warm start's constraints of the kept factorisation.
@@ -274,6 +299,16 @@ class DenseQpSolver {
   void CopyActiveInequalities();
   // The Farkas certificate of constraint p (side p_sign) dependent on W, d_ = J'n_p computed.
   void RecordCertificate(int p, int p_sign);
+  // Infeasibility beyond the tolerances (dense_qp_certificate.cpp): true if the recorded
+  // certificate's contradiction exceeds what constraints met within the tolerance allow.
+  bool CertificateProvesInfeasibility() const;
+  // kInfeasible for a proving certificate; otherwise kInaccurate with unproven_infeasibility_.
+  QpStatus CertificateStatus();
+  // The run ends inaccurate; an unproven certificate is withdrawn and the residuals at z filled.
+  QpStatus GiveUpInaccurate(const VectorRef& h);
+  // A fresh factorisation of the active inequalities, refined to rounding at the first scan, and
+  // the dual method continued from there (counted in QpResult::refactorizations).
+  void RestartFresh(const VectorRef& h, double start, QpStatus* status);
   // Active simple bounds set exactly in z_; true if that moved z_.
   bool SnapActiveBounds();
   // Final check (dense_qp_final_check.cpp): fills result_.residuals, true if within tolerance.
@@ -331,11 +366,14 @@ class DenseQpSolver {
   std::vector<int> active_;         // constraint index per active position
   std::vector<signed char> sign_;   // side per active position
   int num_equalities_ = 0;
-  double rho_ = 0.0;                 // proximal shift of the factorised H + rho I, 0 if none
-  double condition_estimate_ = 1.0;  // max / min Cholesky pivot of the factorised matrix
-  Eigen::VectorXd z_prev_;           // iterate before the last step (z_ if that overflowed)
-  Eigen::VectorXd hz_, g_;           // H z and the stationarity residual, final check
-  bool hz_current_ = false;          // hz_ is H z_ (the final check computed it)
+  int refinement_failures_ = 0;          // KeepActiveSetAccurate calls that missed the tolerance
+  bool refine_fully_ = false;            // the next KeepActiveSetAccurate refines to rounding level
+  bool unproven_infeasibility_ = false;  // the last run ended at a certificate that proves nothing
+  double rho_ = 0.0;                     // proximal shift of the factorised H + rho I, 0 if none
+  double condition_estimate_ = 1.0;      // max / min Cholesky pivot of the factorised matrix
+  Eigen::VectorXd z_prev_;               // iterate before the last step (z_ if that overflowed)
+  Eigen::VectorXd hz_, g_;               // H z and the stationarity residual, final check
+  bool hz_current_ = false;              // hz_ is H z_ (the final check computed it)
   // beta: |H z0 + h|_inf <= beta |h|_inf for z0 = -J0 J0' h as RunDualMethod computes it, for
   // every h (see "Final check"); +inf in the proximal mode.
   double unconstrained_residual_bound_ = std::numeric_limits<double>::infinity();

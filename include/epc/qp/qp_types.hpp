@@ -72,7 +72,8 @@ struct QpSettings {
 /// Outcome of one Solve. Only kSolved carries an optimal solution.
 enum class QpStatus {
   kSolved,          ///< z is optimal within the tolerances.
-  kInfeasible,      ///< the constraints admit no point (proved by the dual method).
+  kInfeasible,      ///< the constraints admit no point within the tolerances (proved by the
+                    ///< dual method; QpResult::ray_lambda, ray_mu carry the certificate).
   kIterationLimit,  ///< stopped after QpSettings::max_iterations; z is not primal feasible.
   kTimeLimit,       ///< stopped after QpSettings::time_limit_s; z is not primal feasible.
   kBadInput,        ///< NaN/Inf in H, h or A, NaN in a bound, or H not positive definite
@@ -81,6 +82,8 @@ enum class QpStatus {
                     ///< the tolerances on every row, bound and stationarity) even after
                     ///< QpSettings::max_refactorizations fresh factorisations; z is that point and
                     ///< QpResult::residuals says by how much it misses. Not a solution.
+                    ///< Also when a Farkas certificate proved nothing beyond the tolerances
+                    ///< after those factorisations (neither feasibility nor infeasibility shown).
 };
 
 /// Human-readable name of `status` ("solved", "infeasible", ...).
@@ -103,6 +106,9 @@ struct QpResiduals {
   /// @f$ \|Hz + h + A^T\lambda + \mu\|_\infty @f$ relative to 1 + the largest of its terms;
   /// compared with QpSettings::stationarity_tolerance.
   double stationarity = 0.0;
+  /// Largest distance of an active constraint (equalities included) from its bound, measured as
+  /// primal; compared with QpSettings::primal_tolerance.
+  double complementarity = 0.0;
 };
 
 /// Solution of one QP. The vectors are sized once by the solver's Setup and then reused.
@@ -125,6 +131,9 @@ struct QpResult {
   int proximal_iterations = 0;
   /// Fresh factorisations after a failed final check.
   int refactorizations = 0;
+  /// Iterative-refinement steps on the active set (see DenseQpSolver, "Accuracy on the active
+  /// set"); 0 when the factorisation stayed accurate.
+  int refinements = 0;
   /// The final check at z (kSolved and kInaccurate; zero otherwise).
   QpResiduals residuals;
   /// kInfeasible: a Farkas certificate (dual ray) when has_certificate. Signed like lambda and mu,
