@@ -192,7 +192,7 @@ void BM_DenseQpClosedLoopSequence(benchmark::State& state) {
   std::vector<double> constrained_us;
   all_us.reserve(seq.steps.size() * 64);
   constrained_us.reserve(seq.steps.size() * 64);
-  long failures = 0;
+  long failures = 0, iterations = 0, refinements = 0, refactorizations = 0;
   for (auto _ : state) {
     previous.clear();
     for (const RecordedQp& s : seq.steps) {
@@ -205,6 +205,9 @@ void BM_DenseQpClosedLoopSequence(benchmark::State& state) {
       all_us.push_back(us);
       if (!r.active_set.empty()) constrained_us.push_back(us);
       failures += r.status != QpStatus::kSolved;
+      iterations += r.iterations;
+      refinements += r.refinements;
+      refactorizations += r.refactorizations;
       if (warm) previous.assign(r.active_set.begin(), r.active_set.end());
     }
   }
@@ -218,6 +221,11 @@ void BM_DenseQpClosedLoopSequence(benchmark::State& state) {
   state.counters["con_max_us"] = con.max;
   state.counters["con_steps"] = static_cast<double>(con.count) / state.iterations();
   state.counters["failures"] = static_cast<double>(failures);
+  // Per solve: the work behind the times (QpResult's counts).
+  const double solves = static_cast<double>(std::max<std::size_t>(1, all_us.size()));
+  state.counters["mean_iters"] = static_cast<double>(iterations) / solves;
+  state.counters["refinements_per_solve"] = static_cast<double>(refinements) / solves;
+  state.counters["refactorizations_per_solve"] = static_cast<double>(refactorizations) / solves;
   state.SetLabel(seq.problem);
   state.SetItemsProcessed(static_cast<int64_t>(all_us.size()));
 }
