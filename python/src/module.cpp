@@ -49,7 +49,8 @@ constexpr int kMaxSettingsDepth = 64;
 void AppendYaml(const py::handle& v, const std::string& where, std::string* out, int depth = 0) {
   if (depth > kMaxSettingsDepth) {
     throw py::value_error(where + ": lists and dicts nested deeper than " +
-                          std::to_string(kMaxSettingsDepth) + " levels (one that contains itself?)");
+                          std::to_string(kMaxSettingsDepth) +
+                          " levels (one that contains itself?)");
   }
   if (v.is_none()) {
     *out += "~";
