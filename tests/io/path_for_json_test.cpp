@@ -70,7 +70,12 @@ const std::string kEpc = std::string(EPC_BINARY_DIR) + "/bin/epc";
 // A folder and a scenario whose names hold the byte 0xff (a Latin-1 'y' with diaeresis).
 const std::string kLatin1 = "\xff";
 
-std::string Quote(const fs::path& p) { return "'" + p.string() + "'"; }
+std::string Quote(const fs::path& p) {
+  std::string quoted = "'";  // appended, not "'" + ...: GCC 12 warns on that (-Wrestrict)
+  quoted += p.string();
+  quoted += "'";
+  return quoted;
+}
 
 int Shell(const std::string& command, const fs::path& log) {
   const int status = std::system((command + " > " + Quote(log) + " 2>&1").c_str());

@@ -25,7 +25,7 @@ long g_allocations = 0;
 long g_failing_after = -1;
 
 // True when this allocation is to fail, as it would under a memory limit.
-bool FailThisAllocation() {
+[[maybe_unused]] bool FailThisAllocation() {  // unused where malloc is not replaced
   if (g_failing_after < 0) return false;
   if (g_failing_after == 0) {
     errno = ENOMEM;
