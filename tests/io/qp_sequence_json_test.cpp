@@ -150,9 +150,9 @@ TEST(QpSequenceJsonBound, QpExportRefusesARequestPastTheLimitBeforeRunning) {
   fs::create_directories(dir);
   const fs::path out = dir / "qp_export_too_large.json", log = dir / "qp_export_too_large.log";
   fs::remove(out);
-  const std::string cmd = "'" + std::string(EPC_BINARY_DIR) +
-                          "/bin/epc' qp-export --horizon 200 --steps 1000000 --out '" +
-                          out.string() + "' > '" + log.string() + "' 2>&1";
+  std::string cmd = "'";  // appended, not "'" + ...: GCC 12 warns on that (-Wrestrict)
+  cmd += std::string(EPC_BINARY_DIR) + "/bin/epc' qp-export --horizon 200 --steps 1000000 --out '" +
+         out.string() + "' > '" + log.string() + "' 2>&1";
   const int status = std::system(cmd.c_str());
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 1);
