@@ -44,16 +44,17 @@ void FailsafeAssign(Eigen::PlainObjectBase<Derived>* m, const Value& value) {
   m->derived().swap(fresh);
 }
 
-/// `llt->compute(a)` where a failed allocation leaves `*llt` unchanged: in place (no allocation)
-/// when `a` has the size already factored, else factored apart and moved in.
-template <class Matrix, int UpLo, class Input>
-void FailsafeCompute(Eigen::LLT<Matrix, UpLo>* llt, const Eigen::EigenBase<Input>& a) {
-  if (llt->rows() == a.rows()) {
-    llt->compute(a);
+/// `decomposition->compute(a)` where a failed allocation leaves `*decomposition` unchanged: in
+/// place (no allocation) when `a` has the size already factored, else factored apart and moved in.
+/// For any Eigen decomposition with compute() and rows() (LLT, LDLT, ...).
+template <class Decomposition, class Input>
+void FailsafeCompute(Decomposition* decomposition, const Eigen::EigenBase<Input>& a) {
+  if (decomposition->rows() == a.rows()) {
+    decomposition->compute(a);
     return;
   }
-  Eigen::LLT<Matrix, UpLo> fresh(a);
-  *llt = std::move(fresh);
+  Decomposition fresh(a);
+  *decomposition = std::move(fresh);
 }
 
 }  // namespace epc

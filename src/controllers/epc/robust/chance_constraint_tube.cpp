@@ -10,19 +10,6 @@
 #include "epc/mpc/riccati.hpp"
 
 namespace epc {
-namespace {
-
-// FailsafeCompute (core/failsafe_eigen.hpp) for an LDL' factorization.
-void FailsafeComputeLdlt(Eigen::LDLT<Eigen::MatrixXd>* ldlt, const Eigen::MatrixXd& a) {
-  if (ldlt->rows() == a.rows()) {
-    ldlt->compute(a);
-    return;
-  }
-  Eigen::LDLT<Eigen::MatrixXd> fresh(a);
-  *ldlt = std::move(fresh);
-}
-
-}  // namespace
 
 const char* ToString(TubeType type) {
   switch (type) {
@@ -168,7 +155,7 @@ bool ChanceConstraintTube::Dominates(const Eigen::MatrixXd& upper, const Eigen::
   *difference = upper;
   *difference -= scale * lower;
   const double size = std::max(upper.cwiseAbs().maxCoeff(), scale * lower.cwiseAbs().maxCoeff());
-  FailsafeComputeLdlt(ldlt, *difference);
+  FailsafeCompute(ldlt, *difference);
   if (ldlt->info() != Eigen::Success) return false;
   return ldlt->vectorD().minCoeff() >= -1e-12 * size;
 }
