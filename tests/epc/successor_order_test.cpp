@@ -101,6 +101,7 @@ TEST(SuccessorOrder, EpcAppliesTheSameCommandsAsInImportanceOrderWithNoMoreCandi
   EpcSettings importance;
   importance.worker.mode = WorkerMode::kDeterministic;
   importance.worker.latency_s = 0.0;
+  importance.search_order = SearchOrder::kImportance;
   EpcSettings successors = importance;
   successors.search_order = SearchOrder::kSuccessors;
   Epc a(setup, importance), b(setup, successors);
@@ -130,6 +131,7 @@ TEST(SuccessorOrder, EpcAppliesTheSameCommandsAsInImportanceOrderWithNoMoreCandi
 }
 
 TEST(SuccessorOrder, NamesParseAndUnknownNamesAreRefused) {
+  EXPECT_EQ(EpcSettings{}.search_order, SearchOrder::kSuccessors) << "the default";
   EXPECT_EQ(ParseSearchOrder("importance"), SearchOrder::kImportance);
   EXPECT_EQ(ParseSearchOrder("successors"), SearchOrder::kSuccessors);
   EXPECT_STREQ(ToString(SearchOrder::kSuccessors), "successors");

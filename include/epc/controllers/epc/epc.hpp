@@ -115,9 +115,12 @@ struct EpcSettings {
   /// comment). Off (the default): Alg. 4.1 as printed, the database grows only by background
   /// solves.
   bool shifted_candidate = false;
-  /// The order of the database search (successor_order.hpp): kImportance is Alg. 4.1's; with
-  /// kSuccessors the previous law and its observed successors are tried first.
-  SearchOrder search_order = SearchOrder::kImportance;
+  /// The order of the database search (successor_order.hpp). kSuccessors, the default, tries
+  /// the previous law and its observed successors first, then the rest by importance; kImportance
+  /// is Alg. 4.1's walk (`search_order: importance`). The KKT test decides a hit either way, so
+  /// both apply the same optimal command; only the candidates tested per query differ (on the
+  /// attitude closed loop's constrained steps 2.2 instead of 33.5, README "Speed").
+  SearchOrder search_order = SearchOrder::kSuccessors;
   /// Where and when background solves run.
   BackgroundWorkerSettings worker;
   /// Settings of the intermediate and background QP solvers.
