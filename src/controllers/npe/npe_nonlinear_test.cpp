@@ -29,8 +29,13 @@ inline void Bound(double value, double lo, double hi, double multiplier, double*
 template <DynamicsModel Model>
 NpeNonlinearTest<Model>::NpeNonlinearTest(Model model, MpcProblem problem, int substeps,
                                           const Eigen::VectorXd& x_probe,
-                                          const Eigen::VectorXd& u_probe)
-    : model_(std::move(model)), problem_(std::move(problem)), substeps_(substeps) {
+                                          const Eigen::VectorXd& u_probe,
+                                          NpeDifferentiation differentiation)
+    : model_(std::move(model)),
+      problem_(std::move(problem)),
+      substeps_(substeps),
+      use_adjoint_(kHasAdjoint && differentiation == NpeDifferentiation::kModelAdjoint),
+      adjoint_(model_) {
   using npe_internal::Var;
   constexpr int n = Model::kStateSize, m = Model::kInputSize;
   EPC_CHECK(problem_.state_size == n && problem_.input_size == m,
@@ -42,6 +47,11 @@ NpeNonlinearTest<Model>::NpeNonlinearTest(Model model, MpcProblem problem, int s
   CheckSize(u_probe, m, 1, "NpeNonlinearTest u_probe");
   const int N = problem_.horizon;
   const int segments = 4 * N * substeps_;
+  x_.resize(n, N + 1);
+  if (use_adjoint_) {
+    points_.resize(static_cast<std::size_t>(segments));
+    return;
+  }
   // One evaluation of f at the probe on a generous tape gives the nodes per evaluation.
   tape_.Reset(1 << 16);
   StateOf<Model, Var> z;
@@ -52,8 +62,7 @@ NpeNonlinearTest<Model>::NpeNonlinearTest(Model model, MpcProblem problem, int s
   (void)k;
   // Twice the probe's count per evaluation, for models whose operation count depends on the data.
   tape_.Reset(2 * tape_.size * segments + m * N + 1024);
-  adjoint_.assign(tape_.nodes.size() + npe_internal::Tape::kSinks, 0.0);  // + the sinks
-  x_.resize(n, N + 1);
+  adjoint_bar_.assign(tape_.nodes.size() + npe_internal::Tape::kSinks, 0.0);  // + the sinks
   out_node_.resize(n, segments);
   out_scale_.resize(n, segments);
   segment_start_.resize(segments);
@@ -62,12 +71,39 @@ NpeNonlinearTest<Model>::NpeNonlinearTest(Model model, MpcProblem problem, int s
 }
 
 template <DynamicsModel Model>
+StateOf<Model> NpeNonlinearTest<Model>::EvaluateStage(int segment, const StateOf<Model>& z,
+                                                      const Eigen::VectorXd& u, int k,
+                                                      InputOf<Model, npe_internal::Var>* u_var) {
+  using npe_internal::Var;
+  constexpr int n = Model::kStateSize, m = Model::kInputSize;
+  if constexpr (kHasAdjoint) {
+    if (use_adjoint_) {
+      return adjoint_.Evaluate(z, u.template segment<m>(k * m),
+                               &points_[static_cast<std::size_t>(segment)]);
+    }
+  }
+  // The evaluation of f recorded from fresh leaves z.
+  StateOf<Model, Var> zv;
+  segment_start_(segment) = tape_.size;
+  for (int c = 0; c < n; ++c) zv(c) = Var(z(c), tape_.Leaf(), &tape_);
+  const StateOf<Model, Var> f = model_.template Derivative<Var>(zv, *u_var);
+  segment_end_(segment) = tape_.size;
+  StateOf<Model> value;
+  for (int c = 0; c < n; ++c) {
+    value(c) = f(c).v;
+    out_node_(c, segment) = f(c).t != nullptr ? f(c).i : -1;
+    out_scale_(c, segment) = f(c).s;
+  }
+  return value;
+}
+
+template <DynamicsModel Model>
 bool NpeNonlinearTest<Model>::Record(const Eigen::VectorXd& x0, const Eigen::VectorXd& u,
                                      const Eigen::VectorXd& state_multipliers, double delta,
                                      double* complementarity, double* primal, bool* finite) {
   using npe_internal::Var;
   using State = StateOf<Model>;
-  constexpr int n = Model::kStateSize, m = Model::kInputSize;
+  constexpr int m = Model::kInputSize;
   const int N = problem_.horizon;
   const int nb = problem_.num_bounded_states();
   const double h = problem_.dt / substeps_;
@@ -80,14 +116,15 @@ bool NpeNonlinearTest<Model>::Record(const Eigen::VectorXd& x0, const Eigen::Vec
   }
   State x = x0;
   State kv[4];
-  StateOf<Model, Var> z;
   InputOf<Model, Var> uv;
   int segment = 0;
   for (int k = 0; k < N; ++k) {
-    step_start_(k) = tape_.size;
-    for (int c = 0; c < m; ++c) uv(c) = Var(u(k * m + c), tape_.Leaf(), &tape_);
+    if (!use_adjoint_) {
+      step_start_(k) = tape_.size;
+      for (int c = 0; c < m; ++c) uv(c) = Var(u(k * m + c), tape_.Leaf(), &tape_);
+    }
     for (int sub = 0; sub < substeps_; ++sub) {
-      // Rk4Step's stages, each evaluation of f recorded from fresh leaves z.
+      // Rk4Step's stages.
       for (int stage = 0; stage < 4; ++stage, ++segment) {
         State zv;
         if (stage == 0) {
@@ -97,15 +134,7 @@ bool NpeNonlinearTest<Model>::Record(const Eigen::VectorXd& x0, const Eigen::Vec
         } else {
           zv = x + h * kv[2];
         }
-        segment_start_(segment) = tape_.size;
-        for (int c = 0; c < n; ++c) z(c) = Var(zv(c), tape_.Leaf(), &tape_);
-        const StateOf<Model, Var> f = model_.template Derivative<Var>(z, uv);
-        segment_end_(segment) = tape_.size;
-        for (int c = 0; c < n; ++c) {
-          kv[stage](c) = f(c).v;
-          out_node_(c, segment) = f(c).t != nullptr ? f(c).i : -1;
-          out_scale_(c, segment) = f(c).s;
-        }
+        kv[stage] = EvaluateStage(segment, zv, u, k, &uv);
       }
       if (tape_.full) return false;
       x = x + (h / 6.0) * (kv[0] + 2.0 * kv[1] + 2.0 * kv[2] + kv[3]);
@@ -125,6 +154,35 @@ bool NpeNonlinearTest<Model>::Record(const Eigen::VectorXd& x0, const Eigen::Vec
 }
 
 template <DynamicsModel Model>
+void NpeNonlinearTest<Model>::SweepStage(int segment, const StateOf<Model>& out_bar,
+                                         StateOf<Model>* z_bar, InputOf<Model>* u_bar) {
+  constexpr int n = Model::kStateSize;
+  if constexpr (kHasAdjoint) {
+    if (use_adjoint_) {
+      InputOf<Model> stage_u_bar;
+      adjoint_.Apply(points_[static_cast<std::size_t>(segment)], out_bar, z_bar, &stage_u_bar);
+      *u_bar += stage_u_bar;
+      return;
+    }
+  }
+  double* adj = adjoint_bar_.data();
+  const npe_internal::Tape::Node* nodes = tape_.nodes.data();
+  const int begin = segment_start_(segment), end = segment_end_(segment);
+  std::fill(adj + begin, adj + end, 0.0);
+  for (int c = 0; c < n; ++c) {
+    const int node = out_node_(c, segment);
+    if (node >= 0) adj[node] += out_scale_(c, segment) * out_bar(c);
+  }
+  for (int i = end - 1; i >= begin + n; --i) {  // the n leaves z have no parents
+    const double a = adj[i];
+    const npe_internal::Tape::Node& nd = nodes[i];
+    adj[nd.a] += nd.da * a;
+    adj[nd.b] += nd.db * a;
+  }
+  for (int c = 0; c < n; ++c) (*z_bar)(c) = adj[begin + c];
+}
+
+template <DynamicsModel Model>
 double NpeNonlinearTest<Model>::Sweep(const Eigen::MatrixXd& reference,
                                       const Eigen::MatrixXd& input_reference,
                                       const Eigen::VectorXd& u,
@@ -135,24 +193,6 @@ double NpeNonlinearTest<Model>::Sweep(const Eigen::MatrixXd& reference,
   const int N = problem_.horizon;
   const int nb = problem_.num_bounded_states();
   const double h = problem_.dt / substeps_;
-  double* adj = adjoint_.data();
-  const npe_internal::Tape::Node* nodes = tape_.nodes.data();
-  // Adjoint of the outputs of segment `s` -> adjoint of its leaves z (the u leaves accumulate).
-  auto sweep_segment = [&](int s, const State& out_bar, State* z_bar) {
-    const int begin = segment_start_(s), end = segment_end_(s);
-    std::fill(adj + begin, adj + end, 0.0);
-    for (int c = 0; c < n; ++c) {
-      const int node = out_node_(c, s);
-      if (node >= 0) adj[node] += out_scale_(c, s) * out_bar(c);
-    }
-    for (int i = end - 1; i >= begin + n; --i) {  // the n leaves z have no parents
-      const double a = adj[i];
-      const npe_internal::Tape::Node& nd = nodes[i];
-      adj[nd.a] += nd.da * a;
-      adj[nd.b] += nd.db * a;
-    }
-    for (int c = 0; c < n; ++c) (*z_bar)(c) = adj[begin + c];
-  };
   // p_k = Q_k e_k + S' lambda_k (+ A_k' p_{k+1} from the sweep).
   State p = State::Zero();
   auto add_seeds = [&](int k) {
@@ -166,7 +206,12 @@ double NpeNonlinearTest<Model>::Sweep(const Eigen::MatrixXd& reference,
   add_seeds(N);
   double stationarity = 0.0;
   for (int k = N - 1; k >= 0; --k) {
-    std::fill(adj + step_start_(k), adj + step_start_(k) + m, 0.0);
+    // The adjoint of u_k: summed in u_bar (model adjoint) or on its tape leaves.
+    Eigen::Matrix<double, m, 1> u_bar = Eigen::Matrix<double, m, 1>::Zero();
+    if (!use_adjoint_) {
+      std::fill(adjoint_bar_.begin() + step_start_(k), adjoint_bar_.begin() + step_start_(k) + m,
+                0.0);
+    }
     for (int sub = substeps_ - 1; sub >= 0; --sub) {
       const int s0 = (k * substeps_ + sub) * 4;
       State k_bar[4];
@@ -175,21 +220,23 @@ double NpeNonlinearTest<Model>::Sweep(const Eigen::MatrixXd& reference,
       k_bar[2] = k_bar[1];
       k_bar[3] = k_bar[0];
       State z_bar;
-      sweep_segment(s0 + 3, k_bar[3], &z_bar);
+      SweepStage(s0 + 3, k_bar[3], &z_bar, &u_bar);
       p += z_bar;
       k_bar[2] += h * z_bar;
-      sweep_segment(s0 + 2, k_bar[2], &z_bar);
+      SweepStage(s0 + 2, k_bar[2], &z_bar, &u_bar);
       p += z_bar;
       k_bar[1] += (0.5 * h) * z_bar;
-      sweep_segment(s0 + 1, k_bar[1], &z_bar);
+      SweepStage(s0 + 1, k_bar[1], &z_bar, &u_bar);
       p += z_bar;
       k_bar[0] += (0.5 * h) * z_bar;
-      sweep_segment(s0, k_bar[0], &z_bar);
+      SweepStage(s0, k_bar[0], &z_bar, &u_bar);
       p += z_bar;
     }
     // grad_{u_k} L = B_k' p_{k+1} + R_k (u_k - uref_k) + mu_k.
-    Eigen::Matrix<double, m, 1> g;
-    for (int c = 0; c < m; ++c) g(c) = adj[step_start_(k) + c];
+    Eigen::Matrix<double, m, 1> g = u_bar;
+    if (!use_adjoint_) {
+      for (int c = 0; c < m; ++c) g(c) = adjoint_bar_[static_cast<std::size_t>(step_start_(k) + c)];
+    }
     const Eigen::Matrix<double, m, 1> du = u.template segment<m>(k * m) - input_reference.col(k);
     g.noalias() += Eigen::Map<const Eigen::Matrix<double, m, m>>(
                        problem_.R[static_cast<std::size_t>(k)].data()) *

@@ -33,20 +33,54 @@
 /// the sweep stops at the first step whose @f$ \|\nabla_{u_k}\mathcal{L}\|_\infty @f$ exceeds
 /// @f$ \epsilon @f$. `Residuals` evaluates everything (for tests and diagnostics).
 ///
+/// A model with a hand-written vector-Jacobian product of f (ModelAdjointOf; the quadrotor's,
+/// quadrotor_adjoint.hpp) is differentiated by it instead (NpeDifferentiation::kModelAdjoint):
+/// the simulation runs in plain doubles, keeping per evaluation of f only what the product needs
+/// (its sines and cosines), and the sweep applies the product to each evaluation in the same
+/// order. No operation is recorded, no transcendental function is evaluated twice, and the values
+/// of the simulation are those of the tape's (the same operations). The tape stays the path of
+/// every other model.
+///
 /// Nothing allocates after construction. The tape's capacity is sized at construction from one
 /// evaluation of f (twice its operation count for every evaluation of the horizon); a model whose
 /// operation count depends on the data could exceed it, and then the result is kTapeFull (the
 /// caller falls back to SqpSolver::KktAt).
 #include <Eigen/Core>
 #include <cmath>
+#include <type_traits>
 #include <vector>
 
 #include "epc/core/dynamics_model.hpp"
+#include "epc/models/quadrotor_adjoint.hpp"
 #include "epc/mpc/mpc_problem.hpp"
 #include "epc/nlp/sqp_solver.hpp"
 
 namespace epc {
+
+/// How NpeNonlinearTest differentiates the model's f.
+enum class NpeDifferentiation {
+  kModelAdjoint,  ///< the model's hand-written product where it has one (else the tape)
+  kTape,          ///< the recorded operations of Derivative<Var> (every model)
+};
+
 namespace npe_internal {
+
+/// A model without a hand-written vector-Jacobian product: the tape differentiates it.
+struct NoModelAdjoint {
+  struct Point {};
+  template <class Model>
+  explicit NoModelAdjoint(const Model& /*model*/) {}
+};
+/// The hand-written vector-Jacobian product of a model's Derivative (Evaluate, Apply and Point as
+/// QuadrotorDerivativeAdjoint), if it has one.
+template <class Model>
+struct ModelAdjointOf {
+  using type = NoModelAdjoint;
+};
+template <>
+struct ModelAdjointOf<Quadrotor> {
+  using type = QuadrotorDerivativeAdjoint;
+};
 
 /// The recorded operations of one model evaluation: node i has two parents (a sink slot when it
 /// has fewer) and the partial derivatives of its value with respect to them. Leaves (the
@@ -213,9 +247,11 @@ class NpeNonlinearTest {
   /// @param substeps RK4 substeps per step, as NlpSettings::integrator_substeps.
   /// @param x_probe, u_probe a state (n) and input (m) at which one step is recorded to size the
   ///   tape (e.g. hover).
+  /// @param differentiation the model's adjoint where it has one, or the tape (file comment).
   /// @throws std::invalid_argument if the sizes disagree with the model.
   NpeNonlinearTest(Model model, MpcProblem problem, int substeps, const Eigen::VectorXd& x_probe,
-                   const Eigen::VectorXd& u_probe);
+                   const Eigen::VectorXd& u_probe,
+                   NpeDifferentiation differentiation = NpeDifferentiation::kModelAdjoint);
 
   /// The decision of (3.11) at (x0, r, u) with signed multipliers (layout of sqp_solver.hpp).
   /// @param reference n x N; @param input_reference m x N; @param u stacked, mN;
@@ -234,10 +270,15 @@ class NpeNonlinearTest {
                  const Eigen::VectorXd& state_multipliers, const Eigen::VectorXd& input_multipliers,
                  NlpKktResiduals* out);
 
-  /// Number of tape nodes (capacity).
+  /// Number of tape nodes (capacity); 0 when the model's adjoint is used.
   int capacity() const { return static_cast<int>(tape_.nodes.size()); }
+  /// Whether the model's hand-written adjoint differentiates f (else the tape).
+  bool uses_model_adjoint() const { return use_adjoint_; }
 
  private:
+  using Adjoint = typename npe_internal::ModelAdjointOf<Model>::type;
+  static constexpr bool kHasAdjoint = !std::is_same_v<Adjoint, npe_internal::NoModelAdjoint>;
+
   // Records the simulation from x0 along u (RK4 as Rk4Step, the evaluations of f on the tape);
   // fills x_ and the node indices. With a finite delta,
   // stops (returning false) at the first step whose state rows' complementarity exceeds delta or
@@ -245,6 +286,13 @@ class NpeNonlinearTest {
   bool Record(const Eigen::VectorXd& x0, const Eigen::VectorXd& u,
               const Eigen::VectorXd& state_multipliers, double delta, double* complementarity,
               double* primal, bool* finite);
+  // One evaluation of f at stage state z for the input of step k, recorded as `segment`.
+  StateOf<Model> EvaluateStage(int segment, const StateOf<Model>& z, const Eigen::VectorXd& u,
+                               int k, InputOf<Model, npe_internal::Var>* u_var);
+  // Adjoint of the value of evaluation `segment` -> adjoint of its z (`z_bar`); that of its u is
+  // added to `u_bar` (model adjoint) or to the tape's u leaves.
+  void SweepStage(int segment, const StateOf<Model>& out_bar, StateOf<Model>* z_bar,
+                  InputOf<Model>* u_bar);
   // Seeds the adjoints and sweeps back; with a finite epsilon stops at the first step whose
   // gradient norm exceeds it. Returns the largest gradient norm seen.
   double Sweep(const Eigen::MatrixXd& reference, const Eigen::MatrixXd& input_reference,
@@ -254,8 +302,11 @@ class NpeNonlinearTest {
   Model model_;
   MpcProblem problem_;
   int substeps_;
+  bool use_adjoint_;
+  Adjoint adjoint_;
+  std::vector<typename Adjoint::Point> points_;  // 4 N substeps: the model adjoint's points
   npe_internal::Tape tape_;
-  std::vector<double> adjoint_;
+  std::vector<double> adjoint_bar_;              // the tape's adjoints (+ its sinks)
   Eigen::MatrixXd x_;                            // n x (N+1) simulated states
   Eigen::MatrixXi out_node_;                     // n x (4 N substeps): nodes of the k_i
   Eigen::MatrixXd out_scale_;                    // and their scales (Var::s)
