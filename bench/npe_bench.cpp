@@ -6,6 +6,7 @@
 // (Table 3.1's count) hitting at the first position, hitting deeper and missing, with the median,
 // p99 and max of the query's own timer over 100,000 queries.
 #include <benchmark/benchmark.h>
+#include <sys/resource.h>
 #include <time.h>
 
 #include <algorithm>
@@ -218,10 +219,50 @@ double ThreadCpuMicroseconds() {
   return 1e6 * static_cast<double>(t.tv_sec) + 1e-3 * static_cast<double>(t.tv_nsec);
 }
 
+// Context switches and page faults of the calling thread so far.
+struct Interference {
+  long switches = 0, faults = 0;
+  static Interference Now() {
+    rusage r{};
+    getrusage(RUSAGE_THREAD, &r);
+    return {r.ru_nvcsw + r.ru_nivcsw, r.ru_minflt + r.ru_majflt};
+  }
+};
+
+// Where the tail of `times` comes from: per sample, whether the thread was switched out or
+// faulted during it (`disturbed`) and how many (3.11) tests it ran (`tests`). Reports the share
+// of disturbed samples overall and in the slowest 1 %, the p99 of the undisturbed samples, and
+// the mean tests per sample overall and in the slowest 1 % (more work or interference).
+void ReportTail(benchmark::State& state, const std::vector<double>& times, double p99,
+                const std::vector<char>& disturbed, const std::vector<long>& tests) {
+  std::vector<double> quiet;
+  long slow = 0, slow_disturbed = 0, all_disturbed = 0;
+  double slow_tests = 0.0, all_tests = 0.0;
+  for (std::size_t i = 0; i < times.size() && i < disturbed.size() && i < tests.size(); ++i) {
+    all_disturbed += disturbed[i];
+    all_tests += static_cast<double>(tests[i]);
+    if (!disturbed[i]) quiet.push_back(times[i]);
+    if (times[i] >= p99) {
+      ++slow;
+      slow_disturbed += disturbed[i];
+      slow_tests += static_cast<double>(tests[i]);
+    }
+  }
+  const double n = static_cast<double>(std::max<std::size_t>(1, times.size()));
+  state.counters["disturbed_share"] = static_cast<double>(all_disturbed) / n;
+  state.counters["slowest1pct_disturbed_share"] =
+      slow > 0 ? static_cast<double>(slow_disturbed) / static_cast<double>(slow) : 0.0;
+  state.counters["undisturbed_p99_us"] = Summarize(quiet).p99;
+  state.counters["tests_per_query"] = all_tests / n;
+  state.counters["slowest1pct_tests_per_query"] =
+      slow > 0 ? slow_tests / static_cast<double>(slow) : 0.0;
+}
+
 // Runs one query per benchmark iteration over `instances` (cycled), from the queries' own timer:
-// median / p99 / max in microseconds, the mean hit position and the (3.11) evaluations per query.
-// The cpu_* counters are the thread CPU time of the whole Compute call (a miss's includes the
-// intermediate controller), for comparison on a loaded machine.
+// median / p99 / max in microseconds, the mean hit position and the (3.11) evaluations per query,
+// and where the tail comes from (ReportTail). The cpu_* counters are the thread CPU time of the
+// whole Compute call (a miss's includes the intermediate controller), for comparison on a loaded
+// machine.
 void RunQueries(benchmark::State& state, Table36* t, const std::vector<QueryInstance>& instances,
                 ControllerStatus expected) {
   Npe<Quadrotor>& npe = *t->npe;
@@ -237,15 +278,24 @@ void RunQueries(benchmark::State& state, Table36* t, const std::vector<QueryInst
   double position_sum = 0.0;
   long count = 0;
   std::vector<double> cpu;
+  std::vector<char> disturbed;
+  std::vector<long> tests;
   cpu.reserve(static_cast<std::size_t>(kQueries));
+  disturbed.reserve(static_cast<std::size_t>(kQueries));
+  tests.reserve(static_cast<std::size_t>(kQueries));
   for (auto _ : state) {
     const QueryInstance& q = instances[static_cast<std::size_t>(count) % instances.size()];
     in.x = q.x;
     in.reference = q.reference;
     for (int p = 0; p < kTableSize; ++p) order[p] = npe.table().at(p).id;
+    const long tests0 = npe.info().nonlinear_tests;
+    const Interference before = Interference::Now();
     const double cpu0 = ThreadCpuMicroseconds();
     const ControllerOutput& out = npe.Compute(in);
     cpu.push_back(ThreadCpuMicroseconds() - cpu0);
+    const Interference after = Interference::Now();
+    disturbed.push_back(after.switches != before.switches || after.faults != before.faults);
+    tests.push_back(npe.info().nonlinear_tests - tests0);
     if (out.status != expected) {
       state.SkipWithError("unexpected status");
       return;
@@ -258,8 +308,10 @@ void RunQueries(benchmark::State& state, Table36* t, const std::vector<QueryInst
     ++count;
   }
   const std::vector<double>& all = npe.timing().query;
-  const SampleSummary s = Summarize(
-      std::vector<double>(all.begin() + static_cast<std::ptrdiff_t>(first_sample), all.end()));
+  const std::vector<double> times(all.begin() + static_cast<std::ptrdiff_t>(first_sample),
+                                  all.end());
+  const SampleSummary s = Summarize(times);
+  ReportTail(state, times, s.p99, disturbed, tests);
   state.counters["query_med_us"] = s.median;
   state.counters["query_p99_us"] = s.p99;
   state.counters["query_max_us"] = s.max;
@@ -350,7 +402,9 @@ void BM_NpeClosedLoop36(benchmark::State& state) {
   long hits = 0, misses = 0, tests = 0, added = 0, slowest = 0, slowest_misses = 0,
        slowest_tests = 0;
   int size = 0;
-  std::vector<long> kind;  // per timed step: (3.11) evaluations of a hit, -1 - those of a miss
+  std::vector<long> kind;       // per timed step: (3.11) evaluations of a hit, -1 - those of a miss
+  std::vector<char> disturbed;  // per timed step: switched out or faulted during Compute
+  std::vector<long> step_tests_all;
   for (auto _ : state) {
     Npe<Quadrotor> npe(model, MakeQuadrotorNlpProblem(params, kN, kModelStep), model.HoverInput(),
                        Eigen::VectorXd::Zero(12), model.HoverInput(), settings);
@@ -362,18 +416,26 @@ void BM_NpeClosedLoop36(benchmark::State& state) {
     long hits0 = 0, misses0 = 0, tests0 = 0, added0 = 0;
     kind.clear();
     kind.reserve(static_cast<std::size_t>(kQueries));
+    disturbed.clear();
+    disturbed.reserve(static_cast<std::size_t>(kQueries));
+    step_tests_all.clear();
+    step_tests_all.reserve(static_cast<std::size_t>(kQueries));
     while (measured < kQueries) {
       in.time = step * kControlStep;
       in.x = plant.state();
       in.reference = window(in.time);
       const long tests_before = npe.info().nonlinear_tests;
+      const Interference before = Interference::Now();
       const ControllerOutput& out = npe.Compute(in);
+      const Interference after = Interference::Now();
       const bool hit = out.status == ControllerStatus::kOk;
       const long step_tests = npe.info().nonlinear_tests - tests_before;
       plant.Step(out.u, kControlStep);
       ++step;
       if (measured > 0 || (npe.table().size() == kTableSize) || step > 60000) {
         kind.push_back(hit ? step_tests : -1 - step_tests);
+        disturbed.push_back(after.switches != before.switches || after.faults != before.faults);
+        step_tests_all.push_back(step_tests);
         if (measured == 0) {
           first_sample = npe.timing().query.size() - 1;  // this step's query included
           hits0 = npe.info().hits;
@@ -388,6 +450,7 @@ void BM_NpeClosedLoop36(benchmark::State& state) {
     const std::vector<double> samples(all.begin() + static_cast<std::ptrdiff_t>(first_sample),
                                       all.end());
     query = Summarize(samples);
+    ReportTail(state, samples, query.p99, disturbed, step_tests_all);
     // Hits and misses apart, and what the slowest 1 % of the queries were.
     std::vector<double> hit_times, miss_times;
     for (std::size_t i = 0; i < samples.size() && i < kind.size(); ++i) {
