@@ -16,7 +16,7 @@ double DenseQpSolver::PrimalResidual(bool az_current) {
   double worst = 0.0;
   // The dual iteration that found no violated constraint left A z in Az_; it is recomputed only
   // if snapping the active bounds moved z.
-  if (m_ > 0 && !az_current) Az_.noalias() = At_.transpose() * z_;
+  if (!az_current) ComputeAz();
   for (int k = 0; k < m_; ++k) {
     if (kind_[k] == Kind::kFree) continue;
     // Equalities (also the dependent ones) and active rows included: their residual is what a

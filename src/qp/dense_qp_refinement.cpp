@@ -59,12 +59,11 @@ void DenseQpSolver::RefineOnActiveSet(const VectorRef& h) {
     const double bound = sign_[i] > 0 ? lo_[k] : up_[k];
     a[i] = sign_[i] * (bound - RowDot(k, z_));
   }
-  const auto R = R_.topLeftCorner(q, q);
-  if (q > 0) R.triangularView<Eigen::Upper>().transpose().solveInPlace(a);
+  SolveRTransposed(a);
   d_.noalias() = J_.transpose() * g_;
   auto du = r_.head(q);
   du = a - d_.head(q);
-  if (q > 0) R.triangularView<Eigen::Upper>().solveInPlace(du);
+  SolveR(du);
   d_.head(q) = a;
   z_step_.noalias() = J_ * d_;
   z_ += z_step_;
@@ -87,7 +86,7 @@ bool DenseQpSolver::KeepActiveSetAccurate(const VectorRef& h) {
     RefineOnActiveSet(h);
     ++result_.refinements;
     moved = true;
-    if (m_ > 0) Az_.noalias() = At_.transpose() * z_;
+    ComputeAz();
     const double refined = ActiveResidual();
     const bool halved = refined <= 0.5 * residual;
     residual = refined;

@@ -108,6 +108,7 @@ void DenseQpSolver::AllocateWorkspace(int n, int m) {
   At_.setZero(n, m);
   Az_.setZero(m);
   inv_norm_.setZero(m);
+  row_len_.assign(m, 0);
   rank_weight_.setZero(m + n);
   weights_ = Weights::kNone;
   changed_since_solve_ = true;
@@ -292,6 +293,9 @@ bool DenseQpSolver::StoreConstraints(const MatrixRef& A) {
   for (int k = 0; k < m_; ++k) {
     const double norm = At_.col(k).norm();
     inv_norm_[k] = norm > 0.0 ? 1.0 / norm : 0.0;  // 0 marks a zero row
+    int len = n_;
+    while (len > 0 && At_(len - 1, k) == 0.0) --len;
+    row_len_[k] = len;
   }
   constraints_state_ = ConstraintsState::kOk;
   return true;
@@ -366,7 +370,18 @@ bool DenseQpSolver::Classify(const VectorRef& l, const VectorRef& u, const Vecto
 }
 
 double DenseQpSolver::RowDot(int k, const Eigen::VectorXd& x) const {
-  return k < m_ ? At_.col(k).dot(x) : x[k - m_];
+  if (k >= m_) return x[k - m_];
+  const int len = row_len_[k];
+  return At_.col(k).head(len).dot(x.head(len));
+}
+
+void DenseQpSolver::ComputeAz() {
+  // Row by row over each row's support: a condensed MPC's state rows depend only on the inputs up
+  // to their time step, so about half of A is trailing zeros that a full product would multiply.
+  for (int k = 0; k < m_; ++k) {
+    const int len = row_len_[k];
+    Az_[k] = At_.col(k).head(len).dot(z_.head(len));
+  }
 }
 
 double DenseQpSolver::Slack(int k, int sign) const {
@@ -376,7 +391,9 @@ double DenseQpSolver::Slack(int k, int sign) const {
 
 void DenseQpSolver::ComputeD(int k, int sign) {
   if (k < m_) {
-    d_.noalias() = J_.transpose() * At_.col(k);
+    // Only the leading rows of J_ meet the support of a_k.
+    const int len = row_len_[k];
+    d_.noalias() = J_.topRows(len).transpose() * At_.col(k).head(len);
     if (sign < 0) d_ = -d_;
   } else {
     const int j = k - m_;
@@ -507,6 +524,25 @@ void DenseQpSolver::DeleteColumn(int pos, bool rotate_d) {
   }
 }
 
+void DenseQpSolver::SolveR(Eigen::Ref<Eigen::VectorXd> v) const {
+  // Back substitution by columns (an axpy per column): for the q of an MPC's active set (tens)
+  // this is faster than Eigen's blocked triangular solve, whose panels and inner products are
+  // sized for larger systems.
+  const int q = static_cast<int>(v.size());
+  for (int i = q - 1; i >= 0; --i) {
+    v[i] /= R_(i, i);
+    if (i > 0) v.head(i).noalias() -= v[i] * R_.col(i).head(i);
+  }
+}
+
+void DenseQpSolver::SolveRTransposed(Eigen::Ref<Eigen::VectorXd> v) const {
+  // Forward substitution with R' (lower): an inner product with column i of R per entry.
+  const int q = static_cast<int>(v.size());
+  for (int i = 0; i < q; ++i) {
+    v[i] = (v[i] - R_.col(i).head(i).dot(v.head(i))) / R_(i, i);
+  }
+}
+
 void DenseQpSolver::SolveEqualityQp() {
   // With N the active normals (n_i'z >= b_i), L^-1 N = Q1 R and J1 = L^-T Q1:
   //   z = z0 + J1 R^-T (b - N' z0),   u = R^-1 R^-T (b - N' z0).
@@ -521,13 +557,12 @@ void DenseQpSolver::SolveEqualityQp() {
     w_[i] = sign_[i] * (bound - RowDot(k, z0_));
   }
   auto w = w_.head(q);
-  const auto R = R_.topLeftCorner(q, q);
-  R.triangularView<Eigen::Upper>().transpose().solveInPlace(w);
+  SolveRTransposed(w);
   z_ = z0_;
   z_.noalias() += J_.leftCols(q) * w;
   auto uq = u_.head(q);
   uq = w;
-  R.triangularView<Eigen::Upper>().solveInPlace(uq);
+  SolveR(uq);
 }
 
 bool DenseQpSolver::TimeUp(double start_seconds) const {
@@ -714,7 +749,7 @@ void DenseQpSolver::RecordCertificate(int p, int p_sign) {
   const int q = q_;
   auto r = r_.head(q);
   r = d_.head(q);
-  if (q > 0) R_.topLeftCorner(q, q).triangularView<Eigen::Upper>().solveInPlace(r);
+  SolveR(r);
   result_.ray_lambda.setZero();
   result_.ray_mu.setZero();
   auto put = [&](int k, double signed_value) {
@@ -790,7 +825,7 @@ QpStatus DenseQpSolver::RunDualIterations(const VectorRef& h, double start) {
     int p = -1;
     int p_sign = 0;
     double best = 0.0;
-    if (m_ > 0) Az_.noalias() = At_.transpose() * z_;
+    ComputeAz();
     // z_ off W by more than the tolerance (the factorisation's error) would make constraints at or
     // dependent on W look violated; refined first, at O(q) per iteration when it is not.
     KeepActiveSetAccurate(h);
@@ -860,7 +895,7 @@ QpStatus DenseQpSolver::RunDualIterations(const VectorRef& h, double start) {
       auto r = r_.head(q);
       if (q > 0) {
         r = d_.head(q);
-        R_.topLeftCorner(q, q).triangularView<Eigen::Upper>().solveInPlace(r);
+        SolveR(r);
       }
       // Partial step: the first inequality multiplier to reach zero along -r.
       double t1 = kInf;

@@ -237,6 +237,8 @@ class DenseQpSolver {
                 int* num_equalities);
   // a_k' x for constraint k (row of A or unit vector).
   double RowDot(int k, const Eigen::VectorXd& x) const;
+  // Az_ <- A z_, over the support of each row (row_len_).
+  void ComputeAz();
   // Scaled slack n'z - b of constraint k on side `sign` (+1 lower, -1 upper) at z_.
   double Slack(int k, int sign) const;
   // d_ = J' n for constraint k on side sign.
@@ -252,6 +254,9 @@ class DenseQpSolver {
   // Removes the active constraint at position pos and restores the factorisation; with
   // rotate_d, d_ = J'n (for some n) follows the rotations applied to J.
   void DeleteColumn(int pos, bool rotate_d = false);
+  // v <- R^-1 v and v <- R^-T v with the leading v.size() x v.size() block of R_.
+  void SolveR(Eigen::Ref<Eigen::VectorXd> v) const;
+  void SolveRTransposed(Eigen::Ref<Eigen::VectorXd> v) const;
   // z_, u_ <- optimum and multipliers of the equality-constrained QP on the active set.
   void SolveEqualityQp();
   bool TimeUp(double start_seconds) const;
@@ -353,6 +358,7 @@ class DenseQpSolver {
   Eigen::MatrixXd At_;  // A', so that a row of A is a contiguous column
   Eigen::VectorXd Az_;
   Eigen::VectorXd inv_norm_;     // 1 / |a_k| per row of A, 0 for a zero row
+  std::vector<int> row_len_;     // a_kj == 0 for j >= row_len_[k]: the support of row k
   Eigen::VectorXd rank_weight_;  // per constraint, ranks the violated ones
   Weights weights_ = Weights::kNone;
   bool changed_since_solve_ = true;  // H or A changed since the last Solve
