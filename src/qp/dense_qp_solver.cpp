@@ -327,30 +327,33 @@ void DenseQpSolver::CheckSizes(const VectorRef& h, const VectorRef& l, const Vec
 
 bool DenseQpSolver::Classify(const VectorRef& l, const VectorRef& u, const VectorRef& lb,
                              const VectorRef& ub, int* num_equalities) {
+  // The bounds are copied as whole vectors, then one branch-light pass sorts the constraints:
+  // this runs at every solve, also at the unconstrained steps that make up most of a closed loop.
   const double tol = settings_.primal_tolerance;
+  lo_.head(m_) = l;
+  up_.head(m_) = u;
+  if (lb.size() > 0) {
+    lo_.tail(n_) = lb;
+  } else {
+    lo_.tail(n_).setConstant(-kInf);
+  }
+  if (ub.size() > 0) {
+    up_.tail(n_) = ub;
+  } else {
+    up_.tail(n_).setConstant(kInf);
+  }
+  std::fill(state_.begin(), state_.end(), 0);
   for (int k = 0; k < m_ + n_; ++k) {
-    double lo;
-    double up;
-    if (k < m_) {
-      lo = l[k];
-      up = u[k];
-    } else {
-      const int j = k - m_;
-      lo = lb.size() > 0 ? lb[j] : -kInf;
-      up = ub.size() > 0 ? ub[j] : kInf;
-    }
-    lo_[k] = lo;
-    up_[k] = up;
-    state_[k] = 0;
+    const double lo = lo_[k];
+    const double up = up_[k];
     if (lo > up || lo == kInf || up == -kInf) {
       result_.infeasible_constraint = k;  // no single-multiplier certificate: the bounds cross
       return false;
     }
+    Kind kind = lo == up ? Kind::kEquality : Kind::kInequality;
     if (lo == -kInf && up == kInf) {
-      kind_[k] = Kind::kFree;
-      continue;
-    }
-    if (k < m_ && inv_norm_[k] == 0.0) {
+      kind = Kind::kFree;
+    } else if (k < m_ && inv_norm_[k] == 0.0) {
       // A zero row: 0 must lie in [l, u]; its own multiplier is the certificate if not.
       if (lo > tol || up < -tol) {
         result_.ray_lambda.setZero();
@@ -360,11 +363,10 @@ bool DenseQpSolver::Classify(const VectorRef& l, const VectorRef& u, const Vecto
         result_.infeasible_constraint = k;
         return false;
       }
-      kind_[k] = Kind::kFree;
-      continue;
+      kind = Kind::kFree;
     }
-    kind_[k] = lo == up ? Kind::kEquality : Kind::kInequality;
-    if (lo == up) ++*num_equalities;
+    kind_[k] = kind;
+    if (kind == Kind::kEquality) ++*num_equalities;
   }
   return true;
 }
