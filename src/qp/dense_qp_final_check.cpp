@@ -61,29 +61,42 @@ double DenseQpSolver::StationarityResidual(const VectorRef& h) {
 }
 
 void DenseQpSolver::MeasureUnconstrainedAccuracy() {
-  // z0 = -fl(J0 fl(J0' h)). With M = I - H J0 J0' and the rounding of the two products
-  // (|dw| <= g |J0'| |h|, |dz| <= g |J0| |w|, g = gamma_n, Higham, Accuracy and Stability,
-  // Sect. 3.5): |H z0 + h| <= |M| |h| + g (2 + g) |H| |J0| |J0'| |h|. M is formed once here
-  // (O(n^3), like the factorisation), its own rounding bounded by the same product term; the
-  // infinity norm of |H| |J0| |J0'| is the largest entry of that product applied to ones, O(n^2).
-  R_.noalias() = H_ * J0_.triangularView<Eigen::Upper>();
-  J_.noalias() = R_ * J0_.transpose().triangularView<Eigen::Lower>();
+  // z0 = -fl(X h) with X = H_inv_ (J0 J0' as stored), or z0 = -fl(J0 fl(J0' h)) (X = J0 J0'
+  // exactly). With M = I - H X and the rounding of the products (|dz| <= g |X| |h| for one,
+  // |dw| <= g |J0'| |h| and |dz| <= g |J0| |w| for two, g = gamma_n, Higham, Accuracy and
+  // Stability, Sect. 3.5): |H z0 + h| <= |M| |h| + c |H| |P| |h|, with P = X and c = g, resp.
+  // P = |J0| |J0'| and c = g (2 + g). M is formed once here (O(n^3), like the factorisation), its
+  // own rounding bounded by the same product term; the infinity norm of |H| |P| is the largest
+  // entry of that product applied to ones, O(n^2).
+  double c;
+  Eigen::VectorXd& ones_image = hw_;  // |P| 1 (w_: |H| |P| 1)
+  if (z0_from_inverse_) {
+    J_.noalias() = H_ * H_inv_;
+    for (int i = 0; i < n_; ++i) ones_image[i] = H_inv_.col(i).cwiseAbs().sum();  // symmetric
+    c = 1.0;
+  } else {
+    R_.noalias() = H_ * J0_.triangularView<Eigen::Upper>();
+    J_.noalias() = R_ * J0_.transpose().triangularView<Eigen::Lower>();
+    R_.setZero();
+    Eigen::VectorXd& j0t_ones = z_step_;  // |J0'| 1
+    for (int j = 0; j < n_; ++j) j0t_ones[j] = J0_.col(j).head(j + 1).cwiseAbs().sum();
+    ones_image.setZero();
+    for (int j = 0; j < n_; ++j) {
+      ones_image.head(j + 1) += J0_.col(j).head(j + 1).cwiseAbs() * j0t_ones[j];
+    }
+    c = 2.0;
+  }
   J_.diagonal().array() -= 1.0;
   double m_norm = 0.0;
   for (int i = 0; i < n_; ++i) m_norm = std::max(m_norm, J_.row(i).cwiseAbs().sum());
-  R_.setZero();
-  j_is_j0_ = false;                       // J_ is scratch now
-  Eigen::VectorXd& ones_image = z_step_;  // |J0'| 1 (hw_: |J0| |J0'| 1, w_: |H| |J0| |J0'| 1)
-  for (int j = 0; j < n_; ++j) ones_image[j] = J0_.col(j).head(j + 1).cwiseAbs().sum();
-  hw_.setZero();
-  for (int j = 0; j < n_; ++j) hw_.head(j + 1) += J0_.col(j).head(j + 1).cwiseAbs() * ones_image[j];
+  j_is_j0_ = false;  // J_ is scratch now
   w_.setZero();
-  for (int j = 0; j < n_; ++j) w_ += H_.col(j).cwiseAbs() * hw_[j];
+  for (int j = 0; j < n_; ++j) w_ += H_.col(j).cwiseAbs() * ones_image[j];
   const double product_norm = w_.maxCoeff();
   const double u = std::numeric_limits<double>::epsilon() / 2.0;
   const double g = (n_ + 1) * u / (1.0 - (n_ + 1) * u);
-  // Products: 2 g + g^2; forming M: another 2 g + g^2 and the subtraction from I.
-  unconstrained_residual_bound_ = m_norm + 2.0 * (2.0 * g + g * g) * product_norm + 2.0 * u;
+  // The products: c g (+ g^2); forming M: the same again and the subtraction from I.
+  unconstrained_residual_bound_ = m_norm + 2.0 * (c * g + g * g) * product_norm + 2.0 * u;
   if (!std::isfinite(unconstrained_residual_bound_)) {
     unconstrained_residual_bound_ = std::numeric_limits<double>::infinity();
   }

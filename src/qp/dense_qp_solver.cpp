@@ -21,6 +21,10 @@ constexpr double kSymmetryTolerance = 1e-9;
 constexpr double kEpsilon = std::numeric_limits<double>::epsilon();
 // Multiplies the error estimate kappa eps |z| of the consistency test of dependent equalities.
 constexpr double kConsistencySafety = 10.0;
+// Largest estimated condition number of the factorised H for which z0 comes from the explicit
+// inverse: its forming error, about cond eps relative, stays two decades below the default
+// primal tolerance.
+constexpr double kMaxConditionForInverse = 1e6;
 
 double NowSeconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -87,7 +91,7 @@ void DenseQpSolver::ReleaseWorkspace() {
   hessian_state_ = HessianState::kUnset;
   constraints_state_ = ConstraintsState::kUnset;
   factorization_valid_ = false;
-  for (Eigen::MatrixXd* matrix : {&H_, &J0_, &J_, &R_, &A_, &At_}) matrix->resize(0, 0);
+  for (Eigen::MatrixXd* matrix : {&H_, &J0_, &H_inv_, &J_, &R_, &A_, &At_}) matrix->resize(0, 0);
   for (Eigen::VectorXd* vector :
        {&Az_, &inv_norm_, &rank_weight_, &lo_, &up_, &z0_, &z_, &d_, &z_step_, &r_, &u_, &w_, &hw_,
         &z_prev_, &hz_, &g_, &h_prox_, &prox_center_, &var_scale_}) {
@@ -102,6 +106,7 @@ void DenseQpSolver::AllocateWorkspace(int n, int m) {
   H_.setZero(n, n);
   llt_.compute(Eigen::MatrixXd::Identity(n, n));
   J0_.setZero(n, n);
+  H_inv_.setZero(n, n);
   J_.setZero(n, n);
   R_.setZero(n, n);
   A_.setZero(m, n);
@@ -246,6 +251,16 @@ bool DenseQpSolver::FactorizeHessian(double shift, double max_diag) {
   if (settings_.equilibrate) J0_.array().colwise() *= var_scale_.array();
   j_is_j0_ = false;
   if (!J0_.allFinite()) return false;
+  // (H + shift I)^-1 = J0 J0', kept whole and exactly symmetric: every solve's z0 is then one
+  // plain product instead of two triangular ones (half the operations, and Eigen's triangular
+  // kernels are slower per operation at the sizes of an MPC). Forming the inverse adds an error
+  // of about cond eps to it; above kMaxConditionForInverse the two products stay.
+  z0_from_inverse_ = condition_estimate_ <= kMaxConditionForInverse;
+  if (z0_from_inverse_) {
+    H_inv_.noalias() = J0_.triangularView<Eigen::Upper>() * J0_.transpose();
+    H_inv_.triangularView<Eigen::StrictlyLower>() = H_inv_.transpose();
+    if (!H_inv_.allFinite()) return false;
+  }
   unconstrained_residual_bound_ = kInf;
   if (shift == 0.0) MeasureUnconstrainedAccuracy();
   return true;
@@ -772,9 +787,13 @@ QpStatus DenseQpSolver::RunDualMethod(const VectorRef& h,
                                       double start) {
   unproven_infeasibility_ = false;
   refinement_failures_ = 0;  // a budget per run: the proximal loop's first runs are the hardest
-  // Unconstrained optimum z0 = -H^-1 h = -J0 J0' h, J0 upper triangular.
-  w_.noalias() = J0_.triangularView<Eigen::Upper>().transpose() * h;
-  z0_.noalias() = J0_.triangularView<Eigen::Upper>() * w_;
+  // Unconstrained optimum z0 = -H^-1 h, H^-1 = J0 J0' (formed by SetHessian if well conditioned).
+  if (z0_from_inverse_) {
+    z0_.noalias() = H_inv_ * h;
+  } else {
+    w_.noalias() = J0_.triangularView<Eigen::Upper>().transpose() * h;
+    z0_.noalias() = J0_.triangularView<Eigen::Upper>() * w_;
+  }
   z0_ = -z0_;
   z_ = z0_;
   z_prev_ = z_;

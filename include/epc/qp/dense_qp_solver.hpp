@@ -62,10 +62,14 @@
 /// there (QpSettings::max_refactorizations times), then reports kInaccurate with the residuals
 /// (QpResult::residuals). A solution reported solved is within the tolerances, always. The check
 /// costs O(n^2 + m n) per solve, except at an unconstrained optimum: there z is
-/// @f$ -J_0 J_0^T h @f$ exactly as computed, and its residual @f$ H z + h @f$ is bounded by
+/// @f$ -X h @f$ exactly as computed, with @f$ X = J_0 J_0^T \approx H^{-1} @f$ formed once per
+/// Hessian (one product per solve instead of two triangular ones; for an estimated condition
+/// number above 1e6 z is @f$ -J_0 (J_0^T h) @f$ instead, where forming X would cost accuracy),
+/// and its residual @f$ H z + h @f$ is bounded by
 /// @f$ \beta \|h\|_\infty @f$, with @f$ \beta @f$ measured once per Hessian (SetHessian: the
-/// largest entry of @f$ |I - H J_0 J_0^T| @f$ row sums plus the rounding of the two triangular
-/// products, Higham's @f$ \gamma_n |H| |J_0| |J_0^T| @f$ bound); when that bound meets the
+/// largest entry of @f$ |I - H X| @f$ row sums plus the rounding of the products,
+/// Higham's @f$ \gamma_n |H| |X| @f$ bound, resp. @f$ \gamma_n |H| |J_0| |J_0^T| @f$); when that
+/// bound meets the
 /// tolerance the O(n^2) product H z is skipped (most closed-loop MPC steps are unconstrained),
 /// otherwise it is computed as for any other point.
 ///
@@ -263,7 +267,7 @@ class DenseQpSolver {
   const QpResult& Finish(QpStatus status, const VectorRef& h);
   // var_scale_ <- the equilibrating scaling of H_ + shift I (QpSettings::equilibrate).
   void ComputeVariableScaling(double shift);
-  // llt_ and J0_ from H_ + shift I (equilibrated if set); false if a pivot is below
+  // llt_, J0_ and H_inv_ from H_ + shift I (equilibrated if set); false if a pivot is below
   // kMinRelativePivot max_diag (of the equilibrated matrix if so).
   bool FactorizeHessian(double shift, double max_diag);
 
@@ -324,8 +328,8 @@ class DenseQpSolver {
   // Upper bound of the relative stationarity residual at z_ from unconstrained_residual_bound_,
   // or +inf when z_ is not the unconstrained minimiser z0_ of this h.
   double UnconstrainedStationarityBound(const VectorRef& h) const;
-  // unconstrained_residual_bound_ for the J0_ just computed from H_ (no shift); uses J_, R_ and
-  // three n-vectors of workspace.
+  // unconstrained_residual_bound_ for the z0 formula of z0_from_inverse_ just chosen for H_ (no
+  // shift); uses J_, R_ and three n-vectors of workspace.
   void MeasureUnconstrainedAccuracy();
 
   enum class HessianState { kUnset, kOk, kBad };
@@ -351,7 +355,11 @@ class DenseQpSolver {
   Eigen::MatrixXd H_;  // copy of H, for the objective
   Eigen::LLT<Eigen::MatrixXd> llt_{Eigen::MatrixXd::Identity(
       1, 1)};  // computed once: a default LLT leaves its status unset, and copying it is UB
-  Eigen::MatrixXd J0_;  // L^-T
+  Eigen::MatrixXd J0_;     // L^-T
+  Eigen::MatrixXd H_inv_;  // J0 J0' = (H + rho I)^-1, symmetric and stored whole
+  // z0 = -H_inv_ h (one product) rather than -J0 (J0' h) (two triangular ones): only for a
+  // well-conditioned H, where forming the inverse costs no accuracy (SetHessian decides).
+  bool z0_from_inverse_ = false;
   Eigen::MatrixXd J_;   // L^-T Q
   Eigen::MatrixXd R_;   // upper triangular, leading q_ x q_ block used
   Eigen::MatrixXd A_;   // A of the last SetConstraints, to recognise it when passed again
@@ -380,7 +388,7 @@ class DenseQpSolver {
   Eigen::VectorXd z_prev_;               // iterate before the last step (z_ if that overflowed)
   Eigen::VectorXd hz_, g_;               // H z and the stationarity residual, final check
   bool hz_current_ = false;              // hz_ is H z_ (the final check computed it)
-  // beta: |H z0 + h|_inf <= beta |h|_inf for z0 = -J0 J0' h as RunDualMethod computes it, for
+  // beta: |H z0 + h|_inf <= beta |h|_inf for z0 = -H_inv_ h as RunDualMethod computes it, for
   // every h (see "Final check"); +inf in the proximal mode.
   double unconstrained_residual_bound_ = std::numeric_limits<double>::infinity();
   Eigen::VectorXd h_prox_, prox_center_;          // proximal mode: h - rho z_k and z_k
