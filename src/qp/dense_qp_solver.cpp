@@ -21,10 +21,14 @@ constexpr double kSymmetryTolerance = 1e-9;
 constexpr double kEpsilon = std::numeric_limits<double>::epsilon();
 // Multiplies the error estimate kappa eps |z| of the consistency test of dependent equalities.
 constexpr double kConsistencySafety = 10.0;
-// Largest estimated condition number of the factorised H for which z0 comes from the explicit
-// inverse: its forming error, about cond eps relative, stays two decades below the default
-// primal tolerance.
-constexpr double kMaxConditionForInverse = 1e6;
+// Largest condition number kappa_1 = |H|_1 |H^-1|_1 of the factorised H for which z0 comes from
+// the explicit inverse. Both formulas have the rounding bound gamma_n |J0| |J0'| |h| (and beta is
+// measured for the one in use), but nearly degenerate problems are sensitive to any perturbation:
+// with the inverse, one of the 60 problems of FinalCheckCatchesAnInaccurateActiveRow (kappa_1
+// 1.1e9) was reported solved 1e-8 outside the primal tolerance by an independent check. The
+// closed-loop MPC Hessians measured (kappa_1 3e2 to 1.7e8) stay on the fast path; larger ones
+// keep the two products (the same answers, slower).
+constexpr double kMaxConditionForInverse = 4e8;
 
 double NowSeconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -253,14 +257,17 @@ bool DenseQpSolver::FactorizeHessian(double shift, double max_diag) {
   if (!J0_.allFinite()) return false;
   // (H + shift I)^-1 = J0 J0', kept whole and exactly symmetric: every solve's z0 is then one
   // plain product instead of two triangular ones (half the operations, and Eigen's triangular
-  // kernels are slower per operation at the sizes of an MPC). Forming the inverse adds an error
-  // of about cond eps to it; above kMaxConditionForInverse the two products stay.
-  z0_from_inverse_ = condition_estimate_ <= kMaxConditionForInverse;
-  if (z0_from_inverse_) {
-    H_inv_.noalias() = J0_.triangularView<Eigen::Upper>() * J0_.transpose();
-    H_inv_.triangularView<Eigen::StrictlyLower>() = H_inv_.transpose();
-    if (!H_inv_.allFinite()) return false;
+  // kernels are slower per operation at the sizes of an MPC); above kMaxConditionForInverse the
+  // two products stay.
+  H_inv_.noalias() = J0_.triangularView<Eigen::Upper>() * J0_.transpose();
+  H_inv_.triangularView<Eigen::StrictlyLower>() = H_inv_.transpose();
+  double norm_h = 0.0;  // |H + shift I|_1 and |(H + shift I)^-1|_1, column sums
+  double norm_inv = 0.0;
+  for (int j = 0; j < n_; ++j) {
+    norm_h = std::max(norm_h, H_.col(j).cwiseAbs().sum() + shift);
+    norm_inv = std::max(norm_inv, H_inv_.col(j).cwiseAbs().sum());
   }
+  z0_from_inverse_ = norm_h * norm_inv <= kMaxConditionForInverse;  // false if not finite
   unconstrained_residual_bound_ = kInf;
   if (shift == 0.0) MeasureUnconstrainedAccuracy();
   return true;

@@ -4,7 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Cholesky>
 #include <cmath>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -486,6 +488,32 @@ TEST(DenseQpRobustness, EquilibrationLeavesMpcAnswersUnchanged) {
     ASSERT_EQ(b.status, QpStatus::kSolved);
     EXPECT_LE((a.z - b.z).cwiseAbs().maxCoeff(), 1e-9 * (1.0 + a.z.cwiseAbs().maxCoeff()));
     EXPECT_EQ(a.active_set.size(), b.active_set.size()) << "trial " << trial;
+  }
+}
+
+TEST(DenseQpRobustness, UnconstrainedOptimumIsAccurateOnBothSidesOfTheInverseSwitch) {
+  // z0 comes from the inverse H^-1 = J0 J0' formed once for a well-conditioned H and from two
+  // triangular products above kappa_1(H) = 4e8: on either side the
+  // unconstrained optimum is -H^-1 h to within the forward error of a backward-stable solve,
+  // a few n eps cond(H) relative (Higham, Sect. 7.1).
+  std::mt19937 rng(43);
+  const int n = 20;
+  DenseQpSolver solver(n, 0);
+  for (int decade = 0; decade <= 12; ++decade) {
+    for (int trial = 0; trial < 3; ++trial) {
+      QpProblem p = Empty(n, 0);
+      const double cond = std::pow(10.0, decade);
+      p.H = testing::RandomSpd(n, 1.0, cond, rng);
+      p.h = testing::RandomMatrix(n, 1, rng);
+      const QpResult& r = SolveProblem(solver, p);
+      ASSERT_TRUE(r.status == QpStatus::kSolved || r.status == QpStatus::kInaccurate)
+          << ToString(r.status) << " decade " << decade;
+      const Eigen::VectorXd reference = -p.H.llt().solve(p.h);
+      const double error = (r.z - reference).cwiseAbs().maxCoeff();
+      const double eps = std::numeric_limits<double>::epsilon();
+      const double allowed = 10.0 * n * eps * cond * reference.cwiseAbs().maxCoeff();
+      EXPECT_LE(error, allowed) << "decade " << decade << " trial " << trial;
+    }
   }
 }
 

@@ -63,9 +63,9 @@
 /// (QpResult::residuals). A solution reported solved is within the tolerances, always. The check
 /// costs O(n^2 + m n) per solve, except at an unconstrained optimum: there z is
 /// @f$ -X h @f$ exactly as computed, with @f$ X = J_0 J_0^T \approx H^{-1} @f$ formed once per
-/// Hessian (one product per solve instead of two triangular ones; for an estimated condition
-/// number above 1e6 z is @f$ -J_0 (J_0^T h) @f$ instead, where forming X would cost accuracy),
-/// and its residual @f$ H z + h @f$ is bounded by
+/// Hessian (one product per solve instead of two triangular ones; for a condition number
+/// @f$ \kappa_1(H) > 4 \cdot 10^8 @f$ z is @f$ -J_0 (J_0^T h) @f$, as forming X would cost
+/// accuracy), and its residual @f$ H z + h @f$ is bounded by
 /// @f$ \beta \|h\|_\infty @f$, with @f$ \beta @f$ measured once per Hessian (SetHessian: the
 /// largest entry of @f$ |I - H X| @f$ row sums plus the rounding of the products,
 /// Higham's @f$ \gamma_n |H| |X| @f$ bound, resp. @f$ \gamma_n |H| |J_0| |J_0^T| @f$); when that
