@@ -21,6 +21,14 @@ constexpr double kSymmetryTolerance = 1e-9;
 constexpr double kEpsilon = std::numeric_limits<double>::epsilon();
 // Multiplies the error estimate kappa eps |z| of the consistency test of dependent equalities.
 constexpr double kConsistencySafety = 10.0;
+// Largest condition number kappa_1 = |H|_1 |H^-1|_1 of the factorised H for which z0 comes from
+// the explicit inverse. Both formulas have the rounding bound gamma_n |J0| |J0'| |h| (and beta is
+// measured for the one in use), but nearly degenerate problems are sensitive to any perturbation:
+// with the inverse, one of the 60 problems of FinalCheckCatchesAnInaccurateActiveRow (kappa_1
+// 1.1e9) was reported solved 1e-8 outside the primal tolerance by an independent check. The
+// closed-loop MPC Hessians measured (kappa_1 3e2 to 1.7e8) stay on the fast path; larger ones
+// keep the two products (the same answers, slower).
+constexpr double kMaxConditionForInverse = 4e8;
 
 double NowSeconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -87,7 +95,7 @@ void DenseQpSolver::ReleaseWorkspace() {
   hessian_state_ = HessianState::kUnset;
   constraints_state_ = ConstraintsState::kUnset;
   factorization_valid_ = false;
-  for (Eigen::MatrixXd* matrix : {&H_, &J0_, &J_, &R_, &A_, &At_}) matrix->resize(0, 0);
+  for (Eigen::MatrixXd* matrix : {&H_, &J0_, &H_inv_, &J_, &R_, &A_, &At_}) matrix->resize(0, 0);
   for (Eigen::VectorXd* vector :
        {&Az_, &inv_norm_, &rank_weight_, &lo_, &up_, &z0_, &z_, &d_, &z_step_, &r_, &u_, &w_, &hw_,
         &z_prev_, &hz_, &g_, &h_prox_, &prox_center_, &var_scale_}) {
@@ -102,6 +110,7 @@ void DenseQpSolver::AllocateWorkspace(int n, int m) {
   H_.setZero(n, n);
   llt_.compute(Eigen::MatrixXd::Identity(n, n));
   J0_.setZero(n, n);
+  H_inv_.setZero(n, n);
   J_.setZero(n, n);
   R_.setZero(n, n);
   A_.setZero(m, n);
@@ -246,6 +255,19 @@ bool DenseQpSolver::FactorizeHessian(double shift, double max_diag) {
   if (settings_.equilibrate) J0_.array().colwise() *= var_scale_.array();
   j_is_j0_ = false;
   if (!J0_.allFinite()) return false;
+  // (H + shift I)^-1 = J0 J0', kept whole and exactly symmetric: every solve's z0 is then one
+  // plain product instead of two triangular ones (half the operations, and Eigen's triangular
+  // kernels are slower per operation at the sizes of an MPC); above kMaxConditionForInverse the
+  // two products stay.
+  H_inv_.noalias() = J0_.triangularView<Eigen::Upper>() * J0_.transpose();
+  H_inv_.triangularView<Eigen::StrictlyLower>() = H_inv_.transpose();
+  double norm_h = 0.0;  // |H + shift I|_1 and |(H + shift I)^-1|_1, column sums
+  double norm_inv = 0.0;
+  for (int j = 0; j < n_; ++j) {
+    norm_h = std::max(norm_h, H_.col(j).cwiseAbs().sum() + shift);
+    norm_inv = std::max(norm_inv, H_inv_.col(j).cwiseAbs().sum());
+  }
+  z0_from_inverse_ = norm_h * norm_inv <= kMaxConditionForInverse;  // false if not finite
   unconstrained_residual_bound_ = kInf;
   if (shift == 0.0) MeasureUnconstrainedAccuracy();
   return true;
@@ -772,9 +794,13 @@ QpStatus DenseQpSolver::RunDualMethod(const VectorRef& h,
                                       double start) {
   unproven_infeasibility_ = false;
   refinement_failures_ = 0;  // a budget per run: the proximal loop's first runs are the hardest
-  // Unconstrained optimum z0 = -H^-1 h = -J0 J0' h, J0 upper triangular.
-  w_.noalias() = J0_.triangularView<Eigen::Upper>().transpose() * h;
-  z0_.noalias() = J0_.triangularView<Eigen::Upper>() * w_;
+  // Unconstrained optimum z0 = -H^-1 h, H^-1 = J0 J0' (formed by SetHessian if well conditioned).
+  if (z0_from_inverse_) {
+    z0_.noalias() = H_inv_ * h;
+  } else {
+    w_.noalias() = J0_.triangularView<Eigen::Upper>().transpose() * h;
+    z0_.noalias() = J0_.triangularView<Eigen::Upper>() * w_;
+  }
   z0_ = -z0_;
   z_ = z0_;
   z_prev_ = z_;
