@@ -105,6 +105,12 @@ ChanceConstraintTube::ChanceConstraintTube(MpcProblem problem, TubeSettings sett
   box_ = sum_ = Eigen::VectorXd::Zero(n);
   riccati_P_ = Eigen::MatrixXd::Zero(n, n);
   difference_ = Eigen::MatrixXd::Zero(n, n);
+  parent_ = group_of_ = order_ = Eigen::VectorXi::Zero(n);
+  group_begin_ = channel_begin_ = Eigen::VectorXi::Zero(n + 1);
+  Acl_p_.assign(static_cast<std::size_t>(N), Eigen::MatrixXd::Zero(n, n));
+  S_p_.assign(static_cast<std::size_t>(N), Eigen::MatrixXd::Zero(m, n));
+  w_p_ = Eigen::VectorXd::Zero(n);
+  Sig_p_ = next_p_ = P_p_ = Eigen::MatrixXd::Zero(n, n);
 }
 
 void ChanceConstraintTube::SetModel(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {
@@ -116,6 +122,7 @@ void ChanceConstraintTube::SetModel(const Eigen::MatrixXd& A, const Eigen::Matri
   // S_k = -K_k of the unconstrained finite-horizon problem (5.16); allocation-free after the
   // first call (a relinearized loop calls this every step).
   cache_valid_ = false;
+  groups_valid_ = false;
   EPC_CHECK(FiniteHorizonLqrGains(problem_, A, B, &S_, &riccati_P_, &riccati_),
             "ChanceConstraintTube::SetModel: some R_k + B'PB is not positive definite");
   for (int k = 0; k < N; ++k) {
@@ -183,6 +190,195 @@ void ChanceConstraintTube::CacheInflated(const Eigen::MatrixXd& C, const Eigen::
   cache_C_ = C;
   cache_V_ = inflate * V;
   cache_valid_ = true;
+}
+
+int ChanceConstraintTube::Root(int i) {
+  while (parent_(i) != i) i = parent_(i) = parent_(parent_(i));
+  return i;
+}
+
+void ChanceConstraintTube::Join(int a, int b) {
+  a = Root(a);
+  b = Root(b);
+  if (a != b) parent_(std::max(a, b)) = std::min(a, b);
+}
+
+bool ChanceConstraintTube::SensorPatternChanged(const Eigen::MatrixXd& C,
+                                                const Eigen::MatrixXd& V) const {
+  if (C.rows() != sensor_C_.rows() || C.cols() != sensor_C_.cols()) return true;
+  for (Eigen::Index c = 0; c < C.size(); ++c) {
+    if ((C.data()[c] != 0.0) != (sensor_C_.data()[c] != 0.0)) return true;
+  }
+  for (Eigen::Index c = 0; c < V.size(); ++c) {
+    if ((V.data()[c] != 0.0) != (sensor_V_.data()[c] != 0.0)) return true;
+  }
+  return false;
+}
+
+void ChanceConstraintTube::Regroup(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V) {
+  const int n = problem_.state_size;
+  const int m = problem_.input_size;
+  const int N = problem_.horizon;
+  const Eigen::Index channels = C.rows();
+  groups_valid_ = false;  // until every stage below succeeded (an allocation may fail)
+  FailsafeResize(&sensor_C_, C.rows(), C.cols());
+  FailsafeResize(&sensor_V_, V.rows(), V.cols());
+  FailsafeResize(&channel_order_, channels);
+  FailsafeResize(&channel_rep_, channels);
+  for (int i = 0; i < n; ++i) parent_(i) = i;
+  // States coupled by a closed-loop matrix, by one input's gain row or by one sensor channel.
+  for (int k = 0; k < N; ++k) {
+    const auto K = static_cast<std::size_t>(k);
+    for (int j = 0; j < n; ++j) {
+      for (int i = 0; i < n; ++i) {
+        if (Acl_[K](i, j) != 0.0) Join(i, j);
+      }
+    }
+    for (int j = 0; j < m; ++j) {
+      int first = -1;
+      for (int i = 0; i < n; ++i) {
+        if (S_[K](j, i) == 0.0) continue;
+        if (first < 0) first = i;
+        Join(first, i);
+      }
+    }
+  }
+  // A channel belongs to the group of the states it reads (a channel reading none, to state 0's:
+  // it changes no covariance, but its L entry decides whether the update succeeds).
+  for (Eigen::Index c = 0; c < channels; ++c) {
+    int first = -1;
+    for (int i = 0; i < n; ++i) {
+      if (C(c, i) == 0.0) continue;
+      if (first < 0) first = i;
+      Join(first, i);
+    }
+    channel_rep_(c) = first < 0 ? 0 : first;
+  }
+  for (Eigen::Index c = 0; c < channels; ++c) {
+    for (Eigen::Index d = 0; d < channels; ++d) {
+      if (c != d && V(c, d) != 0.0) Join(channel_rep_(c), channel_rep_(d));
+    }
+  }
+  // Number the groups by their first state; list states (and channels) group by group, each
+  // group in ascending order so its sums keep the full recursion's order.
+  num_groups_ = 0;
+  for (int i = 0; i < n; ++i) {
+    if (Root(i) == i) group_of_(i) = num_groups_++;
+  }
+  for (int i = 0; i < n; ++i) group_of_(i) = group_of_(Root(i));
+  int p = 0, q = 0;
+  for (int g = 0; g < num_groups_; ++g) {
+    group_begin_(g) = p;
+    channel_begin_(g) = q;
+    for (int i = 0; i < n; ++i) {
+      if (group_of_(i) == g) order_(p++) = i;
+    }
+    for (Eigen::Index c = 0; c < channels; ++c) {
+      if (group_of_(channel_rep_(c)) == g) channel_order_(q++) = static_cast<int>(c);
+    }
+  }
+  group_begin_(num_groups_) = p;
+  channel_begin_(num_groups_) = q;
+  for (int k = 0; k < N; ++k) {
+    const auto K = static_cast<std::size_t>(k);
+    for (int b = 0; b < n; ++b) {
+      for (int a = 0; a < n; ++a) Acl_p_[K](a, b) = Acl_[K](order_(a), order_(b));
+      for (int j = 0; j < m; ++j) S_p_[K](j, b) = S_[K](j, order_(b));
+    }
+  }
+  sensor_C_ = C;
+  sensor_V_ = V;
+  groups_valid_ = true;
+}
+
+bool ChanceConstraintTube::KeepsToGroups(const Eigen::MatrixXd& Sigma0) const {
+  const int n = problem_.state_size;
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      if (Sigma0(i, j) != 0.0 && group_of_(i) != group_of_(j)) return false;
+    }
+  }
+  return true;
+}
+
+void ChanceConstraintTube::PropagateInGroups(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V) {
+  const int n = problem_.state_size;
+  const int m = problem_.input_size;
+  const int N = problem_.horizon;
+  const int nb = problem_.num_bounded_states();
+  const Eigen::Index channels = C.rows();
+  FailsafeResize(&C_p_, channels, n);
+  FailsafeResize(&V_p_, channels, channels);
+  FailsafeResize(&PCt_p_, n, channels);
+  FailsafeResize(&T_p_, channels, n);
+  FailsafeResize(&L_p_, channels, channels);
+  const double chi2 = chi_square_;
+  const auto sd = [chi2](double variance) { return std::sqrt(chi2 * std::max(0.0, variance)); };
+  // The permuted belief, sensor and noise: every group a diagonal block.
+  for (int b = 0; b < n; ++b) {
+    for (int a = 0; a < n; ++a) Sig_p_(a, b) = Sigma_[0](order_(a), order_(b));
+    w_p_(b) = w_diag_(order_(b));
+    for (Eigen::Index c = 0; c < channels; ++c) C_p_(c, b) = C(channel_order_(c), order_(b));
+  }
+  for (Eigen::Index d = 0; d < channels; ++d) {
+    for (Eigen::Index c = 0; c < channels; ++c)
+      V_p_(c, d) = V(channel_order_(c), channel_order_(d));
+  }
+  for (int k = 0; k < N; ++k) {
+    const auto K = static_cast<std::size_t>(k);
+    bool informed = channels > 0;
+    for (int g = 0; g < num_groups_; ++g) {
+      const int b = group_begin_(g), s = group_begin_(g + 1) - b;
+      const int cb = channel_begin_(g), cs = channel_begin_(g + 1) - cb;
+      const auto Sig = Sig_p_.block(b, b, s, s);
+      const auto Acl = Acl_p_[K].block(b, b, s, s);
+      Sn_.middleCols(b, s).noalias() = S_p_[K].middleCols(b, s).lazyProduct(Sig);
+      M_.block(b, b, s, s).noalias() = Acl.lazyProduct(Sig);
+      auto P = P_p_.block(b, b, s, s);
+      P.noalias() = M_.block(b, b, s, s).lazyProduct(Acl.transpose());
+      P.diagonal() += w_p_.segment(b, s);
+      if (cs == 0) continue;
+      auto PCt = PCt_p_.block(b, cb, s, cs);
+      auto L = L_p_.block(cb, cb, cs, cs);
+      PCt.noalias() = P.lazyProduct(C_p_.block(cb, b, cs, s).transpose());
+      L.noalias() = C_p_.block(cb, b, cs, s).lazyProduct(PCt);
+      L += V_p_.block(cb, cb, cs, cs);
+      // In place on the block (no allocation); the full L is positive definite iff every block is.
+      Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(L);
+      if (llt.info() != Eigen::Success) {
+        informed = false;
+        continue;
+      }
+      auto T = T_p_.block(cb, b, cs, s);
+      T = PCt.transpose();
+      llt.solveInPlace(T);
+    }
+    for (int j = 0; j < m; ++j) delta_u_(j, k) = sd(Sn_.row(j).dot(S_p_[K].row(j)));
+    Eigen::MatrixXd& full = Sigma_[K + 1];
+    full.setZero();
+    for (int g = 0; g < num_groups_; ++g) {
+      const int b = group_begin_(g), s = group_begin_(g + 1) - b;
+      const int cb = channel_begin_(g), cs = channel_begin_(g + 1) - cb;
+      auto next = next_p_.block(b, b, s, s);
+      next = P_p_.block(b, b, s, s);
+      if (informed && cs > 0) {
+        M_.block(b, b, s, s).noalias() =
+            PCt_p_.block(b, cb, s, cs).lazyProduct(T_p_.block(cb, b, cs, s));
+        next -= M_.block(b, b, s, s);
+      }
+      for (int r = 0; r < s; ++r) {
+        for (int c = r + 1; c < s; ++c) next(r, c) = next(c, r) = 0.5 * (next(r, c) + next(c, r));
+      }
+      for (int c = 0; c < s; ++c) {
+        for (int r = 0; r < s; ++r) full(order_(b + r), order_(b + c)) = next(r, c);
+      }
+    }
+    for (int s = 0; s < nb; ++s) {
+      const int i = problem_.bounded_states[s];
+      delta_x_(s, k) = sd(full(i, i));
+    }
+    Sig_p_.swap(next_p_);
+  }
 }
 
 void ChanceConstraintTube::Widest() {
@@ -288,6 +484,15 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
       break;
     }
     case TubeType::kBelief: {
+      state_groups_ = 1;
+      if (settings_.split_groups && settings_.input_margin == InputMargin::kBelief) {
+        if (!groups_valid_ || SensorPatternChanged(C, sensor_noise)) Regroup(C, sensor_noise);
+        if (num_groups_ > 1 && KeepsToGroups(S0)) {
+          state_groups_ = num_groups_;
+          PropagateInGroups(C, sensor_noise);
+          break;
+        }
+      }
       const Eigen::Index channels = C.rows();
       const bool estimate = settings_.input_margin == InputMargin::kEstimate;
       if (estimate) {  // E_0: Sigma_0 on the bounded states, where (5.18) may move mu_0

@@ -77,6 +77,18 @@
 /// tube with the thesis's input margin reuses (the estimate margin's E recursion is not
 /// monotone in the same way); reused_updates() counts the Updates that reused.
 ///
+/// Independent state groups (TubeSettings::split_groups, an exact rearrangement of (5.3)). When
+/// no closed-loop matrix @f$ A + B S_k @f$, no gain @f$ S_k @f$, no sensor row of C and no entry
+/// of V couples two groups of states (exact zeros; W is diagonal), and @f$ \Sigma_0 @f$ has no
+/// entry between them, every @f$ \Sigma_k @f$ stays block-diagonal in those groups and (5.3)
+/// splits into one recursion per group with that group's sensor channels (the Ch. 5
+/// translational problem: three 2 x 2 recursions instead of one 6 x 6). The groups are the
+/// connected components of the union of those sparsity patterns, found again after SetModel and
+/// whenever the sensor's pattern changes; each Update checks @f$ \Sigma_0 @f$ in O(n^2) and
+/// runs the full recursion when it couples groups (or there is only one). The two differ only by
+/// the rounding of the sums that skip the zero terms. Belief tubes with the thesis's input margin
+/// only; state_groups() reports the groups the last Update used.
+///
 /// `Update` does not allocate once the sensor's channel count has been seen.
 
 #include <Eigen/Cholesky>
@@ -127,6 +139,9 @@ struct TubeSettings {
   /// Relative slack tau >= 0 (< 1) with which a belief tube is reused (see "Reuse of a dominating
   /// tube" above); 0 recomputes every Update (the thesis).
   double reuse_tolerance = 0.0;
+  /// Split the belief recursion into independent state groups when the model, the sensor and
+  /// the belief allow it (see "Independent state groups" above; the same tube to rounding).
+  bool split_groups = true;
   /// kFixed: delta of each bounded state component (|S|) and of each input (m), at every step.
   Eigen::VectorXd fixed_state_delta;
   Eigen::VectorXd fixed_input_delta;
@@ -166,6 +181,8 @@ class ChanceConstraintTube {
   double chi_square() const { return chi_square_; }
   /// Updates that kept the previous tube (TubeSettings::reuse_tolerance > 0), since construction.
   long reused_updates() const { return reused_updates_; }
+  /// Independent state groups the last belief propagation ran in (1: the full recursion).
+  int state_groups() const { return state_groups_; }
   /// Whether the last Update kept the previous tube.
   bool last_update_reused() const { return last_reused_; }
   /// S_k (m x n), k = 0..N-1: u = S_k (x - mu_k).
@@ -201,6 +218,14 @@ class ChanceConstraintTube {
   static bool Dominates(const Eigen::MatrixXd& upper, const Eigen::MatrixXd& lower, double scale,
                         Eigen::MatrixXd* difference, Eigen::LDLT<Eigen::MatrixXd>* ldlt);
   void CacheInflated(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V);
+  // Independent state groups: the grouping for the model and the sensor (C, V), whether Sigma0
+  // keeps to it, and the blocked belief propagation (5.3), (5.7)-(5.8).
+  bool SensorPatternChanged(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V) const;
+  void Regroup(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V);
+  int Root(int i);
+  void Join(int a, int b);
+  bool KeepsToGroups(const Eigen::MatrixXd& Sigma0) const;
+  void PropagateInGroups(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V);
 
   MpcProblem problem_;
   TubeSettings settings_;
@@ -220,6 +245,18 @@ class ChanceConstraintTube {
   Eigen::MatrixXd difference_, difference_v_;  // n x n and channels x channels
   // Sized by their first test (built apart then: a failed allocation leaves them as they were).
   Eigen::LDLT<Eigen::MatrixXd> ldlt_, ldlt_v_;
+  // Independent state groups, in the permuted order that makes each one a contiguous block:
+  // state order_(p) sits at position p, group g spans [group_begin_(g), group_begin_(g + 1)) of
+  // the states and [channel_begin_(g), channel_begin_(g + 1)) of the channels.
+  bool groups_valid_ = false;  // for the model in use and the pattern of sensor_C_, sensor_V_
+  int num_groups_ = 1;
+  int state_groups_ = 1;
+  Eigen::VectorXi parent_, group_of_, order_, group_begin_, channel_begin_;  // n, n, n, n+1, n+1
+  Eigen::VectorXi channel_order_, channel_rep_;                              // channels
+  Eigen::MatrixXd sensor_C_, sensor_V_;
+  std::vector<Eigen::MatrixXd> Acl_p_, S_p_;
+  Eigen::VectorXd w_p_;
+  Eigen::MatrixXd Sig_p_, next_p_, P_p_, C_p_, V_p_, PCt_p_, L_p_, T_p_;
   // Workspace.
   Eigen::MatrixXd P_, PCt_, L_, T_, Phi_, Phi_next_, Sn_, M_, E_, gain_;
   Eigen::VectorXd box_, sum_;
