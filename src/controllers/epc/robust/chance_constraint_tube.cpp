@@ -324,53 +324,105 @@ void ChanceConstraintTube::PropagateInGroups(const Eigen::MatrixXd& C, const Eig
     for (Eigen::Index c = 0; c < channels; ++c)
       V_p_(c, d) = V(channel_order_(c), channel_order_(d));
   }
+  // The groups are a few states each: plain loops over the blocks (in the full recursion's
+  // summation order) avoid the per-call cost of Eigen's kernels, which dominates at 2 x 2.
   for (int k = 0; k < N; ++k) {
     const auto K = static_cast<std::size_t>(k);
+    const Eigen::MatrixXd& Acl = Acl_p_[K];
+    const Eigen::MatrixXd& S = S_p_[K];
     bool informed = channels > 0;
     for (int g = 0; g < num_groups_; ++g) {
-      const int b = group_begin_(g), s = group_begin_(g + 1) - b;
-      const int cb = channel_begin_(g), cs = channel_begin_(g + 1) - cb;
-      const auto Sig = Sig_p_.block(b, b, s, s);
-      const auto Acl = Acl_p_[K].block(b, b, s, s);
-      Sn_.middleCols(b, s).noalias() = S_p_[K].middleCols(b, s).lazyProduct(Sig);
-      M_.block(b, b, s, s).noalias() = Acl.lazyProduct(Sig);
-      auto P = P_p_.block(b, b, s, s);
-      P.noalias() = M_.block(b, b, s, s).lazyProduct(Acl.transpose());
-      P.diagonal() += w_p_.segment(b, s);
-      if (cs == 0) continue;
-      auto PCt = PCt_p_.block(b, cb, s, cs);
-      auto L = L_p_.block(cb, cb, cs, cs);
-      PCt.noalias() = P.lazyProduct(C_p_.block(cb, b, cs, s).transpose());
-      L.noalias() = C_p_.block(cb, b, cs, s).lazyProduct(PCt);
-      L += V_p_.block(cb, cb, cs, cs);
-      // In place on the block (no allocation); the full L is positive definite iff every block is.
-      Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(L);
-      if (llt.info() != Eigen::Success) {
-        informed = false;
-        continue;
+      const int b = group_begin_(g), e = group_begin_(g + 1);
+      const int cb = channel_begin_(g), ce = channel_begin_(g + 1);
+      for (int c = b; c < e; ++c) {  // S Sigma, Acl Sigma
+        for (int j = 0; j < m; ++j) {
+          double sum = 0.0;
+          for (int l = b; l < e; ++l) sum += S(j, l) * Sig_p_(l, c);
+          Sn_(j, c) = sum;
+        }
+        for (int r = b; r < e; ++r) {
+          double sum = 0.0;
+          for (int l = b; l < e; ++l) sum += Acl(r, l) * Sig_p_(l, c);
+          M_(r, c) = sum;
+        }
       }
-      auto T = T_p_.block(cb, b, cs, s);
-      T = PCt.transpose();
-      llt.solveInPlace(T);
+      for (int c = b; c < e; ++c) {  // P = Acl Sigma Acl' + W
+        for (int r = b; r < e; ++r) {
+          double sum = 0.0;
+          for (int l = b; l < e; ++l) sum += M_(r, l) * Acl(c, l);
+          P_p_(r, c) = sum;
+        }
+        P_p_(c, c) += w_p_(c);
+      }
+      if (ce == cb || !informed) continue;
+      for (int q = cb; q < ce; ++q) {  // P C'
+        for (int r = b; r < e; ++r) {
+          double sum = 0.0;
+          for (int l = b; l < e; ++l) sum += P_p_(r, l) * C_p_(q, l);
+          PCt_p_(r, q) = sum;
+        }
+      }
+      for (int q = cb; q < ce; ++q) {  // L = C P C' + V, factored in place (lower Cholesky)
+        for (int t = cb; t < ce; ++t) {
+          double sum = 0.0;
+          for (int l = b; l < e; ++l) sum += C_p_(t, l) * PCt_p_(l, q);
+          L_p_(t, q) = sum + V_p_(t, q);
+        }
+      }
+      for (int j = cb; j < ce && informed; ++j) {
+        double d = L_p_(j, j);
+        for (int t = cb; t < j; ++t) d -= L_p_(j, t) * L_p_(j, t);
+        if (!(d > 0.0)) {  // the full L is positive definite iff every block is
+          informed = false;
+          break;
+        }
+        L_p_(j, j) = std::sqrt(d);
+        for (int i = j + 1; i < ce; ++i) {
+          double x = L_p_(i, j);
+          for (int t = cb; t < j; ++t) x -= L_p_(i, t) * L_p_(j, t);
+          L_p_(i, j) = x / L_p_(j, j);
+        }
+      }
+      if (!informed) continue;
+      for (int c = b; c < e; ++c) {  // T = L^-1 C P: forward, then backward substitution
+        for (int q = cb; q < ce; ++q) {
+          double x = PCt_p_(c, q);
+          for (int t = cb; t < q; ++t) x -= L_p_(q, t) * T_p_(t, c);
+          T_p_(q, c) = x / L_p_(q, q);
+        }
+        for (int q = ce - 1; q >= cb; --q) {
+          double x = T_p_(q, c);
+          for (int t = q + 1; t < ce; ++t) x -= L_p_(t, q) * T_p_(t, c);
+          T_p_(q, c) = x / L_p_(q, q);
+        }
+      }
     }
-    for (int j = 0; j < m; ++j) delta_u_(j, k) = sd(Sn_.row(j).dot(S_p_[K].row(j)));
+    for (int j = 0; j < m; ++j) {
+      double sum = 0.0;
+      for (int c = 0; c < n; ++c) sum += Sn_(j, c) * S(j, c);
+      delta_u_(j, k) = sd(sum);
+    }
     Eigen::MatrixXd& full = Sigma_[K + 1];
     full.setZero();
     for (int g = 0; g < num_groups_; ++g) {
-      const int b = group_begin_(g), s = group_begin_(g + 1) - b;
-      const int cb = channel_begin_(g), cs = channel_begin_(g + 1) - cb;
-      auto next = next_p_.block(b, b, s, s);
-      next = P_p_.block(b, b, s, s);
-      if (informed && cs > 0) {
-        M_.block(b, b, s, s).noalias() =
-            PCt_p_.block(b, cb, s, cs).lazyProduct(T_p_.block(cb, b, cs, s));
-        next -= M_.block(b, b, s, s);
+      const int b = group_begin_(g), e = group_begin_(g + 1);
+      const int cb = channel_begin_(g), ce = channel_begin_(g + 1);
+      for (int c = b; c < e; ++c) {  // Sigma_{k+1} = P - P C' L^-1 C P
+        for (int r = b; r < e; ++r) {
+          double gain = 0.0;
+          if (informed) {
+            for (int q = cb; q < ce; ++q) gain += PCt_p_(r, q) * T_p_(q, c);
+          }
+          next_p_(r, c) = P_p_(r, c) - gain;
+        }
       }
-      for (int r = 0; r < s; ++r) {
-        for (int c = r + 1; c < s; ++c) next(r, c) = next(c, r) = 0.5 * (next(r, c) + next(c, r));
+      for (int r = b; r < e; ++r) {
+        for (int c = r + 1; c < e; ++c) {
+          next_p_(r, c) = next_p_(c, r) = 0.5 * (next_p_(r, c) + next_p_(c, r));
+        }
       }
-      for (int c = 0; c < s; ++c) {
-        for (int r = 0; r < s; ++r) full(order_(b + r), order_(b + c)) = next(r, c);
+      for (int c = b; c < e; ++c) {
+        for (int r = b; r < e; ++r) full(order_(r), order_(c)) = next_p_(r, c);
       }
     }
     for (int s = 0; s < nb; ++s) {
