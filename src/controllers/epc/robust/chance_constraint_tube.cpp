@@ -106,6 +106,7 @@ ChanceConstraintTube::ChanceConstraintTube(MpcProblem problem, TubeSettings sett
   riccati_P_ = Eigen::MatrixXd::Zero(n, n);
   difference_ = Eigen::MatrixXd::Zero(n, n);
   parent_ = group_of_ = order_ = Eigen::VectorXi::Zero(n);
+  input_group_ = Eigen::VectorXi::Zero(m);
   group_begin_ = channel_begin_ = Eigen::VectorXi::Zero(n + 1);
   Acl_p_.assign(static_cast<std::size_t>(N), Eigen::MatrixXd::Zero(n, n));
   S_p_.assign(static_cast<std::size_t>(N), Eigen::MatrixXd::Zero(m, n));
@@ -266,6 +267,15 @@ void ChanceConstraintTube::Regroup(const Eigen::MatrixXd& C, const Eigen::Matrix
     if (Root(i) == i) group_of_(i) = num_groups_++;
   }
   for (int i = 0; i < n; ++i) group_of_(i) = group_of_(Root(i));
+  // An input's gain rows read one group only (joined above); -1: a zero gain at every step.
+  for (int j = 0; j < m; ++j) {
+    input_group_(j) = -1;
+    for (int k = 0; k < N; ++k) {
+      for (int i = 0; i < n; ++i) {
+        if (S_[static_cast<std::size_t>(k)](j, i) != 0.0) input_group_(j) = group_of_(i);
+      }
+    }
+  }
   int p = 0, q = 0;
   for (int g = 0; g < num_groups_; ++g) {
     group_begin_(g) = p;
@@ -336,6 +346,7 @@ void ChanceConstraintTube::PropagateInGroups(const Eigen::MatrixXd& C, const Eig
       const int cb = channel_begin_(g), ce = channel_begin_(g + 1);
       for (int c = b; c < e; ++c) {  // S Sigma, Acl Sigma
         for (int j = 0; j < m; ++j) {
+          if (input_group_(j) != g) continue;
           double sum = 0.0;
           for (int l = b; l < e; ++l) sum += S(j, l) * Sig_p_(l, c);
           Sn_(j, c) = sum;
@@ -397,9 +408,12 @@ void ChanceConstraintTube::PropagateInGroups(const Eigen::MatrixXd& C, const Eig
         }
       }
     }
-    for (int j = 0; j < m; ++j) {
+    for (int j = 0; j < m; ++j) {  // S_k Sigma_k S_k' on the input's own group
+      const int g = input_group_(j);
       double sum = 0.0;
-      for (int c = 0; c < n; ++c) sum += Sn_(j, c) * S(j, c);
+      if (g >= 0) {
+        for (int c = group_begin_(g); c < group_begin_(g + 1); ++c) sum += Sn_(j, c) * S(j, c);
+      }
       delta_u_(j, k) = sd(sum);
     }
     Eigen::MatrixXd& full = Sigma_[K + 1];

@@ -253,6 +253,7 @@ class ChanceConstraintTube {
   int state_groups_ = 1;
   Eigen::VectorXi parent_, group_of_, order_, group_begin_, channel_begin_;  // n, n, n, n+1, n+1
   Eigen::VectorXi channel_order_, channel_rep_;                              // channels
+  Eigen::VectorXi input_group_;  // m: the group each input's gain rows read (-1: none)
   Eigen::MatrixXd sensor_C_, sensor_V_;
   std::vector<Eigen::MatrixXd> Acl_p_, S_p_;
   Eigen::VectorXd w_p_;
