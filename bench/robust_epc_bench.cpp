@@ -8,7 +8,8 @@
 // Arg: 0 EPC, 1 Robust EPC (the thesis's tube, recomputed every step), 2 Robust EPC keeping a
 // dominating tube with tube.reuse_tolerance = 0.02 (deltas at most 2% wider).
 // BM_BeliefPropagation: ChanceConstraintTube::Update alone (5.3), (5.7), (5.8) for n = 6, N = 25
-// and for the ground robot's n = 8, N = 10, with a sensor (C, V).
+// and for the ground robot's n = 8, N = 10, with a sensor (C, V). Both models' axes are
+// independent, so the tube runs split into its state groups (tube.state_groups in the counters).
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -159,14 +160,16 @@ void BM_BeliefPropagation(benchmark::State& state) {
     const auto t0 = std::chrono::steady_clock::now();
     tube.Update(Sigma, C, V);
     benchmark::DoNotOptimize(tube.state_delta().data());
-    times.push_back(
-        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
-    if (times.size() == times.capacity()) times.clear();
+    const double us =
+        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+    if (times.size() == times.capacity()) times.clear();  // before the push: never left empty
+    times.push_back(us);
   }
   const SampleSummary s = Summarize(times);
   state.counters["median_us"] = s.median;
   state.counters["p99_us"] = s.p99;
   state.counters["max_us"] = s.max;
+  state.counters["state_groups"] = tube.state_groups();
   state.SetLabel("n=" + std::to_string(n) + " N=" + std::to_string(horizon));
 }
 // The translational loop (n = 6, N = 25) and an 8-state, N = 10 problem (the ground robot's size).

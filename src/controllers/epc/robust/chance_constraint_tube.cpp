@@ -4,6 +4,7 @@
 #include <boost/math/distributions/chi_squared.hpp>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 #include "epc/core/check.hpp"
 #include "epc/core/failsafe_eigen.hpp"
@@ -301,6 +302,111 @@ void ChanceConstraintTube::Regroup(const Eigen::MatrixXd& C, const Eigen::Matrix
   groups_valid_ = true;
 }
 
+namespace {
+
+// One group's prediction and measurement factors at step k of the split recursion (5.3), on the
+// permuted blocks: S Sigma (the group's inputs), P = Acl Sigma Acl' + W, P C', the Cholesky
+// factor of L = C P C' + V and T = L^-1 C P. Size > 0 fixes the group's size so the loops
+// unroll; 0 takes it from `end`. Returns `informed` unless the factorization failed (false).
+template <int Size>
+bool PredictGroup(const Eigen::MatrixXd& Acl, const Eigen::MatrixXd& S,
+                  const Eigen::MatrixXd& Sig_p, const Eigen::MatrixXd& C_p,
+                  const Eigen::MatrixXd& V_p, const Eigen::VectorXd& w_p,
+                  const Eigen::VectorXi& input_group, int g, int b, int end, int cb, int ce,
+                  bool informed, Eigen::MatrixXd& Sn, Eigen::MatrixXd& M, Eigen::MatrixXd& P_p,
+                  Eigen::MatrixXd& PCt_p, Eigen::MatrixXd& L_p, Eigen::MatrixXd& T_p) {
+  const int m = static_cast<int>(S.rows());
+  const int e = Size > 0 ? b + Size : end;
+  for (int c = b; c < e; ++c) {  // S Sigma, Acl Sigma
+    for (int j = 0; j < m; ++j) {
+      if (input_group(j) != g) continue;
+      double sum = 0.0;
+      for (int l = b; l < e; ++l) sum += S(j, l) * Sig_p(l, c);
+      Sn(j, c) = sum;
+    }
+    for (int r = b; r < e; ++r) {
+      double sum = 0.0;
+      for (int l = b; l < e; ++l) sum += Acl(r, l) * Sig_p(l, c);
+      M(r, c) = sum;
+    }
+  }
+  for (int c = b; c < e; ++c) {  // P = Acl Sigma Acl' + W
+    for (int r = b; r < e; ++r) {
+      double sum = 0.0;
+      for (int l = b; l < e; ++l) sum += M(r, l) * Acl(c, l);
+      P_p(r, c) = sum;
+    }
+    P_p(c, c) += w_p(c);
+  }
+  if (ce == cb || !informed) return informed;
+  for (int q = cb; q < ce; ++q) {  // P C'
+    for (int r = b; r < e; ++r) {
+      double sum = 0.0;
+      for (int l = b; l < e; ++l) sum += P_p(r, l) * C_p(q, l);
+      PCt_p(r, q) = sum;
+    }
+  }
+  for (int q = cb; q < ce; ++q) {  // L = C P C' + V, factored in place (lower Cholesky)
+    for (int t = cb; t < ce; ++t) {
+      double sum = 0.0;
+      for (int l = b; l < e; ++l) sum += C_p(t, l) * PCt_p(l, q);
+      L_p(t, q) = sum + V_p(t, q);
+    }
+  }
+  for (int j = cb; j < ce; ++j) {
+    double d = L_p(j, j);
+    for (int t = cb; t < j; ++t) d -= L_p(j, t) * L_p(j, t);
+    if (!(d > 0.0)) return false;  // the full L is positive definite iff every block is
+    L_p(j, j) = std::sqrt(d);
+    for (int i = j + 1; i < ce; ++i) {
+      double x = L_p(i, j);
+      for (int t = cb; t < j; ++t) x -= L_p(i, t) * L_p(j, t);
+      L_p(i, j) = x / L_p(j, j);
+    }
+  }
+  for (int c = b; c < e; ++c) {  // T = L^-1 C P: forward, then backward substitution
+    for (int q = cb; q < ce; ++q) {
+      double x = PCt_p(c, q);
+      for (int t = cb; t < q; ++t) x -= L_p(q, t) * T_p(t, c);
+      T_p(q, c) = x / L_p(q, q);
+    }
+    for (int q = ce - 1; q >= cb; --q) {
+      double x = T_p(q, c);
+      for (int t = q + 1; t < ce; ++t) x -= L_p(t, q) * T_p(t, c);
+      T_p(q, c) = x / L_p(q, q);
+    }
+  }
+  return true;
+}
+
+// Sigma_{k+1} = P - P C' L^-1 C P of one group (P alone when some group's update failed),
+// symmetrized, into the permuted next_p and scattered into the full Sigma_{k+1}.
+template <int Size>
+void PosteriorOfGroup(const Eigen::MatrixXd& P_p, const Eigen::MatrixXd& PCt_p,
+                      const Eigen::MatrixXd& T_p, const Eigen::VectorXi& order, int b, int end,
+                      int cb, int ce, bool informed, Eigen::MatrixXd& next_p,
+                      Eigen::MatrixXd& full) {
+  const int e = Size > 0 ? b + Size : end;
+  if (!informed) ce = cb;
+  for (int c = b; c < e; ++c) {
+    for (int r = b; r < e; ++r) {
+      double gain = 0.0;
+      for (int q = cb; q < ce; ++q) gain += PCt_p(r, q) * T_p(q, c);
+      next_p(r, c) = P_p(r, c) - gain;
+    }
+  }
+  for (int r = b; r < e; ++r) {
+    for (int c = r + 1; c < e; ++c) {
+      next_p(r, c) = next_p(c, r) = 0.5 * (next_p(r, c) + next_p(c, r));
+    }
+  }
+  for (int c = b; c < e; ++c) {
+    for (int r = b; r < e; ++r) full(order(r), order(c)) = next_p(r, c);
+  }
+}
+
+}  // namespace
+
 bool ChanceConstraintTube::KeepsToGroups(const Eigen::MatrixXd& Sigma0) const {
   const int n = problem_.state_size;
   for (int j = 0; j < n; ++j) {
@@ -344,68 +450,24 @@ void ChanceConstraintTube::PropagateInGroups(const Eigen::MatrixXd& C, const Eig
     for (int g = 0; g < num_groups_; ++g) {
       const int b = group_begin_(g), e = group_begin_(g + 1);
       const int cb = channel_begin_(g), ce = channel_begin_(g + 1);
-      for (int c = b; c < e; ++c) {  // S Sigma, Acl Sigma
-        for (int j = 0; j < m; ++j) {
-          if (input_group_(j) != g) continue;
-          double sum = 0.0;
-          for (int l = b; l < e; ++l) sum += S(j, l) * Sig_p_(l, c);
-          Sn_(j, c) = sum;
-        }
-        for (int r = b; r < e; ++r) {
-          double sum = 0.0;
-          for (int l = b; l < e; ++l) sum += Acl(r, l) * Sig_p_(l, c);
-          M_(r, c) = sum;
-        }
-      }
-      for (int c = b; c < e; ++c) {  // P = Acl Sigma Acl' + W
-        for (int r = b; r < e; ++r) {
-          double sum = 0.0;
-          for (int l = b; l < e; ++l) sum += M_(r, l) * Acl(c, l);
-          P_p_(r, c) = sum;
-        }
-        P_p_(c, c) += w_p_(c);
-      }
-      if (ce == cb || !informed) continue;
-      for (int q = cb; q < ce; ++q) {  // P C'
-        for (int r = b; r < e; ++r) {
-          double sum = 0.0;
-          for (int l = b; l < e; ++l) sum += P_p_(r, l) * C_p_(q, l);
-          PCt_p_(r, q) = sum;
-        }
-      }
-      for (int q = cb; q < ce; ++q) {  // L = C P C' + V, factored in place (lower Cholesky)
-        for (int t = cb; t < ce; ++t) {
-          double sum = 0.0;
-          for (int l = b; l < e; ++l) sum += C_p_(t, l) * PCt_p_(l, q);
-          L_p_(t, q) = sum + V_p_(t, q);
-        }
-      }
-      for (int j = cb; j < ce && informed; ++j) {
-        double d = L_p_(j, j);
-        for (int t = cb; t < j; ++t) d -= L_p_(j, t) * L_p_(j, t);
-        if (!(d > 0.0)) {  // the full L is positive definite iff every block is
-          informed = false;
+      // Common small sizes get unrolled loops (the same sums in the same order).
+      const auto predict = [&](auto size) {
+        return PredictGroup<decltype(size)::value>(Acl, S, Sig_p_, C_p_, V_p_, w_p_, input_group_,
+                                                   g, b, e, cb, ce, informed, Sn_, M_, P_p_, PCt_p_,
+                                                   L_p_, T_p_);
+      };
+      switch (e - b) {
+        case 1:
+          informed = predict(std::integral_constant<int, 1>{});
           break;
-        }
-        L_p_(j, j) = std::sqrt(d);
-        for (int i = j + 1; i < ce; ++i) {
-          double x = L_p_(i, j);
-          for (int t = cb; t < j; ++t) x -= L_p_(i, t) * L_p_(j, t);
-          L_p_(i, j) = x / L_p_(j, j);
-        }
-      }
-      if (!informed) continue;
-      for (int c = b; c < e; ++c) {  // T = L^-1 C P: forward, then backward substitution
-        for (int q = cb; q < ce; ++q) {
-          double x = PCt_p_(c, q);
-          for (int t = cb; t < q; ++t) x -= L_p_(q, t) * T_p_(t, c);
-          T_p_(q, c) = x / L_p_(q, q);
-        }
-        for (int q = ce - 1; q >= cb; --q) {
-          double x = T_p_(q, c);
-          for (int t = q + 1; t < ce; ++t) x -= L_p_(t, q) * T_p_(t, c);
-          T_p_(q, c) = x / L_p_(q, q);
-        }
+        case 2:
+          informed = predict(std::integral_constant<int, 2>{});
+          break;
+        case 3:
+          informed = predict(std::integral_constant<int, 3>{});
+          break;
+        default:
+          informed = predict(std::integral_constant<int, 0>{});
       }
     }
     for (int j = 0; j < m; ++j) {  // S_k Sigma_k S_k' on the input's own group
@@ -421,22 +483,22 @@ void ChanceConstraintTube::PropagateInGroups(const Eigen::MatrixXd& C, const Eig
     for (int g = 0; g < num_groups_; ++g) {
       const int b = group_begin_(g), e = group_begin_(g + 1);
       const int cb = channel_begin_(g), ce = channel_begin_(g + 1);
-      for (int c = b; c < e; ++c) {  // Sigma_{k+1} = P - P C' L^-1 C P
-        for (int r = b; r < e; ++r) {
-          double gain = 0.0;
-          if (informed) {
-            for (int q = cb; q < ce; ++q) gain += PCt_p_(r, q) * T_p_(q, c);
-          }
-          next_p_(r, c) = P_p_(r, c) - gain;
-        }
-      }
-      for (int r = b; r < e; ++r) {
-        for (int c = r + 1; c < e; ++c) {
-          next_p_(r, c) = next_p_(c, r) = 0.5 * (next_p_(r, c) + next_p_(c, r));
-        }
-      }
-      for (int c = b; c < e; ++c) {
-        for (int r = b; r < e; ++r) full(order_(r), order_(c)) = next_p_(r, c);
+      const auto posterior = [&](auto size) {
+        PosteriorOfGroup<decltype(size)::value>(P_p_, PCt_p_, T_p_, order_, b, e, cb, ce, informed,
+                                                next_p_, full);
+      };
+      switch (e - b) {
+        case 1:
+          posterior(std::integral_constant<int, 1>{});
+          break;
+        case 2:
+          posterior(std::integral_constant<int, 2>{});
+          break;
+        case 3:
+          posterior(std::integral_constant<int, 3>{});
+          break;
+        default:
+          posterior(std::integral_constant<int, 0>{});
       }
     }
     for (int s = 0; s < nb; ++s) {
