@@ -85,9 +85,10 @@
 /// translational problem: three 2 x 2 recursions instead of one 6 x 6). The groups are the
 /// connected components of the union of those sparsity patterns, found again after SetModel and
 /// whenever the sensor's pattern changes; each Update checks @f$ \Sigma_0 @f$ in O(n^2) and
-/// runs the full recursion when it couples groups (or there is only one). The two differ only by
-/// the rounding of the sums that skip the zero terms. Belief tubes with the thesis's input margin
-/// only; state_groups() reports the groups the last Update used.
+/// runs the full recursion when it couples groups (or there is only one). The two differ by
+/// rounding only: the split one sums the same nonzero terms in its own loops (and factors L with
+/// its own Cholesky), not bit for bit as Eigen's kernels do. Belief tubes with the thesis's input
+/// margin only; state_groups() reports the groups the last Update used.
 ///
 /// `Update` does not allocate once the sensor's channel count has been seen.
 
