@@ -234,6 +234,7 @@ TubeSettings ParseTube(const ControlLoopSpec& spec, const ConfigNode& s, const M
   t.alpha = s.Get<double>("alpha", t.alpha);
   t.chi_square_dof = s.Get<int>("chi_square_dof", t.chi_square_dof);
   t.reuse_tolerance = s.Get<double>("reuse_tolerance", t.reuse_tolerance);
+  t.split_groups = s.Get<bool>("split_groups", t.split_groups);
   if (s.Has("input_margin")) {
     const ConfigNode margin = s.Child("input_margin");
     if (t.type != TubeType::kBelief)

@@ -32,6 +32,7 @@ robust_epc:
   chi_square_dof: 2
   input_margin: estimate
   process_noise_std: [1e-4, 1e-4, 1e-4, 1e-3, 1e-3, 1e-3]
+  split_groups: false
   learner: {type: luenberger, luenberger: {gain: 0.2}, filter: {cutoff_hz: 1.0}}
 fixed:
   horizon: 10
@@ -90,12 +91,14 @@ TEST(RobustRegistry, BuildsRobustEpcAndItsBaselinesFromYamlAndReadsEveryKey) {
   ASSERT_NE(robust, nullptr);
   EXPECT_DOUBLE_EQ(robust->tube().settings().alpha, 0.01);
   EXPECT_EQ(robust->tube().settings().input_margin, InputMargin::kEstimate);
+  EXPECT_FALSE(robust->tube().settings().split_groups);
   EXPECT_NEAR(robust->tube().chi_square(), -2.0 * std::log(0.01), 1e-9);  // d = 2
   auto m = ControllerRegistry::Instance().Create("robust_mpc", spec, root.Child("robust_mpc"));
   const auto* online = dynamic_cast<const RobustEpc*>(m.get());
   ASSERT_NE(online, nullptr);
   EXPECT_TRUE(online->settings().online);
   EXPECT_EQ(online->tube().settings().type, TubeType::kSetPropagation);
+  EXPECT_TRUE(online->tube().settings().split_groups) << "the default";
   EXPECT_EQ(online->epc().settings().intermediate_horizon, 10);
 }
 
