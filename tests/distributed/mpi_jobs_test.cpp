@@ -123,8 +123,11 @@ TEST(MpiExplicitBuild, OneAndTwoRanksGiveTheSameDatabaseAsThreads) {
 TEST(MpiExplicitBuild, ResumeAfterAKilledBuildEndsWithTheUninterruptedDatabase) {
   REQUIRE_MPIRUN();
   const fs::path dir = WorkDir("build_resume");
+  // Large enough that the build outlasts mpirun's teardown after SIGTERM by seconds even on a
+  // loaded machine (the ranks compute until the signal reaches them): 8,000 covered steps built
+  // in 1.2 s, and the ranks could finish before they were stopped.
   const std::string tree =
-      " ch6_pendulum --quiet --set control.loop.settings.build.consecutive_covered=8000"
+      " ch6_pendulum --quiet --set control.loop.settings.build.consecutive_covered=30000"
       " --set control.loop.settings.build.threads=4";
   ASSERT_EQ(Shell(kEpc + " explicit-build" + tree + " --out " + (dir / "whole.json").string(),
                   dir / "whole.log"),
