@@ -686,7 +686,9 @@ gives the controller a scenario's loop runs.
   BindKind<PyEpc, PyController>(
       m, "Epc", "epc",
       "Experience-driven Predictive Control, Alg. 4.1 (Ch. 4): stored active sets of the "
-      "condensed QP (4.3) with their affine laws (4.5)-(4.7), walked in importance order; a "
+      "condensed QP (4.3) with their affine laws (4.5)-(4.7), walked from the law applied "
+      "last and its observed successors, then by importance (settings `search_order: "
+      "importance` walks Alg. 4.1's order; both apply the same command); a "
       "miss uses the short-horizon soft MPC (3.12)-(3.13) while the full QP is solved and its "
       "active set stored. A `learner` block in settings adds model adaptation (Sect. 4.1.1). "
       "Built from arrays, the background solve runs deterministically with no latency (the "
@@ -742,7 +744,9 @@ gives the controller a scenario's loop runs.
       "fixed_input_delta for `fixed`, input_margin (belief: (5.8), the default | estimate: the "
       "estimate's deviation from the mean, which no unobserved direction grows), "
       "reuse_tolerance (default 0, recomputed every step as in the thesis; tau in (0, 1) keeps "
-      "a tube at most 1 + tau wider than the exact one while it still covers the belief), and "
+      "a tube at most 1 + tau wider than the exact one while it still covers the belief), "
+      "split_groups (default true: the belief recursion runs per independent state group; "
+      "false: the full n x n recursion), and "
       "every key of Epc.\n\nRobustEpc")
       .def_property_readonly(
           "tube",
