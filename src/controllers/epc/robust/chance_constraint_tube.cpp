@@ -405,6 +405,22 @@ void PosteriorOfGroup(const Eigen::MatrixXd& P_p, const Eigen::MatrixXd& PCt_p,
   }
 }
 
+// Calls f(std::integral_constant<int, size>) for a group of 1, 2 or 3 states (unrolled loops)
+// and f(std::integral_constant<int, 0>) otherwise (the size taken from the group's bounds).
+template <class F>
+auto WithGroupSize(int size, F f) {
+  switch (size) {
+    case 1:
+      return f(std::integral_constant<int, 1>{});
+    case 2:
+      return f(std::integral_constant<int, 2>{});
+    case 3:
+      return f(std::integral_constant<int, 3>{});
+    default:
+      return f(std::integral_constant<int, 0>{});
+  }
+}
+
 }  // namespace
 
 bool ChanceConstraintTube::KeepsToGroups(const Eigen::MatrixXd& Sigma0) const {
@@ -450,25 +466,12 @@ void ChanceConstraintTube::PropagateInGroups(const Eigen::MatrixXd& C, const Eig
     for (int g = 0; g < num_groups_; ++g) {
       const int b = group_begin_(g), e = group_begin_(g + 1);
       const int cb = channel_begin_(g), ce = channel_begin_(g + 1);
-      // Common small sizes get unrolled loops (the same sums in the same order).
       const auto predict = [&](auto size) {
         return PredictGroup<decltype(size)::value>(Acl, S, Sig_p_, C_p_, V_p_, w_p_, input_group_,
                                                    g, b, e, cb, ce, informed, Sn_, M_, P_p_, PCt_p_,
                                                    L_p_, T_p_);
       };
-      switch (e - b) {
-        case 1:
-          informed = predict(std::integral_constant<int, 1>{});
-          break;
-        case 2:
-          informed = predict(std::integral_constant<int, 2>{});
-          break;
-        case 3:
-          informed = predict(std::integral_constant<int, 3>{});
-          break;
-        default:
-          informed = predict(std::integral_constant<int, 0>{});
-      }
+      informed = WithGroupSize(e - b, predict);
     }
     for (int j = 0; j < m; ++j) {  // S_k Sigma_k S_k' on the input's own group
       const int g = input_group_(j);
@@ -487,19 +490,7 @@ void ChanceConstraintTube::PropagateInGroups(const Eigen::MatrixXd& C, const Eig
         PosteriorOfGroup<decltype(size)::value>(P_p_, PCt_p_, T_p_, order_, b, e, cb, ce, informed,
                                                 next_p_, full);
       };
-      switch (e - b) {
-        case 1:
-          posterior(std::integral_constant<int, 1>{});
-          break;
-        case 2:
-          posterior(std::integral_constant<int, 2>{});
-          break;
-        case 3:
-          posterior(std::integral_constant<int, 3>{});
-          break;
-        default:
-          posterior(std::integral_constant<int, 0>{});
-      }
+      WithGroupSize(e - b, posterior);
     }
     for (int s = 0; s < nb; ++s) {
       const int i = problem_.bounded_states[s];
