@@ -236,6 +236,54 @@ TEST(TubeGroups, TheTranslationalProblemSplitsIntoItsThreeAxes) {
   ExpectSameTube(split, full);
 }
 
+// A channel that reads no state and has no noise makes L singular at every step: the full
+// recursion then skips the measurement update of every group, and so must the split one.
+TEST(TubeGroups, AFailedMeasurementUpdateFallsBackToTheFullRecursion) {
+  std::mt19937 rng(16);
+  const GroupedProblem p = MakeGrouped(rng, {2, 2, 2}, 10);
+  const int n = p.problem.state_size;
+  Eigen::MatrixXd C = p.C, V = p.V;
+  C.row(1).setZero();
+  V(1, 1) = 0.0;
+  ChanceConstraintTube split(p.problem, Settings(n, true));
+  ChanceConstraintTube full(p.problem, Settings(n, false));
+  for (ChanceConstraintTube* tube : {&split, &full}) {
+    tube->SetModel(p.A, p.B);
+    tube->Update(p.Sigma0, C, V);
+  }
+  EXPECT_EQ(split.state_groups(), 1);
+  EXPECT_EQ(split.state_delta(), full.state_delta());
+  EXPECT_EQ(split.input_delta(), full.input_delta());
+  for (std::size_t k = 0; k < full.covariances().size(); ++k) {
+    EXPECT_EQ(split.covariances()[k], full.covariances()[k]) << k;
+  }
+  // The working sensor again: split, and the entries between groups zero as before.
+  for (ChanceConstraintTube* tube : {&split, &full}) tube->Update(p.Sigma0, p.C, p.V);
+  EXPECT_EQ(split.state_groups(), 3);
+  ExpectSameTube(split, full);
+}
+
+// A group above kMaxSplitGroup states runs the full recursion; groups of 4 to 12 states run the
+// split one with sizes known only at run time.
+TEST(TubeGroups, GroupsAboveTheSplitLimitRunTheFullRecursion) {
+  std::mt19937 rng(17);
+  for (const std::vector<int>& sizes :
+       {std::vector<int>{ChanceConstraintTube::kMaxSplitGroup + 1, 1},
+        std::vector<int>{ChanceConstraintTube::kMaxSplitGroup, 5, 1}}) {
+    const GroupedProblem p = MakeGrouped(rng, sizes, 8);
+    const int n = p.problem.state_size;
+    ChanceConstraintTube split(p.problem, Settings(n, true));
+    ChanceConstraintTube full(p.problem, Settings(n, false));
+    for (ChanceConstraintTube* tube : {&split, &full}) {
+      tube->SetModel(p.A, p.B);
+      tube->Update(p.Sigma0, p.C, p.V);
+    }
+    const bool fits = sizes[0] <= ChanceConstraintTube::kMaxSplitGroup;
+    EXPECT_EQ(split.state_groups(), fits ? static_cast<int>(sizes.size()) : 1);
+    ExpectSameTube(split, full);
+  }
+}
+
 TEST(TubeGroups, ReuseWorksOnTopOfTheGroups) {
   std::mt19937 rng(14);
   const GroupedProblem p = MakeGrouped(rng, {2, 2, 2}, 10);

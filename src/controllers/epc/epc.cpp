@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "epc/controllers/epc/shifted_active_set.hpp"
 #include "epc/core/check.hpp"
@@ -255,8 +256,13 @@ void Epc::SetTightening(const Eigen::MatrixXd& delta_state, const Eigen::MatrixX
     EPC_CHECK(d.size() == 0 || (d.rows() == rows && d.cols() == p.horizon),
               "Epc::SetTightening: " << what << " must be empty or " << rows << " x " << p.horizon
                                      << ", got " << d.rows() << " x " << d.cols());
-    EPC_CHECK(d.allFinite() && (d.array() >= 0.0).all(),
-              "Epc::SetTightening: " << what << " must be finite and >= 0");
+    // One pass (the real-time path calls this every step): finite and >= 0, NaN included.
+    const double* v = d.data();
+    bool valid = true;
+    for (Eigen::Index i = 0; i < d.size(); ++i) {
+      valid &= v[i] >= 0.0 && v[i] <= std::numeric_limits<double>::max();
+    }
+    EPC_CHECK(valid, "Epc::SetTightening: " << what << " must be finite and >= 0");
   };
   check(delta_state, p.num_bounded_states(), "delta_state");
   check(delta_input, p.input_size, "delta_input");
@@ -275,18 +281,19 @@ void Epc::TightenBounds(int steps, Eigen::Ref<Eigen::VectorXd> state_lower,
                         Eigen::Ref<Eigen::VectorXd> input_upper) const {
   const int nb = setup_.problem.num_bounded_states();
   const int m = setup_.problem.input_size;
-  if (tighten_state_.size() != 0) {
-    for (int k = 0; k < steps; ++k) {
-      state_lower.segment(k * nb, nb) += tighten_state_.col(k);
-      state_upper.segment(k * nb, nb) -= tighten_state_.col(k);
+  // Column k of a delta matrix tightens block k of the bounds: the first steps * rows entries,
+  // in the same order (plain loops: per-step segments cost more than the sums at these sizes).
+  const auto tighten = [steps](const Eigen::MatrixXd& delta, int rows, double* lower,
+                               double* upper) {
+    if (delta.size() == 0) return;
+    const double* d = delta.data();
+    for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(steps) * rows; ++i) {
+      lower[i] += d[i];
+      upper[i] -= d[i];
     }
-  }
-  if (tighten_input_.size() != 0) {
-    for (int k = 0; k < steps; ++k) {
-      input_lower.segment(k * m, m) += tighten_input_.col(k);
-      input_upper.segment(k * m, m) -= tighten_input_.col(k);
-    }
-  }
+  };
+  tighten(tighten_state_, nb, state_lower.data(), state_upper.data());
+  tighten(tighten_input_, m, input_lower.data(), input_upper.data());
 }
 
 void Epc::FormFullOffsets() {

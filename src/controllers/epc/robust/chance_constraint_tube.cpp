@@ -4,7 +4,7 @@
 #include <boost/math/distributions/chi_squared.hpp>
 #include <cmath>
 #include <limits>
-#include <type_traits>
+#include <utility>
 
 #include "epc/core/check.hpp"
 #include "epc/core/failsafe_eigen.hpp"
@@ -106,13 +106,13 @@ ChanceConstraintTube::ChanceConstraintTube(MpcProblem problem, TubeSettings sett
   box_ = sum_ = Eigen::VectorXd::Zero(n);
   riccati_P_ = Eigen::MatrixXd::Zero(n, n);
   difference_ = Eigen::MatrixXd::Zero(n, n);
-  parent_ = group_of_ = order_ = Eigen::VectorXi::Zero(n);
-  input_group_ = Eigen::VectorXi::Zero(m);
-  group_begin_ = channel_begin_ = Eigen::VectorXi::Zero(n + 1);
-  Acl_p_.assign(static_cast<std::size_t>(N), Eigen::MatrixXd::Zero(n, n));
-  S_p_.assign(static_cast<std::size_t>(N), Eigen::MatrixXd::Zero(m, n));
-  w_p_ = Eigen::VectorXd::Zero(n);
-  Sig_p_ = next_p_ = P_p_ = Eigen::MatrixXd::Zero(n, n);
+  parent_ = group_of_ = order_ = group_run_ = Eigen::VectorXi::Zero(n);
+  input_group_ = group_inputs_ = Eigen::VectorXi::Zero(m);
+  group_begin_ = channel_begin_ = input_begin_ = Eigen::VectorXi::Zero(n + 1);
+  acl_offset_ = gain_offset_ = Eigen::Matrix<std::ptrdiff_t, Eigen::Dynamic, 1>::Zero(n);
+  // The groups' blocks fill at most the full matrices: sum_g s_g^2 <= n^2, sum_g m_g s_g <= m n.
+  acl_blocks_.assign(static_cast<std::size_t>(N) * n * n, 0.0);
+  gain_blocks_.assign(static_cast<std::size_t>(N) * m * n, 0.0);
 }
 
 void ChanceConstraintTube::SetModel(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {
@@ -277,26 +277,59 @@ void ChanceConstraintTube::Regroup(const Eigen::MatrixXd& C, const Eigen::Matrix
       }
     }
   }
-  int p = 0, q = 0;
+  int p = 0, q = 0, r = 0;
+  groups_fit_ = true;
   for (int g = 0; g < num_groups_; ++g) {
     group_begin_(g) = p;
     channel_begin_(g) = q;
+    input_begin_(g) = r;
     for (int i = 0; i < n; ++i) {
       if (group_of_(i) == g) order_(p++) = i;
     }
     for (Eigen::Index c = 0; c < channels; ++c) {
       if (group_of_(channel_rep_(c)) == g) channel_order_(q++) = static_cast<int>(c);
     }
+    for (int j = 0; j < m; ++j) {
+      if (input_group_(j) == g) group_inputs_(r++) = j;
+    }
+    if (p - group_begin_(g) > kMaxSplitGroup || q - channel_begin_(g) > kMaxSplitGroup) {
+      groups_fit_ = false;
+    }
   }
   group_begin_(num_groups_) = p;
   channel_begin_(num_groups_) = q;
-  for (int k = 0; k < N; ++k) {
-    const auto K = static_cast<std::size_t>(k);
-    for (int b = 0; b < n; ++b) {
-      for (int a = 0; a < n; ++a) Acl_p_[K](a, b) = Acl_[K](order_(a), order_(b));
-      for (int j = 0; j < m; ++j) S_p_[K](j, b) = S_[K](j, order_(b));
+  input_begin_(num_groups_) = r;
+  // The groups ordered by class (states, then channels), so equal ones run side by side.
+  const auto class_of = [&](int g) {
+    return std::pair{group_begin_(g + 1) - group_begin_(g),
+                     channel_begin_(g + 1) - channel_begin_(g)};
+  };
+  for (int g = 0; g < num_groups_; ++g) {
+    int at = g;
+    for (; at > 0 && class_of(g) < class_of(group_run_(at - 1)); --at) {
+      group_run_(at) = group_run_(at - 1);
+    }
+    group_run_(at) = g;
+  }
+  // Each group's closed-loop blocks and gain rows, step by step, in its own contiguous slice.
+  std::size_t acl_at = 0, gain_at = 0;
+  for (int g = 0; g < num_groups_; ++g) {
+    const int b = group_begin_(g), s = group_begin_(g + 1) - b;
+    const int ib = input_begin_(g), ni = input_begin_(g + 1) - ib;
+    acl_offset_(g) = static_cast<std::ptrdiff_t>(acl_at);
+    gain_offset_(g) = static_cast<std::ptrdiff_t>(gain_at);
+    for (int k = 0; k < N; ++k) {
+      const auto K = static_cast<std::size_t>(k);
+      for (int c = 0; c < s; ++c) {
+        for (int a = 0; a < s; ++a) acl_blocks_[acl_at++] = Acl_[K](order_(b + a), order_(b + c));
+      }
+      for (int i = 0; i < ni; ++i) {
+        for (int c = 0; c < s; ++c)
+          gain_blocks_[gain_at++] = S_[K](group_inputs_(ib + i), order_(b + c));
+      }
     }
   }
+  off_group_zero_ = false;
   sensor_C_ = C;
   sensor_V_ = V;
   groups_valid_ = true;
@@ -304,120 +337,194 @@ void ChanceConstraintTube::Regroup(const Eigen::MatrixXd& C, const Eigen::Matrix
 
 namespace {
 
-// One group's prediction and measurement factors at step k of the split recursion (5.3), on the
-// permuted blocks: S Sigma (the group's inputs), P = Acl Sigma Acl' + W, P C', the Cholesky
-// factor of L = C P C' + V and T = L^-1 C P. Size > 0 fixes the group's size so the loops
-// unroll; 0 takes it from `end`. Returns `informed` unless the factorization failed (false).
+// Eigen's storage for a group dimension: fixed when known at compile time, else dynamic on the
+// stack up to the largest split group (no heap allocation either way).
 template <int Size>
-bool PredictGroup(const Eigen::MatrixXd& Acl, const Eigen::MatrixXd& S,
-                  const Eigen::MatrixXd& Sig_p, const Eigen::MatrixXd& C_p,
-                  const Eigen::MatrixXd& V_p, const Eigen::VectorXd& w_p,
-                  const Eigen::VectorXi& input_group, int g, int b, int end, int cb, int ce,
-                  bool informed, Eigen::MatrixXd& Sn, Eigen::MatrixXd& M, Eigen::MatrixXd& P_p,
-                  Eigen::MatrixXd& PCt_p, Eigen::MatrixXd& L_p, Eigen::MatrixXd& T_p) {
-  const int m = static_cast<int>(S.rows());
-  const int e = Size > 0 ? b + Size : end;
-  for (int c = b; c < e; ++c) {  // S Sigma, Acl Sigma
-    for (int j = 0; j < m; ++j) {
-      if (input_group(j) != g) continue;
-      double sum = 0.0;
-      for (int l = b; l < e; ++l) sum += S(j, l) * Sig_p(l, c);
-      Sn(j, c) = sum;
+constexpr int kMaxOf = Size == Eigen::Dynamic ? ChanceConstraintTube::kMaxSplitGroup : Size;
+template <int Rows, int Cols>
+using GroupMatrix =
+    Eigen::Matrix<double, Rows, Cols, (Rows == 1 && Cols != 1) ? Eigen::RowMajor : Eigen::ColMajor,
+                  kMaxOf<Rows>, kMaxOf<Cols>>;
+
+// One group of the split recursion: where its states, channels, inputs and per-step blocks are.
+struct GroupSlices {
+  const int* states;  // ascending state indices, `size` of them
+  int size;
+  const int* channels;  // sensor channels (rows of C), `num_channels` of them
+  int num_channels;
+  const int* inputs;  // inputs whose gain rows read this group, `num_inputs` of them
+  int num_inputs;
+  const double* acl;   // N blocks of size x size (column-major) of A + B S_k
+  const double* gain;  // N blocks of num_inputs rows of `size` entries (row-major) of S_k
+};
+
+// L = F D F' (F unit lower triangular) of the q x q matrix L, in place: F below the diagonal,
+// 1 / D on it; false if L is not numerically positive definite (a pivot d <= 0). Plain loops
+// without square roots: Eigen's LLT dispatches to blocked kernels even at 1 x 1, and every
+// square root and division lies on the recursion's critical path (one division per pivot here).
+template <class Matrix>
+[[gnu::always_inline]] inline bool LdltInPlace(Matrix& L, int q) {
+  double d[ChanceConstraintTube::kMaxSplitGroup];
+  for (int j = 0; j < q; ++j) {
+    double pivot = L(j, j);
+    for (int t = 0; t < j; ++t) pivot -= L(j, t) * L(j, t) * d[t];
+    if (!(pivot > 0.0)) return false;
+    d[j] = pivot;
+    const double inv = 1.0 / pivot;
+    for (int i = j + 1; i < q; ++i) {
+      double x = L(i, j);
+      for (int t = 0; t < j; ++t) x -= L(i, t) * L(j, t) * d[t];
+      L(i, j) = x * inv;
     }
-    for (int r = b; r < e; ++r) {
-      double sum = 0.0;
-      for (int l = b; l < e; ++l) sum += Acl(r, l) * Sig_p(l, c);
-      M(r, c) = sum;
-    }
-  }
-  for (int c = b; c < e; ++c) {  // P = Acl Sigma Acl' + W
-    for (int r = b; r < e; ++r) {
-      double sum = 0.0;
-      for (int l = b; l < e; ++l) sum += M(r, l) * Acl(c, l);
-      P_p(r, c) = sum;
-    }
-    P_p(c, c) += w_p(c);
-  }
-  if (ce == cb || !informed) return informed;
-  for (int q = cb; q < ce; ++q) {  // P C'
-    for (int r = b; r < e; ++r) {
-      double sum = 0.0;
-      for (int l = b; l < e; ++l) sum += P_p(r, l) * C_p(q, l);
-      PCt_p(r, q) = sum;
-    }
-  }
-  for (int q = cb; q < ce; ++q) {  // L = C P C' + V, factored in place (lower Cholesky)
-    for (int t = cb; t < ce; ++t) {
-      double sum = 0.0;
-      for (int l = b; l < e; ++l) sum += C_p(t, l) * PCt_p(l, q);
-      L_p(t, q) = sum + V_p(t, q);
-    }
-  }
-  for (int j = cb; j < ce; ++j) {
-    double d = L_p(j, j);
-    for (int t = cb; t < j; ++t) d -= L_p(j, t) * L_p(j, t);
-    if (!(d > 0.0)) return false;  // the full L is positive definite iff every block is
-    L_p(j, j) = std::sqrt(d);
-    for (int i = j + 1; i < ce; ++i) {
-      double x = L_p(i, j);
-      for (int t = cb; t < j; ++t) x -= L_p(i, t) * L_p(j, t);
-      L_p(i, j) = x / L_p(j, j);
-    }
-  }
-  for (int c = b; c < e; ++c) {  // T = L^-1 C P: forward, then backward substitution
-    for (int q = cb; q < ce; ++q) {
-      double x = PCt_p(c, q);
-      for (int t = cb; t < q; ++t) x -= L_p(q, t) * T_p(t, c);
-      T_p(q, c) = x / L_p(q, q);
-    }
-    for (int q = ce - 1; q >= cb; --q) {
-      double x = T_p(q, c);
-      for (int t = q + 1; t < ce; ++t) x -= L_p(t, q) * T_p(t, c);
-      T_p(q, c) = x / L_p(q, q);
-    }
+    L(j, j) = inv;
   }
   return true;
 }
 
-// Sigma_{k+1} = P - P C' L^-1 C P of one group (P alone when some group's update failed),
-// symmetrized, into the permuted next_p and scattered into the full Sigma_{k+1}.
-template <int Size>
-void PosteriorOfGroup(const Eigen::MatrixXd& P_p, const Eigen::MatrixXd& PCt_p,
-                      const Eigen::MatrixXd& T_p, const Eigen::VectorXi& order, int b, int end,
-                      int cb, int ce, bool informed, Eigen::MatrixXd& next_p,
-                      Eigen::MatrixXd& full) {
-  const int e = Size > 0 ? b + Size : end;
-  if (!informed) ce = cb;
-  for (int c = b; c < e; ++c) {
-    for (int r = b; r < e; ++r) {
-      double gain = 0.0;
-      for (int q = cb; q < ce; ++q) gain += PCt_p(r, q) * T_p(q, c);
-      next_p(r, c) = P_p(r, c) - gain;
+// X <- L^-1 X for L factored by LdltInPlace (q x q) and X q x s.
+template <class Factor, class Rhs>
+[[gnu::always_inline]] inline void LdltSolveInPlace(const Factor& L, int q, int s, Rhs& X) {
+  for (int c = 0; c < s; ++c) {
+    for (int r = 1; r < q; ++r) {
+      for (int t = 0; t < r; ++t) X(r, c) -= L(r, t) * X(t, c);
     }
-  }
-  for (int r = b; r < e; ++r) {
-    for (int c = r + 1; c < e; ++c) {
-      next_p(r, c) = next_p(c, r) = 0.5 * (next_p(r, c) + next_p(c, r));
+    for (int r = 0; r < q; ++r) X(r, c) *= L(r, r);
+    for (int r = q - 2; r >= 0; --r) {
+      for (int t = r + 1; t < q; ++t) X(r, c) -= L(t, r) * X(t, c);
     }
-  }
-  for (int c = b; c < e; ++c) {
-    for (int r = b; r < e; ++r) full(order(r), order(c)) = next_p(r, c);
   }
 }
 
-// Calls f(std::integral_constant<int, size>) for a group of 1, 2 or 3 states (unrolled loops)
-// and f(std::integral_constant<int, 0>) otherwise (the size taken from the group's bounds).
-template <class F>
-auto WithGroupSize(int size, F f) {
-  switch (size) {
+// The recursion (5.3), (5.7)-(5.8) of one group: Start gathers its blocks of Sigma_0, C, V and
+// W; Step(k) takes Sigma_k to Sigma_{k+1}, written into the group's block of sigma[k + 1]
+// (entries outside it untouched), and the input deltas of its inputs into column k of delta_u.
+// S and Q fix the group's state and channel counts at compile time (Eigen::Dynamic: on the
+// stack, up to kMaxSplitGroup).
+template <int S, int Q>
+class GroupRecursion {
+ public:
+  void Start(const GroupSlices& g, const Eigen::MatrixXd& Sigma0, const Eigen::MatrixXd& C,
+             const Eigen::MatrixXd& V, const Eigen::VectorXd& w) {
+    g_ = &g;
+    s_ = S == Eigen::Dynamic ? g.size : S;  // g.size == S, g.num_channels == Q when fixed
+    q_ = Q == Eigen::Dynamic ? g.num_channels : Q;
+    const int s = s_, q = q_;
+    Sig_.resize(s, s);
+    C_.resize(q, s);
+    V_.resize(q, q);
+    w_.resize(s);
+    for (int b = 0; b < s; ++b) {
+      for (int a = 0; a < s; ++a) Sig_(a, b) = Sigma0(g.states[a], g.states[b]);
+      for (int c = 0; c < q; ++c) C_(c, b) = C(g.channels[c], g.states[b]);
+      w_(b) = w(g.states[b]);
+    }
+    for (int d = 0; d < q; ++d) {
+      for (int c = 0; c < q; ++c) V_(c, d) = V(g.channels[c], g.channels[d]);
+    }
+  }
+
+  // False if L = C P C' + V is not positive definite at step k (Sigma_{k+1} then unwritten).
+  bool Step(int k, double chi2, std::vector<Eigen::MatrixXd>* sigma, Eigen::MatrixXd* delta_u) {
+    const GroupSlices& g = *g_;
+    const int s = S == Eigen::Dynamic ? s_ : S, q = Q == Eigen::Dynamic ? q_ : Q;
+    using Block = Eigen::Map<const GroupMatrix<S, S>>;
+    using GainRow = Eigen::Map<const Eigen::Matrix<double, 1, S, Eigen::RowMajor, 1, kMaxOf<S>>>;
+    const Block Acl(g.acl + static_cast<std::ptrdiff_t>(k) * s * s, s, s);
+    for (int i = 0; i < g.num_inputs; ++i) {  // S_k Sigma_k S_k' on the input's own group
+      const GainRow row(g.gain + (static_cast<std::ptrdiff_t>(k) * g.num_inputs + i) * s, 1, s);
+      const double variance = row.lazyProduct(Sig_).dot(row);
+      (*delta_u)(g.inputs[i], k) = std::sqrt(chi2 * std::max(0.0, variance));
+    }
+    GroupMatrix<S, S> M(s, s), P(s, s);  // P = Acl Sigma Acl' + W
+    M.noalias() = Acl.lazyProduct(Sig_);
+    P.noalias() = M.lazyProduct(Acl.transpose());
+    P.diagonal() += w_;
+    if constexpr (Q == 0) {
+      Sig_ = P;
+    } else if (q == 0) {
+      Sig_ = P;
+    } else {  // Sigma_{k+1} = P - P C' L^-1 C P
+      const GroupMatrix<S, Q> PCt = P.lazyProduct(C_.transpose());
+      GroupMatrix<Q, Q> L = C_.lazyProduct(PCt);
+      L += V_;
+      if (!LdltInPlace(L, q)) return false;
+      GroupMatrix<Q, S> T = PCt.transpose();
+      LdltSolveInPlace(L, q, s, T);
+      Sig_.noalias() = P - PCt.lazyProduct(T);
+    }
+    Eigen::MatrixXd& full = (*sigma)[static_cast<std::size_t>(k) + 1];
+    for (int b = 0; b < s; ++b) {  // symmetrized, as the full recursion does
+      for (int a = b + 1; a < s; ++a) Sig_(a, b) = Sig_(b, a) = 0.5 * (Sig_(a, b) + Sig_(b, a));
+      for (int a = 0; a < s; ++a) full(g.states[a], g.states[b]) = Sig_(a, b);
+    }
+    return true;
+  }
+
+ private:
+  const GroupSlices* g_ = nullptr;
+  int s_ = 0, q_ = 0;
+  GroupMatrix<S, S> Sig_;
+  GroupMatrix<Q, S> C_;
+  GroupMatrix<Q, Q> V_;
+  GroupMatrix<S, 1> w_;
+};
+
+// Up to kBatch groups of one class (S states, Q channels) step by step in lockstep: their
+// recursions are independent chains of short dependent operations, so interleaving them keeps
+// the processor busy where one group alone waits on each result. Returns -1, or the first step
+// at which some group's L was not positive definite (the full recursion then skips the
+// measurement update of every group at that step: the caller reruns it whole).
+constexpr int kBatch = 4;
+template <int S, int Q>
+int PropagateBatch(const GroupSlices* groups, int count, const Eigen::MatrixXd& Sigma0,
+                   const Eigen::MatrixXd& C, const Eigen::MatrixXd& V, const Eigen::VectorXd& w,
+                   double chi2, std::vector<Eigen::MatrixXd>* sigma, Eigen::MatrixXd* delta_u) {
+  const int N = static_cast<int>(sigma->size()) - 1;
+  GroupRecursion<S, Q> rec[kBatch];
+  for (int j = 0; j < count; ++j) rec[j].Start(groups[j], Sigma0, C, V, w);
+  for (int k = 0; k < N; ++k) {
+    bool ok = true;
+    for (int j = 0; j < count; ++j) ok &= rec[j].Step(k, chi2, sigma, delta_u);
+    if (!ok) return k;
+  }
+  return -1;
+}
+
+// PropagateBatch with the class's state count (1-3) and channel count (0-3) fixed at compile
+// time where they are small, so the 2 x 2 products unroll; dynamic (on the stack) otherwise.
+template <int S>
+int PropagateBatchWithChannels(const GroupSlices* groups, int count, const Eigen::MatrixXd& Sigma0,
+                               const Eigen::MatrixXd& C, const Eigen::MatrixXd& V,
+                               const Eigen::VectorXd& w, double chi2,
+                               std::vector<Eigen::MatrixXd>* sigma, Eigen::MatrixXd* delta_u) {
+  switch (groups[0].num_channels) {
+    case 0:
+      return PropagateBatch<S, 0>(groups, count, Sigma0, C, V, w, chi2, sigma, delta_u);
     case 1:
-      return f(std::integral_constant<int, 1>{});
+      return PropagateBatch<S, 1>(groups, count, Sigma0, C, V, w, chi2, sigma, delta_u);
     case 2:
-      return f(std::integral_constant<int, 2>{});
+      return PropagateBatch<S, 2>(groups, count, Sigma0, C, V, w, chi2, sigma, delta_u);
     case 3:
-      return f(std::integral_constant<int, 3>{});
+      return PropagateBatch<S, 3>(groups, count, Sigma0, C, V, w, chi2, sigma, delta_u);
     default:
-      return f(std::integral_constant<int, 0>{});
+      return PropagateBatch<S, Eigen::Dynamic>(groups, count, Sigma0, C, V, w, chi2, sigma,
+                                               delta_u);
+  }
+}
+
+int PropagateAnyBatch(const GroupSlices* groups, int count, const Eigen::MatrixXd& Sigma0,
+                      const Eigen::MatrixXd& C, const Eigen::MatrixXd& V, const Eigen::VectorXd& w,
+                      double chi2, std::vector<Eigen::MatrixXd>* sigma, Eigen::MatrixXd* delta_u) {
+  switch (groups[0].size) {
+    case 1:
+      return PropagateBatchWithChannels<1>(groups, count, Sigma0, C, V, w, chi2, sigma, delta_u);
+    case 2:
+      return PropagateBatchWithChannels<2>(groups, count, Sigma0, C, V, w, chi2, sigma, delta_u);
+    case 3:
+      return PropagateBatchWithChannels<3>(groups, count, Sigma0, C, V, w, chi2, sigma, delta_u);
+    default:
+      return PropagateBatchWithChannels<Eigen::Dynamic>(groups, count, Sigma0, C, V, w, chi2, sigma,
+                                                        delta_u);
   }
 }
 
@@ -433,71 +540,53 @@ bool ChanceConstraintTube::KeepsToGroups(const Eigen::MatrixXd& Sigma0) const {
   return true;
 }
 
-void ChanceConstraintTube::PropagateInGroups(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V) {
-  const int n = problem_.state_size;
-  const int m = problem_.input_size;
+bool ChanceConstraintTube::PropagateInGroups(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V) {
   const int N = problem_.horizon;
   const int nb = problem_.num_bounded_states();
-  const Eigen::Index channels = C.rows();
-  FailsafeResize(&C_p_, channels, n);
-  FailsafeResize(&V_p_, channels, channels);
-  FailsafeResize(&PCt_p_, n, channels);
-  FailsafeResize(&T_p_, channels, n);
-  FailsafeResize(&L_p_, channels, channels);
-  const double chi2 = chi_square_;
-  const auto sd = [chi2](double variance) { return std::sqrt(chi2 * std::max(0.0, variance)); };
-  // The permuted belief, sensor and noise: every group a diagonal block.
-  for (int b = 0; b < n; ++b) {
-    for (int a = 0; a < n; ++a) Sig_p_(a, b) = Sigma_[0](order_(a), order_(b));
-    w_p_(b) = w_diag_(order_(b));
-    for (Eigen::Index c = 0; c < channels; ++c) C_p_(c, b) = C(channel_order_(c), order_(b));
+  if (!off_group_zero_) {  // entries between groups: zero, and left so by the groups
+    for (int k = 1; k <= N; ++k) Sigma_[static_cast<std::size_t>(k)].setZero();
+    off_group_zero_ = true;
   }
-  for (Eigen::Index d = 0; d < channels; ++d) {
-    for (Eigen::Index c = 0; c < channels; ++c)
-      V_p_(c, d) = V(channel_order_(c), channel_order_(d));
+  delta_u_.setZero();  // inputs of no group (a zero gain at every step) keep it
+  const bool sensor = C.rows() > 0;
+  // Groups of one class (states, channels) follow one another in group_run_ (Regroup): each run
+  // goes in batches of up to kBatch.
+  GroupSlices batch[kBatch];
+  int count = 0;
+  for (int r = 0; r < num_groups_; ++r) {
+    const int g = group_run_(r);
+    const int b = group_begin_(g), cb = channel_begin_(g), ib = input_begin_(g);
+    GroupSlices& slices = batch[count];
+    slices = GroupSlices{order_.data() + b,
+                         group_begin_(g + 1) - b,
+                         channel_order_.data() + cb,
+                         sensor ? channel_begin_(g + 1) - cb : 0,
+                         group_inputs_.data() + ib,
+                         input_begin_(g + 1) - ib,
+                         acl_blocks_.data() + acl_offset_(g),
+                         gain_blocks_.data() + gain_offset_(g)};
+    ++count;
+    const bool last = r + 1 == num_groups_;
+    const int next = last ? -1 : group_run_(r + 1);
+    const bool same_class =
+        !last && group_begin_(next + 1) - group_begin_(next) == slices.size &&
+        (sensor ? channel_begin_(next + 1) - channel_begin_(next) : 0) == slices.num_channels;
+    if (count < kBatch && same_class) continue;
+    if (PropagateAnyBatch(batch, count, Sigma_[0], C, V, w_diag_, chi_square_, &Sigma_,
+                          &delta_u_) >= 0) {
+      off_group_zero_ = false;  // the full recursion rewrites every entry
+      return false;
+    }
+    count = 0;
   }
-  // The groups are a few states each: plain loops over the blocks (in the full recursion's
-  // summation order) avoid the per-call cost of Eigen's kernels, which dominates at 2 x 2.
   for (int k = 0; k < N; ++k) {
-    const auto K = static_cast<std::size_t>(k);
-    const Eigen::MatrixXd& Acl = Acl_p_[K];
-    const Eigen::MatrixXd& S = S_p_[K];
-    bool informed = channels > 0;
-    for (int g = 0; g < num_groups_; ++g) {
-      const int b = group_begin_(g), e = group_begin_(g + 1);
-      const int cb = channel_begin_(g), ce = channel_begin_(g + 1);
-      const auto predict = [&](auto size) {
-        return PredictGroup<decltype(size)::value>(Acl, S, Sig_p_, C_p_, V_p_, w_p_, input_group_,
-                                                   g, b, e, cb, ce, informed, Sn_, M_, P_p_, PCt_p_,
-                                                   L_p_, T_p_);
-      };
-      informed = WithGroupSize(e - b, predict);
-    }
-    for (int j = 0; j < m; ++j) {  // S_k Sigma_k S_k' on the input's own group
-      const int g = input_group_(j);
-      double sum = 0.0;
-      if (g >= 0) {
-        for (int c = group_begin_(g); c < group_begin_(g + 1); ++c) sum += Sn_(j, c) * S(j, c);
-      }
-      delta_u_(j, k) = sd(sum);
-    }
-    Eigen::MatrixXd& full = Sigma_[K + 1];
-    full.setZero();
-    for (int g = 0; g < num_groups_; ++g) {
-      const int b = group_begin_(g), e = group_begin_(g + 1);
-      const int cb = channel_begin_(g), ce = channel_begin_(g + 1);
-      const auto posterior = [&](auto size) {
-        PosteriorOfGroup<decltype(size)::value>(P_p_, PCt_p_, T_p_, order_, b, e, cb, ce, informed,
-                                                next_p_, full);
-      };
-      WithGroupSize(e - b, posterior);
-    }
+    const Eigen::MatrixXd& next = Sigma_[static_cast<std::size_t>(k) + 1];
     for (int s = 0; s < nb; ++s) {
       const int i = problem_.bounded_states[s];
-      delta_x_(s, k) = sd(full(i, i));
+      delta_x_(s, k) = std::sqrt(chi_square_ * std::max(0.0, next(i, i)));
     }
-    Sig_p_.swap(next_p_);
   }
+  return true;
 }
 
 void ChanceConstraintTube::Widest() {
@@ -606,12 +695,13 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
       state_groups_ = 1;
       if (settings_.split_groups && settings_.input_margin == InputMargin::kBelief) {
         if (!groups_valid_ || SensorPatternChanged(C, sensor_noise)) Regroup(C, sensor_noise);
-        if (num_groups_ > 1 && KeepsToGroups(S0)) {
+        if (groups_valid_ && num_groups_ > 1 && groups_fit_ && KeepsToGroups(S0) &&
+            PropagateInGroups(C, sensor_noise)) {
           state_groups_ = num_groups_;
-          PropagateInGroups(C, sensor_noise);
           break;
         }
       }
+      off_group_zero_ = false;  // the full recursion below writes every entry of Sigma_k
       const Eigen::Index channels = C.rows();
       const bool estimate = settings_.input_margin == InputMargin::kEstimate;
       if (estimate) {  // E_0: Sigma_0 on the bounded states, where (5.18) may move mu_0

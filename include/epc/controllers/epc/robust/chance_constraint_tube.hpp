@@ -85,10 +85,13 @@
 /// translational problem: three 2 x 2 recursions instead of one 6 x 6). The groups are the
 /// connected components of the union of those sparsity patterns, found again after SetModel and
 /// whenever the sensor's pattern changes; each Update checks @f$ \Sigma_0 @f$ in O(n^2) and
-/// runs the full recursion when it couples groups (or there is only one). The two differ by
-/// rounding only: the split one sums the same nonzero terms in its own loops (and factors L with
-/// its own Cholesky), not bit for bit as Eigen's kernels do. Belief tubes with the thesis's input
-/// margin only; state_groups() reports the groups the last Update used.
+/// runs the full recursion when it couples groups (or there is only one). Each group runs its
+/// whole horizon in turn, with products of its own size (fixed at compile time up to 3 states
+/// and 3 channels, so a 2 x 2 recursion unrolls). Where some group's L is not positive definite
+/// at a step (the full recursion then skips the measurement update of every group at that step),
+/// or a group exceeds kMaxSplitGroup states or channels, the full recursion runs instead. The two
+/// differ by rounding only (the same nonzero terms, summed by other kernels). Belief tubes with
+/// the thesis's input margin only; state_groups() reports the groups the last Update used.
 ///
 /// `Update` does not allocate once the sensor's channel count has been seen.
 
@@ -155,6 +158,10 @@ struct TubeSettings {
 /// The deltas of one step (Model/Data split: the problem and settings are fixed).
 class ChanceConstraintTube {
  public:
+  /// The largest group (states, and sensor channels) the split recursion runs; a grouping with
+  /// a larger one runs the full recursion.
+  static constexpr int kMaxSplitGroup = 12;
+
   /// @throws std::invalid_argument on an invalid problem or settings.
   ChanceConstraintTube(MpcProblem problem, TubeSettings settings);
 
@@ -226,7 +233,8 @@ class ChanceConstraintTube {
   int Root(int i);
   void Join(int a, int b);
   bool KeepsToGroups(const Eigen::MatrixXd& Sigma0) const;
-  void PropagateInGroups(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V);
+  // False (Sigma_k partly written) when some group's L was not positive definite at a step.
+  bool PropagateInGroups(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V);
 
   MpcProblem problem_;
   TubeSettings settings_;
@@ -246,19 +254,24 @@ class ChanceConstraintTube {
   Eigen::MatrixXd difference_, difference_v_;  // n x n and channels x channels
   // Sized by their first test (built apart then: a failed allocation leaves them as they were).
   Eigen::LDLT<Eigen::MatrixXd> ldlt_, ldlt_v_;
-  // Independent state groups, in the permuted order that makes each one a contiguous block:
-  // state order_(p) sits at position p, group g spans [group_begin_(g), group_begin_(g + 1)) of
-  // the states and [channel_begin_(g), channel_begin_(g + 1)) of the channels.
-  bool groups_valid_ = false;  // for the model in use and the pattern of sensor_C_, sensor_V_
+  // Independent state groups: group g has the states order_[group_begin_(g), group_begin_(g+1))
+  // (ascending), the channels channel_order_[channel_begin_(g), ...) and the inputs
+  // group_inputs_[input_begin_(g), ...); its blocks of A + B S_k (s x s, column-major) and its
+  // inputs' rows of S_k (row-major) for k = 0..N-1 follow one another in acl_blocks_ from
+  // acl_offset_(g) and in gain_blocks_ from gain_offset_(g).
+  bool groups_valid_ = false;    // for the model in use and the pattern of sensor_C_, sensor_V_
+  bool groups_fit_ = false;      // every group and its channels within kMaxSplitGroup
+  bool off_group_zero_ = false;  // Sigma_1..Sigma_N are zero between the groups
   int num_groups_ = 1;
   int state_groups_ = 1;
-  Eigen::VectorXi parent_, group_of_, order_, group_begin_, channel_begin_;  // n, n, n, n+1, n+1
-  Eigen::VectorXi channel_order_, channel_rep_;                              // channels
-  Eigen::VectorXi input_group_;  // m: the group each input's gain rows read (-1: none)
+  Eigen::VectorXi parent_, group_of_, order_;  // n
+  Eigen::VectorXi group_run_;  // n: the groups by class (size, channels), equal ones adjacent
+  Eigen::VectorXi group_begin_, channel_begin_, input_begin_;  // n + 1
+  Eigen::VectorXi channel_order_, channel_rep_;                // channels
+  Eigen::VectorXi input_group_, group_inputs_;  // m; input_group_: the group its gain reads, or -1
+  Eigen::Matrix<std::ptrdiff_t, Eigen::Dynamic, 1> acl_offset_, gain_offset_;  // n
+  std::vector<double> acl_blocks_, gain_blocks_;  // N n^2 and N m n: room for any grouping
   Eigen::MatrixXd sensor_C_, sensor_V_;
-  std::vector<Eigen::MatrixXd> Acl_p_, S_p_;
-  Eigen::VectorXd w_p_;
-  Eigen::MatrixXd Sig_p_, next_p_, P_p_, C_p_, V_p_, PCt_p_, L_p_, T_p_;
   // Workspace.
   Eigen::MatrixXd P_, PCt_, L_, T_, Phi_, Phi_next_, Sn_, M_, E_, gain_;
   Eigen::VectorXd box_, sum_;
