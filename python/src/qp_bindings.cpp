@@ -22,6 +22,7 @@ struct PyQpResult {
   int proximal_iterations = 0;
   int refactorizations = 0;
   int refinements = 0;
+  bool range_space = false;
   double primal_residual = 0.0;
   double stationarity_residual = 0.0;
   double complementarity_residual = 0.0;
@@ -41,6 +42,7 @@ PyQpResult Copy(const QpResult& r) {
   out.proximal_iterations = r.proximal_iterations;
   out.refactorizations = r.refactorizations;
   out.refinements = r.refinements;
+  out.range_space = r.range_space;
   out.primal_residual = r.residuals.primal;
   out.stationarity_residual = r.residuals.stationarity;
   out.complementarity_residual = r.residuals.complementarity;
@@ -103,7 +105,7 @@ QpSettings SettingsFrom(const py::handle& settings, const py::kwargs& kwargs) {
                             "' (known: max_iterations, time_limit_s, time_check_interval, "
                             "primal_tolerance, dual_tolerance, dependency_tolerance, "
                             "stationarity_tolerance, max_refactorizations, proximal, "
-                            "proximal_rho, equilibrate)");
+                            "proximal_rho, equilibrate, range_space)");
     }
     obj.attr(k.c_str()) = value;
   }
@@ -255,6 +257,10 @@ void BindQp(py::module_& m) {
                      "rho of the proximal-point mode, relative to max H_ii")
       .def_readwrite("equilibrate", &QpSettings::equilibrate,
                      "factorise D H D (d_j = 1/sqrt(H_jj) as a power of two); from the next H")
+      .def_readwrite("range_space", &QpSettings::range_space,
+                     "iterate on the Gram matrix of the active normals in the metric of H^-1 "
+                     "(O(q^2) per active-set change) once H and A are fixed; the factorisation "
+                     "takes over on a dependent constraint or a failed check")
       .def("validate", &QpSettings::Validate, "Raises ValueError naming the first invalid field.")
       .def("__repr__", [](const QpSettings& s) {
         return "QpSettings(max_iterations=" + std::to_string(s.max_iterations) +
@@ -297,6 +303,8 @@ void BindQp(py::module_& m) {
                     "fresh factorisations after a failed final check or an unproven certificate")
       .def_readonly("refinements", &PyQpResult::refinements,
                     "iterative-refinement steps on the active set (0 if none were needed)")
+      .def_readonly("range_space", &PyQpResult::range_space,
+                    "True when the range-space iterations found the answer")
       .def_readonly("primal_residual", &PyQpResult::primal_residual,
                     "final check: worst row-norm-scaled violation (solved and inaccurate)")
       .def_readonly("stationarity_residual", &PyQpResult::stationarity_residual,

@@ -55,7 +55,10 @@ def test_layouts_give_the_same_solution_and_warm_start_reuses_the_active_set():
     lb, ub = -np.ones(3), np.ones(3)
     s = epc.DenseQpSolver(3, 2)
     r_c = s.solve(h, A, l, u, lb, ub, H=H)                       # C-ordered: copied
-    r_f = s.solve(h, np.asfortranarray(A), l, u, lb, ub, H=np.asfortranarray(H))  # in place
+    # In place, by a second solver: its first solve takes the same path as s's (later solves on
+    # one H and A move to the range-space iterations, equal to rounding only).
+    r_f = epc.DenseQpSolver(3, 2).solve(h, np.asfortranarray(A), l, u, lb, ub,
+                                        H=np.asfortranarray(H))
     assert r_c.status == epc.QpStatus.solved and r_c.solved
     np.testing.assert_array_equal(r_c.z, r_f.z)
     # KKT: H z + h + A' lam + mu = 0.
@@ -171,3 +174,27 @@ def test_equilibrate_and_the_final_check_fields():
     np.testing.assert_allclose(answers[0], answers[1], rtol=1e-9, atol=1e-12)
     with pytest.raises(ValueError, match="unknown setting 'equilibrat'"):
         epc.QpSettings(equilibrat=True)
+
+
+def test_range_space_iterations_answer_a_fixed_problem_as_the_factorisation_does():
+    # Two solves on one H and A: the second runs in the range space (the dual weights are formed
+    # once H and A are seen unchanged) and gives the factorisation's answer.
+    rng = np.random.default_rng(3)
+    M = rng.standard_normal((6, 6))
+    H = M @ M.T + 6.0 * np.eye(6)
+    A = rng.standard_normal((4, 6))
+    l, u = -0.2 * np.ones(4), 0.2 * np.ones(4)
+    lb, ub = -0.3 * np.ones(6), 0.3 * np.ones(6)
+    answers = {}
+    for range_space in (False, True):
+        settings = epc.QpSettings(range_space=range_space)
+        assert settings.range_space == range_space
+        s = epc.DenseQpSolver(6, 4, settings)
+        assert s.set_hessian(H)
+        for h in (rng.standard_normal(6) * 3.0, np.full(6, 2.0)):
+            r = s.solve(h, A, l, u, lb, ub)
+        assert r.status == epc.QpStatus.solved
+        assert len(r.active_set) > 0
+        assert r.range_space == range_space
+        answers[range_space] = r.z
+    np.testing.assert_allclose(answers[True], answers[False], rtol=1e-9, atol=1e-12)

@@ -79,6 +79,7 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   q_ = 0;
   q_eq_ = 0;
   factorization_valid_ = false;
+  range_kept_ = false;
   j_is_j0_ = false;
   hessian_state_ = HessianState::kUnset;
   // With no rows there is nothing to set.
@@ -95,10 +96,14 @@ void DenseQpSolver::ReleaseWorkspace() {
   hessian_state_ = HessianState::kUnset;
   constraints_state_ = ConstraintsState::kUnset;
   factorization_valid_ = false;
-  for (Eigen::MatrixXd* matrix : {&H_, &J0_, &H_inv_, &J_, &R_, &A_, &At_}) matrix->resize(0, 0);
+  range_kept_ = false;
+  for (Eigen::MatrixXd* matrix : {&H_, &J0_, &H_inv_, &J_, &R_, &A_, &At_, &Y_, &Lg_}) {
+    matrix->resize(0, 0);
+  }
   for (Eigen::VectorXd* vector :
-       {&Az_, &inv_norm_, &rank_weight_, &lo_, &up_, &z0_, &z_, &d_, &z_step_, &r_, &u_, &w_, &hw_,
-        &z_prev_, &hz_, &g_, &h_prox_, &prox_center_, &var_scale_}) {
+       {&Az_,     &inv_norm_,    &rank_weight_, &lo_, &up_, &z0_,     &z_,   &d_,
+        &z_step_, &r_,           &u_,           &w_,  &hw_, &z_prev_, &hz_,  &g_,
+        &h_prox_, &prox_center_, &var_scale_,   &Dg_, &dW_, &lam_,    &lg_w_}) {
     vector->resize(0);
   }
   llt_.compute(Eigen::MatrixXd(0, 0));  // frees its factor; computing an empty one allocates none
@@ -115,6 +120,12 @@ void DenseQpSolver::AllocateWorkspace(int n, int m) {
   R_.setZero(n, n);
   A_.setZero(m, n);
   At_.setZero(n, m);
+  Y_.setZero(n, m);
+  Lg_.setZero(n, n);
+  Dg_.setZero(n);
+  dW_.setZero(n);
+  lam_.setZero(n);
+  lg_w_.setZero(n);
   Az_.setZero(m);
   inv_norm_.setZero(m);
   row_len_.assign(m, 0);
@@ -171,6 +182,7 @@ bool DenseQpSolver::SetHessian(const MatrixRef& H) {
   hessian_state_ = HessianState::kBad;
   unconstrained_residual_bound_ = kInf;
   factorization_valid_ = false;
+  range_kept_ = false;
   weights_ = Weights::kNone;
   changed_since_solve_ = true;
   if (!H.allFinite()) return false;
@@ -295,6 +307,7 @@ void DenseQpSolver::UpdateWeights(Weights weights) {
       rank_weight_[k] = norm > 0.0 ? 1.0 / norm : 0.0;
     }
     for (int j = 0; j < n_; ++j) rank_weight_[m_ + j] = 1.0 / J0_.row(j).tail(n_ - j).norm();
+    if (z0_from_inverse_ && rho_ == 0.0) FormRangeSpaceDirections();
   } else {
     rank_weight_.head(m_) = inv_norm_;
     rank_weight_.tail(n_).setOnes();
@@ -307,6 +320,7 @@ bool DenseQpSolver::StoreConstraints(const MatrixRef& A) {
   if (constraints_state_ == ConstraintsState::kOk && A == A_) return true;  // kept as is
   constraints_state_ = ConstraintsState::kBad;
   factorization_valid_ = false;
+  range_kept_ = false;
   weights_ = Weights::kNone;
   changed_since_solve_ = true;
   if (!A.allFinite()) return false;
@@ -617,13 +631,16 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
   result_.refinements = 0;
   result_.has_certificate = false;
   result_.infeasible_constraint = -1;
+  result_.range_space = false;
   // The factorisation of the previous solve depends only on H and the normals of its active set,
   // which SetHessian and SetConstraints keep unless H or A change; a warm start edits it to the
   // requested active set instead of factorising that set again (the closed-loop case: the active
   // set moves by a few constraints per step).
   const bool reuse = factorization_valid_ && !warm_start.empty() && q_eq_ == 0;
+  const bool keep_range_space = range_kept_ && !warm_start.empty();
   factorization_valid_ = false;
-  if (!reuse) q_ = 0;
+  range_kept_ = false;
+  if (!reuse && !keep_range_space) q_ = 0;
   q_eq_ = 0;
   if (hessian_state_ != HessianState::kOk || constraints_state_ != ConstraintsState::kOk ||
       !h.allFinite() || l.hasNaN() || u.hasNaN() || lb.hasNaN() || ub.hasNaN()) {
@@ -645,8 +662,14 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
     return Finish(QpStatus::kInfeasible, h);
   }
   const DualStart how = reuse && num_equalities_ == 0 ? DualStart::kEditKept : DualStart::kFresh;
-  const QpStatus status = rho_ > 0.0 ? SolveProximal(h, warm_start, how, start)
-                                     : SolveChecked(h, warm_start, how, start);
+  QpStatus status;
+  if (rho_ > 0.0) {
+    status = SolveProximal(h, warm_start, how, start);
+  } else if (RangeSpaceApplies() && RangeSpaceIsCheaper(warm_start)) {
+    status = SolveRangeSpaceFirst(h, warm_start, keep_range_space, start);
+  } else {
+    status = SolveChecked(h, warm_start, how, start);
+  }
   return Finish(status, h);
 }
 
@@ -668,6 +691,30 @@ QpStatus DenseQpSolver::SolveChecked(const VectorRef& h,
     // dual method continue from the equality-constrained optimum on it, refined to rounding.
     RestartFresh(h, start, &status);
   }
+}
+
+QpStatus DenseQpSolver::SolveRangeSpaceFirst(const VectorRef& h,
+                                             std::span<const ActiveConstraint> warm_start,
+                                             bool keep, double start) {
+  switch (RunRangeSpace(h, warm_start, keep, start)) {
+    case RangeSpaceOutcome::kSolved:
+      if (PassesFinalCheck(h)) {
+        result_.range_space = true;
+        range_kept_ = true;
+        return QpStatus::kSolved;
+      }
+      break;
+    case RangeSpaceOutcome::kIterationLimit:
+      return QpStatus::kIterationLimit;
+    case RangeSpaceOutcome::kTimeLimit:
+      return QpStatus::kTimeLimit;
+    case RangeSpaceOutcome::kHandOver:
+      break;
+  }
+  // A constraint (nearly) dependent on W, or an answer that missed the final check: the
+  // Goldfarb-Idnani factorisation takes over from the warm start, with its own refinement,
+  // certificates and refactorisations.
+  return SolveChecked(h, warm_start, DualStart::kFresh, start);
 }
 
 QpStatus DenseQpSolver::GiveUpInaccurate(const VectorRef& h) {
@@ -789,12 +836,8 @@ void DenseQpSolver::RecordCertificate(int p, int p_sign) {
   result_.infeasible_constraint = p;
 }
 
-QpStatus DenseQpSolver::RunDualMethod(const VectorRef& h,
-                                      std::span<const ActiveConstraint> warm_start, DualStart how,
-                                      double start) {
-  unproven_infeasibility_ = false;
-  refinement_failures_ = 0;  // a budget per run: the proximal loop's first runs are the hardest
-  // Unconstrained optimum z0 = -H^-1 h, H^-1 = J0 J0' (formed by SetHessian if well conditioned).
+void DenseQpSolver::ComputeUnconstrainedOptimum(const VectorRef& h) {
+  // z0 = -H^-1 h, H^-1 = J0 J0' (formed by SetHessian if well conditioned).
   if (z0_from_inverse_) {
     z0_.noalias() = H_inv_ * h;
   } else {
@@ -804,6 +847,14 @@ QpStatus DenseQpSolver::RunDualMethod(const VectorRef& h,
   z0_ = -z0_;
   z_ = z0_;
   z_prev_ = z_;
+}
+
+QpStatus DenseQpSolver::RunDualMethod(const VectorRef& h,
+                                      std::span<const ActiveConstraint> warm_start, DualStart how,
+                                      double start) {
+  unproven_infeasibility_ = false;
+  refinement_failures_ = 0;  // a budget per run: the proximal loop's first runs are the hardest
+  ComputeUnconstrainedOptimum(h);
   bool has_redundant = false;
   if (how == DualStart::kFresh) {
     StartFresh(&has_redundant);
@@ -843,61 +894,67 @@ QpStatus DenseQpSolver::RunDualMethod(const VectorRef& h,
   return RunDualIterations(h, start);
 }
 
-QpStatus DenseQpSolver::RunDualIterations(const VectorRef& h, double start) {
+int DenseQpSolver::MostViolated(int* p_sign) const {
+  // A constraint is violated when its violation scaled by the row norm exceeds the tolerance;
+  // of these, p has the largest violation in the dual metric, v_k / sqrt(n_k' H^-1 n_k) (the
+  // distance to the constraint in the norm of H, DAQP's normalisation), which in closed-loop
+  // MPC needs a third fewer dual steps than the row norm. Az_ must be A z_.
   const double primal_tol = settings_.primal_tolerance;
+  int p = -1;
+  double best = 0.0;
+  *p_sign = 0;
+  for (int k = 0; k < m_; ++k) {
+    if (kind_[k] != Kind::kInequality || state_[k] != 0) continue;
+    const double lower_violation = lo_[k] - Az_[k];
+    const double upper_violation = Az_[k] - up_[k];
+    if (lower_violation * inv_norm_[k] > primal_tol) {
+      const double score = lower_violation * rank_weight_[k];
+      if (score > best) {
+        best = score;
+        p = k;
+        *p_sign = +1;
+      }
+    } else if (upper_violation * inv_norm_[k] > primal_tol) {
+      const double score = upper_violation * rank_weight_[k];
+      if (score > best) {
+        best = score;
+        p = k;
+        *p_sign = -1;
+      }
+    }
+  }
+  for (int j = 0; j < n_; ++j) {
+    const int k = m_ + j;
+    if (kind_[k] != Kind::kInequality || state_[k] != 0) continue;
+    const double lower_violation = lo_[k] - z_[j];
+    const double upper_violation = z_[j] - up_[k];
+    if (lower_violation > primal_tol) {
+      const double score = lower_violation * rank_weight_[k];
+      if (score > best) {
+        best = score;
+        p = k;
+        *p_sign = +1;
+      }
+    } else if (upper_violation > primal_tol) {
+      const double score = upper_violation * rank_weight_[k];
+      if (score > best) {
+        best = score;
+        p = k;
+        *p_sign = -1;
+      }
+    }
+  }
+  return p;
+}
+
+QpStatus DenseQpSolver::RunDualIterations(const VectorRef& h, double start) {
   for (;;) {
-    // A constraint is violated when its violation scaled by the row norm exceeds the tolerance;
-    // of these, p has the largest violation in the dual metric, v_k / sqrt(n_k' H^-1 n_k) (the
-    // distance to the constraint in the norm of H, DAQP's normalisation), which in closed-loop
-    // MPC needs a third fewer dual steps than the row norm.
-    int p = -1;
-    int p_sign = 0;
-    double best = 0.0;
     ComputeAz();
     // z_ off W by more than the tolerance (the factorisation's error) would make constraints at or
     // dependent on W look violated; refined first, at O(q) per iteration when it is not.
     KeepActiveSetAccurate(h);
-    for (int k = 0; k < m_; ++k) {
-      if (kind_[k] != Kind::kInequality || state_[k] != 0) continue;
-      const double lower_violation = lo_[k] - Az_[k];
-      const double upper_violation = Az_[k] - up_[k];
-      if (lower_violation * inv_norm_[k] > primal_tol) {
-        const double score = lower_violation * rank_weight_[k];
-        if (score > best) {
-          best = score;
-          p = k;
-          p_sign = +1;
-        }
-      } else if (upper_violation * inv_norm_[k] > primal_tol) {
-        const double score = upper_violation * rank_weight_[k];
-        if (score > best) {
-          best = score;
-          p = k;
-          p_sign = -1;
-        }
-      }
-    }
-    for (int j = 0; j < n_; ++j) {
-      const int k = m_ + j;
-      if (kind_[k] != Kind::kInequality || state_[k] != 0) continue;
-      const double lower_violation = lo_[k] - z_[j];
-      const double upper_violation = z_[j] - up_[k];
-      if (lower_violation > primal_tol) {
-        const double score = lower_violation * rank_weight_[k];
-        if (score > best) {
-          best = score;
-          p = k;
-          p_sign = +1;
-        }
-      } else if (upper_violation > primal_tol) {
-        const double score = upper_violation * rank_weight_[k];
-        if (score > best) {
-          best = score;
-          p = k;
-          p_sign = -1;
-        }
-      }
-    }
+    int p_sign = 0;
+    const int p = MostViolated(&p_sign);
     if (p < 0) return QpStatus::kSolved;
 
     // Dual steps until p is active; u_p accumulates its multiplier. A partial step changes J only

@@ -1,5 +1,6 @@
 // The factorisation kept across warm starts (DenseQpSolver keeps J and R of the last solve and
-// edits them to the next warm start) against fresh factorisations and cold solves.
+// edits them to the next warm start) against fresh factorisations and cold solves, and the
+// range-space iterations (QpSettings::range_space) warm-started the same way against cold solves.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -25,16 +26,26 @@ double FactorizationError(const DenseQpSolver& solver) {
   return std::max(r.orthogonality, r.triangular);
 }
 
-// Replays a closed-loop MPC sequence twice: warm-started from the previous active set (the
-// kept factorisation) and cold by a second solver. Every step must give the cold answer.
+QpSettings WithRangeSpace(bool on) {
+  QpSettings s;
+  s.range_space = on;
+  return s;
+}
+
+// Replays a closed-loop MPC sequence twice: warm-started from the previous active set and cold
+// by a second solver (Goldfarb-Idnani, H passed anew). Every step must give the cold answer.
+// Goldfarb-Idnani's kept factorisation must stay exact; with range_space, the range-space
+// iterations must answer every step whose warm start is small enough for them
+// (SetConstraints after SetHessian forms the dual weights).
 void ExpectWarmReplayMatchesCold(const std::string& problem, int horizon, int steps,
-                                 int min_constrained) {
-  SCOPED_TRACE(problem + " N=" + std::to_string(horizon));
+                                 int min_constrained, bool range_space) {
+  SCOPED_TRACE(problem + " N=" + std::to_string(horizon) +
+               (range_space ? " range space" : " Goldfarb-Idnani"));
   const QpSequence seq = RecordClosedLoopQps(MakeStandardMpc(problem, horizon, true), steps);
   const int n = static_cast<int>(seq.H.rows());
   const int m = static_cast<int>(seq.A.rows());
-  DenseQpSolver warm(n, m);
-  DenseQpSolver cold(n, m);
+  DenseQpSolver warm(n, m, WithRangeSpace(range_space));
+  DenseQpSolver cold(n, m, WithRangeSpace(false));
   ASSERT_TRUE(warm.SetHessian(seq.H));
   ASSERT_TRUE(cold.SetHessian(seq.H));
   ASSERT_TRUE(warm.SetConstraints(seq.A));
@@ -48,7 +59,13 @@ void ExpectWarmReplayMatchesCold(const std::string& problem, int horizon, int st
     const QpResult& w = warm.Solve(s.h, s.lower, s.upper, s.lower_bound, s.upper_bound, previous);
     ASSERT_EQ(w.status, QpStatus::kSolved) << "step " << k;
     EXPECT_LE((w.z - z_cold).cwiseAbs().maxCoeff(), 1e-9) << "step " << k;
-    EXPECT_LE(FactorizationError(warm), 1e-10) << "step " << k;
+    if (range_space) {
+      // Range space while the warm start has at most 2n/3 constraints (no hand-over here).
+      EXPECT_EQ(w.range_space, 3 * static_cast<int>(previous.size()) <= 2 * n) << "step " << k;
+    } else {
+      EXPECT_FALSE(w.range_space);
+      EXPECT_LE(FactorizationError(warm), 1e-10) << "step " << k;
+    }
     constrained += !w.active_set.empty();
     previous = w.active_set;
   }
@@ -59,20 +76,26 @@ void ExpectWarmReplayMatchesCold(const std::string& problem, int horizon, int st
 // bounds) reported step 67 and every later step infeasible: rounding-level entries of the kept
 // J (1e-169) underflowed in the rotations' sqrt(a^2 + b^2) and put NaN into J.
 TEST(DenseQpWarmStart, CrazyflieStateBoundLoopMatchesColdSolves) {
-  ExpectWarmReplayMatchesCold("crazyflie-hover", 15, 120, 50);
+  for (bool range_space : {false, true}) {
+    ExpectWarmReplayMatchesCold("crazyflie-hover", 15, 120, 50, range_space);
+  }
 }
 
 TEST(DenseQpWarmStart, OtherClosedLoopsMatchColdSolves) {
-  ExpectWarmReplayMatchesCold("crazyflie-hover", 10, 120, 20);
-  ExpectWarmReplayMatchesCold("attitude", 15, 120, 20);
-  ExpectWarmReplayMatchesCold("pendulum", 15, 120, 5);
+  for (bool range_space : {false, true}) {
+    ExpectWarmReplayMatchesCold("crazyflie-hover", 10, 120, 20, range_space);
+    ExpectWarmReplayMatchesCold("attitude", 15, 120, 20, range_space);
+    ExpectWarmReplayMatchesCold("pendulum", 15, 120, 5, range_space);
+  }
 }
 
 // Random sequences sharing H and A (a closed loop's shape: h and the bounds drift), each solve
-// warm-started from the previous active set or from a perturbed one. After every solve the kept
-// factorisation must satisfy J'HJ = I and J'N_W = [R; 0] and the answer must be a fresh
-// solver's cold answer. 10,000 solves.
-TEST(DenseQpWarmStart, KeptFactorizationMatchesFreshOneOnRandomSequences) {
+// warm-started from the previous active set or from a perturbed one. After every solve the
+// answer must be a fresh solver's cold answer and, where Goldfarb-Idnani answered, its kept
+// factorisation must satisfy J'HJ = I and J'N_W = [R; 0]. 10,000 solves each without and with
+// the range-space iterations (which must answer most solved steps, and hand over the others).
+void ExpectRandomWarmSequencesMatchCold(bool range_space) {
+  SCOPED_TRACE(range_space ? "range space" : "Goldfarb-Idnani");
   std::mt19937 rng(20261218);
   std::uniform_int_distribution<int> size_n(2, 10);
   std::uniform_int_distribution<int> size_m(0, 14);
@@ -82,12 +105,14 @@ TEST(DenseQpWarmStart, KeptFactorizationMatchesFreshOneOnRandomSequences) {
   int solved = 0;
   int infeasible = 0;
   int with_active = 0;
+  int by_range_space = 0;
+  int small_warm_start = 0;  // solved steps whose warm start the range space takes (<= 2n/3)
   while (solves < 10000) {
     const int n = size_n(rng);
     const int m = size_m(rng);
     const bool with_bounds = uni(rng) < 0.7;
     const QpProblem base = testing::RandomSmallQp(n, m, with_bounds, false, rng);
-    DenseQpSolver warm(n, m);
+    DenseQpSolver warm(n, m, WithRangeSpace(range_space));
     ASSERT_TRUE(warm.SetHessian(base.H));
     ASSERT_TRUE(warm.SetConstraints(base.A));
     std::vector<ActiveConstraint> previous;
@@ -106,13 +131,17 @@ TEST(DenseQpWarmStart, KeptFactorizationMatchesFreshOneOnRandomSequences) {
       std::vector<ActiveConstraint> start = previous;
       if (!start.empty() && uni(rng) < 0.3) start.erase(start.begin());
       if (uni(rng) < 0.3) start.push_back({static_cast<int>(uni(rng) * (n + m)), uni(rng) < 0.5});
-      DenseQpSolver cold(n, m);
+      DenseQpSolver cold(n, m, WithRangeSpace(false));
       const QpResult& c = cold.Solve(p.H, p.h, p.A, p.l, p.u, p.lb, p.ub);
       const QpResult& w = warm.Solve(p.h, p.l, p.u, p.lb, p.ub, start);
       ASSERT_EQ(w.status, c.status) << "n " << n << " m " << m << " step " << step;
-      ASSERT_LE(FactorizationError(warm), 1e-9) << "n " << n << " m " << m << " step " << step;
+      by_range_space += w.range_space;
+      if (!w.range_space) {
+        ASSERT_LE(FactorizationError(warm), 1e-9) << "n " << n << " m " << m << " step " << step;
+      }
       if (c.status == QpStatus::kSolved) {
         ++solved;
+        small_warm_start += 3 * static_cast<int>(start.size()) <= 2 * n;
         const double scale = 1.0 + c.z.cwiseAbs().maxCoeff();
         ASSERT_LE((w.z - c.z).cwiseAbs().maxCoeff(), 1e-9 * scale)
             << "n " << n << " m " << m << " step " << step;
@@ -127,6 +156,21 @@ TEST(DenseQpWarmStart, KeptFactorizationMatchesFreshOneOnRandomSequences) {
   EXPECT_GT(solved, 5000);
   EXPECT_GT(infeasible, 100);
   EXPECT_GT(with_active, 4000);
+  if (range_space) {
+    // Most of those it takes: the rest have equality rows (left to the factorisation) or hand
+    // over.
+    EXPECT_GT(by_range_space, small_warm_start / 2);
+  } else {
+    EXPECT_EQ(by_range_space, 0);
+  }
+}
+
+TEST(DenseQpWarmStart, KeptFactorizationMatchesFreshOneOnRandomSequences) {
+  ExpectRandomWarmSequencesMatchCold(false);
+}
+
+TEST(DenseQpWarmStart, RangeSpaceIterationsMatchColdSolvesOnRandomSequences) {
+  ExpectRandomWarmSequencesMatchCold(true);
 }
 
 TEST(DenseQpWarmStart, ChangedRowsDiscardTheKeptFactorization) {

@@ -73,6 +73,25 @@
 /// tolerance the O(n^2) product H z is skipped (most closed-loop MPC steps are unconstrained),
 /// otherwise it is computed as for any other point.
 ///
+/// Range-space iterations (QpSettings::range_space, on by default). Once H and A have stayed
+/// unchanged from one solve to the next and @f$ H^{-1} @f$ is formed (see "Final check"), the
+/// solver forms @f$ y_k = H^{-1} a_k @f$ for every row (O(m n^2), once; a bound's is a column of
+/// @f$ H^{-1} @f$) and runs the same dual method on the Gram matrix
+/// @f$ G_W = N_W^T H^{-1} N_W = L D L^T @f$ of the active normals: on W the optimum is
+/// @f$ z = z_0 + \sum_{i \in W} u_i y_i @f$ with @f$ G_W u = b_W - N_W^T z_0 @f$, an entry of G is
+/// a lookup or one dot product, adding a constraint appends one row of L (O(q^2)) and removing one
+/// is a rank-one update of the rows after it (O(q^2)), where the factorisation above costs
+/// O(n^2) either way; each
+/// step then costs O(q^2 + n q) plus the scan of the rows. It is the dual active-set method of
+/// DAQP (Arnstroem et al. 2022) in the variables z, with the same ranking and warm start as
+/// above. The Gram matrix squares the conditioning a QR of the normals sees, so a constraint whose
+/// pivot falls below 1e-10 of its own G entry (dependent on W, or nearly) hands the solve over to
+/// the factorisation from the warm start, as does an answer that fails the final check; the
+/// factorisation alone proves infeasibility, refines and refactorises. A dual step costs about
+/// @f$ q^2 + n q @f$ here against @f$ 3 n (n - q) @f$ in the factorisation, so a warm start of more
+/// than 2n/3 constraints (an MPC whose inputs are nearly all at their bounds) goes to the
+/// factorisation directly. QpResult::range_space says which one answered.
+///
 /// Equilibration (QpSettings::equilibrate). The variables are scaled, z = D z~ with
 /// @f$ d_j = 1/\sqrt{H_{jj}} @f$ rounded to a power of two (exact), and the Cholesky factor is that
 /// of @f$ D H D @f$, whose unit diagonal makes its pivots and its singularity test independent of
@@ -271,6 +290,39 @@ class DenseQpSolver {
   // kMinRelativePivot max_diag (of the equilibrated matrix if so).
   bool FactorizeHessian(double shift, double max_diag);
 
+  // Range-space iterations (dense_qp_range_space.cpp).
+  enum class RangeSpaceOutcome { kSolved, kHandOver, kIterationLimit, kTimeLimit };
+  bool RangeSpaceApplies() const;
+  // The range space for a warm start of at most 2n/3 constraints, the factorisation beyond.
+  bool RangeSpaceIsCheaper(std::span<const ActiveConstraint> warm_start) const;
+  // Y_ <- H^-1 A' (needs H_inv_).
+  void FormRangeSpaceDirections();
+  // n_a' H^-1 n_b for constraints a and b (unsigned).
+  double Gram(int a, int b) const;
+  // Appends constraint k on side sign, with that multiplier, to W and to G_W = L D L'; false (W
+  // unchanged) if its pivot is below kMinRelativeGramPivot of its own G entry.
+  bool AppendGram(int k, int sign, double multiplier);
+  // Removes the active constraint at position pos from W and G_W.
+  void RemoveGram(int pos);
+  // v <- G_W^-1 v (v of size q_).
+  void SolveGram(Eigen::Ref<Eigen::VectorXd> v) const;
+  // z_ <- z0_ + sum_i sign_i u_i y_i over W.
+  void PrimalFromMultipliers();
+  // Keeps the constraints of the last solve's W that the warm start lists (their d anew) and
+  // removes the others, as EditKept does for the factorisation.
+  void EditKeptGram(std::span<const ActiveConstraint> warm_start);
+  // keep: start from the last solve's W and G_W (range_kept_), edited to the warm start.
+  RangeSpaceOutcome RunRangeSpace(const VectorRef& h, std::span<const ActiveConstraint> warm_start,
+                                  bool keep, double start);
+  // The range-space iterations with the final check, handing over to SolveChecked.
+  QpStatus SolveRangeSpaceFirst(const VectorRef& h, std::span<const ActiveConstraint> warm_start,
+                                bool keep, double start);
+  // z0_ = -H^-1 h; z_ and z_prev_ start there.
+  void ComputeUnconstrainedOptimum(const VectorRef& h);
+  // The inequality not in W with the largest ranked violation beyond the tolerance (Az_ = A z_),
+  // its side in *sign; -1 if none.
+  int MostViolated(int* sign) const;
+
   // Stages of Solve. How the dual method starts: factorise the equalities and the warm start
   // afresh, or edit the factorisation kept from the last solve to the warm start.
   enum class DualStart { kFresh, kEditKept };
@@ -391,7 +443,13 @@ class DenseQpSolver {
   // beta: |H z0 + h|_inf <= beta |h|_inf for z0 = -H_inv_ h as RunDualMethod computes it, for
   // every h (see "Final check"); +inf in the proximal mode.
   double unconstrained_residual_bound_ = std::numeric_limits<double>::infinity();
-  Eigen::VectorXd h_prox_, prox_center_;          // proximal mode: h - rho z_k and z_k
+  Eigen::VectorXd h_prox_, prox_center_;  // proximal mode: h - rho z_k and z_k
+  // Range-space iterations: Y_ = H^-1 A' (formed with the dual weights), Lg_ the unit lower
+  // factor of the signed Gram matrix G_W (leading q_ x q_) and Dg_ its pivots, dW_ = b_W - N_W' z0
+  // (signed), lam_ the optimum on W, lg_w_ scratch.
+  Eigen::MatrixXd Y_, Lg_;
+  Eigen::VectorXd Dg_, dW_, lam_, lg_w_;
+  bool range_kept_ = false;  // the last solve ended in the range space: W, G_W kept for H and A
   std::vector<ActiveConstraint> refactor_start_;  // warm start of a rerun, capacity n
   QpResult result_;
 };

@@ -64,6 +64,12 @@ struct QpSettings {
   /// variables of very different scales (see DenseQpSolver, "Equilibration"). Applies from the
   /// next SetHessian. Off by default: MPC Hessians are assembled in consistent units.
   bool equilibrate = false;
+  /// Iterate in the range space of H first (see DenseQpSolver, "Range-space iterations"): the
+  /// Gram matrix of the active normals in the metric of H^-1, updated in O(q^2) per active-set
+  /// change, once H and A have stayed unchanged from one solve to the next and H^-1 is formed.
+  /// The Goldfarb-Idnani factorisation takes over on a dependent constraint or a failed final
+  /// check. Off: Goldfarb-Idnani only.
+  bool range_space = true;
 
   /// Throws std::invalid_argument naming the first invalid field.
   void Validate() const;
@@ -134,6 +140,9 @@ struct QpResult {
   /// Iterative-refinement steps on the active set (see DenseQpSolver, "Accuracy on the active
   /// set"); 0 when the factorisation stayed accurate.
   int refinements = 0;
+  /// The range-space iterations found the answer (false: the Goldfarb-Idnani factorisation
+  /// did, after a hand-over or where they do not apply; QpSettings::range_space).
+  bool range_space = false;
   /// The final check at z (kSolved and kInaccurate; zero otherwise).
   QpResiduals residuals;
   /// kInfeasible: a Farkas certificate (dual ray) when has_certificate. Signed like lambda and mu,
