@@ -173,6 +173,44 @@ TEST(DenseQpWarmStart, RangeSpaceIterationsMatchColdSolvesOnRandomSequences) {
   ExpectRandomWarmSequencesMatchCold(true);
 }
 
+// Two rows with one normal and crossing sides (x + y >= 1, x + y <= 0): in the range space the
+// second is dependent on the first with no multiplier to block the dual step, so the solve goes
+// to the factorisation, which proves infeasibility with a certificate. The feasible solves
+// around it stay in the range space.
+TEST(DenseQpWarmStart, RangeSpaceHandsAnInfeasibleProblemToTheFactorisation) {
+  const Eigen::MatrixXd H = Eigen::MatrixXd::Identity(2, 2);
+  Eigen::MatrixXd A(2, 2);
+  A << 1.0, 1.0, 1.0, 1.0;
+  const Eigen::VectorXd h = Eigen::Vector2d(0.5, -0.25);
+  const Eigen::VectorXd none(0);
+  DenseQpSolver solver(2, 2);
+  ASSERT_TRUE(solver.SetHessian(H));
+  ASSERT_TRUE(solver.SetConstraints(A));
+  const Eigen::VectorXd l_ok = Eigen::Vector2d(1.0, -kInf), u_ok = Eigen::Vector2d(kInf, 2.0);
+  const QpResult& first = solver.Solve(h, l_ok, u_ok, none, none);
+  ASSERT_EQ(first.status, QpStatus::kSolved);
+  EXPECT_TRUE(first.range_space);
+  EXPECT_NEAR(first.z.sum(), 1.0, 1e-12);  // the unconstrained optimum sums to -0.25
+  const std::vector<ActiveConstraint> warm = first.active_set;
+  const Eigen::VectorXd l_bad = Eigen::Vector2d(1.0, -kInf), u_bad = Eigen::Vector2d(kInf, 0.0);
+  const QpResult& bad = solver.Solve(h, l_bad, u_bad, none, none, warm);
+  EXPECT_EQ(bad.status, QpStatus::kInfeasible);
+  EXPECT_FALSE(bad.range_space);
+  ASSERT_TRUE(bad.has_certificate);
+  // A' y = 0 and the support value is negative (qp_types.hpp).
+  EXPECT_LE((A.transpose() * bad.ray_lambda + bad.ray_mu).cwiseAbs().maxCoeff(), 1e-12);
+  double support = 0.0;
+  for (int i = 0; i < 2; ++i) {
+    const double y = bad.ray_lambda[i];
+    support += y > 0.0 ? y * u_bad[i] : (y < 0.0 ? y * l_bad[i] : 0.0);
+  }
+  EXPECT_LT(support, 0.0);
+  const QpResult& again = solver.Solve(h, l_ok, u_ok, none, none, warm);
+  ASSERT_EQ(again.status, QpStatus::kSolved);
+  EXPECT_TRUE(again.range_space);
+  EXPECT_NEAR(again.z.sum(), 1.0, 1e-12);
+}
+
 TEST(DenseQpWarmStart, ChangedRowsDiscardTheKeptFactorization) {
   std::mt19937 rng(5);
   const QpProblem p = testing::RandomMpcQp(3, 2, 6, rng);
