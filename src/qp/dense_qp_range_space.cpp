@@ -49,6 +49,11 @@ double DenseQpSolver::Gram(int a, int b) const {
   return At_.col(a).head(len).dot(Y_.col(b).head(len));
 }
 
+double DenseQpSolver::GramRhs(int k, int sign) const {
+  const double bound = sign > 0 ? lo_[k] : up_[k];
+  return sign * (bound - RowDot(k, z0_));
+}
+
 bool DenseQpSolver::AppendGram(int k, int sign, double multiplier) {
   const int q = q_;
   // Row q of L D L' (L unit lower triangular): L w = g for g_i = G(q, i), i < q, by columns of L
@@ -71,8 +76,7 @@ bool DenseQpSolver::AppendGram(int k, int sign, double multiplier) {
   active_[q] = k;
   sign_[q] = static_cast<signed char>(sign);
   state_[k] = static_cast<signed char>(sign);
-  const double bound = sign > 0 ? lo_[k] : up_[k];
-  dW_[q] = sign * (bound - RowDot(k, z0_));
+  dW_[q] = GramRhs(k, sign);
   u_[q] = multiplier;
   ++q_;
   return true;
@@ -144,35 +148,13 @@ void DenseQpSolver::PrimalFromMultipliers() {
   }
 }
 
-void DenseQpSolver::EditKeptGram(std::span<const ActiveConstraint> warm_start) {
-  for (const ActiveConstraint& c : warm_start) {
-    const int sign = WarmSign(c);
-    if (sign != 0 && want_[c.index] == 0) want_[c.index] = static_cast<signed char>(sign);
-  }
-  // Descending, so that removals at the end of W cost nothing; a kept constraint's d depends on
-  // h and its bound, both new.
-  for (int i = q_ - 1; i >= 0; --i) {
-    const int k = active_[i];
-    if (want_[k] == sign_[i]) {
-      state_[k] = sign_[i];
-      const double bound = sign_[i] > 0 ? lo_[k] : up_[k];
-      dW_[i] = sign_[i] * (bound - RowDot(k, z0_));
-    } else {
-      RemoveGram(i);
-    }
-  }
-  for (const ActiveConstraint& c : warm_start) {
-    if (c.index >= 0 && c.index < m_ + n_) want_[c.index] = 0;
-  }
-}
-
 DenseQpSolver::RangeSpaceOutcome DenseQpSolver::RunRangeSpace(
     const VectorRef& h, std::span<const ActiveConstraint> warm_start, bool keep, double start) {
   ComputeUnconstrainedOptimum(h);
   q_eq_ = 0;
   // The last solve's W and G_W = L D L' (same H and A), edited to the warm start; else empty.
   if (keep) {
-    EditKeptGram(warm_start);
+    EditKept(warm_start, KeptFactor::kGram);
   } else {
     q_ = 0;
   }

@@ -762,17 +762,21 @@ void DenseQpSolver::StartFresh(bool* has_redundant) {
   q_eq_ = q_;
 }
 
-void DenseQpSolver::EditKept(std::span<const ActiveConstraint> warm_start) {
+void DenseQpSolver::EditKept(std::span<const ActiveConstraint> warm_start, KeptFactor factor) {
   for (const ActiveConstraint& c : warm_start) {
     const int sign = WarmSign(c);
     if (sign != 0 && want_[c.index] == 0) want_[c.index] = static_cast<signed char>(sign);
   }
   // Descending, so that removals at the end of the active set cost nothing. Equalities (kept
-  // only by the proximal loop, whose constraints do not change) stay.
+  // only by the proximal loop, whose constraints do not change) stay. A kept constraint's d of
+  // the range space depends on h and its bound, both new.
   for (int i = q_ - 1; i >= q_eq_; --i) {
     const int k = active_[i];
     if (want_[k] == sign_[i]) {
       state_[k] = sign_[i];
+      if (factor == KeptFactor::kGram) dW_[i] = GramRhs(k, sign_[i]);
+    } else if (factor == KeptFactor::kGram) {
+      RemoveGram(i);
     } else {
       DeleteColumn(i);
     }
@@ -860,7 +864,7 @@ QpStatus DenseQpSolver::RunDualMethod(const VectorRef& h,
     StartFresh(&has_redundant);
     if (has_redundant && !DependentEqualitiesHold()) return QpStatus::kInfeasible;
   } else {
-    EditKept(warm_start);
+    EditKept(warm_start, KeptFactor::kFactorisation);
   }
   // Warm-start constraints: factorise, then keep the largest dual-feasible subset found by
   // removing the most negative multiplier one at a time.

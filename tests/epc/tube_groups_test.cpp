@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <initializer_list>
 #include <numeric>
 #include <random>
 #include <vector>
@@ -99,6 +100,16 @@ void ExpectSameTube(const ChanceConstraintTube& split, const ChanceConstraintTub
   }
 }
 
+// SetModel(A, B), then Update(Sigma0, C, V), on each tube.
+void SetModelAndUpdate(std::initializer_list<ChanceConstraintTube*> tubes, const Eigen::MatrixXd& A,
+                       const Eigen::MatrixXd& B, const Eigen::MatrixXd& Sigma0,
+                       const Eigen::MatrixXd& C, const Eigen::MatrixXd& V) {
+  for (ChanceConstraintTube* tube : tubes) {
+    tube->SetModel(A, B);
+    tube->Update(Sigma0, C, V);
+  }
+}
+
 TEST(TubeGroups, InterleavedIndependentGroupsGiveTheFullRecursionsTube) {
   std::mt19937 rng(11);
   for (const std::vector<int>& sizes :
@@ -108,10 +119,7 @@ TEST(TubeGroups, InterleavedIndependentGroupsGiveTheFullRecursionsTube) {
       const int n = p.problem.state_size;
       ChanceConstraintTube split(p.problem, Settings(n, true));
       ChanceConstraintTube full(p.problem, Settings(n, false));
-      for (ChanceConstraintTube* tube : {&split, &full}) {
-        tube->SetModel(p.A, p.B);
-        tube->Update(p.Sigma0, p.C, p.V);
-      }
+      SetModelAndUpdate({&split, &full}, p.A, p.B, p.Sigma0, p.C, p.V);
       EXPECT_EQ(split.state_groups(), static_cast<int>(sizes.size()));
       EXPECT_EQ(full.state_groups(), 1);
       ExpectSameTube(split, full);
@@ -139,10 +147,7 @@ TEST(TubeGroups, ACoupledBeliefFallsBackToTheFullRecursion) {
   int a = 0, b = 1;
   while (p.group_of[static_cast<std::size_t>(a)] == p.group_of[static_cast<std::size_t>(b)]) ++b;
   coupled(a, b) = coupled(b, a) = 1e-5;
-  for (ChanceConstraintTube* tube : {&split, &full}) {
-    tube->SetModel(p.A, p.B);
-    tube->Update(coupled, p.C, p.V);
-  }
+  SetModelAndUpdate({&split, &full}, p.A, p.B, coupled, p.C, p.V);
   EXPECT_EQ(split.state_groups(), 1);
   EXPECT_EQ(split.state_delta(), full.state_delta());
   EXPECT_EQ(split.input_delta(), full.input_delta());
@@ -162,10 +167,7 @@ TEST(TubeGroups, ASensorOrNoiseCouplingTwoGroupsMergesThem) {
   }
   Eigen::MatrixXd V = p.V;  // channels 1 and 2 correlated
   V(1, 2) = V(2, 1) = 2e-5;
-  for (ChanceConstraintTube* tube : {&split, &full}) {
-    tube->SetModel(p.A, p.B);
-    tube->Update(p.Sigma0, C, p.V);
-  }
+  SetModelAndUpdate({&split, &full}, p.A, p.B, p.Sigma0, C, p.V);
   EXPECT_EQ(split.state_groups(), 2);
   ExpectSameTube(split, full);
   for (ChanceConstraintTube* tube : {&split, &full}) tube->Update(p.Sigma0, p.C, V);
@@ -227,11 +229,8 @@ TEST(TubeGroups, TheTranslationalProblemSplitsIntoItsThreeAxes) {
   ChanceConstraintTube split(problem, Settings(n, true)), full(problem, Settings(n, false));
   Eigen::MatrixXd Sigma0 = 1e-5 * Eigen::MatrixXd::Identity(n, n);
   Sigma0.topLeftCorner(3, 3) *= 2.0;
-  for (ChanceConstraintTube* tube : {&split, &full}) {
-    tube->SetModel(A, B);
-    tube->Update(Sigma0, Eigen::MatrixXd::Identity(n, n).topRows(3),
-                 1e-4 * Eigen::MatrixXd::Identity(3, 3));
-  }
+  SetModelAndUpdate({&split, &full}, A, B, Sigma0, Eigen::MatrixXd::Identity(n, n).topRows(3),
+                    1e-4 * Eigen::MatrixXd::Identity(3, 3));
   EXPECT_EQ(split.state_groups(), 3);
   ExpectSameTube(split, full);
 }
@@ -247,10 +246,7 @@ TEST(TubeGroups, AFailedMeasurementUpdateFallsBackToTheFullRecursion) {
   V(1, 1) = 0.0;
   ChanceConstraintTube split(p.problem, Settings(n, true));
   ChanceConstraintTube full(p.problem, Settings(n, false));
-  for (ChanceConstraintTube* tube : {&split, &full}) {
-    tube->SetModel(p.A, p.B);
-    tube->Update(p.Sigma0, C, V);
-  }
+  SetModelAndUpdate({&split, &full}, p.A, p.B, p.Sigma0, C, V);
   EXPECT_EQ(split.state_groups(), 1);
   EXPECT_EQ(split.state_delta(), full.state_delta());
   EXPECT_EQ(split.input_delta(), full.input_delta());
@@ -274,10 +270,7 @@ TEST(TubeGroups, GroupsAboveTheSplitLimitRunTheFullRecursion) {
     const int n = p.problem.state_size;
     ChanceConstraintTube split(p.problem, Settings(n, true));
     ChanceConstraintTube full(p.problem, Settings(n, false));
-    for (ChanceConstraintTube* tube : {&split, &full}) {
-      tube->SetModel(p.A, p.B);
-      tube->Update(p.Sigma0, p.C, p.V);
-    }
+    SetModelAndUpdate({&split, &full}, p.A, p.B, p.Sigma0, p.C, p.V);
     const bool fits = sizes[0] <= ChanceConstraintTube::kMaxSplitGroup;
     EXPECT_EQ(split.state_groups(), fits ? static_cast<int>(sizes.size()) : 1);
     ExpectSameTube(split, full);

@@ -308,9 +308,8 @@ class DenseQpSolver {
   void SolveGram(Eigen::Ref<Eigen::VectorXd> v) const;
   // z_ <- z0_ + sum_i sign_i u_i y_i over W.
   void PrimalFromMultipliers();
-  // Keeps the constraints of the last solve's W that the warm start lists (their d anew) and
-  // removes the others, as EditKept does for the factorisation.
-  void EditKeptGram(std::span<const ActiveConstraint> warm_start);
+  // d_k = sign (b_k - n_k' z0) of constraint k on side sign: its entry of G_W u = d_W.
+  double GramRhs(int k, int sign) const;
   // keep: start from the last solve's W and G_W (range_kept_), edited to the warm start.
   RangeSpaceOutcome RunRangeSpace(const VectorRef& h, std::span<const ActiveConstraint> warm_start,
                                   bool keep, double start);
@@ -349,8 +348,11 @@ class DenseQpSolver {
   static constexpr int kMaxRefinementFailures = 3;  // calls that missed the tolerance, per solve
   // Empties the active set and factorises the equalities; marks dependent ones kRedundant.
   void StartFresh(bool* has_redundant);
-  // Keeps the equalities and the warm start's constraints of the kept factorisation.
-  void EditKept(std::span<const ActiveConstraint> warm_start);
+  // Which factorisation of the last solve's active set EditKept edits.
+  enum class KeptFactor { kFactorisation, kGram };
+  // Keeps the equalities and the warm start's constraints of the kept factorisation (J, R) or
+  // range-space factor (G_W = L D L', d_W anew) and removes the others.
+  void EditKept(std::span<const ActiveConstraint> warm_start, KeptFactor factor);
   // Side (+1 lower, -1 upper) of a usable warm-start entry, 0 for one to skip.
   int WarmSign(const ActiveConstraint& c) const;
   // Consistency of the dependent equalities at the optimum on the independent ones; records a

@@ -337,6 +337,10 @@ void ChanceConstraintTube::Regroup(const Eigen::MatrixXd& C, const Eigen::Matrix
 
 namespace {
 
+// The half-width sqrt(chi^2 var) of the chance constraint (5.7)-(5.8) for a variance (a rounding
+// below zero counts as zero).
+double HalfWidth(double chi2, double variance) { return std::sqrt(chi2 * std::max(0.0, variance)); }
+
 // Eigen's storage for a group dimension: fixed when known at compile time, else dynamic on the
 // stack up to the largest split group (no heap allocation either way).
 template <int Size>
@@ -433,7 +437,7 @@ class GroupRecursion {
     for (int i = 0; i < g.num_inputs; ++i) {  // S_k Sigma_k S_k' on the input's own group
       const GainRow row(g.gain + (static_cast<std::ptrdiff_t>(k) * g.num_inputs + i) * s, 1, s);
       const double variance = row.lazyProduct(Sig_).dot(row);
-      (*delta_u)(g.inputs[i], k) = std::sqrt(chi2 * std::max(0.0, variance));
+      (*delta_u)(g.inputs[i], k) = HalfWidth(chi2, variance);
     }
     GroupMatrix<S, S> M(s, s), P(s, s);  // P = Acl Sigma Acl' + W
     M.noalias() = Acl.lazyProduct(Sig_);
@@ -471,32 +475,32 @@ class GroupRecursion {
 
 // Up to kBatch groups of one class (S states, Q channels) step by step in lockstep: their
 // recursions are independent chains of short dependent operations, so interleaving them keeps
-// the processor busy where one group alone waits on each result. Returns -1, or the first step
-// at which some group's L was not positive definite (the full recursion then skips the
-// measurement update of every group at that step: the caller reruns it whole).
+// the processor busy where one group alone waits on each result. False if at some step some
+// group's L was not positive definite (the full recursion then skips the measurement update of
+// every group at that step: the caller reruns it whole).
 constexpr int kBatch = 4;
 template <int S, int Q>
-int PropagateBatch(const GroupSlices* groups, int count, const Eigen::MatrixXd& Sigma0,
-                   const Eigen::MatrixXd& C, const Eigen::MatrixXd& V, const Eigen::VectorXd& w,
-                   double chi2, std::vector<Eigen::MatrixXd>* sigma, Eigen::MatrixXd* delta_u) {
+bool PropagateBatch(const GroupSlices* groups, int count, const Eigen::MatrixXd& Sigma0,
+                    const Eigen::MatrixXd& C, const Eigen::MatrixXd& V, const Eigen::VectorXd& w,
+                    double chi2, std::vector<Eigen::MatrixXd>* sigma, Eigen::MatrixXd* delta_u) {
   const int N = static_cast<int>(sigma->size()) - 1;
   GroupRecursion<S, Q> rec[kBatch];
   for (int j = 0; j < count; ++j) rec[j].Start(groups[j], Sigma0, C, V, w);
   for (int k = 0; k < N; ++k) {
     bool ok = true;
     for (int j = 0; j < count; ++j) ok &= rec[j].Step(k, chi2, sigma, delta_u);
-    if (!ok) return k;
+    if (!ok) return false;
   }
-  return -1;
+  return true;
 }
 
 // PropagateBatch with the class's state count (1-3) and channel count (0-3) fixed at compile
 // time where they are small, so the 2 x 2 products unroll; dynamic (on the stack) otherwise.
 template <int S>
-int PropagateBatchWithChannels(const GroupSlices* groups, int count, const Eigen::MatrixXd& Sigma0,
-                               const Eigen::MatrixXd& C, const Eigen::MatrixXd& V,
-                               const Eigen::VectorXd& w, double chi2,
-                               std::vector<Eigen::MatrixXd>* sigma, Eigen::MatrixXd* delta_u) {
+bool PropagateBatchWithChannels(const GroupSlices* groups, int count, const Eigen::MatrixXd& Sigma0,
+                                const Eigen::MatrixXd& C, const Eigen::MatrixXd& V,
+                                const Eigen::VectorXd& w, double chi2,
+                                std::vector<Eigen::MatrixXd>* sigma, Eigen::MatrixXd* delta_u) {
   switch (groups[0].num_channels) {
     case 0:
       return PropagateBatch<S, 0>(groups, count, Sigma0, C, V, w, chi2, sigma, delta_u);
@@ -512,9 +516,9 @@ int PropagateBatchWithChannels(const GroupSlices* groups, int count, const Eigen
   }
 }
 
-int PropagateAnyBatch(const GroupSlices* groups, int count, const Eigen::MatrixXd& Sigma0,
-                      const Eigen::MatrixXd& C, const Eigen::MatrixXd& V, const Eigen::VectorXd& w,
-                      double chi2, std::vector<Eigen::MatrixXd>* sigma, Eigen::MatrixXd* delta_u) {
+bool PropagateAnyBatch(const GroupSlices* groups, int count, const Eigen::MatrixXd& Sigma0,
+                       const Eigen::MatrixXd& C, const Eigen::MatrixXd& V, const Eigen::VectorXd& w,
+                       double chi2, std::vector<Eigen::MatrixXd>* sigma, Eigen::MatrixXd* delta_u) {
   switch (groups[0].size) {
     case 1:
       return PropagateBatchWithChannels<1>(groups, count, Sigma0, C, V, w, chi2, sigma, delta_u);
@@ -551,29 +555,27 @@ bool ChanceConstraintTube::PropagateInGroups(const Eigen::MatrixXd& C, const Eig
   const bool sensor = C.rows() > 0;
   // Groups of one class (states, channels) follow one another in group_run_ (Regroup): each run
   // goes in batches of up to kBatch.
+  const auto slices_of = [&](int g) {
+    const int b = group_begin_(g), cb = channel_begin_(g), ib = input_begin_(g);
+    return GroupSlices{order_.data() + b,
+                       group_begin_(g + 1) - b,
+                       channel_order_.data() + cb,
+                       sensor ? channel_begin_(g + 1) - cb : 0,
+                       group_inputs_.data() + ib,
+                       input_begin_(g + 1) - ib,
+                       acl_blocks_.data() + acl_offset_(g),
+                       gain_blocks_.data() + gain_offset_(g)};
+  };
   GroupSlices batch[kBatch];
   int count = 0;
   for (int r = 0; r < num_groups_; ++r) {
-    const int g = group_run_(r);
-    const int b = group_begin_(g), cb = channel_begin_(g), ib = input_begin_(g);
-    GroupSlices& slices = batch[count];
-    slices = GroupSlices{order_.data() + b,
-                         group_begin_(g + 1) - b,
-                         channel_order_.data() + cb,
-                         sensor ? channel_begin_(g + 1) - cb : 0,
-                         group_inputs_.data() + ib,
-                         input_begin_(g + 1) - ib,
-                         acl_blocks_.data() + acl_offset_(g),
-                         gain_blocks_.data() + gain_offset_(g)};
-    ++count;
-    const bool last = r + 1 == num_groups_;
-    const int next = last ? -1 : group_run_(r + 1);
-    const bool same_class =
-        !last && group_begin_(next + 1) - group_begin_(next) == slices.size &&
-        (sensor ? channel_begin_(next + 1) - channel_begin_(next) : 0) == slices.num_channels;
-    if (count < kBatch && same_class) continue;
-    if (PropagateAnyBatch(batch, count, Sigma_[0], C, V, w_diag_, chi_square_, &Sigma_,
-                          &delta_u_) >= 0) {
+    batch[count++] = slices_of(group_run_(r));
+    if (count < kBatch && r + 1 < num_groups_) {
+      const GroupSlices next = slices_of(group_run_(r + 1));
+      if (next.size == batch[0].size && next.num_channels == batch[0].num_channels) continue;
+    }
+    if (!PropagateAnyBatch(batch, count, Sigma_[0], C, V, w_diag_, chi_square_, &Sigma_,
+                           &delta_u_)) {
       off_group_zero_ = false;  // the full recursion rewrites every entry
       return false;
     }
@@ -583,7 +585,7 @@ bool ChanceConstraintTube::PropagateInGroups(const Eigen::MatrixXd& C, const Eig
     const Eigen::MatrixXd& next = Sigma_[static_cast<std::size_t>(k) + 1];
     for (int s = 0; s < nb; ++s) {
       const int i = problem_.bounded_states[s];
-      delta_x_(s, k) = std::sqrt(chi_square_ * std::max(0.0, next(i, i)));
+      delta_x_(s, k) = HalfWidth(chi_square_, next(i, i));
     }
   }
   return true;
@@ -636,7 +638,7 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
   const bool reuse = settings_.reuse_tolerance > 0.0 && settings_.type == TubeType::kBelief &&
                      settings_.input_margin == InputMargin::kBelief;
   const double chi2 = chi_square_;
-  const auto sd = [chi2](double variance) { return std::sqrt(chi2 * std::max(0.0, variance)); };
+  const auto sd = [chi2](double variance) { return HalfWidth(chi2, variance); };
   if (reuse && Sigma0.size() != 0 && Sigma0.allFinite() && CachedTubeCovers(Sigma0, C, V)) {
     for (int s = 0; s < nb; ++s)
       delta_0_(s) = sd(Sigma0(problem_.bounded_states[s], problem_.bounded_states[s]));
