@@ -23,6 +23,7 @@ struct PyQpResult {
   int refactorizations = 0;
   int refinements = 0;
   bool range_space = false;
+  bool eliminated_bounds = false;
   double primal_residual = 0.0;
   double stationarity_residual = 0.0;
   double complementarity_residual = 0.0;
@@ -43,6 +44,7 @@ PyQpResult Copy(const QpResult& r) {
   out.refactorizations = r.refactorizations;
   out.refinements = r.refinements;
   out.range_space = r.range_space;
+  out.eliminated_bounds = r.eliminated_bounds;
   out.primal_residual = r.residuals.primal;
   out.stationarity_residual = r.residuals.stationarity;
   out.complementarity_residual = r.residuals.complementarity;
@@ -105,7 +107,7 @@ QpSettings SettingsFrom(const py::handle& settings, const py::kwargs& kwargs) {
                             "' (known: max_iterations, time_limit_s, time_check_interval, "
                             "primal_tolerance, dual_tolerance, dependency_tolerance, "
                             "stationarity_tolerance, max_refactorizations, proximal, "
-                            "proximal_rho, equilibrate, range_space)");
+                            "proximal_rho, equilibrate, range_space, eliminate_bounds)");
     }
     obj.attr(k.c_str()) = value;
   }
@@ -261,6 +263,10 @@ void BindQp(py::module_& m) {
                      "iterate on the Gram matrix of the active normals in the metric of H^-1 "
                      "(O(q^2) per active-set change) once H and A are fixed; the factorisation "
                      "takes over on a dependent constraint or a failed check")
+      .def_readwrite("eliminate_bounds", &QpSettings::eliminate_bounds,
+                     "iterate on the free variables (O(f^2) per active-set change) when the "
+                     "warm start holds only simple bounds and the range space does not answer; "
+                     "the factorisation takes over when a row of A joins")
       .def("validate", &QpSettings::Validate, "Raises ValueError naming the first invalid field.")
       .def("__repr__", [](const QpSettings& s) {
         return "QpSettings(max_iterations=" + std::to_string(s.max_iterations) +
@@ -305,6 +311,8 @@ void BindQp(py::module_& m) {
                     "iterative-refinement steps on the active set (0 if none were needed)")
       .def_readonly("range_space", &PyQpResult::range_space,
                     "True when the range-space iterations found the answer")
+      .def_readonly("eliminated_bounds", &PyQpResult::eliminated_bounds,
+                    "True when the bound elimination found the answer")
       .def_readonly("primal_residual", &PyQpResult::primal_residual,
                     "final check: worst row-norm-scaled violation (solved and inaccurate)")
       .def_readonly("stationarity_residual", &PyQpResult::stationarity_residual,

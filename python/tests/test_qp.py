@@ -198,3 +198,29 @@ def test_range_space_iterations_answer_a_fixed_problem_as_the_factorisation_does
         assert r.range_space == range_space
         answers[range_space] = r.z
     np.testing.assert_allclose(answers[True], answers[False], rtol=1e-9, atol=1e-12)
+
+
+def test_bound_elimination_answers_an_input_bounded_problem_as_the_factorisation_does():
+    # Bounds only, most of them active: warm-started from the first answer, the second solve runs
+    # on the free variables and gives the factorisation's answer.
+    rng = np.random.default_rng(4)
+    M = rng.standard_normal((8, 8))
+    H = M @ M.T + 8.0 * np.eye(8)
+    A = np.zeros((0, 8))
+    none = np.zeros(0)
+    lb, ub = -0.1 * np.ones(8), 0.1 * np.ones(8)
+    h = 20.0 * rng.standard_normal(8)
+    answers = {}
+    for eliminate in (False, True):
+        settings = epc.QpSettings(eliminate_bounds=eliminate, range_space=False)
+        assert settings.eliminate_bounds == eliminate
+        s = epc.DenseQpSolver(8, 0, settings)
+        assert s.set_hessian(H)
+        first = s.solve(h, A, none, none, lb, ub)
+        r = s.solve(h + 0.5, A, none, none, lb, ub, warm_start=first.active_set)
+        assert r.status == epc.QpStatus.solved
+        assert len(r.active_set) > 4
+        assert r.eliminated_bounds == eliminate
+        assert not r.range_space
+        answers[eliminate] = r.z
+    np.testing.assert_allclose(answers[True], answers[False], rtol=1e-9, atol=1e-12)

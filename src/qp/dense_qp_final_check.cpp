@@ -39,8 +39,9 @@ double DenseQpSolver::PrimalResidual(bool az_current) {
 
 double DenseQpSolver::StationarityResidual(const VectorRef& h) {
   // H z + h + A' lambda + mu with lambda, mu from the multipliers u_i >= 0 of the normals
-  // n_i = sign_i a_k (qp_types.hpp): A' lambda + mu = -sum_i u_i n_i.
-  hz_.noalias() = H_ * z_;
+  // n_i = sign_i a_k (qp_types.hpp): A' lambda + mu = -sum_i u_i n_i. The bound elimination
+  // leaves H z in hz_ (hz_of_z_), from which it read the multipliers.
+  if (!hz_of_z_) hz_.noalias() = H_ * z_;
   g_.setZero();
   for (int i = 0; i < q_; ++i) {
     const int k = active_[i];
@@ -105,7 +106,9 @@ void DenseQpSolver::MeasureUnconstrainedAccuracy() {
 double DenseQpSolver::UnconstrainedStationarityBound(const VectorRef& h) const {
   // Only the exact z0 of this h qualifies (q = 0 and no step taken, or steps undone bit for bit);
   // the proximal mode's z0 is for h - rho z_k and has no bound.
-  if (rho_ > 0.0 || q_ != 0 || z_ != z0_) return std::numeric_limits<double>::infinity();
+  if (rho_ > 0.0 || q_ != 0 || !z0_of_h_ || z_ != z0_) {
+    return std::numeric_limits<double>::infinity();
+  }
   // The check's scale is at least |h|_inf.
   const double h_max = h.cwiseAbs().maxCoeff();
   return unconstrained_residual_bound_ * h_max / (1.0 + h_max);
@@ -113,6 +116,7 @@ double DenseQpSolver::UnconstrainedStationarityBound(const VectorRef& h) const {
 
 bool DenseQpSolver::PassesFinalCheck(const VectorRef& h) {
   const bool moved = SnapActiveBounds();
+  if (moved) hz_of_z_ = false;
   QpResiduals& res = result_.residuals;
   res.primal = PrimalResidual(!moved);
   // Complementarity: a constraint with a multiplier sits at its bound (PrimalResidual sees only
@@ -122,6 +126,7 @@ bool DenseQpSolver::PassesFinalCheck(const VectorRef& h) {
   const double bound = UnconstrainedStationarityBound(h);
   hz_current_ = !(bound <= settings_.stationarity_tolerance);
   res.stationarity = hz_current_ ? StationarityResidual(h) : bound;
+  hz_of_z_ = false;
   // Written so that a NaN residual fails.
   return res.primal <= settings_.primal_tolerance &&
          res.complementarity <= settings_.primal_tolerance &&

@@ -148,7 +148,7 @@ void DenseQpSolver::PrimalFromMultipliers() {
   }
 }
 
-DenseQpSolver::RangeSpaceOutcome DenseQpSolver::RunRangeSpace(
+DenseQpSolver::IterationOutcome DenseQpSolver::RunRangeSpace(
     const VectorRef& h, std::span<const ActiveConstraint> warm_start, bool keep, double start) {
   ComputeUnconstrainedOptimum(h);
   q_eq_ = 0;
@@ -191,16 +191,16 @@ DenseQpSolver::RangeSpaceOutcome DenseQpSolver::RunRangeSpace(
     ComputeAz();
     int p_sign = 0;
     const int p = MostViolated(&p_sign);
-    if (p < 0) return RangeSpaceOutcome::kSolved;
+    if (p < 0) return IterationOutcome::kSolved;
     // p dependent on W (n_p = N_W r, G_W r = N_W' H^-1 n_p): the dual moves along
     // (u_W - t r, u_p + t) without moving z until the first multiplier of W reaches zero; that
     // constraint leaves and p is tried again. No multiplier blocking proves infeasibility, which
     // the factorisation certifies.
     double u_p = 0.0;
     while (q_ == n_ || !AppendGram(p, p_sign, u_p)) {
-      if (q_ == 0) return RangeSpaceOutcome::kHandOver;
+      if (q_ == 0) return IterationOutcome::kHandOver;
       if (result_.iterations >= settings_.max_iterations) {
-        return RangeSpaceOutcome::kIterationLimit;
+        return IterationOutcome::kIterationLimit;
       }
       ++result_.iterations;
       auto r = lam_.head(q_);
@@ -214,7 +214,7 @@ DenseQpSolver::RangeSpaceOutcome DenseQpSolver::RunRangeSpace(
           drop = i;
         }
       }
-      if (drop < 0) return RangeSpaceOutcome::kHandOver;
+      if (drop < 0) return IterationOutcome::kHandOver;
       u_.head(q_) -= t * r;
       u_[drop] = 0.0;
       u_p += t;
@@ -225,10 +225,10 @@ DenseQpSolver::RangeSpaceOutcome DenseQpSolver::RunRangeSpace(
     // negative first leaves W (partial step); otherwise the full step makes p active.
     for (;;) {
       if (result_.iterations >= settings_.max_iterations) {
-        return RangeSpaceOutcome::kIterationLimit;
+        return IterationOutcome::kIterationLimit;
       }
       if (result_.iterations % settings_.time_check_interval == 0 && TimeUp(start)) {
-        return RangeSpaceOutcome::kTimeLimit;
+        return IterationOutcome::kTimeLimit;
       }
       ++result_.iterations;
       const int q = q_;
@@ -246,7 +246,7 @@ DenseQpSolver::RangeSpaceOutcome DenseQpSolver::RunRangeSpace(
           }
         }
       }
-      if (drop == p_pos || !std::isfinite(t)) return RangeSpaceOutcome::kHandOver;
+      if (drop == p_pos || !std::isfinite(t)) return IterationOutcome::kHandOver;
       u_.head(q) += t * (target - u_.head(q));
       if (drop < 0) break;
       RemoveGram(drop);

@@ -80,6 +80,7 @@ void DenseQpSolver::Setup(int n, int m, const QpSettings& settings) {
   q_eq_ = 0;
   factorization_valid_ = false;
   range_kept_ = false;
+  bounds_kept_ = false;
   j_is_j0_ = false;
   hessian_state_ = HessianState::kUnset;
   // With no rows there is nothing to set.
@@ -97,7 +98,11 @@ void DenseQpSolver::ReleaseWorkspace() {
   constraints_state_ = ConstraintsState::kUnset;
   factorization_valid_ = false;
   range_kept_ = false;
-  for (Eigen::MatrixXd* matrix : {&H_, &J0_, &H_inv_, &J_, &R_, &A_, &At_, &Y_, &Lg_}) {
+  bounds_kept_ = false;
+  free_.clear();
+  free_pos_.clear();
+  f_ = 0;
+  for (Eigen::MatrixXd* matrix : {&H_, &J0_, &H_inv_, &J_, &R_, &A_, &At_, &Y_, &Lg_, &Jf_}) {
     matrix->resize(0, 0);
   }
   for (Eigen::VectorXd* vector :
@@ -122,6 +127,10 @@ void DenseQpSolver::AllocateWorkspace(int n, int m) {
   At_.setZero(n, m);
   Y_.setZero(n, m);
   Lg_.setZero(n, n);
+  Jf_.setZero(n, n);
+  free_.assign(n, 0);
+  free_pos_.assign(n, -1);
+  f_ = 0;
   Dg_.setZero(n);
   dW_.setZero(n);
   lam_.setZero(n);
@@ -183,6 +192,7 @@ bool DenseQpSolver::SetHessian(const MatrixRef& H) {
   unconstrained_residual_bound_ = kInf;
   factorization_valid_ = false;
   range_kept_ = false;
+  bounds_kept_ = false;
   weights_ = Weights::kNone;
   changed_since_solve_ = true;
   if (!H.allFinite()) return false;
@@ -321,6 +331,7 @@ bool DenseQpSolver::StoreConstraints(const MatrixRef& A) {
   constraints_state_ = ConstraintsState::kBad;
   factorization_valid_ = false;
   range_kept_ = false;
+  bounds_kept_ = false;
   weights_ = Weights::kNone;
   changed_since_solve_ = true;
   if (!A.allFinite()) return false;
@@ -379,6 +390,7 @@ bool DenseQpSolver::Classify(const VectorRef& l, const VectorRef& u, const Vecto
     up_.tail(n_).setConstant(kInf);
   }
   std::fill(state_.begin(), state_.end(), 0);
+  constrained_rows_ = 0;
   for (int k = 0; k < m_ + n_; ++k) {
     const double lo = lo_[k];
     const double up = up_[k];
@@ -403,6 +415,7 @@ bool DenseQpSolver::Classify(const VectorRef& l, const VectorRef& u, const Vecto
     }
     kind_[k] = kind;
     if (kind == Kind::kEquality) ++*num_equalities;
+    if (k < m_ && kind != Kind::kFree) ++constrained_rows_;
   }
   return true;
 }
@@ -632,15 +645,18 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
   result_.has_certificate = false;
   result_.infeasible_constraint = -1;
   result_.range_space = false;
+  result_.eliminated_bounds = false;
   // The factorisation of the previous solve depends only on H and the normals of its active set,
   // which SetHessian and SetConstraints keep unless H or A change; a warm start edits it to the
   // requested active set instead of factorising that set again (the closed-loop case: the active
   // set moves by a few constraints per step).
   const bool reuse = factorization_valid_ && !warm_start.empty() && q_eq_ == 0;
   const bool keep_range_space = range_kept_ && !warm_start.empty();
+  const bool keep_bounds = bounds_kept_ && !warm_start.empty();
   factorization_valid_ = false;
   range_kept_ = false;
-  if (!reuse && !keep_range_space) q_ = 0;
+  bounds_kept_ = false;
+  if (!reuse && !keep_range_space && !keep_bounds) q_ = 0;
   q_eq_ = 0;
   if (hessian_state_ != HessianState::kOk || constraints_state_ != ConstraintsState::kOk ||
       !h.allFinite() || l.hasNaN() || u.hasNaN() || lb.hasNaN() || ub.hasNaN()) {
@@ -666,7 +682,11 @@ const QpResult& DenseQpSolver::Solve(const VectorRef& h, const VectorRef& l, con
   if (rho_ > 0.0) {
     status = SolveProximal(h, warm_start, how, start);
   } else if (RangeSpaceApplies() && RangeSpaceIsCheaper(warm_start)) {
-    status = SolveRangeSpaceFirst(h, warm_start, keep_range_space, start);
+    status = FinishFirstPath(RunRangeSpace(h, warm_start, keep_range_space, start), h, warm_start,
+                             &range_kept_, &result_.range_space, start);
+  } else if (BoundEliminationApplies(warm_start)) {
+    status = FinishFirstPath(RunBoundElimination(h, warm_start, keep_bounds, start), h, warm_start,
+                             &bounds_kept_, &result_.eliminated_bounds, start);
   } else {
     status = SolveChecked(h, warm_start, how, start);
   }
@@ -693,27 +713,29 @@ QpStatus DenseQpSolver::SolveChecked(const VectorRef& h,
   }
 }
 
-QpStatus DenseQpSolver::SolveRangeSpaceFirst(const VectorRef& h,
-                                             std::span<const ActiveConstraint> warm_start,
-                                             bool keep, double start) {
-  switch (RunRangeSpace(h, warm_start, keep, start)) {
-    case RangeSpaceOutcome::kSolved:
+QpStatus DenseQpSolver::FinishFirstPath(IterationOutcome outcome, const VectorRef& h,
+                                        std::span<const ActiveConstraint> warm_start, bool* kept,
+                                        bool* answered, double start) {
+  switch (outcome) {
+    case IterationOutcome::kSolved:
       if (PassesFinalCheck(h)) {
-        result_.range_space = true;
-        range_kept_ = true;
+        *answered = true;
+        *kept = true;
         return QpStatus::kSolved;
       }
       break;
-    case RangeSpaceOutcome::kIterationLimit:
+    case IterationOutcome::kIterationLimit:
       return QpStatus::kIterationLimit;
-    case RangeSpaceOutcome::kTimeLimit:
+    case IterationOutcome::kTimeLimit:
       return QpStatus::kTimeLimit;
-    case RangeSpaceOutcome::kHandOver:
+    case IterationOutcome::kHandOver:
       break;
+    case IterationOutcome::kRowNeeded:
+      return SolveChecked(h, refactor_start_, DualStart::kFresh, start);
   }
-  // A constraint (nearly) dependent on W, or an answer that missed the final check: the
-  // Goldfarb-Idnani factorisation takes over from the warm start, with its own refinement,
-  // certificates and refactorisations.
+  // A constraint (nearly) dependent on W, a direction lost to cancellation, or an answer that
+  // missed the final check: the Goldfarb-Idnani factorisation takes over from the warm start,
+  // with its own refinement, certificates and refactorisations.
   return SolveChecked(h, warm_start, DualStart::kFresh, start);
 }
 
@@ -849,6 +871,7 @@ void DenseQpSolver::ComputeUnconstrainedOptimum(const VectorRef& h) {
     z0_.noalias() = J0_.triangularView<Eigen::Upper>() * w_;
   }
   z0_ = -z0_;
+  z0_of_h_ = true;
   z_ = z0_;
   z_prev_ = z_;
 }

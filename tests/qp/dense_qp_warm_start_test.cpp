@@ -1,6 +1,7 @@
 // The factorisation kept across warm starts (DenseQpSolver keeps J and R of the last solve and
 // edits them to the next warm start) against fresh factorisations and cold solves, and the
-// range-space iterations (QpSettings::range_space) warm-started the same way against cold solves.
+// range-space iterations (QpSettings::range_space) and the bound elimination
+// (QpSettings::eliminate_bounds) warm-started the same way against cold solves.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -26,31 +27,62 @@ double FactorizationError(const DenseQpSolver& solver) {
   return std::max(r.orthogonality, r.triangular);
 }
 
-QpSettings WithRangeSpace(bool on) {
+// Which of the solver's iterations may answer: the Goldfarb-Idnani factorisation alone, with the
+// range space first, with the bound elimination, or both (the default settings).
+enum class Path { kFactorisation, kRangeSpace, kBoundElimination, kDefault };
+
+QpSettings ForPath(Path path) {
   QpSettings s;
-  s.range_space = on;
+  s.range_space = path == Path::kRangeSpace || path == Path::kDefault;
+  s.eliminate_bounds = path == Path::kBoundElimination || path == Path::kDefault;
   return s;
 }
 
+const char* Name(Path path) {
+  switch (path) {
+    case Path::kFactorisation:
+      return " Goldfarb-Idnani";
+    case Path::kRangeSpace:
+      return " range space";
+    case Path::kBoundElimination:
+      return " bound elimination";
+    case Path::kDefault:
+      return " default";
+  }
+  return "";
+}
+
+constexpr Path kAllPaths[] = {Path::kFactorisation, Path::kRangeSpace, Path::kBoundElimination,
+                              Path::kDefault};
+
+bool HoldsARow(const std::vector<ActiveConstraint>& set, int m) {
+  return std::any_of(set.begin(), set.end(),
+                     [m](const ActiveConstraint& c) { return c.index < m; });
+}
+
 // Replays a closed-loop MPC sequence twice: warm-started from the previous active set and cold
-// by a second solver (Goldfarb-Idnani, H passed anew). Every step must give the cold answer.
-// Goldfarb-Idnani's kept factorisation must stay exact; with range_space, the range-space
-// iterations must answer every step whose warm start is small enough for them
-// (SetConstraints after SetHessian forms the dual weights).
-void ExpectWarmReplayMatchesCold(const std::string& problem, int horizon, int steps,
-                                 int min_constrained, bool range_space) {
-  SCOPED_TRACE(problem + " N=" + std::to_string(horizon) +
-               (range_space ? " range space" : " Goldfarb-Idnani"));
-  const QpSequence seq = RecordClosedLoopQps(MakeStandardMpc(problem, horizon, true), steps);
+// by a second solver (Goldfarb-Idnani, H passed anew). Every step must give the cold answer, and
+// the path that answers must be the one the settings choose (no hand-over in these loops): the
+// range space while the warm start has at most 2n/3 constraints (SetConstraints after SetHessian
+// forms the dual weights), the bound elimination otherwise while neither the warm start nor the
+// answer holds a row, the factorisation beyond, whose kept J and R must stay exact.
+void ExpectWarmReplayMatchesCold(const std::string& problem, int horizon, bool state_bounds,
+                                 int steps, int min_constrained, Path path) {
+  SCOPED_TRACE(problem + " N=" + std::to_string(horizon) + (state_bounds ? " state rows" : "") +
+               Name(path));
+  const QpSequence seq =
+      RecordClosedLoopQps(MakeStandardMpc(problem, horizon, state_bounds), steps);
   const int n = static_cast<int>(seq.H.rows());
   const int m = static_cast<int>(seq.A.rows());
-  DenseQpSolver warm(n, m, WithRangeSpace(range_space));
-  DenseQpSolver cold(n, m, WithRangeSpace(false));
+  const QpSettings settings = ForPath(path);
+  DenseQpSolver warm(n, m, settings);
+  DenseQpSolver cold(n, m, ForPath(Path::kFactorisation));
   ASSERT_TRUE(warm.SetHessian(seq.H));
   ASSERT_TRUE(cold.SetHessian(seq.H));
   ASSERT_TRUE(warm.SetConstraints(seq.A));
   std::vector<ActiveConstraint> previous;
   int constrained = 0;
+  int eliminated = 0;
   for (int k = 0; k < static_cast<int>(seq.steps.size()); ++k) {
     const RecordedQp& s = seq.steps[k];
     const QpResult& c = cold.Solve(s.h, seq.A, s.lower, s.upper, s.lower_bound, s.upper_bound);
@@ -59,45 +91,64 @@ void ExpectWarmReplayMatchesCold(const std::string& problem, int horizon, int st
     const QpResult& w = warm.Solve(s.h, s.lower, s.upper, s.lower_bound, s.upper_bound, previous);
     ASSERT_EQ(w.status, QpStatus::kSolved) << "step " << k;
     EXPECT_LE((w.z - z_cold).cwiseAbs().maxCoeff(), 1e-9) << "step " << k;
-    if (range_space) {
-      // Range space while the warm start has at most 2n/3 constraints (no hand-over here).
-      EXPECT_EQ(w.range_space, 3 * static_cast<int>(previous.size()) <= 2 * n) << "step " << k;
-    } else {
-      EXPECT_FALSE(w.range_space);
+    const bool range_space = settings.range_space && 3 * static_cast<int>(previous.size()) <= 2 * n;
+    // The elimination starts from bounds only and hands over when a row joins.
+    const bool eliminated_bounds = settings.eliminate_bounds && !range_space &&
+                                   !HoldsARow(previous, m) && !HoldsARow(w.active_set, m);
+    EXPECT_EQ(w.range_space, range_space) << "step " << k;
+    EXPECT_EQ(w.eliminated_bounds, eliminated_bounds) << "step " << k;
+    if (!range_space && !eliminated_bounds) {
       EXPECT_LE(FactorizationError(warm), 1e-10) << "step " << k;
     }
+    eliminated += w.eliminated_bounds;
     constrained += !w.active_set.empty();
     previous = w.active_set;
   }
   EXPECT_GE(constrained, min_constrained);  // the loop meets its constraints
+  if (path == Path::kBoundElimination && !state_bounds) {
+    EXPECT_EQ(eliminated, steps);
+  }
 }
 
 // Regression: with the factorisation kept, this closed loop (Crazyflie hover, N = 15, state
 // bounds) reported step 67 and every later step infeasible: rounding-level entries of the kept
 // J (1e-169) underflowed in the rotations' sqrt(a^2 + b^2) and put NaN into J.
 TEST(DenseQpWarmStart, CrazyflieStateBoundLoopMatchesColdSolves) {
-  for (bool range_space : {false, true}) {
-    ExpectWarmReplayMatchesCold("crazyflie-hover", 15, 120, 50, range_space);
+  for (Path path : {Path::kFactorisation, Path::kRangeSpace, Path::kDefault}) {
+    ExpectWarmReplayMatchesCold("crazyflie-hover", 15, true, 120, 50, path);
   }
 }
 
 TEST(DenseQpWarmStart, OtherClosedLoopsMatchColdSolves) {
-  for (bool range_space : {false, true}) {
-    ExpectWarmReplayMatchesCold("crazyflie-hover", 10, 120, 20, range_space);
-    ExpectWarmReplayMatchesCold("attitude", 15, 120, 20, range_space);
-    ExpectWarmReplayMatchesCold("pendulum", 15, 120, 5, range_space);
+  for (Path path : {Path::kFactorisation, Path::kRangeSpace, Path::kDefault}) {
+    ExpectWarmReplayMatchesCold("crazyflie-hover", 10, true, 120, 20, path);
+    ExpectWarmReplayMatchesCold("attitude", 15, true, 120, 20, path);
+    ExpectWarmReplayMatchesCold("pendulum", 15, true, 120, 5, path);
+  }
+}
+
+// Input bounds only: the bound elimination answers every step the range space does not (all of
+// them without the range space, cold starts included), and the attitude loop holds nearly all of
+// its 45 inputs at their bounds for its first 30 steps.
+TEST(DenseQpWarmStart, InputBoundLoopsMatchColdSolvesOnEveryPath) {
+  for (Path path : kAllPaths) {
+    ExpectWarmReplayMatchesCold("attitude", 15, false, 200, 60, path);
+    ExpectWarmReplayMatchesCold("crazyflie-hover", 10, false, 120, 5, path);
+    ExpectWarmReplayMatchesCold("pendulum", 15, false, 120, 5, path);
   }
 }
 
 // Random sequences sharing H and A (a closed loop's shape: h and the bounds drift), each solve
 // warm-started from the previous active set or from a perturbed one. After every solve the
-// answer must be a fresh solver's cold answer and, where Goldfarb-Idnani answered, its kept
-// factorisation must satisfy J'HJ = I and J'N_W = [R; 0]. 10,000 solves each without and with
-// the range-space iterations (which must answer most solved steps, and hand over the others).
-void ExpectRandomWarmSequencesMatchCold(bool range_space) {
-  SCOPED_TRACE(range_space ? "range space" : "Goldfarb-Idnani");
-  std::mt19937 rng(20261218);
-  std::uniform_int_distribution<int> size_n(2, 10);
+// answer must be a fresh Goldfarb-Idnani solver's cold answer and, where Goldfarb-Idnani
+// answered, its kept factorisation must satisfy J'HJ = I and J'N_W = [R; 0]. 10,000 solves per
+// path. With bounds_only, every row has both sides infinite (rows that constrain nothing must not
+// keep the bound elimination out) and the bounds drift instead of the rows.
+void ExpectRandomWarmSequencesMatchCold(Path path, bool bounds_only) {
+  SCOPED_TRACE(std::string(Name(path)) + (bounds_only ? ", bounds only" : ""));
+  const QpSettings settings = ForPath(path);
+  std::mt19937 rng(bounds_only ? 20261225 : 20261218);
+  std::uniform_int_distribution<int> size_n(2, bounds_only ? 14 : 10);
   std::uniform_int_distribution<int> size_m(0, 14);
   std::uniform_real_distribution<double> uni(0.0, 1.0);
   std::normal_distribution<double> gauss(0.0, 1.0);
@@ -106,13 +157,20 @@ void ExpectRandomWarmSequencesMatchCold(bool range_space) {
   int infeasible = 0;
   int with_active = 0;
   int by_range_space = 0;
+  int by_elimination = 0;
   int small_warm_start = 0;  // solved steps whose warm start the range space takes (<= 2n/3)
+  int eliminable = 0;        // solved bounds-only steps the range space leaves to the elimination
   while (solves < 10000) {
     const int n = size_n(rng);
     const int m = size_m(rng);
-    const bool with_bounds = uni(rng) < 0.7;
-    const QpProblem base = testing::RandomSmallQp(n, m, with_bounds, false, rng);
-    DenseQpSolver warm(n, m, WithRangeSpace(range_space));
+    const bool with_bounds = bounds_only || uni(rng) < 0.7;
+    QpProblem base = testing::RandomSmallQp(n, m, with_bounds, false, rng);
+    if (bounds_only) {
+      base.l.setConstant(-kInf);
+      base.u.setConstant(kInf);
+    }
+    const bool equality_bound = with_bounds && (base.lb.array() == base.ub.array()).any();
+    DenseQpSolver warm(n, m, settings);
     ASSERT_TRUE(warm.SetHessian(base.H));
     ASSERT_TRUE(warm.SetConstraints(base.A));
     std::vector<ActiveConstraint> previous;
@@ -120,28 +178,36 @@ void ExpectRandomWarmSequencesMatchCold(bool range_space) {
       QpProblem p = base;
       p.h += 2.0 * testing::RandomMatrix(n, 1, rng);
       const double shift = 0.3 * gauss(rng);
-      for (int i = 0; i < m; ++i) {
-        if (std::isfinite(p.l[i])) p.l[i] += shift;
-        if (std::isfinite(p.u[i])) p.u[i] += shift;
-      }
-      if (uni(rng) < 0.05 && m >= 2) {  // now and then an infeasible pair of rows
+      Eigen::VectorXd& l = bounds_only ? p.lb : p.l;
+      Eigen::VectorXd& u = bounds_only ? p.ub : p.u;
+      l.array() += shift;  // infinite sides stay infinite
+      u.array() += shift;
+      if (!bounds_only && uni(rng) < 0.05 && m >= 2) {  // now and then an infeasible pair of rows
         p.l[0] = 1e3;
         p.u[0] = kInf;
       }
       std::vector<ActiveConstraint> start = previous;
       if (!start.empty() && uni(rng) < 0.3) start.erase(start.begin());
       if (uni(rng) < 0.3) start.push_back({static_cast<int>(uni(rng) * (n + m)), uni(rng) < 0.5});
-      DenseQpSolver cold(n, m, WithRangeSpace(false));
+      DenseQpSolver cold(n, m, ForPath(Path::kFactorisation));
       const QpResult& c = cold.Solve(p.H, p.h, p.A, p.l, p.u, p.lb, p.ub);
       const QpResult& w = warm.Solve(p.h, p.l, p.u, p.lb, p.ub, start);
       ASSERT_EQ(w.status, c.status) << "n " << n << " m " << m << " step " << step;
       by_range_space += w.range_space;
-      if (!w.range_space) {
+      by_elimination += w.eliminated_bounds;
+      if (w.eliminated_bounds) {
+        // Only to an active set of inequality bounds.
+        ASSERT_FALSE(equality_bound);
+        ASSERT_FALSE(HoldsARow(w.active_set, m));
+      }
+      if (!w.range_space && !w.eliminated_bounds) {
         ASSERT_LE(FactorizationError(warm), 1e-9) << "n " << n << " m " << m << " step " << step;
       }
       if (c.status == QpStatus::kSolved) {
         ++solved;
-        small_warm_start += 3 * static_cast<int>(start.size()) <= 2 * n;
+        const bool small = 3 * static_cast<int>(start.size()) <= 2 * n;
+        small_warm_start += small;
+        eliminable += bounds_only && !equality_bound && !(settings.range_space && small);
         const double scale = 1.0 + c.z.cwiseAbs().maxCoeff();
         ASSERT_LE((w.z - c.z).cwiseAbs().maxCoeff(), 1e-9 * scale)
             << "n " << n << " m " << m << " step " << step;
@@ -153,24 +219,41 @@ void ExpectRandomWarmSequencesMatchCold(bool range_space) {
     }
   }
   // The sequences exercise both outcomes and non-trivial active sets.
-  EXPECT_GT(solved, 5000);
-  EXPECT_GT(infeasible, 100);
+  EXPECT_GT(solved, bounds_only ? 9000 : 5000);
+  if (!bounds_only) {
+    EXPECT_GT(infeasible, 100);
+  }
   EXPECT_GT(with_active, 4000);
-  if (range_space) {
+  if (settings.range_space) {
     // Most of those it takes: the rest have equality rows (left to the factorisation) or hand
     // over.
     EXPECT_GT(by_range_space, small_warm_start / 2);
   } else {
     EXPECT_EQ(by_range_space, 0);
   }
+  if (!settings.eliminate_bounds) {
+    EXPECT_EQ(by_elimination, 0);
+  } else if (bounds_only) {
+    // Every step it takes but the rare hand-over (a direction lost to cancellation).
+    EXPECT_GT(eliminable, 2000);
+    EXPECT_GE(by_elimination, eliminable - eliminable / 100);
+  }
 }
 
 TEST(DenseQpWarmStart, KeptFactorizationMatchesFreshOneOnRandomSequences) {
-  ExpectRandomWarmSequencesMatchCold(false);
+  ExpectRandomWarmSequencesMatchCold(Path::kFactorisation, false);
 }
 
 TEST(DenseQpWarmStart, RangeSpaceIterationsMatchColdSolvesOnRandomSequences) {
-  ExpectRandomWarmSequencesMatchCold(true);
+  ExpectRandomWarmSequencesMatchCold(Path::kRangeSpace, false);
+}
+
+TEST(DenseQpWarmStart, DefaultPathsMatchColdSolvesOnRandomSequences) {
+  ExpectRandomWarmSequencesMatchCold(Path::kDefault, false);
+}
+
+TEST(DenseQpWarmStart, BoundEliminationMatchesColdSolvesOnRandomBoundSequences) {
+  for (Path path : kAllPaths) ExpectRandomWarmSequencesMatchCold(path, true);
 }
 
 // Two rows with one normal and crossing sides (x + y >= 1, x + y <= 0): in the range space the

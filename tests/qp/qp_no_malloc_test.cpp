@@ -13,6 +13,8 @@
 #include <random>
 #include <vector>
 
+#include "epc/mpc/closed_loop_qps.hpp"
+#include "epc/mpc/standard_problems.hpp"
 #include "epc/qp/dense_qp_solver.hpp"
 #include "epc/qp/soft_qp_solver.hpp"
 #include "qp/qp_test_problems.hpp"
@@ -199,6 +201,59 @@ TEST(DenseQpSolverNoMalloc, RefinementAndRestartsDoNotAllocate) {
   }
   EXPECT_EQ(count, 0);
   EXPECT_EQ(again, first);
+}
+
+// The bound elimination on an input-bounded closed loop (attitude, N = 15, 45 inputs, most at
+// their bounds early on): its cold start, warm starts on the kept J_F, a fresh J_F after another
+// path answered, and its hand-over to the factorisation after a final check that cannot pass.
+TEST(DenseQpSolverNoMalloc, BoundEliminationDoesNotAllocate) {
+  if (!testing::AllocationCountingAvailable()) {
+    GTEST_SKIP() << "allocation counter unavailable (sanitizer or non-glibc build)";
+  }
+  const QpSequence seq = RecordClosedLoopQps(MakeStandardMpc("attitude", 15, false), 40);
+  const int n = static_cast<int>(seq.H.rows());
+  QpSettings no_range_space;
+  no_range_space.range_space = false;
+  QpSettings strict = no_range_space;
+  strict.stationarity_tolerance = 1e-300;
+  DenseQpSolver loop(n, 0);                  // default settings: range space, then the elimination
+  DenseQpSolver only(n, 0, no_range_space);  // the elimination from the cold start on
+  DenseQpSolver failing(n, 0, strict);
+  for (DenseQpSolver* s : {&loop, &only, &failing}) {
+    ASSERT_TRUE(s->SetHessian(seq.H));
+    ASSERT_TRUE(s->SetConstraints(seq.A));
+  }
+  std::vector<ActiveConstraint> warm, warm_only;
+  warm.reserve(n);
+  warm_only.reserve(n);
+  const RecordedQp& first = seq.steps[0];
+  // One pass outside the counter, as a real loop's first steps would size everything.
+  only.Solve(first.h, first.lower, first.upper, first.lower_bound, first.upper_bound);
+  failing.Solve(first.h, first.lower, first.upper, first.lower_bound, first.upper_bound);
+  int eliminated = 0;
+  int solved = 0;
+  long count = 0;
+  {
+    AllocationCounter counter;
+    for (const RecordedQp& s : seq.steps) {
+      const QpResult& a = loop.Solve(s.h, s.lower, s.upper, s.lower_bound, s.upper_bound, warm);
+      solved += a.status == QpStatus::kSolved;
+      eliminated += a.eliminated_bounds;
+      warm.assign(a.active_set.begin(), a.active_set.end());
+      const QpResult& b =
+          only.Solve(s.h, s.lower, s.upper, s.lower_bound, s.upper_bound, warm_only);
+      solved += b.status == QpStatus::kSolved;
+      eliminated += b.eliminated_bounds;
+      warm_only.assign(b.active_set.begin(), b.active_set.end());
+    }
+    failing.Solve(first.h, first.lower, first.upper, first.lower_bound, first.upper_bound, warm);
+    count = counter.Stop();
+  }
+  EXPECT_EQ(count, 0);
+  EXPECT_EQ(solved, 2 * static_cast<int>(seq.steps.size()));
+  EXPECT_GT(eliminated, static_cast<int>(seq.steps.size()));  // all of `only`'s and some more
+  EXPECT_EQ(failing.result().status, QpStatus::kInaccurate);
+  EXPECT_FALSE(failing.result().eliminated_bounds);
 }
 
 TEST(SoftQpSolverNoMalloc, SoftSolvesDoNotAllocate) {

@@ -89,8 +89,27 @@
 /// the factorisation from the warm start, as does an answer that fails the final check; the
 /// factorisation alone proves infeasibility, refines and refactorises. A dual step costs about
 /// @f$ q^2 + n q @f$ here against @f$ 3 n (n - q) @f$ in the factorisation, so a warm start of more
-/// than 2n/3 constraints (an MPC whose inputs are nearly all at their bounds) goes to the
-/// factorisation directly. QpResult::range_space says which one answered.
+/// than 2n/3 constraints (an MPC whose inputs are nearly all at their bounds) goes to the bound
+/// elimination below or the factorisation directly. QpResult::range_space says which one
+/// answered.
+///
+/// Bound elimination (QpSettings::eliminate_bounds, on by default). Where the range space does
+/// not answer and the warm start holds only simple bounds (no equality among the constraints),
+/// the dual method runs on the free variables: the active bounds B fix their variables, the
+/// optimum on W is @f$ z_F = -H_{FF}^{-1} (h_F + H_{FB} z_B) @f$, and the factorisation is
+/// @f$ J_F @f$ with @f$ J_F^T H_{FF} J_F = I @f$ (f x f for f free variables; Goldfarb-Idnani's
+/// @f$ J_2 @f$, whose rows at B vanish, without @f$ J_1 @f$ and R). A bound's multiplier is read
+/// off the gradient, @f$ u_i = \pm (H z + h)_j @f$, and the dual direction of a new bound p from
+/// @f$ H s = n_p - N_W r @f$ with @f$ s = J_F J_F^T n_p @f$. A bound joining W is one reflection of
+/// @f$ J_F @f$ gathering the variable's row into one column, which leaves with the row; a bound
+/// leaving W adds the variable's direction made H-orthogonal to @f$ J_F @f$; either costs
+/// O(f^2), and a dual step O(f^2 + q f), where the factorisation costs O(n (n - q) + q^2). An MPC
+/// whose inputs are nearly all at their bounds (f small) is where this pays. The factor is kept
+/// for the next warm start, and built afresh from the Cholesky factor of @f$ H_{FF} @f$ (O(f^3))
+/// when none is kept. The first row of A found violated, a released direction lost to
+/// cancellation (@f$ s^2 < 10^{-10} H_{jj} @f$) or a failed final check hands the solve over to
+/// the factorisation (from the bounds reached, resp. from the warm start).
+/// QpResult::eliminated_bounds says when it answered.
 ///
 /// Equilibration (QpSettings::equilibrate). The variables are scaled, z = D z~ with
 /// @f$ d_j = 1/\sqrt{H_{jj}} @f$ rounded to a power of two (exact), and the Cholesky factor is that
@@ -290,8 +309,18 @@ class DenseQpSolver {
   // kMinRelativePivot max_diag (of the equilibrated matrix if so).
   bool FactorizeHessian(double shift, double max_diag);
 
+  // How the range-space and the bound-elimination iterations end: kHandOver gives the solve to
+  // the Goldfarb-Idnani factorisation from the warm start, kRowNeeded from the active set
+  // reached (refactor_start_).
+  enum class IterationOutcome { kSolved, kHandOver, kRowNeeded, kIterationLimit, kTimeLimit };
+  // Ends a solve that began in the range space or the bound elimination: the final check on
+  // kSolved (the path's flag in result_ and its kept state on success), the limits as they are,
+  // and the factorisation from the warm start otherwise.
+  QpStatus FinishFirstPath(IterationOutcome outcome, const VectorRef& h,
+                           std::span<const ActiveConstraint> warm_start, bool* kept, bool* answered,
+                           double start);
+
   // Range-space iterations (dense_qp_range_space.cpp).
-  enum class RangeSpaceOutcome { kSolved, kHandOver, kIterationLimit, kTimeLimit };
   bool RangeSpaceApplies() const;
   // The range space for a warm start of at most 2n/3 constraints, the factorisation beyond.
   bool RangeSpaceIsCheaper(std::span<const ActiveConstraint> warm_start) const;
@@ -311,11 +340,29 @@ class DenseQpSolver {
   // d_k = sign (b_k - n_k' z0) of constraint k on side sign: its entry of G_W u = d_W.
   double GramRhs(int k, int sign) const;
   // keep: start from the last solve's W and G_W (range_kept_), edited to the warm start.
-  RangeSpaceOutcome RunRangeSpace(const VectorRef& h, std::span<const ActiveConstraint> warm_start,
-                                  bool keep, double start);
-  // The range-space iterations with the final check, handing over to SolveChecked.
-  QpStatus SolveRangeSpaceFirst(const VectorRef& h, std::span<const ActiveConstraint> warm_start,
-                                bool keep, double start);
+  IterationOutcome RunRangeSpace(const VectorRef& h, std::span<const ActiveConstraint> warm_start,
+                                 bool keep, double start);
+
+  // Bound elimination (dense_qp_bound_elimination.cpp).
+  // Settings, H and the constraints allow it, and the warm start holds no row of A.
+  bool BoundEliminationApplies(std::span<const ActiveConstraint> warm_start) const;
+  // free_, free_pos_ from state_ and Jf_ = L_FF^-T from the Cholesky factor of H_FF; false if a
+  // pivot is below kMinFreePivot of its diagonal entry.
+  bool FactorizeFreeBlock();
+  // Bound k (a variable of F) joins W on side sign with that multiplier; its variable leaves F.
+  // False (nothing changed) if its row of Jf_ vanished.
+  bool EliminateBound(int k, int sign, double multiplier);
+  // The bound at position pos of W leaves it and its variable joins F; false (W without it, Jf_
+  // unusable) if the variable's direction H-orthogonal to F is lost to cancellation.
+  bool ReleaseBound(int pos);
+  // z_ <- the optimum on W: the bounds of W, and z_F = -H_FF^-1 (h_F + H_FB z_B).
+  void FreeOptimum(const VectorRef& h);
+  // u_ <- the multipliers of W at z_, sign_i (H z + h)_j of each bound; hz_ <- H z_.
+  void BoundMultipliers(const VectorRef& h);
+  // keep: start from the last solve's W and Jf_ (bounds_kept_), edited to the warm start.
+  IterationOutcome RunBoundElimination(const VectorRef& h,
+                                       std::span<const ActiveConstraint> warm_start, bool keep,
+                                       double start);
   // z0_ = -H^-1 h; z_ and z_prev_ start there.
   void ComputeUnconstrainedOptimum(const VectorRef& h);
   // The inequality not in W with the largest ranked violation beyond the tolerance (Az_ = A z_),
@@ -442,6 +489,8 @@ class DenseQpSolver {
   Eigen::VectorXd z_prev_;               // iterate before the last step (z_ if that overflowed)
   Eigen::VectorXd hz_, g_;               // H z and the stationarity residual, final check
   bool hz_current_ = false;              // hz_ is H z_ (the final check computed it)
+  bool z0_of_h_ = false;                 // z0_ is -H^-1 h for the h of this solve
+  bool hz_of_z_ = false;  // hz_ is H z_ already, for the next final check (bound elimination)
   // beta: |H z0 + h|_inf <= beta |h|_inf for z0 = -H_inv_ h as RunDualMethod computes it, for
   // every h (see "Final check"); +inf in the proximal mode.
   double unconstrained_residual_bound_ = std::numeric_limits<double>::infinity();
@@ -452,6 +501,14 @@ class DenseQpSolver {
   Eigen::MatrixXd Y_, Lg_;
   Eigen::VectorXd Dg_, dW_, lam_, lg_w_;
   bool range_kept_ = false;  // the last solve ended in the range space: W, G_W kept for H and A
+  // Bound elimination: the free variables F (free_[r] is the variable of row r of Jf_, free_pos_
+  // its inverse, -1 for a variable at an active bound), f_ = |F|, and Jf_ (leading f_ x f_) with
+  // Jf_' H_FF Jf_ = I.
+  Eigen::MatrixXd Jf_;
+  std::vector<int> free_, free_pos_;
+  int f_ = 0;
+  bool bounds_kept_ = false;  // the last solve ended in the bound elimination: W, Jf_ kept for H
+  int constrained_rows_ = 0;  // rows of A with a finite side (Classify)
   std::vector<ActiveConstraint> refactor_start_;  // warm start of a rerun, capacity n
   QpResult result_;
 };

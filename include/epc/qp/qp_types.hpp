@@ -70,6 +70,11 @@ struct QpSettings {
   /// The Goldfarb-Idnani factorisation takes over on a dependent constraint or a failed final
   /// check. Off: Goldfarb-Idnani only.
   bool range_space = true;
+  /// Iterate on the free variables when every constraint is a simple bound (no row of A has a
+  /// finite side, no bound is an equality) and the range space does not answer (see
+  /// DenseQpSolver, "Bound elimination"): a bound joining or leaving the active set costs
+  /// O(f^2) for f free variables. Off: the Goldfarb-Idnani factorisation there.
+  bool eliminate_bounds = true;
 
   /// Throws std::invalid_argument naming the first invalid field.
   void Validate() const;
@@ -143,6 +148,8 @@ struct QpResult {
   /// The range-space iterations found the answer (false: the Goldfarb-Idnani factorisation
   /// did, after a hand-over or where they do not apply; QpSettings::range_space).
   bool range_space = false;
+  /// The bound elimination found the answer (QpSettings::eliminate_bounds).
+  bool eliminated_bounds = false;
   /// The final check at z (kSolved and kInaccurate; zero otherwise).
   QpResiduals residuals;
   /// kInfeasible: a Farkas certificate (dual ray) when has_certificate. Signed like lambda and mu,
