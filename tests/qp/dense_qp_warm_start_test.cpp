@@ -294,6 +294,45 @@ TEST(DenseQpWarmStart, RangeSpaceHandsAnInfeasibleProblemToTheFactorisation) {
   EXPECT_NEAR(again.z.sum(), 1.0, 1e-12);
 }
 
+// min 1/2 |z|^2 - 5 (z_0 + z_1 + z_2) with z <= 1 and z_0 + z_1 + z_2 <= 2.5, warm-started from
+// the three upper bounds (more than 2n/3, so not the range space): the bound elimination finds
+// them dual feasible, then the row violated, and hands over to the factorisation from there,
+// which ends at z = 2.5/3 (1, 1, 1) with the row alone active. The next warm start holds the row
+// and goes to the factorisation directly.
+TEST(DenseQpWarmStart, BoundEliminationHandsOverWhenARowJoins) {
+  const Eigen::MatrixXd H = Eigen::MatrixXd::Identity(3, 3);
+  const Eigen::MatrixXd A = Eigen::RowVector3d(1.0, 1.0, 1.0);
+  const Eigen::VectorXd h = Eigen::Vector3d::Constant(-5.0);
+  const Eigen::VectorXd l = Eigen::VectorXd::Constant(1, -kInf);
+  const Eigen::VectorXd u = Eigen::VectorXd::Constant(1, 2.5);
+  const Eigen::VectorXd lb = Eigen::Vector3d::Constant(-1.0);
+  const Eigen::VectorXd ub = Eigen::Vector3d::Constant(1.0);
+  DenseQpSolver solver(3, 1);
+  ASSERT_TRUE(solver.SetHessian(H));
+  ASSERT_TRUE(solver.SetConstraints(A));
+  const std::vector<ActiveConstraint> bounds = {{1, true}, {2, true}, {3, true}};
+  const QpResult& r = solver.Solve(h, l, u, lb, ub, bounds);
+  ASSERT_EQ(r.status, QpStatus::kSolved);
+  EXPECT_FALSE(r.eliminated_bounds);
+  EXPECT_FALSE(r.range_space);
+  EXPECT_LE((r.z - Eigen::Vector3d::Constant(2.5 / 3.0)).cwiseAbs().maxCoeff(), 1e-12);
+  ASSERT_EQ(r.active_set.size(), 1u);
+  EXPECT_EQ(r.active_set[0], (ActiveConstraint{0, true}));
+  EXPECT_GE(r.iterations, 1);
+  const std::vector<ActiveConstraint> with_row = r.active_set;
+  const QpResult& again = solver.Solve(h, l, u, lb, ub, with_row);
+  ASSERT_EQ(again.status, QpStatus::kSolved);
+  EXPECT_FALSE(again.eliminated_bounds);
+  EXPECT_EQ(again.iterations, 0);
+  // Without the row's bound, the elimination answers from the same warm start: all three at 1.
+  const Eigen::VectorXd free_row = Eigen::VectorXd::Constant(1, kInf);
+  const QpResult& bounds_only = solver.Solve(h, l, free_row, lb, ub, bounds);
+  ASSERT_EQ(bounds_only.status, QpStatus::kSolved);
+  EXPECT_TRUE(bounds_only.eliminated_bounds);
+  EXPECT_EQ(bounds_only.z, ub);
+  EXPECT_EQ(bounds_only.iterations, 0);
+}
+
 TEST(DenseQpWarmStart, ChangedRowsDiscardTheKeptFactorization) {
   std::mt19937 rng(5);
   const QpProblem p = testing::RandomMpcQp(3, 2, 6, rng);
