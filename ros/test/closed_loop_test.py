@@ -16,12 +16,29 @@ import argparse
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from ros_harness import percentile, ros_environment, start, start_roscore, stop  # noqa: E402
+
+# rosbag record's own threshold (it disables recording below it).
+ROSBAG_MIN_FREE_BYTES = 2**30
+
+
+def recorder_complaint(work):
+    """rosbag.log's reason when the recorder stopped recording (e.g. the disk filled), or ''."""
+    try:
+        with open(os.path.join(work, "rosbag.log")) as log:
+            for line in log:
+                if "Disabling recording" in line:
+                    return " (rosbag.log: %s)" % line.strip()
+    except OSError:
+        pass
+    return ""
+
 
 START_DELAY_S = 1.0  # the trajectory node's wait after the controller subscribes
 HOLD_FOR_S = 1.0     # hold before landing on a stale estimate
@@ -151,6 +168,13 @@ def main():
         vehicle["variant"] = args.variant
     fly_s = vehicle["fly_s"]
     os.makedirs(args.work, exist_ok=True)
+    # rosbag record stops recording below 1 GiB free, which would read as a controller that never
+    # commanded: say so before flying.
+    free = shutil.disk_usage(args.work).free
+    if free < ROSBAG_MIN_FREE_BYTES:
+        print("FAIL: %s has %.0f MiB free; rosbag record needs 1 GiB to record the flight"
+              % (args.work, free / 2**20))
+        return 1
     t_start = time.monotonic()
     env = ros_environment(args.package_path, args.work)
     bag_path = os.path.join(args.work, "closed_loop.bag")
@@ -198,7 +222,7 @@ def main():
     result = analyse(bag_path, fly_s)
     failures = []
     if not result["commands"]:
-        failures.append("no command recorded")
+        failures.append("no command recorded" + recorder_complaint(args.work))
     bad = [c for c in result["commands"] if not all(math.isfinite(v) for v in c)]
     if bad:
         failures.append("%d non-finite commands" % len(bad))
