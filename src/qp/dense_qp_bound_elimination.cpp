@@ -273,12 +273,7 @@ DenseQpSolver::IterationOutcome DenseQpSolver::RunBoundElimination(
     // (dual, from H s = n_p - N_W r): a full step makes p active, a partial one releases the
     // first bound whose multiplier reaches zero and tries p again.
     for (;;) {
-      if (result_.iterations >= settings_.max_iterations) {
-        return IterationOutcome::kIterationLimit;
-      }
-      if (result_.iterations % settings_.time_check_interval == 0 && TimeUp(start)) {
-        return IterationOutcome::kTimeLimit;
-      }
+      if (const auto limit = LimitReached(start)) return AsOutcome(*limit);
       ++result_.iterations;
       const int f = f_;
       const int q = q_;

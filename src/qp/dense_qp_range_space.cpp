@@ -224,12 +224,7 @@ DenseQpSolver::IterationOutcome DenseQpSolver::RunRangeSpace(
     // Dual steps from u (u_p = 0) toward the optimum on W: a multiplier that would turn
     // negative first leaves W (partial step); otherwise the full step makes p active.
     for (;;) {
-      if (result_.iterations >= settings_.max_iterations) {
-        return IterationOutcome::kIterationLimit;
-      }
-      if (result_.iterations % settings_.time_check_interval == 0 && TimeUp(start)) {
-        return IterationOutcome::kTimeLimit;
-      }
+      if (const auto limit = LimitReached(start)) return AsOutcome(*limit);
       ++result_.iterations;
       const int q = q_;
       auto target = lam_.head(q);

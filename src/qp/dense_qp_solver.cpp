@@ -620,6 +620,19 @@ bool DenseQpSolver::TimeUp(double start_seconds) const {
   return settings_.time_limit_s > 0.0 && NowSeconds() - start_seconds > settings_.time_limit_s;
 }
 
+std::optional<QpStatus> DenseQpSolver::LimitReached(double start_seconds) const {
+  if (result_.iterations >= settings_.max_iterations) return QpStatus::kIterationLimit;
+  if (result_.iterations % settings_.time_check_interval == 0 && TimeUp(start_seconds)) {
+    return QpStatus::kTimeLimit;
+  }
+  return std::nullopt;
+}
+
+DenseQpSolver::IterationOutcome DenseQpSolver::AsOutcome(QpStatus limit) {
+  return limit == QpStatus::kTimeLimit ? IterationOutcome::kTimeLimit
+                                       : IterationOutcome::kIterationLimit;
+}
+
 const QpResult& DenseQpSolver::Solve(const VectorRef& h, const MatrixRef& A, const VectorRef& l,
                                      const VectorRef& u, const VectorRef& lb, const VectorRef& ub,
                                      std::span<const ActiveConstraint> warm_start) {
@@ -991,12 +1004,7 @@ QpStatus DenseQpSolver::RunDualIterations(const VectorRef& h, double start) {
     bool d_current = false;     // d_ is J'n_p for the current J
     bool step_current = false;  // z_step_ is J_2 d_2 for the current J and q_
     for (;;) {
-      if (result_.iterations >= settings_.max_iterations) {
-        return QpStatus::kIterationLimit;
-      }
-      if (result_.iterations % settings_.time_check_interval == 0 && TimeUp(start)) {
-        return QpStatus::kTimeLimit;
-      }
+      if (const auto limit = LimitReached(start)) return *limit;
       if (!d_current) {
         ComputeD(p, p_sign);
         step_current = false;

@@ -164,6 +164,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <limits>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -302,6 +303,9 @@ class DenseQpSolver {
   // z_, u_ <- optimum and multipliers of the equality-constrained QP on the active set.
   void SolveEqualityQp();
   bool TimeUp(double start_seconds) const;
+  // The limit that stops the solve before its next iteration: QpSettings::max_iterations, or
+  // time_limit_s read every time_check_interval iterations; nullopt while both allow one more.
+  std::optional<QpStatus> LimitReached(double start_seconds) const;
   const QpResult& Finish(QpStatus status, const VectorRef& h);
   // var_scale_ <- the equilibrating scaling of H_ + shift I (QpSettings::equilibrate).
   void ComputeVariableScaling(double shift);
@@ -313,6 +317,8 @@ class DenseQpSolver {
   // the Goldfarb-Idnani factorisation from the warm start, kRowNeeded from the active set
   // reached (refactor_start_).
   enum class IterationOutcome { kSolved, kHandOver, kRowNeeded, kIterationLimit, kTimeLimit };
+  // kIterationLimit or kTimeLimit for the QpStatus of LimitReached.
+  static IterationOutcome AsOutcome(QpStatus limit);
   // Ends a solve that began in the range space or the bound elimination: the final check on
   // kSolved (the path's flag in result_ and its kept state on success), the limits as they are,
   // and the factorisation from the warm start otherwise.
