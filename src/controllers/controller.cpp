@@ -7,6 +7,18 @@
 #include "epc/core/linearize.hpp"
 
 namespace epc {
+namespace {
+
+// True when every entry of `m` is finite: x - x is 0 for a finite x and NaN otherwise, so the sum
+// of the differences is 0 exactly then. One vectorised pass without a branch per entry (Eigen's
+// allFinite tests them one at a time), for the checks every step pays; true when `m` is empty.
+template <class Derived>
+bool FiniteEntries(const Eigen::MatrixBase<Derived>& m) {
+  const auto a = m.derived().array();
+  return (a - a).sum() == 0;
+}
+
+}  // namespace
 
 const char* ToString(ControllerStatus status) {
   switch (status) {
@@ -56,7 +68,8 @@ const ControllerOutput& Controller::Compute(const ControllerInput& input) {
   output_.qp_iterations = 0;
   output_.candidates = 0;
   bool safe = true;  // the base substitutes the safe command
-  if (!input.x.allFinite() || !input.reference.allFinite() || !input.reference_input.allFinite()) {
+  if (!FiniteEntries(input.x) || !FiniteEntries(input.reference) ||
+      !FiniteEntries(input.reference_input)) {
     output_.status = ControllerStatus::kBadEstimate;
   } else {
     // NaN marks "not set by DoCompute" (a law that sets it writes a finite command, or its u is
@@ -64,7 +77,7 @@ const ControllerOutput& Controller::Compute(const ControllerInput& input) {
     output_.u_unclamped.setConstant(std::numeric_limits<double>::quiet_NaN());
     try {
       DoCompute(input, &output_);
-      safe = output_.u.size() != input_size_ || !output_.u.allFinite();
+      safe = output_.u.size() != input_size_ || !FiniteEntries(output_.u);
     } catch (const std::exception&) {
       // safe stays true
     }
@@ -73,7 +86,7 @@ const ControllerOutput& Controller::Compute(const ControllerInput& input) {
   if (safe) {
     output_.u = safe_command_;
     output_.u_unclamped = safe_command_;
-  } else if (output_.u_unclamped.size() != input_size_ || !output_.u_unclamped.allFinite()) {
+  } else if (output_.u_unclamped.size() != input_size_ || !FiniteEntries(output_.u_unclamped)) {
     output_.u_unclamped = output_.u;
   }
   const double us =

@@ -99,13 +99,16 @@ void UnconstrainedOptimumMap::Build(CondensedQpBuilder* builder, const Condensed
 namespace {
 
 // Every column of `M` equals its first (true for an empty matrix).
+// Every column equals the first: in column-major storage, entry j equals entry j - rows for all
+// j >= rows. The sum of |differences| is 0 exactly then (two finite doubles differ by a nonzero
+// amount unless equal), in one vectorised pass the control path pays every step; an infinite or
+// NaN entry counts as a change.
 bool ColumnsEqual(const Eigen::MatrixXd& M) {
-  for (Eigen::Index k = 1; k < M.cols(); ++k) {
-    for (Eigen::Index i = 0; i < M.rows(); ++i) {
-      if (M(i, k) != M(i, 0)) return false;
-    }
-  }
-  return true;
+  const Eigen::Index shifted = M.size() - M.rows();
+  if (shifted <= 0) return true;
+  const Eigen::Map<const Eigen::ArrayXd> later(M.data() + M.rows(), shifted);
+  const Eigen::Map<const Eigen::ArrayXd> earlier(M.data(), shifted);
+  return (later - earlier).abs().sum() == 0;
 }
 
 }  // namespace

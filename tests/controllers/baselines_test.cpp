@@ -249,6 +249,39 @@ TEST(Controller, NonFiniteEstimateGivesTheSafeCommand) {
   EXPECT_EQ(controller.status_counts()[static_cast<int>(ControllerStatus::kBadEstimate)], 1);
 }
 
+// Every entry of the estimate, the reference window and the input reference is checked: one that
+// is NaN or infinite gives the safe command, the largest finite values do not.
+TEST(Controller, EveryNonFiniteInputEntryGivesTheSafeCommand) {
+  const StandardMpc mpc = MakeStandardMpc("attitude", 15, true);
+  LinearMpc controller(SetupFrom(mpc));
+  ControllerInput in = HoldReference(mpc.initial_state, mpc.target_state, 15);
+  in.reference_input = mpc.u_nominal.replicate(1, 15);
+  const double inf = std::numeric_limits<double>::infinity();
+  long bad_inputs = 0;
+  for (Eigen::MatrixXd* part :
+       {static_cast<Eigen::MatrixXd*>(nullptr), &in.reference, &in.reference_input}) {
+    double* entries = part ? part->data() : in.x.data();
+    const Eigen::Index size = part ? part->size() : in.x.size();
+    for (Eigen::Index j = 0; j < size; ++j) {
+      const double kept = entries[j];
+      for (const double bad : {std::numeric_limits<double>::quiet_NaN(), inf, -inf}) {
+        entries[j] = bad;
+        EXPECT_EQ(controller.Compute(in).status, ControllerStatus::kBadEstimate)
+            << "entry " << j << " = " << bad;
+        ++bad_inputs;
+      }
+      entries[j] = kept;
+    }
+  }
+  EXPECT_EQ(controller.status_counts()[static_cast<int>(ControllerStatus::kBadEstimate)],
+            bad_inputs);
+  in.reference.col(14).setConstant(std::numeric_limits<double>::max());
+  in.reference(0, 13) = -std::numeric_limits<double>::max();
+  const ControllerOutput& out = controller.Compute(in);
+  EXPECT_NE(out.status, ControllerStatus::kBadEstimate) << "finite, however large";
+  EXPECT_TRUE(out.u.allFinite());
+}
+
 TEST(Controller, WrongSizesAreRejectedWithTheirName) {
   const StandardMpc mpc = MakeStandardMpc("pendulum", 10, true);
   LinearMpc controller(SetupFrom(mpc));

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <cmath>
 #include <limits>
 #include <random>
 
@@ -177,6 +178,38 @@ TEST(UnconstrainedOptimumMap, AppliesOnlyToSetPointWindows) {
   map.Invalidate();
   data.input_reference.resize(0, 0);
   EXPECT_FALSE(map.Applies(data));
+}
+
+TEST(UnconstrainedOptimumMap, ASetPointHasEveryColumnEqualToTheFirst) {
+  const StandardMpc s = MakeStandardMpc("attitude", 10, true);
+  MpcStepData data;
+  data.reference = s.target_state.replicate(1, 10);
+  EXPECT_TRUE(UnconstrainedOptimumMap::IsSetPoint(data));
+  // Each entry after the first column in turn, by the smallest change it can take, and by values
+  // whose difference overflows or is not a number.
+  const double inf = std::numeric_limits<double>::infinity();
+  for (Eigen::Index j = data.reference.rows(); j < data.reference.size(); ++j) {
+    double& entry = data.reference.data()[j];
+    const double kept = entry;
+    for (const double changed : {std::nextafter(kept, inf), std::nextafter(kept, -inf), inf,
+                                 std::numeric_limits<double>::quiet_NaN()}) {
+      entry = changed;
+      EXPECT_FALSE(UnconstrainedOptimumMap::IsSetPoint(data)) << "entry " << j << " = " << changed;
+    }
+    entry = kept;
+  }
+  EXPECT_TRUE(UnconstrainedOptimumMap::IsSetPoint(data));
+  data.reference(0, 3) += 1.0;
+  data.reference(1, 3) -= 1.0;
+  EXPECT_FALSE(UnconstrainedOptimumMap::IsSetPoint(data)) << "changes of opposite sign";
+  data.reference.setConstant(1e308);
+  data.reference(2, 4) = -1e308;
+  EXPECT_FALSE(UnconstrainedOptimumMap::IsSetPoint(data)) << "a difference beyond the doubles";
+  data.reference.setConstant(-0.0);
+  data.reference(1, 7) = 0.0;
+  EXPECT_TRUE(UnconstrainedOptimumMap::IsSetPoint(data)) << "-0 equals 0";
+  data.reference.resize(6, 1);
+  EXPECT_TRUE(UnconstrainedOptimumMap::IsSetPoint(data)) << "a one-column window";
 }
 
 TEST(UnconstrainedOptimumMap, AStepwiseBuildEqualsTheWholeBuild) {
