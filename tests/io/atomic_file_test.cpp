@@ -3,6 +3,7 @@
 // processes are removed, and failures name the step and the system's reason.
 #include "epc/io/atomic_file.hpp"
 
+#include <grp.h>
 #include <gtest/gtest.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
@@ -145,18 +146,42 @@ TEST(AtomicFile, NonRegularTargetsAreRefusedAndLeftAsTheyAre) {
   fs::remove_all(dir);
 }
 
+// Root may write into any folder whatever its mode, so as root the check runs in a child that
+// has given root up for the unprivileged ids 65534 (`nobody`) and reports through its exit code.
 TEST(AtomicFile, AReadOnlyFolderIsFoundByTheCheck) {
-  if (::geteuid() == 0) GTEST_SKIP() << "root writes into read-only folders";
   const fs::path dir = Folder("readonly");
-  fs::permissions(dir, fs::perms::owner_read | fs::perms::owner_exec);
-  std::string msg;
-  try {
-    CheckWritableTarget((dir / "db.json").string());
-  } catch (const std::runtime_error& e) {
-    msg = e.what();
+  const auto read_and_enter = fs::perms::owner_read | fs::perms::owner_exec |
+                              fs::perms::group_read | fs::perms::group_exec |
+                              fs::perms::others_read | fs::perms::others_exec;
+  fs::permissions(dir, read_and_enter);
+  const auto check_message = [&] {
+    std::string msg;
+    try {
+      CheckWritableTarget((dir / "db.json").string());
+    } catch (const std::runtime_error& e) {
+      msg = e.what();
+    }
+    return msg;
+  };
+  if (::geteuid() != 0) {
+    const std::string msg = check_message();
+    EXPECT_NE(msg.find("not writable"), std::string::npos) << msg;
+  } else {
+    const pid_t child = ::fork();
+    ASSERT_GE(child, 0) << std::strerror(errno);
+    if (child == 0) {
+      const bool unprivileged =
+          ::setgroups(0, nullptr) == 0 && ::setgid(65534) == 0 && ::setuid(65534) == 0;
+      if (!unprivileged) ::_exit(2);
+      ::_exit(check_message().find("not writable") != std::string::npos ? 0 : 1);
+    }
+    int status = 0;
+    ASSERT_EQ(::waitpid(child, &status, 0), child);
+    ASSERT_TRUE(WIFEXITED(status));
+    EXPECT_EQ(WEXITSTATUS(status), 0)
+        << "1: the check let uid 65534 write into " << dir << "; 2: could not drop root";
   }
   fs::permissions(dir, fs::perms::owner_all);
-  EXPECT_NE(msg.find("not writable"), std::string::npos) << msg;
   fs::remove_all(dir);
 }
 
