@@ -6,10 +6,13 @@
 // noise, and an estimate with position noise whose covariance changes every step. Timed are the
 // hit steps of a 20,000-step replay after a 6,000-step warm-up (misses grow the database).
 // Arg: 0 EPC, 1 Robust EPC (the thesis's tube, recomputed every step), 2 Robust EPC keeping a
-// dominating tube with tube.reuse_tolerance = 0.02 (deltas at most 2% wider).
+// dominating tube with tube.reuse_tolerance = 0.02 (deltas at most 2% wider), 3 as 1 with an
+// estimate whose covariance correlates the axes' positions (one state group of six).
 // BM_BeliefPropagation: ChanceConstraintTube::Update alone (5.3), (5.7), (5.8) for n = 6, N = 25
 // and for the ground robot's n = 8, N = 10, with a sensor (C, V). Both models' axes are
-// independent, so the tube runs split into its state groups (tube.state_groups in the counters).
+// independent, so the tube runs split into its state groups (tube.state_groups in the counters);
+// the third argument 1 correlates the axes' positions in Sigma_0 (as an estimator with a coupled
+// measurement reports them), which leaves one group: the full recursion.
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -75,6 +78,7 @@ std::unique_ptr<Controller> MakeController(const Translational& t, bool robust,
 
 void BM_RobustControlStep(benchmark::State& state) {
   const bool robust = state.range(0) != 0;
+  const bool coupled = state.range(0) == 3;
   const double reuse_tolerance = state.range(0) == 2 ? 0.02 : 0.0;
   const Translational t = MakeTranslational(3, 25);
   const int n = 6;
@@ -100,6 +104,9 @@ void BM_RobustControlStep(benchmark::State& state) {
     const double sigma = 0.01 * (1.5 + std::sin(0.01 * static_cast<double>(step)));
     in.covariance = 1e-5 * Eigen::MatrixXd::Identity(n, n);
     in.covariance.topLeftCorner(3, 3) *= 1.0 + sigma * 100.0;
+    if (coupled) {
+      for (int a = 0; a < 2; ++a) in.covariance(a, a + 1) = in.covariance(a + 1, a) = 2e-6;
+    }
     in.x = x;
     for (int i = 0; i < 3; ++i) in.x(i) += sigma * 0.1 * g(rng);
     in.time = 0.01 * static_cast<double>(step);
@@ -128,13 +135,19 @@ void BM_RobustControlStep(benchmark::State& state) {
   if (robust) {
     state.counters["tube_reused"] =
         static_cast<double>(static_cast<RobustEpc*>(controller.get())->tube().reused_updates());
+    state.counters["state_groups"] =
+        static_cast<RobustEpc*>(controller.get())->tube().state_groups();
   }
-  state.SetLabel(!robust ? "epc" : reuse_tolerance > 0.0 ? "robust_epc_reuse_0.02" : "robust_epc");
+  state.SetLabel(!robust                 ? "epc"
+                 : reuse_tolerance > 0.0 ? "robust_epc_reuse_0.02"
+                 : coupled               ? "robust_epc_coupled_estimate"
+                                         : "robust_epc");
 }
 BENCHMARK(BM_RobustControlStep)
     ->Arg(0)
     ->Arg(1)
     ->Arg(2)
+    ->Arg(3)
     ->Iterations(1)
     ->Unit(benchmark::kMillisecond);
 
@@ -152,6 +165,9 @@ void BM_BeliefPropagation(benchmark::State& state) {
   for (int i = 0; i < channels; ++i) C(i, i) = 1.0;
   const Eigen::MatrixXd V = 1e-4 * Eigen::MatrixXd::Identity(channels, channels);
   Eigen::MatrixXd Sigma = 1e-4 * Eigen::MatrixXd::Identity(n, n);
+  if (state.range(2) != 0) {
+    for (int a = 0; a + 1 < n_axes; ++a) Sigma(a, a + 1) = Sigma(a + 1, a) = 2e-5;
+  }
   std::vector<double> times;
   times.reserve(100000);
   long k = 0;
@@ -173,7 +189,7 @@ void BM_BeliefPropagation(benchmark::State& state) {
   state.SetLabel("n=" + std::to_string(n) + " N=" + std::to_string(horizon));
 }
 // The translational loop (n = 6, N = 25) and an 8-state, N = 10 problem (the ground robot's size).
-BENCHMARK(BM_BeliefPropagation)->Args({3, 25})->Args({4, 10});
+BENCHMARK(BM_BeliefPropagation)->Args({3, 25, 0})->Args({4, 10, 0})->Args({3, 25, 1});
 
 }  // namespace
 }  // namespace epc

@@ -137,7 +137,9 @@ TEST(TubeGroups, InterleavedIndependentGroupsGiveTheFullRecursionsTube) {
   }
 }
 
-TEST(TubeGroups, ACoupledBeliefFallsBackToTheFullRecursion) {
+// A belief that correlates two groups merges them (the tube is the full recursion's), and the
+// groups come back when the belief no longer correlates them.
+TEST(TubeGroups, ABeliefCouplingTwoGroupsMergesThem) {
   std::mt19937 rng(12);
   const GroupedProblem p = MakeGrouped(rng, {2, 2, 2}, 10);
   const int n = p.problem.state_size;
@@ -148,11 +150,28 @@ TEST(TubeGroups, ACoupledBeliefFallsBackToTheFullRecursion) {
   while (p.group_of[static_cast<std::size_t>(a)] == p.group_of[static_cast<std::size_t>(b)]) ++b;
   coupled(a, b) = coupled(b, a) = 1e-5;
   SetModelAndUpdate({&split, &full}, p.A, p.B, coupled, p.C, p.V);
-  EXPECT_EQ(split.state_groups(), 1);
-  EXPECT_EQ(split.state_delta(), full.state_delta());
-  EXPECT_EQ(split.input_delta(), full.input_delta());
-  split.Update(p.Sigma0, p.C, p.V);  // and back to the groups when the belief allows
+  EXPECT_EQ(split.state_groups(), 2);
+  ExpectSameTube(split, full);
+  for (ChanceConstraintTube* tube : {&split, &full}) tube->Update(p.Sigma0, p.C, p.V);
   EXPECT_EQ(split.state_groups(), 3);
+  ExpectSameTube(split, full);
+}
+
+// A belief that correlates every state leaves one group, which still runs as a group (of six
+// states, fixed at compile time, and of five, sized at run time) with the full recursion's tube.
+TEST(TubeGroups, ABeliefCouplingEveryStateIsOneGroup) {
+  for (const std::vector<int>& sizes : {std::vector<int>{2, 2, 2}, std::vector<int>{2, 3}}) {
+    std::mt19937 rng(21);
+    const GroupedProblem p = MakeGrouped(rng, sizes, 25);
+    const int n = p.problem.state_size;
+    ChanceConstraintTube split(p.problem, Settings(n, true));
+    ChanceConstraintTube full(p.problem, Settings(n, false));
+    Eigen::MatrixXd coupled = p.Sigma0;
+    for (int i = 0; i + 1 < n; ++i) coupled(i, i + 1) = coupled(i + 1, i) = 1e-6;
+    SetModelAndUpdate({&split, &full}, p.A, p.B, coupled, p.C, p.V);
+    EXPECT_EQ(split.state_groups(), 1) << n << " states";
+    ExpectSameTube(split, full);
+  }
 }
 
 TEST(TubeGroups, ASensorOrNoiseCouplingTwoGroupsMergesThem) {
@@ -292,6 +311,37 @@ TEST(TubeGroups, ReuseWorksOnTopOfTheGroups) {
   }
   EXPECT_GT(split.reused_updates(), 0);
   EXPECT_EQ(split.state_groups(), 3);
+}
+
+// A belief that couples every state on every other step regroups the tube each time, without
+// allocating.
+TEST(TubeGroups, RegroupingForTheBeliefDoesNotAllocate) {
+  if (!testing::AllocationCountingAvailable()) {
+    GTEST_SKIP() << "allocation counting unavailable (sanitizer or non-glibc build)";
+  }
+  std::mt19937 rng(16);
+  const GroupedProblem p = MakeGrouped(rng, {2, 2, 2}, 25);
+  const int n = p.problem.state_size;
+  ChanceConstraintTube tube(p.problem, Settings(n, true));
+  tube.SetModel(p.A, p.B);
+  tube.Update(p.Sigma0, p.C, p.V);
+  Eigen::MatrixXd coupled = p.Sigma0;
+  for (int i = 0; i + 1 < n; ++i) coupled(i, i + 1) = coupled(i + 1, i) = 1e-6;
+  std::vector<int> groups;
+  groups.reserve(20);
+  long allocations = 0;
+  {
+    testing::AllocationCounter counter;
+    for (int step = 0; step < 20; ++step) {
+      tube.Update(step % 2 ? coupled : p.Sigma0, p.C, p.V);
+      groups.push_back(tube.state_groups());
+    }
+    allocations = counter.Stop();
+  }
+  for (int step = 0; step < 20; ++step) {
+    EXPECT_EQ(groups[static_cast<std::size_t>(step)], step % 2 ? 1 : 3) << "step " << step;
+  }
+  EXPECT_EQ(allocations, 0);
 }
 
 TEST(TubeGroups, SplitUpdatesDoNotAllocate) {

@@ -107,6 +107,7 @@ ChanceConstraintTube::ChanceConstraintTube(MpcProblem problem, TubeSettings sett
   riccati_P_ = Eigen::MatrixXd::Zero(n, n);
   difference_ = Eigen::MatrixXd::Zero(n, n);
   parent_ = group_of_ = order_ = group_run_ = Eigen::VectorXi::Zero(n);
+  belief_ = Eigen::MatrixXd::Zero(n, n);
   input_group_ = group_inputs_ = Eigen::VectorXi::Zero(m);
   group_begin_ = channel_begin_ = input_begin_ = Eigen::VectorXi::Zero(n + 1);
   acl_offset_ = gain_offset_ = Eigen::Matrix<std::ptrdiff_t, Eigen::Dynamic, 1>::Zero(n);
@@ -217,7 +218,15 @@ bool ChanceConstraintTube::SensorPatternChanged(const Eigen::MatrixXd& C,
   return false;
 }
 
-void ChanceConstraintTube::Regroup(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V) {
+bool ChanceConstraintTube::BeliefPatternChanged(const Eigen::MatrixXd& Sigma0) const {
+  for (Eigen::Index c = 0; c < Sigma0.size(); ++c) {
+    if ((Sigma0.data()[c] != 0.0) != (belief_.data()[c] != 0.0)) return true;
+  }
+  return false;
+}
+
+void ChanceConstraintTube::Regroup(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V,
+                                   const Eigen::MatrixXd& Sigma0) {
   const int n = problem_.state_size;
   const int m = problem_.input_size;
   const int N = problem_.horizon;
@@ -259,6 +268,13 @@ void ChanceConstraintTube::Regroup(const Eigen::MatrixXd& C, const Eigen::Matrix
   for (Eigen::Index c = 0; c < channels; ++c) {
     for (Eigen::Index d = 0; d < channels; ++d) {
       if (c != d && V(c, d) != 0.0) Join(channel_rep_(c), channel_rep_(d));
+    }
+  }
+  // States the initial belief correlates.
+  belief_ = Sigma0;  // n x n: no allocation
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      if (i != j && Sigma0(i, j) != 0.0) Join(i, j);
     }
   }
   // Number the groups by their first state; list states (and channels) group by group, each
@@ -526,6 +542,8 @@ bool PropagateAnyBatch(const GroupSlices* groups, int count, const Eigen::Matrix
       return PropagateBatchWithChannels<2>(groups, count, Sigma0, C, V, w, chi2, sigma, delta_u);
     case 3:
       return PropagateBatchWithChannels<3>(groups, count, Sigma0, C, V, w, chi2, sigma, delta_u);
+    case 6:
+      return PropagateBatchWithChannels<6>(groups, count, Sigma0, C, V, w, chi2, sigma, delta_u);
     default:
       return PropagateBatchWithChannels<Eigen::Dynamic>(groups, count, Sigma0, C, V, w, chi2, sigma,
                                                         delta_u);
@@ -533,16 +551,6 @@ bool PropagateAnyBatch(const GroupSlices* groups, int count, const Eigen::Matrix
 }
 
 }  // namespace
-
-bool ChanceConstraintTube::KeepsToGroups(const Eigen::MatrixXd& Sigma0) const {
-  const int n = problem_.state_size;
-  for (int j = 0; j < n; ++j) {
-    for (int i = 0; i < n; ++i) {
-      if (Sigma0(i, j) != 0.0 && group_of_(i) != group_of_(j)) return false;
-    }
-  }
-  return true;
-}
 
 bool ChanceConstraintTube::PropagateInGroups(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V) {
   const int N = problem_.horizon;
@@ -696,9 +704,10 @@ void ChanceConstraintTube::Update(const Eigen::MatrixXd& Sigma0, const Eigen::Ma
     case TubeType::kBelief: {
       state_groups_ = 1;
       if (settings_.split_groups && settings_.input_margin == InputMargin::kBelief) {
-        if (!groups_valid_ || SensorPatternChanged(C, sensor_noise)) Regroup(C, sensor_noise);
-        if (groups_valid_ && num_groups_ > 1 && groups_fit_ && KeepsToGroups(S0) &&
-            PropagateInGroups(C, sensor_noise)) {
+        if (!groups_valid_ || SensorPatternChanged(C, sensor_noise) || BeliefPatternChanged(S0)) {
+          Regroup(C, sensor_noise, S0);
+        }
+        if (groups_valid_ && groups_fit_ && PropagateInGroups(C, sensor_noise)) {
           state_groups_ = num_groups_;
           break;
         }

@@ -83,11 +83,13 @@
 /// entry between them, every @f$ \Sigma_k @f$ stays block-diagonal in those groups and (5.3)
 /// splits into one recursion per group with that group's sensor channels (the Ch. 5
 /// translational problem: three 2 x 2 recursions instead of one 6 x 6). The groups are the
-/// connected components of the union of those sparsity patterns, found again after SetModel and
-/// whenever the sensor's pattern changes; each Update checks @f$ \Sigma_0 @f$ in O(n^2) and
-/// runs the full recursion when it couples groups (or there is only one). Each group runs its
-/// whole horizon in turn, with products of its own size (fixed at compile time up to 3 states
-/// and 3 channels, so a 2 x 2 recursion unrolls). Where some group's L is not positive definite
+/// connected components of the union of those sparsity patterns and of @f$ \Sigma_0 @f$'s,
+/// found again after SetModel, whenever the sensor's pattern changes and whenever
+/// @f$ \Sigma_0 @f$ couples two groups (checked in O(n^2) each Update; an estimator that
+/// correlates every state gives one group). Each group runs its whole horizon in turn, with
+/// products of its own size (fixed at compile time up to 3 states and 3 channels, so a 2 x 2
+/// recursion unrolls; on the stack up to kMaxSplitGroup, so one group of all states still
+/// avoids the full recursion's general kernels). Where some group's L is not positive definite
 /// at a step (the full recursion then skips the measurement update of every group at that step),
 /// or a group exceeds kMaxSplitGroup states or channels, the full recursion runs instead. The two
 /// differ by rounding only (the same nonzero terms, summed by other kernels). Belief tubes with
@@ -226,13 +228,14 @@ class ChanceConstraintTube {
   static bool Dominates(const Eigen::MatrixXd& upper, const Eigen::MatrixXd& lower, double scale,
                         Eigen::MatrixXd* difference, Eigen::LDLT<Eigen::MatrixXd>* ldlt);
   void CacheInflated(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V);
-  // Independent state groups: the grouping for the model and the sensor (C, V), whether Sigma0
-  // keeps to it, and the blocked belief propagation (5.3), (5.7)-(5.8).
+  // Independent state groups: the grouping for the model, the sensor (C, V) and the belief
+  // Sigma0 (n x n), whether their nonzero patterns changed since, and the blocked belief
+  // propagation (5.3), (5.7)-(5.8).
   bool SensorPatternChanged(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V) const;
-  void Regroup(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V);
+  bool BeliefPatternChanged(const Eigen::MatrixXd& Sigma0) const;
+  void Regroup(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V, const Eigen::MatrixXd& Sigma0);
   int Root(int i);
   void Join(int a, int b);
-  bool KeepsToGroups(const Eigen::MatrixXd& Sigma0) const;
   // False (Sigma_k partly written) when some group's L was not positive definite at a step.
   bool PropagateInGroups(const Eigen::MatrixXd& C, const Eigen::MatrixXd& V);
 
@@ -272,6 +275,7 @@ class ChanceConstraintTube {
   Eigen::Matrix<std::ptrdiff_t, Eigen::Dynamic, 1> acl_offset_, gain_offset_;  // n
   std::vector<double> acl_blocks_, gain_blocks_;  // N n^2 and N m n: room for any grouping
   Eigen::MatrixXd sensor_C_, sensor_V_;
+  Eigen::MatrixXd belief_;  // n x n: Sigma0 at the last Regroup (its nonzeros join groups)
   // Workspace.
   Eigen::MatrixXd P_, PCt_, L_, T_, Phi_, Phi_next_, Sn_, M_, E_, gain_;
   Eigen::VectorXd box_, sum_;
