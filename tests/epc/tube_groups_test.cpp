@@ -313,37 +313,8 @@ TEST(TubeGroups, ReuseWorksOnTopOfTheGroups) {
   EXPECT_EQ(split.state_groups(), 3);
 }
 
-// A belief that couples every state on every other step regroups the tube each time, without
-// allocating.
-TEST(TubeGroups, RegroupingForTheBeliefDoesNotAllocate) {
-  if (!testing::AllocationCountingAvailable()) {
-    GTEST_SKIP() << "allocation counting unavailable (sanitizer or non-glibc build)";
-  }
-  std::mt19937 rng(16);
-  const GroupedProblem p = MakeGrouped(rng, {2, 2, 2}, 25);
-  const int n = p.problem.state_size;
-  ChanceConstraintTube tube(p.problem, Settings(n, true));
-  tube.SetModel(p.A, p.B);
-  tube.Update(p.Sigma0, p.C, p.V);
-  Eigen::MatrixXd coupled = p.Sigma0;
-  for (int i = 0; i + 1 < n; ++i) coupled(i, i + 1) = coupled(i + 1, i) = 1e-6;
-  std::vector<int> groups;
-  groups.reserve(20);
-  long allocations = 0;
-  {
-    testing::AllocationCounter counter;
-    for (int step = 0; step < 20; ++step) {
-      tube.Update(step % 2 ? coupled : p.Sigma0, p.C, p.V);
-      groups.push_back(tube.state_groups());
-    }
-    allocations = counter.Stop();
-  }
-  for (int step = 0; step < 20; ++step) {
-    EXPECT_EQ(groups[static_cast<std::size_t>(step)], step % 2 ? 1 : 3) << "step " << step;
-  }
-  EXPECT_EQ(allocations, 0);
-}
-
+// Every Update regroups (after SetModel, and for a belief that couples every state on every
+// other step), without allocating.
 TEST(TubeGroups, SplitUpdatesDoNotAllocate) {
   if (!testing::AllocationCountingAvailable()) {
     GTEST_SKIP() << "allocation counting unavailable (sanitizer or non-glibc build)";
@@ -357,19 +328,27 @@ TEST(TubeGroups, SplitUpdatesDoNotAllocate) {
   std::vector<Eigen::MatrixXd> beliefs, noises;
   for (int step = 0; step < 20; ++step) {
     beliefs.push_back((1.0 + 0.01 * step) * p.Sigma0);
+    if (step % 2) {
+      for (int i = 0; i + 1 < n; ++i) beliefs.back()(i, i + 1) = beliefs.back()(i + 1, i) = 1e-6;
+    }
     noises.push_back((1.0 + 0.02 * step) * p.V);
   }
+  std::vector<int> groups;
+  groups.reserve(20);
   long allocations = 0;
   {
     testing::AllocationCounter counter;
     for (int step = 0; step < 20; ++step) {
-      tube.SetModel(p.A, p.B);  // regrouped after every model
+      if (step % 2 == 0) tube.SetModel(p.A, p.B);  // regrouped after a model, or for the belief
       tube.Update(beliefs[static_cast<std::size_t>(step)], p.C,
                   noises[static_cast<std::size_t>(step)]);
+      groups.push_back(tube.state_groups());
     }
     allocations = counter.Stop();
   }
-  EXPECT_EQ(tube.state_groups(), 3);
+  for (int step = 0; step < 20; ++step) {
+    EXPECT_EQ(groups[static_cast<std::size_t>(step)], step % 2 ? 1 : 3) << "step " << step;
+  }
   EXPECT_EQ(allocations, 0);
 }
 
