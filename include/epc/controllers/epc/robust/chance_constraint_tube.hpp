@@ -84,16 +84,16 @@
 /// splits into one recursion per group with that group's sensor channels (the Ch. 5
 /// translational problem: three 2 x 2 recursions instead of one 6 x 6). The groups are the
 /// connected components of the union of those sparsity patterns and of @f$ \Sigma_0 @f$'s,
-/// found again after SetModel, whenever the sensor's pattern changes and whenever
-/// @f$ \Sigma_0 @f$ couples two groups (checked in O(n^2) each Update; an estimator that
-/// correlates every state gives one group). Each group runs its whole horizon in turn, with
-/// products of its own size (fixed at compile time up to 3 states and 3 channels, so a 2 x 2
-/// recursion unrolls; on the stack up to kMaxSplitGroup, so one group of all states still
-/// avoids the full recursion's general kernels). Where some group's L is not positive definite
-/// at a step (the full recursion then skips the measurement update of every group at that step),
-/// or a group exceeds kMaxSplitGroup states or channels, the full recursion runs instead. The two
-/// differ by rounding only (the same nonzero terms, summed by other kernels). Belief tubes with
-/// the thesis's input margin only; state_groups() reports the groups the last Update used.
+/// found again after SetModel and whenever the sensor's or @f$ \Sigma_0 @f$'s pattern changes
+/// (checked in O(n^2) each Update; an estimator that correlates every state gives one group).
+/// Each group runs its whole horizon in turn, with products of its own size on the stack (fixed
+/// at compile time for 1-3 and 6 states and up to 3 channels, so a 2 x 2 recursion unrolls), so
+/// one group of all states still avoids the full recursion's general kernels. Where some group's L
+/// is not positive definite at a step (the full recursion then skips the measurement update of
+/// every group at that step), or a group exceeds kMaxSplitGroup states or channels, the full
+/// recursion runs instead. The two differ by rounding only (the same nonzero terms, summed by other
+/// kernels). Belief tubes with the thesis's input margin only; state_groups() reports the groups
+/// the last Update used.
 ///
 /// `Update` does not allocate once the sensor's channel count has been seen.
 
