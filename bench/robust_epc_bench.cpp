@@ -12,7 +12,7 @@
 // and for the ground robot's n = 8, N = 10, with a sensor (C, V). Both models' axes are
 // independent, so the tube runs split into its state groups (tube.state_groups in the counters);
 // the third argument 1 correlates the axes' positions in Sigma_0 (as an estimator with a coupled
-// measurement reports them), which leaves one group: the full recursion.
+// measurement reports them), which leaves one group of all six states.
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -133,10 +133,9 @@ void BM_RobustControlStep(benchmark::State& state) {
   state.counters["hits"] = static_cast<double>(times.size());
   state.counters["database"] = static_cast<double>(epc->database().size());
   if (robust) {
-    state.counters["tube_reused"] =
-        static_cast<double>(static_cast<RobustEpc*>(controller.get())->tube().reused_updates());
-    state.counters["state_groups"] =
-        static_cast<RobustEpc*>(controller.get())->tube().state_groups();
+    const ChanceConstraintTube& tube = static_cast<RobustEpc*>(controller.get())->tube();
+    state.counters["tube_reused"] = static_cast<double>(tube.reused_updates());
+    state.counters["state_groups"] = tube.state_groups();
   }
   state.SetLabel(!robust                 ? "epc"
                  : reuse_tolerance > 0.0 ? "robust_epc_reuse_0.02"

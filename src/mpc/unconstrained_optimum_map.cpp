@@ -98,11 +98,10 @@ void UnconstrainedOptimumMap::Build(CondensedQpBuilder* builder, const Condensed
 
 namespace {
 
-// Every column of `M` equals its first (true for an empty matrix).
-// Every column equals the first: in column-major storage, entry j equals entry j - rows for all
-// j >= rows. The sum of |differences| is 0 exactly then (two finite doubles differ by a nonzero
-// amount unless equal), in one vectorised pass the control path pays every step; an infinite or
-// NaN entry counts as a change.
+// Every column of `M` equals its first (true for an empty matrix): in column-major storage,
+// entry j equals entry j - rows for all j >= rows. The sum of |differences| is 0 exactly then (two
+// finite doubles differ by a nonzero amount unless equal), in one vectorised pass the control path
+// pays every step; an infinite or NaN entry counts as a change.
 bool ColumnsEqual(const Eigen::MatrixXd& M) {
   const Eigen::Index shifted = M.size() - M.rows();
   if (shifted <= 0) return true;
